@@ -1,0 +1,31 @@
+cmake_minimum_required(VERSION 3.16)
+project(circdiag VERSION 0.1 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG")
+add_compile_options(-Wall -Wextra)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs ml ximgproc)
+find_package(Boost REQUIRED COMPONENTS unit_test_framework)
+
+enable_testing()
+add_subdirectory(algo)
+add_subdirectory(cli)
+
+find_path(HAL_INCLUDE_DIR hal.h PATHS /usr/include/linuxcnc)
+find_library(HAL_LIBRARY linuxcnchal)
+if(HAL_INCLUDE_DIR AND HAL_LIBRARY)
+  add_subdirectory(component)
+else()
+  message(WARNING "LinuxCNC HAL headers not found: the HAL components are not built")
+endif()
+
+add_subdirectory(tests)
+if(EXISTS ${CMAKE_SOURCE_DIR}/bench/CMakeLists.txt)
+  add_subdirectory(bench)
+endif()

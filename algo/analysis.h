@@ -1,0 +1,107 @@
+// The whole analysis of one circle test: runs, ISO 230-4 figures, the fit of
+// the chosen model, the residual by sector, suggestions of missing effects,
+// the unexplained-residual verdict, and the JSON of DESIGN.md.
+#pragma once
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "circle_test.h"
+#include "fit.h"
+#include "trajectory.h"
+
+namespace circdiag {
+
+struct IsoRun {
+  double G_um = 0, F_max_um = 0, F_min_um = 0;
+};
+struct Iso230 {
+  IsoRun ccw, cw;
+  double G_bidirectional_um = 0, H_um = 0;
+};
+
+// ISO 230-4: circular deviation G per run (about its own least-squares
+// centre), radial deviation F max/min (from the nominal radius about that
+// centre), bidirectional G and hysteresis H (about the common centre).
+Iso230 iso230_4(const CircleTest& test);
+
+constexpr int kSectors = 16;
+struct SectorResidual {
+  std::array<double, kSectors> ccw_rms_um{}, cw_rms_um{};      // RMS by sector
+  std::array<double, kSectors> ccw_mean_um{}, cw_mean_um{};    // mean by sector
+};
+// 16 sectors of 22.5°, counter-clockwise from +X (sector k spans k*22.5°..).
+SectorResidual residual_by_sector(const CircleTest& test, const Eigen::VectorXd& residual_um);
+
+struct Suggestion {
+  FittedEffect effect;
+  double residual_rms_um = 0;   // of the model with this effect added
+  double explains_um = 0;       // sqrt(before^2 - after^2)
+};
+
+struct Unexplained {
+  bool present = false;
+  std::vector<int> sectors;            // sector indices where the residual lives
+  std::vector<double> sector_deg;      // their centre angles
+  std::string where;                   // "model fails at 45°/225°, the same in both directions"
+  std::string note;
+};
+
+struct Tolerances {
+  double circularity_um = 20;          // bidirectional G
+  double residual_rms_um = -1;         // < 0: not checked
+  std::map<std::string, double> effect_max;  // by effect name: |first param| limit
+};
+
+struct AnalysisOptions {
+  std::string effects = "default";     // --effects
+  bool suggestions = true;
+  Tolerances tolerances;
+};
+
+struct Verdict {
+  bool ok = true;
+  std::vector<std::string> reasons;
+};
+
+// The recognition block is filled by algo/recognition when present.
+struct RecognitionResult {
+  bool present = false;
+  std::array<double, 32> features_ccw{}, features_cw{};
+  std::string svm_class;
+  std::array<double, 5> rbf{};  // backlash, reversal_spike, cyclic_x, cyclic_y, scale_mismatch
+  std::vector<std::string> detected;
+};
+
+struct AnalysisResult {
+  CircleTest test;
+  Iso230 iso;
+  std::vector<ModelTerm> model_terms;
+  FitResult fit;
+  double measured_rms_um = 0;   // about the least-squares circle (centre and radius removed)
+  double noise_floor_um = 0;
+  SectorResidual sectors;
+  std::string where;            // where the residual of the model lives
+  std::vector<Suggestion> suggestions;
+  Unexplained unexplained;
+  RecognitionResult recognition;
+  Verdict verdict;
+  std::vector<std::string> dropped;  // with `all`: effects left out as not significant
+};
+
+// Runs the analysis. Returns false with a one-line message on bad input
+// (no full circle, a single run, unknown effect, ...).
+bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisResult& out,
+             std::string& error);
+
+// The JSON of DESIGN.md.
+std::string to_json(const AnalysisResult& r);
+
+// A human-readable report (tables), as `circdiag fit` prints it.
+std::string to_text(const AnalysisResult& r);
+
+// The model's value (µm) of the first parameter of `effect`, if fitted.
+std::optional<double> fitted_value(const AnalysisResult& r, const std::string& effect);
+
+}  // namespace circdiag

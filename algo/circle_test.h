@@ -1,0 +1,55 @@
+// Finding the CCW and CW runs of a circle test in a trajectory, and the
+// per-sample quantities every later stage uses (angle, direction, radial
+// deviation, estimated motor position). No HAL, no GUI.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "trajectory.h"
+
+namespace circdiag {
+
+enum class Direction : int { ccw = 1, cw = -1 };
+const char* direction_name(Direction d);
+
+// One full revolution in one direction: samples [begin, end) of the trajectory.
+struct Run {
+  Direction direction = Direction::ccw;
+  std::size_t begin = 0, end = 0;
+  double start_angle_rad = 0;  // commanded angle at `begin`
+  double span_deg = 0;         // angle covered (360 after trimming)
+};
+
+// A circle test as found from the commanded path.
+struct CircleTest {
+  double center_x_mm = 0, center_y_mm = 0;  // nominal centre (from the command)
+  double radius_mm = 0;                     // nominal radius (from the command)
+  double feed_mm_min = 0;                   // constant feed of the runs
+  double servo_period_s = 0;                // median sample spacing
+  double lag_s = 0;  // mean following lag of the measured path behind the command
+  std::vector<Run> runs;  // the first full CCW run and the first full CW run, in time order
+
+  // Derived over the whole trajectory (same length as it):
+  std::vector<double> vx_cmd_mm_s, vy_cmd_mm_s;    // commanded velocity
+  std::vector<double> x_motor_mm, y_motor_mm;      // command through the measured lag
+  std::vector<double> vx_motor_mm_s, vy_motor_mm_s;
+
+  // The samples inside the runs, in run order (the rows of every fit):
+  std::vector<std::size_t> index;    // into the trajectory
+  std::vector<int> run_of;           // 0 .. runs.size()-1
+  std::vector<int> dir;              // +1 CCW, -1 CW
+  std::vector<double> theta_rad;     // commanded angle about the nominal centre
+  std::vector<double> radial_dev_um; // |p_fb - nominal centre| - radius, in µm
+  std::vector<double> cos_theta, sin_theta;
+
+  std::size_t samples() const { return index.size(); }
+};
+
+// Finds the runs: samples on the commanded circle, at constant feed, turning
+// one way; lead-in/out arcs, ramps, dwells and rapids are left out. Each run
+// is trimmed to exactly 360° (centred in the constant-feed part). Needs one
+// full CCW and one full CW run. Returns false with a one-line message on a
+// partial circle, a single run, too few samples, or no circle at all.
+bool find_circle_test(const Trajectory& traj, CircleTest& out, std::string& error);
+
+}  // namespace circdiag

@@ -1,0 +1,24 @@
+// center: set-up offset of the circle centre (µm). Always in the model.
+#include "effect_util.h"
+
+namespace circdiag {
+namespace {
+class Center : public Effect {
+ public:
+  std::string name() const override { return "center"; }
+  std::vector<ParamSpec> params() const override { return {{"x", "µm", 0}, {"y", "µm", 0}}; }
+  std::string meaning() const override { return "set-up offset of the circle centre"; }
+  int columns() const override { return 2; }
+  void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
+    for (Eigen::Index r = 0; r < cols.rows(); ++r) {
+      cols(r, 0) = ctx.test.cos_theta[r];
+      cols(r, 1) = ctx.test.sin_theta[r];
+    }
+  }
+  std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
+    return {{"x", c(0)}, {"y", c(1)}};
+  }
+};
+}  // namespace
+std::unique_ptr<Effect> make_center() { return std::make_unique<Center>(); }
+}  // namespace circdiag

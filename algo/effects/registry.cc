@@ -1,0 +1,92 @@
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+
+#include "../effect.h"
+
+namespace circdiag {
+
+#define CIRCDIAG_EFFECT(factory) std::unique_ptr<Effect> factory();
+#include "all_effects.def"
+#undef CIRCDIAG_EFFECT
+
+const std::vector<std::unique_ptr<Effect>>& effect_library() {
+  static const std::vector<std::unique_ptr<Effect>> library = [] {
+    std::vector<std::unique_ptr<Effect>> v;
+#define CIRCDIAG_EFFECT(factory) v.push_back(factory());
+#include "all_effects.def"
+#undef CIRCDIAG_EFFECT
+    return v;
+  }();
+  return library;
+}
+
+const Effect* find_effect(const std::string& name) {
+  for (const auto& e : effect_library())
+    if (e->name() == name) return e.get();
+  return nullptr;
+}
+
+std::vector<std::string> effect_names() {
+  std::vector<std::string> names;
+  for (const auto& e : effect_library()) names.push_back(e->name());
+  return names;
+}
+
+bool parse_effect_values(const std::string& text, EffectValues& out, std::string& error) {
+  out.clear();
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    std::size_t b = item.find_first_not_of(" \t"), e = item.find_last_not_of(" \t");
+    if (b == std::string::npos) continue;
+    item = item.substr(b, e - b + 1);
+    std::size_t eq = item.find('=');
+    if (eq == std::string::npos) {
+      error = "'" + item + "' is not name=value";
+      return false;
+    }
+    std::string key = item.substr(0, eq), number = item.substr(eq + 1);
+    std::string effect = key, param;
+    std::size_t dot = key.find('.');
+    if (dot != std::string::npos) {
+      effect = key.substr(0, dot);
+      param = key.substr(dot + 1);
+    }
+    const Effect* ef = find_effect(effect);
+    if (!ef) {
+      error = "unknown effect '" + effect + "'";
+      return false;
+    }
+    std::vector<ParamSpec> specs = ef->params();
+    if (param.empty()) param = specs.front().name;
+    bool known = false;
+    for (const auto& s : specs) known = known || s.name == param;
+    if (!known) {
+      error = "effect '" + effect + "' has no parameter '" + param + "'";
+      return false;
+    }
+    char* end = nullptr;
+    double v = std::strtod(number.c_str(), &end);
+    if (number.empty() || end != number.c_str() + number.size() || !std::isfinite(v)) {
+      error = "'" + item + "': '" + number + "' is not a number";
+      return false;
+    }
+    out[effect][param] = v;
+  }
+  return true;
+}
+
+double effect_value(const EffectValues& values, const std::string& effect, const std::string& param) {
+  auto it = values.find(effect);
+  if (it != values.end()) {
+    auto p = it->second.find(param);
+    if (p != it->second.end()) return p->second;
+  }
+  if (const Effect* e = find_effect(effect))
+    for (const auto& s : e->params())
+      if (s.name == param) return s.default_value;
+  return 0.0;
+}
+
+}  // namespace circdiag

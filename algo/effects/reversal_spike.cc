@@ -1,0 +1,53 @@
+// reversal_spike_x, reversal_spike_y: friction spike after the axis reverses
+// (µm peak, ms time constant). Stiction holds the axis back against its new
+// direction; the error decays as exp(-t/τ). τ is found by a search.
+#include "effect_util.h"
+
+namespace circdiag {
+namespace {
+class ReversalSpike : public Effect {
+ public:
+  explicit ReversalSpike(int axis) : axis_(axis) {}
+  std::string name() const override {
+    return std::string("reversal_spike_") + effects::axis_letter(axis_);
+  }
+  std::vector<ParamSpec> params() const override { return {{"um", "µm", 0}, {"ms", "ms", 15}}; }
+  std::string meaning() const override { return "friction spike after the axis reverses"; }
+  int columns() const override { return 1; }
+  std::string nonlinear_param() const override { return "ms"; }
+  std::vector<double> search_grid(const FitContext&) const override {
+    return effects::log_grid(1.0, 200.0, 12);
+  }
+  void design(const FitContext& ctx, double tau_ms, Eigen::Ref<Eigen::MatrixXd> cols) const override {
+    const CircleTest& t = ctx.test;
+    const std::vector<double>& v = axis_ == 0 ? t.vx_motor_mm_s : t.vy_motor_mm_s;
+    const double tau_s = std::max(tau_ms, 1e-3) * 1e-3;
+    int last_sign = 0;
+    double t_reversal = -1e30;
+    Eigen::Index row = 0;
+    for (std::size_t k = 0; k < v.size() && row < cols.rows(); ++k) {
+      int s = v[k] > 1e-6 ? 1 : (v[k] < -1e-6 ? -1 : 0);
+      if (s != 0) {
+        if (last_sign != 0 && s != last_sign) t_reversal = ctx.traj.t_s[k];
+        last_sign = s;
+      }
+      while (row < cols.rows() && t.index[row] == k) {
+        double age = ctx.traj.t_s[k] - t_reversal;
+        double decay = age < 50 * tau_s ? std::exp(-age / tau_s) : 0.0;
+        cols(row, 0) = -last_sign * decay * effects::radial_of_axis(t, axis_, row);
+        ++row;
+      }
+    }
+  }
+  std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c,
+                                       double tau_ms) const override {
+    return {{"um", c(0)}, {"ms", tau_ms}};
+  }
+
+ private:
+  int axis_;
+};
+}  // namespace
+std::unique_ptr<Effect> make_reversal_spike_x() { return std::make_unique<ReversalSpike>(0); }
+std::unique_ptr<Effect> make_reversal_spike_y() { return std::make_unique<ReversalSpike>(1); }
+}  // namespace circdiag

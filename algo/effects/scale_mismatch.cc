@@ -1,0 +1,26 @@
+// scale_mismatch: X scale error minus Y scale error (µm/m). The circle
+// becomes an ellipse along the axes: dr = R (sx - sy)/2 cos 2θ.
+#include "effect_util.h"
+
+namespace circdiag {
+namespace {
+class ScaleMismatch : public Effect {
+ public:
+  std::string name() const override { return "scale_mismatch"; }
+  std::vector<ParamSpec> params() const override { return {{"ppm", "µm/m", 0}}; }
+  std::string meaning() const override { return "X scale error minus Y scale error"; }
+  int columns() const override { return 1; }
+  void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
+    const double half_radius_m = 0.5 * ctx.test.radius_mm * 1e-3;  // µm per ppm
+    for (Eigen::Index r = 0; r < cols.rows(); ++r) {
+      double c = ctx.test.cos_theta[r], s = ctx.test.sin_theta[r];
+      cols(r, 0) = half_radius_m * (c * c - s * s);
+    }
+  }
+  std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
+    return {{"ppm", c(0)}};
+  }
+};
+}  // namespace
+std::unique_ptr<Effect> make_scale_mismatch() { return std::make_unique<ScaleMismatch>(); }
+}  // namespace circdiag

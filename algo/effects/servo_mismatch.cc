@@ -1,0 +1,27 @@
+// servo_mismatch: X position-loop lag minus Y lag (ms). Each axis lags by
+// its 1/Kv times its speed; the difference tilts the ellipse one way in CCW
+// and the other way in CW: dr = -Δτ/2 (vx cos θ - vy sin θ).
+#include "effect_util.h"
+
+namespace circdiag {
+namespace {
+class ServoMismatch : public Effect {
+ public:
+  std::string name() const override { return "servo_mismatch"; }
+  std::vector<ParamSpec> params() const override { return {{"ms", "ms", 0}}; }
+  std::string meaning() const override { return "X position-loop lag minus Y lag (1/Kv difference)"; }
+  int columns() const override { return 1; }
+  void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
+    const CircleTest& t = ctx.test;
+    for (Eigen::Index r = 0; r < cols.rows(); ++r) {
+      std::size_t k = t.index[r];  // mm/s times ms is µm
+      cols(r, 0) = -0.5 * (t.vx_cmd_mm_s[k] * t.cos_theta[r] - t.vy_cmd_mm_s[k] * t.sin_theta[r]);
+    }
+  }
+  std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
+    return {{"ms", c(0)}};
+  }
+};
+}  // namespace
+std::unique_ptr<Effect> make_servo_mismatch() { return std::make_unique<ServoMismatch>(); }
+}  // namespace circdiag

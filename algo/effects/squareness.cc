@@ -1,0 +1,24 @@
+// squareness: X-Y out-of-squareness angle (µrad). X moves by angle * y:
+// the circle becomes an ellipse along the diagonals, dr = R α/2 sin 2θ.
+#include "effect_util.h"
+
+namespace circdiag {
+namespace {
+class Squareness : public Effect {
+ public:
+  std::string name() const override { return "squareness"; }
+  std::vector<ParamSpec> params() const override { return {{"urad", "µrad", 0}}; }
+  std::string meaning() const override { return "X-Y out-of-squareness angle"; }
+  int columns() const override { return 1; }
+  void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
+    const double half_radius_m = 0.5 * ctx.test.radius_mm * 1e-3;  // µm per µrad
+    for (Eigen::Index r = 0; r < cols.rows(); ++r)
+      cols(r, 0) = half_radius_m * 2 * ctx.test.sin_theta[r] * ctx.test.cos_theta[r];
+  }
+  std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
+    return {{"urad", c(0)}};
+  }
+};
+}  // namespace
+std::unique_ptr<Effect> make_squareness() { return std::make_unique<Squareness>(); }
+}  // namespace circdiag

@@ -1,0 +1,66 @@
+// vibration: vibration of both axes in time (µm amplitude per axis, Hz).
+// Four linear coefficients (sine and cosine phase in X and in Y); the
+// frequency is found from the spectrum of the residual, then refined.
+#include <opencv2/core.hpp>
+
+#include "effect_util.h"
+
+namespace circdiag {
+namespace {
+class Vibration : public Effect {
+ public:
+  std::string name() const override { return "vibration"; }
+  std::vector<ParamSpec> params() const override { return {{"um", "µm", 0}, {"hz", "Hz", 25}}; }
+  std::string meaning() const override { return "vibration in time"; }
+  int columns() const override { return 4; }
+  std::string nonlinear_param() const override { return "hz"; }
+  std::vector<double> search_grid(const FitContext& ctx) const override {
+    return effects::log_grid(1.0, 0.25 / ctx.test.servo_period_s, 40);
+  }
+  std::vector<double> candidates(const FitContext& ctx, const Eigen::VectorXd& residual) const override {
+    const CircleTest& t = ctx.test;
+    const double dt = t.servo_period_s, t0 = ctx.traj.t_s[t.index.front()];
+    const double span = ctx.traj.t_s[t.index.back()] - t0;
+    int n = cv::getOptimalDFTSize(static_cast<int>(span / dt) + 1);
+    cv::Mat along_x = cv::Mat::zeros(1, n, CV_64F), along_y = cv::Mat::zeros(1, n, CV_64F);
+    for (Eigen::Index r = 0; r < residual.size(); ++r) {
+      int slot = static_cast<int>(std::lround((ctx.traj.t_s[t.index[r]] - t0) / dt));
+      if (slot < 0 || slot >= n) continue;
+      along_x.at<double>(slot) = residual(r) * t.cos_theta[r];
+      along_y.at<double>(slot) = residual(r) * t.sin_theta[r];
+    }
+    cv::Mat fx, fy;
+    cv::dft(along_x, fx, cv::DFT_COMPLEX_OUTPUT);
+    cv::dft(along_y, fy, cv::DFT_COMPLEX_OUTPUT);
+    const double bin_hz = 1.0 / (n * dt);
+    std::vector<std::pair<double, int>> power;
+    for (int b = 1; b < n / 2; ++b) {
+      double hz = b * bin_hz;
+      if (hz < 1.0 || hz > 0.4 / dt) continue;
+      cv::Vec2d a = fx.at<cv::Vec2d>(b), c = fy.at<cv::Vec2d>(b);
+      power.push_back({a[0] * a[0] + a[1] * a[1] + c[0] * c[0] + c[1] * c[1], b});
+    }
+    std::sort(power.rbegin(), power.rend());
+    std::vector<double> out;
+    for (std::size_t p = 0; p < std::min<std::size_t>(3, power.size()); ++p)
+      for (int step = -10; step <= 10; ++step) out.push_back((power[p].second + 0.1 * step) * bin_hz);
+    return out;
+  }
+  void design(const FitContext& ctx, double hz, Eigen::Ref<Eigen::MatrixXd> cols) const override {
+    const CircleTest& t = ctx.test;
+    const double w = 2 * effects::kPi * hz;
+    for (Eigen::Index r = 0; r < cols.rows(); ++r) {
+      double tt = ctx.traj.t_s[t.index[r]], s = std::sin(w * tt), c = std::cos(w * tt);
+      cols(r, 0) = s * t.cos_theta[r];
+      cols(r, 1) = c * t.cos_theta[r];
+      cols(r, 2) = s * t.sin_theta[r];
+      cols(r, 3) = c * t.sin_theta[r];
+    }
+  }
+  std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double hz) const override {
+    return {{"um", std::sqrt(c.squaredNorm() / 2)}, {"hz", hz}};
+  }
+};
+}  // namespace
+std::unique_ptr<Effect> make_vibration() { return std::make_unique<Vibration>(); }
+}  // namespace circdiag

@@ -1,0 +1,272 @@
+#include "fit.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace circdiag {
+
+const char* fit_status_message(FitStatus s) {
+  switch (s) {
+    case FitStatus::ok: return "ok";
+    case FitStatus::no_samples: return "no samples to fit";
+    case FitStatus::unknown_effect: return "unknown effect in the model";
+    case FitStatus::singular: return "the model's effects cannot be told apart on this test";
+  }
+  return "?";
+}
+
+std::vector<std::string> default_model() {
+  return {"center", "radius", "scale_mismatch", "squareness", "servo_mismatch", "backlash_x", "backlash_y"};
+}
+
+bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, bool& all, std::string& error) {
+  out.clear();
+  all = false;
+  auto add = [&](const std::string& name) {
+    for (const auto& t : out)
+      if (t.name == name) return;
+    out.push_back({name, false, 0});
+  };
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    std::size_t b = item.find_first_not_of(" \t"), e = item.find_last_not_of(" \t");
+    if (b == std::string::npos) continue;
+    item = item.substr(b, e - b + 1);
+    if (item == "default") {
+      for (const auto& n : default_model()) add(n);
+      continue;
+    }
+    if (item == "all") {
+      all = true;
+      for (const auto& n : effect_names()) add(n);
+      continue;
+    }
+    std::size_t eq = item.find('=');
+    std::string name = item.substr(0, item.find('.'));
+    const Effect* ef = find_effect(name);
+    if (!ef) {
+      error = "unknown effect '" + name + "' (known: ";
+      for (const auto& n : effect_names()) error += n + (n == effect_names().back() ? ")" : ", ");
+      return false;
+    }
+    add(name);
+    if (eq != std::string::npos) {
+      std::string param = item.substr(name.size() + 1, eq - name.size() - 1);
+      if (param != ef->nonlinear_param()) {
+        error = "'" + item + "': only the nonlinear parameter '" +
+                (ef->nonlinear_param().empty() ? std::string("(none)") : ef->nonlinear_param()) +
+                "' of " + name + " can be given";
+        return false;
+      }
+      char* end = nullptr;
+      std::string num = item.substr(eq + 1);
+      double v = std::strtod(num.c_str(), &end);
+      if (num.empty() || end != num.c_str() + num.size() || !std::isfinite(v) || v <= 0) {
+        error = "'" + item + "': not a positive number";
+        return false;
+      }
+      for (auto& t : out)
+        if (t.name == name) t = {name, true, v};
+    }
+  }
+  if (out.empty()) {
+    error = "the model is empty (give --effects)";
+    return false;
+  }
+  return true;
+}
+
+double estimate_noise_floor_um(const CircleTest& test) {
+  std::vector<double> d2;
+  d2.reserve(test.samples());
+  for (std::size_t r = 1; r + 1 < test.samples(); ++r) {
+    if (test.run_of[r - 1] != test.run_of[r + 1]) continue;
+    d2.push_back(test.radial_dev_um[r + 1] - 2 * test.radial_dev_um[r] + test.radial_dev_um[r - 1]);
+  }
+  if (d2.size() < 10) return 0;
+  auto median = [](std::vector<double>& v) {
+    std::size_t mid = v.size() / 2;
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(mid), v.end());
+    return v[mid];
+  };
+  double m = median(d2);
+  for (double& v : d2) v = std::fabs(v - m);
+  return 1.4826 * median(d2) / std::sqrt(6.0);
+}
+
+namespace {
+
+struct Term {
+  const Effect* effect;
+  bool fixed;
+  bool searched;    // nonlinear parameter found by search
+  double nonlinear;
+  Eigen::Index col0;
+  int ncols;
+};
+
+// Joint least-squares solve of all terms; fills coef and residual.
+bool solve_joint(const FitContext& ctx, std::vector<Term>& terms, const Eigen::VectorXd& measured,
+                 Eigen::MatrixXd& design, Eigen::VectorXd& coef, Eigen::VectorXd& residual) {
+  Eigen::Index p = 0;
+  for (Term& t : terms) {
+    t.col0 = p;
+    p += t.ncols;
+  }
+  design.resize(measured.size(), p);
+  for (const Term& t : terms) t.effect->design(ctx, t.nonlinear, design.middleCols(t.col0, t.ncols));
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
+  qr.setThreshold(1e-10);
+  if (qr.rank() < p) return false;
+  coef = qr.solve(measured);
+  residual = measured - design * coef;
+  return coef.allFinite();
+}
+
+// Reduction of the residual's sum of squares when it is regressed on cols.
+double reduction(const Eigen::MatrixXd& cols, const Eigen::VectorXd& residual) {
+  Eigen::MatrixXd gram = cols.transpose() * cols;
+  Eigen::VectorXd rhs = cols.transpose() * residual;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(gram);
+  if (ldlt.info() != Eigen::Success) return 0;
+  Eigen::VectorXd beta = ldlt.solve(rhs);
+  double r = rhs.dot(beta);
+  return std::isfinite(r) ? r : 0;
+}
+
+// Searches the nonlinear parameter of one term against a residual.
+double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::VectorXd& residual) {
+  std::vector<double> cands = term.effect->candidates(ctx, residual);
+  std::sort(cands.begin(), cands.end());
+  cands.erase(std::unique(cands.begin(), cands.end()), cands.end());
+  cands.erase(std::remove_if(cands.begin(), cands.end(), [](double v) { return !(v > 0); }), cands.end());
+  if (cands.empty()) return term.nonlinear;
+  Eigen::MatrixXd cols(residual.size(), term.ncols);
+  auto score = [&](double v) {
+    term.effect->design(ctx, v, cols);
+    return reduction(cols, residual);
+  };
+  std::size_t best = 0;
+  double best_score = -1;
+  for (std::size_t i = 0; i < cands.size(); ++i) {
+    double s = score(cands[i]);
+    if (s > best_score) {
+      best_score = s;
+      best = i;
+    }
+  }
+  // Golden-section refinement between the neighbours of the best candidate.
+  double lo = cands[best > 0 ? best - 1 : best], hi = cands[best + 1 < cands.size() ? best + 1 : best];
+  if (hi <= lo) return cands[best];
+  const double g = 0.6180339887498949;
+  double a = hi - g * (hi - lo), b = lo + g * (hi - lo);
+  double sa = score(a), sb = score(b);
+  for (int it = 0; it < 20; ++it) {
+    if (sa > sb) {
+      hi = b;
+      b = a;
+      sb = sa;
+      a = hi - g * (hi - lo);
+      sa = score(a);
+    } else {
+      lo = a;
+      a = b;
+      sa = sb;
+      b = lo + g * (hi - lo);
+      sb = score(b);
+    }
+  }
+  double refined = sa > sb ? a : b;
+  return std::max(sa, sb) >= best_score ? refined : cands[best];
+}
+
+}  // namespace
+
+FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& requested) {
+  FitResult result;
+  const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
+  if (n < 10) return result;
+  std::vector<ModelTerm> wanted = requested;
+  if (std::none_of(wanted.begin(), wanted.end(), [](const ModelTerm& t) { return t.name == "center"; }))
+    wanted.insert(wanted.begin(), {"center", false, 0});
+  std::vector<Term> all;
+  for (const ModelTerm& m : wanted) {
+    const Effect* e = find_effect(m.name);
+    if (!e) {
+      result.status = FitStatus::unknown_effect;
+      return result;
+    }
+    bool searched = !m.fixed && !e->nonlinear_param().empty();
+    double start = m.fixed ? m.nonlinear : 0.0;
+    if (!m.fixed && !e->nonlinear_param().empty())
+      for (const auto& p : e->params())
+        if (p.name == e->nonlinear_param()) start = p.default_value;
+    all.push_back({e, m.fixed, searched, start, 0, e->columns()});
+  }
+  Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(ctx.test.radial_dev_um.data(), n);
+  Eigen::MatrixXd design;
+  Eigen::VectorXd coef, residual;
+
+  // Phase 1: the terms without a search.
+  std::vector<Term> active;
+  for (const Term& t : all)
+    if (!t.searched) active.push_back(t);
+  if (!solve_joint(ctx, active, measured, design, coef, residual)) {
+    result.status = FitStatus::singular;
+    return result;
+  }
+  // Phase 2 and 3: add each searched term, then search each again against the rest.
+  for (int pass = 0; pass < 2; ++pass) {
+    for (const Term& t : all) {
+      if (!t.searched) continue;
+      auto it = std::find_if(active.begin(), active.end(), [&](const Term& a) { return a.effect == t.effect; });
+      Eigen::VectorXd others = residual;
+      if (it != active.end()) others += design.middleCols(it->col0, it->ncols) * coef.segment(it->col0, it->ncols);
+      Term updated = t;
+      updated.nonlinear = search_nonlinear(ctx, t, others);
+      if (it != active.end())
+        *it = updated;
+      else
+        active.push_back(updated);
+      if (!solve_joint(ctx, active, measured, design, coef, residual)) {
+        result.status = FitStatus::singular;
+        return result;
+      }
+    }
+  }
+  // Deadband shapes depend on their own size: iterate.
+  for (int it = 0; it < 4; ++it) {
+    bool any = false;
+    for (Term& t : active)
+      if (t.effect->shape_depends_on_size()) {
+        t.nonlinear = std::fabs(coef(t.col0));
+        any = true;
+      }
+    if (!any) break;
+    if (!solve_joint(ctx, active, measured, design, coef, residual)) {
+      result.status = FitStatus::singular;
+      return result;
+    }
+  }
+  // Report in the order of the request.
+  for (const ModelTerm& m : wanted) {
+    auto t = std::find_if(active.begin(), active.end(), [&](const Term& a) { return a.effect->name() == m.name; });
+    FittedEffect f;
+    f.name = m.name;
+    f.nonlinear = t->nonlinear;
+    Eigen::VectorXd c = coef.segment(t->col0, t->ncols);
+    f.params = t->effect->report(c, t->nonlinear);
+    f.contribution_um = std::sqrt((design.middleCols(t->col0, t->ncols) * c).squaredNorm() / static_cast<double>(n));
+    result.effects.push_back(f);
+  }
+  result.model_um = measured - residual;
+  result.residual_um = residual;
+  result.rss_um2 = residual.squaredNorm();
+  result.residual_rms_um = std::sqrt(result.rss_um2 / static_cast<double>(n));
+  result.status = FitStatus::ok;
+  return result;
+}
+
+}  // namespace circdiag

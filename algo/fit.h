@@ -1,0 +1,57 @@
+// The joint least-squares fit of a model (a list of effects) to the radial
+// deviation of both runs, and the noise floor. Errors are values.
+#pragma once
+#include <Eigen/Dense>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "effect.h"
+
+namespace circdiag {
+
+// An effect in a model; `fixed` gives its nonlinear parameter instead of a search.
+struct ModelTerm {
+  std::string name;
+  bool fixed = false;
+  double nonlinear = 0;
+};
+
+struct FittedEffect {
+  std::string name;
+  std::map<std::string, double> params;  // in DESIGN.md units
+  double contribution_um = 0;            // RMS of this effect's part of the model
+  double nonlinear = 0;
+};
+
+enum class FitStatus { ok, no_samples, unknown_effect, singular };
+const char* fit_status_message(FitStatus s);
+
+struct FitResult {
+  FitStatus status = FitStatus::no_samples;
+  std::vector<FittedEffect> effects;
+  Eigen::VectorXd model_um;     // per row of the test
+  Eigen::VectorXd residual_um;  // measured - model
+  double residual_rms_um = 0;
+  double rss_um2 = 0;
+};
+
+// Fits the terms jointly (Eigen ColPivHouseholderQR on the design matrix).
+// Nonlinear parameters: a grid search on the residual of the other terms,
+// refined by golden section, then a joint refit; deadband shapes iterate on
+// their own size. `center` need not be listed: it is always added.
+FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& terms);
+
+// Standard deviation of the sensor noise, estimated from the second
+// differences of the radial deviation within each run (median absolute
+// deviation, so spikes and steps do not count). µm.
+double estimate_noise_floor_um(const CircleTest& test);
+
+// Parses an --effects list: names, `default`, `all`, and `name.param=value`
+// to fix a nonlinear parameter. Returns false with a message on an unknown name.
+bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, bool& all, std::string& error);
+
+// The starting model `default` stands for.
+std::vector<std::string> default_model();
+
+}  // namespace circdiag

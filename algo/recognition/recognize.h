@@ -1,0 +1,21 @@
+// The paper's graphic recognition applied to one analysed test: features of
+// both runs, the SVM class and the RBF network outputs. Implemented in
+// algo/recognition/.
+#pragma once
+#include <string>
+
+#include "../analysis.h"
+
+namespace circdiag {
+
+// Fills `out` from the trajectory and its runs, with the models in
+// `model_dir` ("" = the default place). Returns false with a one-line
+// message when the models are missing, corrupt or trained on other features.
+bool recognize(const Trajectory& traj, const CircleTest& test, const std::string& model_dir,
+               RecognitionResult& out, std::string& error);
+
+// The default model folder: $CIRCDIAG_MODELS, else the installed share
+// folder, else the build tree's models/.
+std::string default_model_dir();
+
+}  // namespace circdiag

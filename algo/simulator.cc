@@ -1,0 +1,205 @@
+#include "simulator.h"
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+namespace circdiag {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// One move of the command: a straight line or an arc about the test centre,
+// with a trapezoidal speed profile along its length.
+struct Move {
+  bool arc = false;
+  double x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // line
+  double a0 = 0, a1 = 0;                  // arc angles (rad)
+  double speed = 0;                       // mm/s
+  double dwell_after_s = 0;
+};
+
+// Distance along a trapezoidal profile at time t (length L, speed v, accel a).
+double trapezoid(double t, double L, double v, double a, double& duration) {
+  double t_ramp = v / a, d_ramp = 0.5 * v * t_ramp;
+  if (2 * d_ramp > L) {  // triangle
+    t_ramp = std::sqrt(L / a);
+    v = a * t_ramp;
+    d_ramp = L / 2;
+  }
+  double t_flat = (L - 2 * d_ramp) / v;
+  duration = 2 * t_ramp + t_flat;
+  if (t <= 0) return 0;
+  if (t < t_ramp) return 0.5 * a * t * t;
+  if (t < t_ramp + t_flat) return d_ramp + v * (t - t_ramp);
+  if (t < duration) {
+    double td = duration - t;
+    return L - 0.5 * a * td * td;
+  }
+  return L;
+}
+
+// One axis from motor command to load: servo lag, friction spike, vibration,
+// deadband. Cross-axis mechanics are applied by the caller.
+struct AxisModel {
+  double lag_s = 0.02;
+  double spike_um = 0, spike_tau_s = 0.01;
+  double vib_um = 0, vib_hz = 0, vib_phase = 0;
+  double backlash_mm = 0;
+  // state
+  double motor = 0, motor_prev = 0;
+  int motor_dir = 0;          // sign of the motor's last motion
+  double spike_state_um = 0;  // decaying friction error
+  double drive = 0;           // load side of the deadband
+
+  void reset(double pos) {
+    motor = motor_prev = drive = pos;
+    motor_dir = 0;
+    spike_state_um = 0;
+  }
+  // Advances one servo period; returns the motor position (as its encoder reads it).
+  double step(double cmd, double dt, double t) {
+    double alpha = lag_s > 0 ? 1 - std::exp(-dt / lag_s) : 1.0;
+    motor += (cmd - motor) * alpha;
+    double v = motor - motor_prev;
+    motor_prev = motor;
+    int d = v > 1e-9 ? 1 : (v < -1e-9 ? -1 : 0);
+    if (d != 0 && motor_dir != 0 && d != motor_dir) spike_state_um = spike_um;  // reversal
+    if (d != 0) motor_dir = d;
+    spike_state_um *= spike_tau_s > 0 ? std::exp(-dt / spike_tau_s) : 0.0;
+    double motor_actual = motor - motor_dir * spike_state_um * 1e-3 +
+                          vib_um * 1e-3 * std::sin(2 * kPi * vib_hz * t + vib_phase);
+    // Deadband: the load moves only once the motor has taken up the gap.
+    double half = backlash_mm / 2;
+    if (motor_actual - drive > half) drive = motor_actual - half;
+    if (motor_actual - drive < -half) drive = motor_actual + half;
+    return motor_actual;
+  }
+};
+
+}  // namespace
+
+double lag_radius_loss_um(double radius_mm, double feed_mm_min, double lag_ms) {
+  double omega = feed_mm_min / 60.0 / radius_mm, wt = omega * lag_ms * 1e-3;
+  return radius_mm * 1000.0 * (1.0 / std::sqrt(1 + wt * wt) - 1.0);
+}
+
+bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, std::string& error) {
+  out.clear();
+  if (!(o.radius_mm > 0) || !(o.feed_mm_min > 0) || !(o.servo_hz > 0) || !(o.accel_mm_s2 > 0) ||
+      !(o.noise_um >= 0) || !std::isfinite(o.radius_mm + o.feed_mm_min + o.center_x_mm + o.center_y_mm)) {
+    error = "simulate: radius, feed, servo rate and acceleration must be positive, noise not negative";
+    return false;
+  }
+  for (const auto& kv : inject)
+    if (!find_effect(kv.first)) {
+      error = "simulate: unknown effect '" + kv.first + "'";
+      return false;
+    }
+  auto val = [&](const char* e, const char* p) {
+    return inject.count(e) ? effect_value(inject, e, p) : 0.0;
+  };
+  auto val_or_default = [&](const char* e, const char* p) { return effect_value(inject, e, p); };
+
+  const double R = o.radius_mm, cx = o.center_x_mm, cy = o.center_y_mm;
+  const double v = o.feed_mm_min / 60.0, dt = 1.0 / o.servo_hz;
+  const double lag_s = o.base_lag_ms * 1e-3;
+
+  AxisModel ax, ay;
+  double mismatch_s = val("servo_mismatch", "ms") * 1e-3;
+  ax.lag_s = std::max(0.0, lag_s + mismatch_s / 2);
+  ay.lag_s = std::max(0.0, lag_s - mismatch_s / 2);
+  ax.backlash_mm = std::fabs(val("backlash_x", "um")) * 1e-3;
+  ay.backlash_mm = std::fabs(val("backlash_y", "um")) * 1e-3;
+  ax.spike_um = val("reversal_spike_x", "um");
+  ax.spike_tau_s = val_or_default("reversal_spike_x", "ms") * 1e-3;
+  ay.spike_um = val("reversal_spike_y", "um");
+  ay.spike_tau_s = val_or_default("reversal_spike_y", "ms") * 1e-3;
+  ax.vib_um = ay.vib_um = val("vibration", "um");
+  ax.vib_hz = ay.vib_hz = val_or_default("vibration", "hz");
+  ax.vib_phase = 0.4;
+  ay.vib_phase = 1.9;
+  const double scale_x = 0.5e-6 * val("scale_mismatch", "ppm"), scale_y = -scale_x;
+  const double square_rad = 1e-6 * val("squareness", "urad");
+  const double radius_gain = 1e-3 * val("radius", "dr") / R;
+  const double center_x = 1e-3 * val("center", "x"), center_y = 1e-3 * val("center", "y");
+  const double cyc_x = 1e-3 * val("cyclic_x", "um"), pitch_x = val_or_default("cyclic_x", "pitch_mm");
+  const double cyc_y = 1e-3 * val("cyclic_y", "um"), pitch_y = val_or_default("cyclic_y", "pitch_mm");
+  const double straight_x = 1e-3 * val("straightness_x", "um");
+  const double straight_y = 1e-3 * val("straightness_y", "um");
+  const double play_x = 1e-3 * val("lateral_play_x", "um"), play_y = 1e-3 * val("lateral_play_y", "um");
+  const double drift_x = 1e-3 * val("drift", "x") / 60.0, drift_y = 1e-3 * val("drift", "y") / 60.0;
+  if (!(pitch_x > 0) || !(pitch_y > 0) || !(ax.spike_tau_s > 0) || !(ay.spike_tau_s > 0)) {
+    error = "simulate: pitch and spike time constant must be positive";
+    return false;
+  }
+
+  // The path: overtravel past the 360° so that the ramps and the settling of
+  // the position loop lie outside one full revolution at constant feed.
+  double ramp_mm = v * v / (2 * o.accel_mm_s2);
+  double margin_rad = (ramp_mm + 10 * lag_s * v) / R + 5 * kPi / 180;
+  std::vector<Move> moves;
+  double sx = cx + R * std::cos(-margin_rad), sy = cy + R * std::sin(-margin_rad);
+  double rapid = std::max(v, 50.0);
+  moves.push_back({false, cx, cy, sx, sy, 0, 0, rapid, o.dwell_s});
+  moves.push_back({true, 0, 0, 0, 0, -margin_rad, 2 * kPi + margin_rad, v, o.dwell_s});
+  moves.push_back({true, 0, 0, 0, 0, 2 * kPi + margin_rad, -margin_rad, v, o.dwell_s});
+  moves.push_back({false, sx, sy, cx, cy, 0, 0, rapid, o.dwell_s});
+
+  std::mt19937 rng(o.seed);
+  std::normal_distribution<double> noise(0.0, o.noise_um * 1e-3);
+  ax.reset(cx);
+  ay.reset(cy);
+  int lateral_dir_x = 0, lateral_dir_y = 0;  // reversal state of the other axis
+  double t = 0;
+  std::size_t k = 0;
+  auto emit = [&](double xc, double yc) {
+    double mx = ax.step(xc, dt, t), my = ay.step(yc, dt, t);
+    (void)mx;
+    (void)my;
+    if (ay.motor_dir != 0) lateral_dir_x = ay.motor_dir;
+    if (ax.motor_dir != 0) lateral_dir_y = ax.motor_dir;
+    double xd = ax.drive, yd = ay.drive;  // load side of the deadbands
+    double xl = xd + scale_x * xd + square_rad * yd + cyc_x * std::sin(2 * kPi * xd / pitch_x + 0.7) +
+                straight_y * std::pow((yd - cy) / R, 2) - 0.5 * play_x * lateral_dir_x +
+                radius_gain * (xd - cx) + center_x + drift_x * t;
+    double yl = yd + scale_y * yd + cyc_y * std::sin(2 * kPi * yd / pitch_y + 1.3) +
+                straight_x * std::pow((xd - cx) / R, 2) - 0.5 * play_y * lateral_dir_y +
+                radius_gain * (yd - cy) + center_y + drift_y * t;
+    if (o.extra) {
+      double ex = 0, ey = 0;
+      o.extra(t, xl, yl, ex, ey);
+      xl += ex * 1e-3;
+      yl += ey * 1e-3;
+    }
+    out.push_back(t, xc, yc, xl + noise(rng), yl + noise(rng));
+    ++k;
+    t = static_cast<double>(k) * dt;
+  };
+
+  double xc = cx, yc = cy;
+  for (const Move& m : moves) {
+    double L = m.arc ? std::fabs(m.a1 - m.a0) * R : std::hypot(m.x1 - m.x0, m.y1 - m.y0);
+    double duration = 0;
+    trapezoid(0, L, m.speed, o.accel_mm_s2, duration);
+    double t0 = t;
+    while (t - t0 < duration) {
+      double s = trapezoid(t - t0, L, m.speed, o.accel_mm_s2, duration);
+      if (m.arc) {
+        double a = m.a0 + (m.a1 > m.a0 ? 1 : -1) * s / R;
+        xc = cx + R * std::cos(a);
+        yc = cy + R * std::sin(a);
+      } else {
+        xc = m.x0 + (m.x1 - m.x0) * s / L;
+        yc = m.y0 + (m.y1 - m.y0) * s / L;
+      }
+      emit(xc, yc);
+    }
+    double t_end = t + m.dwell_after_s;
+    while (t < t_end) emit(xc, yc);
+  }
+  return true;
+}
+
+}  // namespace circdiag

@@ -1,0 +1,40 @@
+// A time-domain physical model of a two-axis machine running a circle test:
+// trapezoidal feed ramps, servo-rate sampling, a first-order position loop
+// per axis, a real deadband for backlash, friction spikes after reversal and
+// the mechanics between motor and load. Separate code from the fit: it
+// knows the effect names (DESIGN.md) but none of their fit signatures.
+#pragma once
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "effect.h"
+#include "trajectory.h"
+
+namespace circdiag {
+
+struct SimOptions {
+  double radius_mm = 50;
+  double feed_mm_min = 1000;
+  double center_x_mm = 0, center_y_mm = 0;
+  double servo_hz = 1000;
+  double accel_mm_s2 = 500;      // trapezoidal ramps at start and end of each arc
+  double base_lag_ms = 20;       // 1/Kv of both position loops (servo_mismatch splits it)
+  double noise_um = 0.2;         // sensor noise, standard deviation per axis
+  std::uint32_t seed = 1;
+  double dwell_s = 0.25;         // between the moves
+  // Extra load error not in the library (tests use it for an unknown effect):
+  // called each sample with time and load position, adds to dx_um, dy_um.
+  std::function<void(double t_s, double x_mm, double y_mm, double& dx_um, double& dy_um)> extra;
+};
+
+// Simulates: rapid from the centre to the start, CCW circle with overtravel,
+// dwell, CW circle back, rapid to the centre. Returns false with a message on
+// bad options (non-positive radius or feed, unknown effects).
+bool simulate(const SimOptions& options, const EffectValues& inject, Trajectory& out,
+              std::string& error);
+
+// Radius change the first-order lag alone causes on this circle (µm, negative).
+double lag_radius_loss_um(double radius_mm, double feed_mm_min, double lag_ms);
+
+}  // namespace circdiag

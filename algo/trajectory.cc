@@ -1,0 +1,226 @@
+#include "trajectory.h"
+
+#include <unistd.h>
+
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+namespace circdiag {
+
+void Trajectory::reserve(std::size_t n) {
+  t_s.reserve(n);
+  x_cmd_mm.reserve(n);
+  y_cmd_mm.reserve(n);
+  x_fb_mm.reserve(n);
+  y_fb_mm.reserve(n);
+}
+
+void Trajectory::push_back(double t, double xc, double yc, double xf, double yf) {
+  t_s.push_back(t);
+  x_cmd_mm.push_back(xc);
+  y_cmd_mm.push_back(yc);
+  x_fb_mm.push_back(xf);
+  y_fb_mm.push_back(yf);
+}
+
+void Trajectory::clear() {
+  t_s.clear();
+  x_cmd_mm.clear();
+  y_cmd_mm.clear();
+  x_fb_mm.clear();
+  y_fb_mm.clear();
+}
+
+namespace {
+
+constexpr std::size_t kMaxLineChars = 4096;
+const std::array<const char*, 5> kColumns = {"t", "x_cmd", "y_cmd", "x_fb", "y_fb"};
+
+std::string trim(const std::string& s) {
+  std::size_t b = 0, e = s.size();
+  while (b < e && (s[b] == ' ' || s[b] == '\t' || s[b] == '\r')) ++b;
+  while (e > b && (s[e - 1] == ' ' || s[e - 1] == '\t' || s[e - 1] == '\r')) --e;
+  return s.substr(b, e - b);
+}
+
+// Parses one number that must fill the whole field. Rejects NaN and inf.
+bool parse_number(const std::string& field, double& value) {
+  std::string f = trim(field);
+  if (f.empty()) return false;
+  char* end = nullptr;
+  errno = 0;
+  value = std::strtod(f.c_str(), &end);
+  if (end != f.c_str() + f.size() || errno == ERANGE) return false;
+  return std::isfinite(value);
+}
+
+std::vector<std::string> split(const std::string& line, bool whitespace) {
+  std::vector<std::string> fields;
+  if (whitespace) {
+    std::istringstream in(line);
+    std::string f;
+    while (in >> f) fields.push_back(f);
+  } else {
+    std::size_t start = 0;
+    while (true) {
+      std::size_t comma = line.find(',', start);
+      fields.push_back(line.substr(start, comma == std::string::npos ? std::string::npos
+                                                                      : comma - start));
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+  }
+  return fields;
+}
+
+}  // namespace
+
+bool parse_trajectory(const std::string& text, Trajectory& out, std::string& error) {
+  out.clear();
+  for (unsigned char c : text) {
+    if (c == 0 || (c < 32 && c != '\n' && c != '\r' && c != '\t') || c >= 127) {
+      error = "not a trajectory file: it holds binary (non-text) bytes";
+      return false;
+    }
+  }
+  std::size_t line_no = 0, pos = 0;
+  bool have_format = false, whitespace = false;
+  std::array<int, 5> column_of{};  // index of t, x_cmd, ... in a CSV row
+  std::size_t fields_per_row = 0, skip_leading = 0;
+  out.reserve(text.size() / 40);
+  while (pos < text.size()) {
+    std::size_t nl = text.find('\n', pos);
+    std::size_t len = (nl == std::string::npos ? text.size() : nl) - pos;
+    ++line_no;
+    if (len > kMaxLineChars) {
+      error = "line " + std::to_string(line_no) + " is longer than " +
+              std::to_string(kMaxLineChars) + " characters";
+      return false;
+    }
+    std::string line = trim(text.substr(pos, len));
+    pos = (nl == std::string::npos) ? text.size() : nl + 1;
+    if (line.empty() || line[0] == '#') continue;
+    if (!have_format) {
+      have_format = true;
+      if (line.find(',') != std::string::npos) {
+        std::vector<std::string> names = split(line, false);
+        fields_per_row = names.size();
+        for (std::size_t k = 0; k < kColumns.size(); ++k) {
+          column_of[k] = -1;
+          for (std::size_t j = 0; j < names.size(); ++j)
+            if (trim(names[j]) == kColumns[k]) column_of[k] = static_cast<int>(j);
+          if (column_of[k] < 0) {
+            error = std::string("CSV header lacks column '") + kColumns[k] +
+                    "' (want t,x_cmd,y_cmd,x_fb,y_fb)";
+            return false;
+          }
+        }
+        continue;
+      }
+      whitespace = true;
+      std::vector<std::string> f = split(line, true);
+      if (f.size() != 5 && f.size() != 6) {
+        error = "line 1: not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
+                std::to_string(f.size()) + " fields)";
+        return false;
+      }
+      fields_per_row = f.size();
+      skip_leading = f.size() == 6 ? 1 : 0;
+      for (std::size_t k = 0; k < 5; ++k) column_of[k] = static_cast<int>(k + skip_leading);
+    }
+    std::vector<std::string> f = split(line, whitespace);
+    if (f.size() != fields_per_row) {
+      error = "line " + std::to_string(line_no) + ": " + std::to_string(f.size()) +
+              " fields, want " + std::to_string(fields_per_row);
+      return false;
+    }
+    double v[5];
+    for (std::size_t k = 0; k < 5; ++k) {
+      if (!parse_number(f[column_of[k]], v[k])) {
+        error = "line " + std::to_string(line_no) + ": column '" + kColumns[k] +
+                "' is not a finite number ('" + trim(f[column_of[k]]).substr(0, 40) + "')";
+        return false;
+      }
+    }
+    if (!out.t_s.empty() && !(v[0] > out.t_s.back())) {
+      error = "line " + std::to_string(line_no) + ": time " + trim(f[column_of[0]]) +
+              " does not increase";
+      return false;
+    }
+    out.push_back(v[0], v[1], v[2], v[3], v[4]);
+  }
+  if (!have_format) {
+    error = "empty trajectory file (no header, no samples)";
+    return false;
+  }
+  if (out.size() == 0) {
+    error = "trajectory file has a header but no samples";
+    return false;
+  }
+  return true;
+}
+
+bool load_trajectory(const std::string& path, Trajectory& out, std::string& error) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    error = "cannot open '" + path + "'";
+    return false;
+  }
+  std::ostringstream buf;
+  buf << in.rdbuf();
+  if (in.bad()) {
+    error = "cannot read '" + path + "'";
+    return false;
+  }
+  if (!parse_trajectory(buf.str(), out, error)) {
+    error = path + ": " + error;
+    return false;
+  }
+  return true;
+}
+
+bool write_file_atomic(const std::string& path, const std::string& content, std::string& error) {
+  std::string tmp = path + ".tmp." + std::to_string(static_cast<long>(getpid()));
+  {
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) {
+      error = "cannot write '" + tmp + "'";
+      return false;
+    }
+    bool ok = std::fwrite(content.data(), 1, content.size(), f) == content.size();
+    ok = (std::fflush(f) == 0) && ok;
+    ok = (fsync(fileno(f)) == 0) && ok;
+    ok = (std::fclose(f) == 0) && ok;
+    if (!ok) {
+      std::remove(tmp.c_str());
+      error = "cannot write '" + tmp + "'";
+      return false;
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    error = "cannot rename '" + tmp + "' to '" + path + "'";
+    return false;
+  }
+  return true;
+}
+
+bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::string& error) {
+  std::string s;
+  s.reserve(traj.size() * 64 + 32);
+  s += "t,x_cmd,y_cmd,x_fb,y_fb\n";
+  char line[200];
+  for (std::size_t i = 0; i < traj.size(); ++i) {
+    int n = std::snprintf(line, sizeof line, "%.6f,%.7f,%.7f,%.7f,%.7f\n", traj.t_s[i],
+                          traj.x_cmd_mm[i], traj.y_cmd_mm[i], traj.x_fb_mm[i], traj.y_fb_mm[i]);
+    s.append(line, static_cast<std::size_t>(n));
+  }
+  return write_file_atomic(path, s, error);
+}
+
+}  // namespace circdiag
