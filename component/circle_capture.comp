@@ -1,0 +1,153 @@
+component circle_capture "Realtime capture of a circle test into a hal_stream, read by circle_diag";
+
+description """
+Samples the X and Y commanded and measured positions once per call (one
+servo period) into a *hal_stream* while *enable* is true.  The userspace
+analyser *circle_diag* attaches to the stream with the same *key* and
+collects one test from enable's rising to its falling edge.
+
+Load with
+
+    loadrt circle_capture key=0x63646731 depth=16384
+    addf circle-capture servo-thread      (after motion-controller and any
+                                           component that produces x-meas/y-meas)
+
+Each stream sample holds 7 values (typestring "fffffuu"):
+
+    t       float  seconds since the rising edge of enable (period count * period)
+    x-cmd   float  the pins below, as read this period (mm)
+    y-cmd   float
+    x-meas  float
+    y-meas  float
+    flags   u32    bit 0 FIRST: first sample of a test that reached the stream
+                   bit 1 LAST:  end marker (falling edge); its positions are
+                                the last period's, it is not a sample of the test
+                   bit 2 LOST:  samples of this test were lost before this one
+                                (the stream was full)
+    seq     u32    test number, counts rising edges of enable from 1
+
+The end marker is retried every period until the stream has room, so a
+reader that catches up always sees where the test ended.
+
+Wire x-meas/y-meas to what the machine measures: joint feedback
+(joint.N.motor-pos-fb, sees the servo only), a linear scale or an
+instrument (sees the mechanics too).  See docs/hal-reference.md.
+
+The function allocates nothing, takes no lock and prints nothing: it reads
+pins, writes one sample into a preallocated lock-free stream and updates
+counters.  Stream creation (allocation) happens once, at loadrt.
+""";
+
+license "GPL";
+author "circdiag";
+
+pin in bit enable "capture while true; a rising edge starts a new test, a falling edge ends it";
+pin in float x_cmd "commanded X position (mm), e.g. joint.0.pos-cmd";
+pin in float y_cmd "commanded Y position (mm), e.g. joint.1.pos-cmd";
+pin in float x_meas "measured X position (mm): joint.0.motor-pos-fb, a scale or an instrument";
+pin in float y_meas "measured Y position (mm)";
+pin out u32 sample_count "samples written in the current (or last) test";
+pin out u32 overruns "samples lost in the current (or last) test because the stream was full";
+pin out u32 total_overruns "samples lost since loadrt";
+pin out u32 test_seq "number of the current (or last) test";
+pin out s32 state "0 idle, 1 capturing, 2 capturing with lost samples, 3 end marker pending (stream full)";
+pin out s32 queued "samples waiting in the stream (not yet read)";
+
+modparam int key = 0x63646731 "hal_stream key shared with circle_diag (--key)";
+modparam int depth = 16384 "stream depth in samples (16384 = 16 s at 1 kHz)";
+
+option singleton yes;
+option extra_setup yes;
+option extra_cleanup yes;
+
+variable int prev_enable = 0;
+variable int end_pending = 0;
+variable int lost = 0;
+variable unsigned ticks = 0;
+
+function _ "sample the pins into the stream (call once per servo period)";
+
+;;
+
+#include <rtapi_errno.h>
+
+#define CC_FIRST 1u
+#define CC_LAST 2u
+#define CC_LOST 4u
+
+static hal_stream_t cc_stream;
+static int cc_stream_ok = 0;
+
+EXTRA_SETUP() {
+    int r;
+    (void)prefix;
+    (void)extra_arg;
+    (void)__comp_inst;
+    if (depth < 16) depth = 16;
+    r = hal_stream_create(&cc_stream, comp_id, key, depth, "fffffuu");
+    if (r < 0) {
+        rtapi_print_msg(RTAPI_MSG_ERR,
+                        "circle_capture: hal_stream_create(key=0x%x, depth=%d) failed: %d\n",
+                        key, depth, r);
+        return r;
+    }
+    cc_stream_ok = 1;
+    return 0;
+}
+
+EXTRA_CLEANUP() {
+    if (cc_stream_ok) hal_stream_destroy(&cc_stream);
+    cc_stream_ok = 0;
+}
+
+static int cc_write(double t, double xc, double yc, double xm, double ym, unsigned flags,
+                    unsigned seq) {
+    union hal_stream_data d[7];
+    d[0].f = t;
+    d[1].f = xc;
+    d[2].f = yc;
+    d[3].f = xm;
+    d[4].f = ym;
+    d[5].u = flags;
+    d[6].u = seq;
+    return hal_stream_write(&cc_stream, d);
+}
+
+FUNCTION(_) {
+    int en = enable ? 1 : 0;
+
+    if (en && !prev_enable) {             /* rising edge: a new test */
+        test_seq = test_seq + 1;
+        ticks = 0;
+        lost = 0;
+        sample_count = 0;
+        overruns = 0;
+        end_pending = 0;                  /* a pending marker of the last test is superseded */
+    }
+    if (!en && prev_enable) end_pending = 1;   /* falling edge */
+    prev_enable = en;
+
+    if (en) {
+        unsigned flags = (sample_count == 0 ? CC_FIRST : 0u) | (lost ? CC_LOST : 0u);
+        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas, y_meas, flags, test_seq) < 0) {
+            lost = 1;
+            overruns = overruns + 1;
+            total_overruns = total_overruns + 1;
+        } else {
+            sample_count = sample_count + 1;
+        }
+        ticks = ticks + 1;
+        state = lost ? 2 : 1;
+    } else if (end_pending) {
+        unsigned flags = CC_LAST | (lost ? CC_LOST : 0u);
+        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas, y_meas, flags, test_seq) == 0) {
+            end_pending = 0;
+            state = 0;
+        } else {
+            state = 3;
+        }
+    } else {
+        state = 0;
+    }
+    queued = hal_stream_depth(&cc_stream);
+}
