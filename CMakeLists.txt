@@ -19,7 +19,7 @@ add_subdirectory(cli)
 
 find_path(HAL_INCLUDE_DIR hal.h PATHS /usr/include/linuxcnc)
 find_library(HAL_LIBRARY linuxcnchal)
-if(HAL_INCLUDE_DIR AND HAL_LIBRARY)
+if(HAL_INCLUDE_DIR AND HAL_LIBRARY AND EXISTS ${CMAKE_SOURCE_DIR}/component/CMakeLists.txt)
   add_subdirectory(component)
 else()
   message(WARNING "LinuxCNC HAL headers not found: the HAL components are not built")

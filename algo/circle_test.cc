@@ -204,37 +204,40 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
   }
   out.feed_mm_min = median(speeds) * 60;
 
-  // Mean following lag: tangential error of the measured path behind the command.
-  double lag_sum = 0;
-  std::size_t lag_n = 0;
+  // Following lag of each axis: its error against its commanded velocity,
+  // least squares over the runs (e = -lag * v).
+  double exv = 0, vxx = 0, eyv = 0, vyy = 0;
   for (const Run& r : out.runs)
     for (std::size_t k = r.begin; k < r.end; ++k) {
-      double vx = out.vx_cmd_mm_s[k], vy = out.vy_cmd_mm_s[k], v = std::hypot(vx, vy);
-      if (v <= 0) continue;
-      double et = ((tr.x_fb_mm[k] - tr.x_cmd_mm[k]) * vx + (tr.y_fb_mm[k] - tr.y_cmd_mm[k]) * vy) / v;
-      lag_sum += -et / v;
-      ++lag_n;
+      exv += (tr.x_fb_mm[k] - tr.x_cmd_mm[k]) * out.vx_cmd_mm_s[k];
+      vxx += out.vx_cmd_mm_s[k] * out.vx_cmd_mm_s[k];
+      eyv += (tr.y_fb_mm[k] - tr.y_cmd_mm[k]) * out.vy_cmd_mm_s[k];
+      vyy += out.vy_cmd_mm_s[k] * out.vy_cmd_mm_s[k];
     }
-  out.lag_s = lag_n ? std::clamp(lag_sum / static_cast<double>(lag_n), 0.0, 1.0) : 0.0;
+  out.lag_x_s = vxx > 0 ? std::clamp(-exv / vxx, 0.0, 1.0) : 0.0;
+  out.lag_y_s = vyy > 0 ? std::clamp(-eyv / vyy, 0.0, 1.0) : 0.0;
+  out.lag_s = 0.5 * (out.lag_x_s + out.lag_y_s);
 
-  // Estimated motor position: the command through a first-order lag.
+  // Estimated motor position: the command through each axis's lag.
   out.x_motor_mm.assign(n, 0);
   out.y_motor_mm.assign(n, 0);
   out.x_motor_mm[0] = tr.x_cmd_mm[0];
   out.y_motor_mm[0] = tr.y_cmd_mm[0];
   for (std::size_t k = 1; k < n; ++k) {
     double dt = tr.t_s[k] - tr.t_s[k - 1];
-    double a = out.lag_s > 0 ? 1 - std::exp(-dt / out.lag_s) : 1.0;
-    out.x_motor_mm[k] = out.x_motor_mm[k - 1] + (tr.x_cmd_mm[k] - out.x_motor_mm[k - 1]) * a;
-    out.y_motor_mm[k] = out.y_motor_mm[k - 1] + (tr.y_cmd_mm[k] - out.y_motor_mm[k - 1]) * a;
+    // Gains chosen so that this discrete filter lags a ramp by exactly the lag.
+    double ax = 1.0 / (1.0 + out.lag_x_s / dt), ay = 1.0 / (1.0 + out.lag_y_s / dt);
+    out.x_motor_mm[k] = out.x_motor_mm[k - 1] + (tr.x_cmd_mm[k] - out.x_motor_mm[k - 1]) * ax;
+    out.y_motor_mm[k] = out.y_motor_mm[k - 1] + (tr.y_cmd_mm[k] - out.y_motor_mm[k - 1]) * ay;
   }
   out.vx_motor_mm_s.assign(n, 0);
   out.vy_motor_mm_s.assign(n, 0);
-  for (std::size_t k = 0; k < n; ++k) {
-    std::size_t a = k == 0 ? 0 : k - 1, b = k + 1 == n ? k : k + 1;
-    double dt = tr.t_s[b] - tr.t_s[a];
-    out.vx_motor_mm_s[k] = (out.x_motor_mm[b] - out.x_motor_mm[a]) / dt;
-    out.vy_motor_mm_s[k] = (out.y_motor_mm[b] - out.y_motor_mm[a]) / dt;
+  // Backward differences, as a motor encoder's count over the last period:
+  // a reversal shows at the first sample that moved the other way.
+  for (std::size_t k = 1; k < n; ++k) {
+    double dt = tr.t_s[k] - tr.t_s[k - 1];
+    out.vx_motor_mm_s[k] = (out.x_motor_mm[k] - out.x_motor_mm[k - 1]) / dt;
+    out.vy_motor_mm_s[k] = (out.y_motor_mm[k] - out.y_motor_mm[k - 1]) / dt;
   }
 
   // Per-sample rows of the fit.

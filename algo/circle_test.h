@@ -27,12 +27,13 @@ struct CircleTest {
   double feed_mm_min = 0;                   // constant feed of the runs
   double servo_period_s = 0;                // median sample spacing
   double lag_s = 0;  // mean following lag of the measured path behind the command
+  double lag_x_s = 0, lag_y_s = 0;  // per axis (their difference is the servo mismatch)
   std::vector<Run> runs;  // the first full CCW run and the first full CW run, in time order
 
   // Derived over the whole trajectory (same length as it):
   std::vector<double> vx_cmd_mm_s, vy_cmd_mm_s;    // commanded velocity
   std::vector<double> x_motor_mm, y_motor_mm;      // command through the measured lag
-  std::vector<double> vx_motor_mm_s, vy_motor_mm_s;
+  std::vector<double> vx_motor_mm_s, vy_motor_mm_s;  // backward differences
 
   // The samples inside the runs, in run order (the rows of every fit):
   std::vector<std::size_t> index;    // into the trajectory

@@ -270,3 +270,41 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
 }
 
 }  // namespace circdiag
+
+namespace circdiag {
+
+void add_term_significance(const FitContext& ctx, FitResult& fit) {
+  if (fit.status != FitStatus::ok) return;
+  const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
+  Eigen::Index p = 0;
+  std::vector<Eigen::Index> col0;
+  std::vector<const Effect*> effects;
+  for (const FittedEffect& f : fit.effects) {
+    const Effect* e = find_effect(f.name);
+    col0.push_back(p);
+    effects.push_back(e);
+    p += e->columns();
+  }
+  Eigen::MatrixXd design(n, p);
+  for (std::size_t i = 0; i < effects.size(); ++i)
+    effects[i]->design(ctx, fit.effects[i].nonlinear, design.middleCols(col0[i], effects[i]->columns()));
+  Eigen::VectorXd measured = fit.model_um + fit.residual_um;
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
+  if (qr.rank() < p) return;
+  Eigen::VectorXd coef = qr.solve(measured);
+  // (A^T A)^-1 = P R^-1 R^-T P^T from the same QR.
+  Eigen::MatrixXd r = qr.matrixR().topLeftCorner(p, p).triangularView<Eigen::Upper>();
+  Eigen::MatrixXd r_inv = r.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(p, p));
+  Eigen::MatrixXd cov = qr.colsPermutation() * (r_inv * r_inv.transpose()) * qr.colsPermutation().transpose();
+  for (std::size_t i = 0; i < effects.size(); ++i) {
+    int k = effects[i]->columns();
+    Eigen::VectorXd b = coef.segment(col0[i], k);
+    Eigen::MatrixXd block = cov.block(col0[i], col0[i], k, k);
+    double delta_rss = b.dot(block.ldlt().solve(b));
+    if (!std::isfinite(delta_rss) || delta_rss < 0) delta_rss = 0;
+    fit.effects[i].significance = std::sqrt(delta_rss / static_cast<double>(n));
+    fit.effects[i].residual_without_um = std::sqrt((fit.rss_um2 + delta_rss) / static_cast<double>(n));
+  }
+}
+
+}  // namespace circdiag

@@ -22,6 +22,8 @@ struct FittedEffect {
   std::map<std::string, double> params;  // in DESIGN.md units
   double contribution_um = 0;            // RMS of this effect's part of the model
   double nonlinear = 0;
+  double residual_without_um = -1;       // residual RMS of the model without this effect (-1: not computed)
+  double significance = 0;               // RMS explained by it alone given the rest (µm)
 };
 
 enum class FitStatus { ok, no_samples, unknown_effect, singular };
@@ -41,6 +43,12 @@ struct FitResult {
 // refined by golden section, then a joint refit; deadband shapes iterate on
 // their own size. `center` need not be listed: it is always added.
 FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& terms);
+
+// The RMS (µm) each term explains given all the others, from the same
+// least-squares problem (partial sums of squares via the inverse normal
+// matrix): one decomposition for all terms. Fills FittedEffect::significance
+// and residual_without_um.
+void add_term_significance(const FitContext& ctx, FitResult& fit);
 
 // Standard deviation of the sensor noise, estimated from the second
 // differences of the radial deviation within each run (median absolute

@@ -32,7 +32,8 @@ class ReversalSpike : public Effect {
         last_sign = s;
       }
       while (row < cols.rows() && t.index[row] == k) {
-        double age = ctx.traj.t_s[k] - t_reversal;
+        // The reversal lies within the period before the first sample that moved back.
+        double age = ctx.traj.t_s[k] - t_reversal + t.servo_period_s;
         double decay = age < 50 * tau_s ? std::exp(-age / tau_s) : 0.0;
         cols(row, 0) = -last_sign * decay * effects::radial_of_axis(t, axis_, row);
         ++row;

@@ -1,0 +1,529 @@
+#include "analysis.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "recognition/recognize.h"
+
+namespace circdiag {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double deg_of(double theta_rad) {
+  double d = theta_rad * 180 / kPi;
+  while (d < 0) d += 360;
+  while (d >= 360) d -= 360;
+  return d;
+}
+
+// Least-squares centre (and mean radius) of a set of rows: dev ≈ a + cx cosθ + cy sinθ.
+Eigen::Vector3d centre_fit(const CircleTest& t, const std::vector<std::size_t>& rows) {
+  Eigen::Matrix3d g = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  for (std::size_t r : rows) {
+    Eigen::Vector3d a(1, t.cos_theta[r], t.sin_theta[r]);
+    g += a * a.transpose();
+    rhs += a * t.radial_dev_um[r];
+  }
+  return g.ldlt().solve(rhs);
+}
+
+std::vector<std::size_t> rows_of_run(const CircleTest& t, int run) {
+  std::vector<std::size_t> rows;
+  for (std::size_t r = 0; r < t.samples(); ++r)
+    if (run < 0 || t.run_of[r] == run) rows.push_back(r);
+  return rows;
+}
+
+int run_index(const CircleTest& t, Direction d) {
+  for (std::size_t i = 0; i < t.runs.size(); ++i)
+    if (t.runs[i].direction == d) return static_cast<int>(i);
+  return -1;
+}
+
+std::string fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+// Mean of a per-row quantity in 1° bins, per direction (NaN where empty).
+std::array<std::vector<double>, 2> degree_bins(const CircleTest& t, const Eigen::VectorXd& v) {
+  std::array<std::vector<double>, 2> mean{std::vector<double>(360, 0), std::vector<double>(360, 0)};
+  std::array<std::vector<int>, 2> cnt{std::vector<int>(360, 0), std::vector<int>(360, 0)};
+  for (std::size_t r = 0; r < t.samples(); ++r) {
+    int d = t.dir[r] > 0 ? 0 : 1;
+    int b = static_cast<int>(deg_of(t.theta_rad[r])) % 360;
+    mean[d][b] += v(static_cast<Eigen::Index>(r));
+    cnt[d][b]++;
+  }
+  for (int d = 0; d < 2; ++d)
+    for (int b = 0; b < 360; ++b) mean[d][b] = cnt[d][b] ? mean[d][b] / cnt[d][b] : std::nan("");
+  return mean;
+}
+
+}  // namespace
+
+Iso230 iso230_4(const CircleTest& t) {
+  Iso230 iso;
+  auto run_figures = [&](Direction d, IsoRun& out) {
+    int run = run_index(t, d);
+    if (run < 0) return;
+    std::vector<std::size_t> rows = rows_of_run(t, run);
+    Eigen::Vector3d c = centre_fit(t, rows);
+    double mx = -1e300, mn = 1e300;
+    for (std::size_t r : rows) {
+      double dev = t.radial_dev_um[r] - c(1) * t.cos_theta[r] - c(2) * t.sin_theta[r];
+      mx = std::max(mx, dev);
+      mn = std::min(mn, dev);
+    }
+    out.G_um = mx - mn;
+    out.F_max_um = mx;
+    out.F_min_um = mn;
+  };
+  run_figures(Direction::ccw, iso.ccw);
+  run_figures(Direction::cw, iso.cw);
+  std::vector<std::size_t> rows = rows_of_run(t, -1);
+  Eigen::Vector3d c = centre_fit(t, rows);
+  Eigen::VectorXd dev(static_cast<Eigen::Index>(t.samples()));
+  double mx = -1e300, mn = 1e300;
+  for (std::size_t r : rows) {
+    dev(static_cast<Eigen::Index>(r)) = t.radial_dev_um[r] - c(1) * t.cos_theta[r] - c(2) * t.sin_theta[r];
+    mx = std::max(mx, dev(static_cast<Eigen::Index>(r)));
+    mn = std::min(mn, dev(static_cast<Eigen::Index>(r)));
+  }
+  iso.G_bidirectional_um = mx - mn;
+  auto bins = degree_bins(t, dev);
+  double h = 0;
+  for (int b = 0; b < 360; ++b)
+    if (!std::isnan(bins[0][b]) && !std::isnan(bins[1][b])) h = std::max(h, std::fabs(bins[0][b] - bins[1][b]));
+  iso.H_um = h;
+  return iso;
+}
+
+SectorResidual residual_by_sector(const CircleTest& t, const Eigen::VectorXd& residual) {
+  SectorResidual s;
+  std::array<int, kSectors> nc{}, nw{};
+  for (std::size_t r = 0; r < t.samples(); ++r) {
+    int k = static_cast<int>(deg_of(t.theta_rad[r]) / (360.0 / kSectors)) % kSectors;
+    double v = residual(static_cast<Eigen::Index>(r));
+    if (t.dir[r] > 0) {
+      s.ccw_rms_um[k] += v * v;
+      s.ccw_mean_um[k] += v;
+      nc[k]++;
+    } else {
+      s.cw_rms_um[k] += v * v;
+      s.cw_mean_um[k] += v;
+      nw[k]++;
+    }
+  }
+  for (int k = 0; k < kSectors; ++k) {
+    s.ccw_rms_um[k] = nc[k] ? std::sqrt(s.ccw_rms_um[k] / nc[k]) : 0;
+    s.ccw_mean_um[k] = nc[k] ? s.ccw_mean_um[k] / nc[k] : 0;
+    s.cw_rms_um[k] = nw[k] ? std::sqrt(s.cw_rms_um[k] / nw[k]) : 0;
+    s.cw_mean_um[k] = nw[k] ? s.cw_mean_um[k] / nw[k] : 0;
+  }
+  return s;
+}
+
+namespace {
+
+// Where a residual lives: peaks of its smoothed mean square over angle, and
+// how the two directions relate.
+std::string describe_residual(const CircleTest& t, const Eigen::VectorXd& residual, double noise_um,
+                              std::vector<int>* hot_sectors) {
+  auto bins = degree_bins(t, residual);
+  std::vector<double> ms(360, 0);
+  for (int b = 0; b < 360; ++b) {
+    double acc = 0;
+    int n = 0;
+    for (int w = -7; w <= 7; ++w)
+      for (int d = 0; d < 2; ++d) {
+        double v = bins[d][(b + w + 360) % 360];
+        if (!std::isnan(v)) {
+          acc += v * v;
+          ++n;
+        }
+      }
+    ms[b] = n ? acc / n : 0;
+  }
+  double mean_ms = 0;
+  for (double v : ms) mean_ms += v / 360;
+  std::vector<int> peaks;
+  for (int b = 0; b < 360; ++b) {
+    bool local_max = ms[b] >= ms[(b + 359) % 360] && ms[b] > ms[(b + 1) % 360];
+    if (local_max && ms[b] > 1.8 * mean_ms && ms[b] > noise_um * noise_um) peaks.push_back(b);
+  }
+  if (hot_sectors) {
+    hot_sectors->clear();
+    SectorResidual s = residual_by_sector(t, residual);
+    double all = 0;
+    for (int k = 0; k < kSectors; ++k) all += (s.ccw_rms_um[k] * s.ccw_rms_um[k] + s.cw_rms_um[k] * s.cw_rms_um[k]) / 2;
+    all /= kSectors;
+    for (int k = 0; k < kSectors; ++k) {
+      double v = (s.ccw_rms_um[k] * s.ccw_rms_um[k] + s.cw_rms_um[k] * s.cw_rms_um[k]) / 2;
+      if (v > 1.5 * all) hot_sectors->push_back(k);
+    }
+  }
+  // Relation of the directions.
+  double sxy = 0, sxx = 0, syy = 0;
+  for (int b = 0; b < 360; ++b) {
+    if (std::isnan(bins[0][b]) || std::isnan(bins[1][b])) continue;
+    sxy += bins[0][b] * bins[1][b];
+    sxx += bins[0][b] * bins[0][b];
+    syy += bins[1][b] * bins[1][b];
+  }
+  double corr = (sxx > 0 && syy > 0) ? sxy / std::sqrt(sxx * syy) : 0;
+  std::string relation;
+  if (sxx > 4 * syy)
+    relation = "mainly in the CCW run";
+  else if (syy > 4 * sxx)
+    relation = "mainly in the CW run";
+  else if (corr > 0.5)
+    relation = "the same in both directions";
+  else if (corr < -0.5)
+    relation = "opposite in the two directions";
+  else
+    relation = "different in the two directions";
+  std::string where;
+  if (peaks.empty() || peaks.size() > 8) {
+    where = "spread over the whole circle, " + relation;
+  } else {
+    where = "at ";
+    for (std::size_t i = 0; i < peaks.size(); ++i) where += (i ? "/" : "") + std::to_string(peaks[i]) + "°";
+    where += ", " + relation;
+  }
+  return where;
+}
+
+double threshold_unexplained(double noise_um) { return std::max(1.5 * noise_um, noise_um + 0.15); }
+
+std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vector<ModelTerm>& terms,
+                                         const FitResult& base) {
+  std::vector<Suggestion> out;
+  for (const auto& e : effect_library()) {
+    if (std::any_of(terms.begin(), terms.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
+      continue;
+    if (e->name() == "center") continue;
+    std::vector<ModelTerm> with = terms;
+    with.push_back({e->name(), false, 0});
+    FitResult f = fit_model(ctx, with);
+    if (f.status != FitStatus::ok) continue;
+    Suggestion s;
+    s.effect = f.effects.back();
+    s.residual_rms_um = f.residual_rms_um;
+    double d = base.residual_rms_um * base.residual_rms_um - f.residual_rms_um * f.residual_rms_um;
+    s.explains_um = d > 0 ? std::sqrt(d) : 0;
+    out.push_back(s);
+  }
+  std::sort(out.begin(), out.end(),
+            [](const Suggestion& a, const Suggestion& b) { return a.residual_rms_um < b.residual_rms_um; });
+  return out;
+}
+
+// With `all`: drop, one at a time, the effect that explains least until every
+// remaining one explains significantly more than noise.
+std::vector<ModelTerm> prune_insignificant(const FitContext& ctx, std::vector<ModelTerm> terms, double noise_um,
+                                           FitResult& fit, std::vector<std::string>& dropped) {
+  const double min_explained_um = std::max(0.08, 0.3 * noise_um);
+  fit = fit_model(ctx, terms);
+  while (fit.status == FitStatus::ok) {
+    // Fix the nonlinear values found, so that the significance is one linear problem.
+    for (std::size_t i = 0; i < terms.size(); ++i) {
+      const FittedEffect& f = fit.effects[i];
+      if (!find_effect(f.name)->nonlinear_param().empty()) terms[i] = {f.name, true, f.nonlinear};
+    }
+    add_term_significance(ctx, fit);
+    int weakest = -1;
+    double weakest_sig = 1e300;
+    for (std::size_t i = 0; i < fit.effects.size(); ++i) {
+      if (fit.effects[i].name == "center") continue;
+      if (fit.effects[i].significance < weakest_sig) {
+        weakest_sig = fit.effects[i].significance;
+        weakest = static_cast<int>(i);
+      }
+    }
+    if (weakest < 0 || weakest_sig >= min_explained_um) break;
+    dropped.push_back(terms[static_cast<std::size_t>(weakest)].name);
+    terms.erase(terms.begin() + weakest);
+    for (auto& t : terms) t.fixed = false;  // search again without the dropped one
+    fit = fit_model(ctx, terms);
+  }
+  for (auto& t : terms) t.fixed = false;
+  return terms;
+}
+
+}  // namespace
+
+std::optional<double> fitted_value(const AnalysisResult& r, const std::string& effect) {
+  for (const auto& e : r.fit.effects)
+    if (e.name == effect) {
+      const Effect* ef = find_effect(effect);
+      return e.params.at(ef->params().front().name);
+    }
+  return std::nullopt;
+}
+
+bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisResult& out, std::string& error) {
+  out = AnalysisResult{};
+  bool all = false;
+  if (!parse_model_terms(options.effects, out.model_terms, all, error)) return false;
+  if (!find_circle_test(traj, out.test, error)) return false;
+  FitContext ctx{traj, out.test};
+  out.iso = iso230_4(out.test);
+  out.noise_floor_um = estimate_noise_floor_um(out.test);
+  {
+    FitResult circle = fit_model(ctx, {{"center", false, 0}, {"radius", false, 0}});
+    out.measured_rms_um = circle.residual_rms_um;
+  }
+  if (all) {
+    out.model_terms = prune_insignificant(ctx, out.model_terms, out.noise_floor_um, out.fit, out.dropped);
+  } else {
+    out.fit = fit_model(ctx, out.model_terms);
+  }
+  if (out.fit.status != FitStatus::ok) {
+    error = std::string("fit failed: ") + fit_status_message(out.fit.status);
+    return false;
+  }
+  add_term_significance(ctx, out.fit);
+  out.sectors = residual_by_sector(out.test, out.fit.residual_um);
+  out.where = describe_residual(out.test, out.fit.residual_um, out.noise_floor_um, nullptr);
+  if (options.suggestions) out.suggestions = rank_suggestions(ctx, out.model_terms, out.fit);
+
+  // Unexplained: is the residual well above noise even after adding every
+  // known effect that helps significantly?
+  const double limit = threshold_unexplained(out.noise_floor_um);
+  std::vector<ModelTerm> best_terms = out.model_terms;
+  FitResult best = out.fit;
+  std::vector<Suggestion> ranked = out.suggestions;
+  std::vector<std::string> added;
+  for (int step = 0; step < 4 && best.residual_rms_um > limit && !ranked.empty(); ++step) {
+    const Suggestion& s = ranked.front();
+    if (s.explains_um < std::max(0.1, 0.5 * out.noise_floor_um)) break;
+    best_terms.push_back({s.effect.name, false, 0});
+    added.push_back(s.effect.name);
+    best = fit_model(ctx, best_terms);
+    if (best.status != FitStatus::ok) break;
+    ranked = rank_suggestions(ctx, best_terms, best);
+  }
+  Unexplained& u = out.unexplained;
+  if (best.status == FitStatus::ok && best.residual_rms_um > limit) {
+    u.present = true;
+    u.where = describe_residual(out.test, best.residual_um, out.noise_floor_um, &u.sectors);
+    for (int k : u.sectors) u.sector_deg.push_back((k + 0.5) * 360.0 / kSectors);
+    u.note = "residual " + fmt("%.2f", best.residual_rms_um) + " µm stays above the noise floor " +
+             fmt("%.2f", out.noise_floor_um) + " µm" +
+             (added.empty() ? std::string("") : " even with the best known effects added") +
+             "; no known effect explains it: model fails " + u.where;
+  } else if (!added.empty()) {
+    u.note = "the residual is explained by known effects: add ";
+    for (std::size_t i = 0; i < added.size(); ++i) u.note += (i ? ", " : "") + added[i];
+  } else {
+    u.note = "the residual is at the noise floor";
+  }
+
+  std::string rec_error;
+  if (recognize(traj, out.test, "", out.recognition, rec_error)) out.recognition.present = true;
+
+  // Verdict against the tolerances.
+  Verdict& v = out.verdict;
+  if (out.iso.G_bidirectional_um > options.tolerances.circularity_um)
+    v.reasons.push_back("circularity " + fmt("%.1f", out.iso.G_bidirectional_um) + " µm exceeds " +
+                        fmt("%.1f", options.tolerances.circularity_um) + " µm");
+  if (options.tolerances.residual_rms_um >= 0 && out.fit.residual_rms_um > options.tolerances.residual_rms_um)
+    v.reasons.push_back("model residual " + fmt("%.2f", out.fit.residual_rms_um) + " µm exceeds " +
+                        fmt("%.2f", options.tolerances.residual_rms_um) + " µm");
+  for (const auto& [name, limit_value] : options.tolerances.effect_max) {
+    std::optional<double> val = fitted_value(out, name);
+    if (val && std::fabs(*val) > limit_value)
+      v.reasons.push_back(name + " " + fmt("%.2f", *val) + " exceeds " + fmt("%.2f", limit_value));
+  }
+  v.ok = v.reasons.empty();
+  return true;
+}
+
+// ---------------------------------------------------------------- output
+
+namespace {
+
+std::string num(double v) {
+  if (!std::isfinite(v)) return "null";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+std::string quote(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') o += '\\';
+    if (static_cast<unsigned char>(c) < 0x20) {
+      o += ' ';
+      continue;
+    }
+    o += c;
+  }
+  return o + "\"";
+}
+
+std::string params_json(const std::string& effect, const std::map<std::string, double>& params) {
+  std::string o = "{";
+  bool first = true;
+  if (const Effect* e = find_effect(effect))
+    for (const auto& spec : e->params()) {
+      auto it = params.find(spec.name);
+      if (it == params.end()) continue;
+      o += (first ? "" : ", ") + quote(spec.name) + ": " + num(it->second);
+      first = false;
+    }
+  return o + "}";
+}
+
+const char* kClasses[5] = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch"};
+
+}  // namespace
+
+std::string to_json(const AnalysisResult& r) {
+  std::ostringstream o;
+  const CircleTest& t = r.test;
+  o << "{\n  \"test\": {\"radius_mm\": " << num(t.radius_mm) << ", \"feed_mm_min\": " << num(t.feed_mm_min)
+    << ", \"center_mm\": [" << num(t.center_x_mm) << ", " << num(t.center_y_mm) << "], \"runs\": [";
+  for (std::size_t i = 0; i < t.runs.size(); ++i) o << (i ? ", " : "") << quote(direction_name(t.runs[i].direction));
+  o << "], \"samples\": " << t.samples() << ", \"servo_period_s\": " << num(t.servo_period_s)
+    << ", \"lag_ms\": " << num(t.lag_s * 1000) << "},\n";
+  auto iso_run = [&](const IsoRun& x) {
+    return "{\"G_um\": " + num(x.G_um) + ", \"F_max_um\": " + num(x.F_max_um) + ", \"F_min_um\": " + num(x.F_min_um) + "}";
+  };
+  o << "  \"iso230_4\": {\"ccw\": " << iso_run(r.iso.ccw) << ", \"cw\": " << iso_run(r.iso.cw)
+    << ", \"G_bidirectional_um\": " << num(r.iso.G_bidirectional_um) << ", \"H_um\": " << num(r.iso.H_um) << "},\n";
+  o << "  \"model\": {\"effects\": [";
+  for (std::size_t i = 0; i < r.fit.effects.size(); ++i) {
+    const FittedEffect& e = r.fit.effects[i];
+    o << (i ? ",\n      " : "\n      ") << "{\"name\": " << quote(e.name) << ", \"params\": " << params_json(e.name, e.params)
+      << ", \"contribution_um\": " << num(e.contribution_um) << ", \"explains_um\": " << num(e.significance)
+      << ", \"residual_without_um\": " << num(e.residual_without_um) << "}";
+  }
+  o << "],\n    \"measured_rms_um\": " << num(r.measured_rms_um) << ", \"residual_rms_um\": " << num(r.fit.residual_rms_um)
+    << ", \"noise_floor_um\": " << num(r.noise_floor_um) << ", \"where\": " << quote(r.where);
+  o << ",\n    \"residual_by_sector\": {\"start_deg\": 0, \"width_deg\": 22.5, \"ccw_rms_um\": [";
+  for (int k = 0; k < kSectors; ++k) o << (k ? ", " : "") << num(r.sectors.ccw_rms_um[k]);
+  o << "], \"cw_rms_um\": [";
+  for (int k = 0; k < kSectors; ++k) o << (k ? ", " : "") << num(r.sectors.cw_rms_um[k]);
+  o << "]}";
+  if (!r.dropped.empty()) {
+    o << ",\n    \"dropped_as_insignificant\": [";
+    for (std::size_t i = 0; i < r.dropped.size(); ++i) o << (i ? ", " : "") << quote(r.dropped[i]);
+    o << "]";
+  }
+  o << "},\n  \"suggestions\": [";
+  for (std::size_t i = 0; i < r.suggestions.size(); ++i) {
+    const Suggestion& s = r.suggestions[i];
+    o << (i ? ",\n    " : "\n    ") << "{\"effect\": " << quote(s.effect.name) << ", \"params\": "
+      << params_json(s.effect.name, s.effect.params) << ", \"residual_rms_um\": " << num(s.residual_rms_um)
+      << ", \"explains_um\": " << num(s.explains_um) << "}";
+  }
+  o << "],\n  \"unexplained\": {\"present\": " << (r.unexplained.present ? "true" : "false") << ", \"sectors\": [";
+  for (std::size_t i = 0; i < r.unexplained.sector_deg.size(); ++i) o << (i ? ", " : "") << num(r.unexplained.sector_deg[i]);
+  o << "], \"where\": " << quote(r.unexplained.where) << ", \"note\": " << quote(r.unexplained.note) << "},\n";
+  if (r.recognition.present) {
+    const RecognitionResult& rec = r.recognition;
+    o << "  \"recognition\": {\"features\": {\"ccw\": [";
+    for (int k = 0; k < 32; ++k) o << (k ? ", " : "") << num(rec.features_ccw[k]);
+    o << "], \"cw\": [";
+    for (int k = 0; k < 32; ++k) o << (k ? ", " : "") << num(rec.features_cw[k]);
+    o << "]}, \"svm\": {\"class\": " << quote(rec.svm_class) << "}, \"rbf\": {";
+    for (int k = 0; k < 5; ++k) o << (k ? ", " : "") << quote(kClasses[k]) << ": " << num(rec.rbf[k]);
+    o << "}, \"detected\": [";
+    for (std::size_t i = 0; i < rec.detected.size(); ++i) o << (i ? ", " : "") << quote(rec.detected[i]);
+    o << "]},\n";
+  }
+  o << "  \"verdict\": {\"ok\": " << (r.verdict.ok ? "true" : "false") << ", \"reasons\": [";
+  for (std::size_t i = 0; i < r.verdict.reasons.size(); ++i) o << (i ? ", " : "") << quote(r.verdict.reasons[i]);
+  o << "]}\n}\n";
+  return o.str();
+}
+
+std::string to_text(const AnalysisResult& r) {
+  std::ostringstream o;
+  char line[256];
+  const CircleTest& t = r.test;
+  std::snprintf(line, sizeof line, "circle test: R %.3f mm, F %.0f mm/min, centre (%.3f, %.3f) mm, %zu samples, lag %.1f ms\n",
+                t.radius_mm, t.feed_mm_min, t.center_x_mm, t.center_y_mm, t.samples(), t.lag_s * 1000);
+  o << line;
+  std::snprintf(line, sizeof line,
+                "ISO 230-4: G ccw %.2f µm, G cw %.2f µm, G bidirectional %.2f µm, H %.2f µm, F ccw %+.2f/%+.2f µm, F cw %+.2f/%+.2f µm\n\n",
+                r.iso.ccw.G_um, r.iso.cw.G_um, r.iso.G_bidirectional_um, r.iso.H_um, r.iso.ccw.F_max_um,
+                r.iso.ccw.F_min_um, r.iso.cw.F_max_um, r.iso.cw.F_min_um);
+  o << line;
+  o << "model                 value                          contribution  residual without it\n";
+  for (const FittedEffect& e : r.fit.effects) {
+    std::string val;
+    if (const Effect* ef = find_effect(e.name))
+      for (const auto& spec : ef->params()) {
+        auto it = e.params.find(spec.name);
+        if (it == e.params.end()) continue;
+        char b[64];
+        std::snprintf(b, sizeof b, "%s%.2f %s", val.empty() ? "" : ", ", it->second, spec.unit.c_str());
+        val += b;
+      }
+    std::snprintf(line, sizeof line, "  %-20s %-32s %6.2f µm    %6.2f µm\n", e.name.c_str(), val.c_str(),
+                  e.contribution_um, e.residual_without_um);
+    o << line;
+  }
+  if (!r.dropped.empty()) {
+    o << "  (left out as not significant:";
+    for (const auto& d : r.dropped) o << " " << d;
+    o << ")\n";
+  }
+  std::snprintf(line, sizeof line, "\nmeasured RMS %.2f µm   residual RMS %.2f µm   noise floor %.2f µm\n",
+                r.measured_rms_um, r.fit.residual_rms_um, r.noise_floor_um);
+  o << line;
+  o << "residual: model fails " << r.where << "\n";
+  o << "residual RMS by sector (µm), CCW from +X, 22.5° each:\n   deg ";
+  for (int k = 0; k < kSectors; ++k) {
+    std::snprintf(line, sizeof line, "%5.0f", k * 22.5);
+    o << line;
+  }
+  o << "\n   ccw ";
+  for (int k = 0; k < kSectors; ++k) {
+    std::snprintf(line, sizeof line, "%5.2f", r.sectors.ccw_rms_um[k]);
+    o << line;
+  }
+  o << "\n   cw  ";
+  for (int k = 0; k < kSectors; ++k) {
+    std::snprintf(line, sizeof line, "%5.2f", r.sectors.cw_rms_um[k]);
+    o << line;
+  }
+  o << "\n";
+  if (!r.suggestions.empty()) {
+    o << "\nsuggestions (effects not in the model, best first):\n";
+    for (std::size_t i = 0; i < r.suggestions.size() && i < 6; ++i) {
+      const Suggestion& s = r.suggestions[i];
+      const Effect* ef = find_effect(s.effect.name);
+      const ParamSpec p0 = ef->params().front();
+      std::snprintf(line, sizeof line, "  add %-20s %8.2f %-7s -> residual %.2f µm (explains %.2f µm)\n",
+                    s.effect.name.c_str(), s.effect.params.at(p0.name), p0.unit.c_str(), s.residual_rms_um,
+                    s.explains_um);
+      o << line;
+    }
+  }
+  o << "\n" << (r.unexplained.present ? "UNEXPLAINED: " : "") << r.unexplained.note << "\n";
+  if (r.recognition.present) {
+    o << "recognition (paper): SVM says " << r.recognition.svm_class << "; RBF";
+    for (int k = 0; k < 5; ++k) {
+      std::snprintf(line, sizeof line, " %s %.2f", kClasses[k], r.recognition.rbf[k]);
+      o << line;
+    }
+    o << "\n";
+  }
+  o << "verdict: " << (r.verdict.ok ? "OK" : "NOT OK");
+  for (const auto& s : r.verdict.reasons) o << "; " << s;
+  o << "\n";
+  return o.str();
+}
+
+}  // namespace circdiag

@@ -1,0 +1,163 @@
+#include "plot.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace circdiag {
+
+namespace {
+
+const cv::Scalar kWhite(255, 255, 255), kGrey(190, 190, 190), kDark(60, 60, 60);
+const cv::Scalar kCcw(200, 90, 20), kCw(30, 40, 210), kModel(40, 160, 40);
+constexpr double kPi = 3.14159265358979323846;
+
+// A "nice" scale-bar length (1, 2, 5 × 10^k) near `target`.
+double nice(double target) {
+  double p = std::pow(10.0, std::floor(std::log10(std::max(target, 1e-6))));
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * p >= target) return m * p;
+  return 10 * p;
+}
+
+void text(cv::Mat& img, const std::string& s, cv::Point at, double scale = 0.5, cv::Scalar c = kDark,
+          int thick = 1) {
+  cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, scale, c, thick, cv::LINE_AA);
+}
+
+// Polar panel: nominal circle radius `nominal_px`, deviation magnified by
+// `px_per_um`; `series` drawn per direction.
+void polar_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r, const Eigen::VectorXd& a,
+                 const Eigen::VectorXd* b, double px_per_um, const std::string& title, bool is_residual) {
+  const CircleTest& t = r.test;
+  cv::Point2d c(area.x + area.width / 2.0, area.y + area.height / 2.0 + 10);
+  double nominal_px = 0.36 * std::min(area.width, area.height);
+  cv::circle(img, c, static_cast<int>(nominal_px), kGrey, 1, cv::LINE_AA);
+  double bar_um = nice(0.12 * nominal_px / px_per_um);
+  for (int ring : {-1, 1})
+    cv::circle(img, c, static_cast<int>(nominal_px + ring * bar_um * px_per_um), cv::Scalar(225, 225, 225), 1,
+               cv::LINE_AA);
+  cv::line(img, c + cv::Point2d(-nominal_px - 20, 0), c + cv::Point2d(nominal_px + 20, 0), cv::Scalar(225, 225, 225));
+  cv::line(img, c + cv::Point2d(0, -nominal_px - 20), c + cv::Point2d(0, nominal_px + 20), cv::Scalar(225, 225, 225));
+  text(img, "+X", c + cv::Point2d(nominal_px + 22, 5), 0.45);
+  text(img, "+Y", c + cv::Point2d(-10, -nominal_px - 24), 0.45);
+  auto trace = [&](const Eigen::VectorXd& v, int dir, cv::Scalar colour, int thick) {
+    std::vector<cv::Point> pts;
+    for (std::size_t i = 0; i < t.samples(); i += 2) {
+      if (t.dir[i] != dir) continue;
+      double rad = nominal_px + px_per_um * v(static_cast<Eigen::Index>(i));
+      pts.emplace_back(cv::Point(static_cast<int>(std::lround(c.x + rad * t.cos_theta[i])),
+                                 static_cast<int>(std::lround(c.y - rad * t.sin_theta[i]))));
+    }
+    if (pts.size() > 1) cv::polylines(img, pts, false, colour, thick, cv::LINE_AA);
+  };
+  trace(a, 1, kCcw, 1);
+  trace(a, -1, kCw, 1);
+  if (b) {
+    trace(*b, 1, kModel, 2);
+    trace(*b, -1, kModel, 2);
+  }
+  text(img, title, cv::Point(area.x + 10, area.y + 22), 0.6, kDark, 1);
+  // Scale bar: bar_um of deviation.
+  int bar_px = static_cast<int>(std::lround(bar_um * px_per_um));
+  cv::Point s0(area.x + 15, area.y + area.height - 20);
+  cv::line(img, s0, s0 + cv::Point(bar_px, 0), kDark, 2);
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "%g um (rings at nominal +/- %g um)", bar_um, bar_um);
+  text(img, buf, s0 + cv::Point(bar_px + 8, 5), 0.42);
+  std::snprintf(buf, sizeof buf, "magnification x%.0f", px_per_um * 1000.0 * (t.radius_mm / nominal_px));
+  text(img, buf, cv::Point(area.x + 15, area.y + area.height - 40), 0.42);
+  int ly = area.y + 44;
+  text(img, "CCW", cv::Point(area.x + 10, ly), 0.45, kCcw, 2);
+  text(img, "CW", cv::Point(area.x + 60, ly), 0.45, kCw, 2);
+  if (b) text(img, "model", cv::Point(area.x + 100, ly), 0.45, kModel, 2);
+  if (is_residual) {
+    std::snprintf(buf, sizeof buf, "residual RMS %.2f um, noise %.2f um", r.fit.residual_rms_um, r.noise_floor_um);
+    text(img, buf, cv::Point(area.x + 10, ly + 20), 0.42);
+  } else {
+    std::snprintf(buf, sizeof buf, "G %.2f um  H %.2f um", r.iso.G_bidirectional_um, r.iso.H_um);
+    text(img, buf, cv::Point(area.x + 10, ly + 20), 0.42);
+  }
+}
+
+void sector_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r) {
+  text(img, "residual RMS by sector", cv::Point(area.x + 10, area.y + 22), 0.6);
+  double mx = r.noise_floor_um * 2;
+  for (int k = 0; k < kSectors; ++k) mx = std::max({mx, r.sectors.ccw_rms_um[k], r.sectors.cw_rms_um[k]});
+  int left = area.x + 50, bottom = area.y + area.height - 60, top = area.y + 60;
+  double w = (area.width - 70) / static_cast<double>(kSectors);
+  double px_per_um = (bottom - top) / mx;
+  cv::line(img, cv::Point(left, bottom), cv::Point(area.x + area.width - 10, bottom), kDark);
+  cv::line(img, cv::Point(left, bottom), cv::Point(left, top), kDark);
+  double tick = nice(mx / 4);
+  char buf[64];
+  for (double v = 0; v <= mx * 1.001; v += tick) {
+    int y = static_cast<int>(bottom - v * px_per_um);
+    cv::line(img, cv::Point(left - 4, y), cv::Point(left, y), kDark);
+    std::snprintf(buf, sizeof buf, "%g", v);
+    text(img, buf, cv::Point(area.x + 5, y + 4), 0.38);
+  }
+  int ny = static_cast<int>(bottom - r.noise_floor_um * px_per_um);
+  for (int x = left; x < area.x + area.width - 10; x += 8) cv::line(img, cv::Point(x, ny), cv::Point(x + 4, ny), kModel);
+  text(img, "noise floor", cv::Point(area.x + area.width - 95, ny - 4), 0.38, kModel);
+  for (int k = 0; k < kSectors; ++k) {
+    int x0 = static_cast<int>(left + k * w + 2);
+    int bw = static_cast<int>(w / 2 - 2);
+    cv::rectangle(img, cv::Point(x0, bottom), cv::Point(x0 + bw, static_cast<int>(bottom - r.sectors.ccw_rms_um[k] * px_per_um)), kCcw, cv::FILLED);
+    cv::rectangle(img, cv::Point(x0 + bw + 1, bottom), cv::Point(x0 + 2 * bw + 1, static_cast<int>(bottom - r.sectors.cw_rms_um[k] * px_per_um)), kCw, cv::FILLED);
+    if (k % 2 == 0) {
+      std::snprintf(buf, sizeof buf, "%g", k * 22.5);
+      text(img, buf, cv::Point(x0, bottom + 16), 0.36);
+    }
+  }
+  text(img, "sector start, deg CCW from +X;  um on the left", cv::Point(left, bottom + 36), 0.4);
+  text(img, "CCW", cv::Point(area.x + 10, area.y + 44), 0.45, kCcw, 2);
+  text(img, "CW", cv::Point(area.x + 60, area.y + 44), 0.45, kCw, 2);
+  std::string where = "model fails " + r.where;
+  for (std::size_t p; (p = where.find("\xC2\xB0")) != std::string::npos;) where.replace(p, 2, " deg");
+  if (r.unexplained.present) where = "UNEXPLAINED: " + where;
+  text(img, where.substr(0, 70), cv::Point(area.x + 10, area.y + area.height - 8), 0.4,
+       r.unexplained.present ? kCw : kDark);
+}
+
+}  // namespace
+
+bool write_plots(const AnalysisResult& r, const std::string& path, std::string& error) {
+  if (r.test.samples() == 0 || r.fit.residual_um.size() != static_cast<Eigen::Index>(r.test.samples())) {
+    error = "nothing to plot";
+    return false;
+  }
+  const int panel = 560;
+  cv::Mat img(panel + 40, 3 * panel, CV_8UC3, kWhite);
+  Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(r.test.radial_dev_um.data(),
+                                                                static_cast<Eigen::Index>(r.test.samples()));
+  // Remove the centre offset so the plot shows the shape (as a ballbar plot does).
+  Eigen::VectorXd centre = Eigen::VectorXd::Zero(measured.size());
+  for (const auto& e : r.fit.effects)
+    if (e.name == "center")
+      for (Eigen::Index i = 0; i < measured.size(); ++i)
+        centre(i) = e.params.at("x") * r.test.cos_theta[i] + e.params.at("y") * r.test.sin_theta[i];
+  Eigen::VectorXd shown = measured - centre, model = r.fit.model_um - centre;
+  double span = std::max(1e-3, shown.cwiseAbs().maxCoeff());
+  double nominal_px = 0.36 * panel;
+  double px_per_um = 0.25 * nominal_px / span;
+  polar_panel(img, cv::Rect(0, 40, panel, panel), r, shown, &model, px_per_um, "measured and model", false);
+  polar_panel(img, cv::Rect(panel, 40, panel, panel), r, r.fit.residual_um, nullptr, px_per_um,
+              "residual (measured - model), same scale", true);
+  sector_panel(img, cv::Rect(2 * panel, 40, panel, panel), r);
+  char title[256];
+  std::snprintf(title, sizeof title, "circdiag  R %.1f mm  F %.0f mm/min  %s", r.test.radius_mm, r.test.feed_mm_min,
+                r.verdict.ok ? "OK" : "NOT OK");
+  text(img, title, cv::Point(10, 28), 0.75, r.verdict.ok ? kModel : kCw, 2);
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", img, png)) {
+    error = "cannot encode the plot";
+    return false;
+  }
+  return write_file_atomic(path, std::string(png.begin(), png.end()), error);
+}
+
+}  // namespace circdiag

@@ -1,0 +1,15 @@
+// The plots of one analysed test, drawn with OpenCV: the polar error plot as
+// machine builders know it (nominal circle, magnified deviation, CCW and CW
+// traces, µm scale) with the model overlaid; the residual in the same polar
+// view; and the residual by sector for both directions.
+#pragma once
+#include <string>
+
+#include "analysis.h"
+
+namespace circdiag {
+
+// Writes a PNG atomically. Returns false with a one-line message.
+bool write_plots(const AnalysisResult& result, const std::string& png_path, std::string& error);
+
+}  // namespace circdiag

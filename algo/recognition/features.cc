@@ -1,0 +1,295 @@
+#include "features.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace circdiag::recognition {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+constexpr std::size_t kMinRunSamples = 256;
+constexpr std::size_t kMinFeaturePoints = 64;
+}  // namespace
+
+const DisplayGeometry& display_geometry() {
+  static const DisplayGeometry g;
+  return g;
+}
+
+const FeatureSettings& feature_settings() {
+  static const FeatureSettings s;
+  return s;
+}
+
+std::string feature_definition() {
+  const DisplayGeometry& g = display_geometry();
+  const FeatureSettings& s = feature_settings();
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "circdiag-features/1: trace about its least-squares circle in %d angle bins; "
+                "display R0=%gpx, max|dev| -> %gpx (floor %gum); points at 8-connected pixel spacing; "
+                "centre C by least-squares circle; corners |d_i-mean d|>=%g*std(d); "
+                "16 sectors of 22.5deg clockwise from +X; [R_i=dR_i/R (16), cnt_i=CNT_i/CNT (16)]; "
+                "classifiers read the cw run",
+                g.angle_bins, g.nominal_radius_px, g.band_px, g.min_full_scale_um, s.corner_k);
+  return buf;
+}
+
+int find_run(const CircleTest& test, Direction direction) {
+  for (std::size_t r = 0; r < test.runs.size(); ++r)
+    if (test.runs[r].direction == direction) return static_cast<int>(r);
+  return -1;
+}
+
+bool trace_from_run(const CircleTest& test, std::size_t run, ErrorTrace& out, std::string& error) {
+  out = ErrorTrace{};
+  if (run >= test.runs.size()) {
+    error = "no such run in the circle test";
+    return false;
+  }
+  const int bins = display_geometry().angle_bins;
+  std::vector<double> sum(bins, 0.0);
+  std::vector<int> count(bins, 0);
+  std::size_t used = 0;
+  for (std::size_t i = 0; i < test.samples(); ++i) {
+    if (test.run_of[i] != static_cast<int>(run)) continue;
+    double theta = std::fmod(test.theta_rad[i], 2 * kPi);
+    if (theta < 0) theta += 2 * kPi;
+    int b = static_cast<int>(theta / (2 * kPi) * bins);
+    b = std::clamp(b, 0, bins - 1);
+    if (!std::isfinite(test.radial_dev_um[i])) continue;
+    sum[b] += test.radial_dev_um[i];
+    ++count[b];
+    ++used;
+  }
+  if (used < kMinRunSamples) {
+    error = "run has too few samples for the recognition (" + std::to_string(used) + ", need " +
+            std::to_string(kMinRunSamples) + ")";
+    return false;
+  }
+  std::vector<double> dev(bins, 0.0);
+  std::vector<int> filled;
+  for (int b = 0; b < bins; ++b)
+    if (count[b] > 0) {
+      dev[b] = sum[b] / count[b];
+      filled.push_back(b);
+    }
+  // Empty bins: linear interpolation between the nearest filled bins, circularly.
+  for (std::size_t k = 0; k < filled.size(); ++k) {
+    int a = filled[k], c = filled[(k + 1) % filled.size()];
+    int gap = (c - a + bins) % bins;
+    if (gap == 0) gap = bins;
+    for (int j = 1; j < gap; ++j) {
+      double w = static_cast<double>(j) / gap;
+      dev[(a + j) % bins] = (1 - w) * dev[a] + w * dev[c];
+    }
+  }
+  // Least-squares circle: mean and first harmonic (uniform bins: Fourier sums).
+  double mean = 0, ccos = 0, csin = 0;
+  for (int b = 0; b < bins; ++b) {
+    double th = (b + 0.5) * 2 * kPi / bins;
+    mean += dev[b];
+    ccos += dev[b] * std::cos(th);
+    csin += dev[b] * std::sin(th);
+  }
+  mean /= bins;
+  ccos *= 2.0 / bins;
+  csin *= 2.0 / bins;
+  double max_abs = 0;
+  for (int b = 0; b < bins; ++b) {
+    double th = (b + 0.5) * 2 * kPi / bins;
+    dev[b] -= mean + ccos * std::cos(th) + csin * std::sin(th);
+    max_abs = std::max(max_abs, std::fabs(dev[b]));
+  }
+  out.direction = test.runs[run].direction;
+  out.radius_mm = test.radius_mm;
+  out.deviation_um = std::move(dev);
+  out.max_abs_deviation_um = max_abs;
+  return true;
+}
+
+double canonical_px_per_um(double max_abs_deviation_um) {
+  const DisplayGeometry& g = display_geometry();
+  return g.band_px / std::max(max_abs_deviation_um, g.min_full_scale_um);
+}
+
+std::vector<Point2> display_polyline(const ErrorTrace& trace, double px_per_um) {
+  const DisplayGeometry& g = display_geometry();
+  const std::size_t n = trace.deviation_um.size();
+  std::vector<Point2> pts(n);
+  for (std::size_t b = 0; b < n; ++b) {
+    double th = (b + 0.5) * 2 * kPi / n;
+    double r = g.nominal_radius_px + px_per_um * trace.deviation_um[b];
+    pts[b] = {g.center_px + r * std::cos(th), g.center_px - r * std::sin(th)};
+  }
+  return pts;
+}
+
+std::vector<Point2> resample_like_pixels(const std::vector<Point2>& polyline) {
+  std::vector<Point2> out;
+  const std::size_t n = polyline.size();
+  if (n < 2) return polyline;
+  double carry = 0;  // L-inf length walked since the last emitted point
+  out.push_back(polyline[0]);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Point2& a = polyline[k];
+    const Point2& b = polyline[(k + 1) % n];
+    double len = std::max(std::fabs(b.x - a.x), std::fabs(b.y - a.y));
+    if (len <= 0) continue;
+    double s = 1.0 - carry;  // position of the next point along this segment
+    while (s <= len) {
+      double w = s / len;
+      out.push_back({a.x + w * (b.x - a.x), a.y + w * (b.y - a.y)});
+      s += 1.0;
+    }
+    carry = len - (s - 1.0);
+  }
+  // The last point may coincide with the first (closed curve).
+  if (out.size() > 1 && std::fabs(out.back().x - out[0].x) < 0.5 && std::fabs(out.back().y - out[0].y) < 0.5)
+    out.pop_back();
+  return out;
+}
+
+bool fit_circle(const std::vector<Point2>& points, Point2& centre, double& radius) {
+  const std::size_t n = points.size();
+  if (n < 3) return false;
+  double mx = 0, my = 0;
+  for (const Point2& p : points) {
+    mx += p.x;
+    my += p.y;
+  }
+  mx /= n;
+  my /= n;
+  // Algebraic (Kasa) fit: x² + y² + D x + E y + F = 0, about the mean.
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  for (const Point2& p : points) {
+    double x = p.x - mx, y = p.y - my;
+    Eigen::Vector3d row(x, y, 1.0);
+    ata += row * row.transpose();
+    atb -= row * (x * x + y * y);
+  }
+  Eigen::Vector3d sol = ata.ldlt().solve(atb);
+  double cx = -sol(0) / 2, cy = -sol(1) / 2;
+  double r2 = cx * cx + cy * cy - sol(2);
+  if (!std::isfinite(r2) || r2 <= 0) return false;
+  double r = std::sqrt(r2);
+  // Gauss-Newton on the geometric distances.
+  for (int it = 0; it < 10; ++it) {
+    Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d jtr = Eigen::Vector3d::Zero();
+    for (const Point2& p : points) {
+      double dx = p.x - mx - cx, dy = p.y - my - cy, d = std::hypot(dx, dy);
+      if (d < 1e-9) continue;
+      Eigen::Vector3d j(-dx / d, -dy / d, -1.0);
+      double res = d - r;
+      jtj += j * j.transpose();
+      jtr += j * res;
+    }
+    Eigen::Vector3d step = jtj.ldlt().solve(-jtr);
+    if (!step.allFinite()) break;
+    cx += step(0);
+    cy += step(1);
+    r += step(2);
+    if (step.norm() < 1e-9) break;
+  }
+  if (!std::isfinite(cx + cy + r) || r <= 0) return false;
+  centre = {cx + mx, cy + my};
+  radius = r;
+  return true;
+}
+
+int sector_of_offset(double dx, double dy) {
+  // Image y grows downwards, so atan2(dy, dx) is already the clockwise angle
+  // from +X as the display shows it.
+  double phi = std::atan2(dy, dx);
+  if (phi < 0) phi += 2 * kPi;
+  int s = static_cast<int>(phi / (2 * kPi) * kSectorCount);
+  return std::clamp(s, 0, kSectorCount - 1);
+}
+
+bool features_from_points(const std::vector<Point2>& points, const FeatureSettings& settings,
+                          FeatureVector& out, FeatureDetail* detail, std::string& error) {
+  out.fill(0.0);
+  if (points.size() < kMinFeaturePoints) {
+    error = "too few trace points for the features (" + std::to_string(points.size()) + ")";
+    return false;
+  }
+  Point2 c;
+  double fitted_radius = 0;
+  if (!fit_circle(points, c, fitted_radius)) {
+    error = "the trace points do not form a circle";
+    return false;
+  }
+  const std::size_t n = points.size();
+  std::vector<double> d(n);
+  std::vector<int> sector(n);
+  double mean = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    double dx = points[i].x - c.x, dy = points[i].y - c.y;
+    d[i] = std::hypot(dx, dy);
+    sector[i] = sector_of_offset(dx, dy);
+    mean += d[i];
+  }
+  mean /= n;
+  double var = 0;
+  for (double di : d) var += (di - mean) * (di - mean);
+  double sd = std::sqrt(var / n);
+  double threshold = settings.corner_k * sd;
+
+  std::array<double, kSectorCount> sum{};
+  std::array<int, kSectorCount> pts{}, corners{};
+  std::vector<bool> is_corner(n, false);
+  int total_corners = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    sum[sector[i]] += d[i];
+    ++pts[sector[i]];
+    if (std::fabs(d[i] - mean) >= threshold && threshold > 0) {
+      is_corner[i] = true;
+      ++corners[sector[i]];
+      ++total_corners;
+    }
+  }
+  for (int s = 0; s < kSectorCount; ++s) {
+    out[s] = pts[s] > 0 ? (sum[s] / pts[s] - mean) / mean : 0.0;
+    out[kSectorCount + s] = total_corners > 0 ? static_cast<double>(corners[s]) / total_corners : 0.0;
+  }
+  if (detail) {
+    detail->centre = c;
+    detail->mean_distance_px = mean;
+    detail->corner_threshold_px = threshold;
+    detail->corner_count = total_corners;
+    detail->sector_points = pts;
+    detail->sector_corners = corners;
+    detail->distance_px = std::move(d);
+    detail->is_corner = std::move(is_corner);
+    detail->sector_of = std::move(sector);
+  }
+  return true;
+}
+
+bool features_from_trace(const ErrorTrace& trace, const FeatureSettings& settings, FeatureVector& out,
+                         FeatureDetail* detail, std::string& error) {
+  std::vector<Point2> line = display_polyline(trace, canonical_px_per_um(trace.max_abs_deviation_um));
+  return features_from_points(resample_like_pixels(line), settings, out, detail, error);
+}
+
+bool features_from_test(const CircleTest& test, RunFeatures& out, std::string& error) {
+  out = RunFeatures{};
+  for (Direction dir : {Direction::ccw, Direction::cw}) {
+    int r = find_run(test, dir);
+    if (r < 0) {
+      error = std::string("the circle test has no ") + direction_name(dir) + " run";
+      return false;
+    }
+    ErrorTrace trace;
+    if (!trace_from_run(test, static_cast<std::size_t>(r), trace, error)) return false;
+    FeatureVector& f = dir == Direction::ccw ? out.ccw : out.cw;
+    if (!features_from_trace(trace, feature_settings(), f, nullptr, error)) return false;
+  }
+  return true;
+}
+
+}  // namespace circdiag::recognition
