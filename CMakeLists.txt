@@ -22,7 +22,7 @@ find_library(HAL_LIBRARY linuxcnchal)
 if(HAL_INCLUDE_DIR AND HAL_LIBRARY AND EXISTS ${CMAKE_SOURCE_DIR}/component/CMakeLists.txt)
   add_subdirectory(component)
 else()
-  message(WARNING "LinuxCNC HAL headers not found: the HAL components are not built")
+  message(WARNING "LinuxCNC HAL headers or component/ not found: the HAL components are not built")
 endif()
 
 add_subdirectory(tests)

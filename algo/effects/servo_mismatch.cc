@@ -1,6 +1,8 @@
 // servo_mismatch: X position-loop lag minus Y lag (ms). Each axis lags by
 // its 1/Kv times its speed; the difference tilts the ellipse one way in CCW
-// and the other way in CW: dr = -Δτ/2 (vx cos θ - vy sin θ).
+// and the other way in CW: dr = -Δτ/2 (vx cos θ - vy sin θ). To second
+// order the unequal lags also shrink the two axes unequally (an ellipse
+// along the axes): -3/2 v²/R τ̄ Δτ cos 2θ, with τ̄ the measured mean lag.
 #include "effect_util.h"
 
 namespace circdiag {
@@ -15,7 +17,9 @@ class ServoMismatch : public Effect {
     const CircleTest& t = ctx.test;
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {
       std::size_t k = t.index[r];  // mm/s times ms is µm
-      cols(r, 0) = -0.5 * (t.vx_cmd_mm_s[k] * t.cos_theta[r] - t.vy_cmd_mm_s[k] * t.sin_theta[r]);
+      double vx = t.vx_cmd_mm_s[k], vy = t.vy_cmd_mm_s[k], c = t.cos_theta[r], s = t.sin_theta[r];
+      double cos2 = c * c - s * s;
+      cols(r, 0) = -0.5 * (vx * c - vy * s) - 1.5 * (vx * vx + vy * vy) / t.radius_mm * t.lag_s * cos2;
     }
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
