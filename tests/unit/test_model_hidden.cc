@@ -60,6 +60,11 @@ BOOST_DATA_TEST_CASE(hidden_effect_is_found_and_recovered, bdata::xrange(16) * b
   const Config cfg = cfg_index == 0 ? Config{50, 1000} : Config{25, 2500};
   BOOST_TEST_MESSAGE("hidden " << c.hidden << " at R " << cfg.radius_mm << " F " << cfg.feed_mm_min);
   std::string inject = c.inject;
+  double injected_value = c.expected;
+  if (c.hidden == "drift" && cfg_index == 1) {  // a 7.5 s test: drift must move the centre by µm to be seen
+    inject = "drift=20,drift.y=-12";
+    injected_value = 20;
+  }
   std::string start_model = c.hidden == "radius" ? "center" : "center,radius";
   for (const auto& b : base_effects(c.hidden)) {
     inject += "," + b;
@@ -94,7 +99,7 @@ BOOST_DATA_TEST_CASE(hidden_effect_is_found_and_recovered, bdata::xrange(16) * b
   BOOST_TEST_MESSAGE("  with it: residual " << after.fit.residual_rms_um << " value " << *fitted_value(after, c.hidden));
   BOOST_TEST(after.fit.residual_rms_um <= 1.5 * noise, "with it added the residual is at the noise floor");
   BOOST_TEST(after.fit.residual_rms_um < before.fit.residual_rms_um);
-  double expected = c.expected;
+  double expected = injected_value;
   if (c.hidden == "radius")  // the servo lag shrinks the circle too (first-order loop)
     expected += lag_radius_loss_um(cfg.radius_mm, cfg.feed_mm_min, sim.base_lag_ms);
   double got = std::fabs(*fitted_value(after, c.hidden));
