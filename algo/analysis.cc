@@ -25,7 +25,7 @@ Eigen::Vector3d centre_fit(const CircleTest& t, const std::vector<std::size_t>& 
   Eigen::Matrix3d g = Eigen::Matrix3d::Zero();
   Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
   for (std::size_t r : rows) {
-    Eigen::Vector3d a(1, t.cos_theta[r], t.sin_theta[r]);
+    Eigen::Vector3d a(1, t.cos_theta_fb[r], t.sin_theta_fb[r]);
     g += a * a.transpose();
     rhs += a * t.radial_dev_um[r];
   }
@@ -77,7 +77,7 @@ Iso230 iso230_4(const CircleTest& t) {
     Eigen::Vector3d c = centre_fit(t, rows);
     double mx = -1e300, mn = 1e300;
     for (std::size_t r : rows) {
-      double dev = t.radial_dev_um[r] - c(1) * t.cos_theta[r] - c(2) * t.sin_theta[r];
+      double dev = t.radial_dev_um[r] - c(1) * t.cos_theta_fb[r] - c(2) * t.sin_theta_fb[r];
       mx = std::max(mx, dev);
       mn = std::min(mn, dev);
     }
@@ -92,7 +92,7 @@ Iso230 iso230_4(const CircleTest& t) {
   Eigen::VectorXd dev(static_cast<Eigen::Index>(t.samples()));
   double mx = -1e300, mn = 1e300;
   for (std::size_t r : rows) {
-    dev(static_cast<Eigen::Index>(r)) = t.radial_dev_um[r] - c(1) * t.cos_theta[r] - c(2) * t.sin_theta[r];
+    dev(static_cast<Eigen::Index>(r)) = t.radial_dev_um[r] - c(1) * t.cos_theta_fb[r] - c(2) * t.sin_theta_fb[r];
     mx = std::max(mx, dev(static_cast<Eigen::Index>(r)));
     mn = std::min(mn, dev(static_cast<Eigen::Index>(r)));
   }
@@ -202,9 +202,20 @@ std::string describe_residual(const CircleTest& t, const Eigen::VectorXd& residu
 
 double threshold_unexplained(double noise_um) { return std::max(1.5 * noise_um, noise_um + 0.15); }
 
-std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vector<ModelTerm>& terms,
+// The terms of a fitted model with their nonlinear parameters fixed at the
+// values found, so that trying one more effect searches only that one.
+std::vector<ModelTerm> frozen(const std::vector<ModelTerm>& terms, const FitResult& fit) {
+  std::vector<ModelTerm> out = terms;
+  for (auto& t : out)
+    for (const auto& f : fit.effects)
+      if (f.name == t.name && !find_effect(t.name)->nonlinear_param().empty()) t = {t.name, true, f.nonlinear};
+  return out;
+}
+
+std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vector<ModelTerm>& model_terms,
                                          const FitResult& base) {
   std::vector<Suggestion> out;
+  const std::vector<ModelTerm> terms = frozen(model_terms, base);
   for (const auto& e : effect_library()) {
     if (std::any_of(terms.begin(), terms.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
       continue;
@@ -231,12 +242,9 @@ std::vector<ModelTerm> prune_insignificant(const FitContext& ctx, std::vector<Mo
                                            FitResult& fit, std::vector<std::string>& dropped) {
   const double min_explained_um = std::max(0.08, 0.3 * noise_um);
   fit = fit_model(ctx, terms);
+  // Fix the nonlinear values found, so that each step is one linear problem.
+  if (fit.status == FitStatus::ok) terms = frozen(terms, fit);
   while (fit.status == FitStatus::ok) {
-    // Fix the nonlinear values found, so that the significance is one linear problem.
-    for (std::size_t i = 0; i < terms.size(); ++i) {
-      const FittedEffect& f = fit.effects[i];
-      if (!find_effect(f.name)->nonlinear_param().empty()) terms[i] = {f.name, true, f.nonlinear};
-    }
     add_term_significance(ctx, fit);
     int weakest = -1;
     double weakest_sig = 1e300;
@@ -250,10 +258,11 @@ std::vector<ModelTerm> prune_insignificant(const FitContext& ctx, std::vector<Mo
     if (weakest < 0 || weakest_sig >= min_explained_um) break;
     dropped.push_back(terms[static_cast<std::size_t>(weakest)].name);
     terms.erase(terms.begin() + weakest);
-    for (auto& t : terms) t.fixed = false;  // search again without the dropped one
     fit = fit_model(ctx, terms);
   }
+  // Search the nonlinear parameters once more without the dropped effects.
   for (auto& t : terms) t.fixed = false;
+  fit = fit_model(ctx, terms);
   return terms;
 }
 
@@ -304,7 +313,8 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   for (int step = 0; step < 4 && best.residual_rms_um > limit && !ranked.empty(); ++step) {
     const Suggestion& s = ranked.front();
     if (s.explains_um < std::max(0.1, 0.5 * out.noise_floor_um)) break;
-    best_terms.push_back({s.effect.name, false, 0});
+    best_terms = frozen(best_terms, best);
+    best_terms.push_back({s.effect.name, true, s.effect.nonlinear});
     added.push_back(s.effect.name);
     best = fit_model(ctx, best_terms);
     if (best.status != FitStatus::ok) break;

@@ -250,6 +250,9 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
       out.theta_rad.push_back(theta[k]);
       out.cos_theta.push_back(std::cos(theta[k]));
       out.sin_theta.push_back(std::sin(theta[k]));
+      double fx = tr.x_fb_mm[k] - cx, fy = tr.y_fb_mm[k] - cy, fr = std::hypot(fx, fy);
+      out.cos_theta_fb.push_back(fr > 0 ? fx / fr : std::cos(theta[k]));
+      out.sin_theta_fb.push_back(fr > 0 ? fy / fr : std::sin(theta[k]));
       out.radial_dev_um.push_back(
           (std::hypot(tr.x_fb_mm[k] - cx, tr.y_fb_mm[k] - cy) - radius) * 1000.0);
     }

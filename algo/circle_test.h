@@ -42,6 +42,7 @@ struct CircleTest {
   std::vector<double> theta_rad;     // commanded angle about the nominal centre
   std::vector<double> radial_dev_um; // |p_fb - nominal centre| - radius, in µm
   std::vector<double> cos_theta, sin_theta;
+  std::vector<double> cos_theta_fb, sin_theta_fb;  // direction of the measured point from the centre
 
   std::size_t samples() const { return index.size(); }
 };

@@ -218,7 +218,8 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
     return result;
   }
   // Phase 2 and 3: add each searched term, then search each again against the rest.
-  for (int pass = 0; pass < 2; ++pass) {
+  const int searched_terms = static_cast<int>(std::count_if(all.begin(), all.end(), [](const Term& t) { return t.searched; }));
+  for (int pass = 0; pass < (searched_terms > 1 ? 2 : 1); ++pass) {
     for (const Term& t : all) {
       if (!t.searched) continue;
       auto it = std::find_if(active.begin(), active.end(), [&](const Term& a) { return a.effect == t.effect; });

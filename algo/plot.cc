@@ -139,7 +139,7 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
   for (const auto& e : r.fit.effects)
     if (e.name == "center")
       for (Eigen::Index i = 0; i < measured.size(); ++i)
-        centre(i) = e.params.at("x") * r.test.cos_theta[i] + e.params.at("y") * r.test.sin_theta[i];
+        centre(i) = e.params.at("x") * r.test.cos_theta_fb[i] + e.params.at("y") * r.test.sin_theta_fb[i];
   Eigen::VectorXd shown = measured - centre, model = r.fit.model_um - centre;
   double span = std::max(1e-3, shown.cwiseAbs().maxCoeff());
   double nominal_px = 0.36 * panel;

@@ -173,8 +173,7 @@ int main(int argc, char** argv) {
       usage();
       return 0;
     }
-    std::cerr << "circdiag: unknown verb '" << verb << "'\n";
-    usage();
+    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: simulate, analyze, fit, train, evaluate, image)\n";
     return 2;
   } catch (const std::bad_alloc&) {
     std::cerr << "circdiag: out of memory\n";

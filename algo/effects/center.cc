@@ -1,4 +1,5 @@
-// center: set-up offset of the circle centre (µm). Always in the model.
+// center: set-up offset of the circle centre (µm). Always in the model. It
+// moves the measured point along its own direction from the centre.
 #include "effect_util.h"
 
 namespace circdiag {
@@ -11,8 +12,8 @@ class Center : public Effect {
   int columns() const override { return 2; }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {
-      cols(r, 0) = ctx.test.cos_theta[r];
-      cols(r, 1) = ctx.test.sin_theta[r];
+      cols(r, 0) = ctx.test.cos_theta_fb[r];
+      cols(r, 1) = ctx.test.sin_theta_fb[r];
     }
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {

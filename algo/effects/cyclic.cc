@@ -17,6 +17,44 @@ class Cyclic : public Effect {
     // From 1 mm to the diameter: longer periods are not periodic on this circle.
     return effects::log_grid(1.0, 2 * ctx.test.radius_mm, 80);
   }
+  // Periods to try: the peaks of the residual's spectrum along the axis
+  // (projected on the axis, binned by position, a plain DFT per wave number
+  // on a grid a quarter of the resolution 2π/(2R) apart), each with a fine
+  // neighbourhood; the exact fit then decides between them.
+  std::vector<double> candidates(const FitContext& ctx, const Eigen::VectorXd& residual) const override {
+    const CircleTest& t = ctx.test;
+    const double lo = (axis_ == 0 ? t.center_x_mm : t.center_y_mm) - 1.05 * t.radius_mm;
+    const double bin_mm = 0.05;
+    const int bins = static_cast<int>(2.1 * t.radius_mm / bin_mm) + 1;
+    std::vector<double> weight(static_cast<std::size_t>(bins), 0.0);
+    for (Eigen::Index r = 0; r < residual.size(); ++r) {
+      int b = static_cast<int>((effects::motor_pos(t, axis_, t.index[r]) - lo) / bin_mm);
+      if (b >= 0 && b < bins) weight[static_cast<std::size_t>(b)] += residual(r) * effects::radial_of_axis(t, axis_, r);
+    }
+    const double k_step = effects::kPi / (4 * t.radius_mm);
+    const double k_min = 2 * effects::kPi / (2 * t.radius_mm), k_max = 2 * effects::kPi / 1.0;
+    std::vector<std::pair<double, double>> power;  // (power, k)
+    for (double k = k_min; k <= k_max; k += k_step) {
+      double re = 0, im = 0;
+      for (int b = 0; b < bins; ++b) {
+        double w = weight[static_cast<std::size_t>(b)];
+        if (w == 0) continue;
+        double x = lo + (b + 0.5) * bin_mm;
+        re += w * std::cos(k * x);
+        im += w * std::sin(k * x);
+      }
+      power.push_back({re * re + im * im, k});
+    }
+    std::vector<double> out;
+    for (int pick = 0; pick < 3 && !power.empty(); ++pick) {
+      auto best = std::max_element(power.begin(), power.end());
+      double k = best->second;
+      for (int step = -4; step <= 4; ++step) out.push_back(2 * effects::kPi / (k + 0.25 * step * k_step));
+      for (auto& p : power)  // suppress the neighbourhood of this peak
+        if (std::fabs(p.second - k) < 2 * k_step) p.first = -1;
+    }
+    return out;
+  }
   void design(const FitContext& ctx, double pitch_mm, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const double k_rad_mm = 2 * effects::kPi / std::max(pitch_mm, 1e-3);

@@ -11,7 +11,34 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr std::size_t kMinRunSamples = 256;
 constexpr std::size_t kMinFeaturePoints = 64;
+double median_of(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(mid), v.end());
+  return v[mid];
+}
 }  // namespace
+
+int smoothing_bins(const std::vector<double>& deviation_um) {
+  const DisplayGeometry& g = display_geometry();
+  const std::size_t n = deviation_um.size();
+  if (n < 8) return 1;
+  std::vector<double> step(n);
+  double lo = deviation_um[0], hi = deviation_um[0];
+  for (std::size_t b = 0; b < n; ++b) {
+    step[b] = deviation_um[(b + 1) % n] - deviation_um[b];
+    lo = std::min(lo, deviation_um[b]);
+    hi = std::max(hi, deviation_um[b]);
+  }
+  double med = median_of(step);
+  for (double& s : step) s = std::fabs(s - med);
+  double noise_um = 1.4826 * median_of(step) / std::sqrt(2.0);
+  double px_per_um = canonical_px_per_um(0.5 * (hi - lo));
+  double noise_px = noise_um * px_per_um;
+  int width = static_cast<int>(std::ceil(std::pow(noise_px / g.drawn_noise_px, 2)));
+  width = std::clamp(width, 1, g.max_smoothing_bins);
+  return width | 1;  // odd
+}
 
 const DisplayGeometry& display_geometry() {
   static const DisplayGeometry g;
@@ -28,12 +55,13 @@ std::string feature_definition() {
   const FeatureSettings& s = feature_settings();
   char buf[512];
   std::snprintf(buf, sizeof buf,
-                "circdiag-features/1: trace about its least-squares circle in %d angle bins; "
+                "circdiag-features/1: trace about its least-squares circle in %d angle bins, "
+                "moving average to %gpx drawn noise (at most %d bins); "
                 "display R0=%gpx, max|dev| -> %gpx (floor %gum); points at 8-connected pixel spacing; "
                 "centre C by least-squares circle; corners |d_i-mean d|>=%g*std(d); "
                 "16 sectors of 22.5deg clockwise from +X; [R_i=dR_i/R (16), cnt_i=CNT_i/CNT (16)]; "
                 "classifiers read the cw run",
-                g.angle_bins, g.nominal_radius_px, g.band_px, g.min_full_scale_um, s.corner_k);
+                g.angle_bins, g.drawn_noise_px, g.max_smoothing_bins, g.nominal_radius_px, g.band_px, g.min_full_scale_um, s.corner_k);
   return buf;
 }
 
@@ -85,6 +113,20 @@ bool trace_from_run(const CircleTest& test, std::size_t run, ErrorTrace& out, st
       double w = static_cast<double>(j) / gap;
       dev[(a + j) % bins] = (1 - w) * dev[a] + w * dev[c];
     }
+  }
+  // Denoise: a circular moving average whose width brings the noise drawn on
+  // the display to about one pixel (noise estimated from bin-to-bin steps).
+  int width = smoothing_bins(dev);
+  if (width > 1) {
+    std::vector<double> smooth(bins, 0.0);
+    const int half = width / 2;
+    double acc = 0;
+    for (int j = -half; j <= half; ++j) acc += dev[(j + bins) % bins];
+    for (int b = 0; b < bins; ++b) {
+      smooth[b] = acc / width;
+      acc += dev[(b + half + 1) % bins] - dev[(b - half + bins) % bins];
+    }
+    dev.swap(smooth);
   }
   // Least-squares circle: mean and first harmonic (uniform bins: Fourier sums).
   double mean = 0, ccos = 0, csin = 0;

@@ -37,6 +37,10 @@ struct DisplayGeometry {
   // (a perfect machine's noise is not blown up to fill the band).
   double min_full_scale_um = 0.5;
   int angle_bins = 2048;  // the trace is drawn from this many angle bins per revolution
+  // Denoising: the trace is smoothed (circular moving average) until its
+  // noise, as drawn, is about this many pixels, over at most this many bins.
+  double drawn_noise_px = 1.0;
+  int max_smoothing_bins = 15;
 };
 const DisplayGeometry& display_geometry();
 
@@ -44,7 +48,7 @@ const DisplayGeometry& display_geometry();
 // experiment of `circdiag evaluate` (cross-validated SVM accuracy over k;
 // docs/recognition.md).
 struct FeatureSettings {
-  double corner_k = 1.5;
+  double corner_k = 1.0;
 };
 const FeatureSettings& feature_settings();
 
@@ -62,6 +66,9 @@ struct ErrorTrace {
   std::vector<double> deviation_um; // one per angle bin
   double max_abs_deviation_um = 0;
 };
+
+// Width (odd, in bins) of the denoising moving average for a binned trace.
+int smoothing_bins(const std::vector<double>& deviation_um);
 
 // Builds the trace of run `run` (an index into test.runs). Returns false
 // with a message when the run has too few samples.

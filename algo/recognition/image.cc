@@ -1,0 +1,239 @@
+#include "image.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/ximgproc.hpp>
+
+namespace circdiag::recognition {
+
+namespace {
+constexpr int kSubpixelShift = 4;  // cv::polylines fixed-point bits
+constexpr int kMinTracePixels = 200;
+
+std::vector<cv::Point> to_fixed(const std::vector<Point2>& pts) {
+  std::vector<cv::Point> out;
+  out.reserve(pts.size());
+  const double s = 1 << kSubpixelShift;
+  for (const Point2& p : pts) out.emplace_back(static_cast<int>(std::lround(p.x * s)), static_cast<int>(std::lround(p.y * s)));
+  return out;
+}
+}  // namespace
+
+bool render_traces(const std::vector<ErrorTrace>& traces, double radius_mm, RenderedCircle& out, std::string& error) {
+  out = RenderedCircle{};
+  if (traces.empty() || !(radius_mm > 0)) {
+    error = "nothing to draw";
+    return false;
+  }
+  const DisplayGeometry& g = display_geometry();
+  double max_abs = 0;
+  for (const ErrorTrace& t : traces) max_abs = std::max(max_abs, t.max_abs_deviation_um);
+  out.px_per_um = canonical_px_per_um(max_abs);
+  out.um_per_px = 1.0 / out.px_per_um;
+  out.radius_mm = radius_mm;
+  out.magnification = out.px_per_um / (g.nominal_radius_px / (radius_mm * 1000.0));
+
+  cv::Mat img(g.image_px, g.image_px, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Point centre(static_cast<int>(g.center_px), static_cast<int>(g.center_px));
+  cv::line(img, {0, centre.y}, {g.image_px - 1, centre.y}, cv::Scalar(225, 225, 225), 1);
+  cv::line(img, {centre.x, 0}, {centre.x, g.image_px - 1}, cv::Scalar(225, 225, 225), 1);
+  cv::circle(img, centre, static_cast<int>(g.nominal_radius_px), cv::Scalar(190, 190, 190), 1, cv::LINE_AA);
+
+  // Each run in its own mask, then composed so that shared pixels show both.
+  cv::Mat ccw_mask = cv::Mat::zeros(img.size(), CV_8U), cw_mask = cv::Mat::zeros(img.size(), CV_8U);
+  for (const ErrorTrace& t : traces) {
+    std::vector<std::vector<cv::Point>> poly{to_fixed(display_polyline(t, out.px_per_um))};
+    cv::polylines(t.direction == Direction::cw ? cw_mask : ccw_mask, poly, true, cv::Scalar(255), 2, cv::LINE_8,
+                  kSubpixelShift);
+  }
+  img.setTo(cv::Scalar(255, 0, 0), ccw_mask);
+  img.setTo(cv::Scalar(0, 0, 255), cw_mask);
+  cv::Mat both;
+  cv::bitwise_and(ccw_mask, cw_mask, both);
+  img.setTo(cv::Scalar(255, 0, 255), both);
+
+  char caption[200];
+  std::snprintf(caption, sizeof caption, "R %.4g mm   deviation x%.0f (%.4g um/px)   red CW (G2), blue CCW (G3)",
+                radius_mm, out.magnification, out.um_per_px);
+  out.caption = caption;
+  cv::putText(img, caption, {8, 18}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+  out.image = img;
+  return true;
+}
+
+bool render_error_circle(const CircleTest& test, RenderedCircle& out, std::string& error) {
+  std::vector<ErrorTrace> traces;
+  for (Direction d : {Direction::ccw, Direction::cw}) {
+    int r = find_run(test, d);
+    if (r < 0) continue;
+    ErrorTrace t;
+    if (!trace_from_run(test, static_cast<std::size_t>(r), t, error)) return false;
+    traces.push_back(std::move(t));
+  }
+  if (traces.empty()) {
+    error = "the circle test has no run to draw";
+    return false;
+  }
+  return render_traces(traces, test.radius_mm, out, error);
+}
+
+bool parse_trace_colour(const std::string& text, TraceColour& out) {
+  if (text == "auto") out = TraceColour::automatic;
+  else if (text == "red" || text == "cw") out = TraceColour::red;
+  else if (text == "blue" || text == "ccw") out = TraceColour::blue;
+  else if (text == "dark") out = TraceColour::dark;
+  else return false;
+  return true;
+}
+
+const char* trace_colour_name(TraceColour c) {
+  switch (c) {
+    case TraceColour::red: return "red";
+    case TraceColour::blue: return "blue";
+    case TraceColour::dark: return "dark";
+    default: return "auto";
+  }
+}
+
+bool read_trace(const cv::Mat& input, TraceColour colour, ImageTrace& out, std::string& error) {
+  out = ImageTrace{};
+  if (input.empty() || input.rows < 32 || input.cols < 32) {
+    error = "the picture is empty or too small (need at least 32x32 pixels)";
+    return false;
+  }
+  cv::Mat bgr;
+  if (input.channels() == 3) bgr = input;
+  else if (input.channels() == 4) cv::cvtColor(input, bgr, cv::COLOR_BGRA2BGR);
+  else if (input.channels() == 1) cv::cvtColor(input, bgr, cv::COLOR_GRAY2BGR);
+  else {
+    error = "unsupported picture format";
+    return false;
+  }
+  if (bgr.depth() != CV_8U) bgr.convertTo(bgr, CV_8U);
+
+  // 1. Denoise: a small Gaussian blur (JPEG speckle, single noisy pixels).
+  cv::Mat smooth;
+  cv::GaussianBlur(bgr, smooth, cv::Size(3, 3), 0.8);
+  std::vector<cv::Mat> ch;
+  cv::split(smooth, ch);  // b, g, r
+  cv::Mat b, g, r;
+  ch[0].convertTo(b, CV_16S);
+  ch[1].convertTo(g, CV_16S);
+  ch[2].convertTo(r, CV_16S);
+
+  // 2. Keep one trace (by colour) and 3. binarise.
+  auto select = [&](TraceColour c) {
+    cv::Mat m;
+    if (c == TraceColour::red) m = (r - g > 80) & (r > 100);
+    else if (c == TraceColour::blue) m = (b - g > 80) & (b > 100);
+    else {
+      cv::Mat gray;
+      cv::cvtColor(smooth, gray, cv::COLOR_BGR2GRAY);
+      cv::threshold(gray, m, 0, 255, cv::THRESH_BINARY_INV | cv::THRESH_OTSU);
+    }
+    return m;
+  };
+  TraceColour used = colour;
+  cv::Mat mask;
+  if (colour == TraceColour::automatic) {
+    used = TraceColour::dark;
+    for (TraceColour c : {TraceColour::red, TraceColour::blue}) {
+      cv::Mat m = select(c);
+      if (cv::countNonZero(m) >= kMinTracePixels) {
+        used = c;
+        mask = m;
+        break;
+      }
+    }
+    if (mask.empty()) mask = select(TraceColour::dark);
+  } else {
+    mask = select(colour);
+  }
+  cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
+
+  // The trace is the big connected part; text, grid ticks and specks go.
+  cv::Mat labels, stats, centroids;
+  int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  int largest = 0;
+  for (int i = 1; i < n; ++i) largest = std::max(largest, stats.at<int>(i, cv::CC_STAT_AREA));
+  if (largest < kMinTracePixels) {
+    error = std::string("no ") + trace_colour_name(used) + " trace found in the picture";
+    return false;
+  }
+  cv::Mat keep = cv::Mat::zeros(mask.size(), CV_8U);
+  for (int i = 1; i < n; ++i)
+    if (stats.at<int>(i, cv::CC_STAT_AREA) >= largest / 10) keep.setTo(255, labels == i);
+
+  // 4. Skeletonise.
+  cv::Mat skel;
+  cv::ximgproc::thinning(keep, skel, cv::ximgproc::THINNING_ZHANGSUEN);
+  std::vector<cv::Point> px;
+  cv::findNonZero(skel, px);
+  if (static_cast<int>(px.size()) < kMinTracePixels) {
+    error = "the trace in the picture is too short to be a circle";
+    return false;
+  }
+  out.skeleton.reserve(px.size());
+  for (const cv::Point& p : px) out.skeleton.push_back({static_cast<double>(p.x), static_cast<double>(p.y)});
+  // 5. Centre C.
+  if (!fit_circle(out.skeleton, out.centre, out.mean_radius_px) || out.mean_radius_px < 20) {
+    error = "the trace in the picture is not a circle";
+    return false;
+  }
+  // It must go round the centre: every sector holds trace pixels.
+  std::array<int, kSectorCount> per_sector{};
+  for (const Point2& p : out.skeleton) ++per_sector[sector_of_offset(p.x - out.centre.x, p.y - out.centre.y)];
+  for (int s = 0; s < kSectorCount; ++s)
+    if (per_sector[s] == 0) {
+      error = "the trace in the picture is not a full circle (sector " + std::to_string(s + 1) + " is empty)";
+      return false;
+    }
+  out.colour = used;
+  out.mask = keep;
+  out.skeleton_image = skel;
+  return true;
+}
+
+bool features_from_image(const ImageTrace& trace, double um_per_px, const FeatureSettings& settings,
+                         FeatureVector& out, FeatureDetail* detail, std::string& error) {
+  if (!(um_per_px > 0) || !std::isfinite(um_per_px)) {
+    error = "the deviation scale (um per pixel) must be positive";
+    return false;
+  }
+  const DisplayGeometry& g = display_geometry();
+  const std::size_t n = trace.skeleton.size();
+  std::vector<double> d(n), dev_um(n);
+  double mean = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    d[i] = std::hypot(trace.skeleton[i].x - trace.centre.x, trace.skeleton[i].y - trace.centre.y);
+    mean += d[i];
+  }
+  mean /= n;
+  double max_abs = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    dev_um[i] = (d[i] - mean) * um_per_px;
+    max_abs = std::max(max_abs, std::fabs(dev_um[i]));
+  }
+  const double k = canonical_px_per_um(max_abs);
+  std::vector<Point2> canon(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    double ux = (trace.skeleton[i].x - trace.centre.x) / std::max(d[i], 1e-9);
+    double uy = (trace.skeleton[i].y - trace.centre.y) / std::max(d[i], 1e-9);
+    double rc = g.nominal_radius_px + k * dev_um[i];
+    canon[i] = {g.center_px + rc * ux, g.center_px + rc * uy};
+  }
+  return features_from_points(canon, settings, out, detail, error);
+}
+
+FeatureAgreement compare_features(const FeatureVector& a, const FeatureVector& b) {
+  FeatureAgreement r;
+  for (int s = 0; s < kSectorCount; ++s) {
+    r.max_radius_diff = std::max(r.max_radius_diff, std::fabs(a[s] - b[s]));
+    r.max_count_diff = std::max(r.max_count_diff, std::fabs(a[kSectorCount + s] - b[kSectorCount + s]));
+  }
+  return r;
+}
+
+}  // namespace circdiag::recognition

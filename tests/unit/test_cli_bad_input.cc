@@ -1,0 +1,119 @@
+// Bad input through the real command line: exit code 2 and one clear line
+// on stderr, never a crash, for every kind of broken file a user may have.
+#define BOOST_TEST_MODULE cli_bad_input
+#include <sys/wait.h>
+
+#include <boost/test/data/test_case.hpp>
+#include <boost/test/unit_test.hpp>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "simulator.h"
+#include "trajectory.h"
+
+using namespace circdiag;
+namespace bdata = boost::unit_test::data;
+
+namespace {
+
+const std::string kDir = "cli_bad_input_files";
+
+struct Outcome {
+  int exit_code;
+  std::string err;
+};
+
+Outcome run(const std::string& args) {
+  std::string err_path = kDir + "/stderr.txt";
+  std::string cmd = std::string(CIRCDIAG_BINARY) + " " + args + " > /dev/null 2> " + err_path;
+  int status = std::system(cmd.c_str());
+  std::ifstream in(err_path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), ss.str()};
+}
+
+void write(const std::string& name, const std::string& content) {
+  std::ofstream(kDir + "/" + name, std::ios::binary) << content;
+}
+
+std::string sim_csv(std::size_t keep_rows) {
+  Trajectory t;
+  std::string err;
+  SimOptions o;
+  o.radius_mm = 10;
+  o.feed_mm_min = 2000;
+  simulate(o, {}, t, err);
+  std::ostringstream s;
+  s << "t,x_cmd,y_cmd,x_fb,y_fb\n";
+  for (std::size_t i = 0; i < t.size() && i < keep_rows; ++i)
+    s << t.t_s[i] << "," << t.x_cmd_mm[i] << "," << t.y_cmd_mm[i] << "," << t.x_fb_mm[i] << "," << t.y_fb_mm[i] << "\n";
+  return s.str();
+}
+
+struct Setup {
+  Setup() {
+    std::system(("mkdir -p " + kDir).c_str());
+    write("empty.csv", "");
+    write("header_only.csv", "t,x_cmd,y_cmd,x_fb,y_fb\n");
+    write("missing_column.csv", "t,x_cmd,y_cmd,x_fb\n0,1,2,3\n");
+    write("nan.csv", "t,x_cmd,y_cmd,x_fb,y_fb\n0,1,2,3,4\n0.001,1,2,nan,4\n");
+    write("unsorted.csv", "t,x_cmd,y_cmd,x_fb,y_fb\n0,1,2,3,4\n0.002,1,2,3,4\n0.001,1,2,3,4\n");
+    std::string garbage(4096, '\0');
+    for (std::size_t i = 0; i < garbage.size(); ++i) garbage[i] = static_cast<char>((i * 7919 + 13) % 256);
+    write("garbage.bin", garbage);
+    write("long_line.csv", "t,x_cmd,y_cmd,x_fb,y_fb\n" + std::string(10 * 1024 * 1024, '1') + "\n");
+    std::string full = sim_csv(1u << 30);
+    std::size_t rows = static_cast<std::size_t>(std::count(full.begin(), full.end(), '\n'));
+    write("partial.csv", sim_csv(rows / 4));       // stops inside the CCW circle
+    write("single_run.csv", sim_csv(rows * 55 / 100));  // CCW complete, CW cut
+    write("good.csv", full);
+  }
+};
+
+struct BadCase {
+  const char* name;
+  const char* args;
+};
+const BadCase kBad[] = {
+    {"empty file", "analyze cli_bad_input_files/empty.csv"},
+    {"header only", "analyze cli_bad_input_files/header_only.csv"},
+    {"missing column", "analyze cli_bad_input_files/missing_column.csv"},
+    {"NaN", "analyze cli_bad_input_files/nan.csv"},
+    {"unsorted time", "analyze cli_bad_input_files/unsorted.csv"},
+    {"binary garbage", "analyze cli_bad_input_files/garbage.bin"},
+    {"10 MB line", "analyze cli_bad_input_files/long_line.csv"},
+    {"partial circle", "analyze cli_bad_input_files/partial.csv"},
+    {"single run", "fit cli_bad_input_files/single_run.csv --effects center,backlash_x"},
+    {"no such file", "analyze cli_bad_input_files/does_not_exist.csv"},
+    {"unknown effect", "fit cli_bad_input_files/good.csv --effects center,no_such_effect"},
+    {"bad inject", "simulate --radius 50 --feed 1000 --inject backlash_x=abc -o cli_bad_input_files/x.csv"},
+    {"negative radius", "simulate --radius -5 --feed 1000 -o cli_bad_input_files/x.csv"},
+    {"unknown option", "analyze cli_bad_input_files/good.csv --frobnicate 3"},
+    {"unknown verb", "frobnicate"},
+};
+
+}  // namespace
+
+BOOST_TEST_GLOBAL_FIXTURE(Setup);
+
+BOOST_DATA_TEST_CASE(bad_input_gives_exit_2_and_one_line, bdata::xrange(sizeof kBad / sizeof kBad[0]), i) {
+  const BadCase& c = kBad[i];
+  Outcome o = run(c.args);
+  BOOST_TEST_MESSAGE(c.name << ": exit " << o.exit_code << ", " << o.err);
+  BOOST_TEST(o.exit_code == 2, c.name << ": exit " << o.exit_code);
+  std::size_t lines = static_cast<std::size_t>(std::count(o.err.begin(), o.err.end(), '\n'));
+  BOOST_TEST(lines == 1u, c.name << ": stderr has " << lines << " lines: " << o.err);
+  BOOST_TEST(o.err.size() > 10u);
+  BOOST_TEST(o.err.size() < 400u);
+}
+
+BOOST_AUTO_TEST_CASE(good_file_passes_and_writes_json) {
+  Outcome o = run("analyze cli_bad_input_files/good.csv --json cli_bad_input_files/good.json");
+  BOOST_TEST(o.exit_code == 0, o.err);
+  std::ifstream in(kDir + "/good.json");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  BOOST_TEST(ss.str().find("\"verdict\"") != std::string::npos);
+}
