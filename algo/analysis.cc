@@ -300,12 +300,14 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   }
   add_term_significance(ctx, out.fit);
   out.sectors = residual_by_sector(out.test, out.fit.residual_um);
-  out.where = describe_residual(out.test, out.fit.residual_um, out.noise_floor_um, nullptr);
+  const double limit = threshold_unexplained(out.noise_floor_um);
+  out.where = out.fit.residual_rms_um <= limit
+                  ? "nowhere: the residual is at the noise floor"
+                  : describe_residual(out.test, out.fit.residual_um, out.noise_floor_um, nullptr);
   if (options.suggestions) out.suggestions = rank_suggestions(ctx, out.model_terms, out.fit);
 
   // Unexplained: is the residual well above noise even after adding every
   // known effect that helps significantly?
-  const double limit = threshold_unexplained(out.noise_floor_um);
   std::vector<ModelTerm> best_terms = out.model_terms;
   FitResult best = out.fit;
   std::vector<Suggestion> ranked = out.suggestions;
@@ -492,7 +494,7 @@ std::string to_text(const AnalysisResult& r) {
   std::snprintf(line, sizeof line, "\nmeasured RMS %.2f µm   residual RMS %.2f µm   noise floor %.2f µm\n",
                 r.measured_rms_um, r.fit.residual_rms_um, r.noise_floor_um);
   o << line;
-  o << "residual: model fails " << r.where << "\n";
+  o << "residual: " << (r.where.rfind("nowhere", 0) == 0 ? "" : "model fails ") << r.where << "\n";
   o << "residual RMS by sector (µm), CCW from +X, 22.5° each:\n   deg ";
   for (int k = 0; k < kSectors; ++k) {
     std::snprintf(line, sizeof line, "%5.0f", k * 22.5);

@@ -116,7 +116,7 @@ void sector_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r) {
   text(img, "sector start, deg CCW from +X;  um on the left", cv::Point(left, bottom + 36), 0.4);
   text(img, "CCW", cv::Point(area.x + 10, area.y + 44), 0.45, kCcw, 2);
   text(img, "CW", cv::Point(area.x + 60, area.y + 44), 0.45, kCw, 2);
-  std::string where = "model fails " + r.where;
+  std::string where = (r.where.rfind("nowhere", 0) == 0 ? "" : "model fails ") + r.where;
   for (std::size_t p; (p = where.find("\xC2\xB0")) != std::string::npos;) where.replace(p, 2, " deg");
   if (r.unexplained.present) where = "UNEXPLAINED: " + where;
   text(img, where.substr(0, 70), cv::Point(area.x + 10, area.y + area.height - 8), 0.4,

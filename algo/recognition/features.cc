@@ -57,7 +57,7 @@ std::string feature_definition() {
   std::snprintf(buf, sizeof buf,
                 "circdiag-features/1: trace about its least-squares circle in %d angle bins, "
                 "moving average to %gpx drawn noise (at most %d bins); "
-                "display R0=%gpx, max|dev| -> %gpx (floor %gum); points at 8-connected pixel spacing; "
+                "display R0=%gpx, max|dev| -> %gpx (floor %gum); points: pixel chain of the drawn curve; "
                 "centre C by least-squares circle; corners |d_i-mean d|>=%g*std(d); "
                 "16 sectors of 22.5deg clockwise from +X; [R_i=dR_i/R (16), cnt_i=CNT_i/CNT (16)]; "
                 "classifiers read the cw run",
@@ -170,27 +170,45 @@ std::vector<Point2> display_polyline(const ErrorTrace& trace, double px_per_um) 
 }
 
 std::vector<Point2> resample_like_pixels(const std::vector<Point2>& polyline) {
+  // Walk the curve in steps of a quarter pixel, note the pixel each step is
+  // in, and keep the chain a one-pixel skeleton of the drawn curve would
+  // have: no pixel twice in a row or within the last few (sub-pixel wiggle
+  // does not add pixels), no corner pixel between two 8-neighbours.
   std::vector<Point2> out;
   const std::size_t n = polyline.size();
   if (n < 2) return polyline;
-  double carry = 0;  // L-inf length walked since the last emitted point
-  out.push_back(polyline[0]);
+  constexpr int kRecent = 4;
+  std::vector<std::pair<long, long>> chain;
+  auto add = [&](double x, double y) {
+    std::pair<long, long> c{std::lround(x), std::lround(y)};
+    for (int k = 1; k <= kRecent && k <= static_cast<int>(chain.size()); ++k)
+      if (chain[chain.size() - k] == c) return;
+    if (chain.size() >= 2) {
+      const auto& p = chain[chain.size() - 2];
+      if (std::labs(p.first - c.first) <= 1 && std::labs(p.second - c.second) <= 1) chain.pop_back();
+    }
+    chain.push_back(c);
+  };
   for (std::size_t k = 0; k < n; ++k) {
     const Point2& a = polyline[k];
     const Point2& b = polyline[(k + 1) % n];
-    double len = std::max(std::fabs(b.x - a.x), std::fabs(b.y - a.y));
-    if (len <= 0) continue;
-    double s = 1.0 - carry;  // position of the next point along this segment
-    while (s <= len) {
-      double w = s / len;
-      out.push_back({a.x + w * (b.x - a.x), a.y + w * (b.y - a.y)});
-      s += 1.0;
+    double len = std::hypot(b.x - a.x, b.y - a.y);
+    int steps = std::max(1, static_cast<int>(std::ceil(len / 0.25)));
+    for (int j = 0; j < steps; ++j) {
+      double w = static_cast<double>(j) / steps;
+      add(a.x + w * (b.x - a.x), a.y + w * (b.y - a.y));
     }
-    carry = len - (s - 1.0);
   }
-  // The last point may coincide with the first (closed curve).
-  if (out.size() > 1 && std::fabs(out.back().x - out[0].x) < 0.5 && std::fabs(out.back().y - out[0].y) < 0.5)
-    out.pop_back();
+  // Close the loop: drop pixels at the end that repeat the start.
+  while (chain.size() > 1) {
+    const auto& e = chain.back();
+    bool repeat = false;
+    for (int k = 0; k < kRecent && k < static_cast<int>(chain.size()) - 1; ++k) repeat = repeat || chain[k] == e;
+    if (!repeat) break;
+    chain.pop_back();
+  }
+  out.reserve(chain.size());
+  for (const auto& c : chain) out.push_back({static_cast<double>(c.first), static_cast<double>(c.second)});
   return out;
 }
 
