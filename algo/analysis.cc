@@ -132,32 +132,12 @@ SectorResidual residual_by_sector(const CircleTest& t, const Eigen::VectorXd& re
 
 namespace {
 
-// Where a residual lives: peaks of its smoothed mean square over angle, and
-// how the two directions relate.
+// Where a residual lives: the extremes of its mean over angle (smoothed over
+// 15°), outward or inward, and how the two directions relate.
 std::string describe_residual(const CircleTest& t, const Eigen::VectorXd& residual, double noise_um,
                               std::vector<int>* hot_sectors) {
+  (void)noise_um;
   auto bins = degree_bins(t, residual);
-  std::vector<double> ms(360, 0);
-  for (int b = 0; b < 360; ++b) {
-    double acc = 0;
-    int n = 0;
-    for (int w = -7; w <= 7; ++w)
-      for (int d = 0; d < 2; ++d) {
-        double v = bins[d][(b + w + 360) % 360];
-        if (!std::isnan(v)) {
-          acc += v * v;
-          ++n;
-        }
-      }
-    ms[b] = n ? acc / n : 0;
-  }
-  double mean_ms = 0;
-  for (double v : ms) mean_ms += v / 360;
-  std::vector<int> peaks;
-  for (int b = 0; b < 360; ++b) {
-    bool local_max = ms[b] >= ms[(b + 359) % 360] && ms[b] > ms[(b + 1) % 360];
-    if (local_max && ms[b] > 1.8 * mean_ms && ms[b] > noise_um * noise_um) peaks.push_back(b);
-  }
   if (hot_sectors) {
     hot_sectors->clear();
     SectorResidual s = residual_by_sector(t, residual);
@@ -179,22 +159,64 @@ std::string describe_residual(const CircleTest& t, const Eigen::VectorXd& residu
   }
   double corr = (sxx > 0 && syy > 0) ? sxy / std::sqrt(sxx * syy) : 0;
   std::string relation;
-  if (sxx > 4 * syy)
+  int described = 2;  // 0: CCW only, 1: CW only, 2: both averaged
+  if (sxx > 4 * syy) {
     relation = "mainly in the CCW run";
-  else if (syy > 4 * sxx)
+    described = 0;
+  } else if (syy > 4 * sxx) {
     relation = "mainly in the CW run";
-  else if (corr > 0.5)
+    described = 1;
+  } else if (corr > 0.5) {
     relation = "the same in both directions";
-  else if (corr < -0.5)
-    relation = "opposite in the two directions";
-  else
+  } else if (corr < -0.5) {
+    relation = "opposite in the two directions (CCW shown)";
+    described = 0;
+  } else {
     relation = "different in the two directions";
+  }
+  std::vector<double> curve(360, 0);
+  for (int b = 0; b < 360; ++b) {
+    double acc = 0;
+    int n = 0;
+    for (int w = -7; w <= 7; ++w)
+      for (int d = 0; d < 2; ++d) {
+        if (described != 2 && d != described) continue;
+        double v = bins[d][(b + w + 360) % 360];
+        if (described == 2 && corr < 0.5 && d == 1) v = std::fabs(v);  // unrelated: magnitude
+        if (described == 2 && corr < 0.5 && d == 0) v = std::fabs(v);
+        if (!std::isnan(v)) {
+          acc += v;
+          ++n;
+        }
+      }
+    curve[b] = n ? acc / n : 0;
+  }
+  double peak = 0;
+  for (double v : curve) peak = std::max(peak, std::fabs(v));
+  std::vector<int> outward, inward;
+  for (int b = 0; b < 360; ++b) {
+    double v = curve[b], a = std::fabs(v);
+    if (a < 0.6 * peak || a <= 0) continue;
+    bool extreme = true;
+    for (int w = -10; w <= 10 && extreme; ++w)
+      if (w != 0 && std::fabs(curve[(b + w + 360) % 360]) > a) extreme = false;
+    if (!extreme) continue;
+    std::vector<int>& list = v > 0 ? outward : inward;
+    if (list.empty() || b - list.back() > 20) list.push_back(b);
+  }
+  auto angles = [](const std::vector<int>& v) {
+    std::string s;
+    for (std::size_t i = 0; i < v.size(); ++i) s += (i ? "/" : "") + std::to_string((v[i] + 2) / 5 * 5 % 360) + "°";
+    return s;
+  };
   std::string where;
-  if (peaks.empty() || peaks.size() > 8) {
+  if (outward.size() + inward.size() > 8 || outward.size() + inward.size() == 0) {
     where = "spread over the whole circle, " + relation;
   } else {
     where = "at ";
-    for (std::size_t i = 0; i < peaks.size(); ++i) where += (i ? "/" : "") + std::to_string(peaks[i]) + "°";
+    if (!outward.empty()) where += angles(outward) + " (outward)";
+    if (!outward.empty() && !inward.empty()) where += " and ";
+    if (!inward.empty()) where += angles(inward) + " (inward)";
     where += ", " + relation;
   }
   return where;
@@ -490,6 +512,12 @@ std::string to_text(const AnalysisResult& r) {
     o << "  (left out as not significant:";
     for (const auto& d : r.dropped) o << " " << d;
     o << ")\n";
+  }
+  if (r.fit.effects.size() > 1 && r.dropped.empty()) {
+    const FittedEffect& last = r.fit.effects.back();
+    std::snprintf(line, sizeof line, "\nbefore/after: without %s the residual is %.2f µm, with it %.2f µm\n",
+                  last.name.c_str(), last.residual_without_um, r.fit.residual_rms_um);
+    o << line;
   }
   std::snprintf(line, sizeof line, "\nmeasured RMS %.2f µm   residual RMS %.2f µm   noise floor %.2f µm\n",
                 r.measured_rms_um, r.fit.residual_rms_um, r.noise_floor_um);

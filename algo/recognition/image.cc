@@ -204,13 +204,28 @@ bool features_from_image(const ImageTrace& trace, double um_per_px, const Featur
   }
   const DisplayGeometry& g = display_geometry();
   const std::size_t n = trace.skeleton.size();
-  std::vector<double> d(n), dev_um(n);
-  double mean = 0;
+  // The deviation is taken from the mean radius over angle (as the sample
+  // path's trace is), not over pixels: an outer part of the trace is longer
+  // and holds more pixels.
+  constexpr int kAngleBins = 720;
+  std::vector<double> d(n), dev_um(n), bin_sum(kAngleBins, 0.0);
+  std::vector<int> bin_count(kAngleBins, 0);
   for (std::size_t i = 0; i < n; ++i) {
-    d[i] = std::hypot(trace.skeleton[i].x - trace.centre.x, trace.skeleton[i].y - trace.centre.y);
-    mean += d[i];
+    double dx = trace.skeleton[i].x - trace.centre.x, dy = trace.skeleton[i].y - trace.centre.y;
+    d[i] = std::hypot(dx, dy);
+    double phi = std::atan2(dy, dx) + M_PI;
+    int b = std::clamp(static_cast<int>(phi / (2 * M_PI) * kAngleBins), 0, kAngleBins - 1);
+    bin_sum[b] += d[i];
+    ++bin_count[b];
   }
-  mean /= n;
+  double mean = 0;
+  int filled = 0;
+  for (int b = 0; b < kAngleBins; ++b)
+    if (bin_count[b] > 0) {
+      mean += bin_sum[b] / bin_count[b];
+      ++filled;
+    }
+  mean /= std::max(filled, 1);
   double max_abs = 0;
   for (std::size_t i = 0; i < n; ++i) {
     dev_um[i] = (d[i] - mean) * um_per_px;
