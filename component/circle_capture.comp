@@ -17,8 +17,8 @@ Each stream sample holds 7 values (typestring "fffffuu"):
     t       float  seconds since the rising edge of enable (period count * period)
     x-cmd   float  the pins below, as read this period (mm)
     y-cmd   float
-    x-meas  float
-    y-meas  float
+    x-meas  float  x-meas - x-meas-offset (mm)
+    y-meas  float  y-meas - y-meas-offset
     flags   u32    bit 0 FIRST: first sample of a test that reached the stream
                    bit 1 LAST:  end marker (falling edge); its positions are
                                 the last period's, it is not a sample of the test
@@ -46,6 +46,8 @@ pin in float x_cmd "commanded X position (mm), e.g. joint.0.pos-cmd";
 pin in float y_cmd "commanded Y position (mm), e.g. joint.1.pos-cmd";
 pin in float x_meas "measured X position (mm): joint.0.motor-pos-fb, a scale or an instrument";
 pin in float y_meas "measured Y position (mm)";
+pin in float x_meas_offset "subtracted from x-meas: joint.0.motor-offset when x-meas is in motor coordinates (the homing offset)";
+pin in float y_meas_offset "subtracted from y-meas: joint.1.motor-offset likewise";
 pin out u32 sample_count "samples written in the current (or last) test";
 pin out u32 overruns "samples lost in the current (or last) test because the stream was full";
 pin out u32 total_overruns "samples lost since loadrt";
@@ -129,7 +131,8 @@ FUNCTION(_) {
 
     if (en) {
         unsigned flags = (sample_count == 0 ? CC_FIRST : 0u) | (lost ? CC_LOST : 0u);
-        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas, y_meas, flags, test_seq) < 0) {
+        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas - x_meas_offset, y_meas - y_meas_offset, flags,
+                     test_seq) < 0) {
             lost = 1;
             overruns = overruns + 1;
             total_overruns = total_overruns + 1;
@@ -140,7 +143,8 @@ FUNCTION(_) {
         state = lost ? 2 : 1;
     } else if (end_pending) {
         unsigned flags = CC_LAST | (lost ? CC_LOST : 0u);
-        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas, y_meas, flags, test_seq) == 0) {
+        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas - x_meas_offset, y_meas - y_meas_offset, flags,
+                     test_seq) == 0) {
             end_pending = 0;
             state = 0;
         } else {

@@ -1,0 +1,254 @@
+#!/usr/bin/python3
+"""Headless "display" of the circdiag simulated machine.
+
+LinuxCNC starts it as `headless_display.py -ini /abs/path.ini` in place of
+a GUI and shuts down when it exits. It resets E-stop, switches the machine
+on, homes, then performs the steps in $CIRCDIAG_STEPS (a ';'-separated
+list) and writes what it saw to $CIRCDIAG_STATUS (JSON):
+
+  run=PROG                  run a G-code file to its end
+  run=PROG@abort:S          ... and abort it S s after the capture started
+  run=PROG@pause:S:D        ... pause (feed hold) it S s after the capture started, for D s
+  run=PROG@kill:S           ... SIGKILL the analyser S s after the capture started
+  run=PROG@stall:S:D        ... SIGSTOP the analyser for D s (the stream overruns)
+  restart-analyser          unload the (dead) analyser and load it again
+  tmax                      record the functions' time/tmax (realtime cost)
+
+After each run it waits until the analyser has handled the test (if one was
+captured) and records the circle-diag.* pins, the operator messages and
+whether the program reached its end. PROG is relative to [DISPLAY]PROGRAM_PREFIX.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import hal
+import linuxcnc
+
+TIMEOUT_S = float(os.environ.get("CIRCDIAG_STEP_TIMEOUT", "120"))
+
+
+def log(*a):
+    print("headless:", *a, file=sys.stderr, flush=True)
+
+
+class Machine:
+    def __init__(self, ini_path):
+        self.ini_path = ini_path
+        self.ini = linuxcnc.ini(ini_path)
+        self.c = linuxcnc.command()
+        self.s = linuxcnc.stat()
+        self.e = linuxcnc.error_channel()
+        self.messages = []
+        self.h = hal.component("circdiag-headless")  # hal.get_value needs a component
+        self.h.ready()
+
+    def poll(self):
+        self.s.poll()
+        while True:
+            m = self.e.poll()
+            if not m:
+                break
+            kind, text = m
+            kinds = {linuxcnc.NML_ERROR: "error", linuxcnc.OPERATOR_ERROR: "error",
+                     linuxcnc.NML_TEXT: "text", linuxcnc.OPERATOR_TEXT: "text",
+                     linuxcnc.NML_DISPLAY: "display", linuxcnc.OPERATOR_DISPLAY: "display"}
+            self.messages.append({"kind": kinds.get(kind, str(kind)), "text": text.strip()})
+            log("message:", text)
+
+    def wait(self, cond, what, timeout=TIMEOUT_S):
+        t0 = time.time()
+        while time.time() - t0 < timeout:
+            self.poll()
+            if cond():
+                return True
+            time.sleep(0.02)
+        raise RuntimeError("timeout waiting for " + what)
+
+    def start(self):
+        self.wait(lambda: True, "status")
+        self.c.state(linuxcnc.STATE_ESTOP_RESET)
+        self.c.wait_complete()
+        self.c.state(linuxcnc.STATE_ON)
+        self.c.wait_complete()
+        self.wait(lambda: self.s.task_state == linuxcnc.STATE_ON, "machine on")
+        self.c.mode(linuxcnc.MODE_MANUAL)
+        self.c.wait_complete()
+        self.c.home(-1)
+        self.wait(lambda: all(self.s.homed[i] for i in range(self.s.joints)), "homing")
+        self.c.mode(linuxcnc.MODE_AUTO)
+        self.c.wait_complete()
+
+    def pin(self, name):
+        try:
+            return hal.get_value(name)
+        except Exception:
+            return None
+
+
+def diag_pins():
+    out = {}
+    try:
+        for p in hal.get_info_pins():
+            n = p["NAME"]
+            if n.startswith("circle-diag.") or n.startswith("circle-capture."):
+                out[n] = p["VALUE"]
+    except Exception as ex:  # noqa: BLE001
+        out["error"] = str(ex)
+    return out
+
+
+def analyser_pid():
+    out = subprocess.run(["halcmd", "show", "comp", "circle-diag"], capture_output=True, text=True).stdout
+    for line in out.splitlines():
+        f = line.split()
+        if len(f) >= 4 and f[-1] == "circle-diag" and f[1] == "User":
+            try:
+                return int(f[3])
+            except ValueError:
+                pass
+    return None
+
+
+def restart_analyser(m):
+    pid = analyser_pid()
+    if pid:
+        try:
+            os.kill(pid, 0)
+            alive = True
+        except OSError:
+            alive = False
+        if alive:
+            subprocess.run(["halcmd", "unload", "circle-diag"], capture_output=True)
+    # a dead userspace component stays registered: remove it
+    subprocess.run(["halcmd", "unload", "circle-diag"], capture_output=True)
+    ini = m.ini
+    cmd = ["halcmd", "loadusr", "-Wn", "circle-diag", ini.find("CIRCDIAG", "ANALYSER"),
+           "--key", ini.find("CIRCDIAG", "STREAM_KEY"), "--results", ini.find("CIRCDIAG", "RESULTS")]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, INI_FILE_NAME=m.ini_path))
+    if r.returncode != 0:
+        raise RuntimeError("restart of the analyser failed: " + r.stderr.strip())
+    subprocess.run(["halcmd", "net", "circdiag-ok", "circle-diag.ok"], capture_output=True)
+    return {"step": "restart-analyser", "pins": diag_pins()}
+
+
+def run_program(m, prog, action):
+    prefix = m.ini.find("DISPLAY", "PROGRAM_PREFIX") or ""
+    path = prog if os.path.isabs(prog) else os.path.join(prefix, prog)
+    seq0 = m.pin("circle-capture.test-seq") or 0
+    n_msg = len(m.messages)
+    m.c.mode(linuxcnc.MODE_AUTO)
+    m.c.wait_complete()
+    m.c.program_open(path)
+    m.c.wait_complete()
+    m.c.auto(linuxcnc.AUTO_RUN, 0)
+    kind, args = (action.split(":")[0], [float(x) for x in action.split(":")[1:]]) if action else ("", [])
+    t_capture = None
+    done_action = False
+    t0 = time.time()
+    m.wait(lambda: m.s.interp_state != linuxcnc.INTERP_IDLE or time.time() - t0 > 1.0, "program start", 10)
+    while True:
+        m.poll()
+        if t_capture is None and (m.pin("circle-capture.state") or 0) != 0:
+            t_capture = time.time()
+        if kind and not done_action and t_capture is not None and time.time() - t_capture >= args[0]:
+            done_action = True
+            log("action", action)
+            if kind == "abort":
+                m.c.abort()
+                m.c.wait_complete()
+            elif kind == "pause":
+                m.c.auto(linuxcnc.AUTO_PAUSE)
+                time.sleep(args[1])
+                m.c.auto(linuxcnc.AUTO_RESUME)
+            elif kind in ("kill", "stall"):
+                pid = analyser_pid()
+                if pid is None:
+                    raise RuntimeError("analyser pid not found")
+                if kind == "kill":
+                    os.kill(pid, signal.SIGKILL)
+                else:
+                    os.kill(pid, signal.SIGSTOP)
+                    time.sleep(args[1])
+                    os.kill(pid, signal.SIGCONT)
+            else:
+                raise RuntimeError("unknown action " + kind)
+        if m.s.interp_state == linuxcnc.INTERP_IDLE and m.s.queue == 0 and (not kind or done_action or
+                                                                           t_capture is None):
+            break
+        if time.time() - t0 > TIMEOUT_S:
+            raise RuntimeError("program did not end in %.0f s" % TIMEOUT_S)
+        time.sleep(0.01)
+    # let the capture's end marker through, then wait for the analyser
+    m.wait(lambda: (m.pin("circle-capture.state") or 0) == 0, "capture end", 10)
+    seq = m.pin("circle-capture.test-seq") or 0
+    handled = None
+    if seq != seq0 and kind != "kill":
+        t1 = time.time()
+        m.wait(lambda: (m.pin("circle-diag.last-test-seq") or 0) >= seq and not m.pin("circle-diag.testing"),
+               "the analyser", 60)
+        handled = time.time() - t1
+    time.sleep(0.1)
+    m.poll()
+    msgs = m.messages[n_msg:]
+    return {"step": "run", "program": prog, "action": action, "test_seq": seq, "captured": seq != seq0,
+            "analysis_wait_s": handled, "messages": msgs,
+            "completed": any(x["text"].startswith("circdiag: program end") for x in msgs),
+            "aborted": any(x["kind"] == "error" for x in msgs), "pins": diag_pins()}
+
+
+def tmax():
+    out = subprocess.run(["halcmd", "-s", "show", "param", "*.tmax"], capture_output=True, text=True).stdout
+    res = {}
+    for line in out.splitlines():
+        f = line.split()
+        if len(f) >= 5 and f[-1].endswith(".tmax"):
+            res[f[-1]] = int(f[3])
+    pins = subprocess.run(["halcmd", "-s", "show", "pin", "*.time"], capture_output=True, text=True).stdout
+    for line in pins.splitlines():
+        f = line.split()
+        if len(f) >= 5 and f[4].endswith(".time"):
+            res[f[4]] = int(f[3])
+    return {"step": "tmax", "clocks": res}
+
+
+def main():
+    ini_path = sys.argv[sys.argv.index("-ini") + 1] if "-ini" in sys.argv else os.environ["INI_FILE_NAME"]
+    status_path = os.environ.get("CIRCDIAG_STATUS", "headless-status.json")
+    steps = [s for s in os.environ.get("CIRCDIAG_STEPS", "run=run_circle_test.ngc").split(";") if s]
+    status = {"ok": False, "steps": [], "error": None}
+    m = Machine(ini_path)
+    try:
+        m.start()
+        for st in steps:
+            log("step", st)
+            if st.startswith("run="):
+                prog, _, action = st[4:].partition("@")
+                status["steps"].append(run_program(m, prog, action))
+            elif st == "restart-analyser":
+                status["steps"].append(restart_analyser(m))
+            elif st == "tmax":
+                status["steps"].append(tmax())
+            else:
+                raise RuntimeError("unknown step " + st)
+        status["ok"] = True
+    except Exception as ex:  # noqa: BLE001
+        status["error"] = str(ex)
+        log("error:", ex)
+    finally:
+        tmp = status_path + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump(status, f, indent=1)
+        os.replace(tmp, status_path)
+        try:
+            m.c.state(linuxcnc.STATE_OFF)
+        except Exception:  # noqa: BLE001
+            pass
+    sys.exit(0 if status["ok"] else 1)
+
+
+if __name__ == "__main__":
+    main()
