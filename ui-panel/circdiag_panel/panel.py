@@ -1,0 +1,719 @@
+"""CircDiagPanel: the circle test panel shared by the AXIS tab and the Probe Basic tab.
+
+    panel = CircDiagPanel(config=PanelConfig(...), pin_reader=callable_or_None)
+
+`pin_reader()` returns a dict of the panel's HAL inputs
+({"ok": bool, "result-ready": bool, "fault-code": int, "circularity-um": float,
+"run-test": bool}) or None when HAL is not there; the AXIS (qtvcp) handler
+and the Probe Basic tab provide it. Without pins the verdict comes from the
+results folder alone.
+
+Everything the operator sees has an objectName (see `snapshot()`), so tests
+read the values back from the widgets.
+"""
+import json
+import os
+import tempfile
+
+from PyQt5.QtCore import QFileSystemWatcher, QProcess, Qt, QTimer, pyqtSignal
+from PyQt5.QtGui import QFont, QPixmap
+from PyQt5.QtWidgets import (QAbstractItemView, QCheckBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
+                             QHBoxLayout, QHeaderView, QLabel, QPushButton, QScrollArea, QSizePolicy, QSplitter,
+                             QTableWidget, QTableWidgetItem, QTabWidget, QVBoxLayout, QWidget)
+
+from . import effects as E
+from . import results as R
+from . import trace as T
+from .config import PanelConfig
+from .machine import CircleTestRunner
+from .widgets import PolarPlot, TrendPlot, VerdictIndicator
+
+FAULT_NAMES = {0: "none", 1: "no-result", 2: "out-of-tolerance", 3: "stale", 4: "testing", 10: "overrun",
+               11: "partial-test", 12: "too-long", 13: "analysis-failed", 14: "write-failed", 15: "lost-test",
+               16: "busy"}
+FRESHNESS_TEXT = {"new": "NEW RESULT", "stale": "STALE RESULT", "superseded": "PREVIOUS RESULT",
+                  "missing": "NO RESULT", "corrupt": "CORRUPT RESULT"}
+DASH = "—"
+
+
+def fmt_um(v, digits=2):
+    v = R.number(v)
+    return DASH if v is None else "%.*f µm" % (digits, v)
+
+
+class CircDiagPanel(QWidget):
+    result_shown = pyqtSignal(str)   # freshness, after every refresh that changed something
+    refit_done = pyqtSignal(bool)    # True when a refit gave a model
+
+    POLL_MS = 1000
+
+    def __init__(self, config=None, pin_reader=None, parent=None, runner=None):
+        super().__init__(parent)
+        self.setObjectName("circdiag_panel")
+        self.config = config or PanelConfig()
+        self.pin_reader = pin_reader
+        self.runner = runner or CircleTestRunner(self.config)
+        self.latest = R.LatestResult()
+        self.shown_identity = None
+        self.model = None             # the model shown: the stored result's or a refit's JSON
+        self.model_source = ""        # "stored result" / "refit"
+        self.residual_before_um = None
+        self.refit_process = None
+        self.refit_generation = 0
+        self.refit_effects = []
+        self.last_pins = None
+        self.snapshot_path = os.environ.get("CIRCDIAG_PANEL_SNAPSHOT") or None
+        self.tmpdir = tempfile.mkdtemp(prefix="circdiag-panel-")
+        self._build()
+        self.watcher = QFileSystemWatcher(self)
+        self.watcher.directoryChanged.connect(lambda _p: self.refresh())
+        self.watcher.fileChanged.connect(lambda _p: self.refresh())
+        self._watch()
+        self.timer = QTimer(self)
+        self.timer.timeout.connect(self._tick)
+        self.timer.start(self.POLL_MS)
+        self.refresh(force=True)
+
+    # ------------------------------------------------------------ layout
+    def _label(self, name, text=DASH, bold=False):
+        lab = QLabel(text)
+        lab.setObjectName(name)
+        lab.setTextInteractionFlags(Qt.TextSelectableByMouse)
+        if bold:
+            f = lab.font()
+            f.setBold(True)
+            lab.setFont(f)
+        return lab
+
+    def _build(self):
+        top = QVBoxLayout(self)
+        top.setContentsMargins(4, 4, 4, 4)
+        # header: verdict | freshness + figures
+        header = QHBoxLayout()
+        self.verdict = VerdictIndicator()
+        header.addWidget(self.verdict)
+        figs = QGridLayout()
+        self.freshness_label = self._label("freshness_label", "NO RESULT", bold=True)
+        f = QFont()
+        f.setPointSize(12)
+        f.setBold(True)
+        self.freshness_label.setFont(f)
+        self.message_label = self._label("message_label", "")
+        self.message_label.setWordWrap(True)
+        figs.addWidget(self.freshness_label, 0, 0, 1, 4)
+        figs.addWidget(self.message_label, 1, 0, 1, 4)
+        self.circularity_label = self._label("circularity_label", bold=True)
+        self.hysteresis_label = self._label("hysteresis_label")
+        self.g_ccw_label = self._label("g_ccw_label")
+        self.g_cw_label = self._label("g_cw_label")
+        self.f_ccw_label = self._label("f_ccw_label")
+        self.f_cw_label = self._label("f_cw_label")
+        self.test_label = self._label("test_label")
+        self.measured_by_label = self._label("measured_by_label")
+        self.measured_by_label.setWordWrap(True)
+        self.measured_by_label.setMaximumWidth(420)
+        self.message_label.setMaximumWidth(900)
+        rows = [("circularity G (bidirectional)", self.circularity_label, "hysteresis H", self.hysteresis_label),
+                ("G CCW", self.g_ccw_label, "G CW", self.g_cw_label),
+                ("F CCW (max/min)", self.f_ccw_label, "F CW (max/min)", self.f_cw_label),
+                ("test", self.test_label, "measured by", self.measured_by_label)]
+        for i, (a, wa, b, wb) in enumerate(rows):
+            figs.addWidget(QLabel(a), 2 + i, 0)
+            figs.addWidget(wa, 2 + i, 1)
+            figs.addWidget(QLabel(b), 2 + i, 2)
+            figs.addWidget(wb, 2 + i, 3)
+        header.addLayout(figs, 1)
+        top.addLayout(header)
+
+        split = QSplitter(Qt.Horizontal)
+        split.setObjectName("main_splitter")
+        top.addWidget(split, 1)
+        # left: plots
+        self.plot_tabs = QTabWidget()
+        self.plot_tabs.setObjectName("plot_tabs")
+        polar_page = QWidget()
+        pl = QVBoxLayout(polar_page)
+        pl.setContentsMargins(0, 0, 0, 0)
+        self.polar = PolarPlot()
+        pl.addWidget(self.polar, 1)
+        toggles = QHBoxLayout()
+        self.series_checks = {}
+        for key, text in (("ccw_measured_um", "CCW"), ("cw_measured_um", "CW"), ("model", "model"),
+                          ("residual", "residual")):
+            cb = QCheckBox(text)
+            cb.setObjectName("show_%s_check" % key.split("_")[0] if key.endswith("_um") else "show_%s_check" % key)
+            cb.setChecked(key != "residual")
+            cb.toggled.connect(lambda on, k=key: self._toggle_series(k, on))
+            toggles.addWidget(cb)
+            self.series_checks[key] = cb
+        self.trace_source_label = self._label("trace_source_label", "")
+        toggles.addWidget(self.trace_source_label, 1)
+        pl.addLayout(toggles)
+        self.plot_tabs.addTab(polar_page, "Polar plot")
+        self.plot_image = QLabel("no plot")
+        self.plot_image.setObjectName("plot_image")
+        self.plot_image.setAlignment(Qt.AlignCenter)
+        scroll = QScrollArea()
+        scroll.setWidget(self.plot_image)
+        scroll.setWidgetResizable(True)
+        self.plot_tabs.addTab(scroll, "circdiag plot")
+        split.addWidget(self.plot_tabs)
+        # right: result / model / run / history
+        self.side_tabs = QTabWidget()
+        self.side_tabs.setObjectName("side_tabs")
+        split.addWidget(self.side_tabs)
+        split.setStretchFactor(0, 1)
+        split.setStretchFactor(1, 1)
+        self._build_result_tab()
+        self._build_model_tab()
+        self._build_run_tab()
+        self._build_history_tab()
+
+    def _table(self, name, headers):
+        t = QTableWidget(0, len(headers))
+        t.setObjectName(name)
+        t.setHorizontalHeaderLabels(headers)
+        t.setEditTriggers(QAbstractItemView.NoEditTriggers)
+        t.verticalHeader().setVisible(False)
+        t.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
+        t.horizontalHeader().setStretchLastSection(True)
+        return t
+
+    def _build_result_tab(self):
+        page = QWidget()
+        v = QVBoxLayout(page)
+        self.model_source_label = self._label("model_source_label", "")
+        v.addWidget(self.model_source_label)
+        self.effects_table = self._table("effects_table", ["effect", "value", "contribution", "explains"])
+        v.addWidget(self.effects_table, 2)
+        box = QGroupBox("Recognition (graphic, paper's method)")
+        bl = QVBoxLayout(box)
+        self.recognition_label = self._label("recognition_label", "no recognition in this result")
+        self.recognition_label.setWordWrap(True)
+        bl.addWidget(self.recognition_label)
+        self.rbf_table = self._table("rbf_table", ["class", "RBF output", "vs 0.7"])
+        bl.addWidget(self.rbf_table)
+        v.addWidget(box, 1)
+        self.side_tabs.addTab(page, "Result")
+
+    def _build_model_tab(self):
+        page = QWidget()
+        v = QVBoxLayout(page)
+        grid_box = QGroupBox("Effects in the model (tick, then Refit)")
+        grid = QGridLayout(grid_box)
+        self.effect_checks = {}
+        for i, name in enumerate(E.EFFECTS):
+            cb = QCheckBox(name)
+            cb.setObjectName("effect_check_%s" % name)
+            cb.setToolTip(E.EFFECTS[name][1])
+            if name in E.ALWAYS_IN_MODEL:
+                cb.setChecked(True)
+                cb.setEnabled(False)
+            grid.addWidget(cb, i // 3, i % 3)
+            self.effect_checks[name] = cb
+        v.addWidget(grid_box)
+        row = QHBoxLayout()
+        self.refit_button = QPushButton("Refit")
+        self.refit_button.setObjectName("refit_button")
+        self.refit_button.clicked.connect(self.refit)
+        self.reset_model_button = QPushButton("Back to stored model")
+        self.reset_model_button.setObjectName("reset_model_button")
+        self.reset_model_button.clicked.connect(self.reset_model)
+        row.addWidget(self.refit_button)
+        row.addWidget(self.reset_model_button)
+        self.fit_status_label = self._label("fit_status_label", "")
+        self.fit_status_label.setWordWrap(True)
+        row.addWidget(self.fit_status_label, 1)
+        v.addLayout(row)
+        form = QFormLayout()
+        self.measured_rms_label = self._label("measured_rms_label")
+        self.residual_rms_label = self._label("residual_rms_label", bold=True)
+        self.noise_floor_label = self._label("noise_floor_label")
+        self.before_after_label = self._label("before_after_label")
+        self.where_label = self._label("where_label")
+        self.where_label.setWordWrap(True)
+        form.addRow("measured RMS", self.measured_rms_label)
+        form.addRow("residual RMS", self.residual_rms_label)
+        form.addRow("noise floor", self.noise_floor_label)
+        form.addRow("residual before → after", self.before_after_label)
+        form.addRow("model fails", self.where_label)
+        v.addLayout(form)
+        self.unexplained_label = self._label("unexplained_label", "")
+        self.unexplained_label.setWordWrap(True)
+        v.addWidget(self.unexplained_label)
+        v.addWidget(QLabel("Suggestions (effects not in the model, best first):"))
+        self.suggestions_table = self._table("suggestions_table",
+                                             ["effect", "value", "explains", "residual with it", ""])
+        v.addWidget(self.suggestions_table, 1)
+        self.side_tabs.addTab(page, "Model")
+
+    def _spin(self, name, lo, hi, value, suffix, decimals=3):
+        s = QDoubleSpinBox()
+        s.setObjectName(name)
+        s.setRange(lo, hi)
+        s.setDecimals(decimals)
+        s.setValue(value)
+        s.setSuffix(suffix)
+        return s
+
+    def _build_run_tab(self):
+        page = QWidget()
+        v = QVBoxLayout(page)
+        form = QFormLayout()
+        self.radius_spin = self._spin("radius_spin", 0.1, 2000, 50, " mm")
+        self.feed_spin = self._spin("feed_spin", 1, 100000, 2000, " mm/min", 0)
+        self.centre_x_spin = self._spin("centre_x_spin", -10000, 10000, 0, " mm")
+        self.centre_y_spin = self._spin("centre_y_spin", -10000, 10000, 0, " mm")
+        form.addRow("radius", self.radius_spin)
+        form.addRow("feed", self.feed_spin)
+        form.addRow("centre X", self.centre_x_spin)
+        form.addRow("centre Y", self.centre_y_spin)
+        v.addLayout(form)
+        self.run_test_button = QPushButton("Run circle test (CCW then CW)")
+        self.run_test_button.setObjectName("run_test_button")
+        self.run_test_button.clicked.connect(self.start_circle_test)
+        v.addWidget(self.run_test_button)
+        self.run_message_label = self._label("run_message_label",
+                                             "Runs nc/circle_test.ngc when the machine is on, homed and idle.")
+        self.run_message_label.setWordWrap(True)
+        v.addWidget(self.run_message_label)
+        v.addStretch(1)
+        self.side_tabs.addTab(page, "Run test")
+
+    def _build_history_tab(self):
+        page = QWidget()
+        v = QVBoxLayout(page)
+        self.trend = TrendPlot()
+        v.addWidget(self.trend, 1)
+        self.history_table = self._table("history_table", ["time", "test", "OK", "circularity", "main effects"])
+        v.addWidget(self.history_table, 1)
+        self.side_tabs.addTab(page, "History")
+
+    # ------------------------------------------------------------ watching
+    def _watch(self):
+        folder = self.config.results
+        try:
+            old = self.watcher.directories() + self.watcher.files()
+            if old:
+                self.watcher.removePaths(old)
+            if folder and os.path.isdir(folder):
+                self.watcher.addPath(folder)
+                for n in ("status.json", "latest.json"):
+                    p = os.path.join(folder, n)
+                    if os.path.exists(p):
+                        self.watcher.addPath(p)
+        except Exception:
+            pass  # the poll timer still sees every change
+
+    def _tick(self):
+        pins = None
+        if self.pin_reader is not None:
+            try:
+                pins = self.pin_reader()
+            except Exception:
+                pins = None
+        prev = self.last_pins or {}
+        self.last_pins = pins
+        if pins and pins.get("run-test") and not prev.get("run-test"):
+            self.start_circle_test()
+        force = bool(pins and pins.get("result-ready") != prev.get("result-ready"))
+        if pins != prev:
+            self._show_verdict()
+        self.refresh(force=force)
+        if not self.watcher.directories():
+            self._watch()
+
+    def refresh(self, force=False):
+        """Re-read the results folder; redraw only when something changed."""
+        latest = R.read_latest(self.config.results, self.config.max_age_s)
+        changed = force or latest.identity != self.shown_identity or latest.freshness != self.latest.freshness
+        if latest.freshness == "new" and self.latest.freshness == "new" and not changed:
+            return
+        if not changed:
+            self.latest.age_s = latest.age_s
+            return
+        self.latest = latest
+        self.shown_identity = latest.identity
+        self._watch()
+        self._show_result()
+        self.result_shown.emit(latest.freshness)
+
+    # ------------------------------------------------------------ showing a result
+    def _show_result(self):
+        lr = self.latest
+        self._cancel_refit()
+        self.freshness_label.setText(FRESHNESS_TEXT.get(lr.freshness, lr.freshness.upper()))
+        colour = {"new": "#1e6e2e", "stale": "#b35900", "superseded": "#b35900"}.get(lr.freshness, "#c62828")
+        self.freshness_label.setStyleSheet("color: %s" % colour)
+        age = (" (%s ago)" % R.format_age(lr.age_s)) if lr.age_s is not None else ""
+        self.message_label.setText(lr.message + (age if lr.usable else ""))
+        res = lr.result
+        if res is None:
+            for w in (self.circularity_label, self.hysteresis_label, self.g_ccw_label, self.g_cw_label,
+                      self.f_ccw_label, self.f_cw_label, self.test_label, self.measured_by_label):
+                w.setText(DASH)
+            self.model = None
+            self.model_source = ""
+            self.residual_before_um = None
+            self._show_model()
+            self._show_recognition(None)
+            self.polar.set_traces(None, 0, "no result to draw" if lr.freshness == "missing" else
+                                  "result unreadable: nothing drawn")
+            self.trace_source_label.setText("")
+            self.plot_image.setPixmap(QPixmap())
+            self.plot_image.setText("no plot")
+        else:
+            iso = res["iso230_4"]
+            ccw = iso.get("ccw") if isinstance(iso.get("ccw"), dict) else {}
+            cw = iso.get("cw") if isinstance(iso.get("cw"), dict) else {}
+            self.circularity_label.setText(fmt_um(iso.get("G_bidirectional_um")))
+            self.hysteresis_label.setText(fmt_um(iso.get("H_um")))
+            self.g_ccw_label.setText(fmt_um(ccw.get("G_um")))
+            self.g_cw_label.setText(fmt_um(cw.get("G_um")))
+            self.f_ccw_label.setText("%s / %s" % (fmt_um(ccw.get("F_max_um")), fmt_um(ccw.get("F_min_um"))))
+            self.f_cw_label.setText("%s / %s" % (fmt_um(cw.get("F_max_um")), fmt_um(cw.get("F_min_um"))))
+            t = res["test"]
+            self.test_label.setText("R %s mm, F %s mm/min, #%s" % (
+                self._g(t.get("radius_mm")), self._g(t.get("feed_mm_min")),
+                lr.test_seq if lr.test_seq is not None else "?"))
+            meta = res.get("circdiag") if isinstance(res.get("circdiag"), dict) else {}
+            blind = meta.get("blind_to") if isinstance(meta.get("blind_to"), list) else []
+            self.measured_by_label.setText(str(meta.get("measured_by", "?")) +
+                                           (" (blind to %s)" % ", ".join(map(str, blind)) if blind else ""))
+            self.model = res
+            self.model_source = "stored result"
+            self.residual_before_um = None
+            self._set_checks_from_model(res)
+            self._show_model()
+            self._show_recognition(res.get("recognition"))
+            self._show_traces(res)
+            self._show_plot_image(lr.png_path)
+        self._show_verdict()
+        self._show_history()
+        self._write_snapshot()
+
+    @staticmethod
+    def _g(v):
+        v = R.number(v)
+        return DASH if v is None else "%g" % v
+
+    def _show_verdict(self):
+        lr = self.latest
+        pins = self.last_pins
+        reasons = lr.verdict_reasons()
+        status_msg = (lr.status or {}).get("message") if isinstance((lr.status or {}).get("message"), str) else ""
+        if pins is not None and "ok" in pins:
+            code = pins.get("fault-code")
+            fault = FAULT_NAMES.get(code, "fault %s" % code)
+            if pins["ok"]:
+                note = "" if lr.freshness == "new" else ("pin circle-diag.ok is true, but the panel shows: %s"
+                                                         % lr.message)
+                self.verdict.set_state("ok", "OK", note or "circle-diag.ok")
+            elif code == 4:
+                self.verdict.set_state("testing", "TESTING", "a circle test is being captured or analysed")
+            else:
+                why = "; ".join(reasons) if code == 2 and reasons else (status_msg or lr.message)
+                self.verdict.set_state("not-ok", "NOT OK", "%s: %s" % (fault, why) if why else fault)
+            return
+        st_fault = (lr.status or {}).get("fault")
+        if st_fault == "testing":
+            self.verdict.set_state("testing", "TESTING", "a circle test is being captured or analysed")
+        elif lr.freshness == "missing":
+            self.verdict.set_state("unknown", "NO RESULT", lr.message)
+        elif lr.freshness == "corrupt":
+            self.verdict.set_state("not-ok", "NOT OK", lr.message)
+        elif lr.freshness in ("stale", "superseded"):
+            self.verdict.set_state("not-ok", "NOT OK", lr.message)
+        elif lr.ok_from_files:
+            self.verdict.set_state("ok", "OK", "within tolerance")
+        else:
+            self.verdict.set_state("not-ok", "NOT OK", "; ".join(reasons) or "the verdict is not OK")
+
+    def _show_plot_image(self, png_path):
+        pm = QPixmap(png_path) if png_path else QPixmap()
+        if pm.isNull():
+            self.plot_image.setPixmap(QPixmap())
+            self.plot_image.setText("no plot image")
+        else:
+            self.plot_image.setPixmap(pm.scaledToWidth(min(pm.width(), 1100), Qt.SmoothTransformation))
+
+    def _show_traces(self, model_json):
+        tr, problem = T.traces_for(model_json, self.latest.csv_path)
+        radius = R.number(self.latest.result["test"].get("radius_mm"), 0.0) if self.latest.result else 0.0
+        if tr is None:
+            self.polar.set_traces(None, radius, problem)
+            self.trace_source_label.setText(problem or "")
+            return
+        if not tr.has("ccw_model_um"):
+            self.trace_source_label.setText("measured from the capture; model and residual: see 'circdiag plot'")
+        else:
+            self.trace_source_label.setText("")
+        self.polar.set_traces(tr, radius)
+
+    def _toggle_series(self, key, on):
+        keys = {"model": ["ccw_model_um", "cw_model_um"], "residual": ["ccw_residual_um", "cw_residual_um"]}
+        for k in keys.get(key, [key]):
+            self.polar.set_visible_series(k, on)
+
+    def _set_checks_from_model(self, model_json):
+        names = {e.get("name") for e in model_json["model"]["effects"] if isinstance(e, dict)}
+        for name, cb in self.effect_checks.items():
+            if name not in E.ALWAYS_IN_MODEL:
+                cb.setChecked(name in names)
+
+    def _show_model(self):
+        m = self.model
+        self.effects_table.setRowCount(0)
+        self.suggestions_table.setRowCount(0)
+        has_csv = bool(self.latest.csv_path)
+        self.refit_button.setEnabled(m is not None and has_csv and bool(self.config.circdiag_bin))
+        self.reset_model_button.setEnabled(self.model_source == "refit")
+        if m is None:
+            for w in (self.measured_rms_label, self.residual_rms_label, self.noise_floor_label,
+                      self.before_after_label, self.where_label):
+                w.setText(DASH)
+            self.unexplained_label.setText("")
+            self.model_source_label.setText("")
+            return
+        if not has_csv:
+            self.fit_status_label.setText("refit not possible: the capture CSV of this result is missing")
+        elif not self.config.circdiag_bin:
+            self.fit_status_label.setText("refit not possible: the circdiag program was not found")
+        model = m["model"]
+        self.model_source_label.setText("model: %s (%s)" % (
+            self.model_source, ", ".join(e.get("name", "?") for e in model["effects"] if isinstance(e, dict))))
+        effs = [e for e in model["effects"] if isinstance(e, dict) and isinstance(e.get("name"), str)]
+        effs.sort(key=lambda e: -abs(R.number(e.get("contribution_um"), 0.0)))
+        for e in effs:
+            r = self.effects_table.rowCount()
+            self.effects_table.insertRow(r)
+            cells = [e["name"], E.format_params(e["name"], e.get("params")),
+                     fmt_um(e.get("contribution_um")), fmt_um(e.get("explains_um"))]
+            for c, text in enumerate(cells):
+                it = QTableWidgetItem(text)
+                it.setToolTip(E.EFFECTS.get(e["name"], ((), ""))[1])
+                self.effects_table.setItem(r, c, it)
+        self.measured_rms_label.setText(fmt_um(model.get("measured_rms_um")))
+        self.residual_rms_label.setText(fmt_um(model.get("residual_rms_um")))
+        self.noise_floor_label.setText(fmt_um(model.get("noise_floor_um")))
+        after = R.number(model.get("residual_rms_um"))
+        if self.residual_before_um is not None and after is not None:
+            self.before_after_label.setText("%.2f µm → %.2f µm" % (self.residual_before_um, after))
+        else:
+            self.before_after_label.setText("%s (stored model)" % fmt_um(after))
+        self.where_label.setText(str(model.get("where") or DASH))
+        un = m.get("unexplained") if isinstance(m.get("unexplained"), dict) else {}
+        if un.get("present") is True:
+            sectors = un.get("sectors") if isinstance(un.get("sectors"), list) else []
+            self.unexplained_label.setText(
+                "UNEXPLAINED: no known effect explains the residual%s. %s" % (
+                    (" (sectors %s)" % ", ".join(str(s) for s in sectors)) if sectors else "",
+                    un.get("note") or un.get("where") or ""))
+            self.unexplained_label.setStyleSheet("color: white; background: #c62828; padding: 4px")
+        else:
+            self.unexplained_label.setText(str(un.get("note") or ""))
+            self.unexplained_label.setStyleSheet("")
+        sugg = m.get("suggestions") if isinstance(m.get("suggestions"), list) else []
+        for s in sugg:
+            if not isinstance(s, dict) or not isinstance(s.get("effect"), str):
+                continue
+            r = self.suggestions_table.rowCount()
+            self.suggestions_table.insertRow(r)
+            name = s["effect"]
+            cells = [name, E.format_params(name, s.get("params")), fmt_um(s.get("explains_um")),
+                     fmt_um(s.get("residual_rms_um"))]
+            for c, text in enumerate(cells):
+                self.suggestions_table.setItem(r, c, QTableWidgetItem(text))
+            b = QPushButton("add")
+            b.setObjectName("add_%s" % name)
+            b.setEnabled(name in self.effect_checks and self.refit_button.isEnabled())
+            b.clicked.connect(lambda _c=False, n=name: self.add_effect(n))
+            self.suggestions_table.setCellWidget(r, 4, b)
+
+    def _show_recognition(self, rec):
+        self.rbf_table.setRowCount(0)
+        if not isinstance(rec, dict):
+            self.recognition_label.setText("no recognition in this result")
+            return
+        svm = rec.get("svm") if isinstance(rec.get("svm"), dict) else {}
+        detected = rec.get("detected") if isinstance(rec.get("detected"), list) else []
+        self.recognition_label.setText("SVM class: %s%s" % (
+            svm.get("class", "?"), ("   RBF detects: %s" % ", ".join(map(str, detected))) if detected else ""))
+        rbf = rec.get("rbf") if isinstance(rec.get("rbf"), dict) else {}
+        for cls in list(E.RECOGNITION_CLASSES) + [k for k in rbf if k not in E.RECOGNITION_CLASSES]:
+            if cls not in rbf:
+                continue
+            v = R.number(rbf[cls])
+            r = self.rbf_table.rowCount()
+            self.rbf_table.insertRow(r)
+            self.rbf_table.setItem(r, 0, QTableWidgetItem(cls))
+            self.rbf_table.setItem(r, 1, QTableWidgetItem(DASH if v is None else "%.3f" % v))
+            self.rbf_table.setItem(r, 2, QTableWidgetItem(
+                DASH if v is None else ("present (≥ 0.7)" if v >= E.RBF_THRESHOLD else "absent (< 0.7)")))
+
+    def _show_history(self):
+        entries = R.read_history(self.config.results)
+        self.history_table.setRowCount(0)
+        for e in reversed(entries):
+            r = self.history_table.rowCount()
+            self.history_table.insertRow(r)
+            if e.problem:
+                cells = [e.captured_at.strftime("%Y-%m-%d %H:%M"), "?", "?", "unreadable", e.problem]
+            elif e.fault:
+                cells = [e.captured_at.strftime("%Y-%m-%d %H:%M"), str(e.test_seq), "no result", DASH, e.fault]
+            else:
+                top = sorted(e.effect_contribution_um, key=lambda k: -abs(e.effect_contribution_um[k]))
+                top = [k for k in top if k != "center"][:3]
+                cells = [e.captured_at.strftime("%Y-%m-%d %H:%M"), str(e.test_seq), "OK" if e.ok else "NOT OK",
+                         fmt_um(e.circularity_um), ", ".join("%s %.2f µm" % (k, e.effect_contribution_um[k])
+                                                             for k in top)]
+            for c, text in enumerate(cells):
+                self.history_table.setItem(r, c, QTableWidgetItem(text))
+        good = [e for e in entries if e.problem is None and e.fault is None]
+        mains = R.main_effects(good)
+        series = [("circularity µm", [e.circularity_um for e in good])]
+        for m in mains:
+            series.append(("%s µm" % m, [e.effect_contribution_um.get(m) for e in good]))
+        labels = (good[0].captured_at.strftime("%m-%d %H:%M"), good[-1].captured_at.strftime("%m-%d %H:%M")) \
+            if good else ("", "")
+        self.trend.set_series(series if good else [], labels)
+
+    # ------------------------------------------------------------ model workflow
+    def selected_effects(self):
+        return [n for n, cb in self.effect_checks.items() if cb.isChecked()]
+
+    def add_effect(self, name):
+        cb = self.effect_checks.get(name)
+        if cb is None:
+            return
+        cb.setChecked(True)
+        self.refit()
+
+    def reset_model(self):
+        if self.latest.result is not None:
+            self.model = self.latest.result
+            self.model_source = "stored result"
+            self.residual_before_um = None
+            self._set_checks_from_model(self.model)
+            self._show_model()
+            self._show_traces(self.model)
+            self._show_plot_image(self.latest.png_path)
+            self.fit_status_label.setText("")
+            self._write_snapshot()
+
+    def refit(self):
+        """Run `circdiag fit <capture> --effects ... --json <tmp> --plot <tmp>` (argument list, no shell)."""
+        if self.model is None or not self.latest.csv_path:
+            self.fit_status_label.setText("refit not possible: no stored capture")
+            return
+        if not self.config.circdiag_bin:
+            self.fit_status_label.setText("refit not possible: the circdiag program was not found")
+            return
+        self._cancel_refit()
+        self.refit_generation += 1
+        gen = self.refit_generation
+        effects = self.selected_effects()
+        self.refit_effects = effects
+        json_path = os.path.join(self.tmpdir, "refit-%d.json" % gen)
+        png_path = os.path.join(self.tmpdir, "refit-%d.png" % gen)
+        args = ["fit", self.latest.csv_path, "--effects", ",".join(effects), "--json", json_path,
+                "--plot", png_path]
+        proc = QProcess(self)
+        proc.setProcessChannelMode(QProcess.MergedChannels)
+        proc.finished.connect(lambda code, status, p=proc, g=gen, j=json_path, png=png_path:
+                              self._refit_finished(p, g, code, status, j, png))
+        proc.errorOccurred.connect(lambda err, p=proc, g=gen: self._refit_error(p, g, err))
+        self.refit_process = proc
+        self.refit_button.setEnabled(False)
+        self.fit_status_label.setText("fitting %s ..." % ", ".join(effects))
+        proc.start(self.config.circdiag_bin, args)
+
+    def _cancel_refit(self):
+        p = self.refit_process
+        self.refit_process = None
+        self.refit_generation += 1
+        if p is not None and p.state() != QProcess.NotRunning:
+            p.kill()
+            p.waitForFinished(2000)
+
+    def _refit_error(self, proc, gen, err):
+        if gen != self.refit_generation:
+            return
+        if err == QProcess.FailedToStart:
+            self.refit_process = None
+            self.fit_status_label.setText("refit failed: cannot start %s" % self.config.circdiag_bin)
+            self.refit_button.setEnabled(True)
+            self.refit_done.emit(False)
+
+    def _refit_finished(self, proc, gen, code, status, json_path, png_path):
+        if gen != self.refit_generation:
+            return  # a newer result or refit replaced this one
+        self.refit_process = None
+        out = bytes(proc.readAll()).decode("utf-8", "replace").strip()
+        self.refit_button.setEnabled(True)
+        if status != QProcess.NormalExit or code != 0:
+            last = out.splitlines()[-1] if out else "exit code %s" % code
+            self.fit_status_label.setText("refit failed: %s" % last)
+            self.refit_done.emit(False)
+            return
+        data, problem = R.read_json_file(json_path)
+        if problem is None:
+            problem = R.check_result(data)
+        if problem is not None:
+            self.fit_status_label.setText("refit failed: %s" % problem)
+            self.refit_done.emit(False)
+            return
+        before = R.number(self.model["model"].get("residual_rms_um")) if self.model else None
+        self.residual_before_um = before
+        self.model = data
+        self.model_source = "refit"
+        self._set_checks_from_model(data)
+        self._show_model()
+        self._show_traces(data)
+        self._show_plot_image(png_path)
+        self.fit_status_label.setText("refit with %s: residual %s" % (
+            ", ".join(self.refit_effects), fmt_um(data["model"].get("residual_rms_um"))))
+        self._write_snapshot()
+        self.refit_done.emit(True)
+
+    # ------------------------------------------------------------ running a test
+    def start_circle_test(self):
+        ok, msg = self.runner.start(self.centre_x_spin.value(), self.centre_y_spin.value(),
+                                    self.radius_spin.value(), self.feed_spin.value())
+        self.run_message_label.setText(msg)
+        self.run_message_label.setStyleSheet("" if ok else "color: #c62828")
+        self._write_snapshot()
+        return ok
+
+    # ------------------------------------------------------------ read-back
+    def snapshot(self):
+        """The texts the operator sees, read from the widgets."""
+        def table(t):
+            return [[(t.item(r, c).text() if t.item(r, c) else "") for c in range(t.columnCount())]
+                    for r in range(t.rowCount())]
+        return {
+            "verdict": self.verdict.word_label.text(), "verdict_reason": self.verdict.reason_label.text(),
+            "freshness": self.freshness_label.text(), "message": self.message_label.text(),
+            "circularity": self.circularity_label.text(), "hysteresis": self.hysteresis_label.text(),
+            "g_ccw": self.g_ccw_label.text(), "g_cw": self.g_cw_label.text(), "test": self.test_label.text(),
+            "effects": table(self.effects_table), "suggestions": table(self.suggestions_table),
+            "residual_rms": self.residual_rms_label.text(), "noise_floor": self.noise_floor_label.text(),
+            "before_after": self.before_after_label.text(), "unexplained": self.unexplained_label.text(),
+            "model_source": self.model_source_label.text(), "fit_status": self.fit_status_label.text(),
+            "recognition": self.recognition_label.text(), "rbf": table(self.rbf_table),
+            "history": table(self.history_table), "run_message": self.run_message_label.text(),
+            "polar_series": self.polar.drawn_keys(), "polar_magnification": self.polar.magnification,
+            "polar_ring_um": self.polar.ring_um, "selected_effects": self.selected_effects(),
+            "result_file": self.latest.json_path,
+        }
+
+    def _write_snapshot(self):
+        if not self.snapshot_path:
+            return
+        try:
+            tmp = self.snapshot_path + ".tmp"
+            with open(tmp, "w") as f:
+                json.dump(self.snapshot(), f, indent=1, ensure_ascii=False)
+            os.replace(tmp, self.snapshot_path)
+        except OSError:
+            pass

@@ -1,0 +1,237 @@
+"""Drawing widgets of the panel: verdict indicator, polar plot, trend plot (PyQt5)."""
+import math
+
+import numpy as np
+from PyQt5.QtCore import QPointF, QRectF, Qt
+from PyQt5.QtGui import QColor, QFont, QPainter, QPainterPath, QPen
+from PyQt5.QtWidgets import QFrame, QLabel, QSizePolicy, QVBoxLayout, QWidget
+
+COLOURS = {
+    "ccw_measured_um": QColor(30, 90, 220), "cw_measured_um": QColor(210, 40, 40),
+    "ccw_model_um": QColor(20, 150, 40), "cw_model_um": QColor(20, 150, 40),
+    "ccw_residual_um": QColor(120, 120, 255), "cw_residual_um": QColor(255, 130, 60),
+}
+
+
+def nice_step(value):
+    """1, 2, 5 x 10^n at or above value."""
+    if not (value > 0) or not math.isfinite(value):
+        return 1.0
+    e = 10 ** math.floor(math.log10(value))
+    for m in (1, 2, 5, 10):
+        if m * e >= value * 0.999:
+            return m * e
+    return 10 * e
+
+
+class VerdictIndicator(QFrame):
+    """Big OK / NOT OK / NO RESULT box with the reason underneath."""
+
+    STYLES = {
+        "ok": ("#1e8c2e", "white"), "not-ok": ("#c62828", "white"),
+        "unknown": ("#777777", "white"), "testing": ("#d08a00", "black"),
+    }
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setObjectName("verdict_frame")
+        self.state = "unknown"
+        lay = QVBoxLayout(self)
+        lay.setContentsMargins(6, 4, 6, 4)
+        self.word_label = QLabel("NO RESULT")
+        self.word_label.setObjectName("verdict_label")
+        f = QFont()
+        f.setPointSize(20)
+        f.setBold(True)
+        self.word_label.setFont(f)
+        self.word_label.setAlignment(Qt.AlignCenter)
+        self.reason_label = QLabel("")
+        self.reason_label.setObjectName("verdict_reason_label")
+        self.reason_label.setWordWrap(True)
+        self.reason_label.setAlignment(Qt.AlignCenter)
+        lay.addWidget(self.word_label)
+        lay.addWidget(self.reason_label)
+        self.setMinimumWidth(220)
+        self.set_state("unknown", "NO RESULT", "")
+
+    def set_state(self, state, word, reason):
+        self.state = state
+        bg, fg = self.STYLES.get(state, self.STYLES["unknown"])
+        self.setStyleSheet("QFrame#verdict_frame { background: %s; border-radius: 6px; }"
+                           " QLabel { color: %s; background: transparent; }" % (bg, fg))
+        self.word_label.setText(word)
+        self.reason_label.setText(reason)
+
+
+class PolarPlot(QWidget):
+    """Radial deviation about the nominal circle, magnified, with a µm scale.
+
+    set_traces(traces, radius_mm): traces is trace.Traces (or None). Which
+    series are drawn is `visible` (set of keys). The magnification and the
+    ring spacing are chosen from the data and kept in `magnification` and
+    `ring_um` (shown in the plot, read by tests).
+    """
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setObjectName("polar_plot")
+        self.traces = None
+        self.radius_mm = 0.0
+        self.visible = {"ccw_measured_um", "cw_measured_um", "ccw_model_um", "cw_model_um"}
+        self.magnification = None
+        self.ring_um = None
+        self.note = "no result"
+        self.setMinimumSize(320, 320)
+        self.setSizePolicy(QSizePolicy.Expanding, QSizePolicy.Expanding)
+
+    def set_traces(self, traces, radius_mm, note=""):
+        self.traces = traces
+        self.radius_mm = float(radius_mm or 0.0)
+        self.note = note
+        self.update()
+
+    def set_visible_series(self, key, on):
+        (self.visible.add if on else self.visible.discard)(key)
+        self.update()
+
+    def drawn_keys(self):
+        if self.traces is None:
+            return []
+        return [k for k in self.traces.series if k in self.visible and self.traces.has(k)]
+
+    def paintEvent(self, _event):
+        p = QPainter(self)
+        p.setRenderHint(QPainter.Antialiasing)
+        p.fillRect(self.rect(), QColor("white"))
+        w, h = self.width(), self.height()
+        half = min(w, h) / 2.0 - 18
+        c = QPointF(w / 2.0, h / 2.0 + 6)
+        keys = self.drawn_keys()
+        p.setPen(QColor(60, 60, 60))
+        if not keys or not (self.radius_mm > 0):
+            self.magnification = self.ring_um = None
+            p.drawText(self.rect(), Qt.AlignCenter, self.note or "no trace to draw")
+            return
+        peak_um = max(float(np.nanmax(np.abs(self.traces.series[k]))) for k in keys)
+        self.ring_um = nice_step(max(peak_um, 0.05))
+        r0_px = 0.62 * half                       # the nominal circle
+        k_px_per_um = 0.33 * half / self.ring_um  # deviation scale
+        true_px_per_um = r0_px / (self.radius_mm * 1000.0)
+        self.magnification = k_px_per_um / true_px_per_um
+        # rings and axes
+        grid = QPen(QColor(200, 200, 200), 1)
+        p.setPen(grid)
+        for ring_px in (r0_px - self.ring_um * k_px_per_um, r0_px, r0_px + self.ring_um * k_px_per_um):
+            p.drawEllipse(c, ring_px, ring_px)
+        p.drawLine(QPointF(c.x() - half, c.y()), QPointF(c.x() + half, c.y()))
+        p.drawLine(QPointF(c.x(), c.y() - half), QPointF(c.x(), c.y() + half))
+        p.setPen(QColor(90, 90, 90))
+        p.drawText(QPointF(c.x() + half - 16, c.y() - 4), "+X")
+        p.drawText(QPointF(c.x() + 4, c.y() - half + 10), "+Y")
+        deg = self.traces.deg
+        for key in keys:
+            vals = self.traces.series[key]
+            pen = QPen(COLOURS.get(key, QColor("black")), 1.6 if "measured" in key else 1.3)
+            if "model" in key:
+                pen.setStyle(Qt.DashLine)
+            if "residual" in key:
+                pen.setStyle(Qt.DotLine)
+            p.setPen(pen)
+            path = QPainterPath()
+            started = False
+            order = np.argsort(deg)
+            for i in list(order) + [order[0]]:
+                v = vals[i]
+                if not math.isfinite(v):
+                    started = False
+                    continue
+                rr = max(0.0, r0_px + v * k_px_per_um)
+                a = math.radians(deg[i])
+                pt = QPointF(c.x() + rr * math.cos(a), c.y() - rr * math.sin(a))
+                if started:
+                    path.lineTo(pt)
+                else:
+                    path.moveTo(pt)
+                    started = True
+            p.drawPath(path)
+        # scale bar and legend
+        p.setPen(QPen(QColor(0, 0, 0), 2))
+        bar_px = self.ring_um * k_px_per_um
+        y = h - 10
+        p.drawLine(QPointF(8, y), QPointF(8 + bar_px, y))
+        p.setPen(QColor(0, 0, 0))
+        p.drawText(QPointF(12 + bar_px, y + 4), "%g µm  (rings at nominal ± %g µm)" % (self.ring_um, self.ring_um))
+        p.drawText(QPointF(8, 14), "magnification ×%.0f   R %g mm" % (self.magnification, self.radius_mm))
+        x = 8
+        names = {"ccw_measured_um": "CCW", "cw_measured_um": "CW", "ccw_model_um": "model",
+                 "ccw_residual_um": "residual CCW", "cw_residual_um": "residual CW"}
+        for key in keys:
+            if key not in names:
+                continue
+            p.setPen(QPen(COLOURS[key], 3))
+            p.drawLine(QPointF(x, 26), QPointF(x + 14, 26))
+            p.setPen(QColor(0, 0, 0))
+            p.drawText(QPointF(x + 17, 30), names[key])
+            x += 24 + p.fontMetrics().width(names[key])
+
+
+class TrendPlot(QWidget):
+    """Line plot of a few series over the tests (x = test index, oldest left)."""
+
+    PALETTE = [QColor(0, 0, 0), QColor(30, 90, 220), QColor(210, 40, 40), QColor(20, 150, 40), QColor(150, 60, 170)]
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setObjectName("trend_plot")
+        self.series = []  # [(label, [value or None, ...])]
+        self.x_labels = ("", "")
+        self.setMinimumSize(300, 160)
+
+    def set_series(self, series, x_labels=("", "")):
+        self.series = series
+        self.x_labels = x_labels
+        self.update()
+
+    def paintEvent(self, _event):
+        p = QPainter(self)
+        p.setRenderHint(QPainter.Antialiasing)
+        p.fillRect(self.rect(), QColor("white"))
+        n = max((len(v) for _, v in self.series), default=0)
+        if n == 0:
+            p.drawText(self.rect(), Qt.AlignCenter, "no tests in the results folder")
+            return
+        vals = [x for _, v in self.series for x in v if x is not None and math.isfinite(x)]
+        lo, hi = (min(vals), max(vals)) if vals else (0.0, 1.0)
+        lo = min(lo, 0.0)
+        if hi - lo < 1e-9:
+            hi = lo + 1.0
+        left, right, top, bottom = 46, self.width() - 8, 22, self.height() - 22
+        p.setPen(QColor(200, 200, 200))
+        p.drawRect(QRectF(left, top, right - left, bottom - top))
+        p.setPen(QColor(0, 0, 0))
+        p.drawText(QPointF(2, top + 8), "%.3g" % hi)
+        p.drawText(QPointF(2, bottom), "%.3g" % lo)
+        p.drawText(QPointF(left, self.height() - 6), self.x_labels[0])
+        fm = p.fontMetrics()
+        p.drawText(QPointF(right - fm.width(self.x_labels[1]), self.height() - 6), self.x_labels[1])
+
+        def xy(i, v):
+            x = left + (right - left) * (i / max(1, n - 1) if n > 1 else 0.5)
+            y = bottom - (bottom - top) * (v - lo) / (hi - lo)
+            return QPointF(x, y)
+        lx = left
+        for si, (label, v) in enumerate(self.series):
+            col = self.PALETTE[si % len(self.PALETTE)]
+            p.setPen(QPen(col, 1.8))
+            prev = None
+            for i, val in enumerate(v):
+                if val is None or not math.isfinite(val):
+                    prev = None
+                    continue
+                pt = xy(i, val)
+                if prev is not None:
+                    p.drawLine(prev, pt)
+                p.drawEllipse(pt, 2.5, 2.5)
+                prev = pt
+            p.drawText(QPointF(lx, 14), label)
+            lx += fm.width(label) + 14
