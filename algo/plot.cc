@@ -57,8 +57,8 @@ void polar_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r, const Eig
   trace(a, 1, kCcw, 1);
   trace(a, -1, kCw, 1);
   if (b) {
-    trace(*b, 1, kModel, 2);
-    trace(*b, -1, kModel, 2);
+    trace(*b, 1, kModel, 1);
+    trace(*b, -1, kModel, 1);
   }
   text(img, title, cv::Point(area.x + 10, area.y + 22), 0.6, kDark, 1);
   // Scale bar: bar_um of deviation.
@@ -87,7 +87,7 @@ void sector_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r) {
   text(img, "residual RMS by sector", cv::Point(area.x + 10, area.y + 22), 0.6);
   double mx = r.noise_floor_um * 2;
   for (int k = 0; k < kSectors; ++k) mx = std::max({mx, r.sectors.ccw_rms_um[k], r.sectors.cw_rms_um[k]});
-  int left = area.x + 50, bottom = area.y + area.height - 60, top = area.y + 60;
+  int left = area.x + 50, bottom = area.y + area.height - 70, top = area.y + 60;
   double w = (area.width - 70) / static_cast<double>(kSectors);
   double px_per_um = (bottom - top) / mx;
   cv::line(img, cv::Point(left, bottom), cv::Point(area.x + area.width - 10, bottom), kDark);
@@ -119,8 +119,10 @@ void sector_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r) {
   std::string where = (r.where.rfind("nowhere", 0) == 0 ? "" : "model fails ") + r.where;
   for (std::size_t p; (p = where.find("\xC2\xB0")) != std::string::npos;) where.replace(p, 2, " deg");
   if (r.unexplained.present) where = "UNEXPLAINED: " + where;
-  text(img, where.substr(0, 70), cv::Point(area.x + 10, area.y + area.height - 8), 0.4,
-       r.unexplained.present ? kCw : kDark);
+  std::size_t cut = where.size() > 70 ? where.rfind(' ', 70) : std::string::npos;
+  cv::Scalar colour = r.unexplained.present ? kCw : kDark;
+  text(img, where.substr(0, cut), cv::Point(area.x + 10, area.y + area.height - 14), 0.4, colour);
+  if (cut != std::string::npos) text(img, where.substr(cut + 1, 75), cv::Point(area.x + 10, area.y + area.height + 2), 0.4, colour);
 }
 
 }  // namespace
@@ -145,8 +147,9 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
   double nominal_px = 0.36 * panel;
   double px_per_um = 0.25 * nominal_px / span;
   polar_panel(img, cv::Rect(0, 40, panel, panel), r, shown, &model, px_per_um, "measured and model", false);
-  polar_panel(img, cv::Rect(panel, 40, panel, panel), r, r.fit.residual_um, nullptr, px_per_um,
-              "residual (measured - model), same scale", true);
+  double residual_span = std::max({1e-3, r.fit.residual_um.cwiseAbs().maxCoeff(), 3 * r.noise_floor_um});
+  polar_panel(img, cv::Rect(panel, 40, panel, panel), r, r.fit.residual_um, nullptr, 0.25 * nominal_px / residual_span,
+              "residual (measured - model)", true);
   sector_panel(img, cv::Rect(2 * panel, 40, panel, panel), r);
   char title[256];
   std::snprintf(title, sizeof title, "circdiag  R %.1f mm  F %.0f mm/min  %s", r.test.radius_mm, r.test.feed_mm_min,
