@@ -475,6 +475,21 @@ std::string to_json(const AnalysisResult& r) {
     for (std::size_t i = 0; i < rec.detected.size(); ++i) o << (i ? ", " : "") << quote(rec.detected[i]);
     o << "]},\n";
   }
+  if (r.fit.residual_um.size() == static_cast<Eigen::Index>(t.samples()) && t.samples() > 0) {
+    // Per-degree means for panels that draw the polar plot themselves.
+    Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(t.radial_dev_um.data(), static_cast<Eigen::Index>(t.samples()));
+    auto m = degree_bins(t, measured), f = degree_bins(t, r.fit.model_um), e = degree_bins(t, r.fit.residual_um);
+    auto series = [&](const std::vector<double>& v) {
+      std::string s = "[";
+      for (int b = 0; b < 360; ++b) s += (b ? "," : "") + num(v[static_cast<std::size_t>(b)]);
+      return s + "]";
+    };
+    o << "  \"trace\": {\"bin_deg\": 1, \"deg\": [";
+    for (int b = 0; b < 360; ++b) o << (b ? "," : "") << b + 0.5;
+    o << "],\n    \"ccw_measured_um\": " << series(m[0]) << ",\n    \"ccw_model_um\": " << series(f[0])
+      << ",\n    \"ccw_residual_um\": " << series(e[0]) << ",\n    \"cw_measured_um\": " << series(m[1])
+      << ",\n    \"cw_model_um\": " << series(f[1]) << ",\n    \"cw_residual_um\": " << series(e[1]) << "},\n";
+  }
   o << "  \"verdict\": {\"ok\": " << (r.verdict.ok ? "true" : "false") << ", \"reasons\": [";
   for (std::size_t i = 0; i < r.verdict.reasons.size(); ++i) o << (i ? ", " : "") << quote(r.verdict.reasons[i]);
   o << "]}\n}\n";

@@ -17,6 +17,25 @@ double median_of(std::vector<double> v) {
   std::nth_element(v.begin(), v.begin() + static_cast<long>(mid), v.end());
   return v[mid];
 }
+// Removes the mean and the first harmonic (the least-squares circle: mean
+// radius and centre offset) from deviations in uniform angle bins.
+void remove_circle(std::vector<double>& dev) {
+  const std::size_t bins = dev.size();
+  double mean = 0, ccos = 0, csin = 0;
+  for (std::size_t b = 0; b < bins; ++b) {
+    double th = (b + 0.5) * 2 * kPi / bins;
+    mean += dev[b];
+    ccos += dev[b] * std::cos(th);
+    csin += dev[b] * std::sin(th);
+  }
+  mean /= bins;
+  ccos *= 2.0 / bins;
+  csin *= 2.0 / bins;
+  for (std::size_t b = 0; b < bins; ++b) {
+    double th = (b + 0.5) * 2 * kPi / bins;
+    dev[b] -= mean + ccos * std::cos(th) + csin * std::sin(th);
+  }
+}
 }  // namespace
 
 int smoothing_bins(const std::vector<double>& deviation_um) {
@@ -114,8 +133,11 @@ bool trace_from_run(const CircleTest& test, std::size_t run, ErrorTrace& out, st
       dev[(a + j) % bins] = (1 - w) * dev[a] + w * dev[c];
     }
   }
-  // Denoise: a circular moving average whose width brings the noise drawn on
-  // the display to about one pixel (noise estimated from bin-to-bin steps).
+  // Centre offset and mean radius out first (the least-squares circle), then
+  // denoise: a circular moving average whose width brings the noise drawn on
+  // the display to about `drawn_noise_px` (noise estimated from bin-to-bin
+  // steps), then the least-squares circle again.
+  remove_circle(dev);
   int width = smoothing_bins(dev);
   if (width > 1) {
     std::vector<double> smooth(bins, 0.0);
@@ -127,24 +149,10 @@ bool trace_from_run(const CircleTest& test, std::size_t run, ErrorTrace& out, st
       acc += dev[(b + half + 1) % bins] - dev[(b - half + bins) % bins];
     }
     dev.swap(smooth);
+    remove_circle(dev);
   }
-  // Least-squares circle: mean and first harmonic (uniform bins: Fourier sums).
-  double mean = 0, ccos = 0, csin = 0;
-  for (int b = 0; b < bins; ++b) {
-    double th = (b + 0.5) * 2 * kPi / bins;
-    mean += dev[b];
-    ccos += dev[b] * std::cos(th);
-    csin += dev[b] * std::sin(th);
-  }
-  mean /= bins;
-  ccos *= 2.0 / bins;
-  csin *= 2.0 / bins;
   double max_abs = 0;
-  for (int b = 0; b < bins; ++b) {
-    double th = (b + 0.5) * 2 * kPi / bins;
-    dev[b] -= mean + ccos * std::cos(th) + csin * std::sin(th);
-    max_abs = std::max(max_abs, std::fabs(dev[b]));
-  }
+  for (double v : dev) max_abs = std::max(max_abs, std::fabs(v));
   out.direction = test.runs[run].direction;
   out.radius_mm = test.radius_mm;
   out.deviation_um = std::move(dev);

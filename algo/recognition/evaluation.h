@@ -1,0 +1,50 @@
+// Scoring the classifiers on held-out simulated machines (used by
+// `circdiag evaluate` and by the tests), and the physical model's answer on
+// the same machines for the side-by-side.
+#pragma once
+#include <array>
+#include <string>
+#include <vector>
+
+#include "classifiers.h"
+#include "training.h"
+
+namespace circdiag::recognition {
+
+// Seeds of the held-out sets (the training seeds are TrainingSettings::seed + 0..3).
+constexpr std::uint32_t kHeldOutSingleSeed = 777001;
+constexpr std::uint32_t kHeldOutCompositeSeed = 777002;
+
+struct SvmScore {
+  int cases = 0, correct = 0;
+  std::array<std::array<int, kClassCount>, kClassCount> confusion{};  // [truth][answer]
+  double accuracy() const { return cases ? static_cast<double>(correct) / cases : 0; }
+};
+SvmScore score_svm(const SvmModel& svm, const MachineSet& singles);
+
+struct MultiLabelScore {
+  int cases = 0, exact = 0;
+  std::array<int, kClassCount> tp{}, fp{}, fn{};
+  std::array<int, 5> cases_by_count{}, exact_by_count{};  // by number of true errors (index 1..4)
+  double exact_rate() const { return cases ? static_cast<double>(exact) / cases : 0; }
+  double precision(int k) const { return tp[k] + fp[k] ? static_cast<double>(tp[k]) / (tp[k] + fp[k]) : 1.0; }
+  double recall(int k) const { return tp[k] + fn[k] ? static_cast<double>(tp[k]) / (tp[k] + fn[k]) : 1.0; }
+  void add(const ClassSet& truth, const ClassSet& answer);
+};
+MultiLabelScore score_rbf(const RbfNetwork& rbf, const MachineSet& machines);
+ClassSet rbf_detected(const std::array<double, kClassCount>& outputs);
+
+// The physical model (analyze with --effects all) on one machine: the classes
+// of the effects it keeps, the class of the largest of them, and the other
+// effects it keeps (outside the five classes).
+struct PhysicalAnswer {
+  ClassSet detected{};
+  int main_class = -1;
+  std::string other_effects;
+  bool unexplained = false;
+};
+bool physical_answer(const Machine& m, PhysicalAnswer& out, std::string& error);
+// The class of a library effect (backlash_x -> backlash, ...), or -1.
+int class_of_effect(const std::string& effect);
+
+}  // namespace circdiag::recognition
