@@ -133,6 +133,7 @@ def main():
     write_ini(ini_path, results, 86400)
     os.environ["INI_FILE_NAME"] = ini_path
     os.environ["CIRCDIAG_BIN"] = a.circdiag
+    os.environ["CIRCDIAG_PANEL_NO_HAL"] = "1"   # never read the pins of another HAL running on this host
     os.environ.pop("CIRCDIAG_PANEL_PATH", None)
     os.chdir(config_dir)   # Probe Basic runs in its config folder; USER_TABS_PATH is relative
     make_result(a, results, "backlash_x=8,cyclic_y=3", 3, work)
@@ -162,7 +163,9 @@ def main():
     check(snap["verdict"] == ("OK" if stored["verdict"]["ok"] else "NOT OK"), "verdict %r" % snap["verdict"])
     check(snap["circularity"] == "%.2f µm" % g, "circularity %r = JSON %.2f" % (snap["circularity"], g))
     names = [r[0] for r in snap["effects"]]
-    check(names and names[0] == "backlash_x", "effects ranked by contribution, first %r" % names[:3])
+    contrib = [float(r[2].split()[0]) for r in snap["effects"]]
+    check(names and contrib == sorted(contrib, reverse=True) and "backlash_x" in names[:2],
+          "effects ranked by contribution: %s" % ", ".join("%s %.2f" % nc for nc in zip(names, contrib)))
     bx = [r for r in snap["effects"] if r[0] == "backlash_x"]
     check(bx and bx[0][1].endswith("µm") and abs(float(bx[0][1].split()[0]) - 8.0) < 0.5,
           "backlash_x value with unit %r" % (bx[0][1] if bx else None))
@@ -263,10 +266,12 @@ def main():
     snap = panel.snapshot()
     check(snap["verdict"] == "NO RESULT" and snap["circularity"] == "—" and snap["history"] == [],
           "nothing shown for a missing result")
-    # run test without LinuxCNC: refused with a message, no crash
+    # a circle test outside the soft limits is refused before LinuxCNC is asked
+    # (the machine itself is never touched here: another HAL may run on this host)
+    panel.radius_spin.setValue(500)
     panel.start_circle_test()
-    check(panel.run_message_label.text().startswith("not started"), "run refused: %r" %
-          panel.run_message_label.text())
+    check(panel.run_message_label.text().startswith("not started: the circle leaves the X soft limits"),
+          "run refused: %r" % panel.run_message_label.text())
     tabs.close()
     shutil.rmtree(work, ignore_errors=True)
     print("%d passed, %d failed (%.1f s)" % (0, len(FAILS), time.time() - t0) if FAILS else

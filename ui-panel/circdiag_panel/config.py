@@ -45,7 +45,19 @@ class PanelConfig:
             self.max_age_s = float(max_age_s if max_age_s is not None else cd.get("MAX_AGE_S", 86400))
         except ValueError:
             self.max_age_s = 86400.0
-        self.circdiag_bin = circdiag_bin or self._find_circdiag(cd)
+        self._circdiag_given = circdiag_bin
+        self._cd = cd
+        self._circdiag_bin = circdiag_bin or self._find_circdiag(cd)
+
+    @property
+    def circdiag_bin(self):
+        """The circdiag program, looked for again if it vanished (e.g. during a rebuild)."""
+        b = self._circdiag_bin
+        if not (b and os.path.isfile(b) and os.access(b, os.X_OK)):
+            b = self._circdiag_given if self._circdiag_given and os.path.isfile(self._circdiag_given) \
+                else self._find_circdiag(self._cd)
+            self._circdiag_bin = b or self._circdiag_bin
+        return b
 
     def _path(self, p):
         if not p:

@@ -34,7 +34,7 @@ def unit_of(effect, param):
 
 
 def format_params(effect, params):
-    """'8.01 µm' or '0.52 µm, 12.3 ms'; unknown parameters shown with their key."""
+    """'8.01 µm' or '0.52 µm, ms 12.3 ms'; the first parameter unlabelled, the others with their key."""
     if not isinstance(params, dict):
         return "?"
     known = [p for p, _ in EFFECTS.get(effect, ((),))[0]]
@@ -46,6 +46,7 @@ def format_params(effect, params):
             parts.append("%s=?" % k)
             continue
         u = unit_of(effect, k)
-        label = "" if k in known and len(known) == 1 else "%s " % k
+        first_unlabelled = k in known and known.index(k) == 0 and k != "x"
+        label = "" if first_unlabelled else "%s " % k.replace("_mm", "")
         parts.append("%s%.3g %s" % (label, v, u) if u else "%s%.3g" % (label, v))
     return ", ".join(parts)

@@ -110,8 +110,11 @@ class CircDiagPanel(QWidget):
         self.f_cw_label = self._label("f_cw_label")
         self.test_label = self._label("test_label")
         self.measured_by_label = self._label("measured_by_label")
-        self.measured_by_label.setWordWrap(True)
-        self.measured_by_label.setMaximumWidth(420)
+        self.blind_to_label = self._label("blind_to_label", "")
+        self.blind_to_label.setWordWrap(True)
+        f_small = self.blind_to_label.font()
+        f_small.setPointSizeF(f_small.pointSizeF() * 0.85)
+        self.blind_to_label.setFont(f_small)
         self.message_label.setMaximumWidth(900)
         rows = [("circularity G (bidirectional)", self.circularity_label, "hysteresis H", self.hysteresis_label),
                 ("G CCW", self.g_ccw_label, "G CW", self.g_cw_label),
@@ -122,6 +125,7 @@ class CircDiagPanel(QWidget):
             figs.addWidget(wa, 2 + i, 1)
             figs.addWidget(QLabel(b), 2 + i, 2)
             figs.addWidget(wb, 2 + i, 3)
+        figs.addWidget(self.blind_to_label, 6, 0, 1, 4)
         header.addLayout(figs, 1)
         top.addLayout(header)
 
@@ -135,6 +139,7 @@ class CircDiagPanel(QWidget):
         pl = QVBoxLayout(polar_page)
         pl.setContentsMargins(0, 0, 0, 0)
         self.polar = PolarPlot()
+        self.polar.setMinimumSize(380, 380)
         pl.addWidget(self.polar, 1)
         toggles = QHBoxLayout()
         self.series_checks = {}
@@ -142,7 +147,7 @@ class CircDiagPanel(QWidget):
                           ("residual", "residual")):
             cb = QCheckBox(text)
             cb.setObjectName("show_%s_check" % key.split("_")[0] if key.endswith("_um") else "show_%s_check" % key)
-            cb.setChecked(key != "residual")
+            cb.setChecked(True)
             cb.toggled.connect(lambda on, k=key: self._toggle_series(k, on))
             toggles.addWidget(cb)
             self.series_checks[key] = cb
@@ -164,10 +169,19 @@ class CircDiagPanel(QWidget):
         split.addWidget(self.side_tabs)
         split.setStretchFactor(0, 1)
         split.setStretchFactor(1, 1)
+        split.setSizes([600, 600])
         self._build_result_tab()
         self._build_model_tab()
         self._build_run_tab()
         self._build_history_tab()
+
+    def _add_side_tab(self, page, title):
+        """Each side page scrolls, so that the plot keeps its room on small screens."""
+        scroll = QScrollArea()
+        scroll.setWidget(page)
+        scroll.setWidgetResizable(True)
+        scroll.setFrameShape(QScrollArea.NoFrame)
+        self.side_tabs.addTab(scroll, title)
 
     def _table(self, name, headers):
         t = QTableWidget(0, len(headers))
@@ -194,7 +208,7 @@ class CircDiagPanel(QWidget):
         self.rbf_table = self._table("rbf_table", ["class", "RBF output", "vs 0.7"])
         bl.addWidget(self.rbf_table)
         v.addWidget(box, 1)
-        self.side_tabs.addTab(page, "Result")
+        self._add_side_tab(page, "Result")
 
     def _build_model_tab(self):
         page = QWidget()
@@ -245,7 +259,7 @@ class CircDiagPanel(QWidget):
         self.suggestions_table = self._table("suggestions_table",
                                              ["effect", "value", "explains", "residual with it", ""])
         v.addWidget(self.suggestions_table, 1)
-        self.side_tabs.addTab(page, "Model")
+        self._add_side_tab(page, "Model")
 
     def _spin(self, name, lo, hi, value, suffix, decimals=3):
         s = QDoubleSpinBox()
@@ -278,7 +292,7 @@ class CircDiagPanel(QWidget):
         self.run_message_label.setWordWrap(True)
         v.addWidget(self.run_message_label)
         v.addStretch(1)
-        self.side_tabs.addTab(page, "Run test")
+        self._add_side_tab(page, "Run test")
 
     def _build_history_tab(self):
         page = QWidget()
@@ -287,7 +301,7 @@ class CircDiagPanel(QWidget):
         v.addWidget(self.trend, 1)
         self.history_table = self._table("history_table", ["time", "test", "OK", "circularity", "main effects"])
         v.addWidget(self.history_table, 1)
-        self.side_tabs.addTab(page, "History")
+        self._add_side_tab(page, "History")
 
     # ------------------------------------------------------------ watching
     def _watch(self):
@@ -352,6 +366,7 @@ class CircDiagPanel(QWidget):
             for w in (self.circularity_label, self.hysteresis_label, self.g_ccw_label, self.g_cw_label,
                       self.f_ccw_label, self.f_cw_label, self.test_label, self.measured_by_label):
                 w.setText(DASH)
+            self.blind_to_label.setText("")
             self.model = None
             self.model_source = ""
             self.residual_before_um = None
@@ -378,8 +393,9 @@ class CircDiagPanel(QWidget):
                 lr.test_seq if lr.test_seq is not None else "?"))
             meta = res.get("circdiag") if isinstance(res.get("circdiag"), dict) else {}
             blind = meta.get("blind_to") if isinstance(meta.get("blind_to"), list) else []
-            self.measured_by_label.setText(str(meta.get("measured_by", "?")) +
-                                           (" (blind to %s)" % ", ".join(map(str, blind)) if blind else ""))
+            self.measured_by_label.setText(str(meta.get("measured_by", "?")))
+            self.blind_to_label.setText(("this measurement cannot see: %s" % ", ".join(map(str, blind)))
+                                        if blind else "")
             self.model = res
             self.model_source = "stored result"
             self.residual_before_um = None

@@ -98,6 +98,14 @@ def traces_from_csv(csv_path, center_mm, radius_mm, bin_deg=1.0):
     dtheta[1:] = np.angle(np.exp(1j * np.diff(theta)))
     dtheta[0] = dtheta[1] if len(dtheta) > 1 else 0.0
     moving = np.abs(dtheta) > 1e-7
+    # constant feed only (as algo/circle_test.cc): leave out the blends into the lead arcs
+    step = np.zeros_like(theta)
+    step[1:] = np.hypot(np.diff(xc), np.diff(yc))
+    step[0] = step[1] if len(step) > 1 else 0.0
+    sel_speed = on_circle & moving
+    if sel_speed.any():
+        typical = np.median(step[sel_speed])
+        moving &= np.abs(step - typical) <= 0.01 * typical + 1e-9
     dev_um = (np.hypot(xf - cx, yf - cy) - r_nom) * 1000.0
     deg = np.degrees(theta) % 360.0
     nbins = int(round(360.0 / bin_deg))

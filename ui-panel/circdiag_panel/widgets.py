@@ -77,7 +77,8 @@ class PolarPlot(QWidget):
         self.setObjectName("polar_plot")
         self.traces = None
         self.radius_mm = 0.0
-        self.visible = {"ccw_measured_um", "cw_measured_um", "ccw_model_um", "cw_model_um"}
+        self.visible = {"ccw_measured_um", "cw_measured_um", "ccw_model_um", "cw_model_um",
+                        "ccw_residual_um", "cw_residual_um"}
         self.magnification = None
         self.ring_um = None
         self.note = "no result"
@@ -123,6 +124,11 @@ class PolarPlot(QWidget):
         p.setPen(grid)
         for ring_px in (r0_px - self.ring_um * k_px_per_um, r0_px, r0_px + self.ring_um * k_px_per_um):
             p.drawEllipse(c, ring_px, ring_px)
+        # the residual is drawn about an inner reference circle, on the same µm scale
+        r_inner_px = 0.2 * half
+        if any("residual" in k for k in keys):
+            p.setPen(QPen(QColor(200, 200, 200), 1, Qt.DashLine))
+            p.drawEllipse(c, r_inner_px, r_inner_px)
         p.drawLine(QPointF(c.x() - half, c.y()), QPointF(c.x() + half, c.y()))
         p.drawLine(QPointF(c.x(), c.y() - half), QPointF(c.x(), c.y() + half))
         p.setPen(QColor(90, 90, 90))
@@ -145,7 +151,7 @@ class PolarPlot(QWidget):
                 if not math.isfinite(v):
                     started = False
                     continue
-                rr = max(0.0, r0_px + v * k_px_per_um)
+                rr = max(0.0, (r_inner_px if "residual" in key else r0_px) + v * k_px_per_um)
                 a = math.radians(deg[i])
                 pt = QPointF(c.x() + rr * math.cos(a), c.y() - rr * math.sin(a))
                 if started:
@@ -164,14 +170,14 @@ class PolarPlot(QWidget):
         p.drawText(QPointF(8, 14), "magnification ×%.0f   R %g mm" % (self.magnification, self.radius_mm))
         x = 8
         names = {"ccw_measured_um": "CCW", "cw_measured_um": "CW", "ccw_model_um": "model",
-                 "ccw_residual_um": "residual CCW", "cw_residual_um": "residual CW"}
-        for key in keys:
-            if key not in names:
+                 "ccw_residual_um": "residual (inner circle)"}
+        for key in ("ccw_measured_um", "cw_measured_um", "ccw_model_um", "ccw_residual_um"):
+            if key not in keys:
                 continue
             p.setPen(QPen(COLOURS[key], 3))
-            p.drawLine(QPointF(x, 26), QPointF(x + 14, 26))
+            p.drawLine(QPointF(x, h - 30), QPointF(x + 14, h - 30))
             p.setPen(QColor(0, 0, 0))
-            p.drawText(QPointF(x + 17, 30), names[key])
+            p.drawText(QPointF(x + 17, h - 26), names[key])
             x += 24 + p.fontMetrics().width(names[key])
 
 

@@ -37,7 +37,12 @@ def _find_panel_package():
 
 
 def _make_pin_reader(prefix="circle-diag"):
-    """A callable giving the analyser's pins, or None when HAL is not reachable."""
+    """A callable giving the analyser's pins, or None when HAL is not reachable.
+
+    CIRCDIAG_PANEL_NO_HAL=1 turns the pins off (tests on a machine where
+    another HAL instance runs must not read its pins)."""
+    if os.environ.get("CIRCDIAG_PANEL_NO_HAL") == "1":
+        return None
     try:
         import hal  # LinuxCNC's module (Debian python3-linuxcnc); QtPyVCP uses the same HAL
     except Exception:

@@ -1,0 +1,32 @@
+# Panel tests (issue 5): Debian's Python with PyQt5 and numpy, offscreen Qt.
+#  - panel_results_reader: the results-folder reader on broken folders (no Qt).
+#  - panel_probe_basic_tab: the Probe Basic user tab loaded as Probe Basic loads it,
+#    a stored result, refit on "add", new/corrupt/stale/missing results.
+#    Screenshots go to tests/panel/artifacts/ in the build folder.
+#  - panel_axis_tab: the real AXIS with the tab under Xvfb on the simulated machine
+#    (only when hal/sim/run-circle-test and the HAL components are there; RESOURCE_LOCK hal).
+set(PANEL_PYTHON /usr/bin/python3)
+set(PANEL_ARTIFACTS ${CMAKE_CURRENT_BINARY_DIR}/artifacts)
+if(TARGET circle_diag)
+  set(PANEL_CIRCLE_DIAG --circle-diag $<TARGET_FILE:circle_diag>)
+else()
+  set(PANEL_CIRCLE_DIAG)
+endif()
+
+add_test(NAME panel_results_reader
+  COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_results_reader.py --circdiag $<TARGET_FILE:circdiag>)
+set_tests_properties(panel_results_reader PROPERTIES TIMEOUT 60)
+
+add_test(NAME panel_probe_basic_tab
+  COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_probe_basic_tab.py --circdiag $<TARGET_FILE:circdiag>
+          ${PANEL_CIRCLE_DIAG} --artifacts ${PANEL_ARTIFACTS})
+set_tests_properties(panel_probe_basic_tab PROPERTIES TIMEOUT 180
+  ENVIRONMENT "QT_QPA_PLATFORM=offscreen;CIRCDIAG_PANEL_NO_HAL=1")
+
+if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test
+   AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_axis_tab.py)
+  add_test(NAME panel_axis_tab
+    COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_axis_tab.py --build ${CMAKE_BINARY_DIR}
+            --artifacts ${PANEL_ARTIFACTS})
+  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 400 RESOURCE_LOCK hal)
+endif()

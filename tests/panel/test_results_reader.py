@@ -1,0 +1,110 @@
+#!/usr/bin/python3
+"""The panel's results reader on broken folders: never raises, never shows old data as new.
+
+  test_results_reader.py --circdiag BIN
+"""
+import argparse
+import datetime
+import warnings
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(HERE)), "ui-panel"))
+from circdiag_panel import results as R  # noqa: E402
+from circdiag_panel import trace as T  # noqa: E402
+
+FAILS = []
+
+
+def check(cond, what):
+    print("%s: %s" % ("PASS" if cond else "FAIL", what), flush=True)
+    if not cond:
+        FAILS.append(what)
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--circdiag", required=True)
+    a = p.parse_args()
+    work = tempfile.mkdtemp(prefix="circdiag-readertest-")
+    d = os.path.join(work, "res")
+    os.makedirs(d)
+    csv = os.path.join(d, "circdiag-20260101-000000-1.csv")
+    js = os.path.join(d, "circdiag-20260101-000000-1.json")
+    subprocess.run([a.circdiag, "simulate", "--radius", "40", "--feed", "1500", "--inject", "backlash_y=5",
+                    "-o", csv], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([a.circdiag, "analyze", csv, "--json", js], check=True, stdout=subprocess.DEVNULL)
+    good = open(js, "rb").read()
+
+    lr = R.read_latest(os.path.join(work, "nope"))
+    check(lr.freshness == "missing" and lr.result is None, "no folder: missing")
+    lr = R.read_latest(d)
+    check(lr.freshness == "missing", "no latest.json: missing")
+    os.symlink(os.path.basename(js), os.path.join(d, "latest.json"))
+    lr = R.read_latest(d)
+    check(lr.freshness == "new" and lr.csv_path == csv, "good result: new, capture found (%s)" % lr.message)
+    # traces: from the JSON trace when there is one, else from the CSV
+    tr, problem = T.traces_for(lr.result, lr.csv_path)
+    check(tr is not None and tr.has("ccw_measured_um") and tr.has("cw_measured_um"), "traces (%s)" %
+          (problem or tr.source))
+    noj = dict(lr.result)
+    noj.pop("trace", None)
+    tr2, problem = T.traces_for(noj, lr.csv_path)
+    check(tr2 is not None and tr2.source.startswith("capture CSV"), "traces from the CSV without a JSON trace")
+    if tr is not None and tr2 is not None and tr.source == "result trace":
+        import numpy as np
+        # the fallback keeps a few degrees of overlap near the start that the analyser trims to 360°
+        diff = np.abs(tr.series["ccw_measured_um"] - tr2.series["ccw_measured_um"])
+        share = float(np.mean(diff < 0.05))
+        check(share > 0.9 and np.nanmax(diff) < 2.0, "CSV traces agree with the JSON trace: %.0f%% of the bins "
+              "within 0.05 um, max diff %.2f um" % (100 * share, np.nanmax(diff)))
+
+    cases = {
+        "empty file": b"",
+        "half a file": good[: len(good) // 2],
+        "binary garbage": bytes(range(256)) * 10,
+        "a JSON list": b"[1, 2, 3]",
+        "missing keys": json.dumps({"test": {}, "model": {"effects": []}}).encode(),
+        "verdict not a bool": good.replace(b'"ok": true', b'"ok": "yes"').replace(b'"ok": false', b'"ok": "no"'),
+        "NaN circularity": good.replace(b'"G_bidirectional_um": ', b'"G_bidirectional_um": NaN, "x": '),
+    }
+    for name, data in cases.items():
+        with open(js, "wb") as f:
+            f.write(data)
+        lr = R.read_latest(d)
+        check(lr.freshness == "corrupt" and lr.result is None, "%s: corrupt (%s)" % (name, lr.message))
+    os.unlink(js)
+    lr = R.read_latest(d)
+    check(lr.freshness == "corrupt" and lr.result is None, "dangling latest.json: corrupt (%s)" % lr.message)
+    with open(js, "wb") as f:
+        f.write(good)
+    old = datetime.datetime.now().astimezone() + datetime.timedelta(days=3)
+    lr = R.read_latest(d, max_age_s=3600, now=old)
+    check(lr.freshness == "stale" and not lr.ok_from_files, "3 days later: stale, not OK")
+    with open(os.path.join(d, "status.json"), "w") as f:
+        f.write('{"ok": false, "fault": "overrun", "message": "samples were lost", "result": null}')
+    lr = R.read_latest(d)
+    check(lr.freshness == "superseded" and "samples were lost" in lr.message, "overrun after it: superseded")
+    with open(os.path.join(d, "status.json"), "w") as f:
+        f.write("{not json")
+    lr = R.read_latest(d)
+    check(lr.freshness == "new" and lr.status is None and lr.status_problem, "corrupt status.json is ignored")
+    with open(csv, "w") as f:
+        f.write("t,x_cmd,y_cmd,x_fb,y_fb\n1,2\nfoo\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check(T.traces_from_csv(csv, [0, 0], 40)[0] is None, "broken CSV: no traces, no exception")
+    h = R.read_history(d)
+    check(len(h) == 1 and h[0].problem is None, "history of one test")
+    shutil.rmtree(work, ignore_errors=True)
+    print("all checks passed" if not FAILS else "%d checks failed" % len(FAILS))
+    return 1 if FAILS else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
