@@ -1,14 +1,580 @@
-// Placeholder until the recognition lands (issue 3).
-#include <iostream>
+// circdiag train / evaluate / image: the paper's graphic recognition
+// (algo/recognition/). Exit 0 on success, 2 on bad input with one line on
+// stderr, 1 on an internal error.
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "circle_test.h"
 #include "commands.h"
+#include "recognition/classifiers.h"
+#include "recognition/evaluation.h"
+#include "recognition/features.h"
+#include "recognition/image.h"
+#include "recognition/recognize.h"
+#include "recognition/training.h"
+#include "trajectory.h"
 
 namespace circdiag::cli {
-static int not_yet(const char* verb) {
-  std::cerr << "circdiag " << verb << ": the recognition is not built yet\n";
+
+namespace {
+
+using namespace circdiag::recognition;
+
+int bad(const std::string& verb, const std::string& msg) {
+  std::cerr << "circdiag " << verb << ": " << msg << "\n";
+  return 2;
+}
+int internal(const std::string& verb, const std::string& msg) {
+  std::cerr << "circdiag " << verb << ": internal error: " << msg << "\n";
   return 1;
 }
-int cmd_train(const std::vector<std::string>&) { return not_yet("train"); }
-int cmd_evaluate(const std::vector<std::string>&) { return not_yet("evaluate"); }
-int cmd_image(const std::vector<std::string>&) { return not_yet("image"); }
+
+void out(const char* format, ...) __attribute__((format(printf, 1, 2)));
+void out(const char* format, ...) {
+  char buf[4096];
+  va_list ap;
+  va_start(ap, format);
+  std::vsnprintf(buf, sizeof buf, format, ap);
+  va_end(ap);
+  std::cout << buf;
+}
+
+// Options: `--name value` pairs from `with_value`, flags from `flags`, the rest positional.
+struct Args {
+  std::vector<std::string> positional;
+  std::vector<std::pair<std::string, std::string>> values;
+  std::vector<std::string> flags;
+  bool get(const std::string& name, std::string& v) const {
+    for (const auto& kv : values)
+      if (kv.first == name) {
+        v = kv.second;
+        return true;
+      }
+    return false;
+  }
+  bool flag(const std::string& name) const { return std::find(flags.begin(), flags.end(), name) != flags.end(); }
+};
+
+bool parse_args(const std::vector<std::string>& args, const std::vector<std::string>& with_value,
+                const std::vector<std::string>& flags, Args& out, std::string& error) {
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    bool is_option = a.size() > 1 && a[0] == '-' && !std::isdigit(static_cast<unsigned char>(a[1])) && a[1] != '.';
+    if (!is_option) {
+      out.positional.push_back(a);
+      continue;
+    }
+    if (std::find(flags.begin(), flags.end(), a) != flags.end()) {
+      out.flags.push_back(a);
+      continue;
+    }
+    if (std::find(with_value.begin(), with_value.end(), a) == with_value.end()) {
+      error = "unknown option '" + a + "'";
+      return false;
+    }
+    if (i + 1 >= args.size()) {
+      error = "option '" + a + "' needs a value";
+      return false;
+    }
+    out.values.emplace_back(a, args[++i]);
+  }
+  return true;
+}
+
+bool positive_number(const std::string& s, double& v) {
+  char* end = nullptr;
+  v = std::strtod(s.c_str(), &end);
+  return !s.empty() && end == s.c_str() + s.size() && std::isfinite(v) && v > 0;
+}
+
+bool count_value(const std::string& s, int lo, int hi, int& v) {
+  char* end = nullptr;
+  long x = std::strtol(s.c_str(), &end, 10);
+  if (s.empty() || end != s.c_str() + s.size() || x < lo || x > hi) return false;
+  v = static_cast<int>(x);
+  return true;
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// ---- printing ---------------------------------------------------------------
+
+void print_feature_matrix(const char* title, const FeatureVector& f, const FeatureDetail* d) {
+  out("%s\n", title);
+  out("  sector  from(deg cw)   R_i = dR_i/R   cnt(i) = CNT(i)/CNT%s\n", d ? "   points  corners" : "");
+  for (int s = 0; s < kSectorCount; ++s) {
+    out("  %6d  %11.1f   %12.4f   %19.4f", s + 1, s * 22.5, f[s], f[kSectorCount + s]);
+    if (d) out("   %6d  %7d", d->sector_points[s], d->sector_corners[s]);
+    out("\n");
+  }
+  if (d)
+    out("  R = %.1f px, delta_t = %.2f px (k = %.2f x std d), CNT = %d corners of %zu points\n", d->mean_distance_px,
+        d->corner_threshold_px, feature_settings().corner_k, d->corner_count, d->distance_px.size());
+}
+
+void print_recognition(const Models& models, const FeatureVector& cw) {
+  int c = models.svm.predict(cw);
+  out("SVM (one-vs-one, RBF kernel): %s\n", c >= 0 && c < kClassCount ? class_names()[c].c_str() : "unknown");
+  auto y = models.rbf.predict(cw);
+  out("RBF network outputs (read against %.1f):\n", kRbfThreshold);
+  std::string detected;
+  for (int k = 0; k < kClassCount; ++k) {
+    out("  %-15s %7.4f%s\n", class_names()[k].c_str(), y[k], y[k] >= kRbfThreshold ? "  <- detected" : "");
+    if (y[k] >= kRbfThreshold) detected += (detected.empty() ? "" : ", ") + class_names()[k];
+  }
+  out("detected: %s\n", detected.empty() ? "none" : detected.c_str());
+}
+
+bool write_png(const std::string& path, const cv::Mat& img, std::string& error) {
+  std::vector<unsigned char> buf;
+  try {
+    if (!cv::imencode(".png", img, buf)) {
+      error = "cannot encode the picture";
+      return false;
+    }
+  } catch (const cv::Exception& e) {
+    error = std::string("cannot encode the picture: ") + e.what();
+    return false;
+  }
+  return write_file_atomic(path, std::string(buf.begin(), buf.end()), error);
+}
+
+bool is_picture_path(const std::string& p) {
+  std::string ext = std::filesystem::path(p).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  for (const char* e : {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm"})
+    if (ext == e) return true;
+  return false;
+}
+
+// The corners and the centre drawn over a picture, for --render with a picture.
+cv::Mat corner_overlay(const cv::Mat& picture, const ImageTrace& trace, const FeatureDetail& d) {
+  cv::Mat img;
+  if (picture.channels() == 3) img = picture.clone();
+  else cv::cvtColor(picture, img, picture.channels() == 4 ? cv::COLOR_BGRA2BGR : cv::COLOR_GRAY2BGR);
+  img = img * 0.4 + cv::Scalar(153, 153, 153);
+  for (std::size_t i = 0; i < trace.skeleton.size() && i < d.is_corner.size(); ++i) {
+    cv::Point p(static_cast<int>(trace.skeleton[i].x), static_cast<int>(trace.skeleton[i].y));
+    img.at<cv::Vec3b>(p) = d.is_corner[i] ? cv::Vec3b(0, 160, 0) : cv::Vec3b(0, 0, 0);
+  }
+  cv::circle(img, {static_cast<int>(trace.centre.x), static_cast<int>(trace.centre.y)}, 4, cv::Scalar(0, 160, 0), 2);
+  return img;
+}
+
+// ---- evaluate parts -----------------------------------------------------------
+
+Machine fixed_machine(double radius_mm, double feed, const std::string& inject, std::uint32_t seed) {
+  Machine m;
+  m.sim.radius_mm = radius_mm;
+  m.sim.feed_mm_min = feed;
+  m.sim.noise_um = 0.2;
+  m.sim.seed = seed;
+  std::string error;
+  parse_effect_values(inject, m.effects, error);
+  for (const auto& e : m.effects) {
+    int k = class_of_effect(e.first);
+    if (k >= 0) m.truth[k] = true;
+    else m.extra_effects += (m.extra_effects.empty() ? "" : "+") + e.first;
+  }
+  return m;
+}
+
+bool table_for(const char* title, const Machine& m, std::string& error) {
+  Trajectory traj;
+  CircleTest test;
+  if (!simulate_machine(m, traj, test, error)) return false;
+  ErrorTrace trace;
+  if (!trace_from_run(test, static_cast<std::size_t>(find_run(test, Direction::cw)), trace, error)) return false;
+  FeatureVector f;
+  FeatureDetail d;
+  if (!features_from_trace(trace, feature_settings(), f, &d, error)) return false;
+  out("\n%s\n  machine: %s (cw run, sample path)\n", title, m.describe().c_str());
+  print_feature_matrix("", f, &d);
+  return true;
+}
+
+void print_confusion(const SvmScore& s) {
+  out("  confusion (rows: truth, columns: SVM answer)\n  %-15s", "");
+  for (int k = 0; k < kClassCount; ++k) out(" %9.9s", class_names()[k].c_str());
+  out("\n");
+  for (int t = 0; t < kClassCount; ++t) {
+    out("  %-15s", class_names()[t].c_str());
+    for (int k = 0; k < kClassCount; ++k) out(" %9d", s.confusion[t][k]);
+    out("\n");
+  }
+}
+
+void print_multilabel(const MultiLabelScore& s) {
+  out("  %-15s %9s %9s\n", "output", "precision", "recall");
+  for (int k = 0; k < kClassCount; ++k)
+    out("  %-15s %9.3f %9.3f\n", class_names()[k].c_str(), s.precision(k), s.recall(k));
+  out("  exact match (all five outputs right): %d / %d = %.1f %%\n", s.exact, s.cases, 100 * s.exact_rate());
+  out("  by number of errors:");
+  for (int c = 1; c <= 4; ++c)
+    if (s.cases_by_count[c])
+      out("  %d: %.1f %% (%d)", c, 100.0 * s.exact_by_count[c] / s.cases_by_count[c], s.cases_by_count[c]);
+  out("\n");
+}
+
+// The corner threshold experiment: Δt = k·std(d) for several k.
+bool corner_sweep(int threads, std::string& error) {
+  out("\n== Corner threshold rule: delta_t = k * std(d), k by experiment ==\n");
+  out("  200 single-error machines (SVM 5-fold CV accuracy), RBF trained on them + 300 composites,\n"
+      "  exact match on 200 other composites; features of the cw run\n");
+  MachineSet singles, comp_train, comp_test;
+  if (!featurize(single_error_machines(5101, 40), singles, error, threads, true) ||
+      !featurize(composite_machines(5102, 300), comp_train, error, threads, true) ||
+      !featurize(composite_machines(5103, 200), comp_test, error, threads, true))
+    return false;
+  out("  %5s %12s %8s %8s %14s\n", "k", "SVM CV acc", "C", "gamma", "RBF exact");
+  for (double k : {0.5, 1.0, 1.5, 2.0, 2.5, 3.0}) {
+    FeatureSettings fs;
+    fs.corner_k = k;
+    auto feats = [&](MachineSet& s) {
+      for (std::size_t i = 0; i < s.cw_traces.size(); ++i) features_from_trace(s.cw_traces[i], fs, s.features[i].cw, nullptr, error);
+    };
+    feats(singles);
+    feats(comp_train);
+    feats(comp_test);
+    SvmModel svm;
+    SvmTrainOptions so;
+    so.seed = 5104;
+    if (!train_svm(singles.cw(), singles.single_labels(), so, svm, error)) return false;
+    std::vector<FeatureVector> x = singles.cw(), xc = comp_train.cw();
+    std::vector<ClassSet> y = singles.truths(), yc = comp_train.truths();
+    x.insert(x.end(), xc.begin(), xc.end());
+    y.insert(y.end(), yc.begin(), yc.end());
+    RbfNetwork rbf;
+    RbfTrainOptions ro;
+    ro.seed = 5105;
+    if (!train_rbf(x, y, ro, rbf, error)) return false;
+    MultiLabelScore ms = score_rbf(rbf, comp_test);
+    out("  %5.1f %11.1f%% %8g %8g %13.1f%%%s\n", k, 100 * svm.cv_accuracy, svm.c, svm.gamma, 100 * ms.exact_rate(),
+        std::fabs(k - feature_settings().corner_k) < 1e-9 ? "   <- built in" : "");
+  }
+  return true;
+}
+
+}  // namespace
+
+// ---- train ----------------------------------------------------------------------
+
+int cmd_train(const std::vector<std::string>& raw) {
+  const std::string verb = "train";
+  Args a;
+  std::string error;
+  if (!parse_args(raw, {"--out", "--per-class", "--composites", "--threads"}, {}, a, error)) return bad(verb, error);
+  if (!a.positional.empty()) return bad(verb, "unexpected argument '" + a.positional[0] + "'");
+  TrainingSettings s;
+  std::string v;
+  if (a.get("--per-class", v) && !count_value(v, 4, 5000, s.svm_machines_per_class))
+    return bad(verb, "--per-class takes a whole number from 4 to 5000");
+  if (a.get("--composites", v) && !count_value(v, 0, 20000, s.rbf_composite_machines))
+    return bad(verb, "--composites takes a whole number from 0 to 20000");
+  if (a.get("--threads", v) && !count_value(v, 1, 8, s.threads)) return bad(verb, "--threads takes 1 to 8");
+  std::string dir = default_model_dir();
+  a.get("--out", dir);
+  if (dir.empty()) return bad(verb, "--out needs a folder");
+
+  out("circdiag train: SVM and RBF network on simulated machines\n");
+  out("  features: %s\n  feature hash: %s\n", feature_definition().c_str(), short_hash(feature_definition()).c_str());
+  out("  settings: %s\n", s.describe().c_str());
+  Models models;
+  TrainingReport report;
+  if (!train_models(s, models, report, error)) return internal(verb, error);
+  out("  SVM: C-SVC, RBF kernel, one-vs-one over 5 classes; %d-fold CV chose C = %g, gamma = %g "
+      "(CV accuracy %.1f %%), %d support vectors\n",
+      s.svm.folds, models.svm.c, models.svm.gamma, 100 * models.svm.cv_accuracy,
+      models.svm.svm->getSupportVectors().rows);
+  out("  RBF: %d k-means centres, spread %g, training MSE %.4f (goal %g: %s)\n",
+      static_cast<int>(models.rbf.centres.rows()), s.rbf.spread, models.rbf.train_mse, s.rbf.goal_mse,
+      models.rbf.goal_reached ? "reached" : "not reached with 15 units");
+  if (!save_models(dir, models, error)) return bad(verb, error);
+  out("  wrote %s/%s and %s/%s\n", dir.c_str(), kSvmFileName, dir.c_str(), kRbfFileName);
+  out("  time: %.1f s for %d machines (simulation and features %.1f s, SVM grid search %.1f s, RBF %.2f s)\n",
+      report.total_s, report.machines, report.simulate_s, report.svm_s, report.rbf_s);
+  out("train_seconds: %.2f\n", report.total_s);
+  return 0;
+}
+
+// ---- evaluate ---------------------------------------------------------------------
+
+int cmd_evaluate(const std::vector<std::string>& raw) {
+  const std::string verb = "evaluate";
+  Args a;
+  std::string error, v;
+  if (!parse_args(raw, {"--cases", "--models", "--physical", "--threads"}, {"--no-sweep"}, a, error))
+    return bad(verb, error);
+  if (!a.positional.empty()) return bad(verb, "unexpected argument '" + a.positional[0] + "'");
+  int cases = 500, physical = 30, threads = 2;
+  if (a.get("--cases", v) && !count_value(v, 5, 100000, cases)) return bad(verb, "--cases takes a whole number from 5");
+  if (a.get("--physical", v) && !count_value(v, 0, 10000, physical)) return bad(verb, "--physical takes a whole number");
+  if (a.get("--threads", v) && !count_value(v, 1, 8, threads)) return bad(verb, "--threads takes 1 to 8");
+  std::string dir = default_model_dir();
+  a.get("--models", dir);
+  Models models;
+  if (!load_models(dir, models, error)) return bad(verb, error);
+  auto t0 = std::chrono::steady_clock::now();
+
+  out("circdiag evaluate: the paper's experiments on simulated machines\n");
+  out("  models: %s (feature hash %s)\n  features: %s\n", dir.c_str(), short_hash(feature_definition()).c_str(),
+      feature_definition().c_str());
+  out("  SVM C = %g, gamma = %g; RBF %d centres, training MSE %.4f\n", models.svm.c, models.svm.gamma,
+      static_cast<int>(models.rbf.centres.rows()), models.rbf.train_mse);
+
+  // Tables 1 and 2.
+  out("\n== Tables 1 and 2: feature matrices (R 150 mm, F 3000 mm/min as the paper's test) ==");
+  if (!table_for("Table 1 like: backlash", fixed_machine(150, 3000, "backlash_x=8,backlash_y=8", 11), error) ||
+      !table_for("Table 2 like: reversal spike",
+                 fixed_machine(150, 3000, "reversal_spike_x=10,reversal_spike_y=10", 12), error))
+    return internal(verb, error);
+
+  if (!a.flag("--no-sweep") && !corner_sweep(threads, error)) return internal(verb, error);
+
+  // The paper's SVM experiment: 15 samples, 67 % train / 33 % test.
+  out("\n== SVM, the paper's experiment: 15 samples (3 per class), 10 train / 5 test ==\n");
+  {
+    MachineSet s15;
+    if (!featurize(single_error_machines(6101, 3), s15, error, threads)) return internal(verb, error);
+    std::vector<FeatureVector> tx, vx;
+    std::vector<int> ty, vy, labels = s15.single_labels();
+    std::vector<std::size_t> test_index;
+    for (std::size_t i = 0; i < labels.size(); ++i) {
+      if (i / kClassCount == 2) {  // the third sample of each class is the test one
+        vx.push_back(s15.features[i].cw);
+        vy.push_back(labels[i]);
+        test_index.push_back(i);
+      } else {
+        tx.push_back(s15.features[i].cw);
+        ty.push_back(labels[i]);
+      }
+    }
+    SvmModel svm15;
+    if (!train_svm_fixed(tx, ty, models.svm.c, models.svm.gamma, svm15, error)) return internal(verb, error);
+    int right = 0;
+    for (std::size_t i = 0; i < vx.size(); ++i) {
+      int c = svm15.predict(vx[i]);
+      right += c == vy[i];
+      out("  test %zu: %-15s -> %-15s %s\n", i + 1, class_names()[vy[i]].c_str(),
+          c >= 0 && c < kClassCount ? class_names()[c].c_str() : "?", s15.machines[test_index[i]].describe().c_str());
+    }
+    out("  accuracy %d / %zu = %.0f %% (C, gamma of the trained model; too few samples to cross-validate)\n", right,
+        vx.size(), 100.0 * right / vx.size());
+  }
+
+  // Held-out single-error machines.
+  MachineSet singles;
+  int per_class = std::max(1, cases / kClassCount);
+  if (!featurize(single_error_machines(kHeldOutSingleSeed, per_class), singles, error, threads))
+    return internal(verb, error);
+  SvmScore ss = score_svm(models.svm, singles);
+  out("\n== SVM on %d held-out single-error machines (seed %u) ==\n", ss.cases, kHeldOutSingleSeed);
+  out("  accuracy %d / %d = %.2f %%\n", ss.correct, ss.cases, 100 * ss.accuracy());
+  print_confusion(ss);
+  {
+    // The same machines through the RBF network (a single error each).
+    MultiLabelScore rs = score_rbf(models.rbf, singles);
+    out("  RBF network on the same machines: exact match %.1f %%\n", 100 * rs.exact_rate());
+  }
+
+  // Held-out composite machines.
+  MachineSet composites;
+  if (!featurize(composite_machines(kHeldOutCompositeSeed, cases), composites, error, threads))
+    return internal(verb, error);
+  out("\n== RBF network on %zu held-out composite machines (1-4 errors, seed %u), outputs >= %.1f ==\n",
+      composites.machines.size(), kHeldOutCompositeSeed, kRbfThreshold);
+  print_multilabel(score_rbf(models.rbf, composites));
+
+  // Table 4 like.
+  out("\n== Table 4 like: six mixed machines (R 150 mm, F 3000 mm/min, noise 0.2 um) ==\n");
+  const std::vector<std::pair<std::string, std::string>> six = {
+      {"s1", "reversal_spike_x=8,reversal_spike_y=8,cyclic_x=4,cyclic_x.pitch_mm=10,backlash_x=6,backlash_y=6"},
+      {"s2", "backlash_x=10,backlash_y=10,cyclic_x=3,cyclic_x.pitch_mm=10"},
+      {"s3", "cyclic_x=4,cyclic_x.pitch_mm=10"},
+      {"s4", "cyclic_y=4,cyclic_y.pitch_mm=10"},
+      {"s5", "cyclic_x=4,cyclic_x.pitch_mm=10,straightness_x=8"},
+      {"s6", "reversal_spike_x=10,reversal_spike_y=10,cyclic_y=4,cyclic_y.pitch_mm=10"}};
+  std::vector<Machine> six_m;
+  std::vector<std::array<double, kClassCount>> six_y;
+  std::vector<int> six_svm;
+  std::vector<PhysicalAnswer> six_phys(six.size());
+  std::vector<bool> six_phys_ok(six.size(), false);
+  for (std::size_t i = 0; i < six.size(); ++i) {
+    Machine m = fixed_machine(150, 3000, six[i].second, 41 + static_cast<std::uint32_t>(i));
+    RunFeatures f;
+    if (!machine_features(m, f, error)) return internal(verb, error);
+    six_y.push_back(models.rbf.predict(f.cw));
+    six_svm.push_back(models.svm.predict(f.cw));
+    std::string perr;
+    six_phys_ok[i] = physical_answer(m, six_phys[i], perr);
+    six_m.push_back(m);
+  }
+  out("  %-15s", "output");
+  for (const auto& s : six) out(" %8s", s.first.c_str());
+  out("\n");
+  for (int k = 0; k < kClassCount; ++k) {
+    out("  %-15s", class_names()[k].c_str());
+    for (const auto& y : six_y) out(" %8.4f", y[k]);
+    out("\n");
+  }
+  for (std::size_t i = 0; i < six.size(); ++i) {
+    std::string truth = class_list(six_m[i].truth);
+    if (!six_m[i].extra_effects.empty()) truth += " + " + six_m[i].extra_effects + " (never trained on)";
+    ClassSet det = rbf_detected(six_y[i]);
+    bool right = det == six_m[i].truth && six_m[i].extra_effects.empty();
+    out("  %s: truth %s\n      RBF detected %s%s; SVM %s\n", six[i].first.c_str(), truth.c_str(),
+        class_list(det).c_str(), right ? " (right)" : " (wrong)", class_names()[six_svm[i]].c_str());
+    if (six_phys_ok[i])
+      out("      physical model (--effects all): %s%s%s%s\n", class_list(six_phys[i].detected).c_str(),
+          six_phys[i].other_effects.empty() ? "" : " + ", six_phys[i].other_effects.c_str(),
+          six_phys[i].unexplained ? "; says part of the residual is unexplained" : "");
+  }
+
+  // Side by side with the physical model.
+  if (physical > 0) {
+    out("\n== Recognition vs the physical model (analyze --effects all) on the first %d held-out machines of each set ==\n",
+        physical);
+    int n1 = 0, svm_right = 0, phys_right = 0, phys_exact1 = 0, n2 = 0;
+    MultiLabelScore rbf_c, phys_c;
+    for (std::size_t i = 0; i < singles.machines.size() && n1 < physical; ++i) {
+      PhysicalAnswer pa;
+      if (!physical_answer(singles.machines[i], pa, error)) return internal(verb, error);
+      int truth = singles.single_labels()[i];
+      ++n1;
+      svm_right += models.svm.predict(singles.features[i].cw) == truth;
+      phys_right += pa.main_class == truth;
+      phys_exact1 += pa.detected == singles.machines[i].truth;
+    }
+    for (std::size_t i = 0; i < composites.machines.size() && n2 < physical; ++i) {
+      PhysicalAnswer pa;
+      if (!physical_answer(composites.machines[i], pa, error)) return internal(verb, error);
+      ++n2;
+      rbf_c.add(composites.machines[i].truth, rbf_detected(models.rbf.predict(composites.features[i].cw)));
+      phys_c.add(composites.machines[i].truth, pa.detected);
+    }
+    out("  single-error machines (%d): SVM class right %.1f %%; physical model's largest effect right %.1f %%, "
+        "its kept effects exactly the one error %.1f %%\n",
+        n1, 100.0 * svm_right / std::max(n1, 1), 100.0 * phys_right / std::max(n1, 1),
+        100.0 * phys_exact1 / std::max(n1, 1));
+    out("  composite machines (%d): exact match RBF %.1f %%, physical model %.1f %%\n", n2, 100 * rbf_c.exact_rate(),
+        100 * phys_c.exact_rate());
+    out("  %-15s %11s %11s %11s %11s\n", "", "RBF prec", "RBF recall", "phys prec", "phys recall");
+    for (int k = 0; k < kClassCount; ++k)
+      out("  %-15s %11.3f %11.3f %11.3f %11.3f\n", class_names()[k].c_str(), rbf_c.precision(k), rbf_c.recall(k),
+          phys_c.precision(k), phys_c.recall(k));
+  }
+  out("\nevaluate_seconds: %.1f\n", seconds_since(t0));
+  return 0;
+}
+
+// ---- image ----------------------------------------------------------------------------
+
+int cmd_image(const std::vector<std::string>& raw) {
+  const std::string verb = "image";
+  Args a;
+  std::string error, v;
+  if (!parse_args(raw, {"--radius", "--scale", "--trace", "--models", "--render"}, {}, a, error))
+    return bad(verb, error);
+  if (a.positional.size() != 1)
+    return bad(verb, "give one picture (or trajectory CSV): circdiag image shot.png --radius R --scale UM_PER_PX");
+  const std::string input = a.positional[0];
+  std::string model_dir = default_model_dir();
+  a.get("--models", model_dir);
+  std::string render_path;
+  a.get("--render", render_path);
+  TraceColour colour = TraceColour::automatic;
+  if (a.get("--trace", v) && !parse_trace_colour(v, colour))
+    return bad(verb, "--trace takes auto, red (cw), blue (ccw) or dark");
+
+  if (!is_picture_path(input)) {
+    // A trajectory: draw its error circle, read the drawing back, compare paths.
+    Trajectory traj;
+    CircleTest test;
+    if (!load_trajectory(input, traj, error)) return bad(verb, error);
+    if (!find_circle_test(traj, test, error)) return bad(verb, error);
+    RenderedCircle rc;
+    if (!render_error_circle(test, rc, error)) return bad(verb, error);
+    out("error circle of %s: %s\n", input.c_str(), rc.caption.c_str());
+    out("  the trace fills R0 %g px +- %g px; deviation magnified x%.0f (%.4g um per px)\n",
+        display_geometry().nominal_radius_px, display_geometry().band_px, rc.magnification, rc.um_per_px);
+    if (!render_path.empty()) {
+      if (!write_png(render_path, rc.image, error)) return bad(verb, error);
+      out("  wrote %s\n", render_path.c_str());
+    }
+    RunFeatures samples;
+    if (!features_from_test(test, samples, error)) return bad(verb, error);
+    FeatureVector cw_image{};
+    for (TraceColour c : {TraceColour::red, TraceColour::blue}) {
+      ImageTrace it;
+      FeatureVector f;
+      if (!read_trace(rc.image, c, it, error) || !features_from_image(it, rc.um_per_px, feature_settings(), f, nullptr, error))
+        return internal(verb, error);
+      const FeatureVector& s = c == TraceColour::red ? samples.cw : samples.ccw;
+      FeatureAgreement ag = compare_features(f, s);
+      out("  %s run: image path vs sample path: max |dR_i| %.4f, max |dcnt(i)| %.4f\n",
+          c == TraceColour::red ? "cw " : "ccw", ag.max_radius_diff, ag.max_count_diff);
+      if (c == TraceColour::red) cw_image = f;
+    }
+    print_feature_matrix("cw run, sample path:", samples.cw, nullptr);
+    Models models;
+    if (!load_models(model_dir, models, error)) return bad(verb, error);
+    print_recognition(models, samples.cw);
+    return 0;
+  }
+
+  double radius_mm = 0, um_per_px = 0;
+  if (!a.get("--radius", v)) return bad(verb, "a picture needs --radius R (mm, the test's radius)");
+  if (!positive_number(v, radius_mm)) return bad(verb, "--radius takes a positive number of millimetres");
+  if (!a.get("--scale", v)) return bad(verb, "a picture needs --scale UM_PER_PX (um of deviation per pixel)");
+  if (!positive_number(v, um_per_px)) return bad(verb, "--scale takes a positive number of um per pixel");
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(input, ec)) return bad(verb, "cannot read '" + input + "': no such file");
+  cv::Mat picture;
+  try {
+    picture = cv::imread(input, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    picture.release();
+  }
+  if (picture.empty()) return bad(verb, "'" + input + "' is not a picture OpenCV can read");
+  if (picture.depth() != CV_8U) {
+    cv::Mat p8;
+    picture.convertTo(p8, CV_8U, picture.depth() == CV_16U ? 1.0 / 256 : 1.0);
+    picture = p8;
+  }
+  ImageTrace trace;
+  if (!read_trace(picture, colour, trace, error)) return bad(verb, error);
+  FeatureVector f;
+  FeatureDetail d;
+  if (!features_from_image(trace, um_per_px, feature_settings(), f, &d, error)) return bad(verb, error);
+  double geometry_px_per_um = trace.mean_radius_px / (radius_mm * 1000.0);
+  out("picture %s: %s trace, %zu skeleton points, centre (%.1f, %.1f) px, mean radius %.1f px\n", input.c_str(),
+      trace_colour_name(trace.colour), trace.skeleton.size(), trace.centre.x, trace.centre.y, trace.mean_radius_px);
+  out("  deviation scale %.4g um/px: magnification x%.0f of the %g mm circle\n", um_per_px,
+      (1.0 / um_per_px) / geometry_px_per_um, radius_mm);
+  if (!render_path.empty()) {
+    // The corners over the picture, at the picture's own geometry.
+    if (!write_png(render_path, corner_overlay(picture, trace, d), error)) return bad(verb, error);
+    out("  wrote %s (skeleton black, corners green)\n", render_path.c_str());
+  }
+  print_feature_matrix("features (image path, mapped onto the canonical display):", f, &d);
+  Models models;
+  if (!load_models(model_dir, models, error)) return bad(verb, error);
+  print_recognition(models, f);
+  return 0;
+}
+
 }  // namespace circdiag::cli
