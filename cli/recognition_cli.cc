@@ -266,6 +266,27 @@ bool corner_sweep(int threads, std::string& error) {
     out("  %5.1f %11.1f%% %8g %8g %13.1f%%%s\n", k, 100 * svm.cv_accuracy, svm.c, svm.gamma, 100 * ms.exact_rate(),
         std::fabs(k - feature_settings().corner_k) < 1e-9 ? "   <- built in" : "");
   }
+  // The RBF network's own settings on the same machines (built-in corner rule).
+  for (auto* set : {&singles, &comp_train, &comp_test})
+    for (std::size_t i = 0; i < set->cw_traces.size(); ++i)
+      features_from_trace(set->cw_traces[i], feature_settings(), set->features[i].cw, nullptr, error);
+  std::vector<FeatureVector> x = singles.cw(), xc = comp_train.cw();
+  std::vector<ClassSet> y = singles.truths(), yc = comp_train.truths();
+  x.insert(x.end(), xc.begin(), xc.end());
+  y.insert(y.end(), yc.begin(), yc.end());
+  out("\n  RBF network settings (same machines): exact match on the 200 composites, training MSE\n");
+  out("  %8s %8s %10s %10s\n", "centres", "spread", "exact", "train MSE");
+  for (int h : {15, 30, 60, 120})
+    for (double spread : {0.9, 3.0}) {
+      RbfNetwork rbf;
+      RbfTrainOptions ro;
+      ro.seed = 5105;
+      ro.hidden_units = h;
+      ro.spread = spread;
+      if (!train_rbf(x, y, ro, rbf, error)) return false;
+      out("  %8d %8.1f %9.1f%% %10.4f%s\n", h, spread, 100 * score_rbf(rbf, comp_test).exact_rate(), rbf.train_mse,
+          h == 15 && spread == 0.9 ? "   <- the paper's, built in" : "");
+    }
   return true;
 }
 
@@ -346,10 +367,14 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
   if (!a.flag("--no-sweep") && !corner_sweep(threads, error)) return internal(verb, error);
 
   // The paper's SVM experiment: 15 samples, 67 % train / 33 % test.
-  out("\n== SVM, the paper's experiment: 15 samples (3 per class), 10 train / 5 test ==\n");
+  out("\n== SVM, the paper's experiment: 15 samples (3 per class, R 150 mm, F 3000 mm/min), 10 train / 5 test ==\n");
   {
+    // As the paper's samples: one test set-up (R 150 mm, F 3000 mm/min), random error sizes.
+    MachineRanges paper;
+    paper.radius_min_mm = paper.radius_max_mm = 150;
+    paper.feed_min_mm_min = paper.feed_max_mm_min = 3000;
     MachineSet s15;
-    if (!featurize(single_error_machines(6101, 3), s15, error, threads)) return internal(verb, error);
+    if (!featurize(single_error_machines(6101, 3, paper), s15, error, threads)) return internal(verb, error);
     std::vector<FeatureVector> tx, vx;
     std::vector<int> ty, vy, labels = s15.single_labels();
     std::vector<std::size_t> test_index;
@@ -363,17 +388,24 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
         ty.push_back(labels[i]);
       }
     }
+    // Hyper-parameters by 2-fold cross-validation on the 10 training samples.
     SvmModel svm15;
-    if (!train_svm_fixed(tx, ty, models.svm.c, models.svm.gamma, svm15, error)) return internal(verb, error);
-    int right = 0;
+    SvmTrainOptions o15;
+    o15.folds = 2;
+    o15.seed = 6102;
+    if (!train_svm(tx, ty, o15, svm15, error)) return internal(verb, error);
+    int right = 0, right_full = 0;
     for (std::size_t i = 0; i < vx.size(); ++i) {
       int c = svm15.predict(vx[i]);
+      right_full += models.svm.predict(vx[i]) == vy[i];
       right += c == vy[i];
       out("  test %zu: %-15s -> %-15s %s\n", i + 1, class_names()[vy[i]].c_str(),
           c >= 0 && c < kClassCount ? class_names()[c].c_str() : "?", s15.machines[test_index[i]].describe().c_str());
     }
-    out("  accuracy %d / %zu = %.0f %% (C, gamma of the trained model; too few samples to cross-validate)\n", right,
-        vx.size(), 100.0 * right / vx.size());
+    out("  accuracy %d / %zu = %.0f %% (C = %g, gamma = %g by 2-fold CV on the 10, CV accuracy %.0f %%)\n", right,
+        vx.size(), 100.0 * right / vx.size(), svm15.c, svm15.gamma, 100 * svm15.cv_accuracy);
+    out("  the trained model (%d machines per class) on the same 5: %d / %zu\n", TrainingSettings{}.svm_machines_per_class,
+        right_full, vx.size());
   }
 
   // Held-out single-error machines.
