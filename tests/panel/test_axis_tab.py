@@ -1,0 +1,321 @@
+#!/usr/bin/python3
+"""The real AXIS with circdiag's tab, under Xvfb, on the simulated machine.
+
+Prepares the simulated machine of hal/sim (through hal/sim/run-circle-test's
+own functions: modules, HAL user, run folder with the injected errors),
+adds the tab to its AXIS INI exactly as ui-panel/axis/axis.ini-snippet says
+(EMBED_TAB_NAME/COMMAND with qtvcp, POSTGUI_HALFILE), starts LinuxCNC with
+AXIS on a private Xvfb, and a driver (as the HAL user) that:
+
+  - resets E-stop, switches on, homes (like an operator),
+  - waits for the tab's HAL component, raises the tab,
+  - presses "run test" through the tab's pin circdiag-panel.run-test (the
+    panel then runs nc/circle_test.ngc through the linuxcnc module),
+  - waits until the tab's widgets show the new result, takes a screenshot
+    (ImageMagick `import -window root`) and quits AXIS.
+
+Then it checks, from the values read back from the tab's widgets (the panel
+writes them to $CIRCDIAG_PANEL_SNAPSHOT): the result shown is the one the
+analyser wrote (latest.json), the circularity matches it and the
+circle-diag.circularity-um pin, the verdict matches circle-diag.ok, the
+effects include the injected backlash, the polar plot has the traces.
+
+  test_axis_tab.py --build BUILD [--artifacts DIR] [--inject ...]
+
+Uses /tmp/circdiag-hal.lock and refuses to start while another HAL runs.
+"""
+import argparse
+import fcntl
+import importlib.machinery
+import importlib.util
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+RUNNER = os.path.join(REPO, "hal", "sim", "run-circle-test")
+FAILS = []
+
+DRIVER = r'''
+import json, os, subprocess, sys, time
+import hal, linuxcnc
+out = {"steps": []}
+snap_path = os.environ["CIRCDIAG_PANEL_SNAPSHOT"]
+def note(*a):
+    out["steps"].append(" ".join(str(x) for x in a)); print("driver:", *a, file=sys.stderr, flush=True)
+def snap():
+    try:
+        with open(snap_path) as f: return json.load(f)
+    except Exception: return None
+def wait(cond, what, timeout):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        try:
+            if cond(): return True
+        except Exception: pass
+        time.sleep(0.2)
+    note("timeout:", what); return False
+try:
+    s = None
+    t0 = time.time()
+    while time.time() - t0 < 120:          # a stat made before LinuxCNC is up never works: make new ones
+        try:
+            s = linuxcnc.stat(); s.poll(); break
+        except Exception:
+            s = None; time.sleep(0.5)
+    note("linuxcnc up", s is not None, "after %.1f s" % (time.time() - t0))
+    c = linuxcnc.command()
+    h = hal.component("circdiag-axis-test"); h.ready()
+    c.state(linuxcnc.STATE_ESTOP_RESET); c.state(linuxcnc.STATE_ON); c.wait_complete(5)
+    c.mode(linuxcnc.MODE_MANUAL); c.wait_complete(5); c.home(-1)
+    ok = wait(lambda: (s.poll(), all(s.homed[:s.joints]))[1], "homed", 60)
+    note("homed", ok)
+    ok = wait(lambda: hal.component_exists("circdiag-panel") and hal.component_is_ready("circdiag-panel")
+              and snap() is not None, "tab ready", 90)
+    note("tab ready", ok)
+    time.sleep(2.0)
+    before = snap() or {}
+    out["before"] = before
+    r = subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "1"])
+    note("setp run-test rc", r.returncode)
+    ok = wait(lambda: "started" in (snap() or {}).get("run_message", ""), "panel started the test", 20)
+    note("run message:", (snap() or {}).get("run_message"))
+    subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "0"])
+    ok = wait(lambda: (s.poll(), s.interp_state != linuxcnc.INTERP_IDLE)[1], "program running", 10)
+    ok = wait(lambda: (s.poll(), s.interp_state == linuxcnc.INTERP_IDLE and s.queue == 0)[1], "program end", 180)
+    note("program ended", ok)
+    def shown():
+        sn = snap() or {}
+        return sn.get("result_file") and sn.get("result_file") != before.get("result_file") \
+            and sn.get("freshness") == "NEW RESULT"
+    ok = wait(shown, "new result in the tab", 60)
+    note("result shown", ok)
+    time.sleep(2.5)   # let the verdict follow the pins (polled every second)
+    out["pins"] = {n: hal.get_value("circle-diag." + n) for n in ("ok", "fault-code", "circularity-um", "tests")}
+    out["after"] = snap()
+    r = subprocess.run(["import", "-window", "root", os.environ["CIRCDIAG_SHOT"]], capture_output=True, text=True)
+    note("screenshot rc", r.returncode, r.stderr.strip()[:200])
+except Exception as ex:
+    import traceback; out["error"] = traceback.format_exc(); note("error", ex)
+finally:
+    with open(os.environ["CIRCDIAG_DRIVER_OUT"], "w") as f: json.dump(out, f, indent=1)
+    subprocess.run(["axis-remote", "--quit"])
+'''
+
+AXISRC = r'''
+# test only: raise the circdiag tab and fill the screen (AXIS exec()s this file)
+def _circdiag_raise(tries=[0]):
+    tries[0] += 1
+    try:
+        widgets.right.raise_page("user_0")
+    except Exception:
+        if tries[0] < 100:
+            root_window.after(300, _circdiag_raise)
+root_window.geometry("1280x900+0+0")
+root_window.after(1500, _circdiag_raise)
+'''
+
+
+def check(cond, what):
+    print("%s: %s" % ("PASS" if cond else "FAIL", what), flush=True)
+    if not cond:
+        FAILS.append(what)
+    return cond
+
+
+def load_runner():
+    loader = importlib.machinery.SourceFileLoader("run_circle_test", RUNNER)
+    spec = importlib.util.spec_from_loader("run_circle_test", loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
+
+
+def free_display():
+    for n in range(117, 160):
+        if not os.path.exists("/tmp/.X11-unix/X%d" % n) and not os.path.exists("/tmp/.X%d-lock" % n):
+            return n
+    raise RuntimeError("no free X display number")
+
+
+def patch_ini(path, run):
+    with open(path) as f:
+        lines = f.read().splitlines()
+    cmd = ("halcmd loadusr -Wn circdiag-panel qtvcp -c circdiag-panel -x {XID} %s"
+           % os.path.join(REPO, "ui-panel", "axis", "circdiag_axis.ui"))
+    out = []
+    for ln in lines:
+        out.append(ln)
+        if ln.strip() == "[DISPLAY]":
+            out += ["EMBED_TAB_NAME = Circle test", "EMBED_TAB_COMMAND = " + cmd,
+                    "USER_COMMAND_FILE = %s" % os.path.join(run, "test.axisrc")]
+        if ln.strip() == "[HAL]":
+            out += ["POSTGUI_HALFILE = %s" % os.path.join(run, "circdiag_postgui.hal")]
+    with open(path, "w") as f:
+        f.write("\n".join(out) + "\n")
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--build", required=True)
+    p.add_argument("--artifacts", default="")
+    p.add_argument("--inject", default="backlash_x=8,squareness=20")
+    p.add_argument("--radius", type=float, default=30.0)
+    p.add_argument("--feed", type=float, default=3000.0)
+    p.add_argument("--timeout", type=float, default=300.0)
+    p.add_argument("--keep", action="store_true")
+    a = p.parse_args()
+    t0 = time.time()
+    artifacts = a.artifacts or tempfile.mkdtemp(prefix="circdiag-axis-artifacts-")
+    os.makedirs(artifacts, exist_ok=True)
+    mod = load_runner()
+    build = os.path.abspath(a.build)
+    try:
+        mod.ensure_modules(build)
+    except mod.BadInput as ex:
+        print("FAIL: %s" % ex)
+        return 1
+    user = mod.hal_user()
+
+    lockf = open(mod.LOCK_PATH, "a")
+    try:
+        os.chmod(mod.LOCK_PATH, 0o666)
+    except OSError:
+        pass
+    print("waiting for %s ..." % mod.LOCK_PATH, flush=True)
+    fcntl.flock(lockf, fcntl.LOCK_EX)
+    for _ in range(120):
+        busy = subprocess.run(["pgrep", "-x", "rtapi_app"], stdout=subprocess.DEVNULL).returncode == 0
+        if not busy and not mod.hal_running():
+            break
+        time.sleep(1)
+    else:
+        print("FAIL: another HAL/LinuxCNC instance keeps running (rtapi_app or /tmp/linuxcnc.lock)")
+        return 1
+
+    results = tempfile.mkdtemp(prefix="circdiag-axis-results-")
+    ns = argparse.Namespace(
+        inject=a.inject, radius=a.radius, feed=a.feed, cx=0.0, cy=0.0, ui="axis", circularity_um=None,
+        max_age_s=None, effects=None, effect_max=None, depth=None, measured_by="linear-scale", source="load",
+        lag_ms=10.0, noise=0.2, seed=1, build=build)
+    ns.effects_injected = mod.parse_inject(a.inject)
+    if user is not None:
+        os.chown(results, user.pw_uid, user.pw_gid)
+    run = mod.prepare_run_dir(ns, build, user, results)
+    ini = os.path.join(run, "circdiag_sim.ini")
+    patch_ini(ini, run)
+    shutil.copy(os.path.join(REPO, "ui-panel", "axis", "circdiag_postgui.hal"), run)
+    for name, text in (("driver.py", DRIVER), ("test.axisrc", AXISRC)):
+        with open(os.path.join(run, name), "w") as f:
+            f.write(text)
+    home = os.path.join(run, "home")
+    os.makedirs(home, exist_ok=True)
+    snapshot = os.path.join(run, "snapshot.json")
+    shot = os.path.join(run, "axis-tab.png")
+    driver_out = os.path.join(run, "driver.json")
+    if user is not None:
+        for root, dirs, files in os.walk(run):
+            for n in dirs + files:
+                os.chown(os.path.join(root, n), user.pw_uid, user.pw_gid)
+    disp = free_display()
+    env = {"DISPLAY": ":%d" % disp, "HOME": home, "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
+           "CIRCDIAG_PANEL_SNAPSHOT": snapshot, "CIRCDIAG_SHOT": shot, "CIRCDIAG_DRIVER_OUT": driver_out,
+           "QT_QPA_PLATFORM": "xcb", "XDG_RUNTIME_DIR": home}
+    log_path = os.path.join(run, "linuxcnc.log")
+    logf = open(log_path, "w")
+    xvfb = lc = drv = None
+    try:
+        xvfb = subprocess.Popen(["Xvfb", ":%d" % disp, "-screen", "0", "1280x900x24", "-nolisten", "tcp"],
+                                stdout=logf, stderr=logf, start_new_session=True)
+        time.sleep(1.5)
+        full_env = dict(os.environ, **env)
+        lc = subprocess.Popen(mod.as_user(["linuxcnc", ini], user, env), cwd=run, stdout=logf,
+                              stderr=subprocess.STDOUT, env=full_env, start_new_session=True)
+        drv = subprocess.Popen(mod.as_user(["/usr/bin/python3", os.path.join(run, "driver.py")], user, env),
+                               cwd=run, stdout=logf, stderr=logf, env=full_env, start_new_session=True)
+        try:
+            lc.wait(timeout=a.timeout)
+        except subprocess.TimeoutExpired:
+            print("FAIL: LinuxCNC did not end in %.0f s" % a.timeout)
+            FAILS.append("timeout")
+            os.killpg(lc.pid, signal.SIGTERM)
+            try:
+                lc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(lc.pid, signal.SIGKILL)
+                lc.wait()
+    finally:
+        if drv is not None and drv.poll() is None:
+            os.killpg(drv.pid, signal.SIGTERM)
+        if mod.hal_running() or subprocess.run(["pgrep", "-x", "rtapi_app"],
+                                               stdout=subprocess.DEVNULL).returncode == 0:
+            mod.cleanup_hal(user, logf)
+        if xvfb is not None:
+            os.killpg(xvfb.pid, signal.SIGTERM)
+        logf.close()
+        lockf.close()
+
+    try:
+        with open(driver_out) as f:
+            d = json.load(f)
+    except (OSError, ValueError):
+        d = {}
+    check("error" not in d, "driver ran without error %s" % (d.get("error", "")[-500:]))
+    for s in d.get("steps", []):
+        print("  driver:", s)
+    after = d.get("after") or {}
+    pins = d.get("pins") or {}
+    latest = os.path.join(results, "latest.json")
+    try:
+        with open(latest) as f:
+            res = json.load(f)
+    except (OSError, ValueError) as ex:
+        res = None
+        check(False, "the analyser wrote latest.json (%s)" % ex)
+    if os.path.exists(shot):
+        shutil.copy(shot, os.path.join(artifacts, "axis-tab.png"))
+    check(os.path.exists(os.path.join(artifacts, "axis-tab.png")), "screenshot saved to %s" %
+          os.path.join(artifacts, "axis-tab.png"))
+    with open(os.path.join(artifacts, "axis-tab-snapshot.json"), "w") as f:
+        json.dump(d, f, indent=1, ensure_ascii=False)
+    if res is not None:
+        g = res["iso230_4"]["G_bidirectional_um"]
+        check(after.get("result_file") == os.path.realpath(latest),
+              "the tab shows the analyser's newest result (%s)" % os.path.basename(after.get("result_file") or "-"))
+        check(after.get("freshness") == "NEW RESULT", "freshness %r" % after.get("freshness"))
+        check(after.get("circularity") == "%.2f µm" % g, "circularity in the tab %r = latest.json %.2f um"
+              % (after.get("circularity"), g))
+        pg = pins.get("circularity-um")
+        check(pg is not None and abs(pg - g) < 0.01, "circle-diag.circularity-um pin %s" % pg)
+        want = "OK" if pins.get("ok") else "NOT OK"
+        check(after.get("verdict") == want, "verdict in the tab %r follows circle-diag.ok=%s (%s)" % (
+            after.get("verdict"), pins.get("ok"), after.get("verdict_reason")))
+        names = [r[0] for r in after.get("effects", [])]
+        bx = [r for r in after.get("effects", []) if r[0] == "backlash_x"]
+        check(bool(bx), "effects shown: %s; backlash_x %s" % (", ".join(names), bx[0][1] if bx else "-"))
+        check({"ccw_measured_um", "cw_measured_um", "ccw_model_um"} <= set(after.get("polar_series") or []),
+              "polar plot series %s" % after.get("polar_series"))
+        check(len(after.get("history", [])) >= 1, "history lists the test")
+    if FAILS:
+        try:
+            with open(log_path, errors="replace") as f:
+                print("---- LinuxCNC/AXIS log (end) ----\n" + f.read()[-4000:])
+        except OSError:
+            pass
+    if not a.keep:
+        shutil.rmtree(run, ignore_errors=True)
+        shutil.rmtree(results, ignore_errors=True)
+    else:
+        print("kept: run %s, results %s, log %s" % (run, results, log_path))
+    print("%s (%.0f s)" % ("all checks passed" if not FAILS else "%d checks failed" % len(FAILS), time.time() - t0))
+    return 1 if FAILS else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

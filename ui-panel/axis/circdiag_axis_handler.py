@@ -1,0 +1,60 @@
+"""qtvcp handler of circdiag's AXIS tab (circdiag_axis.ui beside it).
+
+AXIS starts it through [DISPLAY]EMBED_TAB_COMMAND
+    halcmd loadusr -Wn circdiag-panel qtvcp -c circdiag-panel -x {XID} /path/to/ui-panel/axis/circdiag_axis.ui
+and, once the component is ready, runs [HAL]POSTGUI_HALFILE
+(ui-panel/axis/circdiag_postgui.hal), which nets the analyser's pins to ours:
+
+    circdiag-panel.ok              bit   in   <- circle-diag.ok (the production gate's verdict)
+    circdiag-panel.result-ready    bit   in   <- circle-diag.result-ready
+    circdiag-panel.fault-code      s32   in   <- circle-diag.fault-code
+    circdiag-panel.circularity-um  float in   <- circle-diag.circularity-um
+    circdiag-panel.run-test        bit   in   a rising edge runs the circle test (like the button)
+
+The panel itself is circdiag_panel.CircDiagPanel (the same core as the
+Probe Basic tab); the INI comes from $INI_FILE_NAME (LinuxCNC sets it).
+"""
+import os
+import sys
+
+import hal
+
+HERE = os.path.dirname(os.path.realpath(__file__))
+PANEL_DIR = os.environ.get("CIRCDIAG_PANEL_PATH") or os.path.dirname(HERE)
+if PANEL_DIR not in sys.path:
+    sys.path.insert(0, PANEL_DIR)
+
+from circdiag_panel.config import PanelConfig  # noqa: E402
+from circdiag_panel.panel import CircDiagPanel  # noqa: E402
+
+PIN_TYPES = {"ok": hal.HAL_BIT, "result-ready": hal.HAL_BIT, "fault-code": hal.HAL_S32,
+             "circularity-um": hal.HAL_FLOAT, "run-test": hal.HAL_BIT}
+
+
+class HandlerClass:
+    def __init__(self, halcomp, widgets, paths):
+        self.hal = halcomp
+        self.w = widgets
+        self.paths = paths
+        self.pins = {}
+        self.panel = None
+
+    def initialized__(self):
+        for name, kind in PIN_TYPES.items():
+            self.pins[name] = self.hal.newpin(name, kind, hal.HAL_IN)
+        self.prefix = self.hal.comp.getprefix()
+        self.panel = CircDiagPanel(PanelConfig(), pin_reader=self.read_pins)
+        self.w.panel_layout.addWidget(self.panel)
+
+    def read_pins(self):
+        """The pins, or None while circdiag-panel.ok is not netted (then the files decide)."""
+        try:
+            if not hal.pin_has_writer("%s.ok" % self.prefix):
+                return None
+            return {name: pin.get() for name, pin in self.pins.items()}
+        except Exception:
+            return None
+
+
+def get_handlers(halcomp, widgets, paths):
+    return [HandlerClass(halcomp, widgets, paths)]
