@@ -33,6 +33,10 @@ Wire x-meas/y-meas to what the machine measures: joint feedback
 (joint.N.motor-pos-fb, sees the servo only), a linear scale or an
 instrument (sees the mechanics too).  See docs/hal-reference.md.
 
+It is also the realtime end of the production gate: gate-ok is diag-ok
+(circle-diag.ok) while the analyser's heartbeat moves, so an analyser that
+was killed or hangs cannot leave a stale "ok" on motion.digital-in-NN.
+
 The function allocates nothing, takes no lock and prints nothing: it reads
 pins, writes one sample into a preallocated lock-free stream and updates
 counters.  Stream creation (allocation) happens once, at loadrt.
@@ -48,12 +52,18 @@ pin in float x_meas "measured X position (mm): joint.0.motor-pos-fb, a scale or 
 pin in float y_meas "measured Y position (mm)";
 pin in float x_meas_offset "subtracted from x-meas: joint.0.motor-offset when x-meas is in motor coordinates (the homing offset)";
 pin in float y_meas_offset "subtracted from y-meas: joint.1.motor-offset likewise";
+pin in bit diag_ok "circle-diag.ok, the analyser's verdict";
+pin in u32 diag_heartbeat "circle-diag.heartbeat: counts while the analyser's read loop runs";
+pin out bit gate_ok "diag-ok while the analyser is alive: wire this to motion.digital-in-NN for M66";
+pin out bit analyser_alive "the heartbeat changed within heartbeat-timeout-ms";
 pin out u32 sample_count "samples written in the current (or last) test";
 pin out u32 overruns "samples lost in the current (or last) test because the stream was full";
 pin out u32 total_overruns "samples lost since loadrt";
 pin out u32 test_seq "number of the current (or last) test";
 pin out s32 state "0 idle, 1 capturing, 2 capturing with lost samples, 3 end marker pending (stream full)";
 pin out s32 queued "samples waiting in the stream (not yet read)";
+
+param rw u32 heartbeat_timeout_ms = 1000 "how long the heartbeat may stand still before gate-ok drops";
 
 modparam int key = 0x63646731 "hal_stream key shared with circle_diag (--key)";
 modparam int depth = 16384 "stream depth in samples (16384 = 16 s at 1 kHz)";
@@ -66,6 +76,8 @@ variable int prev_enable = 0;
 variable int end_pending = 0;
 variable int lost = 0;
 variable unsigned ticks = 0;
+variable unsigned last_beat = 0;
+variable double beat_age_s = 1e9;
 
 function _ "sample the pins into the stream (call once per servo period)";
 
@@ -154,4 +166,15 @@ FUNCTION(_) {
         state = 0;
     }
     queued = hal_stream_depth(&cc_stream);
+
+    /* watchdog: a killed or stopped analyser leaves its pins as they were,
+       so the gate only trusts diag-ok while the heartbeat moves */
+    if (diag_heartbeat != last_beat) {
+        last_beat = diag_heartbeat;
+        beat_age_s = 0;
+    } else if (beat_age_s < 1e9) {
+        beat_age_s += fperiod;
+    }
+    analyser_alive = beat_age_s * 1000.0 < heartbeat_timeout_ms;
+    gate_ok = diag_ok && analyser_alive;
 }

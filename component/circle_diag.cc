@@ -694,6 +694,7 @@ int run_hal(const Config& c) {
         st.pins = o.pins;
         st.pins.tests = keep.tests;
         st.pins.last_seq = keep.last_seq;
+        st.pins.heartbeat = keep.heartbeat;
         st.have_result = true;
         st.stem = o.stem;
         st.result_time = std::chrono::steady_clock::now();
@@ -756,6 +757,7 @@ int run_hal(const Config& c) {
     st.pins.age_s = age;
     st.pins.ok = fault == kFaultNone;
     st.pins.result_ready = st.have_result && !busy;
+    ++st.pins.heartbeat;
     hal.publish(st.pins);
     if (finished || fault != previous) {
       if (fault == kFaultStale) st.message = "the last result is older than MAX_AGE_S: run the circle test again";

@@ -23,6 +23,7 @@ struct HalAdapter::Impl {
     hal_s32_t* samples;
     hal_s32_t* last_seq;
     hal_s32_t* tests;
+    hal_u32_t* heartbeat;
     hal_float_t* circularity_um;
     hal_float_t* hysteresis_um;
     hal_float_t* residual_rms_um;
@@ -66,6 +67,7 @@ bool HalAdapter::init(const std::string& name, const std::vector<std::string>& e
   r |= hal_pin_s32_newf(HAL_OUT, &P->samples, comp, "%s.samples", pfx);
   r |= hal_pin_s32_newf(HAL_OUT, &P->last_seq, comp, "%s.last-test-seq", pfx);
   r |= hal_pin_s32_newf(HAL_OUT, &P->tests, comp, "%s.tests", pfx);
+  r |= hal_pin_u32_newf(HAL_OUT, &P->heartbeat, comp, "%s.heartbeat", pfx);
   r |= hal_pin_float_newf(HAL_OUT, &P->circularity_um, comp, "%s.circularity-um", pfx);
   r |= hal_pin_float_newf(HAL_OUT, &P->hysteresis_um, comp, "%s.hysteresis-um", pfx);
   r |= hal_pin_float_newf(HAL_OUT, &P->residual_rms_um, comp, "%s.residual-rms-um", pfx);
@@ -138,6 +140,7 @@ void HalAdapter::publish(const PinValues& v) {
   *P->samples = v.samples;
   *P->last_seq = v.last_seq;
   *P->tests = v.tests;
+  *P->heartbeat = v.heartbeat;
   *P->circularity_um = v.circularity_um;
   *P->hysteresis_um = v.hysteresis_um;
   *P->residual_rms_um = v.residual_rms_um;

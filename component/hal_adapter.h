@@ -22,6 +22,7 @@ struct PinValues {
   int samples = 0;                 // samples of the last analysed test
   int last_seq = 0;                // test number (circle_capture seq) of the last handled test
   int tests = 0;                   // tests handled since start
+  unsigned heartbeat = 0;          // incremented by every loop of circle_diag
   double circularity_um = 0, hysteresis_um = 0, residual_rms_um = 0, measured_rms_um = 0;
   double noise_floor_um = 0, age_s = 0, radius_mm = 0, feed_mm_min = 0;
   std::vector<double> effects;     // in the order of the names given to HalAdapter::init

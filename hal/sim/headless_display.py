@@ -10,8 +10,9 @@ list) and writes what it saw to $CIRCDIAG_STATUS (JSON):
   run=PROG@abort:S          ... and abort it S s after the capture started
   run=PROG@pause:S:D        ... pause (feed hold) it S s after the capture started, for D s
   run=PROG@kill:S           ... SIGKILL the analyser S s after the capture started
+                            (LinuxCNC 2.9 cannot reload a killed userspace
+                            component: the next LinuxCNC start brings it back)
   run=PROG@stall:S:D        ... SIGSTOP the analyser for D s (the stream overruns)
-  restart-analyser          unload the (dead) analyser and load it again
   tmax                      record the functions' time/tmax (realtime cost)
 
 After each run it waits until the analyser has handled the test (if one was
@@ -105,34 +106,12 @@ def analyser_pid():
     out = subprocess.run(["halcmd", "show", "comp", "circle-diag"], capture_output=True, text=True).stdout
     for line in out.splitlines():
         f = line.split()
-        if len(f) >= 4 and f[-1] == "circle-diag" and f[1] == "User":
+        if len(f) >= 4 and f[1] == "User" and f[2] == "circle-diag":  # ID Type Name PID State
             try:
                 return int(f[3])
             except ValueError:
                 pass
     return None
-
-
-def restart_analyser(m):
-    pid = analyser_pid()
-    if pid:
-        try:
-            os.kill(pid, 0)
-            alive = True
-        except OSError:
-            alive = False
-        if alive:
-            subprocess.run(["halcmd", "unload", "circle-diag"], capture_output=True)
-    # a dead userspace component stays registered: remove it
-    subprocess.run(["halcmd", "unload", "circle-diag"], capture_output=True)
-    ini = m.ini
-    cmd = ["halcmd", "loadusr", "-Wn", "circle-diag", ini.find("CIRCDIAG", "ANALYSER"),
-           "--key", ini.find("CIRCDIAG", "STREAM_KEY"), "--results", ini.find("CIRCDIAG", "RESULTS")]
-    r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, INI_FILE_NAME=m.ini_path))
-    if r.returncode != 0:
-        raise RuntimeError("restart of the analyser failed: " + r.stderr.strip())
-    subprocess.run(["halcmd", "net", "circdiag-ok", "circle-diag.ok"], capture_output=True)
-    return {"step": "restart-analyser", "pins": diag_pins()}
 
 
 def run_program(m, prog, action):
@@ -183,7 +162,8 @@ def run_program(m, prog, action):
             raise RuntimeError("program did not end in %.0f s" % TIMEOUT_S)
         time.sleep(0.01)
     # let the capture's end marker through, then wait for the analyser
-    m.wait(lambda: (m.pin("circle-capture.state") or 0) == 0, "capture end", 10)
+    # (state 3: the end marker waits for room in the stream, e.g. the analyser is dead)
+    m.wait(lambda: (m.pin("circle-capture.state") or 0) in (0, 3), "capture end", 10)
     seq = m.pin("circle-capture.test-seq") or 0
     handled = None
     if seq != seq0 and kind != "kill":
@@ -228,8 +208,6 @@ def main():
             if st.startswith("run="):
                 prog, _, action = st[4:].partition("@")
                 status["steps"].append(run_program(m, prog, action))
-            elif st == "restart-analyser":
-                status["steps"].append(restart_analyser(m))
             elif st == "tmax":
                 status["steps"].append(tmax())
             else:
