@@ -107,6 +107,36 @@ struct Term {
   int ncols;
 };
 
+}  // namespace
+
+bool solve_least_squares(const Eigen::MatrixXd& design, const Eigen::VectorXd& measured, Eigen::VectorXd& coef,
+                         Eigen::MatrixXd* inverse_normal) {
+  const Eigen::Index p = design.cols();
+  // Normal equations of the column-equilibrated design: one pass over the
+  // samples (a blocked product), then a p x p problem.
+  Eigen::VectorXd norms = design.colwise().norm().transpose();
+  if (!(norms.array() > 0).all() || !norms.allFinite()) return false;
+  Eigen::VectorXd scale = norms.cwiseInverse();
+  Eigen::MatrixXd gram(p, p);
+  gram.setZero();
+  gram.selfadjointView<Eigen::Lower>().rankUpdate(design.transpose());
+  gram = gram.selfadjointView<Eigen::Lower>();
+  gram = scale.asDiagonal() * gram * scale.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram, Eigen::EigenvaluesOnly);
+  if (eig.info() != Eigen::Success) return false;
+  // cond(A) above 1e6: some combination of effects has no signature of its own.
+  if (eig.eigenvalues()(0) < 1e-12 * eig.eigenvalues()(p - 1)) return false;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(gram);
+  if (ldlt.info() != Eigen::Success) return false;
+  Eigen::VectorXd rhs = scale.asDiagonal() * (design.transpose() * measured);
+  coef = scale.asDiagonal() * ldlt.solve(rhs);
+  if (inverse_normal)
+    *inverse_normal = scale.asDiagonal() * ldlt.solve(Eigen::MatrixXd::Identity(p, p)) * scale.asDiagonal();
+  return coef.allFinite();
+}
+
+namespace {
+
 // Joint least-squares solve of all terms; fills coef and residual.
 bool solve_joint(const FitContext& ctx, std::vector<Term>& terms, const Eigen::VectorXd& measured,
                  Eigen::MatrixXd& design, Eigen::VectorXd& coef, Eigen::VectorXd& residual) {
@@ -117,12 +147,9 @@ bool solve_joint(const FitContext& ctx, std::vector<Term>& terms, const Eigen::V
   }
   design.resize(measured.size(), p);
   for (const Term& t : terms) t.effect->design(ctx, t.nonlinear, design.middleCols(t.col0, t.ncols));
-  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
-  qr.setThreshold(1e-10);
-  if (qr.rank() < p) return false;
-  coef = qr.solve(measured);
+  if (!solve_least_squares(design, measured, coef, nullptr)) return false;
   residual = measured - design * coef;
-  return coef.allFinite();
+  return true;
 }
 
 // Reduction of the residual's sum of squares when it is regressed on cols.
@@ -163,7 +190,7 @@ double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::Ve
   const double g = 0.6180339887498949;
   double a = hi - g * (hi - lo), b = lo + g * (hi - lo);
   double sa = score(a), sb = score(b);
-  for (int it = 0; it < 20; ++it) {
+  for (int it = 0; it < 14; ++it) {
     if (sa > sb) {
       hi = b;
       b = a;
@@ -239,13 +266,14 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
   }
   // Deadband shapes depend on their own size: iterate.
   for (int it = 0; it < 4; ++it) {
-    bool any = false;
+    bool changed = false;
     for (Term& t : active)
       if (t.effect->shape_depends_on_size()) {
-        t.nonlinear = std::fabs(coef(t.col0));
-        any = true;
+        double size = std::fabs(coef(t.col0));
+        changed = changed || std::fabs(size - t.nonlinear) > 0.002 * size + 1e-3;
+        t.nonlinear = size;
       }
-    if (!any) break;
+    if (!changed) break;
     if (!solve_joint(ctx, active, measured, design, coef, residual)) {
       result.status = FitStatus::singular;
       return result;
@@ -290,13 +318,9 @@ void add_term_significance(const FitContext& ctx, FitResult& fit) {
   for (std::size_t i = 0; i < effects.size(); ++i)
     effects[i]->design(ctx, fit.effects[i].nonlinear, design.middleCols(col0[i], effects[i]->columns()));
   Eigen::VectorXd measured = fit.model_um + fit.residual_um;
-  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
-  if (qr.rank() < p) return;
-  Eigen::VectorXd coef = qr.solve(measured);
-  // (A^T A)^-1 = P R^-1 R^-T P^T from the same QR.
-  Eigen::MatrixXd r = qr.matrixR().topLeftCorner(p, p).triangularView<Eigen::Upper>();
-  Eigen::MatrixXd r_inv = r.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(p, p));
-  Eigen::MatrixXd cov = qr.colsPermutation() * (r_inv * r_inv.transpose()) * qr.colsPermutation().transpose();
+  Eigen::VectorXd coef;
+  Eigen::MatrixXd cov;  // (A^T A)^-1
+  if (!solve_least_squares(design, measured, coef, &cov)) return;
   for (std::size_t i = 0; i < effects.size(); ++i) {
     int k = effects[i]->columns();
     Eigen::VectorXd b = coef.segment(col0[i], k);

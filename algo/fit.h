@@ -38,7 +38,14 @@ struct FitResult {
   double rss_um2 = 0;
 };
 
-// Fits the terms jointly (Eigen ColPivHouseholderQR on the design matrix).
+// Least squares on a design matrix: the normal equations of the
+// column-equilibrated matrix, solved by Eigen's LDLT after a conditioning
+// check (cond(A) < 1e6, from the eigenvalues of the p x p matrix). Returns
+// false when the columns cannot be told apart. Optionally (A^T A)^-1.
+bool solve_least_squares(const Eigen::MatrixXd& design, const Eigen::VectorXd& measured, Eigen::VectorXd& coef,
+                         Eigen::MatrixXd* inverse_normal);
+
+// Fits the terms jointly (solve_least_squares on the design matrix).
 // Nonlinear parameters: a grid search on the residual of the other terms,
 // refined by golden section, then a joint refit; deadband shapes iterate on
 // their own size. `center` need not be listed: it is always added.

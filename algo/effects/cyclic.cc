@@ -1,6 +1,8 @@
 // cyclic_x, cyclic_y: periodic error along the axis with its position (µm
 // amplitude, half peak-to-peak; mm period, e.g. the screw lead). Two linear
 // coefficients (sine and cosine phase) per period; the period is searched.
+#include <complex>
+
 #include "effect_util.h"
 
 namespace circdiag {
@@ -35,15 +37,15 @@ class Cyclic : public Effect {
     const double k_min = 2 * effects::kPi / (2 * t.radius_mm), k_max = 2 * effects::kPi / 1.0;
     std::vector<std::pair<double, double>> power;  // (power, k)
     for (double k = k_min; k <= k_max; k += k_step) {
-      double re = 0, im = 0;
+      // Phasor e^{ikx} advanced bin by bin by rotation: two sincos per k.
+      const std::complex<double> step(std::cos(k * bin_mm), std::sin(k * bin_mm));
+      std::complex<double> phasor(std::cos(k * (lo + 0.5 * bin_mm)), std::sin(k * (lo + 0.5 * bin_mm)));
+      std::complex<double> sum(0, 0);
       for (int b = 0; b < bins; ++b) {
-        double w = weight[static_cast<std::size_t>(b)];
-        if (w == 0) continue;
-        double x = lo + (b + 0.5) * bin_mm;
-        re += w * std::cos(k * x);
-        im += w * std::sin(k * x);
+        sum += weight[static_cast<std::size_t>(b)] * phasor;
+        phasor *= step;
       }
-      power.push_back({re * re + im * im, k});
+      power.push_back({std::norm(sum), k});
     }
     std::vector<double> out;
     for (int pick = 0; pick < 3 && !power.empty(); ++pick) {

@@ -1,0 +1,154 @@
+// make bench: latency of every analysis stage for a standard test, its
+// scaling with the number of samples, and how close the fit is to the limit
+// (a plain pass over the samples; NumPy's lstsq on the same design matrix,
+// timed by scripts/bench). Prints figures; asserts nothing.
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "analysis.h"
+#include "plot.h"
+#include "recognition/recognize.h"
+#include "simulator.h"
+
+using namespace circdiag;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double median_ms(int repeats, const std::function<void()>& f) {
+  std::vector<double> t;
+  for (int i = 0; i < repeats; ++i) {
+    auto a = Clock::now();
+    f();
+    t.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+long peak_rss_kb() {
+  struct rusage u;
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss;
+}
+
+Trajectory standard_test(double radius, double feed, double servo_hz) {
+  EffectValues v;
+  std::string err;
+  parse_effect_values("backlash_x=8,squareness=20,servo_mismatch=0.5,cyclic_y=2,cyclic_y.pitch_mm=10", v, err);
+  SimOptions o;
+  o.radius_mm = radius;
+  o.feed_mm_min = feed;
+  o.servo_hz = servo_hz;
+  Trajectory t;
+  simulate(o, v, t, err);
+  return t;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string dir = argc > 1 ? argv[1] : ".";
+  const int reps = 5;
+  std::printf("circdiag bench: %ld cores, median of %d runs\n\n", sysconf(_SC_NPROCESSORS_ONLN), reps);
+
+  Trajectory traj = standard_test(50, 1000, 1000);
+  std::string csv = dir + "/bench_standard.csv", err;
+  write_trajectory_csv(csv, traj, err);
+  Trajectory loaded;
+  CircleTest test;
+  double t_load = median_ms(reps, [&] { load_trajectory(csv, loaded, err); });
+  double t_runs = median_ms(reps, [&] { find_circle_test(loaded, test, err); });
+  FitContext ctx{loaded, test};
+  double t_iso = median_ms(reps, [&] { iso230_4(test); });
+  std::vector<ModelTerm> def;
+  bool all = false;
+  parse_model_terms("default", def, all, err);
+  FitResult fit;
+  double t_fit = median_ms(reps, [&] { fit = fit_model(ctx, def); });
+  double t_noise = median_ms(reps, [&] { estimate_noise_floor_um(test); });
+  AnalysisOptions opt_default;
+  opt_default.suggestions = false;
+  AnalysisResult r;
+  double t_analyze_nosug = median_ms(reps, [&] { analyze(loaded, opt_default, r, err); });
+  AnalysisOptions opt_sug;
+  double t_analyze = median_ms(reps, [&] { analyze(loaded, opt_sug, r, err); });
+  AnalysisOptions opt_all;
+  opt_all.effects = "all";
+  AnalysisResult ra;
+  double t_all = median_ms(3, [&] { analyze(loaded, opt_all, ra, err); });
+  RecognitionResult rec;
+  double t_rec = median_ms(reps, [&] { recognize(loaded, test, "", rec, err); });
+  std::string png = dir + "/bench_plot.png";
+  double t_plot = median_ms(reps, [&] { write_plots(r, png, err); });
+  std::string json;
+  double t_json = median_ms(reps, [&] { json = to_json(r); });
+  // One plain pass that reads every sample once.
+  double sink = 0;
+  double t_pass = median_ms(reps, [&] {
+    double acc = 0;
+    for (std::size_t i = 0; i < test.samples(); ++i) acc += test.radial_dev_um[i] * test.cos_theta[i];
+    sink += acc;
+  });
+  // The default model's design matrix, for NumPy (scripts/bench times lstsq on it).
+  {
+    Eigen::Index p = 0;
+    for (const auto& e : fit.effects) p += find_effect(e.name)->columns();
+    Eigen::MatrixXd a(static_cast<Eigen::Index>(test.samples()), p);
+    Eigen::Index c = 0;
+    for (const auto& e : fit.effects) {
+      const Effect* ef = find_effect(e.name);
+      ef->design(ctx, e.nonlinear, a.middleCols(c, ef->columns()));
+      c += ef->columns();
+    }
+    std::ofstream f(dir + "/bench_design.f64", std::ios::binary);
+    f.write(reinterpret_cast<const char*>(a.data()), static_cast<std::streamsize>(a.size() * sizeof(double)));
+    f.write(reinterpret_cast<const char*>(test.radial_dev_um.data()),
+            static_cast<std::streamsize>(test.samples() * sizeof(double)));
+    std::ofstream(dir + "/bench_design.shape") << a.rows() << " " << a.cols() << "\n";
+    Eigen::VectorXd b = Eigen::Map<const Eigen::VectorXd>(test.radial_dev_um.data(), a.rows());
+    double t_qr = median_ms(reps, [&] { Eigen::VectorXd x = a.colPivHouseholderQr().solve(b); sink += x(0); });
+    std::printf("%-44s %10.2f ms\n", "linear solve of the default design (QR)", t_qr);
+  }
+  std::printf("standard test: R 50 mm, F 1000 mm/min, both directions, 1 kHz: %zu samples (%zu in the runs)\n",
+              loaded.size(), test.samples());
+  std::printf("%-44s %10.2f ms\n", "load CSV", t_load);
+  std::printf("%-44s %10.2f ms\n", "run detection", t_runs);
+  std::printf("%-44s %10.2f ms\n", "ISO 230-4", t_iso);
+  std::printf("%-44s %10.2f ms\n", "noise floor", t_noise);
+  std::printf("%-44s %10.2f ms   (target < 5 ms)\n", "fit, default model", t_fit);
+  std::printf("%-44s %10.2f ms\n", "analyze, default model, no suggestions", t_analyze_nosug);
+  std::printf("%-44s %10.2f ms\n", "analyze, default model + suggestions", t_analyze);
+  std::printf("%-44s %10.2f ms\n", "analyze, --effects all (guard, suggestions)", t_all);
+  std::printf("%-44s %10.2f ms   %s\n", "recognition (image, skeleton, features, SVM, RBF)", t_rec,
+              rec.present ? "" : ("(not available: " + err + ")").c_str());
+  std::printf("%-44s %10.2f ms\n", "plots (PNG)", t_plot);
+  std::printf("%-44s %10.2f ms\n", "JSON", t_json);
+  double total = t_load + t_analyze + t_rec + t_plot + t_json;
+  std::printf("%-44s %10.2f ms   (target < 50 ms)\n", "total (load + analyze + plots + JSON)", total);
+  std::printf("%-44s %10.3f ms   fit / pass = %.0f\n", "one plain pass over the samples", t_pass, t_fit / t_pass);
+  std::printf("peak memory after the standard test: %ld MB\n\n", peak_rss_kb() / 1024);
+
+  std::printf("scaling (10 kHz servo, longer tests)\n%12s %12s %12s %14s %12s\n", "samples", "fit ms", "analyze ms",
+              "ns/sample", "peak MB");
+  for (double feed : {6000.0, 600.0, 60.0}) {
+    Trajectory t = standard_test(50, feed, 10000);
+    AnalysisResult rr;
+    CircleTest ct;
+    find_circle_test(t, ct, err);
+    FitContext c2{t, ct};
+    double tf = median_ms(feed < 100 ? 1 : 3, [&] { fit_model(c2, def); });
+    double ta = median_ms(1, [&] { analyze(t, opt_default, rr, err); });
+    std::printf("%12zu %12.2f %12.2f %14.1f %12ld\n", t.size(), tf, ta, 1e6 * ta / static_cast<double>(t.size()),
+                peak_rss_kb() / 1024);
+  }
+  return sink == 12345 ? 1 : 0;
+}
