@@ -29,3 +29,7 @@ add_subdirectory(tests)
 if(EXISTS ${CMAKE_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()
+
+# The trained recognition models (circdiag train --out models).
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/models/ DESTINATION share/circdiag/models
+        FILES_MATCHING PATTERN "recognition-*.yml")
