@@ -8,7 +8,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <charconv>
 #include <sstream>
+#include <string_view>
 
 namespace circdiag {
 
@@ -48,34 +50,42 @@ std::string trim(const std::string& s) {
   return s.substr(b, e - b);
 }
 
-// Parses one number that must fill the whole field. Rejects NaN and inf.
-bool parse_number(const std::string& field, double& value) {
-  std::string f = trim(field);
-  if (f.empty()) return false;
-  char* end = nullptr;
-  errno = 0;
-  value = std::strtod(f.c_str(), &end);
-  if (end != f.c_str() + f.size() || errno == ERANGE) return false;
-  return std::isfinite(value);
+// Parses one number that must fill the whole field (blanks around it
+// allowed). Rejects NaN and inf.
+bool parse_number(std::string_view field, double& value) {
+  while (!field.empty() && (field.front() == ' ' || field.front() == '\t')) field.remove_prefix(1);
+  while (!field.empty() && (field.back() == ' ' || field.back() == '\t' || field.back() == '\r')) field.remove_suffix(1);
+  if (field.empty()) return false;
+  if (field.front() == '+') field.remove_prefix(1);
+  auto res = std::from_chars(field.data(), field.data() + field.size(), value);
+  return res.ec == std::errc() && res.ptr == field.data() + field.size() && std::isfinite(value);
 }
 
-std::vector<std::string> split(const std::string& line, bool whitespace) {
-  std::vector<std::string> fields;
+// Splits a line into at most `max_fields` views (comma or whitespace separated).
+std::size_t split(std::string_view line, bool whitespace, std::string_view* fields, std::size_t max_fields) {
+  std::size_t n = 0;
   if (whitespace) {
-    std::istringstream in(line);
-    std::string f;
-    while (in >> f) fields.push_back(f);
+    std::size_t i = 0;
+    while (i < line.size()) {
+      while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
+      if (i >= line.size()) break;
+      std::size_t j = i;
+      while (j < line.size() && line[j] != ' ' && line[j] != '\t' && line[j] != '\r') ++j;
+      if (n < max_fields) fields[n] = line.substr(i, j - i);
+      ++n;
+      i = j;
+    }
   } else {
     std::size_t start = 0;
     while (true) {
       std::size_t comma = line.find(',', start);
-      fields.push_back(line.substr(start, comma == std::string::npos ? std::string::npos
-                                                                      : comma - start));
-      if (comma == std::string::npos) break;
+      if (n < max_fields) fields[n] = line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
+      ++n;
+      if (comma == std::string_view::npos) break;
       start = comma + 1;
     }
   }
-  return fields;
+  return n;
 }
 
 }  // namespace
@@ -90,65 +100,71 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   }
   std::size_t line_no = 0, pos = 0;
   bool have_format = false, whitespace = false;
-  std::array<int, 5> column_of{};  // index of t, x_cmd, ... in a CSV row
-  std::size_t fields_per_row = 0, skip_leading = 0;
+  std::array<int, 5> column_of{};  // index of t, x_cmd, ... in a row
+  std::size_t fields_per_row = 0;
+  constexpr std::size_t kMaxFields = 64;
+  std::string_view fields[kMaxFields];
+  const std::string_view all(text);
   out.reserve(text.size() / 40);
-  while (pos < text.size()) {
-    std::size_t nl = text.find('\n', pos);
-    std::size_t len = (nl == std::string::npos ? text.size() : nl) - pos;
+  while (pos < all.size()) {
+    std::size_t nl = all.find('\n', pos);
+    std::size_t len = (nl == std::string_view::npos ? all.size() : nl) - pos;
     ++line_no;
     if (len > kMaxLineChars) {
-      error = "line " + std::to_string(line_no) + " is longer than " +
-              std::to_string(kMaxLineChars) + " characters";
+      error = "line " + std::to_string(line_no) + " is longer than " + std::to_string(kMaxLineChars) + " characters";
       return false;
     }
-    std::string line = trim(text.substr(pos, len));
-    pos = (nl == std::string::npos) ? text.size() : nl + 1;
+    std::string_view line = all.substr(pos, len);
+    pos = (nl == std::string_view::npos) ? all.size() : nl + 1;
+    while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+    while (!line.empty() && (line.back() == ' ' || line.back() == '\t' || line.back() == '\r')) line.remove_suffix(1);
     if (line.empty() || line[0] == '#') continue;
     if (!have_format) {
       have_format = true;
-      if (line.find(',') != std::string::npos) {
-        std::vector<std::string> names = split(line, false);
-        fields_per_row = names.size();
+      if (line.find(',') != std::string_view::npos) {
+        fields_per_row = split(line, false, fields, kMaxFields);
+        if (fields_per_row > kMaxFields) {
+          error = "CSV header has more than " + std::to_string(kMaxFields) + " columns";
+          return false;
+        }
         for (std::size_t k = 0; k < kColumns.size(); ++k) {
           column_of[k] = -1;
-          for (std::size_t j = 0; j < names.size(); ++j)
-            if (trim(names[j]) == kColumns[k]) column_of[k] = static_cast<int>(j);
+          for (std::size_t j = 0; j < fields_per_row; ++j)
+            if (trim(std::string(fields[j])) == kColumns[k]) column_of[k] = static_cast<int>(j);
           if (column_of[k] < 0) {
-            error = std::string("CSV header lacks column '") + kColumns[k] +
-                    "' (want t,x_cmd,y_cmd,x_fb,y_fb)";
+            error = std::string("CSV header lacks column '") + kColumns[k] + "' (want t,x_cmd,y_cmd,x_fb,y_fb)";
             return false;
           }
         }
         continue;
       }
       whitespace = true;
-      std::vector<std::string> f = split(line, true);
-      if (f.size() != 5 && f.size() != 6) {
-        error = "line 1: not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
-                std::to_string(f.size()) + " fields)";
+      fields_per_row = split(line, true, fields, kMaxFields);
+      if (fields_per_row != 5 && fields_per_row != 6) {
+        error = "line " + std::to_string(line_no) +
+                ": not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
+                std::to_string(fields_per_row) + " fields)";
         return false;
       }
-      fields_per_row = f.size();
-      skip_leading = f.size() == 6 ? 1 : 0;
+      std::size_t skip_leading = fields_per_row == 6 ? 1 : 0;
       for (std::size_t k = 0; k < 5; ++k) column_of[k] = static_cast<int>(k + skip_leading);
     }
-    std::vector<std::string> f = split(line, whitespace);
-    if (f.size() != fields_per_row) {
-      error = "line " + std::to_string(line_no) + ": " + std::to_string(f.size()) +
-              " fields, want " + std::to_string(fields_per_row);
+    std::size_t n = split(line, whitespace, fields, kMaxFields);
+    if (n != fields_per_row) {
+      error = "line " + std::to_string(line_no) + ": " + std::to_string(n) + " fields, want " +
+              std::to_string(fields_per_row);
       return false;
     }
     double v[5];
     for (std::size_t k = 0; k < 5; ++k) {
-      if (!parse_number(f[column_of[k]], v[k])) {
-        error = "line " + std::to_string(line_no) + ": column '" + kColumns[k] +
-                "' is not a finite number ('" + trim(f[column_of[k]]).substr(0, 40) + "')";
+      if (!parse_number(fields[column_of[k]], v[k])) {
+        error = "line " + std::to_string(line_no) + ": column '" + kColumns[k] + "' is not a finite number ('" +
+                trim(std::string(fields[column_of[k]].substr(0, 40))) + "')";
         return false;
       }
     }
     if (!out.t_s.empty() && !(v[0] > out.t_s.back())) {
-      error = "line " + std::to_string(line_no) + ": time " + trim(f[column_of[0]]) +
+      error = "line " + std::to_string(line_no) + ": time " + trim(std::string(fields[column_of[0]])) +
               " does not increase";
       return false;
     }
