@@ -237,19 +237,15 @@ std::vector<ModelTerm> frozen(const std::vector<ModelTerm>& terms, const FitResu
 std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vector<ModelTerm>& model_terms,
                                          const FitResult& base) {
   std::vector<Suggestion> out;
-  const std::vector<ModelTerm> terms = frozen(model_terms, base);
+  ModelExtender extender(ctx, base);
+  if (!extender.ready()) return out;
   for (const auto& e : effect_library()) {
-    if (std::any_of(terms.begin(), terms.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
+    if (std::any_of(model_terms.begin(), model_terms.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
       continue;
     if (e->name() == "center") continue;
-    std::vector<ModelTerm> with = terms;
-    with.push_back({e->name(), false, 0});
-    FitResult f = fit_model(ctx, with);
-    if (f.status != FitStatus::ok) continue;
     Suggestion s;
-    s.effect = f.effects.back();
-    s.residual_rms_um = f.residual_rms_um;
-    double d = base.residual_rms_um * base.residual_rms_um - f.residual_rms_um * f.residual_rms_um;
+    if (!extender.try_add({e->name(), false, 0}, s.effect, s.residual_rms_um)) continue;
+    double d = base.residual_rms_um * base.residual_rms_um - s.residual_rms_um * s.residual_rms_um;
     s.explains_um = d > 0 ? std::sqrt(d) : 0;
     out.push_back(s);
   }

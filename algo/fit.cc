@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <sstream>
 
 namespace circdiag {
@@ -163,8 +164,12 @@ double reduction(const Eigen::MatrixXd& cols, const Eigen::VectorXd& residual) {
   return std::isfinite(r) ? r : 0;
 }
 
-// Searches the nonlinear parameter of one term against a residual.
-double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::VectorXd& residual) {
+// Searches the nonlinear parameter of one term against a residual; `scorer`
+// gives the reduction of the sum of squares for the term's columns (by
+// default: the residual regressed on them alone).
+using Scorer = std::function<double(const Eigen::MatrixXd& cols)>;
+double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::VectorXd& residual,
+                        const Scorer& scorer = nullptr) {
   std::vector<double> cands = term.effect->candidates(ctx, residual);
   std::sort(cands.begin(), cands.end());
   cands.erase(std::unique(cands.begin(), cands.end()), cands.end());
@@ -173,7 +178,7 @@ double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::Ve
   Eigen::MatrixXd cols(residual.size(), term.ncols);
   auto score = [&](double v) {
     term.effect->design(ctx, v, cols);
-    return reduction(cols, residual);
+    return scorer ? scorer(cols) : reduction(cols, residual);
   };
   std::size_t best = 0;
   double best_score = -1;
@@ -330,6 +335,70 @@ void add_term_significance(const FitContext& ctx, FitResult& fit) {
     fit.effects[i].significance = std::sqrt(delta_rss / static_cast<double>(n));
     fit.effects[i].residual_without_um = std::sqrt((fit.rss_um2 + delta_rss) / static_cast<double>(n));
   }
+}
+
+}  // namespace circdiag
+
+namespace circdiag {
+
+ModelExtender::ModelExtender(const FitContext& ctx, const FitResult& base) : ctx_(ctx) {
+  if (base.status != FitStatus::ok) return;
+  const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
+  Eigen::Index p = 0;
+  for (const FittedEffect& f : base.effects) p += find_effect(f.name)->columns();
+  design_.resize(n, p);
+  Eigen::Index c = 0;
+  for (const FittedEffect& f : base.effects) {
+    const Effect* e = find_effect(f.name);
+    e->design(ctx, f.nonlinear, design_.middleCols(c, e->columns()));
+    c += e->columns();
+  }
+  Eigen::VectorXd measured = base.model_um + base.residual_um, coef;
+  if (!solve_least_squares(design_, measured, coef, &gram_inv_)) return;
+  residual_ = measured - design_ * coef;
+  rss_ = residual_.squaredNorm();
+  ready_ = true;
+}
+
+double ModelExtender::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const {
+  // Frisch-Waugh-Lovell: the new columns' part orthogonal to the model.
+  Eigen::MatrixXd cross = design_.transpose() * cols;                      // p x k
+  Eigen::MatrixXd schur = cols.transpose() * cols - cross.transpose() * gram_inv_ * cross;  // k x k
+  Eigen::VectorXd rhs = cols.transpose() * residual_;
+  double scale = schur.diagonal().cwiseAbs().maxCoeff();
+  if (!(scale > 0)) return 0;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(schur);
+  if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 1e-10 * scale)) return 0;
+  Eigen::VectorXd beta = ldlt.solve(rhs);
+  if (coef) *coef = beta;
+  double r = rhs.dot(beta);
+  return std::isfinite(r) && r > 0 ? r : 0;
+}
+
+bool ModelExtender::try_add(const ModelTerm& term, FittedEffect& out, double& residual_rms_um) const {
+  const Effect* e = find_effect(term.name);
+  if (!ready_ || !e) return false;
+  const Eigen::Index n = design_.rows();
+  Term t{e, term.fixed, !term.fixed && !e->nonlinear_param().empty(), term.nonlinear, 0, e->columns()};
+  Scorer scorer = [this](const Eigen::MatrixXd& cols) { return reduction(cols, nullptr); };
+  if (t.searched) t.nonlinear = search_nonlinear(ctx_, t, residual_, scorer);
+  Eigen::MatrixXd cols(n, t.ncols);
+  Eigen::VectorXd beta;
+  double red = 0;
+  for (int it = 0; it < (e->shape_depends_on_size() ? 4 : 1); ++it) {
+    e->design(ctx_, t.nonlinear, cols);
+    red = reduction(cols, &beta);
+    if (beta.size() == 0) return false;
+    if (e->shape_depends_on_size()) t.nonlinear = std::fabs(beta(0));
+  }
+  if (beta.size() != t.ncols) return false;
+  out = FittedEffect{};
+  out.name = e->name();
+  out.nonlinear = t.nonlinear;
+  out.params = e->report(beta, t.nonlinear);
+  out.contribution_um = std::sqrt((cols * beta).squaredNorm() / static_cast<double>(n));
+  residual_rms_um = std::sqrt(std::max(0.0, rss_ - red) / static_cast<double>(n));
+  return true;
 }
 
 }  // namespace circdiag

@@ -2,6 +2,8 @@
 // deviation of both runs, and the noise floor. Errors are values.
 #pragma once
 #include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <string>
 #include <vector>
@@ -56,6 +58,28 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& terms);
 // matrix): one decomposition for all terms. Fills FittedEffect::significance
 // and residual_without_um.
 void add_term_significance(const FitContext& ctx, FitResult& fit);
+
+// Tries one more effect on top of a fitted model without refitting it: the
+// new columns against the model's residual, orthogonalised to the model's
+// columns (Frisch-Waugh-Lovell), so the residual and the new effect's
+// coefficients are those of the joint fit with the model's nonlinear
+// parameters held. One design matrix for all the effects tried.
+class ModelExtender {
+ public:
+  ModelExtender(const FitContext& ctx, const FitResult& base);
+  bool ready() const { return ready_; }
+  double residual_rms_um() const { return std::sqrt(rss_ / static_cast<double>(std::max<Eigen::Index>(1, design_.rows()))); }
+  // The effect as it would be fitted, and the model's residual RMS with it.
+  bool try_add(const ModelTerm& term, FittedEffect& effect, double& residual_rms_um) const;
+
+ private:
+  double reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const;
+  const FitContext& ctx_;
+  Eigen::MatrixXd design_, gram_inv_;
+  Eigen::VectorXd residual_;
+  double rss_ = 0;
+  bool ready_ = false;
+};
 
 // Standard deviation of the sensor noise, estimated from the second
 // differences of the radial deviation within each run (median absolute
