@@ -189,29 +189,26 @@ double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::Ve
       best = i;
     }
   }
-  // Golden-section refinement between the neighbours of the best candidate.
-  double lo = cands[best > 0 ? best - 1 : best], hi = cands[best + 1 < cands.size() ? best + 1 : best];
-  if (hi <= lo) return cands[best];
-  const double g = 0.6180339887498949;
-  double a = hi - g * (hi - lo), b = lo + g * (hi - lo);
-  double sa = score(a), sb = score(b);
-  for (int it = 0; it < 14; ++it) {
-    if (sa > sb) {
-      hi = b;
-      b = a;
-      sb = sa;
-      a = hi - g * (hi - lo);
-      sa = score(a);
-    } else {
-      lo = a;
-      a = b;
-      sa = sb;
-      b = lo + g * (hi - lo);
-      sb = score(b);
+  // Refinement between the neighbours of the best candidate: successive
+  // parabolic steps through the three best points (a few evaluations).
+  if (best == 0 || best + 1 >= cands.size()) return cands[best];
+  double x0 = cands[best - 1], x1 = cands[best], x2 = cands[best + 1];
+  double f0 = score(x0), f1 = best_score, f2 = score(x2);
+  for (int it = 0; it < 4; ++it) {
+    double d = (x1 - x0) * (f1 - f2) - (x1 - x2) * (f1 - f0);
+    if (std::fabs(d) < 1e-300) break;
+    double x = x1 - 0.5 * ((x1 - x0) * (x1 - x0) * (f1 - f2) - (x1 - x2) * (x1 - x2) * (f1 - f0)) / d;
+    if (!(x > x0 && x < x2) || std::fabs(x - x1) < 1e-6 * std::fabs(x1)) break;
+    double fx = score(x);
+    if (fx <= f1) {  // keep the best in the middle
+      if (x < x1) { x0 = x; f0 = fx; } else { x2 = x; f2 = fx; }
+      break;
     }
+    if (x < x1) { x2 = x1; f2 = f1; } else { x0 = x1; f0 = f1; }
+    x1 = x;
+    f1 = fx;
   }
-  double refined = sa > sb ? a : b;
-  return std::max(sa, sb) >= best_score ? refined : cands[best];
+  return x1;
 }
 
 }  // namespace

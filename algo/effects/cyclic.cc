@@ -51,7 +51,7 @@ class Cyclic : public Effect {
     for (int pick = 0; pick < 3 && !power.empty(); ++pick) {
       auto best = std::max_element(power.begin(), power.end());
       double k = best->second;
-      for (int step = -4; step <= 4; ++step) out.push_back(2 * effects::kPi / (k + 0.25 * step * k_step));
+      for (int step = -2; step <= 2; ++step) out.push_back(2 * effects::kPi / (k + 0.5 * step * k_step));
       for (auto& p : power)  // suppress the neighbourhood of this peak
         if (std::fabs(p.second - k) < 2 * k_step) p.first = -1;
     }

@@ -43,7 +43,7 @@ class Vibration : public Effect {
     std::sort(power.rbegin(), power.rend());
     std::vector<double> out;
     for (std::size_t p = 0; p < std::min<std::size_t>(3, power.size()); ++p)
-      for (int step = -4; step <= 4; ++step) out.push_back((power[p].second + 0.25 * step) * bin_hz);
+      for (int step = -2; step <= 2; ++step) out.push_back((power[p].second + 0.5 * step) * bin_hz);
     return out;
   }
   void design(const FitContext& ctx, double hz, Eigen::Ref<Eigen::MatrixXd> cols) const override {
