@@ -33,3 +33,11 @@ endif()
 # The trained recognition models (circdiag train --out models).
 install(DIRECTORY ${CMAKE_SOURCE_DIR}/models/ DESTINATION share/circdiag/models
         FILES_MATCHING PATTERN "recognition-*.yml")
+
+# HAL files, the circle-test G-code and the panels (see docs/linuxcnc.md, docs/panel.md).
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/hal/ DESTINATION share/circdiag/hal USE_SOURCE_PERMISSIONS)
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/nc/ DESTINATION share/circdiag/nc)
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/ui-panel/ DESTINATION share/circdiag/ui-panel USE_SOURCE_PERMISSIONS
+        PATTERN "__pycache__" EXCLUDE PATTERN "INTEGRATION-NOTES.md" EXCLUDE)
+install(FILES ${CMAKE_SOURCE_DIR}/README.md DESTINATION share/doc/circdiag)
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/docs/ DESTINATION share/doc/circdiag)
