@@ -789,7 +789,7 @@ int main(int argc, char** argv) {
   Config c;
   std::string err;
   if (!parse_args(argc, argv, c, err)) {
-    std::fprintf(stderr, "circle_diag: %s\n%s", err.c_str(), kUsage);
+    std::fprintf(stderr, "circle_diag: %s (see --help)\n", err.c_str());
     return 2;
   }
   if (!ensure_dir(c.results, err)) {

@@ -1,0 +1,24 @@
+# End-to-end tests on the real LinuxCNC: one HAL at a time (RESOURCE_LOCK hal;
+# hal/sim/run-circle-test also holds /tmp/circdiag-hal.lock). Each starts the
+# simulated machine, so they need LinuxCNC installed and run as root or as a
+# user who can write /usr/lib/linuxcnc/modules (or with the modules
+# installed). About 25-40 s each.
+if(NOT TARGET circle_diag)
+  return()
+endif()
+find_program(LINUXCNC_BIN linuxcnc)
+if(NOT LINUXCNC_BIN)
+  message(WARNING "linuxcnc not found: the end-to-end tests are not added")
+  return()
+endif()
+set(E2E ${CMAKE_CURRENT_SOURCE_DIR}/e2e.py)
+set(E2E_CASES
+  bad_input replay good_machine backlash_squareness servo_scale_backlash_y spike_cyclic
+  motor_feedback bad_machine_gate fault_interrupted fault_overrun fault_killed)
+foreach(case ${E2E_CASES})
+  add_test(NAME e2e_${case} COMMAND /usr/bin/python3 ${E2E} ${case} --build ${CMAKE_BINARY_DIR})
+  set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600
+    LABELS "e2e;linuxcnc")
+endforeach()
+# bad_input and replay start no HAL
+set_tests_properties(e2e_bad_input e2e_replay PROPERTIES RESOURCE_LOCK "" RUN_SERIAL FALSE TIMEOUT 120)

@@ -1,0 +1,345 @@
+#!/usr/bin/python3
+"""End-to-end tests on the real LinuxCNC (simulated machine of hal/sim).
+
+  e2e.py CASE --build BUILD_DIR [--work DIR]
+
+Each case starts LinuxCNC through hal/sim/run-circle-test (one HAL at a
+time: CTest's RESOURCE_LOCK hal plus the runner's /tmp/circdiag-hal.lock),
+then checks what a user would check: the circle-diag.* pins, the JSON in
+the results folder, the production gate's outcome, the fault codes, that
+nothing half-written is left. Prints one line per check and exits 1 on
+the first failure.
+"""
+import argparse
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+RUNNER = os.path.join(REPO, "hal", "sim", "run-circle-test")
+
+# The core's simulator tests: 10 % of the injected size or 0.3 µm, whichever is larger.
+REL_TOL, ABS_TOL = 0.10, 0.3
+
+FAILED = []
+
+
+def check(cond, what):
+    print(("ok   " if cond else "FAIL ") + what, flush=True)
+    if not cond:
+        FAILED.append(what)
+    return cond
+
+
+def near(got, want, what, rel=REL_TOL, abs_tol=ABS_TOL):
+    tol = max(abs_tol, rel * abs(want))
+    return check(got is not None and abs(got - want) <= tol,
+                 "%s = %s, injected %g (tolerance %.2g)" % (what, "%.3f" % got if got is not None else None, want, tol))
+
+
+class Run:
+    def __init__(self, args, results, extra):
+        self.status_path = os.path.join(args.work, "status-%d.json" % len(os.listdir(args.work)))
+        cmd = [RUNNER, "--build", args.build, "--results", results, "--status", self.status_path,
+               "--timeout", "240"] + extra
+        print("$ " + " ".join(cmd), flush=True)
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        self.rc, self.out, self.err = p.returncode, p.stdout, p.stderr
+        sys.stdout.write(p.stdout)
+        sys.stdout.write(p.stderr)
+        self.status = None
+        if os.path.exists(self.status_path):
+            with open(self.status_path) as f:
+                self.status = json.load(f)
+        if not check(self.status is not None and self.status.get("error") is None,
+                     "the runner finished its steps (rc %d)" % self.rc):
+            raise SystemExit(finish())
+
+    def runs(self):
+        return [s for s in self.status["steps"] if s["step"] == "run"]
+
+    def tests(self):
+        return [s for s in self.runs() if "production_gate" not in s["program"]]
+
+    def gates(self):
+        return [s for s in self.runs() if "production_gate" in s["program"]]
+
+
+def pin(step, name):
+    return step["pins"].get("circle-diag." + name)
+
+
+def effect_from_json(doc, name, param=None):
+    for e in doc["model"]["effects"]:
+        if e["name"] == name:
+            return e["params"][param] if param else list(e["params"].values())[0]
+    return None
+
+
+def load_latest(results):
+    with open(os.path.join(results, "latest.json")) as f:
+        return json.load(f)
+
+
+def nothing_half_written(results):
+    names = os.listdir(results)
+    check(not [n for n in names if ".tmp." in n], "no temporary files left in the results folder")
+    bad = []
+    for n in names:
+        if n.endswith(".json"):
+            try:
+                with open(os.path.join(results, n)) as f:
+                    json.load(f)
+            except (OSError, ValueError):
+                bad.append(n)
+    check(not bad, "every JSON file in the results folder is complete (%s)" % (", ".join(bad) or "all parse"))
+    for n in ("latest.json", "latest.png", "latest.csv"):
+        p = os.path.join(results, n)
+        if os.path.lexists(p):
+            check(os.path.exists(p), "%s points to an existing file" % n)
+
+
+def gate_blocked(step):
+    return not step["completed"] and any("production blocked" in m["text"] for m in step["messages"])
+
+
+def check_effects(args, inject, expect, extra=None, model=None):
+    """Inject effects, run the test, compare pins and JSON with the injection."""
+    results = os.path.join(args.work, "results")
+    extra = list(extra or [])
+    if model:
+        extra += ["--effects", model]
+    r = Run(args, results, ["--inject", inject] + extra)
+    t = r.tests()[0]
+    check(t["captured"] and pin(t, "result-ready"), "a result is ready after the test")
+    doc = load_latest(results)
+    check(doc["test"]["runs"] == ["ccw", "cw"], "the JSON has a CCW and a CW run")
+    for (effect, param), want in expect.items():
+        pin_name = effect.replace("_", "-") + "-" + param.replace("_", "-")
+        got_pin = pin(t, pin_name)
+        near(got_pin, want, "pin circle-diag.%s" % pin_name)
+        got_json = effect_from_json(doc, effect, param)
+        check(got_json is not None and got_pin is not None and abs(got_json - got_pin) < 1e-6,
+              "JSON %s.%s = %s agrees with the pin" % (effect, param, got_json))
+    check(pin(t, "samples") > 1000, "circle-diag.samples = %s" % pin(t, "samples"))
+    nothing_half_written(results)
+    return r, t, doc
+
+
+# ---------------------------------------------------------------- cases
+
+def case_good_machine(args):
+    """A good machine: ok true, small effects, and the gate lets production run."""
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--radius", "50", "--feed", "2000", "--gate"])
+    t = r.tests()[0]
+    check(pin(t, "ok") is True and pin(t, "fault-code") == 0, "ok true, fault-code 0 on a good machine")
+    check(t["pins"].get("circle-capture.gate-ok") is True, "circle-capture.gate-ok true (analyser alive)")
+    check(pin(t, "circularity-um") < 5, "circularity %.2f um < 5 um" % pin(t, "circularity-um"))
+    for e in ("backlash-x-um", "backlash-y-um", "squareness-urad", "scale-mismatch-ppm"):
+        v = pin(t, e)
+        check(v is not None and abs(v) < (1.0 if "um" in e else 3.0), "%s = %.3f near 0" % (e, v))
+    near(pin(t, "radius-mm"), 50, "radius-mm", rel=1e-3)
+    near(pin(t, "feed-mm-min"), 2000, "feed-mm-min", rel=1e-2)
+    g = r.gates()[-1]
+    check(g["completed"] and not gate_blocked(g), "the production gate program runs to its end")
+    check(r.rc == 0, "runner exit code 0 (gate passed)")
+    with open(os.path.join(results, "status.json")) as f:
+        st = json.load(f)
+    check(st["ok"] is True and st["result"] and os.path.exists(os.path.join(results, st["result"])),
+          "status.json says ok and names an existing result")
+    check(os.path.getsize(os.path.join(results, "latest.png")) > 1000, "latest.png is a plot")
+    nothing_half_written(results)
+
+
+def case_backlash_squareness(args):
+    check_effects(args, "backlash_x=8,squareness=20",
+                  {("backlash_x", "um"): 8, ("squareness", "urad"): 20, ("backlash_y", "um"): 0},
+                  ["--radius", "50", "--feed", "2000"])
+
+
+def case_servo_scale_backlash_y(args):
+    check_effects(args, "servo_mismatch=1,scale_mismatch=30,backlash_y=5",
+                  {("servo_mismatch", "ms"): 1, ("scale_mismatch", "ppm"): 30, ("backlash_y", "um"): 5,
+                   ("backlash_x", "um"): 0},
+                  ["--radius", "40", "--feed", "3000"])
+
+
+def case_spike_cyclic(args):
+    check_effects(args, "reversal_spike_x=6,cyclic_y=3,cyclic_y.pitch_mm=10,backlash_x=4",
+                  {("reversal_spike_x", "um"): 6, ("cyclic_y", "um"): 3, ("backlash_x", "um"): 4},
+                  ["--radius", "40", "--feed", "3000"],
+                  model="default,reversal_spike_x,cyclic_y")
+
+
+def case_motor_feedback(args):
+    """Measured by the motor encoder: backlash and squareness are invisible, the servo is not."""
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--source", "motor", "--inject", "backlash_x=8,squareness=20,servo_mismatch=1",
+                            "--radius", "40", "--feed", "3000"])
+    t = r.tests()[0]
+    near(pin(t, "servo-mismatch-ms"), 1, "servo-mismatch-ms through the motor encoder")
+    check(abs(pin(t, "backlash-x-um")) < 0.3, "backlash-x-um %.3f: invisible to the motor encoder" % pin(t, "backlash-x-um"))
+    check(abs(pin(t, "squareness-urad")) < 1, "squareness-urad %.3f: invisible to the motor encoder" % pin(t, "squareness-urad"))
+    doc = load_latest(results)
+    check(doc["circdiag"]["measured_by"] == "joint-feedback" and "backlash_x" in doc["circdiag"]["blind_to"],
+          "the JSON says the source is joint feedback and blind to backlash")
+
+
+def case_bad_machine_gate(args):
+    """Out of tolerance: ok false (fault 2), the gate aborts production with its message."""
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--inject", "backlash_x=12", "--circularity-um", "6", "--radius", "40",
+                            "--feed", "3000", "--gate"])
+    t = r.tests()[0]
+    check(pin(t, "ok") is False and pin(t, "fault-code") == 2, "ok false, fault-code 2 (out of tolerance)")
+    check(pin(t, "result-ready") is True, "the result is still published (result-ready)")
+    g = r.gates()[-1]
+    check(gate_blocked(g), "the gate program aborted with 'production blocked'")
+    check(not g["completed"], "production did not reach its end")
+    check(r.rc == 3 and "BLOCKED" in r.out, "runner exit code 3 and 'BLOCKED' printed")
+    with open(os.path.join(results, "status.json")) as f:
+        st = json.load(f)
+    check(st["fault"] == "out-of-tolerance" and "circularity" in st["message"], "status.json gives the reason")
+
+
+def case_fault_interrupted(args):
+    """Abort mid-way and a long feed hold: partial test (11), ok false, gate blocked; a good test clears it."""
+    results = os.path.join(args.work, "results")
+    prog = "circdiag_run.ngc"
+    steps = ";".join(["run=%s" % prog, "run=%s@abort:3" % prog, "run=production_gate.ngc",
+                      "run=%s@pause:3:2" % prog, "run=%s" % prog, "run=production_gate.ngc"])
+    r = Run(args, results, ["--steps", steps, "--radius", "40", "--feed", "3000"])
+    good1, aborted, paused, good2 = r.tests()
+    gate_bad, gate_good = r.gates()
+    check(pin(good1, "ok") is True, "first test ok")
+    check(pin(aborted, "ok") is False and pin(aborted, "fault-code") == 11,
+          "aborted test: ok false, fault-code 11 (partial), was %s" % pin(aborted, "fault-code"))
+    check(pin(aborted, "result-ready") is False, "aborted test: result-ready false")
+    check(gate_blocked(gate_bad), "the gate blocks production after the aborted test")
+    check(pin(paused, "ok") is False and pin(paused, "fault-code") == 11,
+          "feed hold: ok false, fault-code 11, was %s" % pin(paused, "fault-code"))
+    check(pin(good2, "ok") is True and pin(good2, "fault-code") == 0, "the next good test clears it")
+    check(gate_good["completed"], "production runs again")
+    faults = glob.glob(os.path.join(results, "*.fault.json"))
+    check(len(faults) == 2, "two fault records written (%d)" % len(faults))
+    doc = load_latest(results)
+    check(doc["circdiag"]["test_seq"] == good2["test_seq"], "latest.json is the last good test")
+    nothing_half_written(results)
+
+
+def case_fault_overrun(args):
+    """The analyser stalls (SIGSTOP) longer than the stream holds: overrun (10); gate-ok drops meanwhile."""
+    results = os.path.join(args.work, "results")
+    prog = "circdiag_run.ngc"
+    steps = ";".join(["run=%s@stall:2:3" % prog, "run=production_gate.ngc", "run=%s" % prog])
+    r = Run(args, results, ["--steps", steps, "--depth", "1000", "--radius", "40", "--feed", "3000"])
+    stalled, good = r.tests()
+    check(stalled["pins"].get("circle-capture.overruns", 0) > 0,
+          "circle-capture.overruns = %s > 0" % stalled["pins"].get("circle-capture.overruns"))
+    check(pin(stalled, "ok") is False and pin(stalled, "fault-code") == 10,
+          "stalled analyser: ok false, fault-code 10 (overrun), was %s" % pin(stalled, "fault-code"))
+    check(gate_blocked(r.gates()[0]), "the gate blocks production after the overrun")
+    check(pin(good, "ok") is True, "the next good test clears it")
+    nothing_half_written(results)
+
+
+def case_fault_killed(args):
+    """The analyser is killed during a test: ok stays false, the realtime watchdog drops gate-ok, nothing
+    half-written; after a restart the lost test is reported (15) until a good test clears it."""
+    results = os.path.join(args.work, "results")
+    Run(args, results, ["--radius", "40", "--feed", "3000"])  # a good result first
+    before = set(os.listdir(results))
+    r = Run(args, results, ["--fault", "kill", "--fault-at", "3", "--gate", "--radius", "40", "--feed", "3000"])
+    t = r.tests()[0]
+    check(pin(t, "ok") is False, "ok false after the analyser was killed mid-test")
+    check(t["pins"].get("circle-capture.analyser-alive") is False and t["pins"].get("circle-capture.gate-ok") is False,
+          "circle-capture.analyser-alive and gate-ok false (watchdog)")
+    check(gate_blocked(r.gates()[-1]), "the gate blocks production")
+    new = set(os.listdir(results)) - before - {"run-status.json"}
+    check(not [n for n in new if n.endswith((".csv", ".png")) or (n.endswith(".json") and n != "status.json")],
+          "the killed analyser wrote no result files (%s)" % sorted(new))
+    nothing_half_written(results)
+    r2 = Run(args, results, ["--gate-before", "--gate", "--radius", "40", "--feed", "3000"])
+    g0 = r2.gates()[0]
+    check(pin(g0, "fault-code") == 15 and pin(g0, "ok") is False,
+          "after restart: fault-code 15 (lost test), was %s" % pin(g0, "fault-code"))
+    check(gate_blocked(g0), "the gate blocks production until a new test")
+    check(pin(r2.tests()[0], "ok") is True, "the next good test clears it")
+    check(r2.gates()[-1]["completed"] and r2.rc == 0, "production runs again")
+
+
+def case_bad_input(args):
+    """One clear error line and exit code 2 on bad input; no HAL started."""
+    for extra, word in ((["--inject", "backlash_z=3"], "unknown effect"),
+                        (["--inject", "backlash_x=abc"], "not a number"),
+                        (["--radius", "-5"], "positive")):
+        p = subprocess.run([RUNNER, "--build", args.build, "--results", os.path.join(args.work, "r")] + extra,
+                           capture_output=True, text=True)
+        lines = [l for l in p.stderr.splitlines() if l.strip()]
+        check(p.returncode == 2 and len(lines) == 1 and word in lines[0],
+              "%s -> exit %d, %r" % (" ".join(extra), p.returncode, lines))
+    exe = os.path.join(args.build, "component", "circle_diag")
+    p = subprocess.run([exe, "--results", os.path.join(args.work, "r"), "--key", "zz"], capture_output=True, text=True)
+    check(p.returncode == 2 and "--key" in p.stderr, "circle_diag --key zz -> exit 2 with a message")
+
+
+def case_replay(args):
+    """circle_diag --replay: the analysis and result writing without HAL (a simulated capture)."""
+    cli = os.path.join(args.build, "cli", "circdiag")
+    csv = os.path.join(args.work, "sim.csv")
+    res = os.path.join(args.work, "replay")
+    p = subprocess.run([cli, "simulate", "--radius", "50", "--feed", "2000", "--inject", "backlash_x=8", "-o", csv],
+                       capture_output=True, text=True)
+    if not check(p.returncode == 0, "circdiag simulate (%s)" % p.stderr.strip()):
+        return
+    p = subprocess.run([os.path.join(args.build, "component", "circle_diag"), "--replay", csv, "--results", res],
+                       capture_output=True, text=True)
+    check(p.returncode == 0, "circle_diag --replay exit 0 (%s)" % p.stderr.strip())
+    doc = load_latest(res)
+    near(effect_from_json(doc, "backlash_x"), 8, "replayed backlash_x")
+    nothing_half_written(res)
+
+
+CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
+
+
+def finish():
+    if FAILED:
+        print("%d check(s) failed:" % len(FAILED))
+        for f in FAILED:
+            print("  " + f)
+        return 1
+    print("all checks passed")
+    return 0
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("case", choices=sorted(CASES))
+    p.add_argument("--build", required=True)
+    p.add_argument("--work")
+    a = p.parse_args()
+    a.build = os.path.abspath(a.build)
+    keep = bool(a.work)
+    a.work = a.work or tempfile.mkdtemp(prefix="circdiag-e2e-%s-" % a.case)
+    if os.path.exists(a.work) and keep:
+        shutil.rmtree(a.work)
+    os.makedirs(a.work, exist_ok=True)
+    os.chmod(a.work, 0o755)
+    CASES[a.case](a)
+    rc = finish()
+    if rc == 0 and not keep:
+        shutil.rmtree(a.work, ignore_errors=True)
+    else:
+        print("work folder: %s" % a.work)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
