@@ -28,5 +28,6 @@ if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test
   add_test(NAME panel_axis_tab
     COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_axis_tab.py --build ${CMAKE_BINARY_DIR}
             --artifacts ${PANEL_ARTIFACTS})
-  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 400 RESOURCE_LOCK hal)
+    # budget: HAL lock wait <= 200 s, LinuxCNC run <= 240 s, clean-up; the run itself is about a minute
+  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal)
 endif()

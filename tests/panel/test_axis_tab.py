@@ -62,22 +62,27 @@ def wait(cond, what, timeout):
         time.sleep(0.2)
     note("timeout:", what); return False
 try:
-    s = None
+    # Touch neither NML nor HAL before LinuxCNC is up (an early client can create the shared
+    # memory itself and spoil the start): the tab's first snapshot says AXIS and HAL are up.
     t0 = time.time()
-    while time.time() - t0 < 120:          # a stat made before LinuxCNC is up never works: make new ones
+    ok = wait(lambda: snap() is not None, "the tab's first snapshot (AXIS up)", 150)
+    note("AXIS and the tab up", ok, "after %.1f s" % (time.time() - t0))
+    s = None
+    for _ in range(50):
         try:
             s = linuxcnc.stat(); s.poll(); break
-        except Exception:
-            s = None; time.sleep(0.5)
-    note("linuxcnc up", s is not None, "after %.1f s" % (time.time() - t0))
+        except Exception as ex:
+            s = None; err = ex; time.sleep(0.2)
+    if s is None:
+        raise RuntimeError("linuxcnc.stat(): %s" % err)
     c = linuxcnc.command()
     h = hal.component("circdiag-axis-test"); h.ready()
     c.state(linuxcnc.STATE_ESTOP_RESET); c.state(linuxcnc.STATE_ON); c.wait_complete(5)
     c.mode(linuxcnc.MODE_MANUAL); c.wait_complete(5); c.home(-1)
     ok = wait(lambda: (s.poll(), all(s.homed[:s.joints]))[1], "homed", 60)
     note("homed", ok)
-    ok = wait(lambda: hal.component_exists("circdiag-panel") and hal.component_is_ready("circdiag-panel")
-              and snap() is not None, "tab ready", 90)
+    ok = wait(lambda: hal.component_exists("circdiag-panel") and hal.component_is_ready("circdiag-panel"),
+              "tab's HAL component ready", 30)
     note("tab ready", ok)
     time.sleep(2.0)
     before = snap() or {}
@@ -120,6 +125,26 @@ def _circdiag_raise(tries=[0]):
 root_window.geometry("1280x900+0+0")
 root_window.after(1500, _circdiag_raise)
 '''
+
+
+def kill_leftovers(markers):
+    """SIGKILL, by pid, every process whose command line names one of our unique run folders."""
+    killed = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as f:
+                cmd = f.read().replace(b"\0", b" ").decode("utf-8", "replace")
+        except OSError:
+            continue
+        if any(m in cmd for m in markers):
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+                killed.append("%s %s" % (pid, cmd[:80]))
+            except OSError:
+                pass
+    return killed
 
 
 def check(cond, what):
@@ -168,7 +193,8 @@ def main():
     p.add_argument("--inject", default="backlash_x=8,squareness=20")
     p.add_argument("--radius", type=float, default=30.0)
     p.add_argument("--feed", type=float, default=3000.0)
-    p.add_argument("--timeout", type=float, default=300.0)
+    p.add_argument("--timeout", type=float, default=240.0, help="for the whole LinuxCNC run (CTest allows 600 s in all)")
+    p.add_argument("--lock-wait", type=float, default=200.0, help="longest wait for the HAL lock (s)")
     p.add_argument("--keep", action="store_true")
     a = p.parse_args()
     t0 = time.time()
@@ -189,8 +215,18 @@ def main():
     except OSError:
         pass
     print("waiting for %s ..." % mod.LOCK_PATH, flush=True)
-    fcntl.flock(lockf, fcntl.LOCK_EX)
-    for _ in range(120):
+    t_lock = time.time()
+    while True:   # bounded: CTest's TIMEOUT (600 s) kills with no clean-up, so stay well inside it
+        try:
+            fcntl.flock(lockf, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            break
+        except BlockingIOError:
+            if time.time() - t_lock > a.lock_wait:
+                print("FAIL: another HAL test held %s for %.0f s" % (mod.LOCK_PATH, a.lock_wait))
+                return 1
+            time.sleep(0.5)
+    print("got the lock after %.0f s" % (time.time() - t_lock), flush=True)
+    for _ in range(60):
         busy = subprocess.run(["pgrep", "-x", "rtapi_app"], stdout=subprocess.DEVNULL).returncode == 0
         if not busy and not mod.hal_running():
             break
@@ -230,6 +266,10 @@ def main():
     log_path = os.path.join(run, "linuxcnc.log")
     logf = open(log_path, "w")
     xvfb = lc = drv = None
+
+    def on_term(signum, _frame):
+        raise SystemExit("terminated by signal %d" % signum)
+    signal.signal(signal.SIGTERM, on_term)
     try:
         xvfb = subprocess.Popen(["Xvfb", ":%d" % disp, "-screen", "0", "1280x900x24", "-nolisten", "tcp"],
                                 stdout=logf, stderr=logf, start_new_session=True)
@@ -251,8 +291,16 @@ def main():
                 os.killpg(lc.pid, signal.SIGKILL)
                 lc.wait()
     finally:
-        if drv is not None and drv.poll() is None:
-            os.killpg(drv.pid, signal.SIGTERM)
+        for proc in (drv, lc):
+            if proc is not None and proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGTERM)
+                    proc.wait(timeout=15)
+                except (OSError, subprocess.TimeoutExpired):
+                    pass
+        left = kill_leftovers([run, results])
+        if left:
+            print("killed leftovers of this run: %s" % "; ".join(left))
         if mod.hal_running() or subprocess.run(["pgrep", "-x", "rtapi_app"],
                                                stdout=subprocess.DEVNULL).returncode == 0:
             mod.cleanup_hal(user, logf)
