@@ -341,10 +341,10 @@ class CircDiagPanel(QWidget):
         """Re-read the results folder; redraw only when something changed."""
         latest = R.read_latest(self.config.results, self.config.max_age_s)
         changed = force or latest.identity != self.shown_identity or latest.freshness != self.latest.freshness
-        if latest.freshness == "new" and self.latest.freshness == "new" and not changed:
-            return
         if not changed:
             self.latest.age_s = latest.age_s
+            if latest.usable and latest.age_s is not None:
+                self.message_label.setText("%s (%s ago)" % (self.latest.message, R.format_age(latest.age_s)))
             return
         self.latest = latest
         self.shown_identity = latest.identity

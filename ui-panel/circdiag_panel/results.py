@@ -137,14 +137,25 @@ def _file_stamp(path):
 
 
 def read_latest(folder, max_age_s=86400.0, now=None):
-    """The latest result of `folder` as a LatestResult; never raises."""
+    """The latest result of `folder` as a LatestResult; never raises.
+
+    `identity` changes only when what the panel shows would change (another
+    result file, its content, its freshness, the analyser's fault or
+    message), not when status.json is merely rewritten or time passes."""
+    out = _read_latest(folder, max_age_s, now)
+    st = out.status or {}
+    out.identity = (out.json_path, _file_stamp(out.json_path) if out.json_path else None, out.freshness,
+                    st.get("fault"), st.get("message"), st.get("result"), out.message if out.freshness in
+                    ("missing", "corrupt", "superseded") else None)
+    return out
+
+
+def _read_latest(folder, max_age_s, now):
     out = LatestResult()
     out.folder = folder or ""
     now = now or datetime.datetime.now().astimezone()
     status_path = os.path.join(out.folder, "status.json")
     latest_path = os.path.join(out.folder, "latest.json")
-    out.identity = (_file_stamp(status_path), _file_stamp(latest_path), os.path.realpath(latest_path)
-                    if out.folder else None)
     if not folder or not os.path.isdir(folder):
         out.message = "no results folder %s" % (folder or "(none configured)")
         return out
