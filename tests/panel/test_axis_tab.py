@@ -216,15 +216,21 @@ def main():
         pass
     print("waiting for %s ..." % mod.LOCK_PATH, flush=True)
     t_lock = time.time()
-    while True:   # bounded: CTest's TIMEOUT (600 s) kills with no clean-up, so stay well inside it
-        try:
-            fcntl.flock(lockf, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            break
-        except BlockingIOError:
-            if time.time() - t_lock > a.lock_wait:
-                print("FAIL: another HAL test held %s for %.0f s" % (mod.LOCK_PATH, a.lock_wait))
-                return 1
-            time.sleep(0.5)
+
+    def lock_timeout(_signum, _frame):
+        raise TimeoutError()
+    # a blocking wait (woken like the other waiters), bounded by an alarm: CTest's TIMEOUT
+    # (600 s) kills with no clean-up, so stay well inside it
+    old_handler = signal.signal(signal.SIGALRM, lock_timeout)
+    signal.alarm(int(a.lock_wait))
+    try:
+        fcntl.flock(lockf, fcntl.LOCK_EX)
+    except TimeoutError:
+        print("FAIL: another HAL test held %s for %.0f s" % (mod.LOCK_PATH, a.lock_wait))
+        return 1
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old_handler)
     print("got the lock after %.0f s" % (time.time() - t_lock), flush=True)
     for _ in range(60):
         busy = subprocess.run(["pgrep", "-x", "rtapi_app"], stdout=subprocess.DEVNULL).returncode == 0
