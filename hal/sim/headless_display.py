@@ -13,7 +13,9 @@ list) and writes what it saw to $CIRCDIAG_STATUS (JSON):
                             (LinuxCNC 2.9 cannot reload a killed userspace
                             component: the next LinuxCNC start brings it back)
   run=PROG@stall:S:D        ... SIGSTOP the analyser for D s (the stream overruns)
-  tmax                      record the functions' time/tmax (realtime cost)
+  tmax                      record the functions' time/tmax (realtime cost; tmax is
+                            reset at the start of each run, so it is the test's maximum)
+  sleep=S                   wait S seconds
 
 After each run it waits until the analyser has handled the test (if one was
 captured) and records the circle-diag.* pins, the operator messages and
@@ -123,6 +125,8 @@ def run_program(m, prog, action):
     m.c.wait_complete()
     m.c.program_open(path)
     m.c.wait_complete()
+    for f in ("circle-capture", "aes-x", "aes-y", "motion-controller"):
+        subprocess.run(["halcmd", "setp", f + ".tmax", "0"], capture_output=True)
     m.c.auto(linuxcnc.AUTO_RUN, 0)
     kind, args = (action.split(":")[0], [float(x) for x in action.split(":")[1:]]) if action else ("", [])
     t_capture = None
@@ -208,6 +212,9 @@ def main():
             if st.startswith("run="):
                 prog, _, action = st[4:].partition("@")
                 status["steps"].append(run_program(m, prog, action))
+            elif st.startswith("sleep="):
+                time.sleep(float(st[6:]))
+                status["steps"].append({"step": "sleep", "pins": diag_pins()})
             elif st == "tmax":
                 status["steps"].append(tmax())
             else:
