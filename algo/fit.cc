@@ -154,12 +154,23 @@ bool solve_joint(const FitContext& ctx, std::vector<Term>& terms, const Eigen::V
 }
 
 // Reduction of the residual's sum of squares when it is regressed on cols.
+// Small matrices of the search live on the stack: an effect has at most
+// kMaxEffectColumns columns, a model at most kMaxModelColumns.
+constexpr int kMaxEffectColumns = 8, kMaxModelColumns = 64;
+using SmallMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxEffectColumns, kMaxEffectColumns>;
+using SmallVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxEffectColumns, 1>;
+using CrossMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxModelColumns, kMaxEffectColumns>;
+
+// Reduction of the residual's sum of squares when it is regressed on cols.
+// Hot path of the search: allocates nothing.
 double reduction(const Eigen::MatrixXd& cols, const Eigen::VectorXd& residual) {
-  Eigen::MatrixXd gram = cols.transpose() * cols;
-  Eigen::VectorXd rhs = cols.transpose() * residual;
-  Eigen::LDLT<Eigen::MatrixXd> ldlt(gram);
+  SmallMatrix gram(cols.cols(), cols.cols());
+  gram.noalias() = cols.transpose() * cols;
+  SmallVector rhs(cols.cols());
+  rhs.noalias() = cols.transpose() * residual;
+  Eigen::LDLT<SmallMatrix> ldlt(gram);
   if (ldlt.info() != Eigen::Success) return 0;
-  Eigen::VectorXd beta = ldlt.solve(rhs);
+  SmallVector beta = ldlt.solve(rhs);
   double r = rhs.dot(beta);
   return std::isfinite(r) ? r : 0;
 }
@@ -357,16 +368,26 @@ ModelExtender::ModelExtender(const FitContext& ctx, const FitResult& base) : ctx
   ready_ = true;
 }
 
+double ModelExtender::score(const Eigen::MatrixXd& cols) const { return reduction(cols, nullptr); }
+
 double ModelExtender::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const {
   // Frisch-Waugh-Lovell: the new columns' part orthogonal to the model.
-  Eigen::MatrixXd cross = design_.transpose() * cols;                      // p x k
-  Eigen::MatrixXd schur = cols.transpose() * cols - cross.transpose() * gram_inv_ * cross;  // k x k
-  Eigen::VectorXd rhs = cols.transpose() * residual_;
+  // Hot path of the search: the small matrices live on the stack.
+  if (cols.cols() > kMaxEffectColumns || design_.cols() > kMaxModelColumns) return 0;
+  CrossMatrix cross(design_.cols(), cols.cols());
+  cross.noalias() = design_.transpose() * cols;  // p x k
+  CrossMatrix solved(design_.cols(), cols.cols());
+  solved.noalias() = gram_inv_ * cross;
+  SmallMatrix schur(cols.cols(), cols.cols());
+  schur.noalias() = cols.transpose() * cols;
+  schur.noalias() -= cross.transpose() * solved;
+  SmallVector rhs(cols.cols());
+  rhs.noalias() = cols.transpose() * residual_;
   double scale = schur.diagonal().cwiseAbs().maxCoeff();
   if (!(scale > 0)) return 0;
-  Eigen::LDLT<Eigen::MatrixXd> ldlt(schur);
+  Eigen::LDLT<SmallMatrix> ldlt(schur);
   if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 1e-10 * scale)) return 0;
-  Eigen::VectorXd beta = ldlt.solve(rhs);
+  SmallVector beta = ldlt.solve(rhs);
   if (coef) *coef = beta;
   double r = rhs.dot(beta);
   return std::isfinite(r) && r > 0 ? r : 0;
@@ -377,7 +398,7 @@ bool ModelExtender::try_add(const ModelTerm& term, FittedEffect& out, double& re
   if (!ready_ || !e) return false;
   const Eigen::Index n = design_.rows();
   Term t{e, term.fixed, !term.fixed && !e->nonlinear_param().empty(), term.nonlinear, 0, e->columns()};
-  Scorer scorer = [this](const Eigen::MatrixXd& cols) { return reduction(cols, nullptr); };
+  Scorer scorer = [this](const Eigen::MatrixXd& cols) { return score(cols); };
   if (t.searched) t.nonlinear = search_nonlinear(ctx_, t, residual_, scorer);
   Eigen::MatrixXd cols(n, t.ncols);
   Eigen::VectorXd beta;

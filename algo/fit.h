@@ -71,6 +71,9 @@ class ModelExtender {
   double residual_rms_um() const { return std::sqrt(rss_ / static_cast<double>(std::max<Eigen::Index>(1, design_.rows()))); }
   // The effect as it would be fitted, and the model's residual RMS with it.
   bool try_add(const ModelTerm& term, FittedEffect& effect, double& residual_rms_um) const;
+  // The reduction of the model's sum of squares (µm²) if `cols` were added:
+  // the inner loop of every search. Allocates nothing.
+  double score(const Eigen::MatrixXd& cols) const;
 
  private:
   double reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const;

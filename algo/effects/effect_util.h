@@ -10,20 +10,6 @@ namespace circdiag::effects {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// Sign of the last non-zero motion of the estimated motor on axis 0 (X) or
-// 1 (Y), per trajectory sample; 0 before the first motion.
-inline std::vector<int> motion_sign(const CircleTest& test, int axis) {
-  const std::vector<double>& v = axis == 0 ? test.vx_motor_mm_s : test.vy_motor_mm_s;
-  std::vector<int> sign(v.size(), 0);
-  int last = 0;
-  for (std::size_t k = 0; k < v.size(); ++k) {
-    if (v[k] > 1e-6) last = 1;
-    if (v[k] < -1e-6) last = -1;
-    sign[k] = last;
-  }
-  return sign;
-}
-
 // The radial projection of a displacement along axis 0 (X) or 1 (Y), per row.
 inline double radial_of_axis(const CircleTest& test, int axis, Eigen::Index row) {
   return axis == 0 ? test.cos_theta[row] : test.sin_theta[row];

@@ -14,9 +14,17 @@ class LateralPlay : public Effect {
   int columns() const override { return 1; }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
-    std::vector<int> other = effects::motion_sign(t, 1 - axis_);
-    for (Eigen::Index r = 0; r < cols.rows(); ++r)
-      cols(r, 0) = -0.5 * other[t.index[r]] * effects::radial_of_axis(t, axis_, r);
+    const std::vector<double>& v = axis_ == 0 ? t.vy_motor_mm_s : t.vx_motor_mm_s;  // the other axis
+    int last_sign = 0;
+    Eigen::Index row = 0;
+    for (std::size_t k = 0; k < v.size() && row < cols.rows(); ++k) {
+      if (v[k] > 1e-6) last_sign = 1;
+      if (v[k] < -1e-6) last_sign = -1;
+      while (row < cols.rows() && t.index[row] == k) {
+        cols(row, 0) = -0.5 * last_sign * effects::radial_of_axis(t, axis_, row);
+        ++row;
+      }
+    }
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
     return {{"um", c(0)}};

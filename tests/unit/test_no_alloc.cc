@@ -1,0 +1,99 @@
+// Hot paths allocate nothing they could allocate once: every effect's
+// design() into preallocated columns, and the search's inner loop (scoring
+// one candidate against a fitted model). Counted with a replaced global
+// operator new.
+#define BOOST_TEST_MODULE no_allocation_in_hot_paths
+#include <atomic>
+#include <boost/test/unit_test.hpp>
+#include <cstdlib>
+#include <new>
+
+#include "analysis.h"
+#include "simulator.h"
+
+namespace {
+std::atomic<bool> counting{false};
+std::atomic<long> allocations{0};
+void* counted(std::size_t n) {
+  if (counting) ++allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+}  // namespace
+
+void* operator new(std::size_t n) { return counted(n); }
+void* operator new[](std::size_t n) { return counted(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+using namespace circdiag;
+
+struct Machine {
+  Trajectory traj;
+  CircleTest test;
+  Machine() {
+    EffectValues v;
+    std::string err;
+    parse_effect_values("backlash_x=6,squareness=20,cyclic_y=2", v, err);
+    SimOptions o;
+    simulate(o, v, traj, err);
+    find_circle_test(traj, test, err);
+  }
+};
+
+BOOST_AUTO_TEST_CASE(effect_designs_allocate_nothing) {
+  Machine m;
+  FitContext ctx{m.traj, m.test};
+  for (const auto& e : effect_library()) {
+    Eigen::MatrixXd cols(static_cast<Eigen::Index>(m.test.samples()), e->columns());
+    double nonlinear = 0;
+    for (const auto& p : e->params())
+      if (p.name == e->nonlinear_param()) nonlinear = p.default_value;
+    if (e->shape_depends_on_size()) nonlinear = 5;
+    allocations = 0;
+    counting = true;
+    e->design(ctx, nonlinear, cols);
+    counting = false;
+    BOOST_TEST(allocations.load() == 0, e->name() << "::design allocated " << allocations.load() << " times");
+  }
+}
+
+BOOST_AUTO_TEST_CASE(search_inner_loop_allocates_nothing) {
+  Machine m;
+  FitContext ctx{m.traj, m.test};
+  std::vector<ModelTerm> terms;
+  bool all = false;
+  std::string err;
+  parse_model_terms("default", terms, all, err);
+  FitResult base = fit_model(ctx, terms);
+  BOOST_REQUIRE(base.status == FitStatus::ok);
+  ModelExtender extender(ctx, base);
+  BOOST_REQUIRE(extender.ready());
+  const Effect* cyclic = find_effect("cyclic_y");
+  Eigen::MatrixXd cols(static_cast<Eigen::Index>(m.test.samples()), cyclic->columns());
+  double best = 0, best_pitch = 0;
+  allocations = 0;
+  counting = true;
+  for (double pitch = 5; pitch < 15; pitch += 0.1) {  // what the search does per candidate
+    cyclic->design(ctx, pitch, cols);
+    double s = extender.score(cols);
+    if (s > best) {
+      best = s;
+      best_pitch = pitch;
+    }
+  }
+  counting = false;
+  BOOST_TEST(allocations.load() == 0, "the candidate loop allocated " << allocations.load() << " times");
+  BOOST_TEST(std::fabs(best_pitch - 10) < 0.15);  // and it finds the injected pitch
+}
+
+BOOST_AUTO_TEST_CASE(the_counter_sees_allocations) {
+  allocations = 0;
+  counting = true;
+  Eigen::MatrixXd heap(100, 3);  // an Eigen heap allocation must be counted
+  counting = false;
+  heap.setZero();
+  BOOST_TEST(allocations.load() >= 1);
+}
