@@ -6,27 +6,35 @@
 #include <atomic>
 #include <boost/test/unit_test.hpp>
 #include <cstdlib>
-#include <new>
 
 #include "analysis.h"
 #include "simulator.h"
 
+// Every allocation of the process goes through malloc (operator new and
+// Eigen's aligned allocator both call it): this executable's malloc
+// interposes glibc's and counts while `counting` is set.
 namespace {
 std::atomic<bool> counting{false};
 std::atomic<long> allocations{0};
-void* counted(std::size_t n) {
-  if (counting) ++allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
 }  // namespace
 
-void* operator new(std::size_t n) { return counted(n); }
-void* operator new[](std::size_t n) { return counted(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void* malloc(std::size_t n) {
+  if (counting) ++allocations;
+  return __libc_malloc(n);
+}
+void* calloc(std::size_t n, std::size_t size) {
+  if (counting) ++allocations;
+  return __libc_calloc(n, size);
+}
+void* realloc(void* p, std::size_t n) {
+  if (counting) ++allocations;
+  return __libc_realloc(p, n);
+}
+}
 
 using namespace circdiag;
 
