@@ -18,6 +18,7 @@ import os
 import sys
 
 import hal
+from PyQt5.QtCore import QTimer
 
 HERE = os.path.dirname(os.path.realpath(__file__))
 PANEL_DIR = os.environ.get("CIRCDIAG_PANEL_PATH") or os.path.dirname(HERE)
@@ -45,6 +46,38 @@ class HandlerClass:
         self.prefix = self.hal.comp.getprefix()
         self.panel = CircDiagPanel(PanelConfig(), pin_reader=self.read_pins)
         self.w.panel_layout.addWidget(self.panel)
+        # qtvcp reparents the window into AXIS's tab (-x XID) but never resizes it: follow the tab
+        self.parent_xid = self._parent_xid()
+        self.xdisplay = None
+        if self.parent_xid:
+            self.size_timer = QTimer(self.w)
+            self.size_timer.timeout.connect(self.follow_parent_size)
+            self.size_timer.start(500)
+
+    @staticmethod
+    def _parent_xid():
+        argv = sys.argv
+        for i, arg in enumerate(argv[:-1]):
+            if arg == "-x":
+                try:
+                    return int(argv[i + 1], 0)
+                except ValueError:
+                    return None
+        return None
+
+    def follow_parent_size(self):
+        try:
+            if self.xdisplay is None:
+                from Xlib import display
+                from Xlib.xobject import drawable
+                self.xdisplay = display.Display()
+                self.xparent = drawable.Window(self.xdisplay.display, self.parent_xid, 0)
+            g = self.xparent.get_geometry()
+            if g.width > 50 and g.height > 50 and (g.width, g.height) != (self.w.width(), self.w.height()):
+                self.w.setMinimumSize(0, 0)
+                self.w.resize(g.width, g.height)
+        except Exception:
+            self.size_timer.stop()   # no Xlib or the tab is gone: keep the .ui size
 
     def read_pins(self):
         """The pins, or None while circdiag-panel.ok is not netted (then the files decide)."""
