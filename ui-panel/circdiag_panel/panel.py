@@ -680,6 +680,10 @@ class CircDiagPanel(QWidget):
             self.refit_done.emit(False)
             return
         before = R.number(self.model["model"].get("residual_rms_um")) if self.model else None
+        old_names = {e.get("name") for e in self.model["model"]["effects"] if isinstance(e, dict)} \
+            if self.model else set()
+        change = ["+" + n for n in self.refit_effects if n not in old_names] + \
+                 ["-" + n for n in sorted(old_names) if n and n not in self.refit_effects]
         self.residual_before_um = before
         self.model = data
         self.model_source = "refit"
@@ -687,8 +691,8 @@ class CircDiagPanel(QWidget):
         self._show_model()
         self._show_traces(data)
         self._show_plot_image(png_path)
-        self.fit_status_label.setText("refit with %s: residual %s" % (
-            ", ".join(self.refit_effects), fmt_um(data["model"].get("residual_rms_um"))))
+        self.fit_status_label.setText("refit (%s): residual %s" % (
+            ", ".join(change) or "same effects", fmt_um(data["model"].get("residual_rms_um"))))
         self._write_snapshot()
         self.refit_done.emit(True)
 
