@@ -15,6 +15,7 @@
 
 #include "analysis.h"
 #include "plot.h"
+#include "recognition/image.h"
 #include "recognition/recognize.h"
 #include "simulator.h"
 
@@ -87,6 +88,16 @@ int main(int argc, char** argv) {
   double t_all = median_ms(3, [&] { analyze(loaded, opt_all, ra, err); });
   RecognitionResult rec;
   double t_rec = median_ms(reps, [&] { recognize(loaded, test, "", rec, err); });
+  recognition::RenderedCircle rendered;
+  double t_render = median_ms(reps, [&] { recognition::render_error_circle(test, rendered, err); });
+  recognition::ImageTrace image_trace;
+  double t_skeleton = median_ms(reps, [&] { recognition::read_trace(rendered.image, recognition::TraceColour::red, image_trace, err); });
+  recognition::FeatureVector image_features{};
+  double t_image_features = median_ms(reps, [&] {
+    recognition::features_from_image(image_trace, rendered.um_per_px, recognition::feature_settings(), image_features, nullptr, err);
+  });
+  recognition::RunFeatures sample_features;
+  double t_features = median_ms(reps, [&] { recognition::features_from_test(test, sample_features, err); });
   std::string png = dir + "/bench_plot.png";
   double t_plot = median_ms(reps, [&] { write_plots(r, png, err); });
   std::string json;
@@ -128,8 +139,12 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.2f ms\n", "analyze, default model, no suggestions", t_analyze_nosug);
   std::printf("%-44s %10.2f ms\n", "analyze, default model + suggestions", t_analyze);
   std::printf("%-44s %10.2f ms\n", "analyze, --effects all (guard, suggestions)", t_all);
-  std::printf("%-44s %10.2f ms   %s\n", "recognition (image, skeleton, features, SVM, RBF)", t_rec,
+  std::printf("%-44s %10.2f ms   %s\n", "recognition in analyze (sample features, SVM, RBF)", t_rec,
               rec.present ? "" : ("(not available: " + err + ")").c_str());
+  std::printf("%-44s %10.2f ms\n", "  image render (error circle)", t_render);
+  std::printf("%-44s %10.2f ms\n", "  image pre-processing and skeleton", t_skeleton);
+  std::printf("%-44s %10.2f ms\n", "  features from the image", t_image_features);
+  std::printf("%-44s %10.2f ms\n", "  features from the samples (both runs)", t_features);
   std::printf("%-44s %10.2f ms\n", "plots (PNG)", t_plot);
   std::printf("%-44s %10.2f ms\n", "JSON", t_json);
   double total = t_load + t_analyze + t_rec + t_plot + t_json;
