@@ -299,6 +299,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   out = AnalysisResult{};
   bool all = false;
   if (!parse_model_terms(options.effects, out.model_terms, all, error)) return false;
+  out.user_listed_model = options.effects.find("default") == std::string::npos && !all;
   if (!find_circle_test(traj, out.test, error)) return false;
   FitContext ctx{traj, out.test};
   out.iso = iso230_4(out.test);
@@ -524,7 +525,7 @@ std::string to_text(const AnalysisResult& r) {
     for (const auto& d : r.dropped) o << " " << d;
     o << ")\n";
   }
-  if (r.fit.effects.size() > 1 && r.dropped.empty()) {
+  if (r.fit.effects.size() > 1 && r.user_listed_model) {
     const FittedEffect& last = r.fit.effects.back();
     std::snprintf(line, sizeof line, "\nbefore/after: without %s the residual is %.2f µm, with it %.2f µm\n",
                   last.name.c_str(), last.residual_without_um, r.fit.residual_rms_um);

@@ -88,6 +88,7 @@ struct AnalysisResult {
   RecognitionResult recognition;
   Verdict verdict;
   std::vector<std::string> dropped;  // with `all`: effects left out as not significant
+  bool user_listed_model = false;    // --effects was a plain list (not default/all): show before/after
 };
 
 // Runs the analysis. Returns false with a one-line message on bad input
