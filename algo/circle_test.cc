@@ -1,5 +1,6 @@
 #include "circle_test.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -240,6 +241,39 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
     out.vy_motor_mm_s[k] = (out.y_motor_mm[k] - out.y_motor_mm[k - 1]) / dt;
   }
 
+  // The centre of the measured circle: geometric least squares (Gauss-Newton
+  // on the distance to the centre, radius free), so that a set-up offset of
+  // the measured circle does not leave second-order terms (a false ellipse,
+  // offset²/4R) in the radial deviation. The offset is reported by `center`.
+  double mx = cx, my = cy;
+  for (int it = 0; it < 5; ++it) {
+    Eigen::Matrix3d g = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+    double r_mean = 0;
+    std::size_t count = 0;
+    for (const Run& run : out.runs)
+      for (std::size_t k = run.begin; k < run.end; ++k) {
+        r_mean += std::hypot(tr.x_fb_mm[k] - mx, tr.y_fb_mm[k] - my);
+        ++count;
+      }
+    r_mean /= static_cast<double>(count);
+    for (const Run& run : out.runs)
+      for (std::size_t k = run.begin; k < run.end; ++k) {
+        double dx = tr.x_fb_mm[k] - mx, dy = tr.y_fb_mm[k] - my, d = std::hypot(dx, dy);
+        if (!(d > 0)) continue;
+        Eigen::Vector3d a(dx / d, dy / d, 1.0);  // d(distance)/d(-centre), d/d(radius)
+        g += a * a.transpose();
+        rhs += a * (d - r_mean);
+      }
+    Eigen::Vector3d step = g.ldlt().solve(rhs);
+    if (!step.allFinite()) break;
+    mx += step(0);
+    my += step(1);
+    if (std::hypot(step(0), step(1)) < 1e-9) break;
+  }
+  out.measured_center_offset_x_um = (mx - cx) * 1000.0;
+  out.measured_center_offset_y_um = (my - cy) * 1000.0;
+
   // Per-sample rows of the fit.
   for (std::size_t r = 0; r < out.runs.size(); ++r) {
     const Run& run = out.runs[r];
@@ -250,11 +284,10 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
       out.theta_rad.push_back(theta[k]);
       out.cos_theta.push_back(std::cos(theta[k]));
       out.sin_theta.push_back(std::sin(theta[k]));
-      double fx = tr.x_fb_mm[k] - cx, fy = tr.y_fb_mm[k] - cy, fr = std::hypot(fx, fy);
+      double fx = tr.x_fb_mm[k] - mx, fy = tr.y_fb_mm[k] - my, fr = std::hypot(fx, fy);
       out.cos_theta_fb.push_back(fr > 0 ? fx / fr : std::cos(theta[k]));
       out.sin_theta_fb.push_back(fr > 0 ? fy / fr : std::sin(theta[k]));
-      out.radial_dev_um.push_back(
-          (std::hypot(tr.x_fb_mm[k] - cx, tr.y_fb_mm[k] - cy) - radius) * 1000.0);
+      out.radial_dev_um.push_back((fr - radius) * 1000.0);
     }
   }
   return true;

@@ -28,6 +28,9 @@ struct CircleTest {
   double servo_period_s = 0;                // median sample spacing
   double lag_s = 0;  // mean following lag of the measured path behind the command
   double lag_x_s = 0, lag_y_s = 0;  // per axis (their difference is the servo mismatch)
+  // Centre of the measured circle (geometric least squares over both runs)
+  // minus the nominal centre; the radial deviation is taken about it.
+  double measured_center_offset_x_um = 0, measured_center_offset_y_um = 0;
   std::vector<Run> runs;  // the first full CCW run and the first full CW run, in time order
 
   // Derived over the whole trajectory (same length as it):
@@ -40,7 +43,7 @@ struct CircleTest {
   std::vector<int> run_of;           // 0 .. runs.size()-1
   std::vector<int> dir;              // +1 CCW, -1 CW
   std::vector<double> theta_rad;     // commanded angle about the nominal centre
-  std::vector<double> radial_dev_um; // |p_fb - nominal centre| - radius, in µm
+  std::vector<double> radial_dev_um; // |p_fb - measured centre| - nominal radius, in µm
   std::vector<double> cos_theta, sin_theta;
   std::vector<double> cos_theta_fb, sin_theta_fb;  // direction of the measured point from the centre
 

@@ -300,6 +300,10 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
     f.nonlinear = t->nonlinear;
     Eigen::VectorXd c = coef.segment(t->col0, t->ncols);
     f.params = t->effect->report(c, t->nonlinear);
+    if (m.name == "center") {  // the deviation is taken about the measured centre: add its offset back
+      f.params["x"] += ctx.test.measured_center_offset_x_um;
+      f.params["y"] += ctx.test.measured_center_offset_y_um;
+    }
     f.contribution_um = std::sqrt((design.middleCols(t->col0, t->ncols) * c).squaredNorm() / static_cast<double>(n));
     result.effects.push_back(f);
   }

@@ -98,5 +98,27 @@ BOOST_AUTO_TEST_CASE(iso_figures_match_an_independent_computation) {
   BOOST_TEST(std::fabs(r.iso.H_um - h) < tol_um, r.iso.H_um << " vs " << h);
   // Backlash of 6 µm makes the two runs differ by about that much at the X reversals.
   BOOST_TEST(r.iso.H_um > 4.0);
-  BOOST_TEST(r.iso.G_bidirectional_um >= std::max(r.iso.ccw.G_um, r.iso.cw.G_um) - 1e-9);
+  // Least-squares centres do not minimise max-min, so per-run G may exceed the common one slightly.
+  BOOST_TEST(r.iso.G_bidirectional_um >= std::max(r.iso.ccw.G_um, r.iso.cw.G_um) - 0.05);
+}
+
+BOOST_AUTO_TEST_CASE(a_large_setup_offset_makes_no_false_ellipse) {
+  // A ballbar or ring set up 0.58 mm off the commanded centre: the distance
+  // to the nominal centre would carry offset²/4R = 1.7 µm of cos 2θ (a false
+  // 68 ppm scale mismatch); about the measured centre it carries none.
+  EffectValues values;
+  std::string err;
+  BOOST_REQUIRE(parse_effect_values("center=500,center.y=-300", values, err));
+  SimOptions sim;
+  sim.seed = 2;
+  Trajectory traj;
+  BOOST_REQUIRE(simulate(sim, values, traj, err));
+  AnalysisOptions opt;
+  AnalysisResult r;
+  BOOST_REQUIRE_MESSAGE(analyze(traj, opt, r, err), err);
+  BOOST_TEST(std::fabs(*fitted_value(r, "scale_mismatch")) < 2.0);  // ppm
+  BOOST_TEST(std::fabs(*fitted_value(r, "squareness")) < 2.0);      // µrad
+  BOOST_TEST(std::fabs(r.fit.effects.front().params.at("x") - 500) < 0.3);
+  BOOST_TEST(std::fabs(r.fit.effects.front().params.at("y") + 300) < 0.3);
+  BOOST_TEST(r.fit.residual_rms_um <= 1.5 * r.noise_floor_um);
 }
