@@ -298,9 +298,16 @@ std::optional<double> fitted_value(const AnalysisResult& r, const std::string& e
 bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisResult& out, std::string& error) {
   out = AnalysisResult{};
   bool all = false;
-  if (!parse_model_terms(options.effects, out.model_terms, all, error)) return false;
+  if (!parse_model_terms(options.effects, out.model_terms, all, error)) {
+    out.failure = AnalysisFailure::bad_model;
+    return false;
+  }
   out.user_listed_model = options.effects.find("default") == std::string::npos && !all;
-  if (!find_circle_test(traj, out.test, error)) return false;
+  if (!find_circle_test(traj, out.test, error)) {
+    out.failure = out.test.problem == TestProblem::incomplete ? AnalysisFailure::incomplete_test
+                                                              : AnalysisFailure::not_a_circle_test;
+    return false;
+  }
   FitContext ctx{traj, out.test};
   out.iso = iso230_4(out.test);
   out.noise_floor_um = estimate_noise_floor_um(out.test);
@@ -315,6 +322,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   }
   if (out.fit.status != FitStatus::ok) {
     error = std::string("fit failed: ") + fit_status_message(out.fit.status);
+    out.failure = AnalysisFailure::fit_failed;
     return false;
   }
   add_term_significance(ctx, out.fit);

@@ -74,6 +74,9 @@ struct RecognitionResult {
   std::vector<std::string> detected;
 };
 
+// Why an analysis failed (for fault codes; the message says it for people).
+enum class AnalysisFailure { none, bad_model, not_a_circle_test, incomplete_test, fit_failed };
+
 struct AnalysisResult {
   CircleTest test;
   Iso230 iso;
@@ -88,6 +91,7 @@ struct AnalysisResult {
   RecognitionResult recognition;
   Verdict verdict;
   std::vector<std::string> dropped;  // with `all`: effects left out as not significant
+  AnalysisFailure failure = AnalysisFailure::none;  // when analyze() returned false
   bool user_listed_model = false;    // --effects was a plain list (not default/all): show before/after
 };
 

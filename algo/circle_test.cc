@@ -77,6 +77,7 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
   out = CircleTest{};
   const std::size_t n = tr.size();
   if (n < 100) {
+    out.problem = TestProblem::too_few_samples;
     error = "too few samples for a circle test (" + std::to_string(n) + ", need at least 100)";
     return false;
   }
@@ -96,6 +97,7 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
 
   double cx, cy, radius;
   if (!command_circle(tr, cx, cy, radius)) {
+    out.problem = TestProblem::no_circle;
     error = "no circle found in the commanded path";
     return false;
   }
@@ -158,6 +160,7 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
     std::snprintf(msg, sizeof msg,
                   "no complete revolution at constant feed (longest arc %.0f deg of the needed %.0f)",
                   best_partial_deg, kFullRunDeg);
+    out.problem = TestProblem::incomplete;
     error = msg;
     return false;
   }
@@ -166,6 +169,7 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
                   "only a %s run found: a circle test needs one full CCW (G3) and one full CW (G2) "
                   "revolution%s",
                   ccw ? "CCW" : "CW", best_partial_deg > 1 ? " (the other is partial)" : "");
+    out.problem = TestProblem::incomplete;
     error = msg;
     return false;
   }

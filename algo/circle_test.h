@@ -20,8 +20,12 @@ struct Run {
   double span_deg = 0;         // angle covered (360 after trimming)
 };
 
+// Why a trajectory is not a usable circle test.
+enum class TestProblem { none, too_few_samples, no_circle, incomplete };
+
 // A circle test as found from the commanded path.
 struct CircleTest {
+  TestProblem problem = TestProblem::none;  // set when find_circle_test fails
   double center_x_mm = 0, center_y_mm = 0;  // nominal centre (from the command)
   double radius_mm = 0;                     // nominal radius (from the command)
   double feed_mm_min = 0;                   // constant feed of the runs

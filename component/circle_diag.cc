@@ -433,12 +433,14 @@ struct Outcome {
   std::string stem;
 };
 
-std::string classify_fault_message(const std::string& error, int& code) {
-  const char* partial[] = {"revolution", "partial", "run found", "no circle", "too few samples"};
-  code = kFaultAnalysis;
-  for (const char* p : partial)
-    if (error.find(p) != std::string::npos) code = kFaultPartial;
-  return error;
+// The fault code of a failed analysis: an aborted, held or otherwise
+// incomplete circle is a partial test; anything else an analysis failure.
+int fault_of(AnalysisFailure failure) {
+  switch (failure) {
+    case AnalysisFailure::incomplete_test:
+    case AnalysisFailure::not_a_circle_test: return kFaultPartial;
+    default: return kFaultAnalysis;
+  }
 }
 
 class Analyser {
@@ -462,7 +464,8 @@ class Analyser {
     } else {
       AnalysisResult r;
       if (!analyze(traj, cfg_.analysis, r, err)) {
-        o.message = classify_fault_message(err, o.fault);
+        o.fault = fault_of(r.failure);
+        o.message = err;
       } else {
         fill_pins(r, o.pins);
         o.pins.samples = static_cast<int>(traj.size());
