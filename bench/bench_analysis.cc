@@ -129,6 +129,7 @@ int main(int argc, char** argv) {
     double t_qr = median_ms(reps, [&] { Eigen::VectorXd x = a.colPivHouseholderQr().solve(b); sink += x(0); });
     std::printf("%-44s %10.2f ms\n", "linear solve of the default design (QR)", t_qr);
   }
+  std::ofstream(dir + "/bench_fit_ms") << t_fit << "\n";
   std::printf("standard test: R 50 mm, F 1000 mm/min, both directions, 1 kHz: %zu samples (%zu in the runs)\n",
               loaded.size(), test.samples());
   std::printf("%-44s %10.2f ms\n", "load CSV", t_load);

@@ -539,6 +539,8 @@ struct State {
   PinValues pins;
   bool have_result = false;
   std::chrono::steady_clock::time_point result_time{};
+  std::chrono::steady_clock::time_point test_end_time{};  // the last sample of the test was read
+  double result_latency_ms = -1;  // from the end of the last test to its result on the pins
   int result_fault = kFaultNoResult;  // fault of the last finished test
   std::string message = "no test since the analyser started";
   std::string stem;
@@ -550,7 +552,8 @@ std::string status_json(const State& s, const Config& c, unsigned seq) {
     << ", \"fault\": \"" << fault_name(s.pins.fault_code) << "\", \"message\": \"" << json_escape(s.message)
     << "\", \"test_seq\": " << seq << ", \"tests\": " << s.pins.tests << ", \"result\": "
     << (s.have_result ? "\"" + s.stem + ".json\"" : std::string("null")) << ", \"measured_by\": \""
-    << c.measured_by << "\", \"updated_at\": \"" << iso_now() << "\"}\n";
+    << c.measured_by << "\", \"result_latency_ms\": " << s.result_latency_ms << ", \"updated_at\": \"" << iso_now()
+    << "\"}\n";
   return o.str();
 }
 
@@ -657,6 +660,7 @@ int run_hal(const Config& c) {
   };
   auto end_test = [&]() {
     collecting = false;
+    st.test_end_time = std::chrono::steady_clock::now();
     std::lock_guard<std::mutex> lk(mu);
     if (job || analysing) {
       st.result_fault = kFaultBusy;
@@ -762,6 +766,9 @@ int run_hal(const Config& c) {
     st.pins.result_ready = st.have_result && !busy;
     ++st.pins.heartbeat;
     hal.publish(st.pins);
+    if (finished)
+      st.result_latency_ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - st.test_end_time).count();
     if (finished || fault != previous) {
       if (fault == kFaultStale) st.message = "the last result is older than MAX_AGE_S: run the circle test again";
       write_status(st, c, collecting ? seq : analysed_seq);
