@@ -15,6 +15,7 @@
 
 #include "analysis.h"
 #include "plot.h"
+#include "recognition/classifiers.h"
 #include "recognition/image.h"
 #include "recognition/recognize.h"
 #include "simulator.h"
@@ -59,6 +60,7 @@ Trajectory standard_test(double radius, double feed, double servo_hz) {
 int main(int argc, char** argv) {
   const std::string dir = argc > 1 ? argv[1] : ".";
   const int reps = 5;
+  double sink = 0;  // keeps the timed work from being optimised away
   std::printf("circdiag bench: %ld cores, median of %d runs\n\n", sysconf(_SC_NPROCESSORS_ONLN), reps);
 
   Trajectory traj = standard_test(50, 1000, 1000);
@@ -98,12 +100,19 @@ int main(int argc, char** argv) {
   });
   recognition::RunFeatures sample_features;
   double t_features = median_ms(reps, [&] { recognition::features_from_test(test, sample_features, err); });
+  recognition::Models models;
+  double t_svm = -1, t_rbf = -1;
+  if (recognition::load_models(default_model_dir(), models, err)) {
+    int cls = 0;
+    t_svm = median_ms(reps, [&] { cls += models.svm.predict(sample_features.cw); });
+    t_rbf = median_ms(reps, [&] { sink += models.rbf.predict(sample_features.cw)[0]; });
+    sink += cls;
+  }
   std::string png = dir + "/bench_plot.png";
   double t_plot = median_ms(reps, [&] { write_plots(r, png, err); });
   std::string json;
   double t_json = median_ms(reps, [&] { json = to_json(r); });
   // One plain pass that reads every sample once.
-  double sink = 0;
   double t_pass = median_ms(reps, [&] {
     double acc = 0;
     for (std::size_t i = 0; i < test.samples(); ++i) acc += test.radial_dev_um[i] * test.cos_theta[i];
@@ -146,6 +155,8 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.2f ms\n", "  image pre-processing and skeleton", t_skeleton);
   std::printf("%-44s %10.2f ms\n", "  features from the image", t_image_features);
   std::printf("%-44s %10.2f ms\n", "  features from the samples (both runs)", t_features);
+  std::printf("%-44s %10.3f ms\n", "  SVM prediction (one run's 32 features)", t_svm);
+  std::printf("%-44s %10.3f ms\n", "  RBF network prediction", t_rbf);
   std::printf("%-44s %10.2f ms\n", "plots (PNG)", t_plot);
   std::printf("%-44s %10.2f ms\n", "JSON", t_json);
   double total = t_load + t_analyze + t_rec + t_plot + t_json;
