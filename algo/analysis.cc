@@ -134,9 +134,7 @@ namespace {
 
 // Where a residual lives: the extremes of its mean over angle (smoothed over
 // 15°), outward or inward, and how the two directions relate.
-std::string describe_residual(const CircleTest& t, const Eigen::VectorXd& residual, double noise_um,
-                              std::vector<int>* hot_sectors) {
-  (void)noise_um;
+std::string describe_residual(const CircleTest& t, const Eigen::VectorXd& residual, std::vector<int>* hot_sectors) {
   auto bins = degree_bins(t, residual);
   if (hot_sectors) {
     hot_sectors->clear();
@@ -182,8 +180,7 @@ std::string describe_residual(const CircleTest& t, const Eigen::VectorXd& residu
       for (int d = 0; d < 2; ++d) {
         if (described != 2 && d != described) continue;
         double v = bins[d][(b + w + 360) % 360];
-        if (described == 2 && corr < 0.5 && d == 1) v = std::fabs(v);  // unrelated: magnitude
-        if (described == 2 && corr < 0.5 && d == 0) v = std::fabs(v);
+        if (described == 2 && corr < 0.5) v = std::fabs(v);  // unrelated directions: magnitude
         if (!std::isnan(v)) {
           acc += v;
           ++n;
@@ -330,7 +327,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   const double limit = threshold_unexplained(out.noise_floor_um);
   out.where = out.fit.residual_rms_um <= limit
                   ? "nowhere: the residual is at the noise floor"
-                  : describe_residual(out.test, out.fit.residual_um, out.noise_floor_um, nullptr);
+                  : describe_residual(out.test, out.fit.residual_um, nullptr);
   if (options.suggestions) out.suggestions = rank_suggestions(ctx, out.model_terms, out.fit);
 
   // Unexplained: is the residual well above noise even after adding every
@@ -352,7 +349,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   Unexplained& u = out.unexplained;
   if (best.status == FitStatus::ok && best.residual_rms_um > limit) {
     u.present = true;
-    u.where = describe_residual(out.test, best.residual_um, out.noise_floor_um, &u.sectors);
+    u.where = describe_residual(out.test, best.residual_um, &u.sectors);
     for (int k : u.sectors) u.sector_deg.push_back((k + 0.5) * 360.0 / kSectors);
     u.note = "residual " + fmt("%.2f", best.residual_rms_um) + " µm stays above the noise floor " +
              fmt("%.2f", out.noise_floor_um) + " µm" +

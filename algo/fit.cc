@@ -101,7 +101,6 @@ namespace {
 
 struct Term {
   const Effect* effect;
-  bool fixed;
   bool searched;    // nonlinear parameter found by search
   double nonlinear;
   Eigen::Index col0;
@@ -243,7 +242,7 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
     if (!m.fixed && !e->nonlinear_param().empty())
       for (const auto& p : e->params())
         if (p.name == e->nonlinear_param()) start = p.default_value;
-    all.push_back({e, m.fixed, searched, start, 0, e->columns()});
+    all.push_back({e, searched, start, 0, e->columns()});
   }
   Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(ctx.test.radial_dev_um.data(), n);
   Eigen::MatrixXd design;
@@ -401,7 +400,7 @@ bool ModelExtender::try_add(const ModelTerm& term, FittedEffect& out, double& re
   const Effect* e = find_effect(term.name);
   if (!ready_ || !e) return false;
   const Eigen::Index n = design_.rows();
-  Term t{e, term.fixed, !term.fixed && !e->nonlinear_param().empty(), term.nonlinear, 0, e->columns()};
+  Term t{e, !term.fixed && !e->nonlinear_param().empty(), term.nonlinear, 0, e->columns()};
   Scorer scorer = [this](const Eigen::MatrixXd& cols) { return score(cols); };
   if (t.searched) t.nonlinear = search_nonlinear(ctx_, t, residual_, scorer);
   Eigen::MatrixXd cols(n, t.ncols);

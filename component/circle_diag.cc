@@ -358,23 +358,17 @@ std::vector<EffectSlot> effect_slots() {
 const std::vector<std::string> kClasses = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch"};
 
 // ------------------------------------------------------------ files
-std::string stamp_now() {
-  std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  localtime_r(&t, &tm);
-  char b[32];
-  std::strftime(b, sizeof b, "%Y%m%d-%H%M%S", &tm);
-  return b;
-}
-
-std::string iso_now() {
+// Local time now in a strftime format.
+std::string local_time(const char* format) {
   std::time_t t = std::time(nullptr);
   std::tm tm{};
   localtime_r(&t, &tm);
   char b[40];
-  std::strftime(b, sizeof b, "%Y-%m-%dT%H:%M:%S%z", &tm);
+  std::strftime(b, sizeof b, format, &tm);
   return b;
 }
+std::string stamp_now() { return local_time("%Y%m%d-%H%M%S"); }
+std::string iso_now() { return local_time("%Y-%m-%dT%H:%M:%S%z"); }
 
 // latest.* -> target, atomically (a new symlink renamed over the old one).
 bool link_atomic(const std::string& dir, const std::string& link, const std::string& target, std::string& error) {
