@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "analysis.h"
+#include "sim_machine.h"
 #include "simulator.h"
 
 using namespace circdiag;
@@ -31,17 +32,14 @@ Circle kasa(const Trajectory& t, const std::vector<std::size_t>& idx) {
 }  // namespace
 
 BOOST_AUTO_TEST_CASE(iso_figures_match_an_independent_computation) {
-  EffectValues values;
   std::string err;
-  BOOST_REQUIRE(parse_effect_values("backlash_x=6,squareness=30,servo_mismatch=0.5,center.x=12,center.y=-7", values, err));
   SimOptions sim;
   sim.radius_mm = 40;
   sim.feed_mm_min = 1200;
   sim.noise_um = 0.05;
   sim.center_x_mm = 10;
   sim.center_y_mm = -20;
-  Trajectory traj;
-  BOOST_REQUIRE(simulate(sim, values, traj, err));
+  Trajectory traj = simulated_machine("backlash_x=6,squareness=30,servo_mismatch=0.5,center.x=12,center.y=-7", sim);
   AnalysisOptions opt;
   AnalysisResult r;
   BOOST_REQUIRE_MESSAGE(analyze(traj, opt, r, err), err);
@@ -106,13 +104,10 @@ BOOST_AUTO_TEST_CASE(a_large_setup_offset_makes_no_false_ellipse) {
   // A ballbar or ring set up 0.58 mm off the commanded centre: the distance
   // to the nominal centre would carry offset²/4R = 1.7 µm of cos 2θ (a false
   // 68 ppm scale mismatch); about the measured centre it carries none.
-  EffectValues values;
   std::string err;
-  BOOST_REQUIRE(parse_effect_values("center=500,center.y=-300", values, err));
   SimOptions sim;
   sim.seed = 2;
-  Trajectory traj;
-  BOOST_REQUIRE(simulate(sim, values, traj, err));
+  Trajectory traj = simulated_machine("center=500,center.y=-300", sim);
   AnalysisOptions opt;
   AnalysisResult r;
   BOOST_REQUIRE_MESSAGE(analyze(traj, opt, r, err), err);

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "analysis.h"
+#include "sim_machine.h"
 #include "simulator.h"
 
 using namespace circdiag;
@@ -50,15 +51,12 @@ BOOST_DATA_TEST_CASE(all_effects_recovered_without_extras, bdata::xrange(6), mac
   std::string inject;
   for (const auto& p : picks) inject += (inject.empty() ? "" : ",") + p.inject;
   BOOST_TEST_MESSAGE("machine " << machine << ": " << inject);
-  EffectValues values;
   std::string err;
-  BOOST_REQUIRE_MESSAGE(parse_effect_values(inject, values, err), err);
   SimOptions sim;
   sim.radius_mm = machine % 2 ? 40 : 60;
   sim.feed_mm_min = machine % 3 ? 1500 : 800;
   sim.seed = 77 + static_cast<unsigned>(machine);
-  Trajectory traj;
-  BOOST_REQUIRE_MESSAGE(simulate(sim, values, traj, err), err);
+  Trajectory traj = simulated_machine(inject, sim);
   AnalysisOptions opt;
   opt.effects = "all";
   AnalysisResult r;

@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "analysis.h"
+#include "sim_machine.h"
 #include "simulator.h"
 
 using namespace circdiag;
@@ -70,15 +71,12 @@ BOOST_DATA_TEST_CASE(hidden_effect_is_found_and_recovered, bdata::xrange(16) * b
     inject += "," + b;
     start_model += "," + b.substr(0, b.find('='));
   }
-  EffectValues values;
   std::string err;
-  BOOST_REQUIRE_MESSAGE(parse_effect_values(inject, values, err), err);
   SimOptions sim;
   sim.radius_mm = cfg.radius_mm;
   sim.feed_mm_min = cfg.feed_mm_min;
   sim.seed = 11 + static_cast<unsigned>(which) * 3 + static_cast<unsigned>(cfg_index);
-  Trajectory traj;
-  BOOST_REQUIRE_MESSAGE(simulate(sim, values, traj, err), err);
+  Trajectory traj = simulated_machine(inject, sim);
 
   AnalysisOptions opt;
   opt.effects = start_model;

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "analysis.h"
+#include "sim_machine.h"
 #include "simulator.h"
 
 using namespace circdiag;
@@ -18,16 +19,13 @@ void guideway_dent(double, double x_mm, double, double&, double& dy_um) {
 }  // namespace
 
 BOOST_AUTO_TEST_CASE(made_up_effect_is_reported_as_unexplained) {
-  EffectValues values;
   std::string err;
-  BOOST_REQUIRE(parse_effect_values("backlash_x=5,squareness=20", values, err));
   SimOptions sim;
   sim.radius_mm = 50;
   sim.feed_mm_min = 1000;
   sim.seed = 5;
   sim.extra = guideway_dent;
-  Trajectory traj;
-  BOOST_REQUIRE_MESSAGE(simulate(sim, values, traj, err), err);
+  Trajectory traj = simulated_machine("backlash_x=5,squareness=20", sim);
   AnalysisOptions opt;
   opt.effects = "center,radius,backlash_x,squareness";
   AnalysisResult r;
@@ -53,13 +51,10 @@ BOOST_AUTO_TEST_CASE(made_up_effect_is_reported_as_unexplained) {
 }
 
 BOOST_AUTO_TEST_CASE(known_effects_only_are_not_unexplained) {
-  EffectValues values;
   std::string err;
-  BOOST_REQUIRE(parse_effect_values("backlash_x=5,squareness=20,cyclic_y=2", values, err));
   SimOptions sim;
   sim.seed = 6;
-  Trajectory traj;
-  BOOST_REQUIRE(simulate(sim, values, traj, err));
+  Trajectory traj = simulated_machine("backlash_x=5,squareness=20,cyclic_y=2", sim);
   AnalysisOptions opt;
   opt.effects = "center,radius,backlash_x";  // two effects missing, both known
   AnalysisResult r;
