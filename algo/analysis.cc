@@ -343,7 +343,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     best_terms.push_back({s.effect.name, true, s.effect.nonlinear});
     added.push_back(s.effect.name);
     best = fit_model(ctx, best_terms);
-    if (best.status != FitStatus::ok) break;
+    if (best.status != FitStatus::ok || best.residual_rms_um <= limit) break;  // explained: no need to rank again
     ranked = rank_suggestions(ctx, best_terms, best);
   }
   Unexplained& u = out.unexplained;

@@ -162,11 +162,21 @@ using CrossMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMa
 
 // Reduction of the residual's sum of squares when it is regressed on cols.
 // Hot path of the search: allocates nothing.
+// The products of a few long columns, as column dot products: Eigen's
+// general matrix product would pack the whole n x p operand on every call
+// (ten times slower at k = 2 on 38 000 rows). Allocates nothing.
+void small_gram(const Eigen::MatrixXd& cols, SmallMatrix& gram) {
+  const Eigen::Index k = cols.cols();
+  gram.resize(k, k);
+  for (Eigen::Index a = 0; a < k; ++a)
+    for (Eigen::Index b = 0; b <= a; ++b) gram(a, b) = gram(b, a) = cols.col(a).dot(cols.col(b));
+}
+
 double reduction(const Eigen::MatrixXd& cols, const Eigen::VectorXd& residual) {
-  SmallMatrix gram(cols.cols(), cols.cols());
-  gram.noalias() = cols.transpose() * cols;
+  SmallMatrix gram;
+  small_gram(cols, gram);
   SmallVector rhs(cols.cols());
-  rhs.noalias() = cols.transpose() * residual;
+  for (Eigen::Index a = 0; a < cols.cols(); ++a) rhs(a) = cols.col(a).dot(residual);
   Eigen::LDLT<SmallMatrix> ldlt(gram);
   if (ldlt.info() != Eigen::Success) return 0;
   SmallVector beta = ldlt.solve(rhs);
@@ -378,14 +388,15 @@ double ModelExtender::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* co
   // Hot path of the search: the small matrices live on the stack.
   if (cols.cols() > kMaxEffectColumns || design_.cols() > kMaxModelColumns) return 0;
   CrossMatrix cross(design_.cols(), cols.cols());
-  cross.noalias() = design_.transpose() * cols;  // p x k
+  for (Eigen::Index a = 0; a < cols.cols(); ++a)  // p x k, one matrix-vector product per column
+    cross.col(a).noalias() = design_.transpose() * cols.col(a);
   CrossMatrix solved(design_.cols(), cols.cols());
   solved.noalias() = gram_inv_ * cross;
-  SmallMatrix schur(cols.cols(), cols.cols());
-  schur.noalias() = cols.transpose() * cols;
+  SmallMatrix schur;
+  small_gram(cols, schur);
   schur.noalias() -= cross.transpose() * solved;
   SmallVector rhs(cols.cols());
-  rhs.noalias() = cols.transpose() * residual_;
+  for (Eigen::Index a = 0; a < cols.cols(); ++a) rhs(a) = cols.col(a).dot(residual_);
   double scale = schur.diagonal().cwiseAbs().maxCoeff();
   if (!(scale > 0)) return 0;
   Eigen::LDLT<SmallMatrix> ldlt(schur);

@@ -60,11 +60,13 @@ class Cyclic : public Effect {
   void design(const FitContext& ctx, double pitch_mm, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const double k_rad_mm = 2 * effects::kPi / std::max(pitch_mm, 1e-3);
+    effects::PhaseSeries phase;
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {
-      double phase = k_rad_mm * effects::motor_pos(t, axis_, t.index[r]);
+      double s, c;
+      phase.next(k_rad_mm * effects::motor_pos(t, axis_, t.index[r]), s, c);
       double proj = effects::radial_of_axis(t, axis_, r);
-      cols(r, 0) = std::sin(phase) * proj;
-      cols(r, 1) = std::cos(phase) * proj;
+      cols(r, 0) = s * proj;
+      cols(r, 1) = c * proj;
     }
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c,

@@ -19,6 +19,42 @@ inline double motor_pos(const CircleTest& test, int axis, std::size_t k) {
   return axis == 0 ? test.x_motor_mm[k] : test.y_motor_mm[k];
 }
 
+// sin and cos of a phase that changes little from one row to the next (a
+// screw's phase along the path, a vibration's in time): each row rotates the
+// last (sin, cos) by the phase step, with sin and cos of the step from their
+// Taylor polynomials (error below 1e-11 for steps up to 0.25 rad), and an
+// exact sincos every 32 rows and after any larger step, so the error never
+// accumulates beyond ~1e-9. Several times faster than a sincos per row.
+class PhaseSeries {
+ public:
+  void next(double phase_rad, double& sin_out, double& cos_out) {
+    const double step = phase_rad - last_phase_;
+    if (rows_since_exact_ >= 32 || !(std::fabs(step) <= 0.25)) {
+      sin_ = std::sin(phase_rad);
+      cos_ = std::cos(phase_rad);
+      rows_since_exact_ = 0;
+    } else {
+      const double d2 = step * step;
+      // Horner form with the reciprocals as constants (a division per term would cost more than sincos).
+      constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i72 = 1.0 / 72;
+      constexpr double i12 = 1.0 / 12, i30 = 1.0 / 30, i56 = 1.0 / 56, i90 = 1.0 / 90;
+      const double sin_step = step * (1 - d2 * i6 * (1 - d2 * i20 * (1 - d2 * i42 * (1 - d2 * i72))));
+      const double cos_step = 1 - d2 * 0.5 * (1 - d2 * i12 * (1 - d2 * i30 * (1 - d2 * i56 * (1 - d2 * i90))));
+      const double s = sin_ * cos_step + cos_ * sin_step;
+      cos_ = cos_ * cos_step - sin_ * sin_step;
+      sin_ = s;
+      ++rows_since_exact_;
+    }
+    last_phase_ = phase_rad;
+    sin_out = sin_;
+    cos_out = cos_;
+  }
+
+ private:
+  double last_phase_ = 0, sin_ = 0, cos_ = 1;
+  int rows_since_exact_ = 32;
+};
+
 inline char axis_letter(int axis) { return axis == 0 ? 'x' : 'y'; }
 
 // Log-spaced grid from lo to hi, `per_decade` points per decade.

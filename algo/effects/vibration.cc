@@ -49,8 +49,10 @@ class Vibration : public Effect {
   void design(const FitContext& ctx, double hz, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const double w = 2 * effects::kPi * hz;
+    effects::PhaseSeries phase;
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {
-      double tt = ctx.traj.t_s[t.index[r]], s = std::sin(w * tt), c = std::cos(w * tt);
+      double s, c;
+      phase.next(w * ctx.traj.t_s[t.index[r]], s, c);
       cols(r, 0) = s * t.cos_theta[r];
       cols(r, 1) = c * t.cos_theta[r];
       cols(r, 2) = s * t.sin_theta[r];
