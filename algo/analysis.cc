@@ -1,9 +1,11 @@
 #include "analysis.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
+#include <thread>
 
 #include "recognition/recognize.h"
 
@@ -231,21 +233,42 @@ std::vector<ModelTerm> frozen(const std::vector<ModelTerm>& terms, const FitResu
   return out;
 }
 
+// Every effect not in the model, tried on top of it. The tries are
+// independent (the extender is read-only), so they run on up to
+// `threads` threads; each result has its own slot, so the ranking is the
+// same whatever the number of threads.
 std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vector<ModelTerm>& model_terms,
-                                         const FitResult& base) {
+                                         const FitResult& base, int threads) {
   std::vector<Suggestion> out;
   ModelExtender extender(ctx, base);
   if (!extender.ready()) return out;
+  std::vector<const Effect*> candidates;
   for (const auto& e : effect_library()) {
     if (std::any_of(model_terms.begin(), model_terms.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
       continue;
-    if (e->name() == "center") continue;
-    Suggestion s;
-    if (!extender.try_add({e->name(), false, 0}, s.effect, s.residual_rms_um)) continue;
-    double d = base.residual_rms_um * base.residual_rms_um - s.residual_rms_um * s.residual_rms_um;
-    s.explains_um = d > 0 ? std::sqrt(d) : 0;
-    out.push_back(s);
+    if (e->name() != "center") candidates.push_back(e.get());
   }
+  // The searched effects first: they take the time, so they are spread over the threads.
+  std::stable_partition(candidates.begin(), candidates.end(),
+                        [](const Effect* e) { return !e->nonlinear_param().empty(); });
+  std::vector<Suggestion> slot(candidates.size());
+  std::vector<char> tried(candidates.size(), 0);
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t i = next++; i < candidates.size(); i = next++) {
+      Suggestion& s = slot[i];
+      if (!extender.try_add({candidates[i]->name(), false, 0}, s.effect, s.residual_rms_um)) continue;
+      double d = base.residual_rms_um * base.residual_rms_um - s.residual_rms_um * s.residual_rms_um;
+      s.explains_um = d > 0 ? std::sqrt(d) : 0;
+      tried[i] = 1;
+    }
+  };
+  std::vector<std::thread> helpers;
+  for (int k = 1; k < threads; ++k) helpers.emplace_back(work);
+  work();
+  for (auto& h : helpers) h.join();
+  for (std::size_t i = 0; i < slot.size(); ++i)
+    if (tried[i]) out.push_back(slot[i]);
   std::sort(out.begin(), out.end(),
             [](const Suggestion& a, const Suggestion& b) { return a.residual_rms_um < b.residual_rms_um; });
   return out;
@@ -306,6 +329,8 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     return false;
   }
   FitContext ctx{traj, out.test};
+  const int threads = options.threads > 0 ? options.threads
+                                          : static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
   out.iso = iso230_4(out.test);
   out.noise_floor_um = estimate_noise_floor_um(out.test);
   {
@@ -328,7 +353,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   out.where = out.fit.residual_rms_um <= limit
                   ? "nowhere: the residual is at the noise floor"
                   : describe_residual(out.test, out.fit.residual_um, nullptr);
-  if (options.suggestions) out.suggestions = rank_suggestions(ctx, out.model_terms, out.fit);
+  if (options.suggestions) out.suggestions = rank_suggestions(ctx, out.model_terms, out.fit, threads);
 
   // Unexplained: is the residual well above noise even after adding every
   // known effect that helps significantly?
@@ -344,7 +369,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     added.push_back(s.effect.name);
     best = fit_model(ctx, best_terms);
     if (best.status != FitStatus::ok || best.residual_rms_um <= limit) break;  // explained: no need to rank again
-    ranked = rank_suggestions(ctx, best_terms, best);
+    ranked = rank_suggestions(ctx, best_terms, best, threads);
   }
   Unexplained& u = out.unexplained;
   if (best.status == FitStatus::ok && best.residual_rms_um > limit) {

@@ -57,6 +57,7 @@ struct Tolerances {
 struct AnalysisOptions {
   std::string effects = "default";     // --effects
   bool suggestions = true;
+  int threads = 0;  // for the suggestions; 0: the machine's cores, at most 4
   Tolerances tolerances;
 };
 

@@ -22,6 +22,11 @@ double median(std::vector<double> v) {
   return v[mid];
 }
 
+// Distance for millimetre-sized values: std::hypot guards against overflow
+// that cannot happen here, at several times the cost, and this runs
+// ~10 times per sample.
+inline double dist(double dx, double dy) { return std::sqrt(dx * dx + dy * dy); }
+
 double wrap_pi(double a) {
   while (a > kPi) a -= 2 * kPi;
   while (a < -kPi) a += 2 * kPi;
@@ -42,7 +47,7 @@ bool command_circle(const Trajectory& tr, double& cx, double& cy, double& radius
   std::vector<std::size_t> kept{0};
   for (std::size_t i = 1; i < tr.size(); ++i) {
     std::size_t k = kept.back();
-    if (std::hypot(tr.x_cmd_mm[i] - tr.x_cmd_mm[k], tr.y_cmd_mm[i] - tr.y_cmd_mm[k]) >= spacing)
+    if (dist(tr.x_cmd_mm[i] - tr.x_cmd_mm[k], tr.y_cmd_mm[i] - tr.y_cmd_mm[k]) >= spacing)
       kept.push_back(i);
   }
   std::vector<double> ccx, ccy;
@@ -60,7 +65,7 @@ bool command_circle(const Trajectory& tr, double& cx, double& cy, double& radius
   cx = median(ccx);
   cy = median(ccy);
   std::vector<double> r;
-  for (std::size_t i : kept) r.push_back(std::hypot(tr.x_cmd_mm[i] - cx, tr.y_cmd_mm[i] - cy));
+  for (std::size_t i : kept) r.push_back(dist(tr.x_cmd_mm[i] - cx, tr.y_cmd_mm[i] - cy));
   radius = median(r);
   return radius > 1e-3;
 }
@@ -111,7 +116,7 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
   std::vector<double> theta(n);
   for (std::size_t i = 0; i < n; ++i) theta[i] = std::atan2(tr.y_cmd_mm[i] - cy, tr.x_cmd_mm[i] - cx);
   auto on_circle = [&](std::size_t i) {
-    return std::fabs(std::hypot(tr.x_cmd_mm[i] - cx, tr.y_cmd_mm[i] - cy) - radius) < on_circle_tol_mm;
+    return std::fabs(dist(tr.x_cmd_mm[i] - cx, tr.y_cmd_mm[i] - cy) - radius) < on_circle_tol_mm;
   };
   std::size_t i = 0;
   while (i + 1 < n) {
@@ -130,7 +135,7 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
     // [i, j] on the circle, one way. Keep the constant-feed part.
     std::vector<double> speed;
     for (std::size_t k = i; k <= j; ++k)
-      speed.push_back(std::hypot(out.vx_cmd_mm_s[k], out.vy_cmd_mm_s[k]));
+      speed.push_back(dist(out.vx_cmd_mm_s[k], out.vy_cmd_mm_s[k]));
     double v_med = median(speed);
     std::size_t first = i, last = j;
     auto steady = [&](std::size_t k) {
@@ -205,7 +210,7 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
     for (std::size_t k = b; k + 1 < e; ++k) run.span_deg += std::fabs(wrap_pi(theta[k + 1] - theta[k]));
     run.span_deg *= 180 / kPi;
     out.runs.push_back(run);
-    for (std::size_t k = b; k < e; ++k) speeds.push_back(std::hypot(out.vx_cmd_mm_s[k], out.vy_cmd_mm_s[k]));
+    for (std::size_t k = b; k < e; ++k) speeds.push_back(dist(out.vx_cmd_mm_s[k], out.vy_cmd_mm_s[k]));
   }
   out.feed_mm_min = median(speeds) * 60;
 
@@ -251,34 +256,46 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
   // offset²/4R) in the radial deviation. The offset is reported by `center`.
   double mx = cx, my = cy;
   for (int it = 0; it < 5; ++it) {
-    Eigen::Matrix3d g = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
-    double r_mean = 0;
-    std::size_t count = 0;
+    // One pass: sums of a a^T and a d with a = (dx/d, dy/d, 1); the mean
+    // radius enters the right-hand side afterwards (sum a (d - r) = sum a d - r sum a).
+    double uxx = 0, uxy = 0, uyy = 0, ux = 0, uy = 0, count = 0, d_sum = 0, uxd = 0, uyd = 0;
     for (const Run& run : out.runs)
       for (std::size_t k = run.begin; k < run.end; ++k) {
-        r_mean += std::hypot(tr.x_fb_mm[k] - mx, tr.y_fb_mm[k] - my);
-        ++count;
-      }
-    r_mean /= static_cast<double>(count);
-    for (const Run& run : out.runs)
-      for (std::size_t k = run.begin; k < run.end; ++k) {
-        double dx = tr.x_fb_mm[k] - mx, dy = tr.y_fb_mm[k] - my, d = std::hypot(dx, dy);
+        double dx = tr.x_fb_mm[k] - mx, dy = tr.y_fb_mm[k] - my, d = dist(dx, dy);
         if (!(d > 0)) continue;
-        Eigen::Vector3d a(dx / d, dy / d, 1.0);  // d(distance)/d(-centre), d/d(radius)
-        g += a * a.transpose();
-        rhs += a * (d - r_mean);
+        double ax = dx / d, ay = dy / d;
+        uxx += ax * ax;
+        uxy += ax * ay;
+        uyy += ay * ay;
+        ux += ax;
+        uy += ay;
+        count += 1;
+        d_sum += d;
+        uxd += ax * d;
+        uyd += ay * d;
       }
+    if (!(count > 0)) break;
+    const double r_mean = d_sum / count;
+    Eigen::Matrix3d g;
+    g << uxx, uxy, ux, uxy, uyy, uy, ux, uy, count;
+    Eigen::Vector3d rhs(uxd - r_mean * ux, uyd - r_mean * uy, d_sum - r_mean * count);
     Eigen::Vector3d step = g.ldlt().solve(rhs);
     if (!step.allFinite()) break;
     mx += step(0);
     my += step(1);
-    if (std::hypot(step(0), step(1)) < 1e-9) break;
+    if (dist(step(0), step(1)) < 1e-9) break;
   }
   out.measured_center_offset_x_um = (mx - cx) * 1000.0;
   out.measured_center_offset_y_um = (my - cy) * 1000.0;
 
   // Per-sample rows of the fit.
+  std::size_t rows = 0;
+  for (const Run& run : out.runs) rows += run.end - run.begin;
+  for (auto* v : {&out.theta_rad, &out.cos_theta, &out.sin_theta, &out.cos_theta_fb, &out.sin_theta_fb, &out.radial_dev_um})
+    v->reserve(rows);
+  out.index.reserve(rows);
+  out.run_of.reserve(rows);
+  out.dir.reserve(rows);
   for (std::size_t r = 0; r < out.runs.size(); ++r) {
     const Run& run = out.runs[r];
     for (std::size_t k = run.begin; k < run.end; ++k) {
@@ -288,7 +305,7 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
       out.theta_rad.push_back(theta[k]);
       out.cos_theta.push_back(std::cos(theta[k]));
       out.sin_theta.push_back(std::sin(theta[k]));
-      double fx = tr.x_fb_mm[k] - mx, fy = tr.y_fb_mm[k] - my, fr = std::hypot(fx, fy);
+      double fx = tr.x_fb_mm[k] - mx, fy = tr.y_fb_mm[k] - my, fr = dist(fx, fy);
       out.cos_theta_fb.push_back(fr > 0 ? fx / fr : std::cos(theta[k]));
       out.sin_theta_fb.push_back(fr > 0 ? fy / fr : std::sin(theta[k]));
       out.radial_dev_um.push_back((fr - radius) * 1000.0);

@@ -200,20 +200,33 @@ double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::Ve
     term.effect->design(ctx, v, cols);
     return scorer ? scorer(cols) : reduction(cols, residual);
   };
+  // Coarse pass over every other candidate (the grids and the spectral
+  // neighbourhoods are fine enough that the score varies smoothly between
+  // neighbours), then the skipped neighbours of the best one.
+  std::vector<double> scored(cands.size(), -1);
+  auto score_at = [&](std::size_t i) {
+    if (scored[i] < 0) scored[i] = std::max(0.0, score(cands[i]));
+    return scored[i];
+  };
   std::size_t best = 0;
   double best_score = -1;
-  for (std::size_t i = 0; i < cands.size(); ++i) {
-    double s = score(cands[i]);
+  auto consider = [&](std::size_t i) {
+    double s = score_at(i);
     if (s > best_score) {
       best_score = s;
       best = i;
     }
-  }
+  };
+  for (std::size_t i = 0; i < cands.size(); i += 2) consider(i);
+  if (cands.size() % 2 == 0) consider(cands.size() - 1);
+  const std::size_t coarse_best = best;
+  if (coarse_best > 0) consider(coarse_best - 1);
+  if (coarse_best + 1 < cands.size()) consider(coarse_best + 1);
   // Refinement between the neighbours of the best candidate: successive
   // parabolic steps through the three best points (a few evaluations).
   if (best == 0 || best + 1 >= cands.size()) return cands[best];
   double x0 = cands[best - 1], x1 = cands[best], x2 = cands[best + 1];
-  double f0 = score(x0), f1 = best_score, f2 = score(x2);
+  double f0 = score_at(best - 1), f1 = best_score, f2 = score_at(best + 1);
   for (int it = 0; it < 4; ++it) {
     double d = (x1 - x0) * (f1 - f2) - (x1 - x2) * (f1 - f0);
     if (std::fabs(d) < 1e-300) break;
@@ -387,9 +400,15 @@ double ModelExtender::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* co
   // Frisch-Waugh-Lovell: the new columns' part orthogonal to the model.
   // Hot path of the search: the small matrices live on the stack.
   if (cols.cols() > kMaxEffectColumns || design_.cols() > kMaxModelColumns) return 0;
-  CrossMatrix cross(design_.cols(), cols.cols());
-  for (Eigen::Index a = 0; a < cols.cols(); ++a)  // p x k, one matrix-vector product per column
-    cross.col(a).noalias() = design_.transpose() * cols.col(a);
+  // cross = design^T cols (p x k), over blocks of rows small enough to stay
+  // in the L1 cache, so the model's design is read from memory once for all k.
+  CrossMatrix cross = CrossMatrix::Zero(design_.cols(), cols.cols());
+  constexpr Eigen::Index kRowsPerBlock = 256;
+  for (Eigen::Index r0 = 0; r0 < design_.rows(); r0 += kRowsPerBlock) {
+    const Eigen::Index len = std::min(kRowsPerBlock, design_.rows() - r0);
+    for (Eigen::Index a = 0; a < cols.cols(); ++a)
+      cross.col(a).noalias() += design_.middleRows(r0, len).transpose() * cols.col(a).segment(r0, len);
+  }
   CrossMatrix solved(design_.cols(), cols.cols());
   solved.noalias() = gram_inv_ * cross;
   SmallMatrix schur;

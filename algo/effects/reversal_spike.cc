@@ -24,18 +24,34 @@ class ReversalSpike : public Effect {
     const double tau_s = std::max(tau_ms, 1e-3) * 1e-3;
     int last_sign = 0;
     double t_reversal = -1e30;
+    // exp(-age / tau) advanced sample by sample: the factor of one servo
+    // period is computed once, an exact exp only where the spacing differs
+    // (a dropped sample) or at a reversal; below 1e-12 the spike is over.
+    const double period_factor = std::exp(-t.servo_period_s / tau_s);
+    double decay = 0, t_decay = -1e30;
     Eigen::Index row = 0;
     for (std::size_t k = 0; k < v.size() && row < cols.rows(); ++k) {
       int s = v[k] > 1e-6 ? 1 : (v[k] < -1e-6 ? -1 : 0);
       if (s != 0) {
-        if (last_sign != 0 && s != last_sign) t_reversal = ctx.traj.t_s[k];
+        if (last_sign != 0 && s != last_sign) {
+          t_reversal = ctx.traj.t_s[k];
+          t_decay = -1e30;  // start again from an exact value
+        }
         last_sign = s;
       }
       while (row < cols.rows() && t.index[row] == k) {
         // The reversal lies within the period before the first sample that moved back.
-        double age = ctx.traj.t_s[k] - t_reversal + t.servo_period_s;
-        double decay = age < 50 * tau_s ? std::exp(-age / tau_s) : 0.0;
-        cols(row, 0) = -last_sign * decay * effects::radial_of_axis(t, axis_, row);
+        const double now = ctx.traj.t_s[k];
+        if (decay > 1e-12 || t_decay < -1e29) {
+          const double since_last = now - t_decay;
+          if (std::fabs(since_last - t.servo_period_s) < 1e-6 * t.servo_period_s)
+            decay *= period_factor;
+          else if (since_last != 0)
+            decay = std::exp(-(now - t_reversal + t.servo_period_s) / tau_s);
+          t_decay = now;
+        }
+        const double shown = decay > 1e-12 ? decay : 0.0;
+        cols(row, 0) = -last_sign * shown * effects::radial_of_axis(t, axis_, row);
         ++row;
       }
     }
