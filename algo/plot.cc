@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <opencv2/imgcodecs.hpp>
@@ -44,14 +45,33 @@ void polar_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r, const Eig
   cv::line(img, c + cv::Point2d(0, -nominal_px - 20), c + cv::Point2d(0, nominal_px + 20), cv::Scalar(225, 225, 225));
   text(img, "+X", c + cv::Point2d(nominal_px + 22, 5), 0.45);
   text(img, "+Y", c + cv::Point2d(-10, -nominal_px - 24), 0.45);
+  // A run is drawn through at most ~2 x 1200 points: the lowest and the
+  // highest deviation of each bucket of samples, in their order, so a spike
+  // a sample wide still shows while the line costs a fraction to draw.
   auto trace = [&](const Eigen::VectorXd& v, int dir, cv::Scalar colour, int thick) {
     std::vector<cv::Point> pts;
-    for (std::size_t i = 0; i < t.samples(); i += 2) {
-      if (t.dir[i] != dir) continue;
+    auto point = [&](std::size_t i) {
       double rad = nominal_px + px_per_um * v(static_cast<Eigen::Index>(i));
-      pts.emplace_back(cv::Point(static_cast<int>(std::lround(c.x + rad * t.cos_theta[i])),
-                                 static_cast<int>(std::lround(c.y - rad * t.sin_theta[i]))));
+      return cv::Point(static_cast<int>(std::lround(c.x + rad * t.cos_theta[i])),
+                       static_cast<int>(std::lround(c.y - rad * t.sin_theta[i])));
+    };
+    std::size_t rows = 0;
+    for (std::size_t i = 0; i < t.samples(); ++i) rows += t.dir[i] == dir;
+    const std::size_t bucket = std::max<std::size_t>(1, rows / 1200);
+    pts.reserve(2 * rows / bucket + 2);
+    std::size_t lo = 0, hi = 0, in_bucket = 0;
+    for (std::size_t i = 0; i < t.samples(); ++i) {
+      if (t.dir[i] != dir) continue;
+      const auto row = static_cast<Eigen::Index>(i);
+      if (in_bucket == 0 || v(row) < v(static_cast<Eigen::Index>(lo))) lo = i;
+      if (in_bucket == 0 || v(row) > v(static_cast<Eigen::Index>(hi))) hi = i;
+      if (++in_bucket == bucket) {
+        pts.push_back(point(std::min(lo, hi)));
+        if (lo != hi) pts.push_back(point(std::max(lo, hi)));
+        in_bucket = 0;
+      }
     }
+    if (in_bucket > 0) pts.push_back(point(lo));
     if (pts.size() > 1) cv::polylines(img, pts, false, colour, thick, cv::LINE_AA);
   };
   trace(a, 1, kCcw, 1);
@@ -139,9 +159,11 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
   // Remove the centre offset so the plot shows the shape (as a ballbar plot does).
   Eigen::VectorXd centre = Eigen::VectorXd::Zero(measured.size());
   for (const auto& e : r.fit.effects)
-    if (e.name == "center")
+    if (e.name == "center") {
+      const double x_um = e.params.at("x"), y_um = e.params.at("y");
       for (Eigen::Index i = 0; i < measured.size(); ++i)
-        centre(i) = e.params.at("x") * r.test.cos_theta_fb[i] + e.params.at("y") * r.test.sin_theta_fb[i];
+        centre(i) = x_um * r.test.cos_theta_fb[i] + y_um * r.test.sin_theta_fb[i];
+    }
   Eigen::VectorXd shown = measured - centre, model = r.fit.model_um - centre;
   double span = std::max(1e-3, shown.cwiseAbs().maxCoeff());
   double nominal_px = 0.36 * panel;
