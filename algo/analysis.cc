@@ -280,26 +280,16 @@ std::vector<ModelTerm> prune_insignificant(const FitContext& ctx, std::vector<Mo
                                            FitResult& fit, std::vector<std::string>& dropped) {
   const double min_explained_um = std::max(0.08, 0.3 * noise_um);
   fit = fit_model(ctx, terms);
-  // Fix the nonlinear values found, so that each step is one linear problem.
-  if (fit.status == FitStatus::ok) terms = frozen(terms, fit);
-  while (fit.status == FitStatus::ok) {
-    add_term_significance(ctx, fit);
-    int weakest = -1;
-    double weakest_sig = 1e300;
-    for (std::size_t i = 0; i < fit.effects.size(); ++i) {
-      if (fit.effects[i].name == "center") continue;
-      if (fit.effects[i].significance < weakest_sig) {
-        weakest_sig = fit.effects[i].significance;
-        weakest = static_cast<int>(i);
-      }
+  if (fit.status == FitStatus::ok) {
+    // With the nonlinear values found held, each step is one linear problem.
+    for (const std::string& name : eliminate_insignificant(ctx, fit, min_explained_um)) {
+      dropped.push_back(name);
+      terms.erase(std::remove_if(terms.begin(), terms.end(), [&](const ModelTerm& t) { return t.name == name; }),
+                  terms.end());
     }
-    if (weakest < 0 || weakest_sig >= min_explained_um) break;
-    dropped.push_back(terms[static_cast<std::size_t>(weakest)].name);
-    terms.erase(terms.begin() + weakest);
-    fit = fit_model(ctx, terms);
   }
-  // Search the nonlinear parameters once more without the dropped effects.
-  for (auto& t : terms) t.fixed = false;
+  // Search the nonlinear parameters once more without the dropped effects
+  // (the terms were never frozen, so a value the user gave stays fixed).
   fit = fit_model(ctx, terms);
   return terms;
 }

@@ -375,6 +375,75 @@ void add_term_significance(const FitContext& ctx, FitResult& fit) {
 
 namespace circdiag {
 
+std::vector<std::string> eliminate_insignificant(const FitContext& ctx, const FitResult& fit,
+                                                 double min_explained_um) {
+  std::vector<std::string> dropped;
+  if (fit.status != FitStatus::ok) return dropped;
+  const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
+  std::vector<Eigen::Index> col0, ncols;
+  Eigen::Index p = 0;
+  for (const FittedEffect& f : fit.effects) {
+    col0.push_back(p);
+    ncols.push_back(find_effect(f.name)->columns());
+    p += ncols.back();
+  }
+  Eigen::MatrixXd design(n, p);
+  for (std::size_t i = 0; i < fit.effects.size(); ++i)
+    find_effect(fit.effects[i].name)->design(ctx, fit.effects[i].nonlinear, design.middleCols(col0[i], ncols[i]));
+  const Eigen::VectorXd measured = fit.model_um + fit.residual_um;
+  // Normal equations of the column-equilibrated design, once.
+  Eigen::VectorXd scale = design.colwise().norm().transpose();
+  if (!(scale.array() > 0).all() || !scale.allFinite()) return dropped;
+  scale = scale.cwiseInverse();
+  Eigen::MatrixXd gram(p, p);
+  gram.setZero();
+  gram.selfadjointView<Eigen::Lower>().rankUpdate(design.transpose());
+  gram = scale.asDiagonal() * Eigen::MatrixXd(gram.selfadjointView<Eigen::Lower>()) * scale.asDiagonal();
+  const Eigen::VectorXd rhs = scale.asDiagonal() * (design.transpose() * measured);
+  design.resize(0, 0);
+
+  std::vector<bool> active(fit.effects.size(), true);
+  for (;;) {
+    std::vector<Eigen::Index> cols;  // the active columns, term by term
+    for (std::size_t i = 0; i < active.size(); ++i)
+      if (active[i])
+        for (Eigen::Index c = 0; c < ncols[i]; ++c) cols.push_back(col0[i] + c);
+    const Eigen::Index q = static_cast<Eigen::Index>(cols.size());
+    Eigen::MatrixXd sub(q, q);
+    Eigen::VectorXd sub_rhs(q);
+    for (Eigen::Index a = 0; a < q; ++a) {
+      sub_rhs(a) = rhs(cols[a]);
+      for (Eigen::Index b = 0; b < q; ++b) sub(a, b) = gram(cols[a], cols[b]);
+    }
+    Eigen::LDLT<Eigen::MatrixXd> ldlt(sub);
+    if (ldlt.info() != Eigen::Success) break;
+    const Eigen::MatrixXd inverse = ldlt.solve(Eigen::MatrixXd::Identity(q, q));
+    const Eigen::VectorXd coef = inverse * sub_rhs;
+    int weakest = -1;
+    double weakest_rms = 1e300;
+    Eigen::Index at = 0;
+    for (std::size_t i = 0; i < active.size(); ++i) {
+      if (!active[i]) continue;
+      const Eigen::Index k = ncols[i];
+      if (fit.effects[i].name != "center") {
+        const Eigen::VectorXd b = coef.segment(at, k);
+        double delta_rss = b.dot(inverse.block(at, at, k, k).ldlt().solve(b));
+        if (!std::isfinite(delta_rss) || delta_rss < 0) delta_rss = 0;
+        const double explained_rms = std::sqrt(delta_rss / static_cast<double>(n));
+        if (explained_rms < weakest_rms) {
+          weakest_rms = explained_rms;
+          weakest = static_cast<int>(i);
+        }
+      }
+      at += k;
+    }
+    if (weakest < 0 || weakest_rms >= min_explained_um) break;
+    active[static_cast<std::size_t>(weakest)] = false;
+    dropped.push_back(fit.effects[static_cast<std::size_t>(weakest)].name);
+  }
+  return dropped;
+}
+
 ModelExtender::ModelExtender(const FitContext& ctx, const FitResult& base) : ctx_(ctx) {
   if (base.status != FitStatus::ok) return;
   const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());

@@ -59,6 +59,15 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& terms);
 // and residual_without_um.
 void add_term_significance(const FitContext& ctx, FitResult& fit);
 
+// Backward elimination with the nonlinear parameters held at the fitted
+// values: drops, one at a time, the term that explains least given all the
+// others (its partial sum of squares, as add_term_significance) while that is
+// below min_explained_um (RMS). One design matrix and one set of normal
+// equations serve the whole elimination: each step is a p x p solve.
+// Returns the names dropped, weakest first; `center` is never dropped.
+std::vector<std::string> eliminate_insignificant(const FitContext& ctx, const FitResult& fit,
+                                                 double min_explained_um);
+
 // Tries one more effect on top of a fitted model without refitting it: the
 // new columns against the model's residual, orthogonalised to the model's
 // columns (Frisch-Waugh-Lovell), so the residual and the new effect's

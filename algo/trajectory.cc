@@ -230,11 +230,18 @@ bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::
   std::string s;
   s.reserve(traj.size() * 64 + 32);
   s += "t,x_cmd,y_cmd,x_fb,y_fb\n";
-  char line[200];
+  // std::to_chars prints exactly what printf's %.6f / %.7f would, several
+  // times faster (no locale, no format parsing): 43 000 rows in a few ms.
+  // The largest double in fixed notation is ~320 characters: five always fit.
+  char line[1800];
   for (std::size_t i = 0; i < traj.size(); ++i) {
-    int n = std::snprintf(line, sizeof line, "%.6f,%.7f,%.7f,%.7f,%.7f\n", traj.t_s[i],
-                          traj.x_cmd_mm[i], traj.y_cmd_mm[i], traj.x_fb_mm[i], traj.y_fb_mm[i]);
-    s.append(line, static_cast<std::size_t>(n));
+    char* p = line;
+    const double fields[5] = {traj.t_s[i], traj.x_cmd_mm[i], traj.y_cmd_mm[i], traj.x_fb_mm[i], traj.y_fb_mm[i]};
+    for (int f = 0; f < 5; ++f) {
+      p = std::to_chars(p, line + sizeof line - 1, fields[f], std::chars_format::fixed, f == 0 ? 6 : 7).ptr;
+      *p++ = f == 4 ? '\n' : ',';
+    }
+    s.append(line, static_cast<std::size_t>(p - line));
   }
   return write_file_atomic(path, s, error);
 }
