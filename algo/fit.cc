@@ -137,20 +137,82 @@ bool solve_least_squares(const Eigen::MatrixXd& design, const Eigen::VectorXd& m
 
 namespace {
 
-// Joint least-squares solve of all terms; fills coef and residual.
-bool solve_joint(const FitContext& ctx, std::vector<Term>& terms, const Eigen::VectorXd& measured,
-                 Eigen::MatrixXd& design, Eigen::VectorXd& coef, Eigen::VectorXd& residual) {
-  Eigen::Index p = 0;
-  for (Term& t : terms) {
-    t.col0 = p;
-    p += t.ncols;
+// The joint least-squares problem of fit_model: every term's columns in one
+// design matrix allocated once, and its normal equations kept up to date
+// block by block, so a new nonlinear value for one term costs that term's
+// columns and their products, not the whole design again.
+class JointProblem {
+ public:
+  JointProblem(const FitContext& ctx, std::vector<Term>& terms, const Eigen::VectorXd& measured)
+      : ctx_(ctx), terms_(terms), measured_(measured), active_(terms.size(), false) {
+    Eigen::Index p = 0;
+    for (Term& t : terms_) {
+      t.col0 = p;
+      p += t.ncols;
+    }
+    design_.setZero(measured.size(), p);
+    gram_.setZero(p, p);
+    rhs_.setZero(p);
   }
-  design.resize(measured.size(), p);
-  for (const Term& t : terms) t.effect->design(ctx, t.nonlinear, design.middleCols(t.col0, t.ncols));
-  if (!solve_least_squares(design, measured, coef, nullptr)) return false;
-  residual = measured - design * coef;
-  return true;
-}
+  bool active(std::size_t i) const { return active_[i]; }
+  const Eigen::MatrixXd& design() const { return design_; }
+
+  // Term i with this nonlinear value, in the model from now on.
+  void set(std::size_t i, double nonlinear) {
+    Term& t = terms_[i];
+    t.nonlinear = nonlinear;
+    auto block = design_.middleCols(t.col0, t.ncols);
+    t.effect->design(ctx_, nonlinear, block);
+    for (Eigen::Index a = 0; a < t.ncols; ++a) {  // one matrix-vector product per new column
+      gram_.col(t.col0 + a).noalias() = design_.transpose() * block.col(a);
+      rhs_(t.col0 + a) = block.col(a).dot(measured_);
+    }
+    gram_.middleRows(t.col0, t.ncols) = gram_.middleCols(t.col0, t.ncols).transpose();
+    active_[i] = true;
+  }
+
+  // Least squares over the active terms (see solve_least_squares: the same
+  // equilibration and conditioning check); coef has zeros for the others.
+  bool solve(Eigen::VectorXd& coef, Eigen::VectorXd& residual) const {
+    std::vector<Eigen::Index> cols;
+    for (std::size_t i = 0; i < terms_.size(); ++i)
+      if (active_[i])
+        for (Eigen::Index c = 0; c < terms_[i].ncols; ++c) cols.push_back(terms_[i].col0 + c);
+    const Eigen::Index q = static_cast<Eigen::Index>(cols.size());
+    Eigen::MatrixXd sub(q, q);
+    Eigen::VectorXd sub_rhs(q), scale(q);
+    for (Eigen::Index a = 0; a < q; ++a) {
+      const double norm2 = gram_(cols[a], cols[a]);
+      if (!(norm2 > 0) || !std::isfinite(norm2)) return false;
+      scale(a) = 1 / std::sqrt(norm2);
+    }
+    for (Eigen::Index a = 0; a < q; ++a) {
+      sub_rhs(a) = rhs_(cols[a]) * scale(a);
+      for (Eigen::Index b = 0; b < q; ++b) sub(a, b) = gram_(cols[a], cols[b]) * scale(a) * scale(b);
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(sub, Eigen::EigenvaluesOnly);
+    if (eig.info() != Eigen::Success) return false;
+    // cond(A) above 1e6: some combination of effects has no signature of its own.
+    if (eig.eigenvalues()(0) < 1e-12 * eig.eigenvalues()(q - 1)) return false;
+    Eigen::LDLT<Eigen::MatrixXd> ldlt(sub);
+    if (ldlt.info() != Eigen::Success) return false;
+    const Eigen::VectorXd solved = scale.asDiagonal() * ldlt.solve(sub_rhs);
+    coef.setZero(design_.cols());
+    for (Eigen::Index a = 0; a < q; ++a) coef(cols[a]) = solved(a);
+    if (!coef.allFinite()) return false;
+    residual = measured_;
+    residual.noalias() -= design_ * coef;
+    return true;
+  }
+
+ private:
+  const FitContext& ctx_;
+  std::vector<Term>& terms_;
+  const Eigen::VectorXd& measured_;
+  std::vector<bool> active_;
+  Eigen::MatrixXd design_, gram_;  // gram_ = design_^T design_, column blocks of the active terms
+  Eigen::VectorXd rhs_;            // design_^T measured
+};
 
 // Reduction of the residual's sum of squares when it is regressed on cols.
 // Small matrices of the search live on the stack: an effect has at most
@@ -268,32 +330,27 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
     all.push_back({e, searched, start, 0, e->columns()});
   }
   Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(ctx.test.radial_dev_um.data(), n);
-  Eigen::MatrixXd design;
+  JointProblem problem(ctx, all, measured);
   Eigen::VectorXd coef, residual;
 
   // Phase 1: the terms without a search.
-  std::vector<Term> active;
-  for (const Term& t : all)
-    if (!t.searched) active.push_back(t);
-  if (!solve_joint(ctx, active, measured, design, coef, residual)) {
+  for (std::size_t i = 0; i < all.size(); ++i)
+    if (!all[i].searched) problem.set(i, all[i].nonlinear);
+  if (!problem.solve(coef, residual)) {
     result.status = FitStatus::singular;
     return result;
   }
   // Phase 2 and 3: add each searched term, then search each again against the rest.
   const int searched_terms = static_cast<int>(std::count_if(all.begin(), all.end(), [](const Term& t) { return t.searched; }));
   for (int pass = 0; pass < (searched_terms > 1 ? 2 : 1); ++pass) {
-    for (const Term& t : all) {
+    for (std::size_t i = 0; i < all.size(); ++i) {
+      const Term& t = all[i];
       if (!t.searched) continue;
-      auto it = std::find_if(active.begin(), active.end(), [&](const Term& a) { return a.effect == t.effect; });
       Eigen::VectorXd others = residual;
-      if (it != active.end()) others += design.middleCols(it->col0, it->ncols) * coef.segment(it->col0, it->ncols);
-      Term updated = t;
-      updated.nonlinear = search_nonlinear(ctx, t, others);
-      if (it != active.end())
-        *it = updated;
-      else
-        active.push_back(updated);
-      if (!solve_joint(ctx, active, measured, design, coef, residual)) {
+      if (problem.active(i))
+        others += problem.design().middleCols(t.col0, t.ncols) * coef.segment(t.col0, t.ncols);
+      problem.set(i, search_nonlinear(ctx, t, others));
+      if (!problem.solve(coef, residual)) {
         result.status = FitStatus::singular;
         return result;
       }
@@ -302,31 +359,34 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
   // Deadband shapes depend on their own size: iterate.
   for (int it = 0; it < 4; ++it) {
     bool changed = false;
-    for (Term& t : active)
-      if (t.effect->shape_depends_on_size()) {
-        double size = std::fabs(coef(t.col0));
-        changed = changed || std::fabs(size - t.nonlinear) > 0.002 * size + 1e-3;
-        t.nonlinear = size;
+    for (std::size_t i = 0; i < all.size(); ++i) {
+      const Term& t = all[i];
+      if (!t.effect->shape_depends_on_size()) continue;
+      double size = std::fabs(coef(t.col0));
+      if (std::fabs(size - t.nonlinear) > 0.002 * size + 1e-3) {
+        changed = true;
+        problem.set(i, size);
       }
+    }
     if (!changed) break;
-    if (!solve_joint(ctx, active, measured, design, coef, residual)) {
+    if (!problem.solve(coef, residual)) {
       result.status = FitStatus::singular;
       return result;
     }
   }
-  // Report in the order of the request.
-  for (const ModelTerm& m : wanted) {
-    auto t = std::find_if(active.begin(), active.end(), [&](const Term& a) { return a.effect->name() == m.name; });
+  // Report in the order of the request (`all` is in that order).
+  for (const Term& t : all) {
     FittedEffect f;
-    f.name = m.name;
-    f.nonlinear = t->nonlinear;
-    Eigen::VectorXd c = coef.segment(t->col0, t->ncols);
-    f.params = t->effect->report(c, t->nonlinear);
-    if (m.name == "center") {  // the deviation is taken about the measured centre: add its offset back
+    f.name = t.effect->name();
+    f.nonlinear = t.nonlinear;
+    Eigen::VectorXd c = coef.segment(t.col0, t.ncols);
+    f.params = t.effect->report(c, t.nonlinear);
+    if (f.name == "center") {  // the deviation is taken about the measured centre: add its offset back
       f.params["x"] += ctx.test.measured_center_offset_x_um;
       f.params["y"] += ctx.test.measured_center_offset_y_um;
     }
-    f.contribution_um = std::sqrt((design.middleCols(t->col0, t->ncols) * c).squaredNorm() / static_cast<double>(n));
+    f.contribution_um =
+        std::sqrt((problem.design().middleCols(t.col0, t.ncols) * c).squaredNorm() / static_cast<double>(n));
     result.effects.push_back(f);
   }
   result.model_um = measured - residual;
