@@ -1,7 +1,7 @@
 // cyclic_x, cyclic_y: periodic error along the axis with its position (µm
 // amplitude, half peak-to-peak; mm period, e.g. the screw lead). Two linear
 // coefficients (sine and cosine phase) per period; the period is searched.
-#include <complex>
+#include <opencv2/core.hpp>
 
 #include "effect_util.h"
 
@@ -20,8 +20,8 @@ class Cyclic : public Effect {
     return effects::log_grid(1.0, 2 * ctx.test.radius_mm, 80);
   }
   // Periods to try: the peaks of the residual's spectrum along the axis
-  // (projected on the axis, binned by position, a plain DFT per wave number
-  // on a grid a quarter of the resolution 2π/(2R) apart), each with a fine
+  // (projected on the axis, binned by position, an FFT on a grid of wave
+  // numbers a quarter of the resolution 2π/(2R) apart), each with a fine
   // neighbourhood; the exact fit then decides between them.
   std::vector<double> candidates(const FitContext& ctx, const Eigen::VectorXd& residual) const override {
     const CircleTest& t = ctx.test;
@@ -33,19 +33,18 @@ class Cyclic : public Effect {
       int b = static_cast<int>((effects::motor_pos(t, axis_, t.index[r]) - lo) / bin_mm);
       if (b >= 0 && b < bins) weight[static_cast<std::size_t>(b)] += residual(r) * effects::radial_of_axis(t, axis_, r);
     }
-    const double k_step = effects::kPi / (4 * t.radius_mm);
+    // The power on a grid of wave numbers at most a quarter of the
+    // resolution 2π/(2R) apart: one FFT of the bins, zero-padded to 8R.
     const double k_min = 2 * effects::kPi / (2 * t.radius_mm), k_max = 2 * effects::kPi / 1.0;
+    const int fft_size = cv::getOptimalDFTSize(std::max(bins, static_cast<int>(std::ceil(8 * t.radius_mm / bin_mm))));
+    cv::Mat padded = cv::Mat::zeros(1, fft_size, CV_64F), spectrum;
+    for (int b = 0; b < bins; ++b) padded.at<double>(b) = weight[static_cast<std::size_t>(b)];
+    cv::dft(padded, spectrum, cv::DFT_COMPLEX_OUTPUT);
+    const double k_step = 2 * effects::kPi / (fft_size * bin_mm);
     std::vector<std::pair<double, double>> power;  // (power, k)
-    for (double k = k_min; k <= k_max; k += k_step) {
-      // Phasor e^{ikx} advanced bin by bin by rotation: two sincos per k.
-      const std::complex<double> step(std::cos(k * bin_mm), std::sin(k * bin_mm));
-      std::complex<double> phasor(std::cos(k * (lo + 0.5 * bin_mm)), std::sin(k * (lo + 0.5 * bin_mm)));
-      std::complex<double> sum(0, 0);
-      for (int b = 0; b < bins; ++b) {
-        sum += weight[static_cast<std::size_t>(b)] * phasor;
-        phasor *= step;
-      }
-      power.push_back({std::norm(sum), k});
+    for (int m = static_cast<int>(std::ceil(k_min / k_step)); m <= static_cast<int>(k_max / k_step) && m < fft_size / 2; ++m) {
+      const cv::Vec2d f = spectrum.at<cv::Vec2d>(m);
+      power.push_back({f[0] * f[0] + f[1] * f[1], m * k_step});
     }
     std::vector<double> out;
     for (int pick = 0; pick < 3 && !power.empty(); ++pick) {
