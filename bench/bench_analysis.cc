@@ -61,7 +61,8 @@ int main(int argc, char** argv) {
   const std::string dir = argc > 1 ? argv[1] : ".";
   const int reps = 5;
   double sink = 0;  // keeps the timed work from being optimised away
-  std::printf("circdiag bench: %ld cores, median of %d runs\n\n", sysconf(_SC_NPROCESSORS_ONLN), reps);
+  std::printf("circdiag bench: %ld cores (the suggestions use up to 4 threads), median of %d runs\n\n",
+              sysconf(_SC_NPROCESSORS_ONLN), reps);
 
   Trajectory traj = standard_test(50, 1000, 1000);
   std::string csv = dir + "/bench_standard.csv", err;
@@ -108,6 +109,7 @@ int main(int argc, char** argv) {
     t_rbf = median_ms(reps, [&] { sink += models.rbf.predict(sample_features.cw)[0]; });
     sink += cls;
   }
+  double t_write_csv = median_ms(reps, [&] { write_trajectory_csv(dir + "/bench_written.csv", loaded, err); });
   std::string png = dir + "/bench_plot.png";
   double t_plot = median_ms(reps, [&] { write_plots(r, png, err); });
   std::string json;
@@ -159,23 +161,30 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.3f ms\n", "  RBF network prediction", t_rbf);
   std::printf("%-44s %10.2f ms\n", "plots (PNG)", t_plot);
   std::printf("%-44s %10.2f ms\n", "JSON", t_json);
-  double total = t_load + t_analyze + t_rec + t_plot + t_json;
+  // analyze includes the recognition: it is not counted twice.
+  double total = t_load + t_analyze + t_plot + t_json;
   std::printf("%-44s %10.2f ms   (target < 50 ms)\n", "total (load + analyze + plots + JSON)", total);
+  std::printf("%-44s %10.2f ms   (circle_diag keeps the capture before analysing it)\n", "write the capture CSV",
+              t_write_csv);
   std::printf("%-44s %10.3f ms   fit / pass = %.0f\n", "one plain pass over the samples", t_pass, t_fit / t_pass);
   std::printf("peak memory after the standard test: %ld MB\n\n", peak_rss_kb() / 1024);
 
-  std::printf("scaling (10 kHz servo, longer tests)\n%12s %12s %12s %14s %12s\n", "samples", "fit ms", "analyze ms",
-              "ns/sample", "peak MB");
-  for (double feed : {6000.0, 600.0, 60.0}) {
-    Trajectory t = standard_test(50, feed, 10000);
+  std::printf("scaling (R 50 mm, default model + suggestions; ~10 k samples in the runs at 1 kHz, ~100 k and ~1 M at 10 kHz)\n"
+              "%10s %10s %6s %8s %10s %11s %13s %13s %8s\n",
+              "samples", "in runs", "kHz", "F", "fit ms", "analyze ms", "fit ns/row", "all ns/row", "peak MB");
+  struct Size { double feed, servo_hz; };
+  for (Size size : {Size{3770, 1000}, Size{3770, 10000}, Size{377, 10000}}) {
+    Trajectory t = standard_test(50, size.feed, size.servo_hz);
     AnalysisResult rr;
     CircleTest ct;
     find_circle_test(t, ct, err);
     FitContext c2{t, ct};
-    double tf = median_ms(feed < 100 ? 1 : 3, [&] { fit_model(c2, def); });
-    double ta = median_ms(1, [&] { analyze(t, opt_default, rr, err); });
-    std::printf("%12zu %12.2f %12.2f %14.1f %12ld\n", t.size(), tf, ta, 1e6 * ta / static_cast<double>(t.size()),
-                peak_rss_kb() / 1024);
+    const int runs = ct.samples() > 500000 ? 1 : 3;
+    double tf = median_ms(runs, [&] { fit_model(c2, def); });
+    double ta = median_ms(runs, [&] { analyze(t, opt_sug, rr, err); });
+    const double rows = static_cast<double>(ct.samples());
+    std::printf("%10zu %10zu %6.0f %8.0f %10.2f %11.2f %13.1f %13.1f %8ld\n", t.size(), ct.samples(),
+                size.servo_hz / 1000, size.feed, tf, ta, 1e6 * tf / rows, 1e6 * ta / rows, peak_rss_kb() / 1024);
   }
   return sink == 12345 ? 1 : 0;
 }
