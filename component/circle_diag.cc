@@ -437,6 +437,27 @@ int fault_of(AnalysisFailure failure) {
   }
 }
 
+// Writes a capture CSV on its own thread; wait() gives the outcome (once
+// joined, again the same). The destructor joins, so no path leaves it running.
+class CaptureWriter {
+ public:
+  CaptureWriter(std::string path, const Trajectory& traj)
+      : thread_([this, path = std::move(path), &traj] { ok_ = write_trajectory_csv(path, traj, error_); }) {}
+  ~CaptureWriter() {
+    if (thread_.joinable()) thread_.join();
+  }
+  bool wait(std::string& error) {
+    if (thread_.joinable()) thread_.join();
+    if (!ok_) error = error_;
+    return ok_;
+  }
+
+ private:
+  bool ok_ = false;
+  std::string error_;
+  std::thread thread_;  // last: starts after ok_ and error_ exist
+};
+
 class Analyser {
  public:
   explicit Analyser(const Config& c) : cfg_(c), slots_(effect_slots()) {}
@@ -448,7 +469,10 @@ class Analyser {
     o.stem = "circdiag-" + stamp_now() + "-" + std::to_string(seq);
     const std::string base = cfg_.results + "/" + o.stem;
     std::string err;
-    if (!write_trajectory_csv(base + ".csv", traj, err)) return write_failed(o, err);
+    // The capture is kept whatever the analysis says. It is written on a
+    // second thread while the analysis runs; nothing is published before
+    // it is on disk (wait() before any result file or link).
+    CaptureWriter csv(base + ".csv", traj);
     if (lost) {
       o.fault = kFaultOverrun;
       o.message = "samples were lost during the capture (the stream was full): the test is not used";
@@ -472,6 +496,7 @@ class Analyser {
                             ".png\", \"measured_by\": \"" + cfg_.measured_by + "\", \"sees\": " + json_list(sees) +
                             ", \"blind_to\": " + json_list(blind) + "},";
         if (brace != std::string::npos) json.insert(brace + 1, extra);
+        if (!csv.wait(err)) return write_failed(o, err);
         if (!write_plots(r, base + ".png", err)) return write_failed(o, "plot: " + err);
         if (!write_file_atomic(base + ".json", json, err)) return write_failed(o, err);
         if (!link_atomic(cfg_.results, "latest.png", o.stem + ".png", err) ||
@@ -485,6 +510,7 @@ class Analyser {
         if (o.message.empty()) o.message = "within tolerance";
       }
     }
+    if (!csv.wait(err)) return write_failed(o, err);
     if (!o.have_result) {
       std::string fj = "{\"test_seq\": " + std::to_string(seq) + ", \"fault_code\": " + std::to_string(o.fault) +
                        ", \"fault\": \"" + fault_name(o.fault) + "\", \"message\": \"" + json_escape(o.message) +
