@@ -431,6 +431,17 @@ std::string params_json(const std::string& effect, const std::map<std::string, d
       o += (first ? "" : ", ") + quote(spec.name) + ": " + num(it->second);
       first = false;
     }
+  // Reported values beyond the parameters (the phase of a cyclic error, which
+  // compensation needs) follow them; they are no parameters of --inject.
+  const Effect* e = find_effect(effect);
+  for (const auto& kv : params) {
+    bool listed = false;
+    if (e)
+      for (const auto& spec : e->params()) listed = listed || spec.name == kv.first;
+    if (listed) continue;
+    o += (first ? "" : ", ") + quote(kv.first) + ": " + num(kv.second);
+    first = false;
+  }
   return o + "}";
 }
 

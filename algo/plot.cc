@@ -185,4 +185,69 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
   return write_file_atomic(path, std::string(png.begin(), png.end()), error);
 }
 
+bool write_polar_overlay(const CircleTest& first, const CircleTest& second, const std::string& first_label,
+                         const std::string& second_label, const std::string& path, std::string& error) {
+  if (first.samples() == 0 || second.samples() == 0) {
+    error = "nothing to plot";
+    return false;
+  }
+  const int size = 760;
+  cv::Mat img(size + 40, size, CV_8UC3, kWhite);
+  cv::Point2d c(size / 2.0, 40 + size / 2.0 + 10);
+  const double nominal_px = 0.33 * size;
+  double span = 1e-3;
+  for (const CircleTest* t : {&first, &second})
+    for (double v : t->radial_dev_um) span = std::max(span, std::fabs(v));
+  const double px_per_um = 0.3 * nominal_px / span;
+  cv::circle(img, c, static_cast<int>(nominal_px), kGrey, 1, cv::LINE_AA);
+  double bar_um = nice(0.12 * nominal_px / px_per_um);
+  for (int ring : {-1, 1})
+    cv::circle(img, c, static_cast<int>(nominal_px + ring * bar_um * px_per_um), cv::Scalar(225, 225, 225), 1, cv::LINE_AA);
+  cv::line(img, c + cv::Point2d(-nominal_px - 30, 0), c + cv::Point2d(nominal_px + 30, 0), cv::Scalar(225, 225, 225));
+  cv::line(img, c + cv::Point2d(0, -nominal_px - 30), c + cv::Point2d(0, nominal_px + 30), cv::Scalar(225, 225, 225));
+  text(img, "+X", c + cv::Point2d(nominal_px + 32, 5), 0.45);
+  text(img, "+Y", c + cv::Point2d(-10, -nominal_px - 34), 0.45);
+  // before: light red (CCW) / light orange (CW); after: blue (CCW) / green (CW)
+  const cv::Scalar colours[2][2] = {{cv::Scalar(120, 120, 240), cv::Scalar(80, 170, 250)},
+                                    {cv::Scalar(200, 90, 20), cv::Scalar(40, 150, 40)}};
+  const CircleTest* tests[2] = {&first, &second};
+  const std::string labels[2] = {first_label, second_label};
+  char buf[160];
+  for (int k = 0; k < 2; ++k) {
+    const CircleTest& t = *tests[k];
+    for (int dir : {1, -1}) {
+      std::vector<cv::Point> pts;
+      for (std::size_t i = 0; i < t.samples(); i += 2) {
+        if (t.dir[i] != dir) continue;
+        double rad = nominal_px + px_per_um * t.radial_dev_um[i];
+        pts.emplace_back(static_cast<int>(std::lround(c.x + rad * t.cos_theta[i])),
+                         static_cast<int>(std::lround(c.y - rad * t.sin_theta[i])));
+      }
+      if (pts.size() > 1) cv::polylines(img, pts, false, colours[k][dir > 0 ? 0 : 1], k == 0 ? 1 : 2, cv::LINE_AA);
+    }
+    Iso230 iso = iso230_4(t);
+    std::snprintf(buf, sizeof buf, "%s: G %.2f um (CCW %.2f, CW %.2f)", labels[k].c_str(), iso.G_bidirectional_um,
+                  iso.ccw.G_um, iso.cw.G_um);
+    int y = 72 + 24 * k;
+    cv::line(img, cv::Point(14, y - 5), cv::Point(34, y - 5), colours[k][0], 2);
+    cv::line(img, cv::Point(36, y - 5), cv::Point(56, y - 5), colours[k][1], 2);
+    text(img, buf, cv::Point(64, y), 0.5);
+  }
+  text(img, "CCW / CW", cv::Point(14, 122), 0.42);
+  int bar_px = static_cast<int>(std::lround(bar_um * px_per_um));
+  cv::Point s0(15, size + 20);
+  cv::line(img, s0, s0 + cv::Point(bar_px, 0), kDark, 2);
+  std::snprintf(buf, sizeof buf, "%g um (rings at nominal +/- %g um)", bar_um, bar_um);
+  text(img, buf, s0 + cv::Point(bar_px + 8, 5), 0.42);
+  std::snprintf(buf, sizeof buf, "circdiag  before / after compensation  R %.1f mm  F %.0f mm/min", first.radius_mm,
+                first.feed_mm_min);
+  text(img, buf, cv::Point(10, 28), 0.65, kDark, 2);
+  std::vector<uchar> png;
+  if (!cv::imencode(".png", img, png)) {
+    error = "cannot encode the plot";
+    return false;
+  }
+  return write_file_atomic(path, std::string(png.begin(), png.end()), error);
+}
+
 }  // namespace circdiag

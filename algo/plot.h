@@ -12,4 +12,9 @@ namespace circdiag {
 // Writes a PNG atomically. Returns false with a one-line message.
 bool write_plots(const AnalysisResult& result, const std::string& png_path, std::string& error);
 
+// Two tests of the same circle (before and after compensation) in one polar
+// plot at the same magnification, each CCW and CW, with their G. PNG, atomic.
+bool write_polar_overlay(const CircleTest& first, const CircleTest& second, const std::string& first_label,
+                         const std::string& second_label, const std::string& png_path, std::string& error);
+
 }  // namespace circdiag

@@ -11,5 +11,7 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb);
 int cmd_train(const std::vector<std::string>& args);     // cli/recognition_cli.cc
 int cmd_evaluate(const std::vector<std::string>& args);  // cli/recognition_cli.cc
 int cmd_image(const std::vector<std::string>& args);     // cli/recognition_cli.cc
+int cmd_compensate(const std::vector<std::string>& args);  // cli/compensate_cli.cc
+int cmd_compare(const std::vector<std::string>& args);     // cli/compensate_cli.cc
 
 }  // namespace circdiag::cli

@@ -151,7 +151,9 @@ static void usage() {
                "       circdiag fit      run.csv --effects center,backlash_x,... [--json out.json] [--plot out.png]\n"
                "       circdiag train    [--out DIR]\n"
                "       circdiag evaluate [--cases N]\n"
-               "       circdiag image    screenshot.png --radius R --scale UM_PER_PX\n";
+               "       circdiag image    screenshot.png --radius R --scale UM_PER_PX\n"
+               "       circdiag compensate RESULT.json --ini machine.ini [--write] [--out NEW.ini]\n"
+               "       circdiag compare  BEFORE.json AFTER.json [--plot overlay.png]\n";
 }
 
 int main(int argc, char** argv) {
@@ -169,11 +171,13 @@ int main(int argc, char** argv) {
     if (verb == "train") return cmd_train(args);
     if (verb == "evaluate") return cmd_evaluate(args);
     if (verb == "image") return cmd_image(args);
+    if (verb == "compensate") return cmd_compensate(args);
+    if (verb == "compare") return cmd_compare(args);
     if (verb == "--help" || verb == "-h" || verb == "help") {
       usage();
       return 0;
     }
-    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: simulate, analyze, fit, train, evaluate, image)\n";
+    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: simulate, analyze, fit, train, evaluate, image, compensate, compare)\n";
     return 2;
   } catch (const std::bad_alloc&) {
     std::cerr << "circdiag: out of memory\n";

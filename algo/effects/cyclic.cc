@@ -70,7 +70,9 @@ class Cyclic : public Effect {
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c,
                                        double pitch_mm) const override {
-    return {{"um", std::hypot(c(0), c(1))}, {"pitch_mm", pitch_mm}};
+    // phase_rad: the error along the axis is um * sin(2π x / pitch_mm + phase_rad),
+    // x the joint position in mm (what a compensation table needs).
+    return {{"um", std::hypot(c(0), c(1))}, {"pitch_mm", pitch_mm}, {"phase_rad", std::atan2(c(1), c(0))}};
   }
 
  private:

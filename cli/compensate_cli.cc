@@ -1,0 +1,171 @@
+// circdiag compensate: from a circle test's result to the compensation
+// LinuxCNC can apply (algo/compensation.h), and circdiag compare: two
+// results side by side (a test before and after compensation).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "analysis.h"
+#include "commands.h"
+#include "compensation.h"
+#include "json_read.h"
+#include "plot.h"
+#include "trajectory.h"
+
+namespace circdiag::cli {
+
+namespace {
+
+int bad(const std::string& msg) {
+  std::cerr << "circdiag: " << msg << "\n";
+  return 2;
+}
+
+bool read_json_file(const std::string& path, JsonValue& out, std::string& error) {
+  std::ifstream in(path);
+  if (!in) {
+    error = "cannot read '" + path + "'";
+    return false;
+  }
+  std::stringstream ss;
+  ss << in.rdbuf();
+  if (!parse_json(ss.str(), out, error)) {
+    error = "'" + path + "': " + error;
+    return false;
+  }
+  if (!out.is_object()) {
+    error = "'" + path + "' is not a circdiag result (not a JSON object)";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+int cmd_compensate(const std::vector<std::string>& args) {
+  std::string result_path, ini_path, out_path;
+  bool write = false;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--write") {
+      write = true;
+    } else if (a == "--ini" || a == "--out") {
+      if (i + 1 >= args.size()) return bad("compensate: option '" + a + "' needs a value");
+      (a == "--ini" ? ini_path : out_path) = args[++i];
+    } else if (!a.empty() && a[0] == '-') {
+      return bad("compensate: unknown option '" + a + "'");
+    } else if (result_path.empty()) {
+      result_path = a;
+    } else {
+      return bad("compensate: unexpected argument '" + a + "'");
+    }
+  }
+  if (result_path.empty() || ini_path.empty())
+    return bad("compensate: usage: circdiag compensate RESULT.json --ini machine.ini [--write] [--out NEW.ini]");
+  if (!out_path.empty() && !write) return bad("compensate: --out needs --write");
+  std::string err;
+  JsonValue result;
+  if (!read_json_file(result_path, result, err)) return bad("compensate: " + err);
+  IniText ini;
+  if (!ini.load(ini_path, err)) return bad("compensate: " + err);
+  CompensationPlan plan;
+  if (!plan_compensation(result, result_path, ini, ini_path, plan, err)) return bad("compensate: " + err);
+  std::cout << plan_text(plan);
+  if (!write) {
+    std::cout << "(nothing written: add --write for a new INI and tables beside " << ini_path << ")\n";
+    return 0;
+  }
+  if (out_path.empty()) out_path = default_compensated_ini_path(ini_path, plan.test_name);
+  std::error_code ec;
+  if (std::filesystem::equivalent(out_path, ini_path, ec))
+    return bad("compensate: --out is the original INI: the new one is written beside it, never in place");
+  std::vector<std::string> written;
+  if (!write_compensation(plan, ini, out_path, written, err)) return bad("compensate: " + err);
+  for (const auto& w : written) std::cout << "wrote " << w << "\n";
+  return 0;
+}
+
+int cmd_compare(const std::vector<std::string>& args) {
+  std::vector<std::string> jsons;
+  std::string plot_path;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--plot") {
+      if (i + 1 >= args.size()) return bad("compare: option '--plot' needs a value");
+      plot_path = args[++i];
+    } else if (!args[i].empty() && args[i][0] == '-') {
+      return bad("compare: unknown option '" + args[i] + "'");
+    } else {
+      jsons.push_back(args[i]);
+    }
+  }
+  if (jsons.size() != 2) return bad("compare: usage: circdiag compare BEFORE.json AFTER.json [--plot overlay.png]");
+  std::string err;
+  JsonValue doc[2];
+  for (int k = 0; k < 2; ++k)
+    if (!read_json_file(jsons[k], doc[k], err)) return bad("compare: " + err);
+  auto g = [&](const JsonValue& d) {
+    const JsonValue* iso = d.find("iso230_4");
+    return iso ? iso->number_or("G_bidirectional_um", 0) : 0.0;
+  };
+  // value of the first parameter of each effect, in either model
+  std::vector<std::string> names;
+  auto value = [&](const JsonValue& d, const std::string& name, double& v) {
+    const JsonValue* m = d.find("model");
+    const JsonValue* es = m ? m->find("effects") : nullptr;
+    if (!es || !es->is_array()) return false;
+    for (const auto& e : es->items)
+      if (e.string_or("name", "") == name) {
+        const JsonValue* ps = e.find("params");
+        if (!ps || ps->members.empty() || !ps->members.front().second.is_number()) return false;
+        v = ps->members.front().second.number;
+        return true;
+      }
+    return false;
+  };
+  for (int k = 0; k < 2; ++k) {
+    const JsonValue* m = doc[k].find("model");
+    const JsonValue* es = m ? m->find("effects") : nullptr;
+    if (!es || !es->is_array()) return bad("compare: '" + jsons[k] + "' is not a circdiag result (no model.effects)");
+    for (const auto& e : es->items) {
+      std::string n = e.string_or("name", "");
+      if (std::find(names.begin(), names.end(), n) == names.end()) names.push_back(n);
+    }
+  }
+  char b[256];
+  std::snprintf(b, sizeof b, "%-18s %12s %12s %9s\n", "", "before", "after", "change");
+  std::cout << b;
+  double g0 = g(doc[0]), g1 = g(doc[1]);
+  std::snprintf(b, sizeof b, "%-18s %12.3f %12.3f %+8.0f%%\n", "circularity G um", g0, g1,
+                g0 != 0 ? 100.0 * (g1 - g0) / g0 : 0.0);
+  std::cout << b;
+  for (const auto& n : names) {
+    double v0 = 0, v1 = 0;
+    bool h0 = value(doc[0], n, v0), h1 = value(doc[1], n, v1);
+    std::string c = h0 && h1 && v0 != 0 ? (std::snprintf(b, sizeof b, "%+8.0f%%", 100.0 * (std::fabs(v1) - std::fabs(v0)) / std::fabs(v0)), std::string(b)) : std::string("");
+    std::string s0 = h0 ? (std::snprintf(b, sizeof b, "%12.3f", v0), std::string(b)) : std::string(12, ' ');
+    std::string s1 = h1 ? (std::snprintf(b, sizeof b, "%12.3f", v1), std::string(b)) : std::string(12, ' ');
+    std::snprintf(b, sizeof b, "%-18s %s %s %s\n", n.c_str(), s0.c_str(), s1.c_str(), c.c_str());
+    std::cout << b;
+  }
+  if (plot_path.empty()) return 0;
+  CircleTest tests[2];
+  for (int k = 0; k < 2; ++k) {
+    const JsonValue* cd = doc[k].find("circdiag");
+    std::string csv = cd ? cd->string_or("capture_csv", "") : "";
+    if (csv.empty()) return bad("compare: '" + jsons[k] + "' names no capture_csv (a circle_diag result is needed for --plot)");
+    std::filesystem::path p(csv);
+    if (p.is_relative()) p = std::filesystem::path(jsons[k]).parent_path() / p;
+    Trajectory traj;
+    if (!load_trajectory(p.string(), traj, err)) return bad("compare: " + err);
+    if (!find_circle_test(traj, tests[k], err)) return bad("compare: " + p.string() + ": " + err);
+  }
+  if (!write_polar_overlay(tests[0], tests[1], "before", "after", plot_path, err)) return bad("compare: " + err);
+  std::cout << "wrote " << plot_path << "\n";
+  return 0;
+}
+
+}  // namespace circdiag::cli
