@@ -18,7 +18,7 @@ namespace circdiag {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr std::size_t kMaxCompRows = 256;  // EMCMOT_COMP_SIZE of LinuxCNC 2.9
+constexpr std::size_t kMaxCompRows = 250;  // EMCMOT_COMP_SIZE of LinuxCNC 2.9 is 256
 
 std::string trim(const std::string& s) {
   std::size_t a = s.find_first_not_of(" \t\r\n"), b = s.find_last_not_of(" \t\r\n");

@@ -318,6 +318,89 @@ def case_replay(args):
     nothing_half_written(res)
 
 
+# ---------------------------------------------------------------- compensation
+# Test, `circdiag compensate --write`, re-test with the new INI (runner
+# --compensate-retest). axis_error_sim keeps the injected fault; LinuxCNC's
+# own compensation (BACKLASH, COMP_FILE) acts on joint.N.motor-pos-cmd, so it
+# moves the simulated load that the capture measures.
+
+def effect_row(doc, name):
+    for e in doc["model"]["effects"]:
+        if e["name"] == name:
+            return e
+    return None
+
+
+def compensate_retest(args, inject, effect, extra, model=None, fall=0.80):
+    results = os.path.join(args.work, "results")
+    cmd = ["--inject", inject, "--compensate-retest"] + list(extra)
+    if model:
+        cmd += ["--effects", model]
+    r = Run(args, results, cmd)
+    check(r.rc == 0, "runner --compensate-retest exit 0")
+    before = load_latest(os.path.join(results, "before"))
+    after = load_latest(os.path.join(results, "after"))
+    b, a = effect_from_json(before, effect), effect_from_json(after, effect)
+    if not check(b is not None and a is not None, "%s is in both models" % effect):
+        return None
+    drop = 1 - abs(a) / abs(b) if b else 0
+    check(drop >= fall, "%s falls by %.1f %% (%.3f -> %.3f), at least %.0f %%" % (effect, 100 * drop, b, a, 100 * fall))
+    g0, g1 = before["iso230_4"]["G_bidirectional_um"], after["iso230_4"]["G_bidirectional_um"]
+    check(g1 < g0, "circularity G improves: %.2f -> %.2f um (%.0f %%)" % (g0, g1, 100 * (g1 - g0) / g0))
+    # the others: not changed by more than 0.3 um (or 10 %) of their part of the deviation
+    for e in before["model"]["effects"]:
+        if e["name"] in (effect, "center"):
+            continue
+        e1 = effect_row(after, e["name"])
+        if e1 is None:
+            continue
+        c0, c1 = e["contribution_um"], e1["contribution_um"]
+        check(abs(c1 - c0) <= max(0.3, 0.1 * c0), "%s unchanged: contribution %.2f -> %.2f um" % (e["name"], c0, c1))
+    ini = os.path.join(results, "before", "machine.ini")
+    new_ini = os.path.join(results, "before", "machine.compensated.ini")
+    check(os.path.exists(ini) and os.path.exists(new_ini), "the new INI is beside the original one")
+    with open(new_ini) as f:
+        text = f.read()
+    check("circdiag compensate: from test" in text, "the new INI names the test it came from")
+    check(os.path.getsize(os.path.join(results, "compare.png")) > 1000, "compare.png: both tests in one polar plot")
+    with open(os.path.join(results, "compare.txt")) as f:
+        print(f.read())
+    return before, after, text
+
+
+def case_comp_backlash_x(args):
+    out = compensate_retest(args, "backlash_x=8", "backlash_x", ["--radius", "30", "--feed", "3000"])
+    if out:
+        check("BACKLASH = 0.008" in out[2], "[JOINT_0] BACKLASH about 0.008 mm in the new INI")
+
+
+def case_comp_backlash_y(args):
+    compensate_retest(args, "backlash_y=6", "backlash_y", ["--radius", "30", "--feed", "3000"])
+
+
+def case_comp_scale(args):
+    out = compensate_retest(args, "scale_mismatch=60", "scale_mismatch", ["--radius", "40", "--feed", "3000"])
+    if out:
+        check("COMP_FILE = machine.compensated.joint0.comp" in out[2] and
+              "COMP_FILE = machine.compensated.joint1.comp" in out[2], "both joints get a COMP_FILE table")
+
+
+def case_comp_cyclic(args):
+    compensate_retest(args, "cyclic_x=3,cyclic_x.pitch_mm=8", "cyclic_x", ["--radius", "30", "--feed", "3000"],
+                      model="default,cyclic_x")
+
+
+def case_comp_servo(args):
+    """Servo mismatch: the simulated loop follows [JOINT_n]P; the suggested P lowers the mismatch."""
+    out = compensate_retest(args, "servo_mismatch=0.8", "servo_mismatch", ["--radius", "30", "--feed", "3000"],
+                            fall=0.5)
+    if out:
+        import re
+        m = re.search(r"\[JOINT_0\][^\[]*?\nP = ([0-9.]+)", out[2])
+        check(m is not None and float(m.group(1)) > 100.0 / 1.04 + 0.5,
+              "the slower X joint's P is raised (%s, was %.2f)" % (m.group(1) if m else None, 100.0 / 1.04))
+
+
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
 
 

@@ -112,7 +112,9 @@ def write_ini(path, results, max_age_s):
     with open(path, "w") as f:
         f.write("[EMC]\nMACHINE = probe-basic-test\n[DISPLAY]\nDISPLAY = probe_basic\nUSER_TABS_PATH = user_tabs/\n"
                 "[CIRCDIAG]\nRESULTS = %s\nMAX_AGE_S = %s\n[AXIS_X]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
-                "[AXIS_Y]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n" % (results, max_age_s))
+                "[AXIS_Y]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
+                "[JOINT_0]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
+                "[JOINT_1]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n" % (results, max_age_s))
 
 
 def main():
@@ -177,6 +179,26 @@ def main():
     check(snap["recognition"].startswith("no recognition") or snap["recognition"].startswith("SVM class"),
           "recognition %r" % snap["recognition"])
     shot("stored")
+
+    # 1b. compensate: a new INI beside this one, BACKLASH from the result, the original untouched
+    with open(ini_path) as f:
+        ini_before = f.read()
+    comp = []
+    panel.compensate_done.connect(comp.append)
+    panel.findChild(object, "compensate_button").click()
+    wait_for(lambda: comp, 60)
+    text = panel.compensate_text.toPlainText()
+    check(comp == [True] and "backlash_x" in text and "BACKLASH" in text,
+          "compensate button: proposal shown (%s)" % text.splitlines()[:1])
+    new_inis = [n for n in os.listdir(config_dir) if n.startswith("probe_basic.") and n.endswith(".ini") and n != "probe_basic.ini"]
+    with open(ini_path) as f:
+        same = f.read() == ini_before
+    check(len(new_inis) == 1 and same, "a new INI %s beside the original, which is unchanged" % new_inis)
+    if new_inis:
+        with open(os.path.join(config_dir, new_inis[0])) as f:
+            body = f.read()
+        check("BACKLASH = 0.00" in body and "circdiag compensate: from test" in body,
+              "the new INI's [JOINT_0] BACKLASH comes from the test")
 
     # 2. the suggestion and its add button -> refit
     sugg = [r[0] for r in snap["suggestions"]]

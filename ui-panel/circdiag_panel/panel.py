@@ -18,7 +18,7 @@ import tempfile
 from PyQt5.QtCore import QFileSystemWatcher, QProcess, Qt, QTimer, pyqtSignal
 from PyQt5.QtGui import QFont, QPixmap
 from PyQt5.QtWidgets import (QAbstractItemView, QCheckBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
-                             QHBoxLayout, QHeaderView, QLabel, QPushButton, QScrollArea, QSizePolicy, QSplitter,
+                             QHBoxLayout, QHeaderView, QLabel, QPlainTextEdit, QPushButton, QScrollArea, QSizePolicy, QSplitter,
                              QTableWidget, QTableWidgetItem, QTabWidget, QVBoxLayout, QWidget)
 
 from . import effects as E
@@ -44,6 +44,7 @@ def fmt_um(v, digits=2):
 class CircDiagPanel(QWidget):
     result_shown = pyqtSignal(str)   # freshness, after every refresh that changed something
     refit_done = pyqtSignal(bool)    # True when a refit gave a model
+    compensate_done = pyqtSignal(bool)  # True when `circdiag compensate --write` wrote a new INI
 
     POLL_MS = 1000
 
@@ -61,6 +62,7 @@ class CircDiagPanel(QWidget):
         self.refit_process = None
         self.refit_generation = 0
         self.refit_effects = []
+        self.compensate_process = None
         self.last_pins = None
         self.snapshot_path = os.environ.get("CIRCDIAG_PANEL_SNAPSHOT") or None
         self.tmpdir = tempfile.mkdtemp(prefix="circdiag-panel-")
@@ -291,7 +293,17 @@ class CircDiagPanel(QWidget):
                                              "Runs nc/circle_test.ngc when the machine is on, homed and idle.")
         self.run_message_label.setWordWrap(True)
         v.addWidget(self.run_message_label)
-        v.addStretch(1)
+        # test, compensate, re-test: the proposal for the shown result, written
+        # as a new INI beside the machine's (LinuxCNC reads it at its next start)
+        self.compensate_button = QPushButton("Compensate: write a new INI from this result")
+        self.compensate_button.setObjectName("compensate_button")
+        self.compensate_button.clicked.connect(self.compensate)
+        v.addWidget(self.compensate_button)
+        self.compensate_text = QPlainTextEdit()
+        self.compensate_text.setObjectName("compensate_text")
+        self.compensate_text.setReadOnly(True)
+        self.compensate_text.setFont(QFont("monospace", 8))
+        v.addWidget(self.compensate_text, 1)
         self._add_side_tab(page, "Run test")
 
     def _build_history_tab(self):
@@ -695,6 +707,42 @@ class CircDiagPanel(QWidget):
             ", ".join(change) or "same effects", fmt_um(data["model"].get("residual_rms_um"))))
         self._write_snapshot()
         self.refit_done.emit(True)
+
+    # ------------------------------------------------------------ compensation
+    def compensate(self):
+        """`circdiag compensate <result> --ini <this INI> --write` (argument list, no shell)."""
+        if self.compensate_process is not None:
+            return
+        if not self.latest.json_path:
+            self.compensate_text.setPlainText("compensation not possible: no stored result")
+            return
+        if not self.config.ini_path or not self.config.circdiag_bin:
+            self.compensate_text.setPlainText("compensation not possible: %s" % (
+                "no machine INI ($INI_FILE_NAME)" if not self.config.ini_path else "the circdiag program was not found"))
+            return
+        proc = QProcess(self)
+        proc.setProcessChannelMode(QProcess.MergedChannels)
+        proc.finished.connect(lambda code, status, p=proc: self._compensate_finished(p, code, status))
+        proc.errorOccurred.connect(lambda err, p=proc: self._compensate_finished(p, -1, None)
+                                   if err == QProcess.FailedToStart else None)
+        self.compensate_process = proc
+        self.compensate_button.setEnabled(False)
+        self.compensate_text.setPlainText("circdiag compensate %s ..." % os.path.basename(self.latest.json_path))
+        proc.start(self.config.circdiag_bin, ["compensate", self.latest.json_path, "--ini", self.config.ini_path,
+                                              "--write"])
+
+    def _compensate_finished(self, proc, code, status):
+        if proc is not self.compensate_process:
+            return
+        self.compensate_process = None
+        self.compensate_button.setEnabled(True)
+        out = bytes(proc.readAll()).decode("utf-8", "replace").strip()
+        ok = status == QProcess.NormalExit and code == 0
+        written = [ln[6:] for ln in out.splitlines() if ln.startswith("wrote ") and ln.endswith(".ini")]
+        if ok and written:
+            out += "\n\nRestart LinuxCNC with %s and run the test again to see the effect." % written[0]
+        self.compensate_text.setPlainText(out if ok else "compensation failed: %s" % (out or "exit code %s" % code))
+        self.compensate_done.emit(bool(ok and written))
 
     # ------------------------------------------------------------ running a test
     def start_circle_test(self):
