@@ -23,8 +23,6 @@ effect table of DESIGN.md:
 
   backlash_x=B          -> X instance backlash-um = B
   servo_mismatch=M      -> X lag-ms = base + M/2, Y lag-ms = base - M/2
-                           (or p-gain = 1/lag from [JOINT_n]P, ff1 from
-                           [JOINT_n]FF1: lag (1 - FF1)/P; hal/sim runner)
   reversal_spike_x=U,ms -> X spike-um, spike-ms
   scale_mismatch=P      -> X scale-ppm = +P/2, Y scale-ppm = -P/2
   squareness=A          -> X squareness-urad = A  (X += A*1e-6 * y)
@@ -53,9 +51,7 @@ pin out s32 motor_dir "direction of the motor's last motion, +1/-1, 0 before any
 pin in float other_pos "the other axis's drive-pos (for squareness and straightness), mm";
 pin in s32 other_dir "the other axis's motor-dir (for lateral play)";
 
-param rw float lag_ms = 10 "first-order position loop lag 1/Kv, ms (0: none); used while p-gain is 0";
-param rw float p_gain = 0 "position loop gain Kv, 1/s, as a PID's P driving a velocity-mode drive (0: use lag-ms); the sim HAL sets it from [JOINT_n]P";
-param rw float ff1 = 0 "velocity feed-forward FF1 (0..1) of that loop: the following error is (1 - FF1) v / Kv";
+param rw float lag_ms = 10 "first-order position loop lag 1/Kv, ms (0: none)";
 param rw float spike_um = 0 "friction spike height after the motor reverses, um";
 param rw float spike_ms = 10 "friction spike decay time constant, ms";
 param rw float vibration_um = 0 "vibration amplitude, um";
@@ -80,7 +76,6 @@ option extra_setup yes;
 
 variable double motor = 0;
 variable double motor_prev = 0;
-variable double cmd_prev = 0;
 variable double drive = 0;
 variable double spike_state = 0;
 variable double t = 0;
@@ -129,19 +124,12 @@ FUNCTION(_) {
     int d;
 
     if (!started) {                       /* start at rest where motion is */
-        motor = motor_prev = drive = cmd_prev = cmd;
+        motor = motor_prev = drive = cmd;
         if (seed) rng = seed;
         started = 1;
     }
-    /* servo: first-order position loop, time constant 1/Kv (p-gain, else
-       lag-ms), with velocity feed-forward ff1 (the part of the command step
-       not covered by the loop): following error (1 - ff1) v / Kv */
-    {
-        double tau = p_gain > 0 ? 1.0 / p_gain : lag_ms * 1e-3;
-        double alpha = tau > 0 ? 1.0 - exp(-dt / tau) : 1.0;
-        motor += (cmd - motor) * alpha + ff1 * (1.0 - alpha) * (cmd - cmd_prev);
-        cmd_prev = cmd;
-    }
+    /* servo: first-order lag */
+    motor += (cmd - motor) * (lag_ms > 0 ? 1.0 - exp(-dt / (lag_ms * 1e-3)) : 1.0);
     v = motor - motor_prev;
     motor_prev = motor;
     d = v > 1e-9 ? 1 : (v < -1e-9 ? -1 : 0);
