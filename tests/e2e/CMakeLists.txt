@@ -15,7 +15,7 @@ set(E2E ${CMAKE_CURRENT_SOURCE_DIR}/e2e.py)
 set(E2E_CASES
   bad_input replay good_machine backlash_squareness servo_scale_backlash_y spike_cyclic
   motor_feedback bad_machine_gate fault_interrupted fault_overrun fault_killed
-  comp_backlash_x comp_backlash_y comp_scale comp_cyclic comp_servo)
+  comp_backlash_x comp_backlash_partial comp_backlash_y comp_scale comp_cyclic comp_servo)
 foreach(case ${E2E_CASES})
   add_test(NAME e2e_${case} COMMAND /usr/bin/python3 ${E2E} ${case} --build ${CMAKE_BINARY_DIR})
   set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600

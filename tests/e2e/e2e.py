@@ -374,6 +374,20 @@ def case_comp_backlash_x(args):
         check("BACKLASH = 0.008" in out[2], "[JOINT_0] BACKLASH about 0.008 mm in the new INI")
 
 
+def case_comp_backlash_partial(args):
+    """A machine already compensating 5 of its 8 um: the test sees the 3 left, the proposal adds them."""
+    ini = os.path.join(args.work, "partly.ini")
+    with open(ini, "w") as f:
+        f.write("[JOINT_0]\nBACKLASH = 0.005\n[JOINT_1]\nBACKLASH = 0.000\n")
+    out = compensate_retest(args, "backlash_x=8", "backlash_x", ["--radius", "30", "--feed", "3000",
+                                                                   "--machine-ini", ini])
+    if out:
+        before = effect_from_json(out[0], "backlash_x")
+        check(abs(before - 3) < 0.5, "the first test sees the 3 um not yet compensated (%.3f)" % before)
+        check("BACKLASH = 0.008" in out[2] and "(was 0.00500)" in out[2],
+              "the new [JOINT_0] BACKLASH is the old 0.005 plus what the test saw")
+
+
 def case_comp_backlash_y(args):
     compensate_retest(args, "backlash_y=6", "backlash_y", ["--radius", "30", "--feed", "3000"])
 
