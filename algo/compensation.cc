@@ -357,6 +357,11 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
   }
 
   const double significant_um = std::max(0.2, noise_um);
+  if (const JsonValue* sugg = result.find("suggestions"); sugg && sugg->is_array())
+    for (const JsonValue& e : sugg->items) {
+      double explains = e.number_or("explains_um", 0);
+      if (explains >= significant_um) plan.suggested.push_back({e.string_or("effect", "?"), explains});
+    }
   const bool blind_load = plan.measured_by == "joint-feedback";
   std::vector<std::string> removed;
   for (const Diagnosed& d : diagnosed) {
@@ -525,6 +530,14 @@ std::string plan_text(const CompensationPlan& plan) {
       std::snprintf(b, sizeof b, "  %-17s %9.3f %-5s  ", p.effect.c_str(), p.value, p.unit.c_str());
       o << b << p.reason << "\n";
     }
+  if (!plan.suggested.empty()) {
+    o << "\nsuggested by the analysis, not in its model (analyse again with them in --effects / [CIRCDIAG] EFFECTS to "
+         "compensate them):\n";
+    for (const auto& sg : plan.suggested) {
+      std::snprintf(b, sizeof b, "  %-17s would explain %.2f um\n", sg.first.c_str(), sg.second);
+      o << b;
+    }
+  }
   std::snprintf(b, sizeof b,
                 "\nexpected: circularity G %.2f -> about %.2f um (the fitted model on an ideal machine: %.2f -> %.2f um)\n",
                 plan.circularity_um, plan.expected_after_um, plan.model_circularity_um, plan.model_after_um);

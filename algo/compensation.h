@@ -102,6 +102,9 @@ struct CompensationPlan {
   double model_circularity_um = 0, model_after_um = 0;  // the model's G on an ideal machine, before/after
   double expected_after_um = 0; // measured G minus the model's fall
   std::vector<Proposal> proposals;
+  // Effects the analysis suggested but did not fit (name, RMS it would explain):
+  // to compensate one, analyse again with it in the model.
+  std::vector<std::pair<std::string, double>> suggested;
   JointCompensation joints[2];  // X, Y
 };
 

@@ -124,6 +124,16 @@ BOOST_AUTO_TEST_CASE(scale_and_cyclic_trims_are_the_errors_negative) {
   BOOST_TEST(comp_trim_at(ty, 0, true) - comp_trim_at(ty, 0, false) == 0.003, boost::test_tools::tolerance(0.05));
 }
 
+BOOST_AUTO_TEST_CASE(an_effect_only_suggested_is_named_not_compensated) {
+  CompensationPlan plan = plan_for(diagnose("backlash_x=6,cyclic_y=3", "default"), kIni, kDir + "/e.ini");
+  BOOST_TEST(!find(plan, "cyclic_y"));
+  bool named = false;
+  for (const auto& sg : plan.suggested) named = named || sg.first == "cyclic_y";
+  BOOST_TEST(named);
+  BOOST_TEST(plan_text(plan).find("cyclic_y") != std::string::npos);
+  BOOST_TEST(!plan.joints[1].needs_table());
+}
+
 BOOST_AUTO_TEST_CASE(servo_mismatch_raises_the_slower_axis_gain) {
   CompensationPlan plan = plan_for(diagnose("servo_mismatch=0.8", "default"), kIni, kDir + "/c.ini");
   const Proposal* s = find(plan, "servo_mismatch");
