@@ -13,6 +13,10 @@ list) and writes what it saw to $CIRCDIAG_STATUS (JSON):
                             (LinuxCNC 2.9 cannot reload a killed userspace
                             component: the next LinuxCNC start brings it back)
   run=PROG@stall:S:D        ... SIGSTOP the analyser for D s (the stream overruns)
+  signal=STOP|KILL|CONT     send the signal to the analyser now (not during a program); for
+                            STOP and KILL wait until circle-capture.gate-ok and
+                            analyser-alive fall and record the time from the signal
+                            (gate_fall_s), for CONT until analyser-alive is back
   tmax                      record the functions' time/tmax (realtime cost; tmax is
                             reset at the start of each run, so it is the test's maximum)
   sleep=S                   wait S seconds
@@ -116,6 +120,41 @@ def analyser_pid():
     return None
 
 
+def analyser_rss_kb(pid=None):
+    pid = pid or analyser_pid()
+    try:
+        with open("/proc/%d/status" % pid) as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except (OSError, TypeError, ValueError):
+        pass
+    return None
+
+
+def signal_analyser(m, name):
+    """Signal the analyser and time the realtime watchdog's reaction (gate-ok falling)."""
+    pid = analyser_pid()
+    if pid is None:
+        raise RuntimeError("analyser pid not found")
+    before = diag_pins()
+    sig = {"STOP": signal.SIGSTOP, "KILL": signal.SIGKILL, "CONT": signal.SIGCONT}[name]
+    t0 = time.monotonic()
+    os.kill(pid, sig)
+    want_alive = name == "CONT"
+    elapsed = None
+    while time.monotonic() - t0 < 10.0:
+        alive, gate = m.pin("circle-capture.analyser-alive"), m.pin("circle-capture.gate-ok")
+        if (alive and want_alive) or (not want_alive and alive is False and gate is False):
+            elapsed = time.monotonic() - t0
+            break
+        time.sleep(0.001)
+    log("signal %s to pid %d: %s after %s s" % (name, pid, "alive" if want_alive else "gate-ok fell", elapsed))
+    time.sleep(0.1)
+    return {"step": "signal", "signal": name, "pid": pid, "pins_before": before,
+            ("alive_again_s" if want_alive else "gate_fall_s"): elapsed, "pins": diag_pins()}
+
+
 def run_program(m, prog, action):
     prefix = m.ini.find("DISPLAY", "PROGRAM_PREFIX") or ""
     path = prog if os.path.isabs(prog) else os.path.join(prefix, prog)
@@ -178,8 +217,9 @@ def run_program(m, prog, action):
     time.sleep(0.1)
     m.poll()
     msgs = m.messages[n_msg:]
+    rss = analyser_rss_kb() if kind != "kill" else None
     return {"step": "run", "program": prog, "action": action, "test_seq": seq, "captured": seq != seq0,
-            "analysis_wait_s": handled, "messages": msgs,
+            "analysis_wait_s": handled, "analyser_rss_kb": rss, "messages": msgs,
             "completed": any(x["text"].startswith("circdiag: program end") for x in msgs),
             "aborted": any(x["kind"] == "error" for x in msgs), "pins": diag_pins()}
 
@@ -215,6 +255,8 @@ def main():
             elif st.startswith("sleep="):
                 time.sleep(float(st[6:]))
                 status["steps"].append({"step": "sleep", "pins": diag_pins()})
+            elif st.startswith("signal="):
+                status["steps"].append(signal_analyser(m, st[7:]))
             elif st == "tmax":
                 status["steps"].append(tmax())
             else:

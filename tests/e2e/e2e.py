@@ -14,10 +14,12 @@ import argparse
 import glob
 import json
 import os
+import random
 import shutil
 import subprocess
 import sys
 import tempfile
+import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
@@ -265,7 +267,13 @@ def case_fault_killed(args):
     """The analyser is killed during a test: ok stays false, the realtime watchdog drops gate-ok, nothing
     half-written; after a restart the lost test is reported (15) until a good test clears it."""
     results = os.path.join(args.work, "results")
-    Run(args, results, ["--radius", "40", "--feed", "3000"])  # a good result first
+    # a good result first; then SIGKILL the idle analyser while its pins say ok: the watchdog must close the gate
+    prog = "circdiag_run.ngc"
+    r0 = Run(args, results, ["--steps", "run=%s;signal=KILL;run=production_gate.ngc" % prog,
+                             "--radius", "40", "--feed", "3000"])
+    check(pin(r0.tests()[0], "ok") is True, "a good result before the kill")
+    check_gate_falls(r0, "KILL")
+    check(gate_blocked(r0.gates()[-1]), "the production program is refused after the analyser was killed")
     before = set(os.listdir(results))
     r = Run(args, results, ["--fault", "kill", "--fault-at", "3", "--gate", "--radius", "40", "--feed", "3000"])
     t = r.tests()[0]
@@ -284,6 +292,90 @@ def case_fault_killed(args):
     check(gate_blocked(g0), "the gate blocks production until a new test")
     check(pin(r2.tests()[0], "ok") is True, "the next good test clears it")
     check(r2.gates()[-1]["completed"] and r2.rc == 0, "production runs again")
+
+
+def signal_steps(r, name):
+    return [s for s in r.status["steps"] if s["step"] == "signal" and s["signal"] == name]
+
+
+def check_gate_falls(r, name):
+    """The signal step: gate-ok was true before, fell without the analyser's help; print the time."""
+    s = signal_steps(r, name)[0]
+    check(s["pins_before"].get("circle-capture.gate-ok") is True, "gate-ok true before SIG%s" % name)
+    fell = s.get("gate_fall_s")
+    check(fell is not None, "circle-capture.gate-ok and analyser-alive fell after SIG%s" % name)
+    if fell is not None:
+        print("FIGURE gate-fall SIG%s: %.3f s from the signal to gate-ok false (heartbeat-timeout-ms %s)"
+              % (name, fell, 1000), flush=True)
+    check(s["pins"].get("circle-capture.gate-ok") is False, "gate-ok false after SIG%s" % name)
+    return s
+
+
+def case_fault_hung(args):
+    """The analyser hangs (SIGSTOP) while its pins still say ok: the realtime watchdog closes the gate within
+    heartbeat-timeout-ms, production is refused; when it runs again (SIGCONT) the gate opens again."""
+    results = os.path.join(args.work, "results")
+    prog = "circdiag_run.ngc"
+    steps = ";".join(["run=%s" % prog, "signal=STOP", "run=production_gate.ngc", "signal=CONT",
+                      "run=production_gate.ngc"])
+    r = Run(args, results, ["--steps", steps, "--radius", "40", "--feed", "3000"])
+    t = r.tests()[0]
+    check(pin(t, "ok") is True, "a good result before the hang")
+    s = check_gate_falls(r, "STOP")
+    check(s["pins"].get("circle-diag.ok") is True,
+          "circle-diag.ok still true on the stopped analyser's pin (only the watchdog can close the gate)")
+    hung_gate, resumed_gate = r.gates()
+    check(gate_blocked(hung_gate) and not hung_gate["completed"],
+          "the production program is refused while the analyser hangs")
+    cont = signal_steps(r, "CONT")[0]
+    check(cont.get("alive_again_s") is not None, "analyser-alive back after SIGCONT (%.3f s)" % (cont.get("alive_again_s") or -1))
+    check(resumed_gate["completed"] and r.rc == 0, "production runs again once the analyser runs")
+
+
+def case_soak(args):
+    """N circle tests in a row in ONE LinuxCNC session: every result present and right, the analyser's
+    memory flat (RSS per test), no stream overrun."""
+    n = int(os.environ.get("CIRCDIAG_SOAK_TESTS", "50"))
+    results = os.path.join(args.work, "results")
+    inject = {("backlash_x", "um"): 8, ("backlash_y", "um"): 5}
+    steps = ";".join(["run=circdiag_run.ngc"] * n)
+    t0 = time.monotonic()
+    r = Run(args, results, ["--steps", steps, "--inject", "backlash_x=8,backlash_y=5", "--radius", "10",
+                            "--feed", "3000", "--timeout", "900", "--quiet"])
+    wall_s = time.monotonic() - t0
+    tests = r.tests()
+    check(len(tests) == n, "%d tests run in one session" % len(tests))
+    wrong, rss = [], []
+    for i, t in enumerate(tests):
+        got = {k: pin(t, k[0].replace("_", "-") + "-" + k[1]) for k in inject}
+        good = t["captured"] and pin(t, "result-ready") and pin(t, "last-test-seq") == t["test_seq"] and all(
+            got[k] is not None and abs(got[k] - v) <= max(ABS_TOL, REL_TOL * v) for k, v in inject.items())
+        if not good:
+            wrong.append("test %d: %s" % (i + 1, got))
+        rss.append(t.get("analyser_rss_kb"))
+        print("FIGURE soak test %2d: seq %s backlash_x %.2f backlash_y %.2f um, circularity %.2f um, "
+              "analyser RSS %s kB, overruns %s" % (i + 1, t["test_seq"], got[("backlash_x", "um")] or 0,
+                                                 got[("backlash_y", "um")] or 0, pin(t, "circularity-um") or 0,
+                                                 rss[-1], t["pins"].get("circle-capture.overruns")), flush=True)
+    check(not wrong, "every result present and the injected backlash recovered (%s)" % ("; ".join(wrong[:3]) or
+                                                                                     "all %d" % n))
+    jsons = [f for f in glob.glob(os.path.join(results, "circdiag-*.json")) if not f.endswith(".fault.json")]
+    seqs = set()
+    for f in jsons:
+        with open(f) as fh:
+            seqs.add(json.load(fh)["circdiag"]["test_seq"])
+    check(len(seqs) == n, "%d result files with distinct test numbers in the results folder" % len(seqs))
+    overruns = tests[-1]["pins"].get("circle-capture.total-overruns") if tests else None
+    check(overruns == 0, "circle-capture.total-overruns = %s after %d tests" % (overruns, n))
+    if len(rss) >= 10 and None not in rss:
+        settled = rss[4]
+        growth = max(rss[4:]) - settled
+        print("FIGURE soak RSS: first %d kB, after test 5 %d kB, last %d kB, max growth after test 5 %d kB; "
+              "%d tests in %.0f s" % (rss[0], settled, rss[-1], growth, n, wall_s), flush=True)
+        check(growth < 4096, "analyser memory flat: RSS grows %d kB from test 5 to %d (< 4096 kB)" % (growth, n))
+    else:
+        check(False, "analyser RSS recorded for every test (%s)" % rss[:5])
+    nothing_half_written(results)
 
 
 def case_bad_input(args):
@@ -413,6 +505,105 @@ def case_comp_servo(args):
         m = re.search(r"\[JOINT_0\][^\[]*?\nP = ([0-9.]+)", out[2])
         check(m is not None and float(m.group(1)) > 100.0 / 1.04 + 0.5,
               "the slower X joint's P is raised (%s, was %.2f)" % (m.group(1) if m else None, 100.0 / 1.04))
+
+
+def valid_result_file(path):
+    """A whole file: JSON parses, PNG has its signature and its IEND chunk, CSV has whole rows."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError:
+        return False
+    if path.endswith(".json"):
+        try:
+            json.loads(data.decode())
+            return True
+        except ValueError:
+            return False
+    if path.endswith(".png"):
+        return data.startswith(b"\x89PNG\r\n\x1a\n") and data.endswith(b"IEND\xaeB`\x82")
+    if path.endswith(".csv"):
+        lines = data.decode(errors="replace").split("\n")
+        return (data.endswith(b"\n") and lines[0].startswith("t,") and len(lines) > 2
+                and all(len(l.split(",")) == 5 for l in lines[1:-1]))
+    return True
+
+
+def case_kill_loop(args):
+    """SIGKILL circle_diag --replay at random moments while it writes its results, many times: only whole,
+    valid result files are left, latest.* always point to one, and the next run works."""
+    cli = os.path.join(args.build, "cli", "circdiag")
+    exe = os.path.join(args.build, "component", "circle_diag")
+    csv = os.path.join(args.work, "sim.csv")
+    res = os.path.join(args.work, "kill-loop")
+    p = subprocess.run([cli, "simulate", "--radius", "50", "--feed", "2000", "--inject", "backlash_x=8", "-o", csv],
+                       capture_output=True, text=True)
+    if not check(p.returncode == 0, "circdiag simulate (%s)" % p.stderr.strip()):
+        return
+    # one uninterrupted run, watched: when does it start writing its files (after the analysis)?
+    shutil.rmtree(res, ignore_errors=True)
+    os.makedirs(res)
+    t0 = time.monotonic()
+    proc = subprocess.Popen([exe, "--replay", csv, "--results", res], stdout=subprocess.DEVNULL)
+    first_seen = {}
+    while proc.poll() is None:
+        now = time.monotonic() - t0
+        for n in os.listdir(res):
+            first_seen.setdefault(n, now)
+        time.sleep(0.0005)
+    whole_s = time.monotonic() - t0
+    check(proc.returncode == 0, "one uninterrupted replay (%.2f s)" % whole_s)
+    after_csv = [v for n, v in first_seen.items() if not n.endswith(".csv") and ".csv." not in n]
+    write_from_s = min(after_csv) if after_csv else 0.0
+    print("FIGURE kill-loop replay: %.3f s in all, its files after the analysis from %.3f s (%s)" % (
+        whole_s, write_from_s, ", ".join("%s %.3f" % (n, v) for n, v in sorted(first_seen.items(), key=lambda x: x[1]))),
+        flush=True)
+    rng = random.Random(int(os.environ.get("CIRCDIAG_KILL_SEED", "7")))
+    kills = int(os.environ.get("CIRCDIAG_KILLS", "80"))
+    killed_running = 0
+    leftovers = 0
+    stages = {}
+    bad = []
+    for i in range(kills):
+        before = {n: os.stat(os.path.join(res, n), follow_symlinks=False).st_mtime_ns for n in os.listdir(res)}
+        proc = subprocess.Popen([exe, "--replay", csv, "--results", res], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        # half the kills anywhere in the run, half while it writes the plot, the JSON and the links
+        time.sleep(rng.uniform(0.0, whole_s) if i % 2 else rng.uniform(max(0.0, write_from_s - 0.05), whole_s + 0.02))
+        running = proc.poll() is None
+        proc.kill()
+        proc.wait()
+        killed_running += running
+        names = os.listdir(res)
+        changed = set()
+        for n in names:
+            mtime = os.stat(os.path.join(res, n), follow_symlinks=False).st_mtime_ns
+            if n != "status.json" and before.get(n) != mtime:
+                changed.add("tmp" if ".tmp." in n else ("latest" if n.startswith("latest") else n.rsplit(".", 1)[-1]))
+        changed = sorted(changed)
+        stage = ("killed: " if running else "finished: ") + ("+".join(changed) or "nothing new")
+        stages[stage] = stages.get(stage, 0) + 1
+        leftovers += sum(".tmp." in n for n in names)
+        for n in names:
+            if ".tmp." in n:
+                continue
+            path = os.path.join(res, n)
+            if os.path.islink(path) and not os.path.exists(path):
+                bad.append("%d: %s dangles" % (i, n))
+            elif not valid_result_file(path):
+                bad.append("%d: %s is not whole" % (i, n))
+        if not os.path.exists(os.path.join(res, "latest.json")):
+            bad.append("%d: no latest.json" % i)
+    check(killed_running >= 50, "%d of %d kills hit the analyser while it ran (>= 50)" % (killed_running, kills))
+    check(not bad, "after every kill only whole result files, latest.* valid (%s)" % ("; ".join(bad[:5]) or "yes"))
+    print("FIGURE kill-loop: %d kills, %d while running (replay %.2f s), %d temp leftovers seen, %d torn files"
+          % (kills, killed_running, whole_s, leftovers, len(bad)), flush=True)
+    for k in sorted(stages):
+        print("FIGURE kill-loop stage %-40s %d" % (k, stages[k]), flush=True)
+    p = subprocess.run([exe, "--replay", csv, "--results", res], capture_output=True, text=True)
+    check(p.returncode == 0, "the next run works (exit %d)" % p.returncode)
+    near(effect_from_json(load_latest(res), "backlash_x"), 8, "backlash_x after the kill loop")
+    nothing_half_written(res)
 
 
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
