@@ -41,6 +41,8 @@
 #include "effect.h"
 #include "hal_adapter.h"
 #include "plot.h"
+#include "recognition/classifiers.h"
+#include "recognition/recognize.h"
 #include "trajectory.h"
 
 namespace circdiag {
@@ -59,6 +61,11 @@ constexpr int kFaultAnalysis = 13;       // the analysis failed for another reas
 constexpr int kFaultWrite = 14;          // the results could not be written
 constexpr int kFaultLostTest = 15;       // the analyser was restarted during a test / joined one mid-way
 constexpr int kFaultBusy = 16;           // a test ended while the previous one was still analysed
+// Configuration faults: the analyser runs, but ok stays false until the configuration is fixed.
+constexpr int kFaultBadTolerance = 17;   // tolerances missing or invalid (CIRCULARITY_UM, EFFECT_MAX, ...)
+constexpr int kFaultBadModel = 18;       // EFFECTS invalid, or recognition models refused (other features, corrupt)
+constexpr int kFaultWrongWiring = 19;    // the captured positions are not an X-Y circle and its measurement
+constexpr int kFaultTestMismatch = 20;   // the captured radius/feed differ from TEST_RADIUS_MM/TEST_FEED_MM_MIN
 
 const char* fault_name(int code) {
   switch (code) {
@@ -74,6 +81,10 @@ const char* fault_name(int code) {
     case kFaultWrite: return "write-failed";
     case kFaultLostTest: return "lost-test";
     case kFaultBusy: return "busy";
+    case kFaultBadTolerance: return "bad-tolerance";
+    case kFaultBadModel: return "bad-model";
+    case kFaultWrongWiring: return "wrong-wiring";
+    case kFaultTestMismatch: return "test-mismatch";
   }
   return "unknown";
 }
@@ -93,6 +104,22 @@ struct Config {
   std::size_t max_samples = 1200000;  // 20 min at 1 kHz
   std::string measured_by = "joint-feedback";
   AnalysisOptions analysis;
+  // The test the configuration expects (0: not checked).
+  double test_radius_mm = 0, test_feed_mm_min = 0;
+  std::string models;  // MODELS: folder of the recognition models ("" = the default place)
+  // For messages: how the capture is wired (circdiag.hal).
+  std::string x_joint = "?", y_joint = "?", x_meas_signal = "?", y_meas_signal = "?";
+  // A configuration fault (bad-tolerance, bad-model): the analyser runs, ok stays false.
+  int config_fault = kFaultNone;
+  std::string config_message;
+  bool circularity_given = false;
+  bool config_read = false;
+
+  void fault(int code, const std::string& message) {
+    if (config_fault != kFaultNone) return;  // the first one is reported
+    config_fault = code;
+    config_message = message;
+  }
 };
 
 std::string trim(const std::string& s) {
@@ -157,6 +184,7 @@ bool parse_effect_max(const std::string& text, std::map<std::string, double>& ou
 bool apply_ini(Config& c, const std::string& path, std::string& error) {
   std::map<std::string, std::string> kv;
   if (!read_ini_section(path, "CIRCDIAG", kv, error)) return false;
+  c.config_read = true;
   auto num = [&](const char* k, double& dst) {
     if (!kv.count(k) || kv[k].empty()) return true;
     if (!parse_number(kv[k], dst)) {
@@ -165,11 +193,36 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
     }
     return true;
   };
+  // A tolerance that is wrong does not stop the analyser (LinuxCNC would not start):
+  // it runs with ok false and fault bad-tolerance, saying which line to fix.
+  auto tolerance = [&](const char* k, double& dst, bool positive, const char* what) {
+    if (!kv.count(k) || kv[k].empty()) return false;
+    double v = 0;
+    if (!parse_number(kv[k], v) || (positive && v <= 0)) {
+      c.fault(kFaultBadTolerance, std::string("[CIRCDIAG]") + k + " = '" + kv[k] + "': " + what);
+      return false;
+    }
+    dst = v;
+    return true;
+  };
+  c.circularity_given |= tolerance("CIRCULARITY_UM", c.analysis.tolerances.circularity_um, true,
+                                   "the circularity tolerance must be a positive number of um") ||
+                         (kv.count("CIRCULARITY_UM") && !kv["CIRCULARITY_UM"].empty());
+  tolerance("RESIDUAL_RMS_UM", c.analysis.tolerances.residual_rms_um, false,
+            "the residual tolerance must be a number of um (-1: not checked)");
+  tolerance("MAX_AGE_S", c.max_age_s, true, "the result's age limit must be a positive number of seconds");
+  tolerance("TEST_RADIUS_MM", c.test_radius_mm, false, "the test's radius must be a number of mm (0: not checked)");
+  tolerance("TEST_FEED_MM_MIN", c.test_feed_mm_min, false,
+            "the test's feed must be a number of mm/min (0: not checked)");
+  for (const char* k : {"X_JOINT", "Y_JOINT", "X_MEAS_SIGNAL", "Y_MEAS_SIGNAL"})
+    if (kv.count(k) && !kv[k].empty()) {
+      std::string& dst = k[0] == 'X' ? (k[2] == 'J' ? c.x_joint : c.x_meas_signal)
+                                     : (k[2] == 'J' ? c.y_joint : c.y_meas_signal);
+      if (dst == "?") dst = kv[k];
+    }
+  if (c.models.empty() && kv.count("MODELS")) c.models = kv["MODELS"];
   double max_samples = static_cast<double>(c.max_samples), key = c.key;
-  if (!num("CIRCULARITY_UM", c.analysis.tolerances.circularity_um) ||
-      !num("RESIDUAL_RMS_UM", c.analysis.tolerances.residual_rms_um) || !num("MAX_AGE_S", c.max_age_s) ||
-      !num("MAX_SAMPLES", max_samples) || !num("STREAM_KEY", key))
-    return false;
+  if (!num("MAX_SAMPLES", max_samples) || !num("STREAM_KEY", key)) return false;
   if (max_samples < 1000 || max_samples > 2e7) {
     error = "[CIRCDIAG]MAX_SAMPLES must be between 1000 and 20000000";
     return false;
@@ -179,9 +232,26 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
   if (kv.count("EFFECTS") && !kv["EFFECTS"].empty()) c.analysis.effects = kv["EFFECTS"];
   if (kv.count("MEASURED_BY") && !kv["MEASURED_BY"].empty()) c.measured_by = kv["MEASURED_BY"];
   if (c.results.empty() && kv.count("RESULTS")) c.results = kv["RESULTS"];
-  if (kv.count("EFFECT_MAX") && !parse_effect_max(kv["EFFECT_MAX"], c.analysis.tolerances.effect_max, error))
-    return false;
+  std::string effect_error;
+  if (kv.count("EFFECT_MAX") && !parse_effect_max(kv["EFFECT_MAX"], c.analysis.tolerances.effect_max, effect_error))
+    c.fault(kFaultBadTolerance, "[CIRCDIAG]" + effect_error);
   return true;
+}
+
+// The recognition models must be the ones of this version's features: a
+// model file for other features (or a corrupt one) is a configuration
+// fault, not a silent absence of the recognition block.
+void check_recognition_models(Config& c) {
+  if (!c.models.empty()) ::setenv("CIRCDIAG_MODELS", c.models.c_str(), 1);  // recognize() reads it
+  const std::string dir = c.models.empty() ? default_model_dir() : c.models;
+  struct stat st{};
+  bool present = ::stat((dir + "/" + recognition::kSvmFileName).c_str(), &st) == 0 ||
+                 ::stat((dir + "/" + recognition::kRbfFileName).c_str(), &st) == 0;
+  if (!present && c.models.empty()) return;  // no recognition installed: the JSON has no recognition block
+  recognition::Models m;
+  std::string err;
+  if (!recognition::load_models(dir, m, err))
+    c.fault(kFaultBadModel, "recognition models" + std::string(c.models.empty() ? "" : " ([CIRCDIAG]MODELS)") + ": " + err);
 }
 
 const char* kUsage =
@@ -250,12 +320,14 @@ bool parse_args(int argc, char** argv, Config& c, std::string& error) {
     error = "no results folder: give --results DIR or [CIRCDIAG]RESULTS";
     return false;
   }
+  if (c.config_read && !c.circularity_given)
+    c.fault(kFaultBadTolerance, "[CIRCDIAG]CIRCULARITY_UM is missing: set the circularity tolerance (um)");
   std::vector<ModelTerm> terms;
   bool all = false;
-  if (!parse_model_terms(c.analysis.effects, terms, all, error)) {
-    error = "[CIRCDIAG]EFFECTS: " + error;
-    return false;
-  }
+  std::string model_error;
+  if (!parse_model_terms(c.analysis.effects, terms, all, model_error))
+    c.fault(kFaultBadModel, "[CIRCDIAG]EFFECTS = '" + c.analysis.effects + "': " + model_error);
+  check_recognition_models(c);
   if (c.measured_by != "joint-feedback" && c.measured_by != "linear-scale" && c.measured_by != "instrument") {
     error = "[CIRCDIAG]MEASURED_BY must be joint-feedback, linear-scale or instrument, not '" + c.measured_by + "'";
     return false;
@@ -427,6 +499,90 @@ struct Outcome {
   std::string stem;
 };
 
+// ------------------------------------------------------------ wiring check
+// A capture wired to the wrong joints or signals: the commanded X or Y does
+// not move (X_JOINT/Y_JOINT name another joint), X and Y are the same joint,
+// or a measured position does not follow its command (X_MEAS_SIGNAL or
+// Y_MEAS_SIGNAL carries another axis, a fixed value, or other units). The
+// servo lag of a real test leaves the measurement within a few % of the
+// commanded motion; these are off by tens of %.
+double stddev(const std::vector<double>& v) {
+  if (v.size() < 2) return 0;
+  double mean = 0, sq = 0;
+  for (double x : v) mean += x;
+  mean /= static_cast<double>(v.size());
+  for (double x : v) sq += (x - mean) * (x - mean);
+  return std::sqrt(sq / static_cast<double>(v.size()));
+}
+
+bool wiring_fault(const Trajectory& traj, const Config& c, std::string& message) {
+  const std::size_t n = traj.size();
+  if (n < 200) return false;  // too short to tell (a partial test reports itself)
+  const double sx = stddev(traj.x_cmd_mm), sy = stddev(traj.y_cmd_mm);
+  const double larger = std::max(sx, sy);
+  if (larger < 0.1) return false;  // nothing moved: not a circle test, said by the analysis
+  char b[400];
+  if (n >= 1000 && std::min(sx, sy) < 0.02 * larger) {
+    const bool x_still = sx < sy;
+    std::snprintf(b, sizeof b,
+                  "the commanded %s (joint.%s.pos-cmd) hardly moves during the test (%.3f mm rms, %s %.3f mm): "
+                  "[CIRCDIAG]%s_JOINT names the wrong joint",
+                  x_still ? "X" : "Y", (x_still ? c.x_joint : c.y_joint).c_str(), std::min(sx, sy),
+                  x_still ? "Y" : "X", larger, x_still ? "X" : "Y");
+    message = b;
+    return true;
+  }
+  std::vector<double> d(n);
+  for (std::size_t i = 0; i < n; ++i) d[i] = traj.x_cmd_mm[i] - traj.y_cmd_mm[i];
+  if (n >= 1000 && stddev(d) < 1e-3 * larger) {
+    std::snprintf(b, sizeof b, "the commanded X and Y are the same motion: [CIRCDIAG]X_JOINT (%s) and Y_JOINT (%s) "
+                  "name the same joint", c.x_joint.c_str(), c.y_joint.c_str());
+    message = b;
+    return true;
+  }
+  struct Axis {
+    const char* name;
+    const std::vector<double>& cmd;
+    const std::vector<double>& meas;
+    const std::string& signal;
+    double cmd_rms;
+  };
+  for (const Axis& a : {Axis{"X", traj.x_cmd_mm, traj.x_fb_mm, c.x_meas_signal, sx},
+                        Axis{"Y", traj.y_cmd_mm, traj.y_fb_mm, c.y_meas_signal, sy}}) {
+    if (a.cmd_rms < 0.1) continue;
+    for (std::size_t i = 0; i < n; ++i) d[i] = a.meas[i] - a.cmd[i];
+    const double off = stddev(d) / a.cmd_rms;
+    if (off > 0.3) {
+      std::snprintf(b, sizeof b,
+                    "the measured %s does not follow the commanded %s (difference %.0f %% of the motion): "
+                    "[CIRCDIAG]%s_MEAS_SIGNAL (%s) carries another axis, a fixed value or other units",
+                    a.name, a.name, 100 * off, a.name, a.signal.c_str());
+      message = b;
+      return true;
+    }
+  }
+  return false;
+}
+
+// The test found in the capture against the test the configuration expects.
+bool test_mismatch(const CircleTest& t, const Config& c, std::string& message) {
+  char b[400];
+  if (c.test_radius_mm > 0 && std::fabs(t.radius_mm - c.test_radius_mm) > std::max(0.01, 0.005 * c.test_radius_mm)) {
+    std::snprintf(b, sizeof b, "the captured circle has radius %.3f mm, [CIRCDIAG]TEST_RADIUS_MM is %g: the G-code "
+                  "does not run the configured test", t.radius_mm, c.test_radius_mm);
+    message = b;
+    return true;
+  }
+  if (c.test_feed_mm_min > 0 && std::fabs(t.feed_mm_min - c.test_feed_mm_min) > 0.02 * c.test_feed_mm_min) {
+    std::snprintf(b, sizeof b, "the captured feed is %.0f mm/min, [CIRCDIAG]TEST_FEED_MM_MIN is %g: the G-code "
+                  "does not run the configured test (or the feed override was not 100 %%)", t.feed_mm_min,
+                  c.test_feed_mm_min);
+    message = b;
+    return true;
+  }
+  return false;
+}
+
 // The fault code of a failed analysis: an aborted, held or otherwise
 // incomplete circle is a partial test; anything else an analysis failure.
 int fault_of(AnalysisFailure failure) {
@@ -473,17 +629,28 @@ class Analyser {
     // second thread while the analysis runs; nothing is published before
     // it is on disk (wait() before any result file or link).
     CaptureWriter csv(base + ".csv", traj);
-    if (lost) {
+    std::string wiring;
+    if (cfg_.config_fault != kFaultNone) {
+      o.fault = cfg_.config_fault;
+      o.message = cfg_.config_message;
+    } else if (lost) {
       o.fault = kFaultOverrun;
       o.message = "samples were lost during the capture (the stream was full): the test is not used";
     } else if (too_long) {
       o.fault = kFaultTooLong;
       o.message = "the test had more than " + std::to_string(cfg_.max_samples) + " samples (MAX_SAMPLES)";
+    } else if (wiring_fault(traj, cfg_, wiring)) {
+      o.fault = kFaultWrongWiring;
+      o.message = wiring;
     } else {
       AnalysisResult r;
+      std::string mismatch;
       if (!analyze(traj, cfg_.analysis, r, err)) {
         o.fault = fault_of(r.failure);
         o.message = err;
+      } else if (test_mismatch(r.test, cfg_, mismatch)) {
+        o.fault = kFaultTestMismatch;
+        o.message = mismatch;
       } else {
         fill_pins(r, o.pins);
         o.pins.samples = static_cast<int>(traj.size());
@@ -587,6 +754,15 @@ void write_status(const State& s, const Config& c, unsigned seq) {
 int replay(const Config& c) {
   Trajectory traj;
   std::string err;
+  if (c.config_fault != kFaultNone) {  // CLI: one line, exit 2; status.json says it too
+    State s;
+    s.pins.fault_code = c.config_fault;
+    s.message = c.config_message;
+    write_status(s, c, 0);
+    std::fprintf(stderr, "circle_diag: %s (fault %d %s)\n", c.config_message.c_str(), c.config_fault,
+                 fault_name(c.config_fault));
+    return 2;
+  }
   if (!load_trajectory(c.replay, traj, err)) {
     std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
     return 2;
@@ -630,6 +806,12 @@ int run_hal(const Config& c) {
   st.pins.effects.assign(an.slots().size(), 0.0);
   st.pins.classes.assign(kClasses.size(), 0.0);
   st.pins.fault_code = kFaultNoResult;
+  if (c.config_fault != kFaultNone) {
+    st.pins.fault_code = st.result_fault = c.config_fault;
+    st.message = c.config_message;
+    std::fprintf(stderr, "circle_diag: %s: ok stays false (fault %d %s)\n", c.config_message.c_str(), c.config_fault,
+                 fault_name(c.config_fault));
+  }
   const std::string marker = c.results + "/.in-progress";
   if (::access(marker.c_str(), F_OK) == 0) {
     st.pins.fault_code = st.result_fault = kFaultLostTest;
@@ -779,6 +961,7 @@ int run_hal(const Config& c) {
     bool busy = collecting || analysing;
     st.pins.testing = busy;
     if (busy) fault = kFaultTesting;
+    if (c.config_fault != kFaultNone) fault = c.config_fault;  // until the configuration is fixed
     int previous = st.pins.fault_code;
     st.pins.fault_code = fault;
     st.pins.age_s = age;

@@ -17,14 +17,14 @@ set(E2E_CASES
   motor_feedback bad_machine_gate fault_interrupted fault_overrun fault_killed
   comp_backlash_x comp_backlash_partial comp_backlash_y comp_scale comp_cyclic comp_servo)
 # reliability (docs/reliability.md)
-list(APPEND E2E_CASES kill_loop fault_hung)
+list(APPEND E2E_CASES kill_loop bad_config fault_hung bad_config_hal)
 foreach(case ${E2E_CASES})
   add_test(NAME e2e_${case} COMMAND /usr/bin/python3 ${E2E} ${case} --build ${CMAKE_BINARY_DIR})
   set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600
     LABELS "e2e;linuxcnc")
 endforeach()
-# bad_input, replay and kill_loop start no HAL
-set_tests_properties(e2e_bad_input e2e_replay e2e_kill_loop PROPERTIES RESOURCE_LOCK "" RUN_SERIAL FALSE TIMEOUT 120)
+# bad_input, replay, kill_loop and bad_config start no HAL
+set_tests_properties(e2e_bad_input e2e_replay e2e_kill_loop e2e_bad_config PROPERTIES RESOURCE_LOCK "" RUN_SERIAL FALSE TIMEOUT 120)
 # the soak: 50 short circle tests in one LinuxCNC session (a few minutes)
 add_test(NAME e2e_soak COMMAND /usr/bin/python3 ${E2E} soak --build ${CMAKE_BINARY_DIR})
 set_tests_properties(e2e_soak PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 900 LABELS "e2e;linuxcnc;soak")

@@ -378,6 +378,125 @@ def case_soak(args):
     nothing_half_written(results)
 
 
+CONFIG_OK = """[CIRCDIAG]
+CIRCULARITY_UM = 20
+EFFECT_MAX = backlash_x=10
+MAX_AGE_S = 86400
+EFFECTS = default
+X_JOINT = 0
+Y_JOINT = 1
+X_MEAS_SIGNAL = x-scale
+Y_MEAS_SIGNAL = y-scale
+"""
+
+
+def config_with(changes):
+    """CONFIG_OK with KEY=VALUE lines replaced, added, or (VALUE None) removed."""
+    lines = [l for l in CONFIG_OK.splitlines() if l.split(" = ")[0] not in changes]
+    return "\n".join(lines + ["%s = %s" % (k, v) for k, v in changes.items() if v is not None]) + "\n"
+
+
+def replay_fault(args, name, csv, changes, want_code, want_rc, words):
+    """circle_diag --replay with a configuration: one error line, status.json ok false with the fault code."""
+    exe = os.path.join(args.build, "component", "circle_diag")
+    res = os.path.join(args.work, "bad-config-" + name)
+    cfg = os.path.join(args.work, name + ".ini")
+    with open(cfg, "w") as f:
+        f.write(config_with(changes))
+    p = subprocess.run([exe, "--replay", csv, "--results", res, "--config", cfg], capture_output=True, text=True)
+    with open(os.path.join(res, "status.json")) as f:
+        st = json.load(f)
+    lines = [l for l in p.stderr.splitlines() if l.strip()]
+    said = lines[0] if lines else st["message"]
+    check(p.returncode == want_rc and st["ok"] is False and st["fault_code"] == want_code and
+          all(w in st["message"] for w in words) and (want_rc != 2 or len(lines) == 1),
+          "%s: exit %d, ok %s, fault %s (%s): %s" % (name, p.returncode, st["ok"], st["fault_code"], st["fault"], said))
+    return st
+
+
+def write_csv_variant(src, dst, change):
+    with open(src) as f:
+        rows = f.read().splitlines()
+    head = rows[0].split(",")
+    out = [rows[0]]
+    for r in rows[1:]:
+        if not r or r.startswith("#"):
+            continue
+        d = dict(zip(head, r.split(",")))
+        change(d)
+        out.append(",".join(d[h] for h in head))
+    with open(dst, "w") as f:
+        f.write("\n".join(out) + "\n")
+
+
+def case_bad_config(args):
+    """Bad configuration, without HAL: each one a clear message, ok false and its own fault code."""
+    cli = os.path.join(args.build, "cli", "circdiag")
+    csv = os.path.join(args.work, "sim.csv")
+    p = subprocess.run([cli, "simulate", "--radius", "50", "--feed", "2000", "--inject", "backlash_x=4", "-o", csv],
+                       capture_output=True, text=True)
+    if not check(p.returncode == 0, "circdiag simulate (%s)" % p.stderr.strip()):
+        return
+    # the good configuration passes (no false alarm), also with the expected test stated
+    exe = os.path.join(args.build, "component", "circle_diag")
+    cfg = os.path.join(args.work, "good.ini")
+    with open(cfg, "w") as f:
+        f.write(config_with({"TEST_RADIUS_MM": 50, "TEST_FEED_MM_MIN": 2000}))
+    p = subprocess.run([exe, "--replay", csv, "--results", os.path.join(args.work, "good"), "--config", cfg],
+                       capture_output=True, text=True)
+    check(p.returncode == 0 and '"fault_code": 0' in p.stdout, "the good configuration: ok (%s)" % p.stderr.strip())
+    # tolerances: 17
+    replay_fault(args, "circularity-missing", csv, {"CIRCULARITY_UM": None}, 17, 2, ["CIRCULARITY_UM is missing"])
+    replay_fault(args, "circularity-negative", csv, {"CIRCULARITY_UM": "-5"}, 17, 2, ["CIRCULARITY_UM", "positive"])
+    replay_fault(args, "circularity-text", csv, {"CIRCULARITY_UM": "twenty"}, 17, 2, ["CIRCULARITY_UM", "'twenty'"])
+    replay_fault(args, "effect-max-unknown", csv, {"EFFECT_MAX": "backlash_z=3"}, 17, 2, ["EFFECT_MAX", "backlash_z"])
+    # models: 18
+    replay_fault(args, "effects-unknown", csv, {"EFFECTS": "default,backlash_q"}, 18, 2, ["EFFECTS", "backlash_q"])
+    models = os.path.join(args.work, "other-models")
+    os.makedirs(models, exist_ok=True)
+    for n in ("recognition-svm.yml", "recognition-rbf.yml"):
+        with open(os.path.join(REPO, "models", n)) as f:
+            text = f.read()
+        text = text.replace("16 sectors of 22.5deg", "8 sectors of 45deg")  # trained on other features
+        with open(os.path.join(models, n), "w") as f:
+            f.write(text)
+    replay_fault(args, "models-other-features", csv, {"MODELS": models}, 18, 2, ["recognition models", "MODELS"])
+    replay_fault(args, "models-missing", csv, {"MODELS": os.path.join(args.work, "no-such-models")}, 18, 2,
+                 ["recognition models"])
+    # wiring: 19 (the capture as a wrongly wired HAL file would record it)
+    swapped = os.path.join(args.work, "x-meas-is-y.csv")
+    write_csv_variant(csv, swapped, lambda d: d.__setitem__("x_fb", d["y_fb"]))
+    replay_fault(args, "x-meas-wired-to-y", swapped, {}, 19, 1, ["measured X does not follow", "x-scale"])
+    still = os.path.join(args.work, "x-cmd-is-z.csv")
+    write_csv_variant(csv, still, lambda d: d.__setitem__("x_cmd", "10.0000000"))
+    replay_fault(args, "x-joint-wired-to-z", still, {}, 19, 1, ["commanded X", "X_JOINT"])
+    same = os.path.join(args.work, "y-joint-is-x.csv")
+    write_csv_variant(csv, same, lambda d: (d.__setitem__("y_cmd", d["x_cmd"]), d.__setitem__("y_fb", d["x_fb"])))
+    replay_fault(args, "y-joint-same-as-x", same, {}, 19, 1, ["same joint"])
+    # the G-code's test is not the configured one: 20
+    replay_fault(args, "radius-mismatch", csv, {"TEST_RADIUS_MM": "40"}, 20, 1, ["radius 50.000", "TEST_RADIUS_MM"])
+    replay_fault(args, "feed-mismatch", csv, {"TEST_FEED_MM_MIN": "3000"}, 20, 1, ["feed is 2000", "TEST_FEED_MM_MIN"])
+
+
+def case_bad_config_hal(args):
+    """Bad configuration on the real LinuxCNC: LinuxCNC starts, ok stays false with the fault code, the gate
+    refuses production."""
+    for name, extra, code, words in (
+            ("X_MEAS_SIGNAL wired to Y's scale", ["--ini-set", "X_MEAS_SIGNAL=circdiag-y-load"], 19,
+             ["measured X does not follow", "circdiag-y-load"]),
+            ("X_JOINT wired to Z", ["--ini-set", "X_JOINT=2"], 19, ["commanded X", "joint.2.pos-cmd"]),
+            ("CIRCULARITY_UM negative", ["--ini-set", "CIRCULARITY_UM=-5"], 17, ["CIRCULARITY_UM"]),
+            ("G-code R40, TEST_RADIUS_MM 50", ["--ini-set", "TEST_RADIUS_MM=50"], 20, ["TEST_RADIUS_MM"])):
+        results = os.path.join(args.work, "results-%d" % code + name.split()[0])
+        r = Run(args, results, extra + ["--gate", "--radius", "40", "--feed", "3000"])
+        t = r.tests()[0]
+        with open(os.path.join(results, "status.json")) as f:
+            st = json.load(f)
+        check(pin(t, "ok") is False and pin(t, "fault-code") == code and all(w in st["message"] for w in words),
+              "%s: ok %s, fault-code %s, status.json: %s" % (name, pin(t, "ok"), pin(t, "fault-code"), st["message"]))
+        check(gate_blocked(r.gates()[-1]) and r.rc == 3, "%s: the production program is refused" % name)
+
+
 def case_bad_input(args):
     """One clear error line and exit code 2 on bad input; no HAL started."""
     for extra, word in ((["--inject", "backlash_z=3"], "unknown effect"),
