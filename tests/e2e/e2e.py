@@ -367,9 +367,10 @@ def case_soak(args):
     check(len(seqs) == n, "%d result files with distinct test numbers in the results folder" % len(seqs))
     overruns = tests[-1]["pins"].get("circle-capture.total-overruns") if tests else None
     check(overruns == 0, "circle-capture.total-overruns = %s after %d tests" % (overruns, n))
-    if len(rss) >= 10 and None not in rss:
-        settled = rss[4]
-        growth = max(rss[4:]) - settled
+    if rss and None not in rss:
+        k = min(4, len(rss) - 1)
+        settled = rss[k]
+        growth = max(rss[k:]) - settled
         print("FIGURE soak RSS: first %d kB, after test 5 %d kB, last %d kB, max growth after test 5 %d kB; "
               "%d tests in %.0f s" % (rss[0], settled, rss[-1], growth, n, wall_s), flush=True)
         check(growth < 4096, "analyser memory flat: RSS grows %d kB from test 5 to %d (< 4096 kB)" % (growth, n))
