@@ -251,7 +251,8 @@ void check_recognition_models(Config& c) {
   recognition::Models m;
   std::string err;
   if (!recognition::load_models(dir, m, err))
-    c.fault(kFaultBadModel, "recognition models" + std::string(c.models.empty() ? "" : " ([CIRCDIAG]MODELS)") + ": " + err);
+    c.fault(kFaultBadModel, std::string("recognition models") +
+                                (c.models.empty() ? "" : " ([CIRCDIAG]MODELS)") + ": " + err);
 }
 
 const char* kUsage =

@@ -660,18 +660,23 @@ def case_kill_loop(args):
                        capture_output=True, text=True)
     if not check(p.returncode == 0, "circdiag simulate (%s)" % p.stderr.strip()):
         return
-    # one uninterrupted run, watched: when does it start writing its files (after the analysis)?
-    shutil.rmtree(res, ignore_errors=True)
-    os.makedirs(res)
-    t0 = time.monotonic()
-    proc = subprocess.Popen([exe, "--replay", csv, "--results", res], stdout=subprocess.DEVNULL)
-    first_seen = {}
-    while proc.poll() is None:
-        now = time.monotonic() - t0
-        for n in os.listdir(res):
-            first_seen.setdefault(n, now)
-        time.sleep(0.0005)
-    whole_s = time.monotonic() - t0
+    # uninterrupted runs, watched: when does it start writing its files (after the analysis)?
+    # (three, the fastest counts: the first one loads the program and its libraries from disk)
+    profiles = []
+    for _ in range(3):
+        shutil.rmtree(res, ignore_errors=True)
+        os.makedirs(res)
+        t0 = time.monotonic()
+        proc = subprocess.Popen([exe, "--replay", csv, "--results", res], stdout=subprocess.DEVNULL)
+        first_seen = {}
+        while proc.poll() is None:
+            now = time.monotonic() - t0
+            for n in os.listdir(res):
+                first_seen.setdefault(n, now)
+            time.sleep(0.0005)
+        profiles.append((time.monotonic() - t0, proc.returncode, first_seen))
+    whole_s, rc, first_seen = min(profiles, key=lambda p: p[0])
+    proc.returncode = max(p[1] for p in profiles)
     check(proc.returncode == 0, "one uninterrupted replay (%.2f s)" % whole_s)
     after_csv = [v for n, v in first_seen.items() if not n.endswith(".csv") and ".csv." not in n]
     write_from_s = min(after_csv) if after_csv else 0.0
@@ -679,12 +684,16 @@ def case_kill_loop(args):
         whole_s, write_from_s, ", ".join("%s %.3f" % (n, v) for n, v in sorted(first_seen.items(), key=lambda x: x[1]))),
         flush=True)
     rng = random.Random(int(os.environ.get("CIRCDIAG_KILL_SEED", "7")))
-    kills = int(os.environ.get("CIRCDIAG_KILLS", "80"))
+    want = int(os.environ.get("CIRCDIAG_KILLS", "60"))  # kills that hit the running analyser
     killed_running = 0
     leftovers = 0
     stages = {}
     bad = []
-    for i in range(kills):
+    kills = 0
+    for i in range(4 * want):
+        if killed_running >= want:
+            break
+        kills += 1
         before = {n: os.stat(os.path.join(res, n), follow_symlinks=False).st_mtime_ns for n in os.listdir(res)}
         proc = subprocess.Popen([exe, "--replay", csv, "--results", res], stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL)
@@ -714,7 +723,8 @@ def case_kill_loop(args):
                 bad.append("%d: %s is not whole" % (i, n))
         if not os.path.exists(os.path.join(res, "latest.json")):
             bad.append("%d: no latest.json" % i)
-    check(killed_running >= 50, "%d of %d kills hit the analyser while it ran (>= 50)" % (killed_running, kills))
+    check(killed_running >= min(50, want), "%d of %d kills hit the analyser while it ran (>= %d)"
+          % (killed_running, kills, min(50, want)))
     check(not bad, "after every kill only whole result files, latest.* valid (%s)" % ("; ".join(bad[:5]) or "yes"))
     print("FIGURE kill-loop: %d kills, %d while running (replay %.2f s), %d temp leftovers seen, %d torn files"
           % (kills, killed_running, whole_s, leftovers, len(bad)), flush=True)

@@ -111,7 +111,8 @@ def load_user_tabs_like_probe_basic(ini_path):
 def write_ini(path, results, max_age_s):
     with open(path, "w") as f:
         f.write("[EMC]\nMACHINE = probe-basic-test\n[DISPLAY]\nDISPLAY = probe_basic\nUSER_TABS_PATH = user_tabs/\n"
-                "[CIRCDIAG]\nRESULTS = %s\nMAX_AGE_S = %s\n[AXIS_X]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
+                "[CIRCDIAG]\nRESULTS = %s\nMAX_AGE_S = %s\nCIRCULARITY_UM = 20\n"
+                "[AXIS_X]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[AXIS_Y]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[JOINT_0]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[JOINT_1]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n" % (results, max_age_s))
