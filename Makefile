@@ -4,7 +4,7 @@ PREFIX ?= /usr/local
 DESTDIR ?=
 JOBS   ?= 2
 
-.PHONY: all deps build test demo bench install clean check-contract
+.PHONY: all deps build test test-asan fuzz demo bench install clean check-contract
 
 all: build
 
@@ -19,6 +19,38 @@ build: deps $(BUILD)/CMakeCache.txt
 
 test: build
 	cd $(BUILD) && ctest --output-on-failure --timeout 1500
+
+# The whole suite (unit, fuzz regression, panel, end-to-end on LinuxCNC) built
+# with AddressSanitizer + UndefinedBehaviorSanitizer in its own folder; any
+# sanitizer report is fatal. Reports of processes HAL starts (circle_diag
+# under LinuxCNC) land in $(ASAN_BUILD)/sanitizer-logs and fail the target too.
+# docs/reliability.md.
+ASAN_BUILD ?= build-asan
+SAN_FLAGS = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
+SAN_LOGS = $(abspath $(ASAN_BUILD))/sanitizer-logs
+# The soak (label soak) is left out: it measures the analyser's memory over
+# many runs, which ASan's quarantine inflates; it runs in `make test`.
+ASAN_CTEST_ARGS ?= -LE soak
+
+$(ASAN_BUILD)/CMakeCache.txt:
+	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_INSTALL_PREFIX=$(PREFIX) \
+	  -DCMAKE_C_FLAGS="$(SAN_FLAGS)" -DCMAKE_CXX_FLAGS="$(SAN_FLAGS)" \
+	  -DCMAKE_EXE_LINKER_FLAGS="$(SAN_FLAGS)" -DCMAKE_SHARED_LINKER_FLAGS="$(SAN_FLAGS)"
+
+test-asan: deps $(ASAN_BUILD)/CMakeCache.txt
+	cmake --build $(ASAN_BUILD) -j$(JOBS)
+	rm -rf $(SAN_LOGS) && mkdir -p $(SAN_LOGS) && chmod 1777 $(SAN_LOGS)
+	cd $(ASAN_BUILD) && ASAN_OPTIONS=log_path=$(SAN_LOGS)/asan:detect_leaks=1 \
+	  UBSAN_OPTIONS=log_path=$(SAN_LOGS)/ubsan:print_stacktrace=1:halt_on_error=1 \
+	  ctest --output-on-failure --timeout 1500 $(ASAN_CTEST_ARGS); rc=$$?; \
+	  if [ -n "$$(ls $(SAN_LOGS))" ]; then echo "sanitizer reports:"; cat $(SAN_LOGS)/*; exit 1; fi; exit $$rc
+
+# libFuzzer targets (clang-14), each run FUZZ_SECONDS (FUZZ_TARGETS: some of
+# trajectory effects models image compensate); scripts/fuzz.
+FUZZ_SECONDS ?= 60
+FUZZ_TARGETS ?=
+fuzz:
+	FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZ_TARGETS="$(FUZZ_TARGETS)" scripts/fuzz build-fuzz
 
 demo: build
 	scripts/demo $(BUILD)

@@ -72,6 +72,11 @@ std::vector<std::string> effect_names();
 // with a one-line message on an unknown effect or parameter or a bad number.
 bool parse_effect_values(const std::string& text, EffectValues& out, std::string& error);
 
+// A message that quotes what a user typed as one printable line: control
+// characters (a newline, NUL, ...) shown as \n, \t, \r or \xNN, and at
+// most `max_chars` characters (then "...").
+std::string printable_message(const std::string& message, std::size_t max_chars = 300);
+
 // The value of `effect.param`, or its default when absent.
 double effect_value(const EffectValues& values, const std::string& effect, const std::string& param);
 

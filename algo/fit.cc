@@ -48,7 +48,7 @@ bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, boo
     std::string name = item.substr(0, item.find('.'));
     const Effect* ef = find_effect(name);
     if (!ef) {
-      error = "unknown effect '" + name + "' (known: ";
+      error = "unknown effect '" + printable_message(name, 60) + "' (known: ";
       for (const auto& n : effect_names()) error += n + (n == effect_names().back() ? ")" : ", ");
       return false;
     }
@@ -56,7 +56,7 @@ bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, boo
     if (eq != std::string::npos) {
       std::string param = item.substr(name.size() + 1, eq - name.size() - 1);
       if (param != ef->nonlinear_param()) {
-        error = "'" + item + "': only the nonlinear parameter '" +
+        error = "'" + printable_message(item, 60) + "': only the nonlinear parameter '" +
                 (ef->nonlinear_param().empty() ? std::string("(none)") : ef->nonlinear_param()) +
                 "' of " + name + " can be given";
         return false;
@@ -65,7 +65,7 @@ bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, boo
       std::string num = item.substr(eq + 1);
       double v = std::strtod(num.c_str(), &end);
       if (num.empty() || end != num.c_str() + num.size() || !std::isfinite(v) || v <= 0) {
-        error = "'" + item + "': not a positive number";
+        error = "'" + printable_message(item, 60) + "': not a positive number";
         return false;
       }
       for (auto& t : out)

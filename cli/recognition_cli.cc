@@ -576,17 +576,7 @@ int cmd_image(const std::vector<std::string>& raw) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(input, ec)) return bad(verb, "cannot read '" + input + "': no such file");
   cv::Mat picture;
-  try {
-    picture = cv::imread(input, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {
-    picture.release();
-  }
-  if (picture.empty()) return bad(verb, "'" + input + "' is not a picture OpenCV can read");
-  if (picture.depth() != CV_8U) {
-    cv::Mat p8;
-    picture.convertTo(p8, CV_8U, picture.depth() == CV_16U ? 1.0 / 256 : 1.0);
-    picture = p8;
-  }
+  if (!load_picture(input, picture, error)) return bad(verb, error);
   ImageTrace trace;
   if (!read_trace(picture, colour, trace, error)) return bad(verb, error);
   FeatureVector f;

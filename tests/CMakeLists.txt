@@ -1,7 +1,20 @@
 # Boost.Test unit tests: one executable per tests/unit/*.cc, run by CTest.
 file(GLOB UNIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cc)
+# Built with AddressSanitizer (make test-asan), test_no_alloc cannot run: it
+# replaces malloc with glibc's own, and ASan's free() then meets blocks its
+# malloc did not hand out. It runs in the normal build; here it is reported
+# as skipped with the reason.
+if(CMAKE_CXX_FLAGS MATCHES "-fsanitize=[^ ]*address")
+  set(CIRCDIAG_ASAN ON)
+endif()
 foreach(src ${UNIT_TESTS})
   get_filename_component(name ${src} NAME_WE)
+  if(CIRCDIAG_ASAN AND name STREQUAL "test_no_alloc")
+    add_test(NAME ${name} COMMAND sh -c
+      "echo 'test_no_alloc skipped: its malloc counter replaces the allocator AddressSanitizer needs; it runs in the normal build (make test)'; exit 77")
+    set_tests_properties(${name} PROPERTIES SKIP_RETURN_CODE 77)
+    continue()
+  endif()
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE circdiag_algo Boost::unit_test_framework)
   target_compile_definitions(${name} PRIVATE BOOST_TEST_DYN_LINK

@@ -1,4 +1,5 @@
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <sstream>
 
@@ -33,7 +34,37 @@ std::vector<std::string> effect_names() {
   return names;
 }
 
+std::string printable_message(const std::string& message, std::size_t max_chars) {
+  std::string out;
+  for (unsigned char c : message) {
+    if (out.size() >= max_chars) {
+      out += "...";
+      break;
+    }
+    if (c == '\n') out += "\\n";
+    else if (c == '\t') out += "\\t";
+    else if (c == '\r') out += "\\r";
+    else if (c < 32 || c == 127) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", c);
+      out += hex;
+    } else out += static_cast<char>(c);
+  }
+  return out;
+}
+
+namespace {
+bool parse_effect_values_raw(const std::string& text, EffectValues& out, std::string& error);
+}  // namespace
+
 bool parse_effect_values(const std::string& text, EffectValues& out, std::string& error) {
+  if (parse_effect_values_raw(text, out, error)) return true;
+  error = printable_message(error);
+  return false;
+}
+
+namespace {
+bool parse_effect_values_raw(const std::string& text, EffectValues& out, std::string& error) {
   out.clear();
   std::stringstream in(text);
   std::string item;
@@ -76,6 +107,7 @@ bool parse_effect_values(const std::string& text, EffectValues& out, std::string
   }
   return true;
 }
+}  // namespace
 
 double effect_value(const EffectValues& values, const std::string& effect, const std::string& param) {
   auto it = values.find(effect);

@@ -1,9 +1,13 @@
 #include "classifiers.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <numeric>
 #include <random>
@@ -318,15 +322,193 @@ bool check_header(const cv::FileStorage& fs, const char* format, const std::stri
   return true;
 }
 
-bool open_for_read(const std::string& path, cv::FileStorage& fs, std::string& error) {
+bool read_text_file(const std::string& path, std::string& text, std::string& error) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) {
     error = "model file '" + path + "' not found; run 'circdiag train' or set CIRCDIAG_MODELS";
     return false;
   }
+  std::ifstream in(path, std::ios::binary);
+  text.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  if (!in || in.bad()) {
+    error = "model file '" + path + "' cannot be read";
+    return false;
+  }
+  return true;
+}
+
+// OpenCV allocates a stored matrix from its `rows`, `cols` (or `sizes`) and
+// `dt` before it reads `data`: a damaged header ("cols: q", "rows: 2e9")
+// makes it ask for hundreds of GB. Every matrix node of the file must have
+// sane dimensions and exactly as many data values as they say, else the
+// file is refused before OpenCV reads a matrix from it.
+bool matrix_nodes_consistent(const cv::FileNode& node, int depth) {
+  constexpr long long kMaxElements = 10'000'000;
+  if (depth > 32) return false;
+  if (node.isMap()) {
+    const cv::FileNode data = node["data"];
+    const bool has_dims = !node["rows"].empty() || !node["cols"].empty() || !node["sizes"].empty();
+    if (has_dims || (!data.empty() && !node["dt"].empty())) {
+      long long elements = 1;
+      if (!node["sizes"].empty()) {
+        const cv::FileNode sizes = node["sizes"];
+        if (!sizes.isSeq() || sizes.size() == 0 || sizes.size() > 8) return false;
+        for (const cv::FileNode& d : sizes) {
+          if (!d.isInt() || static_cast<int>(d) < 0) return false;
+          elements *= static_cast<int>(d);
+          if (elements > kMaxElements) return false;
+        }
+      } else {
+        const cv::FileNode rows = node["rows"], cols = node["cols"];
+        if (!rows.isInt() || !cols.isInt()) return false;
+        const int r = static_cast<int>(rows), c = static_cast<int>(cols);
+        if (r < 0 || c < 0 || static_cast<long long>(r) * c > kMaxElements) return false;
+        elements = static_cast<long long>(r) * c;
+      }
+      const cv::FileNode dt = node["dt"];
+      if (!dt.isString()) return false;
+      const std::string type = dt.string();
+      std::size_t digits = 0;
+      while (digits < type.size() && std::isdigit(static_cast<unsigned char>(type[digits]))) ++digits;
+      const int channels = digits == 0 ? 1 : std::atoi(type.substr(0, std::min<std::size_t>(digits, 3)).c_str());
+      if (channels < 1 || channels > 4 || digits + 1 != type.size() || std::string("ucwsifdh").find(type.back()) == std::string::npos)
+        return false;
+      elements *= channels;
+      if (elements == 0) return data.empty() || (data.isSeq() && data.size() == 0);
+      return data.isSeq() && static_cast<long long>(data.size()) == elements;
+    }
+    for (const cv::FileNode& child : node)
+      if (!matrix_nodes_consistent(child, depth + 1)) return false;
+    return true;
+  }
+  if (node.isSeq()) {
+    for (const cv::FileNode& child : node)
+      if (!matrix_nodes_consistent(child, depth + 1)) return false;
+  }
+  return true;
+}
+
+// OpenCV's SVM reader trusts the counts of the file: it sizes its arrays
+// from `sv_total`, `var_count` and each decision function's `sv_count`, and
+// prediction indexes the support vectors with `index` unchecked. Checked
+// here first: the counts agree with the data and every index is in range.
+bool int_in(const cv::FileNode& n, int lo, int hi) {
+  return n.isInt() && static_cast<int>(n) >= lo && static_cast<int>(n) <= hi;
+}
+
+bool seq_of_numbers(const cv::FileNode& n, std::size_t count) {
+  if (!n.isSeq() || n.size() != count) return false;
+  for (const cv::FileNode& v : n)
+    if (!v.isInt() && !v.isReal()) return false;
+  return true;
+}
+
+bool svm_node_consistent(const cv::FileNode& svm) {
+  constexpr int kMaxSupportVectors = 1'000'000;
+  if (!svm.isMap() || !int_in(svm["var_count"], 1, 4096) || !int_in(svm["class_count"], 2, 64) ||
+      !int_in(svm["sv_total"], 1, kMaxSupportVectors))
+    return false;
+  const int var_count = static_cast<int>(svm["var_count"]), class_count = static_cast<int>(svm["class_count"]);
+  const int sv_total = static_cast<int>(svm["sv_total"]);
+  const cv::FileNode sv = svm["support_vectors"];
+  if (!sv.isSeq() || static_cast<int>(sv.size()) != sv_total) return false;
+  for (const cv::FileNode& v : sv)
+    if (!seq_of_numbers(v, static_cast<std::size_t>(var_count))) return false;
+  const cv::FileNode uncompressed_total = svm["uncompressed_sv_total"];
+  if (!uncompressed_total.empty()) {
+    if (!int_in(uncompressed_total, 0, kMaxSupportVectors)) return false;
+    const cv::FileNode u = svm["uncompressed_support_vectors"];
+    const int n = static_cast<int>(uncompressed_total);
+    if (n > 0 && (!u.isSeq() || static_cast<int>(u.size()) != n)) return false;
+    if (n > 0)
+      for (const cv::FileNode& v : u)
+        if (!seq_of_numbers(v, static_cast<std::size_t>(var_count))) return false;
+  }
+  const cv::FileNode df = svm["decision_functions"];
+  if (!df.isSeq() || static_cast<int>(df.size()) != class_count * (class_count - 1) / 2) return false;
+  for (const cv::FileNode& f : df) {
+    if (!f.isMap() || !int_in(f["sv_count"], 1, sv_total)) return false;
+    const std::size_t sv_count = static_cast<std::size_t>(static_cast<int>(f["sv_count"]));
+    if (!seq_of_numbers(f["alpha"], sv_count) || !f["index"].isSeq() || f["index"].size() != sv_count) return false;
+    for (const cv::FileNode& i : f["index"])
+      if (!int_in(i, 0, sv_total - 1)) return false;
+  }
+  return true;
+}
+
+// OpenCV's YAML parser (4.6) hangs or reads out of bounds on some damaged
+// text (fuzzing found a 69-byte file with text after the `---` marker that
+// loops forever; a mapping with an empty key reads one byte before the
+// buffer; nesting recurses without a limit). Our files are what
+// cv::FileStorage writes: the header `%YAML:1.0` and `---` on lines of their
+// own, one document, printable ASCII, a few levels of nesting. Anything else
+// is refused before OpenCV parses it.
+bool looks_like_our_yaml(const std::string& text, std::string& why) {
+  static const std::string kHeader = "%YAML:1.0\n---\n";
+  if (text.compare(0, kHeader.size(), kHeader) != 0) {
+    why = "does not start with the lines '%YAML:1.0' and '---'";
+    return false;
+  }
+  constexpr int kMaxDepth = 8;
+  constexpr std::size_t kMaxIndent = 32;
+  int depth = 0;
+  bool in_string = false, line_start = true;
+  std::size_t indent = 0;
+  for (std::size_t i = kHeader.size(); i < text.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    if (c == '\n') {
+      line_start = true;
+      indent = 0;
+      continue;
+    }
+    if (c < 32 || c > 126) {
+      why = "holds a byte that is not printable ASCII at offset " + std::to_string(i);
+      return false;
+    }
+    if (line_start) {
+      if (c == ' ') {
+        if (++indent > kMaxIndent) {
+          why = "is nested deeper than a model file is";
+          return false;
+        }
+        continue;
+      }
+      line_start = false;
+      if (!in_string && (c == ':' || text.compare(i, 3, "---") == 0 || text.compare(i, 3, "...") == 0)) {
+        why = "holds an empty key or a second document";
+        return false;
+      }
+    }
+    if (in_string) {
+      if (c == '\\') ++i;
+      else if (c == '"') in_string = false;
+      continue;
+    }
+    if (c == '"') in_string = true;
+    else if (c == '[' || c == '{') {
+      if (++depth > kMaxDepth) {
+        why = "is nested deeper than a model file is";
+        return false;
+      }
+    } else if (c == ']' || c == '}') --depth;
+  }
+  return true;
+}
+
+// `text` is the whole file; `path` only names it in messages.
+bool open_for_read(const std::string& text, const std::string& path, cv::FileStorage& fs, std::string& error) {
+  std::string why;
+  if (!looks_like_our_yaml(text, why)) {
+    error = "model file '" + path + "' is not a model file circdiag wrote (it " + why + "); run 'circdiag train'";
+    return false;
+  }
   try {
-    if (!fs.open(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML)) {
+    if (text.empty() || !fs.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML)) {
       error = "model file '" + path + "' cannot be read (corrupt); run 'circdiag train'";
+      return false;
+    }
+    if (!matrix_nodes_consistent(fs.root(), 0)) {
+      error = "model file '" + path + "' holds a matrix whose size does not match its data (corrupt); run 'circdiag train'";
       return false;
     }
   } catch (const cv::Exception&) {
@@ -382,15 +564,27 @@ bool load_models(const std::string& dir, Models& models, std::string& error) {
   models = Models{};
   std::string base = dir.empty() ? std::string(".") : dir;
   const std::string svm_path = base + "/" + kSvmFileName, rbf_path = base + "/" + kRbfFileName;
+  std::string svm_text, rbf_text;
+  if (!read_text_file(svm_path, svm_text, error) || !read_text_file(rbf_path, rbf_text, error)) return false;
+  return load_models_from_text(svm_text, svm_path, rbf_text, rbf_path, models, error);
+}
+
+bool load_models_from_text(const std::string& svm_text, const std::string& svm_path, const std::string& rbf_text,
+                           const std::string& rbf_path, Models& models, std::string& error) {
+  models = Models{};
   try {
     cv::FileStorage fs;
-    if (!open_for_read(svm_path, fs, error) || !check_header(fs, "circdiag-recognition-svm", svm_path, error))
+    if (!open_for_read(svm_text, svm_path, fs, error) || !check_header(fs, "circdiag-recognition-svm", svm_path, error))
       return false;
     SvmModel svm;
     svm.training = fs["training"].isString() ? fs["training"].string() : "";
     svm.c = static_cast<double>(fs["C"]);
     svm.gamma = static_cast<double>(fs["gamma"]);
     svm.cv_accuracy = static_cast<double>(fs["cv_accuracy"]);
+    if (!svm_node_consistent(fs["svm"])) {
+      error = "model file '" + svm_path + "' holds an SVM whose counts do not match its data (corrupt); run 'circdiag train'";
+      return false;
+    }
     svm.svm = cv::Algorithm::read<cv::ml::SVM>(fs["svm"]);
     if (svm.svm.empty() || !svm.svm->isTrained() || svm.svm->getVarCount() != kFeatureCount ||
         svm.svm->getKernelType() != cv::ml::SVM::RBF || svm.svm->getType() != cv::ml::SVM::C_SVC) {
@@ -407,7 +601,7 @@ bool load_models(const std::string& dir, Models& models, std::string& error) {
     }
 
     cv::FileStorage fr;
-    if (!open_for_read(rbf_path, fr, error) || !check_header(fr, "circdiag-recognition-rbf", rbf_path, error))
+    if (!open_for_read(rbf_text, rbf_path, fr, error) || !check_header(fr, "circdiag-recognition-rbf", rbf_path, error))
       return false;
     RbfNetwork rbf;
     rbf.training = fr["training"].isString() ? fr["training"].string() : "";
@@ -434,10 +628,10 @@ bool load_models(const std::string& dir, Models& models, std::string& error) {
     models.svm = svm;
     models.rbf = rbf;
   } catch (const cv::Exception&) {
-    error = "model files in '" + base + "' are corrupt (cannot be parsed); run 'circdiag train'";
+    error = "model files '" + svm_path + "', '" + rbf_path + "' are corrupt (cannot be parsed); run 'circdiag train'";
     return false;
   } catch (const std::exception& e) {
-    error = "model files in '" + base + "' cannot be read: " + e.what();
+    error = "model files '" + svm_path + "', '" + rbf_path + "' cannot be read: " + e.what();
     return false;
   }
   return true;

@@ -85,6 +85,9 @@ bool save_models(const std::string& dir, const Models& models, std::string& erro
 // Reads both; false with one line naming the file on a missing, corrupt,
 // wrong-version or other-features model.
 bool load_models(const std::string& dir, Models& models, std::string& error);
+// Same, from the files' text (paths only name them in messages).
+bool load_models_from_text(const std::string& svm_text, const std::string& svm_path, const std::string& rbf_text,
+                           const std::string& rbf_path, Models& models, std::string& error);
 
 // A short hash of a text (FNV-1a, hex), used to name feature definitions.
 std::string short_hash(const std::string& text);

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc.hpp>
 
@@ -95,6 +98,42 @@ const char* trace_colour_name(TraceColour c) {
     case TraceColour::dark: return "dark";
     default: return "auto";
   }
+}
+
+bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) {
+  out.release();
+  cv::Mat picture;
+  try {
+    const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
+    if (!bytes.empty()) picture = cv::imdecode(buf, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    picture.release();
+  }
+  if (picture.empty()) {
+    error = "not a picture OpenCV can read";
+    return false;
+  }
+  if (picture.depth() != CV_8U) picture.convertTo(picture, CV_8U, picture.depth() == CV_16U ? 1.0 / 256 : 1.0);
+  out = picture;
+  return true;
+}
+
+bool load_picture(const std::string& path, cv::Mat& out, std::string& error) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    error = "cannot read '" + path + "': no such file";
+    return false;
+  }
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) {
+    error = "cannot read '" + path + "'";
+    return false;
+  }
+  if (!decode_picture(bytes, out, error)) {
+    error = "'" + path + "' is " + error;
+    return false;
+  }
+  return true;
 }
 
 bool read_trace(const cv::Mat& input, TraceColour colour, ImageTrace& out, std::string& error) {

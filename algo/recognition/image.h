@@ -33,6 +33,14 @@ enum class TraceColour { automatic, red, blue, dark };
 bool parse_trace_colour(const std::string& text, TraceColour& out);
 const char* trace_colour_name(TraceColour c);
 
+// A picture from the bytes of an image file (PNG, JPEG, BMP, ... what
+// OpenCV's imgcodecs decodes), as `circdiag image` reads it: any channel
+// count, 16-bit scaled to 8-bit. Returns false with one line on bytes that
+// are no picture.
+bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error);
+// Same, from a file.
+bool load_picture(const std::string& path, cv::Mat& out, std::string& error);
+
 // A trace found in a picture.
 struct ImageTrace {
   TraceColour colour = TraceColour::automatic;  // the one used
