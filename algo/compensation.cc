@@ -53,14 +53,12 @@ std::string fmt(const char* f, double v) {
 // ---------------------------------------------------------------- IniText
 
 bool IniText::load(const std::string& path, std::string& error) {
-  std::ifstream in(path);
-  if (!in) {
+  std::string text;
+  if (!read_file_text(path, text, error)) {
     error = "cannot read the INI file '" + path + "'";
     return false;
   }
-  std::stringstream ss;
-  ss << in.rdbuf();
-  set_text(ss.str());
+  set_text(text);
   bool any_section = false;
   for (const auto& l : lines_) any_section = any_section || !section_of(l).empty();
   if (!any_section) {

@@ -181,7 +181,7 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   return true;
 }
 
-bool load_trajectory(const std::string& path, Trajectory& out, std::string& error) {
+bool read_file_text(const std::string& path, std::string& text, std::string& error) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     error = "cannot open '" + path + "'";
@@ -193,7 +193,14 @@ bool load_trajectory(const std::string& path, Trajectory& out, std::string& erro
     error = "cannot read '" + path + "'";
     return false;
   }
-  if (!parse_trajectory(buf.str(), out, error)) {
+  text = buf.str();
+  return true;
+}
+
+bool load_trajectory(const std::string& path, Trajectory& out, std::string& error) {
+  std::string text;
+  if (!read_file_text(path, text, error)) return false;
+  if (!parse_trajectory(text, out, error)) {
     error = path + ": " + error;
     return false;
   }

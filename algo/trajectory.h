@@ -35,6 +35,10 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
 // Writes the CSV of DESIGN.md atomically (temp file, then rename).
 bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::string& error);
 
+// Reads a whole file into `text`. False with "cannot open 'path'" or
+// "cannot read 'path'" in `error`.
+bool read_file_text(const std::string& path, std::string& text, std::string& error);
+
 // Writes `content` to `path` atomically: `path.tmp.<pid>` then rename().
 bool write_file_atomic(const std::string& path, const std::string& content, std::string& error);
 

@@ -5,9 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
-#include <sstream>
 
 #include "analysis.h"
 #include "commands.h"
@@ -26,14 +24,12 @@ int bad(const std::string& msg) {
 }
 
 bool read_json_file(const std::string& path, JsonValue& out, std::string& error) {
-  std::ifstream in(path);
-  if (!in) {
+  std::string text;
+  if (!read_file_text(path, text, error)) {
     error = "cannot read '" + path + "'";
     return false;
   }
-  std::stringstream ss;
-  ss << in.rdbuf();
-  if (!parse_json(ss.str(), out, error)) {
+  if (!parse_json(text, out, error)) {
     error = "'" + path + "': " + error;
     return false;
   }

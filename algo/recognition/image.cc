@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
-#include <iterator>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc.hpp>
+
+#include "../trajectory.h"
 
 namespace circdiag::recognition {
 
@@ -119,14 +119,9 @@ bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) 
 }
 
 bool load_picture(const std::string& path, cv::Mat& out, std::string& error) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    error = "cannot read '" + path + "': no such file";
-    return false;
-  }
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) {
-    error = "cannot read '" + path + "'";
+  std::string bytes;
+  if (!read_file_text(path, bytes, error)) {
+    if (error.rfind("cannot open", 0) == 0) error = "cannot read '" + path + "': no such file";
     return false;
   }
   if (!decode_picture(bytes, out, error)) {
