@@ -83,6 +83,14 @@ def effect_from_json(doc, name, param=None):
     return None
 
 
+def simulated_capture(args, inject):
+    """A simulated R50 F2000 capture (circdiag simulate) in the work folder: its path, or None after a failed check."""
+    csv = os.path.join(args.work, "sim.csv")
+    p = subprocess.run([os.path.join(args.build, "cli", "circdiag"), "simulate", "--radius", "50", "--feed", "2000",
+                        "--inject", inject, "-o", csv], capture_output=True, text=True)
+    return csv if check(p.returncode == 0, "circdiag simulate (%s)" % p.stderr.strip()) else None
+
+
 def load_latest(results):
     with open(os.path.join(results, "latest.json")) as f:
         return json.load(f)
@@ -432,11 +440,8 @@ def write_csv_variant(src, dst, change):
 
 def case_bad_config(args):
     """Bad configuration, without HAL: each one a clear message, ok false and its own fault code."""
-    cli = os.path.join(args.build, "cli", "circdiag")
-    csv = os.path.join(args.work, "sim.csv")
-    p = subprocess.run([cli, "simulate", "--radius", "50", "--feed", "2000", "--inject", "backlash_x=4", "-o", csv],
-                       capture_output=True, text=True)
-    if not check(p.returncode == 0, "circdiag simulate (%s)" % p.stderr.strip()):
+    csv = simulated_capture(args, "backlash_x=4")
+    if csv is None:
         return
     # the good configuration passes (no false alarm), also with the expected test stated
     exe = os.path.join(args.build, "component", "circle_diag")
@@ -515,12 +520,9 @@ def case_bad_input(args):
 
 def case_replay(args):
     """circle_diag --replay: the analysis and result writing without HAL (a simulated capture)."""
-    cli = os.path.join(args.build, "cli", "circdiag")
-    csv = os.path.join(args.work, "sim.csv")
     res = os.path.join(args.work, "replay")
-    p = subprocess.run([cli, "simulate", "--radius", "50", "--feed", "2000", "--inject", "backlash_x=8", "-o", csv],
-                       capture_output=True, text=True)
-    if not check(p.returncode == 0, "circdiag simulate (%s)" % p.stderr.strip()):
+    csv = simulated_capture(args, "backlash_x=8")
+    if csv is None:
         return
     p = subprocess.run([os.path.join(args.build, "component", "circle_diag"), "--replay", csv, "--results", res],
                        capture_output=True, text=True)
@@ -652,13 +654,10 @@ def valid_result_file(path):
 def case_kill_loop(args):
     """SIGKILL circle_diag --replay at random moments while it writes its results, many times: only whole,
     valid result files are left, latest.* always point to one, and the next run works."""
-    cli = os.path.join(args.build, "cli", "circdiag")
     exe = os.path.join(args.build, "component", "circle_diag")
-    csv = os.path.join(args.work, "sim.csv")
     res = os.path.join(args.work, "kill-loop")
-    p = subprocess.run([cli, "simulate", "--radius", "50", "--feed", "2000", "--inject", "backlash_x=8", "-o", csv],
-                       capture_output=True, text=True)
-    if not check(p.returncode == 0, "circdiag simulate (%s)" % p.stderr.strip()):
+    csv = simulated_capture(args, "backlash_x=8")
+    if csv is None:
         return
     # uninterrupted runs, watched: when does it start writing its files (after the analysis)?
     # (three, the fastest counts: the first one loads the program and its libraries from disk)
