@@ -5,6 +5,7 @@
 #include <array>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -57,6 +58,37 @@ bool parse_number(std::string_view field, double& value) {
   while (!field.empty() && (field.back() == ' ' || field.back() == '\t' || field.back() == '\r')) field.remove_suffix(1);
   if (field.empty()) return false;
   if (field.front() == '+') field.remove_prefix(1);
+  // Fast path for what circdiag and halsampler write: [-]digits[.digits] with
+  // at most 15 digits. The digits make an exact integer (< 2^53) and 10^k
+  // (k <= 15) is exact, so one IEEE division gives the correctly rounded
+  // value: the same double as from_chars (Clinger's fast path).
+  {
+    const char* c = field.data();
+    const char* end = c + field.size();
+    const bool negative = *c == '-';
+    if (negative) ++c;
+    std::uint64_t mantissa = 0;
+    int digits = 0, fraction_digits = 0;
+    bool point = false, ok = c < end;
+    for (; c < end && ok; ++c) {
+      if (*c >= '0' && *c <= '9') {
+        mantissa = mantissa * 10 + static_cast<std::uint64_t>(*c - '0');
+        ++digits;
+        fraction_digits += point;
+      } else if (*c == '.' && !point) {
+        point = true;
+      } else {
+        ok = false;
+      }
+    }
+    if (ok && digits > 0 && digits <= 15) {
+      static constexpr double kPow10[] = {1e0, 1e1, 1e2,  1e3,  1e4,  1e5,  1e6, 1e7,
+                                          1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15};
+      value = static_cast<double>(mantissa) / kPow10[fraction_digits];
+      if (negative) value = -value;
+      return true;
+    }
+  }
   auto res = std::from_chars(field.data(), field.data() + field.size(), value);
   return res.ec == std::errc() && res.ptr == field.data() + field.size() && std::isfinite(value);
 }
@@ -187,6 +219,19 @@ bool read_file_text(const std::string& path, std::string& text, std::string& err
     error = "cannot open '" + path + "'";
     return false;
   }
+  // One read into a string of the file's size (no stream copy); a file
+  // that is not seekable (a pipe) is read through the stream buffer.
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  in.seekg(0, std::ios::beg);
+  if (size >= 0 && in) {
+    text.resize(static_cast<std::size_t>(size));
+    in.read(text.data(), size);
+    if (in.gcount() == size && !in.bad()) return true;
+    error = "cannot read '" + path + "'";
+    return false;
+  }
+  in.clear();
   std::ostringstream buf;
   buf << in.rdbuf();
   if (in.bad()) {

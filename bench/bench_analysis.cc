@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <string>
@@ -60,6 +61,23 @@ Trajectory standard_test(double radius, double feed, double servo_hz) {
 int main(int argc, char** argv) {
   const std::string dir = argc > 1 ? argv[1] : ".";
   const int reps = 5;
+  // --pipeline N: only run the standard test's whole pipeline N times (for perf record).
+  if (argc > 3 && std::string(argv[2]) == "--pipeline") {
+    Trajectory traj = standard_test(50, 1000, 1000);
+    std::string csv = dir + "/bench_standard.csv", err;
+    write_trajectory_csv(csv, traj, err);
+    AnalysisOptions opt;
+    double t = median_ms(std::atoi(argv[3]), [&] {
+      Trajectory loaded;
+      AnalysisResult r;
+      load_trajectory(csv, loaded, err);
+      analyze(loaded, opt, r, err);
+      write_plots(r, dir + "/bench_plot.png", err);
+      std::string json = to_json(r);
+    });
+    std::printf("pipeline (load + analyze + plots + JSON): %.2f ms median\n", t);
+    return 0;
+  }
   double sink = 0;  // keeps the timed work from being optimised away
   std::printf("circdiag bench: %ld cores (the suggestions use up to 4 threads), median of %d runs\n\n",
               sysconf(_SC_NPROCESSORS_ONLN), reps);

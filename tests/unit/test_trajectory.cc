@@ -4,6 +4,11 @@
 #define BOOST_TEST_MODULE trajectory
 #include <boost/test/unit_test.hpp>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
 #include <sstream>
 
 #include "circle_test.h"
@@ -76,4 +81,35 @@ BOOST_AUTO_TEST_CASE(runs_found_from_the_commanded_path_only) {
   BOOST_TEST(c.center_x_mm == 100.0, boost::test_tools::tolerance(1e-9));
   BOOST_TEST(c.radius_mm == 30.0, boost::test_tools::tolerance(1e-9));
   BOOST_TEST(c.lag_s * 1000 == 19.5, boost::test_tools::tolerance(0.02));  // the simulator's discrete 20 ms loop
+}
+
+// The reader's fast path for plain decimals must give the very double that
+// strtod gives (the correctly rounded one), and hand everything else
+// (exponents, long mantissas, signs) to the general parser.
+BOOST_AUTO_TEST_CASE(numbers_read_exactly_as_strtod_reads_them) {
+  std::vector<std::string> fields = {"0",          "-0.0000000", "+1.5",      "123.4567891", "-99999.9999999",
+                                     "0.000000001", ".5",        "7.",        "1e-3",        "-2.5E2",
+                                     "12345678901234567890.5",   "0.12345678901234567", "999999999999999"};
+  unsigned long long state = 12345;  // fixed seed
+  for (int i = 0; i < 20000; ++i) {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    const double v = (static_cast<double>(state >> 11) / 9007199254740992.0 - 0.5) * std::pow(10.0, i % 9);
+    char buf[64];
+    std::snprintf(buf, sizeof buf, i % 3 == 0 ? "%.7f" : (i % 3 == 1 ? "%.6f" : "%.3f"), v);
+    fields.push_back(buf);
+  }
+  std::string text = "t,x_cmd,y_cmd,x_fb,y_fb\n";
+  for (std::size_t i = 0; i < fields.size(); ++i)
+    text += std::to_string(i + 1) + "," + fields[i] + ",0,0,0\n";
+  Trajectory t;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(parse_trajectory(text, t, err), err);
+  BOOST_REQUIRE(t.size() == fields.size());
+  int mismatches = 0;
+  for (std::size_t i = 0; i < fields.size(); ++i) {
+    const double want = std::strtod(fields[i].c_str(), nullptr);
+    if (std::memcmp(&want, &t.x_cmd_mm[i], sizeof want) != 0 && mismatches++ < 5)
+      BOOST_ERROR("'" << fields[i] << "' read as " << t.x_cmd_mm[i] << ", strtod gives " << want);
+  }
+  BOOST_TEST(mismatches == 0);
 }
