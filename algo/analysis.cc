@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <future>
 #include <sstream>
 #include <thread>
 
@@ -321,7 +322,22 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   FitContext ctx{traj, out.test};
   const int threads = options.threads > 0 ? options.threads
                                           : static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
-  out.iso = iso230_4(out.test);
+  // ISO 230-4 and the paper's recognition need only the samples: they run on
+  // a second thread while the model is fitted (both read out.test, which
+  // nothing writes from here on). The future's destructor waits for it on
+  // every return path.
+  Iso230 iso;
+  RecognitionResult recognition;
+  auto independent = [&] {
+    iso = iso230_4(out.test);
+    std::string rec_error;  // the recognition is optional: no models, no result
+    recognition.present = recognize(traj, out.test, "", recognition, rec_error);
+  };
+  std::future<void> independent_done;
+  if (threads > 1)
+    independent_done = std::async(std::launch::async, independent);
+  else
+    independent();
   out.noise_floor_um = estimate_noise_floor_um(out.test);
   {
     FitResult circle = fit_model(ctx, {{"center", false, 0}, {"radius", false, 0}});
@@ -377,8 +393,9 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     u.note = "the residual is at the noise floor";
   }
 
-  std::string rec_error;
-  if (recognize(traj, out.test, "", out.recognition, rec_error)) out.recognition.present = true;
+  if (independent_done.valid()) independent_done.get();
+  out.iso = iso;
+  out.recognition = std::move(recognition);
 
   // Verdict against the tolerances.
   Verdict& v = out.verdict;

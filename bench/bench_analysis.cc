@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "allocator.h"
 #include "analysis.h"
 #include "plot.h"
 #include "recognition/classifiers.h"
@@ -59,6 +60,7 @@ Trajectory standard_test(double radius, double feed, double servo_hz) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  tune_malloc_for_analysis();
   const std::string dir = argc > 1 ? argv[1] : ".";
   const int reps = 5;
   // --pipeline N: only run the standard test's whole pipeline N times (for perf record).
@@ -67,7 +69,13 @@ int main(int argc, char** argv) {
     std::string csv = dir + "/bench_standard.csv", err;
     write_trajectory_csv(csv, traj, err);
     AnalysisOptions opt;
-    double t = median_ms(std::atoi(argv[3]), [&] {
+    std::vector<double> times;
+    auto timed = [&](const std::function<void()>& f) {
+      auto a = Clock::now();
+      f();
+      times.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
+    };
+    for (int i = 0; i < std::atoi(argv[3]); ++i) timed([&] {
       Trajectory loaded;
       AnalysisResult r;
       load_trajectory(csv, loaded, err);
@@ -75,7 +83,9 @@ int main(int argc, char** argv) {
       write_plots(r, dir + "/bench_plot.png", err);
       std::string json = to_json(r);
     });
-    std::printf("pipeline (load + analyze + plots + JSON): %.2f ms median\n", t);
+    std::sort(times.begin(), times.end());
+    std::printf("pipeline (load + analyze + plots + JSON): %.2f ms median, %.2f ms fastest of %zu\n",
+                times[times.size() / 2], times.front(), times.size());
     return 0;
   }
   double sink = 0;  // keeps the timed work from being optimised away

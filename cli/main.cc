@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "allocator.h"
 #include "analysis.h"
 #include "commands.h"
 #include "plot.h"
@@ -158,6 +159,7 @@ static void usage() {
 
 int main(int argc, char** argv) {
   using namespace circdiag::cli;
+  circdiag::tune_malloc_for_analysis();
   if (argc < 2) {
     usage();
     return 2;

@@ -37,6 +37,7 @@
 #include <thread>
 #include <vector>
 
+#include "allocator.h"
 #include "analysis.h"
 #include "effect.h"
 #include "hal_adapter.h"
@@ -1000,6 +1001,7 @@ int run_hal(const Config& c) {
 
 int main(int argc, char** argv) {
   using namespace circdiag;
+  tune_malloc_for_analysis();
   Config c;
   std::string err;
   if (!parse_args(argc, argv, c, err)) {
