@@ -5,5 +5,6 @@ file(GLOB ALGO_SOURCES CONFIGURE_DEPENDS
 add_library(circdiag_algo STATIC ${ALGO_SOURCES})
 target_include_directories(circdiag_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 find_package(Threads REQUIRED)
-target_link_libraries(circdiag_algo PUBLIC Eigen3::Eigen ${OpenCV_LIBS} Threads::Threads)
+find_package(ZLIB REQUIRED)  # the plots' PNG encoder (algo/png.cc)
+target_link_libraries(circdiag_algo PUBLIC Eigen3::Eigen ${OpenCV_LIBS} Threads::Threads ZLIB::ZLIB)
 set_target_properties(circdiag_algo PROPERTIES POSITION_INDEPENDENT_CODE ON)

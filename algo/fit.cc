@@ -5,6 +5,8 @@
 #include <functional>
 #include <sstream>
 
+#include "products.h"
+
 namespace circdiag {
 
 const char* fit_status_message(FitStatus s) {
@@ -163,10 +165,8 @@ class JointProblem {
     t.nonlinear = nonlinear;
     auto block = design_.middleCols(t.col0, t.ncols);
     t.effect->design(ctx_, nonlinear, block);
-    for (Eigen::Index a = 0; a < t.ncols; ++a) {  // one matrix-vector product per new column
-      gram_.col(t.col0 + a).noalias() = design_.transpose() * block.col(a);
-      rhs_(t.col0 + a) = block.col(a).dot(measured_);
-    }
+    tall_transpose_product(design_, block, gram_.middleCols(t.col0, t.ncols));
+    tall_transpose_product(block, measured_, rhs_.segment(t.col0, t.ncols));
     gram_.middleRows(t.col0, t.ncols) = gram_.middleCols(t.col0, t.ncols).transpose();
     active_[i] = true;
   }
@@ -228,17 +228,15 @@ using CrossMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMa
 // general matrix product would pack the whole n x p operand on every call
 // (ten times slower at k = 2 on 38 000 rows). Allocates nothing.
 void small_gram(const Eigen::MatrixXd& cols, SmallMatrix& gram) {
-  const Eigen::Index k = cols.cols();
-  gram.resize(k, k);
-  for (Eigen::Index a = 0; a < k; ++a)
-    for (Eigen::Index b = 0; b <= a; ++b) gram(a, b) = gram(b, a) = cols.col(a).dot(cols.col(b));
+  gram.resize(cols.cols(), cols.cols());
+  tall_transpose_product(cols, cols, gram);
 }
 
 double reduction(const Eigen::MatrixXd& cols, const Eigen::VectorXd& residual) {
   SmallMatrix gram;
   small_gram(cols, gram);
   SmallVector rhs(cols.cols());
-  for (Eigen::Index a = 0; a < cols.cols(); ++a) rhs(a) = cols.col(a).dot(residual);
+  tall_transpose_product(cols, residual, rhs);
   Eigen::LDLT<SmallMatrix> ldlt(gram);
   if (ldlt.info() != Eigen::Success) return 0;
   SmallVector beta = ldlt.solve(rhs);
@@ -531,20 +529,15 @@ double ModelExtender::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* co
   if (cols.cols() > kMaxEffectColumns || design_.cols() > kMaxModelColumns) return 0;
   // cross = design^T cols (p x k), over blocks of rows small enough to stay
   // in the L1 cache, so the model's design is read from memory once for all k.
-  CrossMatrix cross = CrossMatrix::Zero(design_.cols(), cols.cols());
-  constexpr Eigen::Index kRowsPerBlock = 256;
-  for (Eigen::Index r0 = 0; r0 < design_.rows(); r0 += kRowsPerBlock) {
-    const Eigen::Index len = std::min(kRowsPerBlock, design_.rows() - r0);
-    for (Eigen::Index a = 0; a < cols.cols(); ++a)
-      cross.col(a).noalias() += design_.middleRows(r0, len).transpose() * cols.col(a).segment(r0, len);
-  }
+  CrossMatrix cross(design_.cols(), cols.cols());
+  tall_transpose_product(design_, cols, cross);
   CrossMatrix solved(design_.cols(), cols.cols());
   solved.noalias() = gram_inv_ * cross;
   SmallMatrix schur;
   small_gram(cols, schur);
   schur.noalias() -= cross.transpose() * solved;
   SmallVector rhs(cols.cols());
-  for (Eigen::Index a = 0; a < cols.cols(); ++a) rhs(a) = cols.col(a).dot(residual_);
+  tall_transpose_product(cols, residual_, rhs);
   double scale = schur.diagonal().cwiseAbs().maxCoeff();
   if (!(scale > 0)) return 0;
   Eigen::LDLT<SmallMatrix> ldlt(schur);

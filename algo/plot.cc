@@ -5,8 +5,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <thread>
+
+#include "png.h"
 
 namespace circdiag {
 
@@ -178,10 +180,8 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
                 r.verdict.ok ? "OK" : "NOT OK");
   text(img, title, cv::Point(10, 28), 0.75, r.verdict.ok ? kModel : kCw, 2);
   std::vector<uchar> png;
-  if (!cv::imencode(".png", img, png)) {
-    error = "cannot encode the plot";
-    return false;
-  }
+  const int threads = static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
+  if (!encode_png(img, threads, png, error)) return false;
   return write_file_atomic(path, std::string(png.begin(), png.end()), error);
 }
 
@@ -243,10 +243,8 @@ bool write_polar_overlay(const CircleTest& first, const CircleTest& second, cons
                 first.feed_mm_min);
   text(img, buf, cv::Point(10, 28), 0.65, kDark, 2);
   std::vector<uchar> png;
-  if (!cv::imencode(".png", img, png)) {
-    error = "cannot encode the plot";
-    return false;
-  }
+  const int threads = static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
+  if (!encode_png(img, threads, png, error)) return false;
   return write_file_atomic(path, std::string(png.begin(), png.end()), error);
 }
 
