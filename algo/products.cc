@@ -10,6 +10,18 @@
 namespace circdiag {
 namespace {
 constexpr Eigen::Index kRowsPerBlock = 512;
+
+// True when the block of B (rows [r0, r0 + len) of every column) is all
+// zeros: its products are zero and are skipped. A reversal spike's column
+// is zero except after the reversals, so most of its blocks are.
+bool zero_block(const double* b, Eigen::Index ld_b, Eigen::Index b_cols, Eigen::Index r0, Eigen::Index len) {
+  for (Eigen::Index q = 0; q < b_cols; ++q) {
+    const double* col = b + q * ld_b + r0;
+    for (Eigen::Index r = 0; r < len; ++r)
+      if (col[r] != 0) return false;  // a dense block stops at its first row
+  }
+  return true;
+}
 }  // namespace
 
 void tall_transpose_product_generic(const double* a, Eigen::Index ld_a, Eigen::Index a_cols, const double* b,
@@ -20,6 +32,7 @@ void tall_transpose_product_generic(const double* a, Eigen::Index ld_a, Eigen::I
   result.setZero();
   for (Eigen::Index r0 = 0; r0 < rows; r0 += kRowsPerBlock) {
     const Eigen::Index len = std::min(kRowsPerBlock, rows - r0);
+    if (zero_block(b, ld_b, b_cols, r0, len)) continue;
     const Matrix a_block(a + r0, len, a_cols, Eigen::OuterStride<>(ld_a));
     for (Eigen::Index q = 0; q < b_cols; ++q)
       result.col(q).noalias() += a_block.transpose() * Eigen::Map<const Eigen::VectorXd>(b + q * ld_b + r0, len);
@@ -67,6 +80,7 @@ __attribute__((target("avx2,fma"))) void tall_transpose_product_avx2(const doubl
     for (Eigen::Index j = 0; j < a_cols; ++j) out[q * ld_out + j] = 0;
   for (Eigen::Index r0 = 0; r0 < rows; r0 += kRowsPerBlock) {
     const Eigen::Index len = std::min(kRowsPerBlock, rows - r0);
+    if (zero_block(b, ld_b, b_cols, r0, len)) continue;
     for (Eigen::Index q0 = 0; q0 < b_cols; q0 += 4) {
       const int group = static_cast<int>(std::min<Eigen::Index>(4, b_cols - q0));
       const double* b_block[4];

@@ -30,6 +30,10 @@ void check_kernel(Kernel kernel, const char* which) {
         Eigen::MatrixXd a_full(rows + 5, a_cols + 1), b_full(rows + 3, b_cols);
         for (Eigen::Index i = 0; i < a_full.size(); ++i) a_full.data()[i] = normal(rng);
         for (Eigen::Index i = 0; i < b_full.size(); ++i) b_full.data()[i] = normal(rng);
+        if (rows > 1100) {  // blocks of zeros (skipped), as in a reversal spike's column
+          b_full.middleRows(2 + 512, 512).setZero();
+          b_full.col(0).segment(2, 512).setZero();
+        }
         Eigen::MatrixXd out = Eigen::MatrixXd::Constant(a_cols + 2, b_cols, 99.0);
         kernel(a_full.data() + 1, a_full.rows(), a_cols, b_full.data() + 2, b_full.rows(), b_cols, rows,
                out.data(), out.rows());
