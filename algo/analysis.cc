@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <future>
+#include <map>
+#include <mutex>
 #include <sstream>
 #include <thread>
 
@@ -249,16 +252,37 @@ std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vecto
       continue;
     if (e->name() != "center") candidates.push_back(e.get());
   }
-  // The searched effects first: they take the time, so they are spread over the threads.
-  std::stable_partition(candidates.begin(), candidates.end(),
-                        [](const Effect* e) { return !e->nonlinear_param().empty(); });
+  // Longest first (so the threads finish together): by the time each effect
+  // took in the last ranking of this process, else searched effects with more
+  // columns first. The order changes only which thread tries an effect: each
+  // result has its own slot, so the ranking is the same.
+  static std::mutex cost_mutex;
+  static std::map<std::string, double> last_cost_ms;
+  std::vector<double> expected_ms(candidates.size());
+  {
+    std::lock_guard<std::mutex> lock(cost_mutex);
+    for (std::size_t i = 0; i < candidates.size(); ++i) {
+      auto it = last_cost_ms.find(candidates[i]->name());
+      expected_ms[i] = it != last_cost_ms.end() ? it->second
+                                                : (candidates[i]->nonlinear_param().empty() ? 0.1 : 1.0) *
+                                                      candidates[i]->columns();
+    }
+  }
+  std::vector<std::size_t> order(candidates.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return expected_ms[a] > expected_ms[b]; });
   std::vector<Suggestion> slot(candidates.size());
   std::vector<char> tried(candidates.size(), 0);
+  std::vector<double> took_ms(candidates.size(), 0);
   std::atomic<std::size_t> next{0};
   auto work = [&] {
-    for (std::size_t i = next++; i < candidates.size(); i = next++) {
+    for (std::size_t k = next++; k < order.size(); k = next++) {
+      const std::size_t i = order[k];
       Suggestion& s = slot[i];
-      if (!extender.try_add({candidates[i]->name(), false, 0}, s.effect, s.residual_rms_um)) continue;
+      const auto start = std::chrono::steady_clock::now();
+      const bool added = extender.try_add({candidates[i]->name(), false, 0}, s.effect, s.residual_rms_um);
+      took_ms[i] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+      if (!added) continue;
       double d = base.residual_rms_um * base.residual_rms_um - s.residual_rms_um * s.residual_rms_um;
       s.explains_um = d > 0 ? std::sqrt(d) : 0;
       tried[i] = 1;
@@ -268,6 +292,10 @@ std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vecto
   for (int k = 1; k < threads; ++k) helpers.emplace_back(work);
   work();
   for (auto& h : helpers) h.join();
+  {
+    std::lock_guard<std::mutex> lock(cost_mutex);
+    for (std::size_t i = 0; i < candidates.size(); ++i) last_cost_ms[candidates[i]->name()] = took_ms[i];
+  }
   for (std::size_t i = 0; i < slot.size(); ++i)
     if (tried[i]) out.push_back(slot[i]);
   std::sort(out.begin(), out.end(),

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <cmath>
@@ -12,6 +13,7 @@
 #include <charconv>
 #include <sstream>
 #include <string_view>
+#include <thread>
 
 namespace circdiag {
 
@@ -122,89 +124,210 @@ std::size_t split(std::string_view line, bool whitespace, std::string_view* fiel
 
 }  // namespace
 
-bool parse_trajectory(const std::string& text, Trajectory& out, std::string& error) {
-  out.clear();
-  for (unsigned char c : text) {
-    if (c == 0 || (c < 32 && c != '\n' && c != '\r' && c != '\t') || c >= 127) {
-      error = "not a trajectory file: it holds binary (non-text) bytes";
-      return false;
-    }
-  }
-  std::size_t line_no = 0, pos = 0;
-  bool have_format = false, whitespace = false;
-  std::array<int, 5> column_of{};  // index of t, x_cmd, ... in a row
+namespace {
+
+// How the rows of a file are laid out: found from its first line.
+struct RowFormat {
+  bool whitespace = false;
   std::size_t fields_per_row = 0;
-  constexpr std::size_t kMaxFields = 64;
+  std::array<int, 5> column_of{};  // index of t, x_cmd, ... in a row
+};
+constexpr std::size_t kMaxFields = 64;
+
+// True when the text holds a byte that is not printable ASCII, tab, CR or
+// LF. No early exit, so the compiler vectorises it (16 bytes per step).
+bool binary_bytes(std::string_view text) {
+  unsigned bad = 0;
+  for (char ch : text) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    bad |= static_cast<unsigned>(static_cast<unsigned char>(c - 32) >= 95) & (c != '\n') & (c != '\r') & (c != '\t');
+  }
+  return bad != 0;
+}
+
+// The next line of `all` from `pos` (without its newline), blanks trimmed;
+// false at the end. `line_no` counts every line.
+bool next_line(std::string_view all, std::size_t& pos, std::size_t& line_no, std::string_view& line,
+               std::string& error) {
+  if (pos >= all.size()) return false;
+  std::size_t nl = all.find('\n', pos);
+  std::size_t len = (nl == std::string_view::npos ? all.size() : nl) - pos;
+  ++line_no;
+  if (len > kMaxLineChars) {
+    error = "line " + std::to_string(line_no) + " is longer than " + std::to_string(kMaxLineChars) + " characters";
+    return false;
+  }
+  line = all.substr(pos, len);
+  pos = (nl == std::string_view::npos) ? all.size() : nl + 1;
+  while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
+  while (!line.empty() && (line.back() == ' ' || line.back() == '\t' || line.back() == '\r')) line.remove_suffix(1);
+  return true;
+}
+
+// The sample rows of `body` (its first line is line first_line_no + 1).
+// `lines` is set to the number of lines read.
+bool parse_rows(std::string_view body, std::size_t first_line_no, const RowFormat& format, Trajectory& out,
+                std::size_t& lines, std::string& error) {
+  struct Count {
+    std::size_t& lines;
+    const std::size_t& line_no;
+    std::size_t first;
+    ~Count() { lines = line_no - first; }
+  };
   std::string_view fields[kMaxFields];
-  const std::string_view all(text);
-  out.reserve(text.size() / 40);
-  while (pos < all.size()) {
-    std::size_t nl = all.find('\n', pos);
-    std::size_t len = (nl == std::string_view::npos ? all.size() : nl) - pos;
-    ++line_no;
-    if (len > kMaxLineChars) {
-      error = "line " + std::to_string(line_no) + " is longer than " + std::to_string(kMaxLineChars) + " characters";
-      return false;
-    }
-    std::string_view line = all.substr(pos, len);
-    pos = (nl == std::string_view::npos) ? all.size() : nl + 1;
-    while (!line.empty() && (line.front() == ' ' || line.front() == '\t')) line.remove_prefix(1);
-    while (!line.empty() && (line.back() == ' ' || line.back() == '\t' || line.back() == '\r')) line.remove_suffix(1);
+  std::size_t pos = 0, line_no = first_line_no;
+  Count count{lines, line_no, first_line_no};
+  std::string_view line;
+  while (next_line(body, pos, line_no, line, error)) {
     if (line.empty() || line[0] == '#') continue;
-    if (!have_format) {
-      have_format = true;
-      if (line.find(',') != std::string_view::npos) {
-        fields_per_row = split(line, false, fields, kMaxFields);
-        if (fields_per_row > kMaxFields) {
-          error = "CSV header has more than " + std::to_string(kMaxFields) + " columns";
-          return false;
-        }
-        for (std::size_t k = 0; k < kColumns.size(); ++k) {
-          column_of[k] = -1;
-          for (std::size_t j = 0; j < fields_per_row; ++j)
-            if (trim(std::string(fields[j])) == kColumns[k]) column_of[k] = static_cast<int>(j);
-          if (column_of[k] < 0) {
-            error = std::string("CSV header lacks column '") + kColumns[k] + "' (want t,x_cmd,y_cmd,x_fb,y_fb)";
-            return false;
-          }
-        }
-        continue;
-      }
-      whitespace = true;
-      fields_per_row = split(line, true, fields, kMaxFields);
-      if (fields_per_row != 5 && fields_per_row != 6) {
-        error = "line " + std::to_string(line_no) +
-                ": not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
-                std::to_string(fields_per_row) + " fields)";
-        return false;
-      }
-      std::size_t skip_leading = fields_per_row == 6 ? 1 : 0;
-      for (std::size_t k = 0; k < 5; ++k) column_of[k] = static_cast<int>(k + skip_leading);
-    }
-    std::size_t n = split(line, whitespace, fields, kMaxFields);
-    if (n != fields_per_row) {
+    std::size_t n = split(line, format.whitespace, fields, kMaxFields);
+    if (n != format.fields_per_row) {
       error = "line " + std::to_string(line_no) + ": " + std::to_string(n) + " fields, want " +
-              std::to_string(fields_per_row);
+              std::to_string(format.fields_per_row);
       return false;
     }
     double v[5];
     for (std::size_t k = 0; k < 5; ++k) {
-      if (!parse_number(fields[column_of[k]], v[k])) {
+      if (!parse_number(fields[format.column_of[k]], v[k])) {
         error = "line " + std::to_string(line_no) + ": column '" + kColumns[k] + "' is not a finite number ('" +
-                trim(std::string(fields[column_of[k]].substr(0, 40))) + "')";
+                trim(std::string(fields[format.column_of[k]].substr(0, 40))) + "')";
         return false;
       }
     }
     if (!out.t_s.empty() && !(v[0] > out.t_s.back())) {
-      error = "line " + std::to_string(line_no) + ": time " + trim(std::string(fields[column_of[0]])) +
+      error = "line " + std::to_string(line_no) + ": time " + trim(std::string(fields[format.column_of[0]])) +
               " does not increase";
       return false;
     }
     out.push_back(v[0], v[1], v[2], v[3], v[4]);
   }
+  return error.empty();
+}
+
+}  // namespace
+
+bool parse_trajectory(const std::string& text, Trajectory& out, std::string& error) {
+  out.clear();
+  error.clear();
+  const std::string_view all(text);
+  // Find the format from the first line that is not blank or a comment.
+  std::size_t pos = 0, line_no = 0;
+  std::string_view line;
+  bool have_format = false;
+  RowFormat format;
+  std::string_view fields[kMaxFields];
+  std::size_t body_begin = 0, body_line_no = 0;
+  while (!have_format) {
+    const std::size_t line_begin = pos, line_begin_no = line_no;
+    if (!next_line(all, pos, line_no, line, error)) break;
+    if (line.empty() || line[0] == '#') continue;
+    have_format = true;
+    if (binary_bytes(line)) break;  // reported below, with the rest of the file
+    if (line.find(',') != std::string_view::npos) {
+      format.fields_per_row = split(line, false, fields, kMaxFields);
+      if (format.fields_per_row > kMaxFields) {
+        error = "CSV header has more than " + std::to_string(kMaxFields) + " columns";
+        return false;
+      }
+      for (std::size_t k = 0; k < kColumns.size(); ++k) {
+        format.column_of[k] = -1;
+        for (std::size_t j = 0; j < format.fields_per_row; ++j)
+          if (trim(std::string(fields[j])) == kColumns[k]) format.column_of[k] = static_cast<int>(j);
+        if (format.column_of[k] < 0) {
+          if (binary_bytes(all)) break;
+          error = std::string("CSV header lacks column '") + kColumns[k] + "' (want t,x_cmd,y_cmd,x_fb,y_fb)";
+          return false;
+        }
+      }
+      body_begin = pos;  // the rows follow the header
+      body_line_no = line_no;
+    } else {
+      format.whitespace = true;
+      format.fields_per_row = split(line, true, fields, kMaxFields);
+      if (format.fields_per_row != 5 && format.fields_per_row != 6) {
+        if (binary_bytes(all)) break;
+        error = "line " + std::to_string(line_no) +
+                ": not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
+                std::to_string(format.fields_per_row) + " fields)";
+        return false;
+      }
+      std::size_t skip_leading = format.fields_per_row == 6 ? 1 : 0;
+      for (std::size_t k = 0; k < 5; ++k) format.column_of[k] = static_cast<int>(k + skip_leading);
+      body_begin = line_begin;  // halsampler output has no header: this line is a row
+      body_line_no = line_begin_no;
+    }
+  }
+  if (!error.empty() && !binary_bytes(all)) return false;
+  // Large files: the rows in two halves, the second on its own thread (its
+  // line numbers continue from the first half's); then joined and checked
+  // for increasing time across the join.
+  const std::string_view body = all.substr(std::min(body_begin, all.size()));
+  std::size_t cut = body.size();
+  if (body.size() >= (1u << 20) && std::thread::hardware_concurrency() > 1) {
+    cut = body.find('\n', body.size() / 2);
+    cut = cut == std::string_view::npos ? body.size() : cut + 1;
+  }
+  const std::string_view first = body.substr(0, cut), second = body.substr(cut);
+  Trajectory tail;
+  std::string tail_error;
+  bool tail_ok = true, tail_binary = false;
+  std::thread helper;
+  if (!second.empty())
+    helper = std::thread([&] {
+      tail_binary = binary_bytes(second);
+      if (tail_binary) return;
+      tail.reserve(second.size() / 40);
+      std::size_t tail_lines = 0;
+      tail_ok = parse_rows(second, 0, format, tail, tail_lines, tail_error);
+    });
+  std::size_t first_lines = 0;
+  const bool head_binary = binary_bytes(all.substr(0, body_begin)) || binary_bytes(first);
+  bool ok = false;
+  if (!head_binary && have_format) {
+    out.reserve(body.size() / 40);
+    ok = parse_rows(first, body_line_no, format, out, first_lines, error);
+  }
+  if (helper.joinable()) helper.join();
+  if (head_binary || tail_binary) {
+    out.clear();
+    error = "not a trajectory file: it holds binary (non-text) bytes";
+    return false;
+  }
   if (!have_format) {
     error = "empty trajectory file (no header, no samples)";
     return false;
+  }
+  if (!ok) return false;
+  if (!tail_ok) {
+    // The second half counted its lines from 0: read it again (only on
+    // this error path) with the line numbers of the whole file.
+    out.clear();
+    Trajectory scratch;
+    std::size_t lines = 0;
+    parse_rows(second, body_line_no + first_lines, format, scratch, lines, error);
+    return false;
+  }
+  if (tail.size() > 0) {
+    if (out.size() > 0 && !(tail.t_s.front() > out.t_s.back())) {
+      // Report it as the row-by-row reader does: at the first row of the second half.
+      std::size_t line_of_tail = body_line_no + first_lines;
+      std::size_t p2 = 0;
+      std::string_view l;
+      std::string ignored;
+      while (next_line(second, p2, line_of_tail, l, ignored) && (l.empty() || l[0] == '#')) {
+      }
+      std::string_view f[kMaxFields];
+      split(l, format.whitespace, f, kMaxFields);
+      error = "line " + std::to_string(line_of_tail) + ": time " + trim(std::string(f[format.column_of[0]])) +
+              " does not increase";
+      out.clear();
+      return false;
+    }
+    out.t_s.insert(out.t_s.end(), tail.t_s.begin(), tail.t_s.end());
+    out.x_cmd_mm.insert(out.x_cmd_mm.end(), tail.x_cmd_mm.begin(), tail.x_cmd_mm.end());
+    out.y_cmd_mm.insert(out.y_cmd_mm.end(), tail.y_cmd_mm.begin(), tail.y_cmd_mm.end());
+    out.x_fb_mm.insert(out.x_fb_mm.end(), tail.x_fb_mm.begin(), tail.x_fb_mm.end());
+    out.y_fb_mm.insert(out.y_fb_mm.end(), tail.y_fb_mm.begin(), tail.y_fb_mm.end());
   }
   if (out.size() == 0) {
     error = "trajectory file has a header but no samples";
