@@ -160,20 +160,40 @@ class JointProblem {
   const Eigen::MatrixXd& design() const { return design_; }
 
   // Term i with this nonlinear value, in the model from now on.
-  void set(std::size_t i, double nonlinear) {
-    Term& t = terms_[i];
-    t.nonlinear = nonlinear;
-    auto block = design_.middleCols(t.col0, t.ncols);
-    t.effect->design(ctx_, nonlinear, block);
-    tall_transpose_product(design_, block, gram_.middleCols(t.col0, t.ncols));
-    tall_transpose_product(block, measured_, rhs_.segment(t.col0, t.ncols));
-    gram_.middleRows(t.col0, t.ncols) = gram_.middleCols(t.col0, t.ncols).transpose();
-    active_[i] = true;
+  void set(std::size_t i, double nonlinear) { set_many({{i, nonlinear}}); }
+
+  // Several terms at once: their columns are designed first, then their
+  // products with the design are made in one pass over it (at a million
+  // rows the design is 64 MB: each pass is a trip to memory).
+  void set_many(const std::vector<std::pair<std::size_t, double>>& changes) {
+    if (changes.empty()) return;
+    Eigen::Index first_col = design_.cols(), end_col = 0;
+    for (const auto& [i, nonlinear] : changes) {
+      Term& t = terms_[i];
+      t.nonlinear = nonlinear;
+      t.effect->design(ctx_, nonlinear, design_.middleCols(t.col0, t.ncols));
+      first_col = std::min(first_col, t.col0);
+      end_col = std::max(end_col, t.col0 + t.ncols);
+      active_[i] = true;
+    }
+    // The columns between the changed terms' are recomputed too (the same
+    // values): one contiguous block keeps it one pass.
+    auto block = design_.middleCols(first_col, end_col - first_col);
+    tall_transpose_product(design_, block, gram_.middleCols(first_col, end_col - first_col));
+    tall_transpose_product(block, measured_, rhs_.segment(first_col, end_col - first_col));
+    gram_.middleRows(first_col, end_col - first_col) = gram_.middleCols(first_col, end_col - first_col).transpose();
   }
 
   // Least squares over the active terms (see solve_least_squares: the same
   // equilibration and conditioning check); coef has zeros for the others.
   bool solve(Eigen::VectorXd& coef, Eigen::VectorXd& residual) const {
+    if (!solve(coef)) return false;
+    residual = measured_;
+    residual.noalias() -= design_ * coef;
+    return true;
+  }
+  // The coefficients alone (no pass over the rows).
+  bool solve(Eigen::VectorXd& coef) const {
     std::vector<Eigen::Index> cols;
     for (std::size_t i = 0; i < terms_.size(); ++i)
       if (active_[i])
@@ -199,10 +219,7 @@ class JointProblem {
     const Eigen::VectorXd solved = scale.asDiagonal() * ldlt.solve(sub_rhs);
     coef.setZero(design_.cols());
     for (Eigen::Index a = 0; a < q; ++a) coef(cols[a]) = solved(a);
-    if (!coef.allFinite()) return false;
-    residual = measured_;
-    residual.noalias() -= design_ * coef;
-    return true;
+    return coef.allFinite();
   }
 
  private:
@@ -332,8 +349,10 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
   Eigen::VectorXd coef, residual;
 
   // Phase 1: the terms without a search.
+  std::vector<std::pair<std::size_t, double>> unsearched;
   for (std::size_t i = 0; i < all.size(); ++i)
-    if (!all[i].searched) problem.set(i, all[i].nonlinear);
+    if (!all[i].searched) unsearched.push_back({i, all[i].nonlinear});
+  problem.set_many(unsearched);
   if (!problem.solve(coef, residual)) {
     result.status = FitStatus::singular;
     return result;
@@ -354,23 +373,26 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
       }
     }
   }
-  // Deadband shapes depend on their own size: iterate.
+  // Deadband shapes depend on their own size: iterate (the coefficients
+  // only; the residual once at the end).
   for (int it = 0; it < 4; ++it) {
-    bool changed = false;
+    std::vector<std::pair<std::size_t, double>> changed;
     for (std::size_t i = 0; i < all.size(); ++i) {
       const Term& t = all[i];
       if (!t.effect->shape_depends_on_size()) continue;
       double size = std::fabs(coef(t.col0));
-      if (std::fabs(size - t.nonlinear) > 0.002 * size + 1e-3) {
-        changed = true;
-        problem.set(i, size);
-      }
+      if (std::fabs(size - t.nonlinear) > 0.002 * size + 1e-3) changed.push_back({i, size});
     }
-    if (!changed) break;
-    if (!problem.solve(coef, residual)) {
+    if (changed.empty()) break;
+    problem.set_many(changed);
+    if (!problem.solve(coef)) {
       result.status = FitStatus::singular;
       return result;
     }
+  }
+  if (!problem.solve(coef, residual)) {
+    result.status = FitStatus::singular;
+    return result;
   }
   // Report in the order of the request (`all` is in that order).
   for (const Term& t : all) {

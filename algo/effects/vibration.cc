@@ -1,6 +1,7 @@
 // vibration: vibration of both axes in time (µm amplitude per axis, Hz).
 // Four linear coefficients (sine and cosine phase in X and in Y); the
 // frequency is found from the spectrum of the residual, then refined.
+#include <algorithm>
 #include <opencv2/core.hpp>
 
 #include "effect_util.h"
@@ -40,9 +41,12 @@ class Vibration : public Effect {
       cv::Vec2d a = fx.at<cv::Vec2d>(b), c = fy.at<cv::Vec2d>(b);
       power.push_back({a[0] * a[0] + a[1] * a[1] + c[0] * c[0] + c[1] * c[1], b});
     }
-    std::sort(power.rbegin(), power.rend());
+    // The three strongest bins only: a partial sort, not the whole spectrum.
+    const std::size_t picks = std::min<std::size_t>(3, power.size());
+    std::partial_sort(power.begin(), power.begin() + static_cast<std::ptrdiff_t>(picks), power.end(),
+                      [](const std::pair<double, int>& a, const std::pair<double, int>& b) { return a > b; });
     std::vector<double> out;
-    for (std::size_t p = 0; p < std::min<std::size_t>(3, power.size()); ++p)
+    for (std::size_t p = 0; p < picks; ++p)
       for (int step = -2; step <= 2; ++step) out.push_back((power[p].second + 0.5 * step) * bin_hz);
     return out;
   }
