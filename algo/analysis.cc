@@ -439,6 +439,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
       v.reasons.push_back(name + " " + fmt("%.2f", *val) + " exceeds " + fmt("%.2f", limit_value));
   }
   v.ok = v.reasons.empty();
+  out.fit.design.reset();  // rows x columns: not needed by the result's readers
   return true;
 }
 

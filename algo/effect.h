@@ -50,6 +50,15 @@ class Effect {
     (void)residual_um;
     return search_grid(ctx);
   }
+  // The widest spacing of rows (seconds) at which this effect's signature
+  // for `nonlinear` is still resolved, so that a search may score its
+  // candidates on every s-th row of a fast servo's capture (the value found
+  // is then fitted on every row). 0, the default: every row is needed.
+  virtual double coarsest_row_spacing_s(const FitContext& ctx, double nonlinear) const {
+    (void)ctx;
+    (void)nonlinear;
+    return 0;
+  }
   // True when the shape depends on the effect's own size (a deadband): the
   // fit then iterates with `nonlinear` set to the last fitted size.
   virtual bool shape_depends_on_size() const { return false; }

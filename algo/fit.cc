@@ -158,6 +158,24 @@ class JointProblem {
   }
   bool active(std::size_t i) const { return active_[i]; }
   const Eigen::MatrixXd& design() const { return design_; }
+  // Hands the design over (the problem is done with it).
+  std::shared_ptr<const Eigen::MatrixXd> take_design() {
+    return std::make_shared<const Eigen::MatrixXd>(std::move(design_));
+  }
+  // (A^T A)^-1 over all columns, from the kept normal matrix (equilibrated
+  // as in solve_least_squares). False when it cannot be inverted.
+  bool inverse_normal(Eigen::MatrixXd& out) const {
+    const Eigen::Index p = gram_.cols();
+    Eigen::VectorXd scale(p);
+    for (Eigen::Index a = 0; a < p; ++a) {
+      if (!(gram_(a, a) > 0) || !std::isfinite(gram_(a, a))) return false;
+      scale(a) = 1 / std::sqrt(gram_(a, a));
+    }
+    Eigen::LDLT<Eigen::MatrixXd> ldlt(scale.asDiagonal() * gram_ * scale.asDiagonal());
+    if (ldlt.info() != Eigen::Success) return false;
+    out = scale.asDiagonal() * ldlt.solve(Eigen::MatrixXd::Identity(p, p)) * scale.asDiagonal();
+    return out.allFinite();
+  }
 
   // Term i with this nonlinear value, in the model from now on.
   void set(std::size_t i, double nonlinear) { set_many({{i, nonlinear}}); }
@@ -265,17 +283,33 @@ double reduction(const Eigen::MatrixXd& cols, const Eigen::VectorXd& residual) {
 // gives the reduction of the sum of squares for the term's columns (by
 // default: the residual regressed on them alone).
 using Scorer = std::function<double(const Eigen::MatrixXd& cols)>;
-double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::VectorXd& residual,
-                        const Scorer& scorer = nullptr) {
+
+// The term's candidates for the residual: sorted, distinct, positive.
+std::vector<double> search_candidates(const FitContext& ctx, const Term& term, const Eigen::VectorXd& residual) {
   std::vector<double> cands = term.effect->candidates(ctx, residual);
   std::sort(cands.begin(), cands.end());
   cands.erase(std::unique(cands.begin(), cands.end()), cands.end());
   cands.erase(std::remove_if(cands.begin(), cands.end(), [](double v) { return !(v > 0); }), cands.end());
+  return cands;
+}
+
+// The search over given candidates, the columns designed on ctx's rows.
+double search_over(const FitContext& ctx, const Term& term, const std::vector<double>& cands, const Scorer& scorer);
+
+double search_nonlinear(const FitContext& ctx, const Term& term, const Eigen::VectorXd& residual,
+                        const Scorer& scorer = nullptr) {
+  std::vector<double> cands = search_candidates(ctx, term, residual);
   if (cands.empty()) return term.nonlinear;
-  Eigen::MatrixXd cols(residual.size(), term.ncols);
+  Scorer by_residual = [&](const Eigen::MatrixXd& cols) { return reduction(cols, residual); };
+  return search_over(ctx, term, cands, scorer ? scorer : by_residual);
+}
+
+double search_over(const FitContext& ctx, const Term& term, const std::vector<double>& cands, const Scorer& scorer) {
+  if (cands.empty()) return term.nonlinear;
+  Eigen::MatrixXd cols(static_cast<Eigen::Index>(ctx.test.samples()), term.ncols);
   auto score = [&](double v) {
     term.effect->design(ctx, v, cols);
-    return scorer ? scorer(cols) : reduction(cols, residual);
+    return scorer(cols);
   };
   // Coarse pass over every other candidate (the grids and the spectral
   // neighbourhoods are fine enough that the score varies smoothly between
@@ -413,6 +447,10 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
   result.residual_um = residual;
   result.rss_um2 = residual.squaredNorm();
   result.residual_rms_um = std::sqrt(result.rss_um2 / static_cast<double>(n));
+  if (problem.inverse_normal(result.inverse_normal)) {
+    result.coef = coef;
+    result.design = problem.take_design();
+  }
   result.status = FitStatus::ok;
   return result;
 }
@@ -433,13 +471,18 @@ void add_term_significance(const FitContext& ctx, FitResult& fit) {
     effects.push_back(e);
     p += e->columns();
   }
-  Eigen::MatrixXd design(n, p);
-  for (std::size_t i = 0; i < effects.size(); ++i)
-    effects[i]->design(ctx, fit.effects[i].nonlinear, design.middleCols(col0[i], effects[i]->columns()));
-  Eigen::VectorXd measured = fit.model_um + fit.residual_um;
   Eigen::VectorXd coef;
   Eigen::MatrixXd cov;  // (A^T A)^-1
-  if (!solve_least_squares(design, measured, coef, &cov)) return;
+  if (fit.coef.size() == p && fit.inverse_normal.rows() == p) {
+    coef = fit.coef;  // the fit's own problem: no pass over the rows
+    cov = fit.inverse_normal;
+  } else {
+    Eigen::MatrixXd design(n, p);
+    for (std::size_t i = 0; i < effects.size(); ++i)
+      effects[i]->design(ctx, fit.effects[i].nonlinear, design.middleCols(col0[i], effects[i]->columns()));
+    Eigen::VectorXd measured = fit.model_um + fit.residual_um;
+    if (!solve_least_squares(design, measured, coef, &cov)) return;
+  }
   for (std::size_t i = 0; i < effects.size(); ++i) {
     int k = effects[i]->columns();
     Eigen::VectorXd b = coef.segment(col0[i], k);
@@ -524,42 +567,143 @@ std::vector<std::string> eliminate_insignificant(const FitContext& ctx, const Fi
   return dropped;
 }
 
+struct ModelExtender::Decimated {
+  CircleTest test;
+  std::unique_ptr<FitContext> ctx;
+  Projection projection;
+};
+
+namespace {
+
+// Every stride-th row of a circle test; the per-trajectory arrays whole
+// (the effects read the motor's path at every servo sample). Built field by
+// field so that the full per-row arrays are never copied.
+CircleTest every_nth_row(const CircleTest& full, int stride) {
+  CircleTest t;
+  t.problem = full.problem;
+  t.center_x_mm = full.center_x_mm;
+  t.center_y_mm = full.center_y_mm;
+  t.radius_mm = full.radius_mm;
+  t.feed_mm_min = full.feed_mm_min;
+  t.servo_period_s = full.servo_period_s;
+  t.lag_s = full.lag_s;
+  t.lag_x_s = full.lag_x_s;
+  t.lag_y_s = full.lag_y_s;
+  t.measured_center_offset_x_um = full.measured_center_offset_x_um;
+  t.measured_center_offset_y_um = full.measured_center_offset_y_um;
+  t.runs = full.runs;
+  t.vx_cmd_mm_s = full.vx_cmd_mm_s;
+  t.vy_cmd_mm_s = full.vy_cmd_mm_s;
+  t.x_motor_mm = full.x_motor_mm;
+  t.y_motor_mm = full.y_motor_mm;
+  t.vx_motor_mm_s = full.vx_motor_mm_s;
+  t.vy_motor_mm_s = full.vy_motor_mm_s;
+  auto thin = [stride](const auto& from, auto& to) {
+    to.reserve(from.size() / static_cast<std::size_t>(stride) + 1);
+    for (std::size_t i = 0; i < from.size(); i += static_cast<std::size_t>(stride)) to.push_back(from[i]);
+  };
+  thin(full.index, t.index);
+  thin(full.run_of, t.run_of);
+  thin(full.dir, t.dir);
+  thin(full.theta_rad, t.theta_rad);
+  thin(full.radial_dev_um, t.radial_dev_um);
+  thin(full.cos_theta, t.cos_theta);
+  thin(full.sin_theta, t.sin_theta);
+  thin(full.cos_theta_fb, t.cos_theta_fb);
+  thin(full.sin_theta_fb, t.sin_theta_fb);
+  return t;
+}
+
+// The residual orthogonal to the design's columns, their inverse normal matrix.
+bool project(ModelExtender::Projection& p, const Eigen::VectorXd& measured) {
+  Eigen::VectorXd coef;
+  if (!solve_least_squares(*p.design, measured, coef, &p.gram_inv)) return false;
+  p.residual = measured - *p.design * coef;
+  p.rss = p.residual.squaredNorm();
+  p.ready = true;
+  return true;
+}
+
+}  // namespace
+
 ModelExtender::ModelExtender(const FitContext& ctx, const FitResult& base) : ctx_(ctx) {
   if (base.status != FitStatus::ok) return;
   const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
   Eigen::Index p = 0;
   for (const FittedEffect& f : base.effects) p += find_effect(f.name)->columns();
-  design_.resize(n, p);
+  if (base.design && base.design->rows() == n && base.design->cols() == p && base.inverse_normal.rows() == p) {
+    // The fit's own problem: its design, inverse normal matrix and residual.
+    full_.design = base.design;
+    full_.gram_inv = base.inverse_normal;
+    full_.residual = base.residual_um;
+    full_.rss = base.rss_um2;
+    full_.ready = true;
+    return;
+  }
+  auto design = std::make_shared<Eigen::MatrixXd>(n, p);
   Eigen::Index c = 0;
   for (const FittedEffect& f : base.effects) {
     const Effect* e = find_effect(f.name);
-    e->design(ctx, f.nonlinear, design_.middleCols(c, e->columns()));
+    e->design(ctx, f.nonlinear, design->middleCols(c, e->columns()));
     c += e->columns();
   }
-  Eigen::VectorXd measured = base.model_um + base.residual_um, coef;
-  if (!solve_least_squares(design_, measured, coef, &gram_inv_)) return;
-  residual_ = measured - design_ * coef;
-  rss_ = residual_.squaredNorm();
-  ready_ = true;
+  full_.design = design;
+  project(full_, base.model_um + base.residual_um);
 }
 
-double ModelExtender::score(const Eigen::MatrixXd& cols) const { return reduction(cols, nullptr); }
+ModelExtender::~ModelExtender() = default;
 
-double ModelExtender::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const {
+int ModelExtender::search_stride(const Effect& effect, const std::vector<double>& candidates) const {
+  const double period_s = ctx_.test.servo_period_s;
+  if (!(period_s > 0) || candidates.empty()) return 1;
+  // One row per millisecond (a 1 kHz servo: every row), if at least 2 000
+  // rows are left to score on and every candidate's signature is resolved
+  // at that spacing; else every row. (One step only, so one decimated copy.)
+  const int stride = static_cast<int>(std::floor(1e-3 / period_s + 1e-6));
+  if (stride < 2 || ctx_.test.samples() / static_cast<std::size_t>(stride) < 2000) return 1;
+  for (double v : candidates)
+    if (effect.coarsest_row_spacing_s(ctx_, v) < stride * period_s * (1 - 1e-6)) return 1;
+  return stride;
+}
+
+const ModelExtender::Decimated* ModelExtender::decimated(int stride) const {
+  std::lock_guard<std::mutex> lock(decimated_mutex_);
+  std::unique_ptr<Decimated>& slot = decimated_[stride];
+  if (!slot) {
+    slot = std::make_unique<Decimated>();
+    slot->test = every_nth_row(ctx_.test, stride);
+    slot->ctx = std::make_unique<FitContext>(FitContext{ctx_.traj, slot->test});
+    const Eigen::Index rows = static_cast<Eigen::Index>(slot->test.samples());
+    Projection& p = slot->projection;
+    auto design = std::make_shared<Eigen::MatrixXd>(rows, full_.design->cols());
+    Eigen::VectorXd measured(rows);
+    for (Eigen::Index c = 0; c < design->cols(); ++c)
+      for (Eigen::Index r = 0; r < rows; ++r) (*design)(r, c) = (*full_.design)(r * stride, c);
+    for (Eigen::Index r = 0; r < rows; ++r) measured(r) = full_.residual(r * stride);
+    p.design = design;
+    // The full model's residual on these rows, made orthogonal to the
+    // model's columns on them (so the Frisch-Waugh-Lovell scores hold).
+    project(p, measured);
+  }
+  return slot->projection.ready ? slot.get() : nullptr;
+}
+
+double ModelExtender::Projection::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const {
   // Frisch-Waugh-Lovell: the new columns' part orthogonal to the model.
   // Hot path of the search: the small matrices live on the stack.
-  if (cols.cols() > kMaxEffectColumns || design_.cols() > kMaxModelColumns) return 0;
+  const Eigen::MatrixXd& model = *design;
+  if (cols.cols() > kMaxEffectColumns || model.cols() > kMaxModelColumns) return 0;
   // cross = design^T cols (p x k), over blocks of rows small enough to stay
   // in the L1 cache, so the model's design is read from memory once for all k.
-  CrossMatrix cross(design_.cols(), cols.cols());
-  tall_transpose_product(design_, cols, cross);
-  CrossMatrix solved(design_.cols(), cols.cols());
-  solved.noalias() = gram_inv_ * cross;
+  CrossMatrix cross(model.cols(), cols.cols());
+  tall_transpose_product(model, cols, cross);
+  CrossMatrix solved(model.cols(), cols.cols());
+  solved.noalias() = gram_inv * cross;
   SmallMatrix schur;
   small_gram(cols, schur);
   schur.noalias() -= cross.transpose() * solved;
   SmallVector rhs(cols.cols());
-  tall_transpose_product(cols, residual_, rhs);
+  tall_transpose_product(cols, residual, rhs);
   double scale = schur.diagonal().cwiseAbs().maxCoeff();
   if (!(scale > 0)) return 0;
   Eigen::LDLT<SmallMatrix> ldlt(schur);
@@ -572,17 +716,25 @@ double ModelExtender::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* co
 
 bool ModelExtender::try_add(const ModelTerm& term, FittedEffect& out, double& residual_rms_um) const {
   const Effect* e = find_effect(term.name);
-  if (!ready_ || !e) return false;
-  const Eigen::Index n = design_.rows();
+  if (!full_.ready || !e) return false;
+  const Eigen::Index n = full_.residual.size();
   Term t{e, !term.fixed && !e->nonlinear_param().empty(), term.nonlinear, 0, e->columns()};
-  Scorer scorer = [this](const Eigen::MatrixXd& cols) { return score(cols); };
-  if (t.searched) t.nonlinear = search_nonlinear(ctx_, t, residual_, scorer);
+  if (t.searched) {
+    // Candidates from every row (a spectrum sees the whole capture); the
+    // search on every stride-th row where the signature allows it.
+    const std::vector<double> cands = search_candidates(ctx_, t, full_.residual);
+    const int stride = search_stride(*e, cands);
+    const Decimated* thin = stride > 1 ? decimated(stride) : nullptr;
+    const Projection& on = thin ? thin->projection : full_;
+    Scorer scorer = [&on](const Eigen::MatrixXd& cols) { return on.reduction(cols, nullptr); };
+    if (!cands.empty()) t.nonlinear = search_over(thin ? *thin->ctx : ctx_, t, cands, scorer);
+  }
   Eigen::MatrixXd cols(n, t.ncols);
   Eigen::VectorXd beta;
   double red = 0;
   for (int it = 0; it < (e->shape_depends_on_size() ? 4 : 1); ++it) {
     e->design(ctx_, t.nonlinear, cols);
-    red = reduction(cols, &beta);
+    red = full_.reduction(cols, &beta);
     if (beta.size() == 0) return false;
     if (e->shape_depends_on_size()) t.nonlinear = std::fabs(beta(0));
   }
@@ -592,7 +744,7 @@ bool ModelExtender::try_add(const ModelTerm& term, FittedEffect& out, double& re
   out.nonlinear = t.nonlinear;
   out.params = e->report(beta, t.nonlinear);
   out.contribution_um = std::sqrt((cols * beta).squaredNorm() / static_cast<double>(n));
-  residual_rms_um = std::sqrt(std::max(0.0, rss_ - red) / static_cast<double>(n));
+  residual_rms_um = std::sqrt(std::max(0.0, full_.rss - red) / static_cast<double>(n));
   return true;
 }
 

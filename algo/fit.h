@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -38,6 +40,14 @@ struct FitResult {
   Eigen::VectorXd residual_um;  // measured - model
   double residual_rms_um = 0;
   double rss_um2 = 0;
+  // The least-squares problem behind it, for the significance and the
+  // suggestions (so that they need no second pass over the rows): the
+  // design (rows x columns, effects in report order), the coefficients and
+  // (A^T A)^-1. Empty unless status is ok; analyze() lets go of the design
+  // once it is done with it.
+  std::shared_ptr<const Eigen::MatrixXd> design;
+  Eigen::VectorXd coef;
+  Eigen::MatrixXd inverse_normal;
 };
 
 // Least squares on a design matrix: the normal equations of the
@@ -73,24 +83,48 @@ std::vector<std::string> eliminate_insignificant(const FitContext& ctx, const Fi
 // columns (Frisch-Waugh-Lovell), so the residual and the new effect's
 // coefficients are those of the joint fit with the model's nonlinear
 // parameters held. One design matrix for all the effects tried.
+//
+// On a fast servo (more than one row per millisecond) the search of a
+// nonlinear parameter scores its candidates on every s-th row (s up to one
+// row per ms, and only as far as the effect's signature for every candidate
+// stays resolved: Effect::coarsest_row_spacing_s); the value found is then
+// fitted on every row. A 1 kHz capture is searched on every row.
 class ModelExtender {
  public:
   ModelExtender(const FitContext& ctx, const FitResult& base);
-  bool ready() const { return ready_; }
-  double residual_rms_um() const { return std::sqrt(rss_ / static_cast<double>(std::max<Eigen::Index>(1, design_.rows()))); }
+  ~ModelExtender();
+  bool ready() const { return full_.ready; }
+  double residual_rms_um() const {
+    return std::sqrt(full_.rss / static_cast<double>(std::max<Eigen::Index>(1, full_.residual.size())));
+  }
   // The effect as it would be fitted, and the model's residual RMS with it.
+  // Safe to call from several threads at once.
   bool try_add(const ModelTerm& term, FittedEffect& effect, double& residual_rms_um) const;
   // The reduction of the model's sum of squares (µm²) if `cols` were added:
   // the inner loop of every search. Allocates nothing.
-  double score(const Eigen::MatrixXd& cols) const;
+  double score(const Eigen::MatrixXd& cols) const { return full_.reduction(cols, nullptr); }
+  // The row step the search of `effect` over these candidates uses (1: every row).
+  int search_stride(const Effect& effect, const std::vector<double>& candidates) const;
+
+  // The model's columns on a set of rows, their inverse normal matrix and
+  // the residual orthogonal to them.
+  struct Projection {
+    std::shared_ptr<const Eigen::MatrixXd> design;
+    Eigen::MatrixXd gram_inv;
+    Eigen::VectorXd residual;
+    double rss = 0;
+    bool ready = false;
+    double reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const;
+  };
+  // Every stride-th row of the test and of the model (built once per stride).
+  struct Decimated;
 
  private:
-  double reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const;
+  const Decimated* decimated(int stride) const;
   const FitContext& ctx_;
-  Eigen::MatrixXd design_, gram_inv_;
-  Eigen::VectorXd residual_;
-  double rss_ = 0;
-  bool ready_ = false;
+  Projection full_;
+  mutable std::mutex decimated_mutex_;
+  mutable std::map<int, std::unique_ptr<Decimated>> decimated_;
 };
 
 // Standard deviation of the sensor noise, estimated from the second

@@ -56,6 +56,11 @@ class Cyclic : public Effect {
     }
     return out;
   }
+  // Eight rows per period at the feed (an axis never moves faster than the path).
+  double coarsest_row_spacing_s(const FitContext& ctx, double pitch_mm) const override {
+    const double feed_mm_s = ctx.test.feed_mm_min / 60;
+    return feed_mm_s > 0 ? pitch_mm / (8 * feed_mm_s) : 0;
+  }
   void design(const FitContext& ctx, double pitch_mm, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const double k_rad_mm = 2 * effects::kPi / std::max(pitch_mm, 1e-3);

@@ -18,6 +18,8 @@ class ReversalSpike : public Effect {
   std::vector<double> search_grid(const FitContext&) const override {
     return effects::log_grid(1.0, 200.0, 12);
   }
+  // Four rows per time constant of the decay.
+  double coarsest_row_spacing_s(const FitContext&, double tau_ms) const override { return tau_ms * 1e-3 / 4; }
   void design(const FitContext& ctx, double tau_ms, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const std::vector<double>& v = axis_ == 0 ? t.vx_motor_mm_s : t.vy_motor_mm_s;

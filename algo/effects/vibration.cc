@@ -50,6 +50,8 @@ class Vibration : public Effect {
       for (int step = -2; step <= 2; ++step) out.push_back((power[p].second + 0.5 * step) * bin_hz);
     return out;
   }
+  // Eight rows per period of the vibration.
+  double coarsest_row_spacing_s(const FitContext&, double hz) const override { return hz > 0 ? 1 / (8 * hz) : 0; }
   void design(const FitContext& ctx, double hz, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const double w = 2 * effects::kPi * hz;

@@ -55,12 +55,6 @@ bool fit_svm(const cv::Mat& x, const std::vector<int>& label, double c, double g
   return true;
 }
 
-std::string fmt(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.6g", v);
-  return b;
-}
-
 }  // namespace
 
 std::string short_hash(const std::string& text) {
