@@ -152,12 +152,21 @@ class JointProblem {
       t.col0 = p;
       p += t.ncols;
     }
-    design_.setZero(measured.size(), p);
+    // Not zeroed as a whole (a pass over 8 bytes x rows x columns): every
+    // effect's design() fills all its rows; only the columns of terms
+    // searched later must read zero until they are set.
+    design_.resize(measured.size(), p);
+    for (const Term& t : terms_)
+      if (t.searched) design_.middleCols(t.col0, t.ncols).setZero();
     gram_.setZero(p, p);
     rhs_.setZero(p);
   }
   bool active(std::size_t i) const { return active_[i]; }
   const Eigen::MatrixXd& design() const { return design_; }
+  // |A_t c|^2 of term t's columns times c, from the normal matrix (no pass over the rows).
+  double block_norm2(const Term& t, const Eigen::VectorXd& c) const {
+    return c.dot(gram_.block(t.col0, t.col0, t.ncols, t.ncols) * c);
+  }
   // Hands the design over (the problem is done with it).
   std::shared_ptr<const Eigen::MatrixXd> take_design() {
     return std::make_shared<const Eigen::MatrixXd>(std::move(design_));
@@ -387,7 +396,9 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
   for (std::size_t i = 0; i < all.size(); ++i)
     if (!all[i].searched) unsearched.push_back({i, all[i].nonlinear});
   problem.set_many(unsearched);
-  if (!problem.solve(coef, residual)) {
+  // The residual is needed here only by the searches of phase 2.
+  const bool any_searched = std::any_of(all.begin(), all.end(), [](const Term& t) { return t.searched; });
+  if (!(any_searched ? problem.solve(coef, residual) : problem.solve(coef))) {
     result.status = FitStatus::singular;
     return result;
   }
@@ -439,8 +450,7 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
       f.params["x"] += ctx.test.measured_center_offset_x_um;
       f.params["y"] += ctx.test.measured_center_offset_y_um;
     }
-    f.contribution_um =
-        std::sqrt((problem.design().middleCols(t.col0, t.ncols) * c).squaredNorm() / static_cast<double>(n));
+    f.contribution_um = std::sqrt(std::max(0.0, problem.block_norm2(t, c)) / static_cast<double>(n));
     result.effects.push_back(f);
   }
   result.model_um = measured - residual;
