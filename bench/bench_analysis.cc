@@ -207,7 +207,7 @@ int main(int argc, char** argv) {
     CircleTest ct;
     find_circle_test(t, ct, err);
     FitContext c2{t, ct};
-    const int runs = ct.samples() > 500000 ? 1 : 3;
+    const int runs = 3;  // the same at every size: the median of warm runs
     double tf = median_ms(runs, [&] { fit_model(c2, def); });
     double ta = median_ms(runs, [&] { analyze(t, opt_sug, rr, err); });
     const double rows = static_cast<double>(ct.samples());
