@@ -170,11 +170,36 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
   double span = std::max(1e-3, shown.cwiseAbs().maxCoeff());
   double nominal_px = 0.36 * panel;
   double px_per_um = 0.25 * nominal_px / span;
-  polar_panel(img, cv::Rect(0, 40, panel, panel), r, shown, &model, px_per_um, "measured and model", false);
+  // The panels are drawn side by side at once, each into its own part of
+  // the image (a view that clips what it draws to the panel): the measured
+  // trace on a second thread, the residual and the sectors on this one.
+  auto panel_view = [&](int k) { return img(cv::Rect(k * panel, 40, panel, panel)); };
+  const cv::Rect own_area(0, 0, panel, panel);
+  std::string measured_error;
+  std::thread measured_panel([&] {
+    try {
+      cv::Mat view = panel_view(0);
+      polar_panel(view, own_area, r, shown, &model, px_per_um, "measured and model", false);
+    } catch (const cv::Exception& e) {
+      measured_error = e.err;
+    }
+  });
   double residual_span = std::max({1e-3, r.fit.residual_um.cwiseAbs().maxCoeff(), 3 * r.noise_floor_um});
-  polar_panel(img, cv::Rect(panel, 40, panel, panel), r, r.fit.residual_um, nullptr, 0.25 * nominal_px / residual_span,
-              "residual (measured - model)", true);
-  sector_panel(img, cv::Rect(2 * panel, 40, panel, panel), r);
+  try {
+    cv::Mat residual_view = panel_view(1), sector_view = panel_view(2);
+    polar_panel(residual_view, own_area, r, r.fit.residual_um, nullptr, 0.25 * nominal_px / residual_span,
+                "residual (measured - model)", true);
+    sector_panel(sector_view, own_area, r);
+  } catch (const cv::Exception& e) {
+    measured_panel.join();
+    error = "cannot draw the plot: " + e.err;
+    return false;
+  }
+  measured_panel.join();
+  if (!measured_error.empty()) {
+    error = "cannot draw the plot: " + measured_error;
+    return false;
+  }
   char title[256];
   std::snprintf(title, sizeof title, "circdiag  R %.1f mm  F %.0f mm/min  %s", r.test.radius_mm, r.test.feed_mm_min,
                 r.verdict.ok ? "OK" : "NOT OK");
