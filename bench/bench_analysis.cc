@@ -62,7 +62,7 @@ Trajectory standard_test(double radius, double feed, double servo_hz) {
 int main(int argc, char** argv) {
   tune_malloc_for_analysis();
   const std::string dir = argc > 1 ? argv[1] : ".";
-  const int reps = 5;
+  const int reps = 9;
   // --pipeline N: only run the standard test's whole pipeline N times (for perf record).
   if (argc > 3 && std::string(argv[2]) == "--pipeline") {
     Trajectory traj = standard_test(50, 1000, 1000);

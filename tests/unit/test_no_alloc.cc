@@ -8,6 +8,7 @@
 #include <cstdlib>
 
 #include "analysis.h"
+#include "products.h"
 #include "simulator.h"
 
 // Every allocation of the process goes through malloc (operator new and
@@ -95,6 +96,23 @@ BOOST_AUTO_TEST_CASE(search_inner_loop_allocates_nothing) {
   counting = false;
   BOOST_TEST(allocations.load() == 0, "the candidate loop allocated " << allocations.load() << " times");
   BOOST_TEST(std::fabs(best_pitch - 10) < 0.15);  // and it finds the injected pitch
+}
+
+// The column products under the fit and every score, on both paths (the
+// AVX2 one where the CPU has it, the portable one everywhere).
+BOOST_AUTO_TEST_CASE(column_products_allocate_nothing) {
+  Eigen::MatrixXd design = Eigen::MatrixXd::Random(40000, 9), cols = Eigen::MatrixXd::Random(40000, 4);
+  Eigen::MatrixXd out(9, 4);
+  allocations = 0;
+  counting = true;
+  tall_transpose_product_generic(design.data(), design.rows(), design.cols(), cols.data(), cols.rows(), cols.cols(),
+                                 design.rows(), out.data(), out.rows());
+  if (cpu_has_avx2_fma())
+    tall_transpose_product_avx2(design.data(), design.rows(), design.cols(), cols.data(), cols.rows(), cols.cols(),
+                                design.rows(), out.data(), out.rows());
+  tall_transpose_product(design, cols, out);
+  counting = false;
+  BOOST_TEST(allocations.load() == 0, "the column products allocated " << allocations.load() << " times");
 }
 
 BOOST_AUTO_TEST_CASE(the_counter_sees_allocations) {
