@@ -155,6 +155,10 @@ def signal_analyser(m, name):
             ("alive_again_s" if want_alive else "gate_fall_s"): elapsed, "pins": diag_pins()}
 
 
+TIMED_FUNCTIONS = ("circle-capture", "aes-x", "aes-y", "motion-controller")
+TIME_SAMPLES = {}  # function -> `.time` of the periods sampled during the last captures
+
+
 def run_program(m, prog, action):
     prefix = m.ini.find("DISPLAY", "PROGRAM_PREFIX") or ""
     path = prog if os.path.isabs(prog) else os.path.join(prefix, prog)
@@ -164,8 +168,9 @@ def run_program(m, prog, action):
     m.c.wait_complete()
     m.c.program_open(path)
     m.c.wait_complete()
-    for f in ("circle-capture", "aes-x", "aes-y", "motion-controller"):
+    for f in TIMED_FUNCTIONS:
         subprocess.run(["halcmd", "setp", f + ".tmax", "0"], capture_output=True)
+    TIME_SAMPLES.clear()
     m.c.auto(linuxcnc.AUTO_RUN, 0)
     kind, args = (action.split(":")[0], [float(x) for x in action.split(":")[1:]]) if action else ("", [])
     t_capture = None
@@ -176,6 +181,13 @@ def run_program(m, prog, action):
         m.poll()
         if t_capture is None and (m.pin("circle-capture.state") or 0) != 0:
             t_capture = time.time()
+        if t_capture is not None and (m.pin("circle-capture.state") or 0) != 0:
+            # One servo period's `.time` of each function, every poll while
+            # the capture runs: a sample of periods for the mean cost.
+            for f in TIMED_FUNCTIONS:
+                v = m.pin(f + ".time")
+                if v is not None:
+                    TIME_SAMPLES.setdefault(f, []).append(int(v))
         if kind and not done_action and t_capture is not None and time.time() - t_capture >= args[0]:
             done_action = True
             log("action", action)
@@ -236,7 +248,9 @@ def tmax():
         f = line.split()
         if len(f) >= 5 and f[4].endswith(".time"):
             res[f[4]] = int(f[3])
-    return {"step": "tmax", "clocks": res}
+    mean = {f + ".time-mean": int(round(sum(v) / len(v))) for f, v in TIME_SAMPLES.items() if v}
+    samples = {f: len(v) for f, v in TIME_SAMPLES.items()}
+    return {"step": "tmax", "clocks": res, "mean_clocks": mean, "periods_sampled": samples}
 
 
 def main():
