@@ -165,18 +165,12 @@ bool next_line(std::string_view all, std::size_t& pos, std::size_t& line_no, std
 }
 
 // The sample rows of `body` (its first line is line first_line_no + 1).
-// `lines` is set to the number of lines read.
+// On success `lines` is the number of lines read (where the next part's
+// line numbers continue).
 bool parse_rows(std::string_view body, std::size_t first_line_no, const RowFormat& format, Trajectory& out,
                 std::size_t& lines, std::string& error) {
-  struct Count {
-    std::size_t& lines;
-    const std::size_t& line_no;
-    std::size_t first;
-    ~Count() { lines = line_no - first; }
-  };
   std::string_view fields[kMaxFields];
   std::size_t pos = 0, line_no = first_line_no;
-  Count count{lines, line_no, first_line_no};
   std::string_view line;
   while (next_line(body, pos, line_no, line, error)) {
     if (line.empty() || line[0] == '#') continue;
@@ -201,6 +195,7 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
     }
     out.push_back(v[0], v[1], v[2], v[3], v[4]);
   }
+  lines = line_no - first_line_no;
   return error.empty();
 }
 

@@ -113,3 +113,51 @@ BOOST_AUTO_TEST_CASE(numbers_read_exactly_as_strtod_reads_them) {
   }
   BOOST_TEST(mismatches == 0);
 }
+
+// Files over 1 MB are read in two halves on two threads: the rows come back
+// whole and in order, and an error in the second half names its line in the
+// file, as the one-thread reader did.
+BOOST_AUTO_TEST_CASE(large_file_read_in_halves_keeps_rows_and_line_numbers) {
+  std::string text = "# a comment\nt,x_cmd,y_cmd,x_fb,y_fb\n";
+  const int rows = 40000;  // ~1.6 MB
+  char buf[128];
+  for (int i = 0; i < rows; ++i) {
+    std::snprintf(buf, sizeof buf, "%.6f,%.7f,%.7f,%.7f,%.7f\n", 0.001 * (i + 1), 0.5 * i, -0.25 * i, 1e-3 * i, 7.0);
+    text += buf;
+  }
+  BOOST_REQUIRE(text.size() > (1u << 20));
+  Trajectory t;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(parse_trajectory(text, t, err), err);
+  BOOST_REQUIRE(t.size() == static_cast<std::size_t>(rows));
+  for (int i = 0; i < rows; i += 997) {
+    BOOST_TEST(t.t_s[i] == std::strtod(std::to_string(0.001 * (i + 1)).c_str(), nullptr));
+    BOOST_TEST(t.x_cmd_mm[i] == 0.5 * i);
+  }
+  // Row 35 000 (line 35 002: a comment and a header come first) broken, far in the second half.
+  std::string broken = text;
+  std::size_t at = 0;
+  for (int line = 1; line < 35002; ++line) at = broken.find('\n', at) + 1;
+  broken.replace(at, broken.find('\n', at) - at, "35.0,1,2,x,4");
+  BOOST_TEST(!parse_trajectory(broken, t, err));
+  BOOST_TEST(err == "line 35002: column 'x_fb' is not a finite number ('x')");
+  // Time that stops increasing in the second half.
+  std::string stalled = text;
+  at = 0;
+  for (int line = 1; line < 30002; ++line) at = stalled.find('\n', at) + 1;
+  stalled.replace(at, stalled.find('\n', at) - at, "1.0,1,2,3,4");
+  BOOST_TEST(!parse_trajectory(stalled, t, err));
+  BOOST_TEST(err == "line 30002: time 1.0 does not increase");
+  // And around the middle of the rows' bytes, where the halves meet.
+  const std::size_t body = text.find('\n', text.find("t,x_cmd")) + 1;
+  int middle_line = 1;
+  for (std::size_t p = 0; p < body + (text.size() - body) / 2; p = text.find('\n', p) + 1) ++middle_line;
+  for (int line = middle_line - 3; line <= middle_line + 3; ++line) {
+    std::string joined = text;
+    at = 0;
+    for (int l = 1; l < line; ++l) at = joined.find('\n', at) + 1;
+    joined.replace(at, joined.find('\n', at) - at, "0.0005,1,2,3,4");
+    BOOST_TEST(!parse_trajectory(joined, t, err));
+    BOOST_TEST(err == "line " + std::to_string(line) + ": time 0.0005 does not increase");
+  }
+}
