@@ -205,6 +205,12 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   out.clear();
   error.clear();
   const std::string_view all(text);
+  const char* const kBinary = "not a trajectory file: it holds binary (non-text) bytes";
+  // Binary bytes anywhere in the file are reported before any other fault.
+  auto header_fault = [&](const std::string& message) {
+    error = binary_bytes(all) ? kBinary : message;
+    return false;
+  };
   // Find the format from the first line that is not blank or a comment.
   std::size_t pos = 0, line_no = 0;
   std::string_view line;
@@ -214,49 +220,46 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   std::size_t body_begin = 0, body_line_no = 0;
   while (!have_format) {
     const std::size_t line_begin = pos, line_begin_no = line_no;
-    if (!next_line(all, pos, line_no, line, error)) break;
+    if (!next_line(all, pos, line_no, line, error)) {
+      if (!error.empty()) return header_fault(error);
+      break;
+    }
     if (line.empty() || line[0] == '#') continue;
     have_format = true;
-    if (binary_bytes(line)) break;  // reported below, with the rest of the file
+    if (binary_bytes(line)) return header_fault(kBinary);
     if (line.find(',') != std::string_view::npos) {
       format.fields_per_row = split(line, false, fields, kMaxFields);
-      if (format.fields_per_row > kMaxFields) {
-        error = "CSV header has more than " + std::to_string(kMaxFields) + " columns";
-        return false;
-      }
+      if (format.fields_per_row > kMaxFields)
+        return header_fault("CSV header has more than " + std::to_string(kMaxFields) + " columns");
       for (std::size_t k = 0; k < kColumns.size(); ++k) {
         format.column_of[k] = -1;
         for (std::size_t j = 0; j < format.fields_per_row; ++j)
           if (trim(std::string(fields[j])) == kColumns[k]) format.column_of[k] = static_cast<int>(j);
-        if (format.column_of[k] < 0) {
-          if (binary_bytes(all)) break;
-          error = std::string("CSV header lacks column '") + kColumns[k] + "' (want t,x_cmd,y_cmd,x_fb,y_fb)";
-          return false;
-        }
+        if (format.column_of[k] < 0)
+          return header_fault(std::string("CSV header lacks column '") + kColumns[k] +
+                              "' (want t,x_cmd,y_cmd,x_fb,y_fb)");
       }
       body_begin = pos;  // the rows follow the header
       body_line_no = line_no;
     } else {
       format.whitespace = true;
       format.fields_per_row = split(line, true, fields, kMaxFields);
-      if (format.fields_per_row != 5 && format.fields_per_row != 6) {
-        if (binary_bytes(all)) break;
-        error = "line " + std::to_string(line_no) +
-                ": not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
-                std::to_string(format.fields_per_row) + " fields)";
-        return false;
-      }
+      if (format.fields_per_row != 5 && format.fields_per_row != 6)
+        return header_fault("line " + std::to_string(line_no) +
+                            ": not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
+                            std::to_string(format.fields_per_row) + " fields)");
       std::size_t skip_leading = format.fields_per_row == 6 ? 1 : 0;
       for (std::size_t k = 0; k < 5; ++k) format.column_of[k] = static_cast<int>(k + skip_leading);
       body_begin = line_begin;  // halsampler output has no header: this line is a row
       body_line_no = line_begin_no;
     }
   }
-  if (!error.empty() && !binary_bytes(all)) return false;
-  // Large files: the rows in two halves, the second on its own thread (its
-  // line numbers continue from the first half's); then joined and checked
-  // for increasing time across the join.
-  const std::string_view body = all.substr(std::min(body_begin, all.size()));
+  if (!have_format) return header_fault("empty trajectory file (no header, no samples)");
+  // Large files: the rows in two halves, the second on its own thread; then
+  // joined. Where the second half fails or does not continue the first
+  // half's time, it is read once more after the first half, on this thread,
+  // so the fault and its line are the ones a row-by-row read names.
+  const std::string_view body = all.substr(body_begin);
   std::size_t cut = body.size();
   if (body.size() >= (1u << 20) && std::thread::hardware_concurrency() > 1) {
     cut = body.find('\n', body.size() / 2);
@@ -278,52 +281,28 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   std::size_t first_lines = 0;
   const bool head_binary = binary_bytes(all.substr(0, body_begin)) || binary_bytes(first);
   bool ok = false;
-  if (!head_binary && have_format) {
+  if (!head_binary) {
     out.reserve(body.size() / 40);
     ok = parse_rows(first, body_line_no, format, out, first_lines, error);
   }
   if (helper.joinable()) helper.join();
   if (head_binary || tail_binary) {
     out.clear();
-    error = "not a trajectory file: it holds binary (non-text) bytes";
-    return false;
-  }
-  if (!have_format) {
-    error = "empty trajectory file (no header, no samples)";
+    error = kBinary;
     return false;
   }
   if (!ok) return false;
-  if (!tail_ok) {
-    // The second half counted its lines from 0: read it again (only on
-    // this error path) with the line numbers of the whole file.
-    out.clear();
-    Trajectory scratch;
+  if (!tail_ok || (tail.size() > 0 && out.size() > 0 && !(tail.t_s.front() > out.t_s.back()))) {
     std::size_t lines = 0;
-    parse_rows(second, body_line_no + first_lines, format, scratch, lines, error);
+    parse_rows(second, body_line_no + first_lines, format, out, lines, error);
+    out.clear();
     return false;
   }
-  if (tail.size() > 0) {
-    if (out.size() > 0 && !(tail.t_s.front() > out.t_s.back())) {
-      // Report it as the row-by-row reader does: at the first row of the second half.
-      std::size_t line_of_tail = body_line_no + first_lines;
-      std::size_t p2 = 0;
-      std::string_view l;
-      std::string ignored;
-      while (next_line(second, p2, line_of_tail, l, ignored) && (l.empty() || l[0] == '#')) {
-      }
-      std::string_view f[kMaxFields];
-      split(l, format.whitespace, f, kMaxFields);
-      error = "line " + std::to_string(line_of_tail) + ": time " + trim(std::string(f[format.column_of[0]])) +
-              " does not increase";
-      out.clear();
-      return false;
-    }
-    out.t_s.insert(out.t_s.end(), tail.t_s.begin(), tail.t_s.end());
-    out.x_cmd_mm.insert(out.x_cmd_mm.end(), tail.x_cmd_mm.begin(), tail.x_cmd_mm.end());
-    out.y_cmd_mm.insert(out.y_cmd_mm.end(), tail.y_cmd_mm.begin(), tail.y_cmd_mm.end());
-    out.x_fb_mm.insert(out.x_fb_mm.end(), tail.x_fb_mm.begin(), tail.x_fb_mm.end());
-    out.y_fb_mm.insert(out.y_fb_mm.end(), tail.y_fb_mm.begin(), tail.y_fb_mm.end());
-  }
+  out.t_s.insert(out.t_s.end(), tail.t_s.begin(), tail.t_s.end());
+  out.x_cmd_mm.insert(out.x_cmd_mm.end(), tail.x_cmd_mm.begin(), tail.x_cmd_mm.end());
+  out.y_cmd_mm.insert(out.y_cmd_mm.end(), tail.y_cmd_mm.begin(), tail.y_cmd_mm.end());
+  out.x_fb_mm.insert(out.x_fb_mm.end(), tail.x_fb_mm.begin(), tail.x_fb_mm.end());
+  out.y_fb_mm.insert(out.y_fb_mm.end(), tail.y_fb_mm.begin(), tail.y_fb_mm.end());
   if (out.size() == 0) {
     error = "trajectory file has a header but no samples";
     return false;
