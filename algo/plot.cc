@@ -147,6 +147,14 @@ void sector_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r) {
   if (cut != std::string::npos) text(img, where.substr(cut + 1, 75), cv::Point(area.x + 10, area.y + area.height + 2), 0.4, colour);
 }
 
+// Encodes on the machine's cores (at most 4) and writes atomically.
+bool write_png(const cv::Mat& img, const std::string& path, std::string& error) {
+  std::vector<unsigned char> png;
+  const int threads = static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
+  if (!encode_png(img, threads, png, error)) return false;
+  return write_file_atomic(path, std::string(png.begin(), png.end()), error);
+}
+
 }  // namespace
 
 bool write_plots(const AnalysisResult& r, const std::string& path, std::string& error) {
@@ -182,6 +190,8 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
       polar_panel(view, own_area, r, shown, &model, px_per_um, "measured and model", false);
     } catch (const cv::Exception& e) {
       measured_error = e.err;
+    } catch (const std::exception& e) {  // nothing may leave a thread
+      measured_error = e.what();
     }
   });
   double residual_span = std::max({1e-3, r.fit.residual_um.cwiseAbs().maxCoeff(), 3 * r.noise_floor_um});
@@ -204,10 +214,7 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
   std::snprintf(title, sizeof title, "circdiag  R %.1f mm  F %.0f mm/min  %s", r.test.radius_mm, r.test.feed_mm_min,
                 r.verdict.ok ? "OK" : "NOT OK");
   text(img, title, cv::Point(10, 28), 0.75, r.verdict.ok ? kModel : kCw, 2);
-  std::vector<uchar> png;
-  const int threads = static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
-  if (!encode_png(img, threads, png, error)) return false;
-  return write_file_atomic(path, std::string(png.begin(), png.end()), error);
+  return write_png(img, path, error);
 }
 
 bool write_polar_overlay(const CircleTest& first, const CircleTest& second, const std::string& first_label,
@@ -267,10 +274,7 @@ bool write_polar_overlay(const CircleTest& first, const CircleTest& second, cons
   std::snprintf(buf, sizeof buf, "circdiag  before / after compensation  R %.1f mm  F %.0f mm/min", first.radius_mm,
                 first.feed_mm_min);
   text(img, buf, cv::Point(10, 28), 0.65, kDark, 2);
-  std::vector<uchar> png;
-  const int threads = static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
-  if (!encode_png(img, threads, png, error)) return false;
-  return write_file_atomic(path, std::string(png.begin(), png.end()), error);
+  return write_png(img, path, error);
 }
 
 }  // namespace circdiag
