@@ -578,6 +578,7 @@ std::vector<std::string> eliminate_insignificant(const FitContext& ctx, const Fi
 }
 
 struct ModelExtender::Decimated {
+  int stride = 1;
   CircleTest test;
   std::unique_ptr<FitContext> ctx;
   Projection projection;
@@ -678,9 +679,10 @@ int ModelExtender::search_stride(const Effect& effect, const std::vector<double>
 
 const ModelExtender::Decimated* ModelExtender::decimated(int stride) const {
   std::lock_guard<std::mutex> lock(decimated_mutex_);
-  std::unique_ptr<Decimated>& slot = decimated_[stride];
+  std::unique_ptr<Decimated>& slot = decimated_;
   if (!slot) {
     slot = std::make_unique<Decimated>();
+    slot->stride = stride;
     slot->test = every_nth_row(ctx_.test, stride);
     slot->ctx = std::make_unique<FitContext>(FitContext{ctx_.traj, slot->test});
     const Eigen::Index rows = static_cast<Eigen::Index>(slot->test.samples());
@@ -695,7 +697,7 @@ const ModelExtender::Decimated* ModelExtender::decimated(int stride) const {
     // model's columns on them (so the Frisch-Waugh-Lovell scores hold).
     project(p, measured);
   }
-  return slot->projection.ready ? slot.get() : nullptr;
+  return slot->projection.ready && slot->stride == stride ? slot.get() : nullptr;
 }
 
 double ModelExtender::Projection::reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const {

@@ -116,7 +116,9 @@ class ModelExtender {
     bool ready = false;
     double reduction(const Eigen::MatrixXd& cols, Eigen::VectorXd* coef) const;
   };
-  // Every stride-th row of the test and of the model (built once per stride).
+  // Every stride-th row of the test and of the model. The stride depends
+  // on the servo period only, so there is one, built by the first search
+  // that uses it.
   struct Decimated;
 
  private:
@@ -124,7 +126,7 @@ class ModelExtender {
   const FitContext& ctx_;
   Projection full_;
   mutable std::mutex decimated_mutex_;
-  mutable std::map<int, std::unique_ptr<Decimated>> decimated_;
+  mutable std::unique_ptr<Decimated> decimated_;
 };
 
 // Standard deviation of the sensor noise, estimated from the second
