@@ -82,6 +82,12 @@ variable double t = 0;
 variable int dir = 0;
 variable int started = 0;
 variable unsigned rng = 0;
+variable double lag_factor = 1;       /* 1 - exp(-dt/lag) for lag_factor_of_ms and _dt */
+variable double lag_factor_of_ms = -1;
+variable double lag_factor_of_dt = -1;
+variable double spike_factor = 0;     /* exp(-dt/spike) for spike_factor_of_ms and _dt */
+variable double spike_factor_of_ms = -1;
+variable double spike_factor_of_dt = -1;
 
 function _ "advance the axis model one servo period";
 
@@ -128,16 +134,29 @@ FUNCTION(_) {
         if (seed) rng = seed;
         started = 1;
     }
+    /* The two decay factors change only with their parameter (or the
+       period): an exp each when they do, not every period. */
+    if (lag_ms != lag_factor_of_ms || dt != lag_factor_of_dt) {
+        lag_factor = lag_ms > 0 ? 1.0 - exp(-dt / (lag_ms * 1e-3)) : 1.0;
+        lag_factor_of_ms = lag_ms;
+        lag_factor_of_dt = dt;
+    }
+    if (spike_ms != spike_factor_of_ms || dt != spike_factor_of_dt) {
+        spike_factor = spike_ms > 0 ? exp(-dt / (spike_ms * 1e-3)) : 0.0;
+        spike_factor_of_ms = spike_ms;
+        spike_factor_of_dt = dt;
+    }
     /* servo: first-order lag */
-    motor += (cmd - motor) * (lag_ms > 0 ? 1.0 - exp(-dt / (lag_ms * 1e-3)) : 1.0);
+    motor += (cmd - motor) * lag_factor;
     v = motor - motor_prev;
     motor_prev = motor;
     d = v > 1e-9 ? 1 : (v < -1e-9 ? -1 : 0);
     if (d != 0 && dir != 0 && d != dir) spike_state = spike_um;   /* reversal */
     if (d != 0) dir = d;
-    spike_state *= spike_ms > 0 ? exp(-dt / (spike_ms * 1e-3)) : 0.0;
-    motor_actual = motor - dir * spike_state * 1e-3 +
-                   vibration_um * 1e-3 * sin(2 * AES_PI * vibration_hz * t + vibration_phase_rad);
+    spike_state *= spike_factor;
+    motor_actual = motor - dir * spike_state * 1e-3;
+    if (vibration_um != 0)
+        motor_actual += vibration_um * 1e-3 * sin(2 * AES_PI * vibration_hz * t + vibration_phase_rad);
 
     /* deadband: the load moves once the motor has taken up the gap */
     half = fabs(backlash_um) * 0.5e-3;
@@ -146,10 +165,11 @@ FUNCTION(_) {
 
     /* the load's own errors and the cross-axis terms */
     load = drive + scale_ppm * 1e-6 * drive + squareness_urad * 1e-6 * other_pos +
-           cyclic_um * 1e-3 * sin(2 * AES_PI * drive / (cyclic_pitch_mm > 0 ? cyclic_pitch_mm : 1) +
-                                  cyclic_phase_rad) +
            drift_um_min * 1e-3 * t / 60.0 + offset_um * 1e-3 - 0.5e-3 * lateral_play_um * other_dir;
-    if (straightness_span_mm > 0) {
+    if (cyclic_um != 0)
+        load += cyclic_um * 1e-3 * sin(2 * AES_PI * drive / (cyclic_pitch_mm > 0 ? cyclic_pitch_mm : 1) +
+                                       cyclic_phase_rad);
+    if (straightness_um != 0 && straightness_span_mm > 0) {
         u = (other_pos - straightness_mid_mm) / straightness_span_mm;
         load += straightness_um * 1e-3 * u * u;
     }
