@@ -8,7 +8,7 @@ namespace circdiag {
 // to the kernel at once. With glibc's defaults every buffer above the mmap
 // threshold (a 37 700-row design matrix is 3 MB) was unmapped on free and
 // page-faulted in afresh by the next analysis: ~2 000 page faults per
-// standard test. Here: allocations up to 32 MB come from the heap, the heap
+// standard test. Here: every allocation comes from the heap, the heap
 // is trimmed only when 256 MB lie free at its top, and all threads share
 // one arena (the ISO/recognition and suggestion threads' buffers are reused
 // by the next test; the hot loops allocate nothing, so there is no lock

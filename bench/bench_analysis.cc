@@ -88,6 +88,24 @@ int main(int argc, char** argv) {
                 times[times.size() / 2], times.front(), times.size());
     return 0;
   }
+  // --fit-rows-1m N: only the default fit on the 1 M-row test, N times (for perf record).
+  if (argc > 3 && std::string(argv[2]) == "--fit-rows-1m") {
+    Trajectory traj = standard_test(50, 377, 10000);
+    CircleTest test;
+    std::string err;
+    find_circle_test(traj, test, err);
+    FitContext ctx{traj, test};
+    std::vector<ModelTerm> def;
+    bool all = false;
+    parse_model_terms("default", def, all, err);
+    std::vector<double> times;
+    for (int i = 0; i < std::atoi(argv[3]); ++i) times.push_back(median_ms(1, [&] { fit_model(ctx, def); }));
+    std::sort(times.begin(), times.end());
+    std::printf("default fit on %zu rows: %.2f ms median (%.1f ns/row), %.2f ms fastest of %zu\n", test.samples(),
+                times[times.size() / 2], 1e6 * times[times.size() / 2] / static_cast<double>(test.samples()),
+                times.front(), times.size());
+    return 0;
+  }
   double sink = 0;  // keeps the timed work from being optimised away
   std::printf("circdiag bench: %ld cores (the suggestions use up to 4 threads), median of %d runs\n\n",
               sysconf(_SC_NPROCESSORS_ONLN), reps);
