@@ -211,6 +211,61 @@ class JointProblem {
     gram_.middleRows(first_col, end_col - first_col) = gram_.middleCols(first_col, end_col - first_col).transpose();
   }
 
+  // Active terms whose new columns differ from the present ones on a few
+  // rows only (a deadband's new size moves only its take-up after each
+  // reversal). The new columns are designed into a scratch block and
+  // compared with the design 512 rows at a time; the normal equations are
+  // corrected by the blocks that differ (the old design times the change,
+  // and the change's own products). A pass over the changed columns, not
+  // over the whole design.
+  void set_sparse(const std::vector<std::pair<std::size_t, double>>& changes) {
+    for (const auto& change : changes)
+      if (!active_[change.first]) return set_many(changes);  // nothing to correct yet
+    std::vector<Eigen::Index> cols;  // design column of each scratch column
+    for (const auto& [i, nonlinear] : changes)
+      for (Eigen::Index c = 0; c < terms_[i].ncols; ++c) cols.push_back(terms_[i].col0 + c);
+    const Eigen::Index k = static_cast<Eigen::Index>(cols.size()), n = design_.rows(), p = design_.cols();
+    if (k == 0) return;
+    scratch_.resize(n, k);
+    Eigen::Index offset = 0;
+    for (const auto& [i, nonlinear] : changes) {
+      Term& t = terms_[i];
+      t.nonlinear = nonlinear;
+      t.effect->design(ctx_, nonlinear, scratch_.middleCols(offset, t.ncols));
+      offset += t.ncols;
+    }
+    constexpr Eigen::Index kBlock = 512;
+    Eigen::MatrixXd cross = Eigen::MatrixXd::Zero(p, k);  // old design^T change
+    Eigen::MatrixXd change_gram = Eigen::MatrixXd::Zero(k, k);
+    Eigen::VectorXd change_rhs = Eigen::VectorXd::Zero(k);
+    Eigen::MatrixXd change(kBlock, k);
+    for (Eigen::Index r0 = 0; r0 < n; r0 += kBlock) {
+      const Eigen::Index len = std::min(kBlock, n - r0);
+      bool differs = false;
+      for (Eigen::Index a = 0; a < k && !differs; ++a) {
+        const double* now = design_.col(cols[a]).data() + r0;
+        differs = !std::equal(now, now + len, scratch_.col(a).data() + r0);
+      }
+      if (!differs) continue;
+      auto block_change = change.topRows(len);
+      for (Eigen::Index a = 0; a < k; ++a)
+        block_change.col(a) = scratch_.col(a).segment(r0, len) - design_.col(cols[a]).segment(r0, len);
+      cross.noalias() += design_.middleRows(r0, len).transpose() * block_change;
+      change_gram.noalias() += block_change.transpose() * block_change;
+      change_rhs.noalias() += block_change.transpose() * measured_.segment(r0, len);
+      for (Eigen::Index a = 0; a < k; ++a) design_.col(cols[a]).segment(r0, len) = scratch_.col(a).segment(r0, len);
+    }
+    // (A + D)^T (b + d) = A^T b + A^T d + D^T b + D^T d, with D, d zero
+    // outside the changed columns.
+    for (Eigen::Index a = 0; a < k; ++a) gram_.col(cols[a]) += cross.col(a);
+    for (Eigen::Index a = 0; a < k; ++a)
+      for (Eigen::Index b = 0; b < k; ++b) gram_(cols[a], cols[b]) += cross(cols[b], a) + change_gram(a, b);
+    for (Eigen::Index a = 0; a < k; ++a) {
+      gram_.row(cols[a]) = gram_.col(cols[a]).transpose();
+      rhs_(cols[a]) += change_rhs(a);
+    }
+  }
+
   // Least squares over the active terms (see solve_least_squares: the same
   // equilibration and conditioning check); coef has zeros for the others.
   bool solve(Eigen::VectorXd& coef, Eigen::VectorXd& residual) const {
@@ -255,6 +310,7 @@ class JointProblem {
   const Eigen::VectorXd& measured_;
   std::vector<bool> active_;
   Eigen::MatrixXd design_, gram_;  // gram_ = design_^T design_, column blocks of the active terms
+  Eigen::MatrixXd scratch_;        // new columns of set_sparse
   Eigen::VectorXd rhs_;            // design_^T measured
 };
 
@@ -429,7 +485,7 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
       if (std::fabs(size - t.nonlinear) > 0.002 * size + 1e-3) changed.push_back({i, size});
     }
     if (changed.empty()) break;
-    problem.set_many(changed);
+    problem.set_sparse(changed);
     if (!problem.solve(coef)) {
       result.status = FitStatus::singular;
       return result;
@@ -454,8 +510,8 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
     result.effects.push_back(f);
   }
   result.model_um = measured - residual;
-  result.residual_um = residual;
   result.rss_um2 = residual.squaredNorm();
+  result.residual_um = std::move(residual);
   result.residual_rms_um = std::sqrt(result.rss_um2 / static_cast<double>(n));
   if (problem.inverse_normal(result.inverse_normal)) {
     result.coef = coef;

@@ -14,26 +14,53 @@ class Backlash : public Effect {
   std::string meaning() const override { return "lost motion at the axis's reversal (deadband)"; }
   int columns() const override { return 1; }
   bool shape_depends_on_size() const override { return true; }
+  // The shape is the load's lag behind the motor in gaps: exactly -1/2 or
+  // +1/2 while the motor drags the load along (whatever the gap, so a new
+  // gap changes only the take-up rows after each reversal; the fit's
+  // deadband iteration relies on that), and in between while the motor
+  // crosses the gap.
   void design(const FitContext& ctx, double gap_um, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
-    const double gap_mm = std::fabs(gap_um) * 1e-3;
+    const double gap_mm = std::fabs(gap_um) * 1e-3, half_mm = gap_mm / 2;
+    const bool deadband = gap_mm > 1e-7;
+    const double* motor = axis_ == 0 ? t.x_motor_mm.data() : t.y_motor_mm.data();
+    const double* velocity = axis_ == 0 ? t.vx_motor_mm_s.data() : t.vy_motor_mm_s.data();
+    const double* projection = axis_ == 0 ? t.cos_theta.data() : t.sin_theta.data();
     const std::size_t n = t.x_motor_mm.size();
-    // Walk the deadband over the whole trajectory so its state is right when a run begins.
-    double drive = effects::motor_pos(t, axis_, 0);
-    int last_sign = 0;
-    const std::vector<double>& v = axis_ == 0 ? t.vx_motor_mm_s : t.vy_motor_mm_s;
-    Eigen::Index row = 0;
-    for (std::size_t k = 0; k < n && row < cols.rows(); ++k) {
-      double m = effects::motor_pos(t, axis_, k);
-      if (m - drive > gap_mm / 2) drive = m - gap_mm / 2;
-      if (m - drive < -gap_mm / 2) drive = m + gap_mm / 2;
-      if (v[k] > 1e-6) last_sign = 1;
-      if (v[k] < -1e-6) last_sign = -1;
-      while (row < cols.rows() && t.index[row] == k) {
-        double shape = gap_mm > 1e-7 ? (drive - m) / gap_mm : -0.5 * last_sign;
-        cols(row, 0) = shape * effects::radial_of_axis(t, axis_, row);
-        ++row;
+    std::size_t k = 0;  // the next trajectory sample to walk over
+    if (!deadband) {    // no size yet: a step at each reversal
+      int last_sign = 0;
+      for (Eigen::Index row = 0; row < cols.rows(); ++row) {
+        for (const std::size_t sample = t.index[static_cast<std::size_t>(row)]; k <= sample && k < n; ++k) {
+          if (velocity[k] > 1e-6) last_sign = 1;
+          if (velocity[k] < -1e-6) last_sign = -1;
+        }
+        cols(row, 0) = -0.5 * last_sign * projection[row];
       }
+      return;
+    }
+    // Walk the deadband over the whole trajectory so its state is right when a run begins.
+    double drive = n > 0 ? motor[0] : 0, last_motor = drive, edge_shape = 0;
+    bool at_edge = false;
+    for (Eigen::Index row = 0; row < cols.rows(); ++row) {
+      const std::size_t sample = t.index[static_cast<std::size_t>(row)];
+      for (; k <= sample && k < n; ++k) {
+        const double m = motor[k];
+        if (m - drive > half_mm) {
+          drive = m - half_mm;
+          at_edge = true;
+          edge_shape = -0.5;
+        } else if (m - drive < -half_mm) {
+          drive = m + half_mm;
+          at_edge = true;
+          edge_shape = 0.5;
+        } else if (m != last_motor) {
+          at_edge = false;
+        }
+        last_motor = m;
+      }
+      const double shape = at_edge ? edge_shape : (drive - motor[sample]) / gap_mm;
+      cols(row, 0) = shape * projection[row];
     }
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
