@@ -88,9 +88,12 @@ int main(int argc, char** argv) {
                 times[times.size() / 2], times.front(), times.size());
     return 0;
   }
-  // --fit-rows-1m N: only the default fit on the 1 M-row test, N times (for perf record).
-  if (argc > 3 && std::string(argv[2]) == "--fit-rows-1m") {
-    Trajectory traj = standard_test(50, 377, 10000);
+  // --profile fit|analyze FEED N: only the default fit, or analyze with the
+  // suggestions, of the 10 kHz test at FEED mm/min (377: 1 M rows), N times
+  // (for perf record).
+  if (argc > 5 && std::string(argv[2]) == "--profile") {
+    const bool fit_only = std::string(argv[3]) == "fit";
+    Trajectory traj = standard_test(50, std::atof(argv[4]), 10000);
     CircleTest test;
     std::string err;
     find_circle_test(traj, test, err);
@@ -98,12 +101,21 @@ int main(int argc, char** argv) {
     std::vector<ModelTerm> def;
     bool all = false;
     parse_model_terms("default", def, all, err);
+    AnalysisOptions opt;  // the default model with its suggestions
+    AnalysisResult result;
     std::vector<double> times;
-    for (int i = 0; i < std::atoi(argv[3]); ++i) times.push_back(median_ms(1, [&] { fit_model(ctx, def); }));
+    for (int i = 0; i < std::atoi(argv[5]); ++i)
+      times.push_back(median_ms(1, [&] {
+        if (fit_only)
+          fit_model(ctx, def);
+        else
+          analyze(traj, opt, result, err);
+      }));
     std::sort(times.begin(), times.end());
-    std::printf("default fit on %zu rows: %.2f ms median (%.1f ns/row), %.2f ms fastest of %zu\n", test.samples(),
-                times[times.size() / 2], 1e6 * times[times.size() / 2] / static_cast<double>(test.samples()),
-                times.front(), times.size());
+    const double median = times[times.size() / 2];
+    std::printf("%s on %zu rows: %.2f ms median (%.1f ns/row), %.2f ms fastest of %zu\n",
+                fit_only ? "default fit" : "analyze with suggestions", test.samples(), median,
+                1e6 * median / static_cast<double>(test.samples()), times.front(), times.size());
     return 0;
   }
   double sink = 0;  // keeps the timed work from being optimised away
@@ -215,11 +227,11 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.3f ms   fit / pass = %.0f\n", "one plain pass over the samples", t_pass, t_fit / t_pass);
   std::printf("peak memory after the standard test: %ld MB\n\n", peak_rss_kb() / 1024);
 
-  std::printf("scaling (R 50 mm, default model + suggestions; ~10 k samples in the runs at 1 kHz, ~100 k and ~1 M at 10 kHz)\n"
+  std::printf("scaling (R 50 mm, default model + suggestions; ~10 k samples in the runs at 1 kHz, ~100 k, ~1 M and ~3 M at 10 kHz; beyond 1 M the data no longer fit any cache)\n"
               "%10s %10s %6s %8s %10s %11s %13s %13s %8s\n",
               "samples", "in runs", "kHz", "F", "fit ms", "analyze ms", "fit ns/row", "all ns/row", "peak MB");
   struct Size { double feed, servo_hz; };
-  for (Size size : {Size{3770, 1000}, Size{3770, 10000}, Size{377, 10000}}) {
+  for (Size size : {Size{3770, 1000}, Size{3770, 10000}, Size{377, 10000}, Size{125.7, 10000}}) {
     Trajectory t = standard_test(50, size.feed, size.servo_hz);
     AnalysisResult rr;
     CircleTest ct;
