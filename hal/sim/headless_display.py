@@ -250,7 +250,17 @@ def tmax():
             res[f[4]] = int(f[3])
     mean = {f + ".time-mean": int(round(sum(v) / len(v))) for f, v in TIME_SAMPLES.items() if v}
     samples = {f: len(v) for f, v in TIME_SAMPLES.items()}
-    return {"step": "tmax", "clocks": res, "mean_clocks": mean, "periods_sampled": samples}
+
+    def quantile(values, q):  # nearest rank
+        ordered = sorted(values)
+        return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+    # On a non-realtime kernel tmax is the worst preemption of the test;
+    # the median and the 99th percentile of the sampled periods say what
+    # the code itself costs.
+    spread = {f: {"median": quantile(v, 0.5), "p99": quantile(v, 0.99)} for f, v in TIME_SAMPLES.items() if v}
+    return {"step": "tmax", "clocks": res, "mean_clocks": mean, "periods_sampled": samples,
+            "sampled_quantiles": spread}
 
 
 def main():
