@@ -19,27 +19,44 @@ inline double motor_pos(const CircleTest& test, int axis, std::size_t k) {
   return axis == 0 ? test.x_motor_mm[k] : test.y_motor_mm[k];
 }
 
-// sin and cos of a phase that changes little from one row to the next (a
-// screw's phase along the path, a vibration's in time): each row rotates the
-// last (sin, cos) by the phase step, with sin and cos of the step from their
-// Taylor polynomials (error below 1e-11 for steps up to 0.25 rad), and an
-// exact sincos every 32 rows and after any larger step, so the error never
-// accumulates beyond ~1e-9. Several times faster than a sincos per row.
+// sin and cos of a phase that changes steadily from one row to the next (a
+// screw's phase along the path, a vibration's in time): each row rotates
+// the last (sin, cos) by the phase step, with an exact sincos every 32 rows
+// (and for a step that is not finite or over 1000 rad), so the error never
+// accumulates beyond ~1e-9. The step's sin and cos: for steps up to 0.25
+// rad from their Taylor polynomials (error below 1e-11); for larger steps
+// (a vibration of more than 0.04 samples per period) from an exact sincos
+// of the step kept while the step stays within 1e-6 rad of it, corrected to
+// first order (error below 1e-12). Several times faster than a sincos per
+// row.
 class PhaseSeries {
  public:
   void next(double phase_rad, double& sin_out, double& cos_out) {
     const double step = phase_rad - last_phase_;
-    if (rows_since_exact_ >= 32 || !(std::fabs(step) <= 0.25)) {
+    const bool small_step = std::fabs(step) <= 0.25;
+    if (rows_since_exact_ >= 32 || !(small_step || std::fabs(step) < 1e3)) {
       sin_ = std::sin(phase_rad);
       cos_ = std::cos(phase_rad);
       rows_since_exact_ = 0;
     } else {
-      const double d2 = step * step;
-      // Horner form with the reciprocals as constants (a division per term would cost more than sincos).
-      constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i72 = 1.0 / 72;
-      constexpr double i12 = 1.0 / 12, i30 = 1.0 / 30, i56 = 1.0 / 56, i90 = 1.0 / 90;
-      const double sin_step = step * (1 - d2 * i6 * (1 - d2 * i20 * (1 - d2 * i42 * (1 - d2 * i72))));
-      const double cos_step = 1 - d2 * 0.5 * (1 - d2 * i12 * (1 - d2 * i30 * (1 - d2 * i56 * (1 - d2 * i90))));
+      double sin_step, cos_step;
+      if (small_step) {
+        const double d2 = step * step;
+        // Horner form with the reciprocals as constants (a division per term would cost more than sincos).
+        constexpr double i6 = 1.0 / 6, i20 = 1.0 / 20, i42 = 1.0 / 42, i72 = 1.0 / 72;
+        constexpr double i12 = 1.0 / 12, i30 = 1.0 / 30, i56 = 1.0 / 56, i90 = 1.0 / 90;
+        sin_step = step * (1 - d2 * i6 * (1 - d2 * i20 * (1 - d2 * i42 * (1 - d2 * i72))));
+        cos_step = 1 - d2 * 0.5 * (1 - d2 * i12 * (1 - d2 * i30 * (1 - d2 * i56 * (1 - d2 * i90))));
+      } else {
+        if (!(std::fabs(step - large_step_) <= 1e-6)) {
+          large_step_ = step;
+          sin_large_ = std::sin(step);
+          cos_large_ = std::cos(step);
+        }
+        const double off = step - large_step_;
+        sin_step = sin_large_ + off * cos_large_;
+        cos_step = cos_large_ - off * sin_large_;
+      }
       const double s = sin_ * cos_step + cos_ * sin_step;
       cos_ = cos_ * cos_step - sin_ * sin_step;
       sin_ = s;
@@ -52,6 +69,7 @@ class PhaseSeries {
 
  private:
   double last_phase_ = 0, sin_ = 0, cos_ = 1;
+  double large_step_ = 0, sin_large_ = 0, cos_large_ = 1;  // the last step over 0.25 rad and its sin, cos
   int rows_since_exact_ = 32;
 };
 
