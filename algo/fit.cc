@@ -145,7 +145,7 @@ namespace {
 // columns and their products, not the whole design again.
 class JointProblem {
  public:
-  JointProblem(const FitContext& ctx, std::vector<Term>& terms, const Eigen::VectorXd& measured)
+  JointProblem(const FitContext& ctx, std::vector<Term>& terms, const Eigen::Map<const Eigen::VectorXd>& measured)
       : ctx_(ctx), terms_(terms), measured_(measured), active_(terms.size(), false) {
     Eigen::Index p = 0;
     for (Term& t : terms_) {
@@ -307,7 +307,7 @@ class JointProblem {
  private:
   const FitContext& ctx_;
   std::vector<Term>& terms_;
-  const Eigen::VectorXd& measured_;
+  const Eigen::Map<const Eigen::VectorXd>& measured_;  // the test's radial deviation, not copied
   std::vector<bool> active_;
   Eigen::MatrixXd design_, gram_;  // gram_ = design_^T design_, column blocks of the active terms
   Eigen::MatrixXd scratch_;        // new columns of set_sparse
@@ -443,7 +443,7 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
         if (p.name == e->nonlinear_param()) start = p.default_value;
     all.push_back({e, searched, start, 0, e->columns()});
   }
-  Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(ctx.test.radial_dev_um.data(), n);
+  const Eigen::Map<const Eigen::VectorXd> measured(ctx.test.radial_dev_um.data(), n);
   JointProblem problem(ctx, all, measured);
   Eigen::VectorXd coef, residual;
 
