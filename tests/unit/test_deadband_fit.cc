@@ -48,7 +48,8 @@ BOOST_AUTO_TEST_CASE(backlash_sizes_and_coefficients_match_a_fresh_solve_of_the_
   BOOST_REQUIRE_EQUAL(col, fit.design->cols());
 
   // The design holds each deadband at its final size, on every row.
-  for (auto [name, c] : {std::pair<std::string, Eigen::Index>{"backlash_x", col_x}, {"backlash_y", col_y}}) {
+  for (auto [name, c] :
+       {std::pair<std::string, Eigen::Index>{"backlash_x", col_x}, {"backlash_y", col_y}}) {
     const FittedEffect& e = *std::find_if(fit.effects.begin(), fit.effects.end(),
                                           [&](const FittedEffect& f) { return f.name == name; });
     Eigen::MatrixXd fresh(fit.design->rows(), 1);
@@ -56,8 +57,8 @@ BOOST_AUTO_TEST_CASE(backlash_sizes_and_coefficients_match_a_fresh_solve_of_the_
     BOOST_TEST((fresh.col(0) - fit.design->col(c)).cwiseAbs().maxCoeff() == 0.0);
   }
   // The coefficients are those of a fresh least-squares solve of that design.
-  const Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(test.radial_dev_um.data(),
-                                                                     static_cast<Eigen::Index>(test.samples()));
+  const Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(
+      test.radial_dev_um.data(), static_cast<Eigen::Index>(test.samples()));
   Eigen::VectorXd fresh_coef;
   BOOST_REQUIRE(solve_least_squares(*fit.design, measured, fresh_coef, nullptr));
   BOOST_TEST((fresh_coef - fit.coef).norm() <= 1e-9 * fresh_coef.norm());

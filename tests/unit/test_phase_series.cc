@@ -12,7 +12,8 @@ using circdiag::effects::PhaseSeries;
 
 namespace {
 
-double worst_error(double w_rad_s, double dt_s, int rows, double jump_at = -1, double jitter_s = 0) {
+double worst_error(double w_rad_s, double dt_s, int rows, double jump_at = -1,
+                   double jitter_s = 0) {
   PhaseSeries series;
   double worst = 0;
   unsigned noise = 12345;  // fixed
