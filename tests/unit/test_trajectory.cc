@@ -7,8 +7,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <string>
 #include <vector>
+#include <unistd.h>
 #include <sstream>
 
 #include "circle_test.h"
@@ -46,8 +48,12 @@ BOOST_AUTO_TEST_CASE(round_trip_through_the_csv_writer) {
   o.radius_mm = 20;
   o.feed_mm_min = 3000;
   BOOST_REQUIRE(simulate(o, {}, t, err));
-  BOOST_REQUIRE(write_trajectory_csv("roundtrip.csv", t, err));
-  BOOST_REQUIRE_MESSAGE(load_trajectory("roundtrip.csv", back, err), err);
+  // In the temp folder, not wherever the test happens to run.
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("circdiag-roundtrip-" + std::to_string(::getpid()) + ".csv")).string();
+  BOOST_REQUIRE(write_trajectory_csv(path, t, err));
+  BOOST_REQUIRE_MESSAGE(load_trajectory(path, back, err), err);
+  std::filesystem::remove(path);
   BOOST_REQUIRE(back.size() == t.size());
   double worst = 0;
   for (std::size_t i = 0; i < t.size(); ++i) worst = std::max(worst, std::fabs(back.x_fb_mm[i] - t.x_fb_mm[i]));
