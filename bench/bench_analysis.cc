@@ -27,7 +27,8 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-double median_ms(int repeats, const std::function<void()>& f) {
+// The times of `repeats` runs of f, fastest first (ms).
+std::vector<double> sorted_times_ms(int repeats, const std::function<void()>& f) {
   std::vector<double> t;
   for (int i = 0; i < repeats; ++i) {
     auto a = Clock::now();
@@ -35,6 +36,11 @@ double median_ms(int repeats, const std::function<void()>& f) {
     t.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
   }
   std::sort(t.begin(), t.end());
+  return t;
+}
+
+double median_ms(int repeats, const std::function<void()>& f) {
+  const std::vector<double> t = sorted_times_ms(repeats, f);
   return t[t.size() / 2];
 }
 
@@ -69,13 +75,7 @@ int main(int argc, char** argv) {
     std::string csv = dir + "/bench_standard.csv", err;
     write_trajectory_csv(csv, traj, err);
     AnalysisOptions opt;
-    std::vector<double> times;
-    auto timed = [&](const std::function<void()>& f) {
-      auto a = Clock::now();
-      f();
-      times.push_back(std::chrono::duration<double, std::milli>(Clock::now() - a).count());
-    };
-    for (int i = 0; i < std::atoi(argv[3]); ++i) timed([&] {
+    const std::vector<double> times = sorted_times_ms(std::max(1, std::atoi(argv[3])), [&] {
       Trajectory loaded;
       AnalysisResult r;
       load_trajectory(csv, loaded, err);
@@ -83,7 +83,6 @@ int main(int argc, char** argv) {
       write_plots(r, dir + "/bench_plot.png", err);
       std::string json = to_json(r);
     });
-    std::sort(times.begin(), times.end());
     std::printf("pipeline (load + analyze + plots + JSON): %.2f ms median, %.2f ms fastest of %zu\n",
                 times[times.size() / 2], times.front(), times.size());
     return 0;
@@ -103,15 +102,12 @@ int main(int argc, char** argv) {
     parse_model_terms("default", def, all, err);
     AnalysisOptions opt;  // the default model with its suggestions
     AnalysisResult result;
-    std::vector<double> times;
-    for (int i = 0; i < std::atoi(argv[5]); ++i)
-      times.push_back(median_ms(1, [&] {
-        if (fit_only)
-          fit_model(ctx, def);
-        else
-          analyze(traj, opt, result, err);
-      }));
-    std::sort(times.begin(), times.end());
+    const std::vector<double> times = sorted_times_ms(std::max(1, std::atoi(argv[5])), [&] {
+      if (fit_only)
+        fit_model(ctx, def);
+      else
+        analyze(traj, opt, result, err);
+    });
     const double median = times[times.size() / 2];
     std::printf("%s on %zu rows: %.2f ms median (%.1f ns/row), %.2f ms fastest of %zu\n",
                 fit_only ? "default fit" : "analyze with suggestions", test.samples(), median,

@@ -25,7 +25,7 @@ inline double motor_pos(const CircleTest& test, int axis, std::size_t k) {
 // (and for a step that is not finite or over 1000 rad), so the error never
 // accumulates beyond ~1e-9. The step's sin and cos: for steps up to 0.25
 // rad from their Taylor polynomials (error below 1e-11); for larger steps
-// (a vibration of more than 0.04 samples per period) from an exact sincos
+// (a vibration of more than 0.04 periods per sample) from an exact sincos
 // of the step kept while the step stays within 1e-6 rad of it, corrected to
 // first order (error below 1e-12). Several times faster than a sincos per
 // row.

@@ -251,14 +251,15 @@ def tmax():
     mean = {f + ".time-mean": int(round(sum(v) / len(v))) for f, v in TIME_SAMPLES.items() if v}
     samples = {f: len(v) for f, v in TIME_SAMPLES.items()}
 
-    def quantile(values, q):  # nearest rank
+    def quantiles(values):  # nearest rank, one sort
         ordered = sorted(values)
-        return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+        at = lambda q: ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+        return {"median": at(0.5), "p99": at(0.99)}
 
     # On a non-realtime kernel tmax is the worst preemption of the test;
     # the median and the 99th percentile of the sampled periods say what
     # the code itself costs.
-    spread = {f: {"median": quantile(v, 0.5), "p99": quantile(v, 0.99)} for f, v in TIME_SAMPLES.items() if v}
+    spread = {f: quantiles(v) for f, v in TIME_SAMPLES.items() if v}
     return {"step": "tmax", "clocks": res, "mean_clocks": mean, "periods_sampled": samples,
             "sampled_quantiles": spread}
 

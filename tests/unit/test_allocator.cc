@@ -35,8 +35,8 @@ BOOST_AUTO_TEST_CASE(a_second_64_mb_design_reuses_the_first_ones_pages) {
   BOOST_REQUIRE(circdiag::tune_malloc_for_analysis());
   const long first = faults_of_one_design(), second = faults_of_one_design();
   BOOST_TEST_MESSAGE("page faults: first design " << first << ", second " << second);
-  // 64 MB are 16 384 pages of 4 kB: the first design faults them in (or
-  // fewer, with huge pages), the second finds them resident.
-  BOOST_TEST(first > 1000);
+  // 64 MB are 16 384 pages of 4 kB (32 of 2 MB, with transparent huge
+  // pages): the first design faults them in, the second finds them resident.
+  BOOST_TEST(first >= 32);
   BOOST_TEST(second < first / 20);
 }
