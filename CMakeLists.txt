@@ -35,9 +35,22 @@ install(DIRECTORY ${CMAKE_SOURCE_DIR}/models/ DESTINATION share/circdiag/models
         FILES_MATCHING PATTERN "recognition-*.yml")
 
 # HAL files, the circle-test G-code and the panels (see docs/linuxcnc.md, docs/panel.md).
-install(DIRECTORY ${CMAKE_SOURCE_DIR}/hal/ DESTINATION share/circdiag/hal USE_SOURCE_PERMISSIONS)
+install(DIRECTORY ${CMAKE_SOURCE_DIR}/hal/ DESTINATION share/circdiag/hal USE_SOURCE_PERMISSIONS
+        PATTERN "*.ini-snippet" EXCLUDE)
 install(DIRECTORY ${CMAKE_SOURCE_DIR}/nc/ DESTINATION share/circdiag/nc)
 install(DIRECTORY ${CMAKE_SOURCE_DIR}/ui-panel/ DESTINATION share/circdiag/ui-panel USE_SOURCE_PERMISSIONS
-        PATTERN "__pycache__" EXCLUDE PATTERN "INTEGRATION-NOTES.md" EXCLUDE)
+        PATTERN "__pycache__" EXCLUDE PATTERN "INTEGRATION-NOTES.md" EXCLUDE PATTERN "*.ini-snippet" EXCLUDE)
+# The INI snippets name the folders the install really uses: written at
+# install time, so `cmake --install --prefix P` (make install PREFIX=P) gets P.
+set(CIRCDIAG_SNIPPETS hal/circdiag.ini-snippet ui-panel/axis/axis.ini-snippet)
+foreach(snippet ${CIRCDIAG_SNIPPETS})
+  get_filename_component(snippet_dir ${snippet} DIRECTORY)
+  install(CODE "
+    set(CIRCDIAG_SHARE \"\${CMAKE_INSTALL_PREFIX}/share/circdiag\")
+    set(CIRCDIAG_BIN \"\${CMAKE_INSTALL_PREFIX}/bin\")
+    set(dest \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/share/circdiag/${snippet}\")
+    message(STATUS \"Installing: \${dest}\")
+    configure_file(\"${CMAKE_SOURCE_DIR}/${snippet}\" \"\${dest}\" @ONLY)")
+endforeach()
 install(FILES ${CMAKE_SOURCE_DIR}/README.md DESTINATION share/doc/circdiag)
 install(DIRECTORY ${CMAKE_SOURCE_DIR}/docs/ DESTINATION share/doc/circdiag)

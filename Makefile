@@ -61,7 +61,13 @@ bench: build
 check-contract: build
 	../shared/tools/check-contract $(BUILD)/cli/circdiag
 
-install: build
+# Installing on a controller installs, it never runs apt-get (that is `make
+# deps`): a production machine may be offline, or run LinuxCNC from
+# linuxcnc.org or a run-in-place build that Debian's packages would clash with.
+# It builds what is not built yet; a missing library is CMake's error, with
+# `make deps` as the cure.
+install: $(BUILD)/CMakeCache.txt
+	@cmake --build $(BUILD) -j$(JOBS) || { echo "make install: the build failed; 'make deps' installs the Debian packages it needs (as root)" >&2; exit 1; }
 	DESTDIR=$(DESTDIR) cmake --install $(BUILD) --prefix $(PREFIX)
 
 clean:
