@@ -1,5 +1,6 @@
 # Panel tests (issue 5): Debian's Python with PyQt5 and numpy, offscreen Qt.
 #  - panel_results_reader: the results-folder reader on broken folders (no Qt).
+#  - panel_run_logic: the Run test checks and the rs274 path preview without GUI or LinuxCNC.
 #  - panel_probe_basic_tab: the Probe Basic user tab loaded as Probe Basic loads it,
 #    a stored result, refit on "add", new/corrupt/stale/missing results.
 #    Screenshots go to tests/panel/artifacts/ in the build folder.
@@ -16,6 +17,10 @@ endif()
 add_test(NAME panel_results_reader
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_results_reader.py --circdiag $<TARGET_FILE:circdiag>)
 set_tests_properties(panel_results_reader PROPERTIES TIMEOUT 60)
+
+add_test(NAME panel_run_logic
+  COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_run_logic.py)
+set_tests_properties(panel_run_logic PROPERTIES TIMEOUT 60)
 
 add_test(NAME panel_probe_basic_tab
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_probe_basic_tab.py --circdiag $<TARGET_FILE:circdiag>

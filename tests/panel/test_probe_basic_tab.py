@@ -111,11 +111,13 @@ def load_user_tabs_like_probe_basic(ini_path):
 def write_ini(path, results, max_age_s):
     with open(path, "w") as f:
         f.write("[EMC]\nMACHINE = probe-basic-test\n[DISPLAY]\nDISPLAY = probe_basic\nUSER_TABS_PATH = user_tabs/\n"
+                "[RS274NGC]\nSUBROUTINE_PATH = %s\n"
                 "[CIRCDIAG]\nRESULTS = %s\nMAX_AGE_S = %s\nCIRCULARITY_UM = 20\n"
                 "[AXIS_X]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[AXIS_Y]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[JOINT_0]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
-                "[JOINT_1]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n" % (results, max_age_s))
+                "[JOINT_1]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
+                % (os.path.join(REPO, "nc"), results, max_age_s))
 
 
 def main():
@@ -181,16 +183,34 @@ def main():
           "recognition %r" % snap["recognition"])
     shot("stored")
 
-    # 1b. compensate: a new INI beside this one, BACKLASH from the result, the original untouched
+    # 1b. compensate: the dry run's proposal is shown and asked about (panel.ask, answered here);
+    # "No" writes nothing, "Yes" a new INI beside this one, BACKLASH from the result, the original untouched
     with open(ini_path) as f:
         ini_before = f.read()
+    asked, answers = [], [False, True]
+    panel.ask = lambda title, text, details="": (asked.append((title, text, details)), answers.pop(0))[1]
+
+    def inis_beside():
+        return sorted(n for n in os.listdir(config_dir) if n.endswith(".ini") and n != "probe_basic.ini")
     comp = []
     panel.compensate_done.connect(comp.append)
     panel.findChild(object, "compensate_button").click()
     wait_for(lambda: comp, 60)
+    check(comp == [False] and len(asked) == 1 and inis_beside() == [],
+          "compensate, answered No: asked once, nothing written beside the INI (%s)" % inis_beside())
+    check(asked and "BACKLASH" in asked[0][2] and "Write a new INI beside yours?" in asked[0][1],
+          "the question shows the dry run's proposal")
+    st = panel.compensate_state
+    check(st.get("dry_run") and "nothing written" in st["dry_run"] and st.get("written") == [],
+          "the first run was the dry run (circdiag printed 'nothing written')")
+    comp.clear()
+    panel.findChild(object, "compensate_button").click()
+    wait_for(lambda: comp, 60)
     text = panel.compensate_text.toPlainText()
-    check(comp == [True] and "backlash_x" in text and "BACKLASH" in text,
-          "compensate button: proposal shown (%s)" % text.splitlines()[:1])
+    check(comp == [True] and len(asked) == 2 and "backlash_x" in text and "BACKLASH" in text,
+          "compensate, answered Yes: written (%s)" % text.splitlines()[:1])
+    check(any(w.endswith(".ini") and os.path.isfile(w) for w in panel.compensate_state.get("written", [])),
+          "the file circdiag names as written exists: %s" % panel.compensate_state.get("written"))
     new_inis = [n for n in os.listdir(config_dir) if n.startswith("probe_basic.") and n.endswith(".ini") and n != "probe_basic.ini"]
     with open(ini_path) as f:
         same = f.read() == ini_before
@@ -293,8 +313,9 @@ def main():
     # (the machine itself is never touched here: another HAL may run on this host)
     panel.radius_spin.setValue(500)
     panel.start_circle_test()
-    check(panel.run_message_label.text().startswith("not started: the circle leaves the X soft limits"),
+    check(panel.run_state.get("refused") == "path" and "X soft limits" in panel.run_state.get("message", ""),
           "run refused: %r" % panel.run_message_label.text())
+    check(panel.snapshot()["dialogs"] == [], "refused before any question")
     tabs.close()
     shutil.rmtree(work, ignore_errors=True)
     print("%d passed, %d failed (%.1f s)" % (0, len(FAILS), time.time() - t0) if FAILS else

@@ -1,15 +1,42 @@
-"""Starting the shipped circle test through the `linuxcnc` module.
+"""Starting the shipped circle test through the `linuxcnc` module, safely.
 
-`CircleTestRunner.start(centre_x_mm, centre_y_mm, radius_mm, feed_mm_min)`
-returns (started: bool, message). It refuses — with a message saying why —
-unless LinuxCNC runs, is out of E-stop, on, homed, idle (no program, no
-MDI, empty queue), the parameters are sane and the circle lies within the
-soft limits, and `circle_test.ngc` is on the SUBROUTINE_PATH. Then it writes
-a one-line caller program and runs it in AUTO mode, exactly as an operator
-would with nc/run_circle_test.ngc.
+The panel asks the runner, in this order (each step refuses with a message):
+
+1. `check_parameters(cx, cy, r, f)`: radius and feed positive.
+2. `machine_state()`: LinuxCNC runs, out of E-stop, on, homed, idle (no
+   program, no MDI, empty queue, not paused), the feed override at 100 %
+   (the analyser measures the feed and refuses a test at another feed with
+   fault 20 only afterwards), no adaptive feed, the spindle stopped. The
+   rapid and spindle overrides are irrelevant: the rapids are not measured
+   (a lower rapid override only moves more slowly to the start), the
+   spindle must be off anyway.
+3. `plan(cx, cy, r, f)`: the path the program will really run, computed by
+   LinuxCNC's own interpreter (`rs274`, standalone) from the very program
+   the panel runs and the shipped `o<circle_test>` (lead arcs, overtravel,
+   rapids included, whatever that O-sub does), moved into machine
+   coordinates with the active work offset (G5x, G92, XY rotation, tool
+   offset) and checked against the soft limits ([AXIS_X]/[AXIS_Y]
+   MIN_LIMIT/MAX_LIMIT). An abort inside the O-sub is a refusal too.
+4. the panel asks the operator (it names the loaded program, R, F, the
+   centre, the coordinate system, and any difference from the INI's test).
+5. `run(plan)`: opens the program and runs it in AUTO mode; after it ends,
+   `poll_reload()` opens the operator's program again (not run).
 """
+import math
 import os
+import re
+import shutil
+import subprocess
 import tempfile
+import time
+
+PROGRAM_NAME = "circdiag_panel_test.ngc"
+# the analyser's tolerances for fault 20 test-mismatch (component/circle_diag.cc)
+RADIUS_TOL_REL, RADIUS_TOL_MIN_MM, FEED_TOL_REL = 0.005, 0.01, 0.02
+G5X_NAMES = {1: "G54", 2: "G55", 3: "G56", 4: "G57", 5: "G58", 6: "G59", 7: "G59.1", 8: "G59.2", 9: "G59.3"}
+DEFAULT_TEST = {"radius_mm": 50.0, "feed_mm_min": 2000.0, "cx_mm": 0.0, "cy_mm": 0.0}
+INI_TEST_KEYS = {"radius_mm": "TEST_RADIUS_MM", "feed_mm_min": "TEST_FEED_MM_MIN",
+                 "cx_mm": "TEST_CENTER_X_MM", "cy_mm": "TEST_CENTER_Y_MM"}
 
 
 def _import_linuxcnc():
@@ -20,21 +47,192 @@ def _import_linuxcnc():
         return None, "the linuxcnc Python module is not available (%s)" % ex
 
 
+def _num(v):
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def ini_test(config):
+    """The configured test: {radius_mm, feed_mm_min, cx_mm, cy_mm} and {key: True if the INI set it}.
+
+    TEST_RADIUS_MM / TEST_FEED_MM_MIN = 0 (or missing) mean "not checked" for the analyser; the
+    panel then starts from the shipped program's R 50 / F 2000 about X0 Y0."""
+    out, given = dict(DEFAULT_TEST), {}
+    for k, key in INI_TEST_KEYS.items():
+        v = _num(config.value("CIRCDIAG", key))
+        usable = v is not None and (v > 0 if k in ("radius_mm", "feed_mm_min") else True)
+        given[k] = usable
+        if usable:
+            out[k] = v
+    return out, given
+
+
+def test_mismatch(config, r, f):
+    """Why the analyser would refuse this R/F with fault 20 (a list of sentences; [] when it matches)."""
+    test, given = ini_test(config)
+    out = []
+    if given["radius_mm"]:
+        want = test["radius_mm"]
+        if abs(r - want) > max(RADIUS_TOL_REL * want, RADIUS_TOL_MIN_MM):
+            out.append("the radius %g mm differs from [CIRCDIAG]TEST_RADIUS_MM = %g" % (r, want))
+    if given["feed_mm_min"]:
+        want = test["feed_mm_min"]
+        if abs(f - want) > FEED_TOL_REL * want:
+            out.append("the feed %g mm/min differs from [CIRCDIAG]TEST_FEED_MM_MIN = %g" % (f, want))
+    return out
+
+
+def caller_program(cx, cy, r, f):
+    """The program the panel runs (and previews): units, absolute, XY plane, then the shipped O-sub."""
+    return ("(circdiag panel: circle test R%g F%g about X%g Y%g)\nG21 G90 G17\n"
+            "o<circle_test> call [%r] [%r] [%r] [%r]\n(MSG, circdiag: circle test done)\nM2\n"
+            % (r, f, cx, cy, float(cx), float(cy), float(r), float(f)))
+
+
+_CANON = re.compile(r"^\s*\d+\s+N\S*\s+(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED)\((.*)\)\s*$")
+
+
+def parse_canon(text, start=(0.0, 0.0), arc_step_deg=2.0):
+    """rs274's canonical commands (XY plane) -> segments [(kind, [(x, y), ...])], kind rapid/feed.
+
+    ARC_FEED(end1, end2, centre1, centre2, turn, ...): turn > 0 CCW, < 0 CW, |turn| - 1 extra
+    full turns; start == end with |turn| = 1 is a full circle."""
+    segs = []
+    x, y = start
+    for line in text.splitlines():
+        m = _CANON.match(line)
+        if not m:
+            continue
+        vals = [float(v) for v in m.group(2).split(",")]
+        if m.group(1) != "ARC_FEED":
+            nx, ny = vals[0], vals[1]
+            segs.append(("rapid" if m.group(1) == "STRAIGHT_TRAVERSE" else "feed", [(x, y), (nx, ny)]))
+            x, y = nx, ny
+            continue
+        ex, ey, ccx, ccy, turn = vals[0], vals[1], vals[2], vals[3], int(vals[4])
+        a0 = math.atan2(y - ccy, x - ccx)
+        a1 = math.atan2(ey - ccy, ex - ccx)
+        rad = math.hypot(x - ccx, y - ccy)
+        if turn > 0:
+            sweep = (a1 - a0) % (2 * math.pi)
+            if sweep < 1e-9:
+                sweep = 2 * math.pi
+            sweep += 2 * math.pi * (turn - 1)
+        else:
+            sweep = -((a0 - a1) % (2 * math.pi))
+            if sweep > -1e-9:
+                sweep = -2 * math.pi
+            sweep -= 2 * math.pi * (-turn - 1)
+        n = max(2, int(abs(math.degrees(sweep)) / arc_step_deg) + 1)
+        ts = {sweep * i / n for i in range(n)}
+        # the arc's extremes along X and Y (multiples of 90 deg) exactly, for the soft-limit check
+        k0 = math.ceil(min(a0, a0 + sweep) / (math.pi / 2))
+        k1 = math.floor(max(a0, a0 + sweep) / (math.pi / 2))
+        ts |= {k * math.pi / 2 - a0 for k in range(k0, k1 + 1)}
+        ts = sorted(ts, key=lambda t: t / sweep)
+        pts = [(ccx + rad * math.cos(a0 + t), ccy + rad * math.sin(a0 + t)) for t in ts] + [(ex, ey)]
+        segs.append(("feed", pts))
+        x, y = ex, ey
+    return segs
+
+
+def work_to_machine(offsets):
+    """A function (x, y) work -> machine for offsets {g5x: (x, y), g92: (x, y), rot_deg, tool: (x, y)}.
+
+    LinuxCNC: machine = G5x origin + rotation(program + G92) + tool offset."""
+    gx, gy = offsets.get("g5x", (0.0, 0.0))
+    nx, ny = offsets.get("g92", (0.0, 0.0))
+    tx, ty = offsets.get("tool", (0.0, 0.0))
+    a = math.radians(offsets.get("rot_deg", 0.0) or 0.0)
+    c, s = math.cos(a), math.sin(a)
+
+    def f(x, y):
+        px, py = x + nx, y + ny
+        return gx + c * px - s * py + tx, gy + s * px + c * py + ty
+    return f
+
+
+def limits_check(points, config):
+    """(problem or None, smallest margin to a soft limit in mm or None) for machine-coordinate points."""
+    margin, problem = None, None
+    for i, axis in enumerate("XY"):
+        lim = config.axis_limits_mm(axis)
+        if not lim or not points:
+            continue
+        lo_v = min(p[i] for p in points)
+        hi_v = max(p[i] for p in points)
+        m = min(lo_v - lim[0], lim[1] - hi_v)
+        margin = m if margin is None else min(margin, m)
+        if problem is None and m < 0:
+            problem = ("the path leaves the %s soft limits (%g .. %g mm): it reaches %s %.3f .. %.3f in machine "
+                       "coordinates" % (axis, lim[0], lim[1], axis, lo_v, hi_v))
+    return problem, margin
+
+
+class Plan:
+    """What the test will do: the program text, the path (work and machine coordinates), why not."""
+
+    def __init__(self, cx, cy, r, f):
+        self.cx, self.cy, self.r, self.f = cx, cy, r, f
+        self.program = caller_program(cx, cy, r, f)
+        self.segments = []          # [(kind, [(x, y) work])]
+        self.machine_segments = []  # the same in machine coordinates
+        self.problem = None         # a refusal: an O-sub abort, the soft limits, no interpreter
+        self.margin_mm = None
+        self.coordinates = "G54"
+        self.offsets = {}
+        self.z_machine = None
+        self.start_work = None
+        self.source = ""            # "rs274" when LinuxCNC's interpreter computed the path
+
+    def machine_points(self):
+        return [p for _k, pts in self.machine_segments for p in pts]
+
+    def bbox_machine(self):
+        pts = self.machine_points()
+        if not pts:
+            return None
+        return (min(p[0] for p in pts), min(p[1] for p in pts), max(p[0] for p in pts), max(p[1] for p in pts))
+
+    def summary(self):
+        return {"cx": self.cx, "cy": self.cy, "r": self.r, "f": self.f, "problem": self.problem,
+                "margin_mm": self.margin_mm, "coordinates": self.coordinates, "source": self.source,
+                "bbox_machine": self.bbox_machine(), "segments": len(self.segments),
+                "feed_segments": sum(1 for k, _ in self.segments if k == "feed"),
+                "offsets": self.offsets, "z_machine": self.z_machine}
+
+
+def offsets_from_stat(s):
+    def xy(t):
+        try:
+            return float(t[0]), float(t[1])
+        except (TypeError, IndexError, ValueError):
+            return 0.0, 0.0
+    return {"g5x": xy(getattr(s, "g5x_offset", None)), "g92": xy(getattr(s, "g92_offset", None)),
+            "rot_deg": float(getattr(s, "rotation_xy", 0.0) or 0.0), "tool": xy(getattr(s, "tool_offset", None)),
+            "g5x_index": int(getattr(s, "g5x_index", 1) or 1)}
+
+
 class CircleTestRunner:
-    def __init__(self, config, program_dir=None):
+    def __init__(self, config, program_dir=None, rs274=None):
         self.config = config
         self.program_dir = program_dir or os.path.join(tempfile.gettempdir(), "circdiag-panel-%d" % os.getuid())
+        self.rs274 = rs274 or shutil.which("rs274") or "/usr/bin/rs274"
         self.last_program = None
+        self.reload = None          # {"file": operator's program, "t0": start, "seen_running": bool}
+
+    @property
+    def program_path(self):
+        return os.path.join(self.program_dir, PROGRAM_NAME)
 
     def check_parameters(self, cx, cy, r, f):
         if not (r > 0):
             return "the radius must be positive"
         if not (f > 0):
             return "the feed must be positive"
-        for axis, lo_v, hi_v in (("X", cx - r, cx + r), ("Y", cy - r, cy + r)):
-            lim = self.config.axis_limits_mm(axis)
-            if lim and (lo_v < lim[0] or hi_v > lim[1]):
-                return "the circle leaves the %s soft limits (%g .. %g mm)" % (axis, lim[0], lim[1])
         return None
 
     def find_subroutine(self):
@@ -43,49 +241,164 @@ class CircleTestRunner:
                 return os.path.join(d, "circle_test.ngc")
         return None
 
-    def machine_state(self):
-        """(ready: bool, message) from linuxcnc.stat()."""
+    def stat(self):
         lc, problem = _import_linuxcnc()
         if lc is None:
-            return False, problem
+            return None, None, problem
         try:
             s = lc.stat()
             s.poll()
         except Exception as ex:
-            return False, "LinuxCNC is not running (%s)" % ex
+            return lc, None, "LinuxCNC is not running (%s)" % ex
+        return lc, s, None
+
+    @staticmethod
+    def state_problem(lc, s):
+        """Why this stat forbids a test (None: it may start). Pure: lc is the module (or a stand-in)."""
         if s.task_state == lc.STATE_ESTOP:
-            return False, "the machine is in E-stop"
+            return "the machine is in E-stop"
         if s.task_state != lc.STATE_ON:
-            return False, "the machine is not on"
+            return "the machine is not on"
         joints = int(getattr(s, "joints", 0) or 0)
         homed = list(s.homed)[:joints] if joints else list(s.homed)
         if joints and not all(homed):
-            return False, "the machine is not homed (joints %s)" % ", ".join(
-                str(i) for i, h in enumerate(homed) if not h)
+            return "the machine is not homed (joints %s)" % ", ".join(str(i) for i, h in enumerate(homed) if not h)
         if s.interp_state != lc.INTERP_IDLE or s.queue > 0 or getattr(s, "state", lc.RCS_DONE) == lc.RCS_EXEC:
-            return False, "the machine is busy (a program or MDI command is running)"
+            return "the machine is busy (a program or MDI command is running)"
         if s.task_mode == lc.MODE_AUTO and s.paused:
-            return False, "a program is paused"
-        return True, "idle and homed"
+            return "a program is paused"
+        fo = float(getattr(s, "feedrate", 1.0))
+        if getattr(s, "feed_override_enabled", True) and abs(fo - 1.0) > 1e-6:
+            return ("the feed override is %.0f %%: set it to 100 %% (the analyser measures the feed and "
+                    "refuses a test at another feed, fault 20)" % (fo * 100))
+        if getattr(s, "adaptive_feed_enabled", False):
+            return "adaptive feed is on (M52): switch it off (M52 P0), the test must run at its feed"
+        for sp in list(getattr(s, "spindle", ()) or ())[:max(1, int(getattr(s, "spindles", 1) or 1))]:
+            if isinstance(sp, dict) and (sp.get("enabled") or abs(float(sp.get("speed", 0) or 0)) > 0):
+                return "the spindle is on: stop it (M5) before the circle test"
+        return None
 
-    def start(self, cx, cy, r, f):
-        problem = self.check_parameters(cx, cy, r, f)
+    def machine_state(self):
+        """(ready: bool, message) from linuxcnc.stat()."""
+        lc, s, problem = self.stat()
         if problem:
-            return False, "not started: " + problem
-        ready, why = self.machine_state()
-        if not ready:
-            return False, "not started: " + why
+            return False, problem
+        why = self.state_problem(lc, s)
+        return (False, why) if why else (True, "idle and homed")
+
+    def loaded_program(self):
+        """The operator's loaded program (None: nothing loaded, or the panel's own test program)."""
+        _lc, s, problem = self.stat()
+        if problem or not s.file:
+            return None
+        if os.path.basename(s.file) == PROGRAM_NAME and os.path.dirname(os.path.abspath(s.file)) == \
+                os.path.abspath(self.program_dir):
+            return None
+        return s.file
+
+    def _preview_ini(self, work):
+        """The machine's INI for rs274: its own PARAMETER_FILE replaced by a scratch one (rs274 saves
+        the parameters at its end), SUBROUTINE_PATH made absolute (rs274 runs in `work`)."""
+        src = self.config.ini_path
+        text = ""
+        if src:
+            try:
+                with open(src, encoding="utf-8", errors="replace") as fh:
+                    text = fh.read()
+            except OSError:
+                text = ""
+        dirs = ":".join(self.config.subroutine_dirs())
+        out, section = [], None
+        for line in text.splitlines():
+            s = line.strip()
+            if s.startswith("["):
+                section = s[1:s.find("]")].strip() if "]" in s else None
+                out.append(line)
+                if section == "RS274NGC":
+                    out += ["PARAMETER_FILE = %s" % os.path.join(work, "preview.var"), "SUBROUTINE_PATH = %s" % dirs]
+                continue
+            if section == "RS274NGC" and re.match(r"\s*(PARAMETER_FILE|SUBROUTINE_PATH)\s*=", line):
+                continue
+            out.append(line)
+        if "[RS274NGC]" not in text:
+            out += ["[RS274NGC]", "PARAMETER_FILE = %s" % os.path.join(work, "preview.var"),
+                    "SUBROUTINE_PATH = %s" % dirs]
+        path = os.path.join(work, "preview.ini")
+        with open(path, "w") as fh:
+            fh.write("\n".join(out) + "\n")
+        return path
+
+    def plan(self, cx, cy, r, f, stat=None):
+        """The path of this test as LinuxCNC's interpreter runs it, in work and machine coordinates."""
+        p = Plan(cx, cy, r, f)
+        if stat is None:
+            _lc, stat, _problem = self.stat()
+        if stat is not None:
+            p.offsets = offsets_from_stat(stat)
+            try:
+                p.z_machine = float(stat.actual_position[2])
+            except (AttributeError, IndexError, TypeError, ValueError):
+                p.z_machine = None
+        p.coordinates = G5X_NAMES.get(p.offsets.get("g5x_index", 1), "G54")
+        to_m = work_to_machine(p.offsets)
+        start = (0.0, 0.0)
+        if stat is not None:
+            try:   # the present position in work coordinates (the inverse of work_to_machine)
+                mx, my = float(stat.actual_position[0]), float(stat.actual_position[1])
+                o = p.offsets
+                a = math.radians(o.get("rot_deg", 0.0))
+                dx, dy = mx - o["g5x"][0] - o["tool"][0], my - o["g5x"][1] - o["tool"][1]
+                start = (math.cos(a) * dx + math.sin(a) * dy - o["g92"][0],
+                         -math.sin(a) * dx + math.cos(a) * dy - o["g92"][1])
+                p.start_work = start
+            except (AttributeError, IndexError, TypeError, ValueError, KeyError):
+                pass
+        if not (os.path.isfile(self.rs274) and os.access(self.rs274, os.X_OK)):
+            p.problem = "no preview: LinuxCNC's interpreter rs274 was not found (%s)" % self.rs274
+            return p
+        work = tempfile.mkdtemp(prefix="circdiag-preview-")
+        try:
+            ini = self._preview_ini(work)
+            prog = os.path.join(work, "preview.ngc")
+            with open(prog, "w") as fh:
+                fh.write(p.program)
+            try:
+                r_ = subprocess.run([self.rs274, "-i", ini, "-g", prog], cwd=work, capture_output=True,
+                                    text=True, timeout=10, stdin=subprocess.DEVNULL)
+            except (OSError, subprocess.TimeoutExpired) as ex:
+                p.problem = "no preview: rs274 failed (%s)" % ex
+                return p
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+        p.source = "rs274"
+        p.segments = parse_canon(r_.stdout, start=start)
+        if p.segments and p.segments[0][1]:
+            p.segments[0][1][0] = start
+        p.machine_segments = [(k, [to_m(x, y) for x, y in pts]) for k, pts in p.segments]
+        if r_.returncode != 0:
+            msg = " ".join(ln.strip() for ln in r_.stderr.splitlines()
+                           if ln.strip() and ln.strip() != "executing" and not ln.strip().startswith("("))
+            p.problem = "the circle test program refuses: %s" % (msg or "rs274 exit code %d" % r_.returncode)
+            return p
+        if not any(k == "feed" for k, _ in p.segments):
+            p.problem = "the circle test program has no motion (rs274 printed no feed move)"
+            return p
+        p.problem, p.margin_mm = limits_check(p.machine_points(), self.config)
+        return p
+
+    def run(self, plan, reload_file=None):
+        """Write plan.program and run it in AUTO mode; reload_file is opened again after the test."""
         if self.find_subroutine() is None:
             return False, ("not started: circle_test.ngc is not on [RS274NGC]SUBROUTINE_PATH (%s)" %
                            (":".join(self.config.subroutine_dirs()) or "not set"))
         lc, _ = _import_linuxcnc()
+        if lc is None:
+            return False, "not started: the linuxcnc Python module is not available"
         try:
             os.makedirs(self.program_dir, exist_ok=True)
-            path = os.path.join(self.program_dir, "circdiag_panel_test.ngc")
+            path = self.program_path
             with open(path + ".tmp", "w") as fh:
-                fh.write("(circdiag panel: circle test R%g F%g about X%g Y%g)\nG21 G90 G17\n"
-                         "o<circle_test> call [%r] [%r] [%r] [%r]\n(MSG, circdiag: circle test done)\nM2\n"
-                         % (r, f, cx, cy, float(cx), float(cy), float(r), float(f)))
+                fh.write(plan.program)
             os.replace(path + ".tmp", path)
         except OSError as ex:
             return False, "not started: cannot write the test program (%s)" % ex
@@ -99,4 +412,30 @@ class CircleTestRunner:
         except Exception as ex:
             return False, "not started: LinuxCNC refused the program (%s)" % ex
         self.last_program = path
-        return True, "circle test started: R %g mm, F %g mm/min, centre X %g Y %g" % (r, f, cx, cy)
+        self.reload = {"file": reload_file, "t0": time.time(), "seen_running": False} if reload_file else None
+        return True, "circle test started: R %g mm, F %g mm/min, centre X %g Y %g (%s)" % (
+            plan.r, plan.f, plan.cx, plan.cy, plan.coordinates)
+
+    def poll_reload(self):
+        """After the test: open the operator's program again. Returns the file reopened, or None."""
+        if not self.reload:
+            return None
+        lc, s, problem = self.stat()
+        if problem:
+            return None
+        if s.interp_state != lc.INTERP_IDLE or s.queue > 0:
+            self.reload["seen_running"] = True
+            return None
+        if not self.reload["seen_running"] and time.time() - self.reload["t0"] < 3.0:
+            return None
+        want = self.reload["file"]
+        self.reload = None
+        if os.path.abspath(s.file or "") != os.path.abspath(self.program_path):
+            return None   # the operator opened something else meanwhile: leave it
+        try:
+            c = lc.command()
+            c.program_open(want)
+            c.wait_complete(5.0)
+        except Exception:
+            return None
+        return want

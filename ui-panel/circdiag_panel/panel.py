@@ -18,15 +18,16 @@ import tempfile
 from PyQt5.QtCore import QFileSystemWatcher, QProcess, Qt, QTimer, pyqtSignal
 from PyQt5.QtGui import QFont, QPixmap
 from PyQt5.QtWidgets import (QAbstractItemView, QCheckBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
-                             QHBoxLayout, QHeaderView, QLabel, QPlainTextEdit, QPushButton, QScrollArea, QSizePolicy, QSplitter,
+                             QHBoxLayout, QHeaderView, QLabel, QMessageBox, QPlainTextEdit, QPushButton, QScrollArea, QSizePolicy, QSplitter,
                              QTableWidget, QTableWidgetItem, QTabWidget, QVBoxLayout, QWidget)
 
 from . import effects as E
 from . import results as R
 from . import trace as T
 from .config import PanelConfig
+from . import machine as M
 from .machine import CircleTestRunner
-from .widgets import PolarPlot, TrendPlot, VerdictIndicator
+from .widgets import PathPreview, PolarPlot, TrendPlot, VerdictIndicator
 
 FAULT_NAMES = {0: "none", 1: "no-result", 2: "out-of-tolerance", 3: "stale", 4: "testing", 10: "overrun",
                11: "partial-test", 12: "too-long", 13: "analysis-failed", 14: "write-failed", 15: "lost-test",
@@ -63,7 +64,19 @@ class CircDiagPanel(QWidget):
         self.refit_generation = 0
         self.refit_effects = []
         self.compensate_process = None
+        self.compensate_stage = None  # "dry-run" / "write" while circdiag compensate runs
         self.last_pins = None
+        self.plan = None              # machine.Plan of the test set in the Run test tab
+        self.run_state = {}           # the last Run test decision (for tests: values, not texts)
+        self.compensate_state = {}
+        self.dialogs = []             # every question asked: {title, text, answer}
+        self.dialog_open = None       # the question on screen: {title, text, visible}
+        self._asking = False
+        # test hook: a file of "SEQ answer yes|no" / "SEQ click OBJECTNAME" lines, read every tick;
+        # an answer clicks the real button of the real question box (docs/panel.md)
+        self.test_control = os.environ.get("CIRCDIAG_PANEL_TEST_CONTROL") or None
+        self._control_seen = 0
+        self._test_answers = []
         self.snapshot_path = os.environ.get("CIRCDIAG_PANEL_SNAPSHOT") or None
         self.tmpdir = tempfile.mkdtemp(prefix="circdiag-panel-")
         self._build()
@@ -176,6 +189,7 @@ class CircDiagPanel(QWidget):
         self._build_model_tab()
         self._build_run_tab()
         self._build_history_tab()
+        QTimer.singleShot(0, self.update_preview)
 
     def _add_side_tab(self, page, title):
         """Each side page scrolls, so that the plot keeps its room on small screens."""
@@ -276,15 +290,35 @@ class CircDiagPanel(QWidget):
         page = QWidget()
         v = QVBoxLayout(page)
         form = QFormLayout()
-        self.radius_spin = self._spin("radius_spin", 0.1, 2000, 50, " mm")
-        self.feed_spin = self._spin("feed_spin", 1, 100000, 2000, " mm/min", 0)
-        self.centre_x_spin = self._spin("centre_x_spin", -10000, 10000, 0, " mm")
-        self.centre_y_spin = self._spin("centre_y_spin", -10000, 10000, 0, " mm")
+        test, given = M.ini_test(self.config)
+        self.ini_test, self.ini_test_given = test, given
+        self.radius_spin = self._spin("radius_spin", 0.1, 2000, test["radius_mm"], " mm")
+        self.feed_spin = self._spin("feed_spin", 1, 100000, test["feed_mm_min"], " mm/min", 0)
+        self.centre_x_spin = self._spin("centre_x_spin", -10000, 10000, test["cx_mm"], " mm")
+        self.centre_y_spin = self._spin("centre_y_spin", -10000, 10000, test["cy_mm"], " mm")
         form.addRow("radius", self.radius_spin)
         form.addRow("feed", self.feed_spin)
-        form.addRow("centre X", self.centre_x_spin)
-        form.addRow("centre Y", self.centre_y_spin)
+        form.addRow("centre X (work coordinates)", self.centre_x_spin)
+        form.addRow("centre Y (work coordinates)", self.centre_y_spin)
         v.addLayout(form)
+        self.ini_test_label = self._label("ini_test_label", "the INI's test: %s" % ", ".join(
+            "%s = %g" % (M.INI_TEST_KEYS[k], test[k]) for k in ("radius_mm", "feed_mm_min", "cx_mm", "cy_mm")
+            if given[k]) if any(given.values()) else
+            "the INI sets no test ([CIRCDIAG]TEST_RADIUS_MM ...): the shipped R 50, F 2000 about X0 Y0")
+        self.ini_test_label.setWordWrap(True)
+        v.addWidget(self.ini_test_label)
+        self.preview = PathPreview()
+        self.preview.setMinimumHeight(240)
+        v.addWidget(self.preview, 2)
+        self.preview_button = QPushButton("Preview path")
+        self.preview_button.setObjectName("preview_button")
+        self.preview_button.clicked.connect(self.update_preview)
+        v.addWidget(self.preview_button)
+        self.preview_timer = QTimer(self)
+        self.preview_timer.setSingleShot(True)
+        self.preview_timer.timeout.connect(self.update_preview)
+        for sp in (self.radius_spin, self.feed_spin, self.centre_x_spin, self.centre_y_spin):
+            sp.valueChanged.connect(lambda _v: self.preview_timer.start(400))
         self.run_test_button = QPushButton("Run circle test (CCW then CW)")
         self.run_test_button.setObjectName("run_test_button")
         self.run_test_button.clicked.connect(self.start_circle_test)
@@ -295,7 +329,7 @@ class CircDiagPanel(QWidget):
         v.addWidget(self.run_message_label)
         # test, compensate, re-test: the proposal for the shown result, written
         # as a new INI beside the machine's (LinuxCNC reads it at its next start)
-        self.compensate_button = QPushButton("Compensate: write a new INI from this result")
+        self.compensate_button = QPushButton("Compensate: propose, then ask to write a new INI")
         self.compensate_button.setObjectName("compensate_button")
         self.compensate_button.clicked.connect(self.compensate)
         v.addWidget(self.compensate_button)
@@ -340,8 +374,16 @@ class CircDiagPanel(QWidget):
                 pins = None
         prev = self.last_pins or {}
         self.last_pins = pins
-        if pins and pins.get("run-test") and not prev.get("run-test"):
+        self._read_test_control()
+        if pins and pins.get("run-test") and not prev.get("run-test") and not self._asking:
             self.start_circle_test()
+        if self.runner.reload:
+            reopened = self.runner.poll_reload()
+            if reopened:
+                self.run_state["reloaded"] = reopened
+                self.run_message_label.setText("%s\nthe test ended: %s is open again (not run)" % (
+                    self.run_message_label.text(), reopened))
+                self._write_snapshot()
         force = bool(pins and pins.get("result-ready") != prev.get("result-ready"))
         if pins != prev:
             self._show_verdict()
@@ -708,9 +750,67 @@ class CircDiagPanel(QWidget):
         self._write_snapshot()
         self.refit_done.emit(True)
 
+    # ------------------------------------------------------------ questions
+    def ask(self, title, text, details=""):
+        """A Yes/No question in a real QMessageBox (No is the default); True for Yes.
+
+        With $CIRCDIAG_PANEL_TEST_CONTROL a test answers it by clicking the box's real button."""
+        box = QMessageBox(QMessageBox.Question, title, text, QMessageBox.Yes | QMessageBox.No, self)
+        box.setObjectName("circdiag_question")
+        box.setDefaultButton(QMessageBox.No)
+        box.setEscapeButton(QMessageBox.No)
+        if details:
+            box.setInformativeText(details)
+        self._asking = True
+        self.dialog_open = {"title": title, "text": text, "details": details, "visible": False}
+        poll = QTimer(box)
+
+        def answer_if_told():
+            if self.dialog_open is not None and not self.dialog_open["visible"] and box.isVisible():
+                self.dialog_open.update(visible=True, shown_text=box.text(), shown_title=box.windowTitle(),
+                                        shown_details=box.informativeText())
+                self._write_snapshot()
+            if self._test_answers and box.isVisible():
+                yes = self._test_answers.pop(0)
+                box.button(QMessageBox.Yes if yes else QMessageBox.No).click()
+        poll.timeout.connect(answer_if_told)
+        poll.start(100)
+        try:
+            got = box.exec_()
+        finally:
+            poll.stop()
+            self._asking = False
+        yes = got == QMessageBox.Yes
+        self.dialogs.append({"title": title, "text": text, "details": details, "answer": yes,
+                             "was_visible": bool(self.dialog_open and self.dialog_open["visible"])})
+        self.dialog_open = None
+        self._write_snapshot()
+        return yes
+
+    def _read_test_control(self):
+        if not self.test_control:
+            return
+        try:
+            with open(self.test_control) as fh:
+                lines = fh.read().splitlines()
+        except OSError:
+            return
+        for ln in lines:
+            parts = ln.split()
+            if len(parts) < 3 or not parts[0].isdigit() or int(parts[0]) <= self._control_seen:
+                continue
+            self._control_seen = int(parts[0])
+            if parts[1] == "answer":
+                self._test_answers.append(parts[2] == "yes")
+            elif parts[1] == "click":
+                b = self.findChild(QPushButton, parts[2])
+                if b is not None:
+                    QTimer.singleShot(0, b.click)
+
     # ------------------------------------------------------------ compensation
     def compensate(self):
-        """`circdiag compensate <result> --ini <this INI> --write` (argument list, no shell)."""
+        """`circdiag compensate <result> --ini <this INI>` (a dry run) shown, then asked; only Yes runs it
+        again with `--write` (a new INI beside the machine's; argument lists, no shell)."""
         if self.compensate_process is not None:
             return
         if not self.latest.json_path:
@@ -720,34 +820,138 @@ class CircDiagPanel(QWidget):
             self.compensate_text.setPlainText("compensation not possible: %s" % (
                 "no machine INI ($INI_FILE_NAME)" if not self.config.ini_path else "the circdiag program was not found"))
             return
+        self.compensate_state = {"result": self.latest.json_path, "dry_run": None, "asked": False,
+                                 "answer": None, "written": []}
+        self._run_compensate("dry-run")
+
+    def _run_compensate(self, stage):
         proc = QProcess(self)
         proc.setProcessChannelMode(QProcess.MergedChannels)
         proc.finished.connect(lambda code, status, p=proc: self._compensate_finished(p, code, status))
         proc.errorOccurred.connect(lambda err, p=proc: self._compensate_finished(p, -1, None)
                                    if err == QProcess.FailedToStart else None)
         self.compensate_process = proc
+        self.compensate_stage = stage
         self.compensate_button.setEnabled(False)
-        self.compensate_text.setPlainText("circdiag compensate %s ..." % os.path.basename(self.latest.json_path))
-        proc.start(self.config.circdiag_bin, ["compensate", self.latest.json_path, "--ini", self.config.ini_path,
-                                              "--write"])
+        result = self.compensate_state["result"]
+        self.compensate_text.setPlainText("circdiag compensate %s%s ..." % (
+            os.path.basename(result), " --write" if stage == "write" else " (proposal, nothing written)"))
+        args = ["compensate", result, "--ini", self.config.ini_path] + (["--write"] if stage == "write" else [])
+        proc.start(self.config.circdiag_bin, args)
 
     def _compensate_finished(self, proc, code, status):
         if proc is not self.compensate_process:
             return
         self.compensate_process = None
-        self.compensate_button.setEnabled(True)
+        stage, self.compensate_stage = self.compensate_stage, None
         out = bytes(proc.readAll()).decode("utf-8", "replace").strip()
         ok = status == QProcess.NormalExit and code == 0
+        if not ok:
+            self.compensate_button.setEnabled(True)
+            self.compensate_text.setPlainText("compensation failed: %s" % (out or "exit code %s" % code))
+            self.compensate_state["error"] = out or "exit code %s" % code
+            self._write_snapshot()
+            self.compensate_done.emit(False)
+            return
+        if stage == "dry-run":
+            self.compensate_state["dry_run"] = out
+            self.compensate_text.setPlainText(out)
+            lines = out.splitlines()
+            shown = "\n".join(lines[:40]) + ("\n… (%d more lines in the panel)" % (len(lines) - 40)
+                                             if len(lines) > 40 else "")
+            self.compensate_state["asked"] = True
+            yes = self.ask("circdiag: write a compensated INI?",
+                           "Write a new INI beside yours?\n\nYour INI %s is not changed; the new one is "
+                           "written beside it and LinuxCNC uses it only when you start it with that INI."
+                           % self.config.ini_path, shown)
+            self.compensate_state["answer"] = yes
+            if yes:
+                self._run_compensate("write")
+                return
+            self.compensate_button.setEnabled(True)
+            self.compensate_text.setPlainText(out + "\n\nNothing written (answered No).")
+            self._write_snapshot()
+            self.compensate_done.emit(False)
+            return
+        self.compensate_button.setEnabled(True)
         written = [ln[6:] for ln in out.splitlines() if ln.startswith("wrote ") and ln.endswith(".ini")]
-        if ok and written:
+        self.compensate_state["written"] = [ln[6:] for ln in out.splitlines() if ln.startswith("wrote ")]
+        if written:
             out += "\n\nRestart LinuxCNC with %s and run the test again to see the effect." % written[0]
-        self.compensate_text.setPlainText(out if ok else "compensation failed: %s" % (out or "exit code %s" % code))
-        self.compensate_done.emit(bool(ok and written))
+        self.compensate_text.setPlainText(out)
+        self._write_snapshot()
+        self.compensate_done.emit(bool(written))
 
     # ------------------------------------------------------------ running a test
+    def test_values(self):
+        return (self.centre_x_spin.value(), self.centre_y_spin.value(), self.radius_spin.value(),
+                self.feed_spin.value())
+
+    def update_preview(self):
+        cx, cy, r, f = self.test_values()
+        problem = self.runner.check_parameters(cx, cy, r, f)
+        self.plan = None if problem else self.runner.plan(cx, cy, r, f)
+        self.preview.set_plan(self.plan, (self.config.axis_limits_mm("X"), self.config.axis_limits_mm("Y")))
+        self._write_snapshot()
+        return self.plan
+
+    def _refuse(self, code, msg):
+        self.run_state = {"started": False, "refused": code, "message": msg}
+        self.run_message_label.setText("not started: " + msg)
+        self.run_message_label.setStyleSheet("color: #c62828")
+        self._write_snapshot()
+        return False
+
     def start_circle_test(self):
-        ok, msg = self.runner.start(self.centre_x_spin.value(), self.centre_y_spin.value(),
-                                    self.radius_spin.value(), self.feed_spin.value())
+        """Check, preview, ask, run. Returns True when the test started."""
+        cx, cy, r, f = self.test_values()
+        problem = self.runner.check_parameters(cx, cy, r, f)
+        if problem:
+            return self._refuse("parameters", problem)
+        if self.runner.find_subroutine() is None:
+            return self._refuse("subroutine", "circle_test.ngc is not on [RS274NGC]SUBROUTINE_PATH (%s)" %
+                                (":".join(self.config.subroutine_dirs()) or "not set"))
+        _lc, stat, _no_lc = self.runner.stat()
+        plan = self.runner.plan(cx, cy, r, f, stat=stat)
+        self.plan = plan
+        self.preview.set_plan(plan, (self.config.axis_limits_mm("X"), self.config.axis_limits_mm("Y")))
+        if plan.problem:
+            return self._refuse("path", plan.problem)
+        ready, why = self.runner.machine_state()
+        if not ready:
+            return self._refuse("feed-override" if "feed override" in why else "machine", why)
+        loaded = self.runner.loaded_program()
+        mismatch = M.test_mismatch(self.config, r, f)
+        bb = plan.bbox_machine()
+        z = ("Z is not moved (the tool stays at machine Z %.3f): make sure the XY path is clear at that height."
+             % plan.z_machine) if plan.z_machine is not None else "Z is not moved: make sure the XY path is clear."
+        text = ["Run the circle test now?", "",
+                "R %g mm, F %g mm/min, centre X %g Y %g in the work coordinates %s (in machine coordinates the "
+                "path reaches X %.3f .. %.3f, Y %.3f .. %.3f; %s mm from the nearest soft limit)." % (
+                    r, f, cx, cy, plan.coordinates, bb[0], bb[2], bb[1], bb[3],
+                    "%.1f" % plan.margin_mm if plan.margin_mm is not None else "?"),
+                "The machine first rapids from where it is to the start of the lead-in arc (see the preview), "
+                "then runs a CCW and a CW circle and rapids to the centre.", z]
+        if loaded:
+            text += ["", "This replaces the loaded program %s; it is opened again (not run) when the test ends."
+                     % loaded]
+        if mismatch:
+            text += ["", "WARNING: the analyser will refuse this test (fault 20 test-mismatch): "
+                     + "; ".join(mismatch) + "."]
+        self.run_state = {"asked": True, "loaded": loaded, "mismatch": mismatch, "plan": plan.summary()}
+        if not self.ask("circdiag: run the circle test?", "\n".join(text)):
+            self.run_state.update(started=False, refused="operator")
+            self.run_message_label.setText("not started: answered No (nothing was changed)")
+            self.run_message_label.setStyleSheet("")
+            self._write_snapshot()
+            return False
+        ready, why = self.runner.machine_state()   # it may have changed while the question was open
+        if not ready:
+            return self._refuse("feed-override" if "feed override" in why else "machine", why)
+        ok, msg = self.runner.run(plan, reload_file=loaded)
+        self.run_state.update(started=ok, message=msg)
+        if not ok:
+            self.run_state["refused"] = "linuxcnc"
         self.run_message_label.setText(msg)
         self.run_message_label.setStyleSheet("" if ok else "color: #c62828")
         self._write_snapshot()
@@ -773,6 +977,12 @@ class CircDiagPanel(QWidget):
             "polar_series": self.polar.drawn_keys(), "polar_magnification": self.polar.magnification,
             "polar_ring_um": self.polar.ring_um, "selected_effects": self.selected_effects(),
             "result_file": self.latest.json_path,
+            "spins": {"radius_mm": self.radius_spin.value(), "feed_mm_min": self.feed_spin.value(),
+                      "cx_mm": self.centre_x_spin.value(), "cy_mm": self.centre_y_spin.value()},
+            "preview": self.plan.summary() if self.plan is not None else None,
+            "run_state": self.run_state, "compensate_state": self.compensate_state,
+            "compensate_text": self.compensate_text.toPlainText(),
+            "dialog_open": self.dialog_open, "dialogs": self.dialogs,
         }
 
     def _write_snapshot(self):

@@ -241,3 +241,76 @@ class TrendPlot(QWidget):
                 prev = pt
             p.drawText(QPointF(lx, 14), label)
             lx += fm.width(label) + 14
+
+
+class PathPreview(QWidget):
+    """The planned circle test in machine coordinates (machine.Plan): feeds solid, rapids dashed,
+    the present position, and the soft limits ([AXIS_X]/[AXIS_Y]) that lie in view, in red."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setObjectName("path_preview")
+        self.plan = None
+        self.limits = (None, None)   # ((xmin, xmax) or None, (ymin, ymax) or None)
+        self.setMinimumSize(220, 220)
+        self.setSizePolicy(QSizePolicy.Expanding, QSizePolicy.Expanding)
+
+    def set_plan(self, plan, limits):
+        self.plan = plan
+        self.limits = limits
+        self.update()
+
+    def paintEvent(self, _event):
+        p = QPainter(self)
+        p.setRenderHint(QPainter.Antialiasing)
+        p.fillRect(self.rect(), QColor("white"))
+        plan = self.plan
+        bb = plan.bbox_machine() if plan is not None else None
+        if bb is None:
+            p.setPen(QColor("#666"))
+            p.drawText(self.rect(), Qt.AlignCenter | Qt.TextWordWrap,
+                       (plan.problem if plan is not None and plan.problem else "no path to preview"))
+            return
+        span = max(bb[2] - bb[0], bb[3] - bb[1], 1e-3)
+        mx, my = (bb[0] + bb[2]) / 2.0, (bb[1] + bb[3]) / 2.0
+        view = span * 0.65   # half of the shown square, in mm
+        w, h = self.width(), self.height()
+        scale = (min(w, h) - 30) / (2.0 * view)
+        c = QPointF(w / 2.0, h / 2.0 + 6)
+
+        def to_px(x, y):
+            return QPointF(c.x() + (x - mx) * scale, c.y() - (y - my) * scale)
+        # soft limits in view
+        p.setPen(QPen(QColor("#c62828"), 2))
+        lx, ly = self.limits
+        for i, lim in enumerate((lx, ly)):
+            if not lim:
+                continue
+            for v in lim:
+                centre = mx if i == 0 else my
+                if abs(v - centre) <= view:
+                    if i == 0:
+                        p.drawLine(to_px(v, my - view), to_px(v, my + view))
+                    else:
+                        p.drawLine(to_px(mx - view, v), to_px(mx + view, v))
+        for kind, pts in plan.machine_segments:
+            pen = QPen(QColor("#1565c0") if kind == "feed" else QColor("#888"), 1.5)
+            if kind == "rapid":
+                pen.setStyle(Qt.DashLine)
+            p.setPen(pen)
+            path = QPainterPath(to_px(*pts[0]))
+            for q in pts[1:]:
+                path.lineTo(to_px(*q))
+            p.drawPath(path)
+        if plan.machine_segments:
+            p.setPen(QPen(QColor("black"), 1))
+            p.setBrush(QColor("black"))
+            p.drawEllipse(to_px(*plan.machine_segments[0][1][0]), 3, 3)
+        p.setPen(QColor("#333"))
+        ok = plan.problem is None
+        p.drawText(6, 14, "R %g F %g about %s X%g Y%g — machine X %.1f..%.1f Y %.1f..%.1f" % (
+            plan.r, plan.f, plan.coordinates, plan.cx, plan.cy, bb[0], bb[2], bb[1], bb[3]))
+        p.setPen(QColor("#1e6e2e") if ok else QColor("#c62828"))
+        p.drawText(6, h - 6, ("inside the soft limits (margin %.1f mm)" % plan.margin_mm
+                              if ok and plan.margin_mm is not None else
+                              "inside the soft limits" if ok else plan.problem))
