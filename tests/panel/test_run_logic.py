@@ -130,7 +130,19 @@ def main():
         runner = M.CircleTestRunner(cfg, program_dir=os.path.join(work, "prog"))
         with open(var) as f:
             var_before = f.read()
+        # milltask shares the tool table through $HOME/.tool.mmap: the preview must not touch it
+        home = os.path.join(work, "home")
+        os.makedirs(home)
+        mmap = os.path.join(home, ".tool.mmap")
+        with open(mmap, "wb") as f:
+            f.write(b"milltask's tool table" * 100)
+        old_home = os.environ.get("HOME")
+        os.environ["HOME"] = home
         plan = runner.plan(10.0, -5.0, 30.0, 3000.0, stat=FakeStat(actual_position=(100.0, 50.0, 20.0)))
+        if old_home is not None:
+            os.environ["HOME"] = old_home
+        with open(mmap, "rb") as f:
+            check(f.read() == b"milltask's tool table" * 100, "$HOME/.tool.mmap (milltask's tool table) untouched")
         check(plan.source == "rs274" and plan.problem is None, "rs274 planned the path (problem %s)" % plan.problem)
         feeds = [p for k, pts in plan.segments if k == "feed" for p in pts]
         dist = [math.hypot(x - 10.0, y + 5.0) for x, y in feeds]

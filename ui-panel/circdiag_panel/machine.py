@@ -363,8 +363,11 @@ class CircleTestRunner:
             with open(prog, "w") as fh:
                 fh.write(p.program)
             try:
+                # HOME=work: rs274 creates and truncates $HOME/.tool.mmap, the tool table that
+                # milltask shares through that very file; in the operator's HOME it kills milltask
                 r_ = subprocess.run([self.rs274, "-i", ini, "-g", prog], cwd=work, capture_output=True,
-                                    text=True, timeout=10, stdin=subprocess.DEVNULL)
+                                    text=True, timeout=10, stdin=subprocess.DEVNULL,
+                                    env=dict(os.environ, HOME=work))
             except (OSError, subprocess.TimeoutExpired) as ex:
                 p.problem = "no preview: rs274 failed (%s)" % ex
                 return p
