@@ -41,6 +41,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 RUNNER = os.path.join(REPO, "hal", "sim", "run-circle-test")
 FAILS = []
+TEST_CX, TEST_CY = 10.0, -5.0   # the INI's test centre ([CIRCDIAG]TEST_CENTER_X_MM/Y_MM), work coordinates
 
 DRIVER = r'''
 import json, os, subprocess, sys, time
@@ -85,14 +86,85 @@ try:
               "tab's HAL component ready", 30)
     note("tab ready", ok)
     time.sleep(2.0)
+    ctl_path = os.environ["CIRCDIAG_PANEL_TEST_CONTROL"]
+    ctl_n = [0]
+    def ctl(cmd):
+        ctl_n[0] += 1
+        with open(ctl_path, "a") as f: f.write("%d %s\n" % (ctl_n[0], cmd))
+    def pulse():
+        subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "1"]); time.sleep(1.5)
+        subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "0"]); time.sleep(1.2)
+    def machine():
+        s.poll()
+        return {"file": s.file, "pos": list(s.actual_position[:3]), "interp_idle": s.interp_state == linuxcnc.INTERP_IDLE,
+                "queue": s.queue, "feedrate": s.feedrate}
+    def ndialogs():
+        return len((snap() or {}).get("dialogs") or [])
+    def dialog_visible():
+        d = (snap() or {}).get("dialog_open")
+        return d if d and d.get("visible") else None
+    def shoot(name):
+        subprocess.run(["import", "-window", "root", os.path.join(os.path.dirname(os.environ["CIRCDIAG_SHOT"]), name)],
+                       capture_output=True)
     before = snap() or {}
     out["before"] = before
-    r = subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "1"])
-    note("setp run-test rc", r.returncode)
+    out["m0"] = machine()
+    note("loaded program", out["m0"]["file"], "spins", before.get("spins"))
+    # 1. feed override 50 %: refused, nothing asked, nothing moves
+    # the feed override set through AXIS's own slider (Tk send, like axis-remote): AXIS's slider
+    # sends its value back to LinuxCNC, so a c.feedrate() from here would be overwritten
+    import tkinter
+    tk = tkinter.Tk(); tk.withdraw()
+    def axis_feed(pct):
+        try:
+            tk.tk.call("send", "axis", "set feedrate %d; set_feedrate %d" % (pct, pct))
+        except Exception as ex:
+            note("send axis set_feedrate failed:", ex); c.feedrate(pct / 100.0)
+    axis_feed(50); wait(lambda: abs(machine()["feedrate"] - 0.5) < 1e-6, "feed override 50 %", 5)
+    pulse()
+    wait(lambda: ((snap() or {}).get("run_state") or {}).get("refused") == "feed-override", "refused at 50 %", 10)
+    time.sleep(1.0)
+    out["fo"] = {"run_state": (snap() or {}).get("run_state"), "dialogs": ndialogs(), "m": machine()}
+    note("feed override 50 %:", out["fo"]["run_state"])
+    # back to 100 % (and staying there)
+    def fo_100():
+        if abs(machine()["feedrate"] - 1.0) > 1e-6:
+            axis_feed(100); time.sleep(1.5); return False
+        time.sleep(1.5)
+        return abs(machine()["feedrate"] - 1.0) < 1e-6
+    ok = wait(fo_100, "feed override 100 %", 20)
+    note("feed override back to", machine()["feedrate"], ok)
+    # 2. the question, answered No with a real key press (xdotool, Escape = No), else by the test hook
+    n0 = ndialogs()
+    pulse()
+    ok = wait(dialog_visible, "run question shown", 20)
+    out["run_question"] = dialog_visible()
+    shoot("axis-run-question.png")
+    r = subprocess.run(["xdotool", "search", "--name", "circdiag: run the circle test"], capture_output=True, text=True)
+    wids = r.stdout.split()
+    how = "none"
+    if wids:
+        subprocess.run(["xdotool", "windowfocus", "--sync", wids[-1]], capture_output=True, timeout=5)
+        subprocess.run(["xdotool", "key", "--clearmodifiers", "Escape"], capture_output=True, timeout=5)
+        if wait(lambda: ndialogs() > n0, "question closed by the Escape key", 5):
+            how = "xdotool Escape"
+    if how == "none":
+        ctl("answer no")
+        if wait(lambda: ndialogs() > n0, "question answered No by the hook", 10):
+            how = "test hook"
+    note("run question answered No by", how, "windows", wids)
+    time.sleep(2.0)
+    out["no"] = {"how": how, "run_state": (snap() or {}).get("run_state"), "m": machine(),
+                 "dialog": ((snap() or {}).get("dialogs") or [None])[-1]}
+    # 3. asked again, Yes: the test runs
+    n0 = ndialogs()
+    pulse()
+    wait(dialog_visible, "run question shown again", 20)
+    ctl("answer yes")
     ok = wait(lambda: "started" in (snap() or {}).get("run_message", ""), "panel started the test", 20)
     note("run message:", (snap() or {}).get("run_message"))
-    subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "0"])
     ok = wait(lambda: (s.poll(), s.interp_state != linuxcnc.INTERP_IDLE)[1], "program running", 10)
+    out["running_file"] = s.file
     ok = wait(lambda: (s.poll(), s.interp_state == linuxcnc.INTERP_IDLE and s.queue == 0)[1], "program end", 180)
     note("program ended", ok)
     def shown():
@@ -106,6 +178,28 @@ try:
     out["after"] = snap()
     r = subprocess.run(["import", "-window", "root", os.environ["CIRCDIAG_SHOT"]], capture_output=True, text=True)
     note("screenshot rc", r.returncode, r.stderr.strip()[:200])
+    wait(lambda: machine()["file"] == out["m0"]["file"], "the operator's program reopened", 15)
+    out["m_after"] = machine()
+    # 4. compensate: the dry run asked about; No writes nothing, Yes a new INI beside
+    ini_dir = os.path.dirname(os.environ["CIRCDIAG_INI"])
+    def inis():
+        return sorted(n for n in os.listdir(ini_dir) if n.endswith(".ini"))
+    out["inis0"] = inis()
+    for answer in ("no", "yes"):
+        n0 = ndialogs()
+        ctl("click compensate_button")
+        wait(dialog_visible, "compensate question shown", 30)
+        out["comp_question_" + answer] = dialog_visible()
+        if answer == "no":
+            shoot("axis-compensate-question.png")
+        ctl("answer " + answer)
+        wait(lambda: ndialogs() > n0, "compensate question answered", 10)
+        if answer == "yes":
+            wait(lambda: ((snap() or {}).get("compensate_state") or {}).get("written"), "compensation written", 30)
+        else:
+            time.sleep(3.0)
+        out["comp_" + answer] = {"state": (snap() or {}).get("compensate_state"), "inis": inis()}
+        note("compensate", answer, out["comp_" + answer]["inis"])
 except Exception as ex:
     import traceback; out["error"] = traceback.format_exc(); note("error", ex)
 finally:
@@ -186,6 +280,72 @@ def patch_ini(path, run):
         f.write("\n".join(out) + "\n")
 
 
+def moved(m0, m):
+    return max(abs(a - b) for a, b in zip(m0["pos"], m["pos"])) if m0 and m else None
+
+
+def check_safety(d, run, ini, ini_text_before, pins, artifacts):
+    """Issue 21: the panel cannot surprise the operator or the machine (values from the driver)."""
+    before = d.get("before") or {}
+    m0 = d.get("m0") or {}
+    sp = before.get("spins") or {}
+    check(sp == {"radius_mm": 30.0, "feed_mm_min": 3000.0, "cx_mm": TEST_CX, "cy_mm": TEST_CY},
+          "the spin boxes show the INI's test (TEST_RADIUS_MM 30, TEST_FEED_MM_MIN 3000, centre %g %g): %s"
+          % (TEST_CX, TEST_CY, sp))
+    loaded = m0.get("file") or ""
+    check(loaded.endswith("circdiag_run.ngc"), "a program is loaded before the test (%s)" % loaded)
+    fo = d.get("fo") or {}
+    rs = fo.get("run_state") or {}
+    mv = moved(m0, fo.get("m"))
+    check(rs.get("refused") == "feed-override" and fo.get("dialogs") == 0, "feed override 50 %%: refused "
+          "before any question (%s)" % rs.get("message"))
+    check(mv is not None and mv < 1e-3 and (fo.get("m") or {}).get("interp_idle") and (fo.get("m") or {}).get("file") == loaded,
+          "feed override 50 %%: nothing moved (%.4f mm), program still %s" % (mv if mv is not None else -1,
+                                                                              (fo.get("m") or {}).get("file")))
+    q = d.get("run_question") or {}
+    text = q.get("shown_text") or ""
+    check(q.get("visible") and q.get("shown_title") == "circdiag: run the circle test?",
+          "the run question appeared in the real GUI (title %r)" % q.get("shown_title"))
+    check(os.path.basename(loaded) in text and "R 30 mm" in text and "F 3000 mm/min" in text
+          and "centre X %g Y %g" % (TEST_CX, TEST_CY) in text and "G54" in text,
+          "the question names the loaded program, R, F, the centre and the coordinates: %r" % text[:400])
+    no = d.get("no") or {}
+    mv = moved(m0, no.get("m"))
+    check((no.get("run_state") or {}).get("refused") == "operator" and (no.get("dialog") or {}).get("answer") is False,
+          "answered No (%s): not started" % no.get("how"))
+    check(mv is not None and mv < 1e-3 and (no.get("m") or {}).get("file") == loaded
+          and (no.get("m") or {}).get("interp_idle"),
+          "after No: the program %s still loaded, nothing moved (%.4f mm)" % (
+              (no.get("m") or {}).get("file"), mv if mv is not None else -1))
+    check((d.get("running_file") or "").endswith("circdiag_panel_test.ngc"),
+          "after Yes: the panel's program ran (%s)" % d.get("running_file"))
+    check((d.get("m_after") or {}).get("file") == loaded, "after the test the operator's program is open again (%s)"
+          % (d.get("m_after") or {}).get("file"))
+    check(pins.get("fault-code") != 20, "the panel's test is the INI's: no fault 20 (fault-code %s)" % pins.get("fault-code"))
+    inis0 = d.get("inis0") or []
+    cq = d.get("comp_question_no") or {}
+    check(cq.get("visible") and "Write a new INI beside yours?" in (cq.get("shown_text") or "")
+          and "backlash_x" in (cq.get("shown_details") or ""),
+          "compensate: the question shows the dry run's proposal (%r)" % (cq.get("shown_details") or "")[:200])
+    cn = d.get("comp_no") or {}
+    check((cn.get("state") or {}).get("answer") is False and (cn.get("state") or {}).get("written") == []
+          and cn.get("inis") == inis0, "compensate, No: nothing written beside the INI (%s)" % cn.get("inis"))
+    cy = d.get("comp_yes") or {}
+    new = sorted(set(cy.get("inis") or []) - set(inis0))
+    written = (cy.get("state") or {}).get("written") or []
+    check(len(new) == 1 and any(w.endswith(new[0]) for w in written),
+          "compensate, Yes: one new INI beside the machine's (%s)" % new)
+    try:
+        with open(ini) as f:
+            same = f.read() == ini_text_before
+    except OSError:
+        same = False
+    check(same, "the machine's INI is unchanged")
+    for n in ("axis-run-question.png", "axis-compensate-question.png"):
+        if os.path.exists(os.path.join(run, n)):
+            shutil.copy(os.path.join(run, n), os.path.join(artifacts, n))
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--build", required=True)
@@ -245,7 +405,9 @@ def main():
     ns = argparse.Namespace(
         inject=a.inject, radius=a.radius, feed=a.feed, cx=0.0, cy=0.0, ui="axis", circularity_um=None,
         max_age_s=None, effects=None, effect_max=None, depth=None, measured_by="linear-scale", source="load",
-        lag_ms=10.0, noise=0.2, seed=1, build=build)
+        lag_ms=10.0, noise=0.2, seed=1, build=build,
+        ini_set=["TEST_RADIUS_MM=%g" % a.radius, "TEST_FEED_MM_MIN=%g" % a.feed,
+                 "TEST_CENTER_X_MM=%g" % TEST_CX, "TEST_CENTER_Y_MM=%g" % TEST_CY])
     ns.effects_injected = mod.parse_inject(a.inject)
     if user is not None:
         os.chown(results, user.pw_uid, user.pw_gid)
@@ -256,6 +418,8 @@ def main():
     for name, text in (("driver.py", DRIVER), ("test.axisrc", AXISRC)):
         with open(os.path.join(run, name), "w") as f:
             f.write(text)
+    with open(ini) as f:
+        ini_text_before = f.read()
     home = os.path.join(run, "home")
     os.makedirs(home, exist_ok=True)
     snapshot = os.path.join(run, "snapshot.json")
@@ -268,7 +432,8 @@ def main():
     disp = free_display()
     env = {"DISPLAY": ":%d" % disp, "HOME": home, "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
            "CIRCDIAG_PANEL_SNAPSHOT": snapshot, "CIRCDIAG_SHOT": shot, "CIRCDIAG_DRIVER_OUT": driver_out,
-           "QT_QPA_PLATFORM": "xcb", "XDG_RUNTIME_DIR": home}
+           "QT_QPA_PLATFORM": "xcb", "XDG_RUNTIME_DIR": home,
+           "CIRCDIAG_PANEL_TEST_CONTROL": os.path.join(run, "control.txt"), "CIRCDIAG_INI": ini}
     log_path = os.path.join(run, "linuxcnc.log")
     logf = open(log_path, "w")
     xvfb = lc = drv = None
@@ -356,6 +521,7 @@ def main():
         check({"ccw_measured_um", "cw_measured_um", "ccw_model_um"} <= set(after.get("polar_series") or []),
               "polar plot series %s" % after.get("polar_series"))
         check(len(after.get("history", [])) >= 1, "history lists the test")
+    check_safety(d, run, ini, ini_text_before, pins, artifacts)
     if FAILS:
         try:
             with open(log_path, errors="replace") as f:

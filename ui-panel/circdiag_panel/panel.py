@@ -770,6 +770,7 @@ class CircDiagPanel(QWidget):
                 self.dialog_open.update(visible=True, shown_text=box.text(), shown_title=box.windowTitle(),
                                         shown_details=box.informativeText())
                 self._write_snapshot()
+            self._read_test_control()   # the tick that opened this box does not run again meanwhile
             if self._test_answers and box.isVisible():
                 yes = self._test_answers.pop(0)
                 box.button(QMessageBox.Yes if yes else QMessageBox.No).click()
