@@ -41,7 +41,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 RUNNER = os.path.join(REPO, "hal", "sim", "run-circle-test")
 FAILS = []
-TEST_CX, TEST_CY = 10.0, -5.0   # the INI's test centre ([CIRCDIAG]TEST_CENTER_X_MM/Y_MM), work coordinates
+TEST_CX, TEST_CY = 10.0, -5.0   # the INI's test centre ([CIRCDIAG]TEST_CENTRE_X_MM/Y_MM), work coordinates
 
 DRIVER = r'''
 import json, os, subprocess, sys, time
@@ -407,7 +407,7 @@ def main():
         max_age_s=None, effects=None, effect_max=None, depth=None, measured_by="linear-scale", source="load",
         lag_ms=10.0, noise=0.2, seed=1, build=build,
         ini_set=["TEST_RADIUS_MM=%g" % a.radius, "TEST_FEED_MM_MIN=%g" % a.feed,
-                 "TEST_CENTER_X_MM=%g" % TEST_CX, "TEST_CENTER_Y_MM=%g" % TEST_CY])
+                 "TEST_CENTRE_X_MM=%g" % TEST_CX, "TEST_CENTRE_Y_MM=%g" % TEST_CY])
     ns.effects_injected = mod.parse_inject(a.inject)
     if user is not None:
         os.chown(results, user.pw_uid, user.pw_gid)

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """The panel's Run test logic without a GUI and without LinuxCNC running.
 
-  - the INI's test (TEST_RADIUS_MM, TEST_FEED_MM_MIN, TEST_CENTER_X_MM, TEST_CENTER_Y_MM) and its defaults;
+  - the INI's test (TEST_RADIUS_MM, TEST_FEED_MM_MIN, TEST_CENTRE_X_MM, TEST_CENTRE_Y_MM) and its defaults;
   - the fault-20 mismatch warning with the analyser's tolerances (0.5 % / 0.01 mm, 2 %);
   - the machine-state refusals from a stand-in stat (feed override 50 %, spindle on, not homed,
     busy) and that rapid/spindle overrides do not matter;
@@ -90,8 +90,8 @@ def main():
     work = tempfile.mkdtemp(prefix="circdiag-runlogic-")
     try:
         # --- the INI's test
-        ini, var = write_ini(work, {"TEST_RADIUS_MM": 30, "TEST_FEED_MM_MIN": 3000, "TEST_CENTER_X_MM": 10,
-                                    "TEST_CENTER_Y_MM": -5})
+        ini, var = write_ini(work, {"TEST_RADIUS_MM": 30, "TEST_FEED_MM_MIN": 3000, "TEST_CENTRE_X_MM": 10,
+                                    "TEST_CENTRE_Y_MM": -5})
         cfg = PanelConfig(ini_path=ini, results=work)
         test, given = M.ini_test(cfg)
         check(test == {"radius_mm": 30.0, "feed_mm_min": 3000.0, "cx_mm": 10.0, "cy_mm": -5.0} and all(given.values()),
@@ -160,6 +160,8 @@ def main():
         fb = [p for k, pts in plan.segments if k == "feed" for p in pts]
         check(abs(min(x for x, _ in fb) + 20) < 1e-3 and abs(max(x for x, _ in fb) - 40) < 1e-3,
               "feed moves reach cx - r and cx + r")
+        check(not plan.z_moved() and plan.summary()["z_range_machine"] == [20.0, 20.0],
+              "the shipped O-sub leaves Z where it is (machine Z 20): %s" % plan.summary()["z_range_machine"])
         check(abs(plan.margin_mm - (254 - 100.0)) < 1e-3, "margin to the soft limits %.3f mm" % plan.margin_mm)
         with open(var) as f:
             check(f.read() == var_before, "the machine's parameter file is untouched by the preview")
@@ -167,6 +169,9 @@ def main():
         # work offset: G55 at X230 moves the circle to X 210..270 in machine coordinates: refused
         st = FakeStat(g5x_index=2, g5x_offset=(230.0, 0.0, 0.0) + (0.0,) * 6, actual_position=(230.0, 0.0, 0.0))
         plan = runner.plan(10.0, -5.0, 30.0, 3000.0, stat=st)
+        check(M.var_file_text(M.offsets_from_stat(st)).count("\n") > 5 and plan.problem
+              and "did not take the work offset" not in plan.problem,
+              "the interpreter ran with G55's origin (read back from its SET_G5X_OFFSET)")
         check(plan.coordinates == "G55" and plan.problem and "X soft limits" in plan.problem,
               "G55 X+230: the circle reaches X 270 > 254 in machine coordinates: refused (%s)" % plan.problem)
         check(runner.check_parameters(10.0, -5.0, 30.0, 3000.0) is None,

@@ -36,7 +36,7 @@ RADIUS_TOL_REL, RADIUS_TOL_MIN_MM, FEED_TOL_REL = 0.005, 0.01, 0.02
 G5X_NAMES = {1: "G54", 2: "G55", 3: "G56", 4: "G57", 5: "G58", 6: "G59", 7: "G59.1", 8: "G59.2", 9: "G59.3"}
 DEFAULT_TEST = {"radius_mm": 50.0, "feed_mm_min": 2000.0, "cx_mm": 0.0, "cy_mm": 0.0}
 INI_TEST_KEYS = {"radius_mm": "TEST_RADIUS_MM", "feed_mm_min": "TEST_FEED_MM_MIN",
-                 "cx_mm": "TEST_CENTER_X_MM", "cy_mm": "TEST_CENTER_Y_MM"}
+                 "cx_mm": "TEST_CENTRE_X_MM", "cy_mm": "TEST_CENTRE_Y_MM"}
 
 
 def _import_linuxcnc():
@@ -95,11 +95,12 @@ def caller_program(cx, cy, r, f):
 _CANON = re.compile(r"^\s*\d+\s+N\S*\s+(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED)\((.*)\)\s*$")
 
 
-def parse_canon(text, start=(0.0, 0.0), arc_step_deg=2.0):
+def parse_canon(text, start=(0.0, 0.0), arc_step_deg=2.0, zs=None, skip=0):
     """rs274's canonical commands (XY plane) -> segments [(kind, [(x, y), ...])], kind rapid/feed.
 
     ARC_FEED(end1, end2, centre1, centre2, turn, ...): turn > 0 CCW, < 0 CW, |turn| - 1 extra
-    full turns; start == end with |turn| = 1 is a full circle."""
+    full turns; start == end with |turn| = 1 is a full circle. `zs` (a list) gets the Z each
+    move ends at; the first `skip` moves are left out (the preview's seed move)."""
     segs = []
     x, y = start
     for line in text.splitlines():
@@ -107,6 +108,11 @@ def parse_canon(text, start=(0.0, 0.0), arc_step_deg=2.0):
         if not m:
             continue
         vals = [float(v) for v in m.group(2).split(",")]
+        if skip > 0:
+            skip -= 1
+            continue
+        if zs is not None:
+            zs.append(vals[2] if m.group(1) != "ARC_FEED" else vals[5])
         if m.group(1) != "ARC_FEED":
             nx, ny = vals[0], vals[1]
             segs.append(("rapid" if m.group(1) == "STRAIGHT_TRAVERSE" else "feed", [(x, y), (nx, ny)]))
@@ -184,7 +190,8 @@ class Plan:
         self.margin_mm = None
         self.coordinates = "G54"
         self.offsets = {}
-        self.z_machine = None
+        self.z_machine = None       # the present Z, machine coordinates
+        self.z_moves = []           # the Z each move of the program ends at, machine coordinates
         self.start_work = None
         self.source = ""            # "rs274" when LinuxCNC's interpreter computed the path
 
@@ -202,18 +209,44 @@ class Plan:
                 "margin_mm": self.margin_mm, "coordinates": self.coordinates, "source": self.source,
                 "bbox_machine": self.bbox_machine(), "segments": len(self.segments),
                 "feed_segments": sum(1 for k, _ in self.segments if k == "feed"),
-                "offsets": self.offsets, "z_machine": self.z_machine}
+                "offsets": self.offsets, "z_machine": self.z_machine,
+                "z_range_machine": [min(self.z_moves), max(self.z_moves)] if self.z_moves else None}
+
+    def z_moved(self):
+        return bool(self.z_moves) and self.z_machine is not None and \
+            max(abs(z - self.z_machine) for z in self.z_moves) > 1e-4
 
 
 def offsets_from_stat(s):
-    def xy(t):
+    def xyz(t):
         try:
-            return float(t[0]), float(t[1])
+            return float(t[0]), float(t[1]), float(t[2])
         except (TypeError, IndexError, ValueError):
-            return 0.0, 0.0
-    return {"g5x": xy(getattr(s, "g5x_offset", None)), "g92": xy(getattr(s, "g92_offset", None)),
-            "rot_deg": float(getattr(s, "rotation_xy", 0.0) or 0.0), "tool": xy(getattr(s, "tool_offset", None)),
-            "g5x_index": int(getattr(s, "g5x_index", 1) or 1)}
+            return 0.0, 0.0, 0.0
+    g5x, g92, tool = (xyz(getattr(s, n, None)) for n in ("g5x_offset", "g92_offset", "tool_offset"))
+    return {"g5x": g5x[:2], "g92": g92[:2], "tool": tool[:2], "z": g5x[2] + g92[2] + tool[2],
+            "g5x_z": g5x[2], "g92_z": g92[2],
+            "rot_deg": float(getattr(s, "rotation_xy", 0.0) or 0.0), "g5x_index": int(getattr(s, "g5x_index", 1) or 1)}
+
+
+def var_file_text(offsets, per_mm=1.0 / 25.4):
+    """The interpreter's parameters for the active offsets: 5211.. G92, 5220 the system,
+    5221 + 20 (n - 1) its origin, + 9 its rotation; lengths times per_mm (standalone rs274 keeps
+    its parameters in inches whatever the INI says: plan() checks what it read back)."""
+    n = offsets.get("g5x_index", 1)
+    base = 5221 + 20 * (n - 1)
+    g5x = list(offsets.get("g5x", (0.0, 0.0))) + [offsets.get("g5x_z", 0.0)]
+    g92 = list(offsets.get("g92", (0.0, 0.0))) + [offsets.get("g92_z", 0.0)]
+    rows = [(5210, 1.0 if any(abs(v) > 0 for v in g92) else 0.0)]
+    rows += [(5211 + i, v) for i, v in enumerate(g92)]
+    rows += [(5220, float(n))]
+    rows += [(base + i, v) for i, v in enumerate(g5x)]
+    rows += [(base + 9, offsets.get("rot_deg", 0.0))]
+    lengths = {k for k, _ in rows if k not in (5210, 5220, base + 9)}
+    return "".join("%d\t%.9f\n" % (k, v * per_mm if k in lengths else v) for k, v in sorted(rows))
+
+
+_G5X_LINE = re.compile(r"SET_G5X_OFFSET\((\d+),\s*([-\d.]+),\s*([-\d.]+)")
 
 
 class CircleTestRunner:
@@ -342,6 +375,7 @@ class CircleTestRunner:
         p.coordinates = G5X_NAMES.get(p.offsets.get("g5x_index", 1), "G54")
         to_m = work_to_machine(p.offsets)
         start = (0.0, 0.0)
+        start_z = None
         if stat is not None:
             try:   # the present position in work coordinates (the inverse of work_to_machine)
                 mx, my = float(stat.actual_position[0]), float(stat.actual_position[1])
@@ -351,6 +385,8 @@ class CircleTestRunner:
                 start = (math.cos(a) * dx + math.sin(a) * dy - o["g92"][0],
                          -math.sin(a) * dx + math.cos(a) * dy - o["g92"][1])
                 p.start_work = start
+                if p.z_machine is not None:
+                    start_z = p.z_machine - o.get("z", 0.0)
             except (AttributeError, IndexError, TypeError, ValueError, KeyError):
                 pass
         if not (os.path.isfile(self.rs274) and os.access(self.rs274, os.X_OK)):
@@ -359,13 +395,27 @@ class CircleTestRunner:
         work = tempfile.mkdtemp(prefix="circdiag-preview-")
         try:
             ini = self._preview_ini(work)
+            # the interpreter starts where the machine is, with its offsets: a seed move first
+            # (left out of the path), the offsets in the scratch parameter file
+            mm = 1.0 / float(getattr(stat, "linear_units", 1.0) or 1.0) if stat is not None else 1.0
+            mm_offsets = dict(p.offsets)
+            for k in ("g5x", "g92"):
+                mm_offsets[k] = tuple(v * mm for v in p.offsets.get(k, (0.0, 0.0)))
+            for k in ("g5x_z", "g92_z"):
+                mm_offsets[k] = p.offsets.get(k, 0.0) * mm
+            with open(os.path.join(work, "preview.var"), "w") as fh:
+                fh.write(var_file_text(mm_offsets))
+            seed = ("G21 G90 G0 X%.6f Y%.6f%s\n" % (start[0] * mm, start[1] * mm,
+                                                    " Z%.6f" % (start_z * mm) if start_z is not None else "")
+                    if p.start_work is not None else "")
             prog = os.path.join(work, "preview.ngc")
             with open(prog, "w") as fh:
-                fh.write(p.program)
+                fh.write(seed + p.program)
             try:
                 # HOME=work: rs274 creates and truncates $HOME/.tool.mmap, the tool table that
                 # milltask shares through that very file; in the operator's HOME it kills milltask
-                r_ = subprocess.run([self.rs274, "-i", ini, "-g", prog], cwd=work, capture_output=True,
+                r_ = subprocess.run([self.rs274, "-i", ini, "-v", os.path.join(work, "preview.var"), "-g", prog],
+                                    cwd=work, capture_output=True,
                                     text=True, timeout=10, stdin=subprocess.DEVNULL,
                                     env=dict(os.environ, HOME=work))
             except (OSError, subprocess.TimeoutExpired) as ex:
@@ -374,7 +424,16 @@ class CircleTestRunner:
         finally:
             shutil.rmtree(work, ignore_errors=True)
         p.source = "rs274"
-        p.segments = parse_canon(r_.stdout, start=start)
+        m = _G5X_LINE.search(r_.stdout)
+        want = p.offsets.get("g5x", (0.0, 0.0))
+        if m is None or int(m.group(1)) != p.offsets.get("g5x_index", 1) or \
+                abs(float(m.group(2)) - want[0] * mm) > 1e-3 or abs(float(m.group(3)) - want[1] * mm) > 1e-3:
+            p.problem = ("no preview: the interpreter did not take the work offset (%s, wanted %s X%.4f Y%.4f)"
+                         % (m.group(0) if m else "none", p.coordinates, want[0], want[1]))
+            return p
+        zs = []
+        p.segments = parse_canon(r_.stdout, start=start, zs=zs, skip=1 if seed else 0)
+        p.z_moves = [z + p.offsets.get("z", 0.0) for z in zs]
         if p.segments and p.segments[0][1]:
             p.segments[0][1][0] = start
         p.machine_segments = [(k, [to_m(x, y) for x, y in pts]) for k, pts in p.segments]

@@ -924,15 +924,22 @@ class CircDiagPanel(QWidget):
         loaded = self.runner.loaded_program()
         mismatch = M.test_mismatch(self.config, r, f)
         bb = plan.bbox_machine()
-        z = ("Z is not moved (the tool stays at machine Z %.3f): make sure the XY path is clear at that height."
-             % plan.z_machine) if plan.z_machine is not None else "Z is not moved: make sure the XY path is clear."
+        zr = plan.summary()["z_range_machine"]
+        if plan.z_moved():
+            z = ("Z moves (machine Z %.3f now; the program goes to machine Z %.3f .. %.3f)."
+                 % (plan.z_machine, zr[0], zr[1]))
+        elif plan.z_machine is not None:
+            z = ("Z is not moved (the tool stays at machine Z %.3f): make sure the XY path is clear at that height."
+                 % plan.z_machine)
+        else:
+            z = "Z: the present height is unknown; make sure the XY path is clear."
         text = ["Run the circle test now?", "",
                 "R %g mm, F %g mm/min, centre X %g Y %g in the work coordinates %s (in machine coordinates the "
                 "path reaches X %.3f .. %.3f, Y %.3f .. %.3f; %s mm from the nearest soft limit)." % (
                     r, f, cx, cy, plan.coordinates, bb[0], bb[2], bb[1], bb[3],
                     "%.1f" % plan.margin_mm if plan.margin_mm is not None else "?"),
-                "The machine first rapids from where it is to the start of the lead-in arc (see the preview), "
-                "then runs a CCW and a CW circle and rapids to the centre.", z]
+                "The path, as LinuxCNC's interpreter runs the program from where the machine is, is drawn in "
+                "the preview (rapids dashed).", z]
         if loaded:
             text += ["", "This replaces the loaded program %s; it is opened again (not run) when the test ends."
                      % loaded]
