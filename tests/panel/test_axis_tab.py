@@ -134,6 +134,7 @@ try:
         return abs(machine()["feedrate"] - 1.0) < 1e-6
     ok = wait(fo_100, "feed override 100 %", 20)
     note("feed override back to", machine()["feedrate"], ok)
+    ctl("tab Run test"); time.sleep(1.5)
     # 2. the question, answered No with a real key press (xdotool, Escape = No), else by the test hook
     n0 = ndialogs()
     pulse()
@@ -156,6 +157,7 @@ try:
     time.sleep(2.0)
     out["no"] = {"how": how, "run_state": (snap() or {}).get("run_state"), "m": machine(),
                  "dialog": ((snap() or {}).get("dialogs") or [None])[-1]}
+    ctl("tab Result")
     # 3. asked again, Yes: the test runs
     n0 = ndialogs()
     pulse()
@@ -309,6 +311,15 @@ def check_safety(d, run, ini, ini_text_before, pins, artifacts):
     check(os.path.basename(loaded) in text and "R 30 mm" in text and "F 3000 mm/min" in text
           and "centre X %g Y %g" % (TEST_CX, TEST_CY) in text and "G54" in text,
           "the question names the loaded program, R, F, the centre and the coordinates: %r" % text[:400])
+    plan = ((d.get("no") or {}).get("run_state") or {}).get("plan") or {}
+    bb = plan.get("bbox_machine") or [None] * 4
+    start = (m0.get("pos") or [0.0, 0.0])[:2]
+    want = [min(TEST_CX - 30, start[0]), min(TEST_CY - 30, start[1]), max(TEST_CX + 30, start[0]),
+            max(TEST_CY + 30, start[1])]
+    check(plan.get("source") == "rs274" and plan.get("feed_segments", 0) >= 2 and None not in bb
+          and max(abs(a_ - b_) for a_, b_ in zip(bb, want)) < 0.01 and plan.get("margin_mm", -1) > 0,
+          "the previewed path (LinuxCNC's interpreter, from the present position) spans machine %s = the circle "
+          "and the start %s; margin to the soft limits %s mm" % (bb, want, plan.get("margin_mm")))
     no = d.get("no") or {}
     mv = moved(m0, no.get("m"))
     check((no.get("run_state") or {}).get("refused") == "operator" and (no.get("dialog") or {}).get("answer") is False,

@@ -803,6 +803,10 @@ class CircDiagPanel(QWidget):
             self._control_seen = int(parts[0])
             if parts[1] == "answer":
                 self._test_answers.append(parts[2] == "yes")
+            elif parts[1] == "tab":
+                for i in range(self.side_tabs.count()):
+                    if self.side_tabs.tabText(i) == " ".join(parts[2:]):
+                        self.side_tabs.setCurrentIndex(i)
             elif parts[1] == "click":
                 b = self.findChild(QPushButton, parts[2])
                 if b is not None:
