@@ -960,7 +960,11 @@ class CircDiagPanel(QWidget):
         ready, why = self.runner.machine_state()   # it may have changed while the question was open
         if not ready:
             return self._refuse("feed-override" if "feed override" in why else "machine", why)
-        ok, msg = self.runner.run(plan, reload_file=loaded)
+        _lc, stat, _no_lc = self.runner.stat()     # and the machine may have been jogged: plan again
+        again = self.runner.plan(cx, cy, r, f, stat=stat)
+        if again.problem:
+            return self._refuse("path", again.problem)
+        ok, msg = self.runner.run(again, reload_file=loaded)
         self.run_state.update(started=ok, message=msg)
         if not ok:
             self.run_state["refused"] = "linuxcnc"
