@@ -38,6 +38,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
+from PyQt5.QtCore import Qt  # noqa: E402
 from PyQt5.QtTest import QTest  # noqa: E402
 from PyQt5.QtWidgets import QApplication, QTabWidget  # noqa: E402
 
@@ -187,6 +188,27 @@ def main():
     # "No" writes nothing, "Yes" a new INI beside this one, BACKLASH from the result, the original untouched
     with open(ini_path) as f:
         ini_before = f.read()
+    # the real question box: modal, No the default; Escape answers No, the Yes button Yes
+    from PyQt5.QtCore import QTimer
+    from PyQt5.QtWidgets import QMessageBox
+    seen = []
+
+    def answer(how):
+        box = QApplication.activeModalWidget()
+        seen.append((box.windowTitle(), box.text(), box.defaultButton() is box.button(QMessageBox.No))
+                    if isinstance(box, QMessageBox) else None)
+        if isinstance(box, QMessageBox):
+            if how == "escape":
+                QTest.keyClick(box, Qt.Key_Escape)
+            else:
+                box.button(QMessageBox.Yes).click()
+    QTimer.singleShot(300, lambda: answer("escape"))
+    r_no = panel.ask("circdiag: a question", "Really?")
+    QTimer.singleShot(300, lambda: answer("yes"))
+    r_yes = panel.ask("circdiag: a question", "Really?")
+    check(r_no is False and r_yes is True and seen == [("circdiag: a question", "Really?", True)] * 2,
+          "ask(): a real modal box with the text, No by default; Escape -> %s, Yes -> %s" % (r_no, r_yes))
+    check([dg["answer"] for dg in panel.snapshot()["dialogs"]] == [False, True], "the answers are in the snapshot")
     asked, answers = [], [False, True]
     panel.ask = lambda title, text, details="": (asked.append((title, text, details)), answers.pop(0))[1]
 
