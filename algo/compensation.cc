@@ -1,10 +1,16 @@
 #include "compensation.h"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "analysis.h"
@@ -17,12 +23,17 @@ namespace circdiag {
 
 namespace {
 
+namespace lim = comp_limits;
 constexpr double kPi = 3.14159265358979323846;
-constexpr std::size_t kMaxCompRows = 250;  // EMCMOT_COMP_SIZE of LinuxCNC 2.9 is 256
 
 std::string trim(const std::string& s) {
   std::size_t a = s.find_first_not_of(" \t\r\n"), b = s.find_last_not_of(" \t\r\n");
   return a == std::string::npos ? "" : s.substr(a, b - a + 1);
+}
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
 }
 
 // "[NAME]" -> NAME, else "".
@@ -48,21 +59,68 @@ std::string fmt(const char* f, double v) {
   return b;
 }
 
+// A user's text quoted on one line.
+std::string qtext(const std::string& s) { return "'" + printable_message(s, 60) + "'"; }
+
+// A whole number, the value as a person reads it: finite numbers by %.6g,
+// the others by name.
+std::string number_text(double v) {
+  if (std::isnan(v)) return "NaN";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  return fmt("%.6g", v);
+}
+
+// The whole string is one finite number (leading/trailing blanks allowed);
+// no inline comment, no unit, no hex.
+bool strict_number(const std::string& text, double& out) {
+  std::string t = trim(text);
+  if (t.empty()) return false;
+  for (char c : t)
+    if (!(std::isdigit(static_cast<unsigned char>(c)) || c == '+' || c == '-' || c == '.' ||
+          c == 'e' || c == 'E'))
+      return false;
+  char* end = nullptr;
+  out = std::strtod(t.c_str(), &end);
+  return end == t.c_str() + t.size() && std::isfinite(out);
+}
+
+// Reads a regular file of at most kMaxFileBytes (a folder, FIFO or device refused).
+bool read_regular_file(const std::string& path, const std::string& what, std::string& text,
+                       std::string& error) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    error = "cannot read the " + what + " " + qtext(path) + " (no such file)";
+    return false;
+  }
+  if (!S_ISREG(st.st_mode)) {
+    error = "the " + what + " " + qtext(path) + " is not a regular file" +
+            (S_ISDIR(st.st_mode) ? " (a folder)" : "");
+    return false;
+  }
+  if (static_cast<unsigned long long>(st.st_size) > lim::kMaxFileBytes) {
+    error = "the " + what + " " + qtext(path) + " is larger than " +
+            std::to_string(lim::kMaxFileBytes >> 20) + " MB";
+    return false;
+  }
+  if (!read_file_text(path, text, error)) {
+    error = "cannot read the " + what + " " + qtext(path);
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------- IniText
 
 bool IniText::load(const std::string& path, std::string& error) {
   std::string text;
-  if (!read_file_text(path, text, error)) {
-    error = "cannot read the INI file '" + path + "'";
-    return false;
-  }
+  if (!read_regular_file(path, "INI file", text, error)) return false;
   set_text(text);
   bool any_section = false;
   for (const auto& l : lines_) any_section = any_section || !section_of(l).empty();
   if (!any_section) {
-    error = "'" + path + "' is not an INI file (no [SECTION])";
+    error = qtext(path) + " is not an INI file (no [SECTION])";
     return false;
   }
   return true;
@@ -74,18 +132,25 @@ void IniText::set_text(const std::string& text) {
   for (std::string l; std::getline(in, l);) lines_.push_back(l);
 }
 
-bool IniText::has_section(const std::string& section) const {
+bool IniText::has_section(const std::string& section) const { return section_count(section) > 0; }
+
+int IniText::section_count(const std::string& section) const {
+  int n = 0;
   for (const auto& l : lines_)
-    if (section_of(l) == section) return true;
-  return false;
+    if (section_of(l) == section) ++n;
+  return n;
 }
 
 std::optional<std::string> IniText::get(const std::string& section, const std::string& key) const {
+  // As LinuxCNC's IniFile: the first block of that section, its first `key`.
   std::string cur, k, v;
+  bool seen = false;
   for (const auto& l : lines_) {
     std::string s = section_of(l);
     if (!s.empty()) {
+      if (cur == section && seen) return std::nullopt;
       cur = s;
+      seen = seen || s == section;
       continue;
     }
     if (cur == section && key_of(l, k, v) && k == key) return v;
@@ -93,12 +158,11 @@ std::optional<std::string> IniText::get(const std::string& section, const std::s
   return std::nullopt;
 }
 
-std::optional<double> IniText::get_number(const std::string& section, const std::string& key) const {
+std::optional<double> IniText::get_number(const std::string& section,
+                                          const std::string& key) const {
   auto v = get(section, key);
-  if (!v) return std::nullopt;
-  char* end = nullptr;
-  double d = std::strtod(v->c_str(), &end);
-  if (end == v->c_str() || !std::isfinite(d)) return std::nullopt;
+  double d = 0;
+  if (!v || !strict_number(*v, d)) return std::nullopt;
   return d;
 }
 
@@ -109,6 +173,7 @@ void IniText::set(const std::string& section, const std::string& key, const std:
   for (std::size_t i = 0; i < lines_.size(); ++i) {
     std::string s = section_of(lines_[i]);
     if (!s.empty()) {
+      if (header >= 0 && cur == section) break;  // only the first block, as LinuxCNC reads it
       cur = s;
       if (s == section) header = static_cast<std::ptrdiff_t>(i);
       continue;
@@ -117,7 +182,8 @@ void IniText::set(const std::string& section, const std::string& key, const std:
     last_key = static_cast<std::ptrdiff_t>(i);
     if (k == key) {
       lines_[i] = key + " = " + value;
-      if (!comment.empty()) lines_.insert(lines_.begin() + static_cast<std::ptrdiff_t>(i), "# " + comment);
+      if (!comment.empty())
+        lines_.insert(lines_.begin() + static_cast<std::ptrdiff_t>(i), "# " + comment);
       return;
     }
   }
@@ -149,28 +215,72 @@ std::string IniText::text() const {
 
 // ---------------------------------------------------------------- tables
 
-bool read_comp_file(const std::string& path, int type, std::vector<CompPoint>& out, std::string& error) {
+bool parse_comp_text(const std::string& text, const std::string& path, int type,
+                     std::vector<CompPoint>& out, std::string& error, double units_per_mm) {
   out.clear();
-  std::ifstream in(path);
-  if (!in) {
-    error = "cannot read the compensation file '" + path + "' (COMP_FILE)";
-    return false;
-  }
   if (type != 0 && type != 1) {
-    error = "COMP_FILE_TYPE must be 0 or 1 for '" + path + "'";
+    error = "COMP_FILE_TYPE must be 0 or 1 for " + qtext(path);
     return false;
   }
+  if (!(units_per_mm > 0) || !std::isfinite(units_per_mm)) {
+    error = "bad LINEAR_UNITS for " + qtext(path);
+    return false;
+  }
+  std::stringstream in(text);
+  int line_no = 0;
   for (std::string l; std::getline(in, l);) {
-    double nom, fwd, rev;
-    if (std::sscanf(l.c_str(), "%lf %lf %lf", &nom, &fwd, &rev) != 3) break;  // as LinuxCNC: stop at the first other line
+    ++line_no;
+    double v[3];
+    char tail = 0;
+    // As LinuxCNC (usrmotLoadComp: sscanf "%lf %lf %lf"): the table ends at
+    // the first line that is not three numbers.
+    if (std::sscanf(l.c_str(), "%lf %lf %lf", &v[0], &v[1], &v[2]) != 3) break;
+    (void)tail;
+    for (double x : v)
+      if (!std::isfinite(x)) {
+        error = "the compensation file " + qtext(path) + " line " + std::to_string(line_no) + " " +
+                qtext(trim(l)) + ": " + number_text(x) + " is not a finite number";
+        return false;
+      }
+    for (double& x : v) x /= units_per_mm;
+    double nom = v[0], fwd = v[1], rev = v[2];
     if (type == 0) {
       fwd = nom - fwd;
       rev = nom - rev;
     }
+    if (!out.empty() && !(nom > out.back().nominal_mm)) {
+      error = "the compensation file " + qtext(path) + " line " + std::to_string(line_no) + " " +
+              qtext(trim(l)) + ": nominals must ascend (LinuxCNC's table is sorted)";
+      return false;
+    }
+    if (std::fabs(nom) > lim::kMaxTravelMm || std::fabs(fwd) > lim::kMaxTrimMm ||
+        std::fabs(rev) > lim::kMaxTrimMm) {
+      error = "the compensation file " + qtext(path) + " line " + std::to_string(line_no) + " " +
+              qtext(trim(l)) + ": a trim above " + fmt("%g", lim::kMaxTrimMm) +
+              " mm (or a nominal beyond " + fmt("%g", lim::kMaxTravelMm) + " mm)";
+      return false;
+    }
     out.push_back({nom, fwd, rev});
+    if (out.size() > lim::kMaxCompRows) {
+      error = "the compensation file " + qtext(path) + " has more than " +
+              std::to_string(lim::kMaxCompRows) + " rows (LinuxCNC's limit per joint)";
+      return false;
+    }
   }
-  std::sort(out.begin(), out.end(), [](const CompPoint& a, const CompPoint& b) { return a.nominal_mm < b.nominal_mm; });
+  if (out.empty()) {
+    error = "the compensation file " + qtext(path) +
+            " has no table (its first line is not three numbers)";
+    return false;
+  }
   return true;
+}
+
+bool read_comp_file(const std::string& path, int type, std::vector<CompPoint>& out,
+                    std::string& error, double units_per_mm) {
+  out.clear();
+  std::string text;
+  if (!read_regular_file(path, "compensation file (COMP_FILE)", text, error)) return false;
+  return parse_comp_text(text, path, type, out, error, units_per_mm);
 }
 
 double comp_trim_at(const std::vector<CompPoint>& t, double x, bool forward) {
@@ -187,41 +297,66 @@ double comp_trim_at(const std::vector<CompPoint>& t, double x, bool forward) {
   return val(t.back());
 }
 
+namespace {
+// The cyclic correction holds over the tested span and fades to zero over
+// one pitch outside it (the fit knows nothing beyond).
+double cyclic_window(const JointCompensation& j, double x) {
+  if (x >= j.cyclic_from_mm && x <= j.cyclic_to_mm) return 1.0;
+  double d = x < j.cyclic_from_mm ? j.cyclic_from_mm - x : x - j.cyclic_to_mm;
+  return std::max(0.0, 1.0 - d / j.cyclic_pitch_mm);
+}
+}  // namespace
+
 std::vector<CompPoint> JointCompensation::new_table() const {
+  // Rows from MIN_LIMIT to MAX_LIMIT; an old table's rows outside the travel
+  // are folded into the end rows (LinuxCNC holds the end values beyond).
   std::vector<double> xs = {min_limit_mm, max_limit_mm};
-  for (const auto& p : table) xs.push_back(p.nominal_mm);
-  double lo = 0, hi = 0;
+  for (const auto& p : table)
+    if (p.nominal_mm > min_limit_mm && p.nominal_mm < max_limit_mm) xs.push_back(p.nominal_mm);
+  if (xs.size() > lim::kWrittenCompRows) {  // thin an old table too long to add rows to
+    std::vector<double> kept = {min_limit_mm, max_limit_mm};
+    const double every =
+        static_cast<double>(xs.size() - 2) / static_cast<double>(lim::kWrittenCompRows / 2);
+    for (double k = 2; k < static_cast<double>(xs.size()); k += every)
+      kept.push_back(xs[static_cast<std::size_t>(k)]);
+    xs = kept;
+  }
   if (cyclic_um != 0 && cyclic_pitch_mm > 0) {
-    lo = std::max(min_limit_mm, cyclic_from_mm - cyclic_pitch_mm);
-    hi = std::min(max_limit_mm, cyclic_to_mm + cyclic_pitch_mm);
-    std::size_t budget = kMaxCompRows > xs.size() + 2 ? kMaxCompRows - xs.size() - 2 : 2;
-    double step = std::max(cyclic_pitch_mm / 16.0, (hi - lo) / static_cast<double>(budget - 1));
-    for (double x = lo; x <= hi + 1e-9; x += step) xs.push_back(x);
+    double lo = std::max(min_limit_mm, cyclic_from_mm - cyclic_pitch_mm);
+    double hi = std::min(max_limit_mm, cyclic_to_mm + cyclic_pitch_mm);
+    std::size_t budget =
+        lim::kWrittenCompRows > xs.size() + 2 ? lim::kWrittenCompRows - xs.size() - 2 : 2;
+    if (budget < 2) budget = 2;
+    if (hi > lo) {
+      double step = std::max(cyclic_pitch_mm / 16.0, (hi - lo) / static_cast<double>(budget - 1));
+      for (std::size_t i = 0; i < budget; ++i) {
+        double x = lo + step * static_cast<double>(i);
+        if (x > hi + 1e-9) break;
+        xs.push_back(x);
+      }
+    }
   }
   std::sort(xs.begin(), xs.end());
   std::vector<double> uniq;
   for (double x : xs)
     if (uniq.empty() || x - uniq.back() > 1e-6) uniq.push_back(x);
-  // The cyclic correction holds over the tested span and fades to zero over
-  // one pitch outside it (the fit knows nothing beyond).
-  auto window = [&](double x) {
-    if (x >= cyclic_from_mm && x <= cyclic_to_mm) return 1.0;
-    double d = x < cyclic_from_mm ? cyclic_from_mm - x : x - cyclic_to_mm;
-    return std::max(0.0, 1.0 - d / cyclic_pitch_mm);
-  };
   std::vector<CompPoint> out;
   for (double x : uniq) {
     double fwd = table.empty() ? 0.5 * backlash_mm : comp_trim_at(table, x, true);
     double rev = table.empty() ? -0.5 * backlash_mm : comp_trim_at(table, x, false);
     double add = -scale_ppm * 1e-6 * x;
     if (cyclic_um != 0 && cyclic_pitch_mm > 0)
-      add -= window(x) * cyclic_um * 1e-3 * std::sin(2 * kPi * x / cyclic_pitch_mm + cyclic_phase_rad);
+      add -= cyclic_window(*this, x) * cyclic_um * 1e-3 *
+             std::sin(2 * kPi * x / cyclic_pitch_mm + cyclic_phase_rad);
     out.push_back({x, fwd + 0.5 * add_backlash_mm + add, rev - 0.5 * add_backlash_mm + add});
   }
   return out;
 }
 
-// ---------------------------------------------------------------- plan
+double JointCompensation::added_at(double x) const {
+  return 0.5 * std::fabs(add_backlash_mm) + std::fabs(scale_ppm * 1e-6 * x) +
+         (cyclic_pitch_mm > 0 ? std::fabs(cyclic_um) * 1e-3 * cyclic_window(*this, x) : 0.0);
+}
 
 namespace {
 
@@ -232,8 +367,8 @@ struct Diagnosed {
 };
 
 // The bidirectional G of the model's effects on an ideal machine (no noise).
-bool model_circularity(const CompensationPlan& plan, const std::vector<Diagnosed>& effects, double lag_ms,
-                       double servo_hz, double& g_um) {
+bool model_circularity(const CompensationPlan& plan, const std::vector<Diagnosed>& effects,
+                       double lag_ms, double servo_hz, double& g_um) {
   SimOptions o;
   o.radius_mm = plan.radius_mm;
   o.feed_mm_min = plan.feed_mm_min;
@@ -255,6 +390,9 @@ bool model_circularity(const CompensationPlan& plan, const std::vector<Diagnosed
   }
   if (inject.count("servo_mismatch") && std::fabs(inject["servo_mismatch"]["ms"]) > 2 * lag_ms)
     inject["servo_mismatch"]["ms"] = std::copysign(2 * lag_ms, inject["servo_mismatch"]["ms"]);
+  // Bounded work: the model's run is skipped (no estimate) above 2 M samples.
+  const double samples = 2 * 2 * kPi * plan.radius_mm / (plan.feed_mm_min / 60.0) * servo_hz;
+  if (!(samples > 0) || samples > 2e6) return false;
   Trajectory traj;
   std::string err;
   if (!simulate(o, inject, traj, err)) return false;
@@ -264,7 +402,169 @@ bool model_circularity(const CompensationPlan& plan, const std::vector<Diagnosed
   return true;
 }
 
-std::string joint_key(const JointCompensation& j, const std::string& key) { return "[" + j.section + "] " + key; }
+std::string joint_key(const JointCompensation& j, const std::string& key) {
+  return "[" + j.section + "] " + key;
+}
+
+}  // namespace
+
+namespace {
+
+// What a JSON value is, for a message: numbers by value, strings quoted.
+std::string json_text(const JsonValue& v) {
+  switch (v.kind) {
+    case JsonValue::Kind::number:
+      return number_text(v.number);
+    case JsonValue::Kind::string:
+      return "\"" + printable_message(v.text, 40) + "\"";
+    case JsonValue::Kind::boolean:
+      return v.boolean ? "true" : "false";
+    case JsonValue::Kind::null:
+      return "null";
+    case JsonValue::Kind::array:
+      return "an array";
+    case JsonValue::Kind::object:
+      return "an object";
+  }
+  return "?";
+}
+
+// Reads `key` of `obj` as a finite number in [lo, hi]. Absent: `out` keeps
+// its value (false with a message when `required`).
+struct JsonReader {
+  const std::string& path;
+  std::string& error;
+  bool number(const JsonValue& obj, const std::string& key, const std::string& where, double lo,
+              double hi, bool required, double& out, const std::string& why = "") {
+    const JsonValue* v = obj.find(key);
+    const std::string name = where.empty() ? key : where + "." + key;
+    if (!v) {
+      if (!required) return true;
+      error = qtext(path) + ": " + name + " is missing";
+      return false;
+    }
+    if (!v->is_number() || !std::isfinite(v->number)) {
+      error = qtext(path) + ": " + name + " = " + json_text(*v) + ": not a finite number";
+      return false;
+    }
+    if (v->number < lo || v->number > hi) {
+      error = qtext(path) + ": " + name + " = " + number_text(v->number) + ": outside " +
+              number_text(lo) + ".." + number_text(hi) + (why.empty() ? "" : " (" + why + ")");
+      return false;
+    }
+    out = v->number;
+    return true;
+  }
+};
+
+// Reads `[section] key` as a finite number in [lo, hi] (INI units); absent
+// leaves `out` empty.
+struct IniReader {
+  const IniText& ini;
+  const std::string& path;
+  std::string& error;
+  bool number(const std::string& section, const std::string& key, double lo, double hi,
+              std::optional<double>& out, const std::string& why = "") {
+    out.reset();
+    auto v = ini.get(section, key);
+    if (!v) return true;
+    double d = 0;
+    if (!strict_number(*v, d)) {
+      error = qtext(path) + ": [" + section + "] " + key + " = " + qtext(*v) +
+              (v->find('#') != std::string::npos
+                   ? ": not a number (LinuxCNC keeps an inline # comment in the value)"
+                   : ": not a number");
+      return false;
+    }
+    if (d < lo || d > hi) {
+      error = qtext(path) + ": [" + section + "] " + key + " = " + qtext(*v) + ": outside " +
+              number_text(lo) + ".." + number_text(hi) + (why.empty() ? "" : " (" + why + ")");
+      return false;
+    }
+    out = d;
+    return true;
+  }
+  bool integer(const std::string& section, const std::string& key, int lo, int hi,
+               std::optional<int>& out) {
+    std::optional<double> d;
+    if (!number(section, key, lo, hi, d)) return false;
+    out.reset();
+    if (!d) return true;
+    if (*d != std::floor(*d)) {
+      error = qtext(path) + ": [" + section + "] " + key + " = " + qtext(*ini.get(section, key)) +
+              ": not a whole number";
+      return false;
+    }
+    out = static_cast<int>(*d);
+    return true;
+  }
+  bool unique_section(const std::string& section) {
+    if (ini.section_count(section) > 1) {
+      error = qtext(path) + ": [" + section + "] appears " +
+              std::to_string(ini.section_count(section)) + " times (LinuxCNC reads only the first)";
+      return false;
+    }
+    return true;
+  }
+};
+
+// Axis letters of the joints: [KINS] KINEMATICS `coordinates=` (trivkins,
+// identity when absent) and [TRAJ] COORDINATES; "" when neither says.
+bool joint_letters(const IniText& ini, const std::string& path, std::string& letters,
+                   std::string& error) {
+  letters.clear();
+  auto letters_of = [](const std::string& s) {
+    std::string o;
+    for (char c : s)
+      if (!std::isspace(static_cast<unsigned char>(c)))
+        o += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    return o;
+  };
+  auto valid = [](const std::string& l) {
+    if (l.empty() || l.size() > static_cast<std::size_t>(lim::kMaxJoints)) return false;
+    for (char c : l)
+      if (std::string("XYZABCUVW").find(c) == std::string::npos) return false;
+    return true;
+  };
+  std::string kins_letters;
+  if (auto k = ini.get("KINS", "KINEMATICS")) {
+    std::stringstream in(*k);
+    std::string module, tok;
+    in >> module;
+    while (in >> tok)
+      if (lower(tok).rfind("coordinates=", 0) == 0) kins_letters = letters_of(tok.substr(12));
+    if (kins_letters.empty() && module == "trivkins") kins_letters = "XYZABCUVW";
+    if (!kins_letters.empty() && !valid(kins_letters)) {
+      error = qtext(path) + ": [KINS] KINEMATICS = " + qtext(*k) +
+              ": coordinates= must be axis letters XYZABCUVW";
+      return false;
+    }
+  }
+  std::string traj_letters;
+  if (auto c = ini.get("TRAJ", "COORDINATES")) {
+    traj_letters = letters_of(*c);
+    if (!valid(traj_letters)) {
+      error =
+          qtext(path) + ": [TRAJ] COORDINATES = " + qtext(*c) + ": must be axis letters XYZABCUVW";
+      return false;
+    }
+  }
+  if (!kins_letters.empty() && !traj_letters.empty()) {
+    // trivkins' default names all nine; [TRAJ] the machine's own
+    const bool kins_default = kins_letters == "XYZABCUVW" &&
+                              ini.get("KINS", "KINEMATICS")->find('=') == std::string::npos;
+    const std::string& k = kins_letters;
+    if (kins_default ? k.compare(0, traj_letters.size(), traj_letters) != 0 : k != traj_letters) {
+      error = qtext(path) + ": [KINS] KINEMATICS coordinates (" + k + ") and [TRAJ] COORDINATES (" +
+              traj_letters + ") disagree on which joint drives which axis";
+      return false;
+    }
+    letters = kins_default ? traj_letters : k;
+    return true;
+  }
+  letters = !kins_letters.empty() ? kins_letters : traj_letters;
+  return true;
+}
 
 }  // namespace
 
@@ -272,115 +572,312 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
                        const std::string& ini_path, CompensationPlan& plan, std::string& error) {
   plan = CompensationPlan{};
   plan.result_path = result_path;
+  plan.ini_path = ini_path;
   std::error_code ec;
   std::filesystem::path real = std::filesystem::weakly_canonical(result_path, ec);
   plan.test_name = (ec ? std::filesystem::path(result_path) : real).stem().string();
+  if (plan.test_name.empty()) plan.test_name = "result";
+  if (!result.is_object()) {
+    error = qtext(result_path) + " is not a circdiag result (not a JSON object)";
+    return false;
+  }
   const JsonValue* test = result.find("test");
   const JsonValue* model = result.find("model");
   const JsonValue* effects = model ? model->find("effects") : nullptr;
   const JsonValue* iso = result.find("iso230_4");
-  if (!test || !model || !effects || !effects->is_array() || !iso) {
-    error = "'" + result_path + "' is not a circdiag result (no test, model.effects or iso230_4)";
+  if (!test || !test->is_object() || !model || !model->is_object() || !effects ||
+      !effects->is_array() || !iso || !iso->is_object()) {
+    error = qtext(result_path) +
+            " is not a circdiag result (no test, model.effects or iso230_4 objects)";
     return false;
   }
-  plan.radius_mm = test->number_or("radius_mm", 0);
-  plan.feed_mm_min = test->number_or("feed_mm_min", 0);
-  if (!(plan.radius_mm > 0) || !(plan.feed_mm_min > 0)) {
-    error = "'" + result_path + "': test.radius_mm and test.feed_mm_min must be positive";
+  JsonReader jr{result_path, error};
+  if (!jr.number(*test, "radius_mm", "test", 1e-3, lim::kMaxRadiusMm, true, plan.radius_mm) ||
+      !jr.number(*test, "feed_mm_min", "test", 1e-3, lim::kMaxFeedMmMin, true, plan.feed_mm_min))
     return false;
-  }
-  if (const JsonValue* c = test->find("center_mm"); c && c->is_array() && c->items.size() == 2) {
+  if (const JsonValue* c = test->find("center_mm")) {
+    if (!c->is_array() || c->items.size() != 2 || !c->items[0].is_number() ||
+        !c->items[1].is_number() || !std::isfinite(c->items[0].number) ||
+        !std::isfinite(c->items[1].number) || std::fabs(c->items[0].number) > lim::kMaxTravelMm ||
+        std::fabs(c->items[1].number) > lim::kMaxTravelMm) {
+      error = qtext(result_path) + ": test.center_mm = " +
+              (c->is_array() && !c->items.empty()
+                   ? "[" + json_text(c->items[0]) +
+                         (c->items.size() > 1 ? ", " + json_text(c->items[1]) : "") +
+                         (c->items.size() > 2 ? ", ..." : "") + "]"
+                   : json_text(*c)) +
+              ": not two finite positions (mm)";
+      return false;
+    }
     plan.center_x_mm = c->items[0].number;
     plan.center_y_mm = c->items[1].number;
   }
-  const double lag_ms = test->number_or("lag_ms", 10);
-  const double period_s = test->number_or("servo_period_s", 0.001);
-  plan.circularity_um = iso->number_or("G_bidirectional_um", 0);
-  const double noise_um = model->number_or("noise_floor_um", 0.2);
-  if (const JsonValue* cd = result.find("circdiag")) plan.measured_by = cd->string_or("measured_by", "");
-
-  // The joints of the test and what the INI compensates now.
-  const int joint_of[2] = {static_cast<int>(ini.get_number("CIRCDIAG", "X_JOINT").value_or(0)),
-                           static_cast<int>(ini.get_number("CIRCDIAG", "Y_JOINT").value_or(1))};
-  const std::string ini_dir = std::filesystem::path(ini_path).parent_path().string();
-  for (int a = 0; a < 2; ++a) {
-    JointCompensation& j = plan.joints[a];
-    j.joint = joint_of[a];
-    j.axis = a == 0 ? 'x' : 'y';
-    j.section = "JOINT_" + std::to_string(j.joint);
-    if (!ini.has_section(j.section)) {
-      error = "'" + ini_path + "' has no [" + j.section + "] section (the " + std::string(1, a == 0 ? 'X' : 'Y') +
-              " joint of the test; [CIRCDIAG] " + (a == 0 ? "X_JOINT" : "Y_JOINT") + ")";
+  double lag_ms = 10, period_s = 0.001, noise_um = 0.2;
+  if (!jr.number(*test, "lag_ms", "test", 0, lim::kMaxLagMs, false, lag_ms) ||
+      !jr.number(*test, "servo_period_s", "test", 1e-5, 0.1, false, period_s) ||
+      !jr.number(*iso, "G_bidirectional_um", "iso230_4", 0, lim::kMaxUm, false,
+                 plan.circularity_um) ||
+      !jr.number(*model, "noise_floor_um", "model", 0, lim::kMaxUm, false, noise_um))
+    return false;
+  if (const JsonValue* cd = result.find("circdiag"); cd && cd->is_object()) {
+    if (const JsonValue* mb = cd->find("measured_by"); mb && !mb->is_string()) {
+      error = qtext(result_path) + ": circdiag.measured_by = " + json_text(*mb) + ": not a string";
       return false;
     }
-    j.backlash_mm = ini.get_number(j.section, "BACKLASH").value_or(0);
-    j.p_gain = ini.get_number(j.section, "P");
-    j.ff1 = ini.get_number(j.section, "FF1");
-    j.min_limit_mm = ini.get_number(j.section, "MIN_LIMIT").value_or(-1000);
-    j.max_limit_mm = ini.get_number(j.section, "MAX_LIMIT").value_or(1000);
-    if (!(j.max_limit_mm > j.min_limit_mm)) {
-      error = "[" + j.section + "] MIN_LIMIT must be below MAX_LIMIT";
-      return false;
-    }
-    if (auto f = ini.get(j.section, "COMP_FILE"); f && !f->empty()) {
-      j.comp_file = *f;
-      auto type = ini.get_number(j.section, "COMP_FILE_TYPE");
-      if (!type) {
-        error = "[" + j.section + "] has COMP_FILE but no COMP_FILE_TYPE";
-        return false;
-      }
-      j.comp_file_type = static_cast<int>(*type);
-      std::filesystem::path p(*f);
-      if (p.is_relative()) p = std::filesystem::path(ini_dir.empty() ? "." : ini_dir) / p;
-      if (!read_comp_file(p.string(), j.comp_file_type, j.table, error)) return false;
-    }
-    const double c = a == 0 ? plan.center_x_mm : plan.center_y_mm;
-    j.cyclic_from_mm = c - plan.radius_mm;
-    j.cyclic_to_mm = c + plan.radius_mm;
+    plan.measured_by = printable_message(cd->string_or("measured_by", ""), 40);
   }
 
-  std::vector<Diagnosed> diagnosed;
-  for (const JsonValue& e : effects->items) {
-    Diagnosed d;
-    d.name = e.string_or("name", "");
-    if (d.name.empty() || !find_effect(d.name)) {
-      error = "'" + result_path + "': model.effects has an unknown effect '" + d.name + "'";
+  // ---- the INI: units, PID model, joints
+  IniReader ir{ini, ini_path, error};
+  for (const char* s : {"TRAJ", "KINS", "CIRCDIAG"})
+    if (!ir.unique_section(s)) return false;
+  if (auto u = ini.get("TRAJ", "LINEAR_UNITS")) {
+    const std::string v = lower(trim(*u));
+    double per_mm = 0;
+    if (v == "mm" || v == "metric" || v == "millimeter" || v == "millimetre") {
+      plan.units = {"mm", 1.0};
+    } else if (v == "in" || v == "inch" || v == "imperial") {
+      plan.units = {"inch", 1.0 / 25.4};
+    } else if (strict_number(v, per_mm) && per_mm > 0) {
+      // LinuxCNC takes a number too: machine units per mm
+      if (std::fabs(per_mm - 1.0) < 1e-9)
+        plan.units = {"mm", 1.0};
+      else if (std::fabs(per_mm * 25.4 - 1.0) < 1e-6)
+        plan.units = {"inch", 1.0 / 25.4};
+      else {
+        error = qtext(ini_path) + ": [TRAJ] LINEAR_UNITS = " + qtext(*u) +
+                ": circdiag compensates mm or inch machines only";
+        return false;
+      }
+    } else {
+      error = qtext(ini_path) + ": [TRAJ] LINEAR_UNITS = " + qtext(*u) +
+              ": not mm, metric, inch, in or imperial";
       return false;
     }
-    if (const JsonValue* ps = e.find("params"); ps && ps->is_object())
-      for (const auto& m : ps->members)
-        if (m.second.is_number()) d.params[m.first] = m.second.number;
-    d.explains_um = e.number_or("explains_um", 0);
+  }
+  const double upm = plan.units.per_mm;  // INI units per mm
+  if (auto pm = ini.get("CIRCDIAG", "PID_MODEL")) {
+    const std::string v = lower(trim(*pm));
+    if (v != "position-1/s" && v != "advice") {
+      error = qtext(ini_path) + ": [CIRCDIAG] PID_MODEL = " + qtext(*pm) +
+              ": known models are position-1/s (P in 1/s, velocity-command drive; gains written) "
+              "and advice";
+      return false;
+    }
+    plan.pid_model = v;
+  }
+  std::string letters;
+  if (!joint_letters(ini, ini_path, letters, error)) return false;
+  std::optional<int> xj, yj;
+  if (!ir.integer("CIRCDIAG", "X_JOINT", 0, lim::kMaxJoints - 1, xj) ||
+      !ir.integer("CIRCDIAG", "Y_JOINT", 0, lim::kMaxJoints - 1, yj))
+    return false;
+  const int joint_of[2] = {xj.value_or(0), yj.value_or(1)};
+  if (joint_of[0] == joint_of[1]) {
+    error = qtext(ini_path) + ": [CIRCDIAG] X_JOINT and Y_JOINT are the same joint (" +
+            std::to_string(joint_of[0]) + ")";
+    return false;
+  }
+  // The joints to compensate: the test's two, then the other joints of each axis (a gantry).
+  struct Want {
+    int joint, axis_index;
+    bool follower;
+  };
+  std::vector<Want> wanted = {{joint_of[0], 0, false}, {joint_of[1], 1, false}};
+  for (int a = 0; a < 2; ++a) {
+    if (letters.empty()) break;
+    const char want_letter = a == 0 ? 'X' : 'Y';
+    const int j = joint_of[a];
+    if (j >= static_cast<int>(letters.size()) ||
+        letters[static_cast<std::size_t>(j)] != want_letter) {
+      error = qtext(ini_path) + ": [CIRCDIAG] " + (a == 0 ? "X_JOINT" : "Y_JOINT") + " = " +
+              std::to_string(j) + " is not a " + std::string(1, want_letter) +
+              " joint by the kinematics' coordinates (" + letters + ")";
+      return false;
+    }
+    for (std::size_t k = 0; k < letters.size(); ++k)
+      if (letters[k] == want_letter && static_cast<int>(k) != j)
+        wanted.push_back({static_cast<int>(k), a, true});
+  }
+  const std::string ini_dir = std::filesystem::path(ini_path).parent_path().string();
+  for (const Want& w : wanted) {
+    JointCompensation j;
+    j.joint = w.joint;
+    j.axis_index = w.axis_index;
+    j.follower = w.follower;
+    j.axis = w.axis_index == 0 ? 'x' : 'y';
+    j.section = "JOINT_" + std::to_string(j.joint);
+    if (!ini.has_section(j.section)) {
+      error = qtext(ini_path) + " has no [" + j.section + "] section (" +
+              (w.follower ? std::string("the second ") + (w.axis_index == 0 ? "X" : "Y") +
+                                " joint by the coordinates"
+                          : std::string("the ") + (w.axis_index == 0 ? "X" : "Y") +
+                                " joint of the test; [CIRCDIAG] " +
+                                (w.axis_index == 0 ? "X_JOINT" : "Y_JOINT")) +
+              ")";
+      return false;
+    }
+    if (!ir.unique_section(j.section)) return false;
+    if (auto t = ini.get(j.section, "TYPE"); t && lower(trim(*t)) != "linear") {
+      error = qtext(ini_path) + ": [" + j.section + "] TYPE = " + qtext(*t) +
+              ": the test's joints must be LINEAR";
+      return false;
+    }
+    std::optional<double> v;
+    const std::string u = plan.units.name;
+    if (!ir.number(j.section, "BACKLASH", 0, lim::kMaxBacklashMm * upm, v,
+                   "at most " + fmt("%g", lim::kMaxBacklashMm) + " mm, in " + u))
+      return false;
+    j.backlash_mm = v.value_or(0) / upm;
+    if (!ir.number(j.section, "P", 0, lim::kMaxGain, j.p_gain) ||
+        !ir.number(j.section, "FF1", -lim::kMaxFF1, lim::kMaxFF1, j.ff1))
+      return false;
+    std::optional<double> lo, hi;
+    if (!ir.number(j.section, "MIN_LIMIT", -lim::kMaxTravelMm * upm, lim::kMaxTravelMm * upm, lo,
+                   u) ||
+        !ir.number(j.section, "MAX_LIMIT", -lim::kMaxTravelMm * upm, lim::kMaxTravelMm * upm, hi,
+                   u))
+      return false;
+    j.has_limits = lo && hi;
+    if (lo) j.min_limit_mm = *lo / upm;
+    if (hi) j.max_limit_mm = *hi / upm;
+    if (!(j.max_limit_mm > j.min_limit_mm)) {
+      error = qtext(ini_path) + ": [" + j.section + "] MIN_LIMIT must be below MAX_LIMIT";
+      return false;
+    }
+    if (auto f = ini.get(j.section, "COMP_FILE"); f && !trim(*f).empty()) {
+      j.comp_file = trim(*f);
+      std::optional<int> type;
+      if (!ir.integer(j.section, "COMP_FILE_TYPE", 0, 1, type)) return false;
+      if (!type) {
+        error = qtext(ini_path) + ": [" + j.section + "] has COMP_FILE but no COMP_FILE_TYPE";
+        return false;
+      }
+      j.comp_file_type = *type;
+      std::filesystem::path p(j.comp_file);
+      if (p.is_relative()) p = std::filesystem::path(ini_dir.empty() ? "." : ini_dir) / p;
+      j.comp_file_path = p.string();
+      if (!read_comp_file(j.comp_file_path, j.comp_file_type, j.table, error, upm)) {
+        error = qtext(ini_path) + ": [" + j.section + "] COMP_FILE = " + qtext(j.comp_file) + ": " +
+                error;
+        return false;
+      }
+    }
+    const double c = w.axis_index == 0 ? plan.center_x_mm : plan.center_y_mm;
+    j.cyclic_from_mm = c - plan.radius_mm;
+    j.cyclic_to_mm = c + plan.radius_mm;
+    if (j.has_limits && test->find("center_mm") &&
+        (j.cyclic_from_mm < j.min_limit_mm - 1.0 || j.cyclic_to_mm > j.max_limit_mm + 1.0)) {
+      error = qtext(result_path) + ": the test circle (" +
+              std::string(1, w.axis_index == 0 ? 'X' : 'Y') + " " + fmt("%.3f", j.cyclic_from_mm) +
+              ".." + fmt("%.3f", j.cyclic_to_mm) + " mm) lies outside [" + j.section +
+              "]'s travel " + fmt("%.3f", j.min_limit_mm) + ".." + fmt("%.3f", j.max_limit_mm) +
+              " mm: not a test of this machine, or other units ([TRAJ] LINEAR_UNITS = " + u + ")";
+      return false;
+    }
+    plan.joints.push_back(j);
+  }
+
+  // ---- the diagnosed effects
+  std::vector<Diagnosed> diagnosed;
+  std::set<std::string> seen;
+  for (std::size_t i = 0; i < effects->items.size(); ++i) {
+    const JsonValue& e = effects->items[i];
+    const std::string where = "model.effects[" + std::to_string(i) + "]";
+    if (!e.is_object()) {
+      error = qtext(result_path) + ": " + where + " = " + json_text(e) + ": not an effect object";
+      return false;
+    }
+    Diagnosed d;
+    const JsonValue* nm = e.find("name");
+    d.name = nm && nm->is_string() ? nm->text : "";
+    const Effect* ef = d.name.empty() ? nullptr : find_effect(d.name);
+    if (!ef) {
+      error = qtext(result_path) + ": " + where +
+              ".name = " + (nm ? json_text(*nm) : std::string("missing")) + ": not a known effect";
+      return false;
+    }
+    if (!seen.insert(d.name).second) {
+      error = qtext(result_path) + ": " + where + ": effect '" + d.name +
+              "' appears twice in model.effects";
+      return false;
+    }
+    const std::string ew = where + " (" + d.name + ")";
+    const JsonValue* ps = e.find("params");
+    if (!ps || !ps->is_object() || ps->members.empty()) {
+      error = qtext(result_path) + ": " + ew +
+              ".params = " + (ps ? json_text(*ps) : std::string("missing")) +
+              (ps && ps->is_object() ? " (empty)" : "") + ": the effect's parameters are needed";
+      return false;
+    }
+    for (const auto& m : ps->members) {
+      double x = 0;
+      if (!jr.number(*ps, m.first, ew + ".params", -lim::kMaxAnyParam, lim::kMaxAnyParam, true, x))
+        return false;
+      d.params[m.first] = x;
+    }
+    const std::string p0 = ef->params().front().name;
+    if (!d.params.count(p0)) {
+      error = qtext(result_path) + ": " + ew + ".params has no '" + p0 + "'";
+      return false;
+    }
+    // Plausible sizes for what compensate turns into machine values.
+    double dummy = 0;
+    const std::string pw = ew + ".params";
+    if ((d.name == "backlash_x" || d.name == "backlash_y") &&
+        !jr.number(*ps, "um", pw, -lim::kMaxBacklashUm, lim::kMaxBacklashUm, true, dummy,
+                   "um of lost motion"))
+      return false;
+    if (d.name == "scale_mismatch" &&
+        !jr.number(*ps, "ppm", pw, -lim::kMaxScalePpm, lim::kMaxScalePpm, true, dummy, "um/m"))
+      return false;
+    if ((d.name == "cyclic_x" || d.name == "cyclic_y") &&
+        (!jr.number(*ps, "um", pw, -lim::kMaxCyclicUm, lim::kMaxCyclicUm, true, dummy, "um") ||
+         !jr.number(*ps, "pitch_mm", pw, lim::kMinPitchMm, lim::kMaxPitchMm, false, dummy, "mm") ||
+         !jr.number(*ps, "phase_rad", pw, -1000, 1000, false, dummy, "rad")))
+      return false;
+    if (d.name == "servo_mismatch" &&
+        !jr.number(*ps, "ms", pw, -lim::kMaxServoMs, lim::kMaxServoMs, true, dummy, "ms"))
+      return false;
+    if (!jr.number(e, "explains_um", ew, 0, lim::kMaxUm, false, d.explains_um)) return false;
     diagnosed.push_back(d);
   }
 
   const double significant_um = std::max(0.2, noise_um);
   if (const JsonValue* sugg = result.find("suggestions"); sugg && sugg->is_array())
     for (const JsonValue& e : sugg->items) {
-      double explains = e.number_or("explains_um", 0);
-      if (explains >= significant_um) plan.suggested.push_back({e.string_or("effect", "?"), explains});
+      if (!e.is_object()) continue;
+      const JsonValue* ex = e.find("explains_um");
+      if (!ex || !ex->is_number() || !std::isfinite(ex->number)) continue;
+      if (ex->number >= significant_um && ex->number <= lim::kMaxUm)
+        plan.suggested.push_back({printable_message(e.string_or("effect", "?"), 40), ex->number});
     }
   const bool blind_load = plan.measured_by == "joint-feedback";
   std::vector<std::string> removed;
+  auto primary = [&](int axis_index) -> JointCompensation& {
+    return plan.joints[static_cast<std::size_t>(axis_index)];
+  };
   for (const Diagnosed& d : diagnosed) {
     const Effect* ef = find_effect(d.name);
     Proposal p;
     p.effect = d.name;
     const ParamSpec p0 = ef->params().front();
-    p.value = d.params.count(p0.name) ? d.params.at(p0.name) : 0;
+    p.value = d.params.at(p0.name);
     p.unit = p0.unit;
     const bool significant = d.explains_um >= significant_um;
     auto not_significant = [&]() {
-      p.reason = "not significant (explains " + fmt("%.2f", d.explains_um) + " um, below " + fmt("%.2f", significant_um) +
-                 " um): nothing to change";
+      p.reason = "not significant (explains " + fmt("%.2f", d.explains_um) + " um, below " +
+                 fmt("%.2f", significant_um) + " um): nothing to change";
     };
     const int axis = d.name.size() > 2 && d.name.compare(d.name.size() - 2, 2, "_y") == 0 ? 1 : 0;
-    JointCompensation& j = plan.joints[axis];
+    JointCompensation& j = primary(axis);
     if (d.name == "center") {
       p.reason = "the set-up offset of the test circle, not a machine error";
     } else if (d.name == "radius") {
-      p.reason = "mean radius error: the servo lag of both axes alike (FF1 on both joints lowers it) and the "
-                 "mean length calibration (a laser); a circle test cannot tell them apart";
+      p.reason =
+          "mean radius error: the servo lag of both axes alike (FF1 on both joints lowers it) and "
+          "the "
+          "mean length calibration (a laser); a circle test cannot tell them apart";
     } else if (d.name == "backlash_x" || d.name == "backlash_y") {
       if (!significant) {
         not_significant();
@@ -393,99 +890,184 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
         not_significant();
       } else {
         p.compensated = true;
-        plan.joints[0].scale_ppm = 0.5 * p.value;
-        plan.joints[1].scale_ppm = -0.5 * p.value;
-        p.change = "COMP_FILE tables: " + joint_key(plan.joints[0], "") + "trim " + fmt("%+.2f", -0.5 * p.value) +
-                   " um/m x, " + joint_key(plan.joints[1], "") + "trim " + fmt("%+.2f", 0.5 * p.value) +
-                   " um/m y (a circle test sees only X minus Y: half on each; the absolute scale needs a laser)";
+        primary(0).scale_ppm = 0.5 * p.value;
+        primary(1).scale_ppm = -0.5 * p.value;
+        p.change = "COMP_FILE tables: " + joint_key(primary(0), "") + "trim " +
+                   fmt("%+.2f", -0.5 * p.value) + " um/m x, " + joint_key(primary(1), "") +
+                   "trim " + fmt("%+.2f", 0.5 * p.value) +
+                   " um/m y (a circle test sees only X minus Y: half on each; the absolute scale "
+                   "needs a laser)";
       }
     } else if (d.name == "cyclic_x" || d.name == "cyclic_y") {
       if (!significant) {
         not_significant();
       } else if (!d.params.count("phase_rad")) {
-        p.reason = "the result has no phase for it (made by an older circdiag): analyse the capture again";
+        p.reason =
+            "the result has no phase for it (made by an older circdiag): analyse the capture again";
       } else {
         p.compensated = true;
         j.cyclic_um = p.value;
         j.cyclic_pitch_mm = d.params.count("pitch_mm") ? d.params.at("pitch_mm") : 10;
         j.cyclic_phase_rad = d.params.at("phase_rad");
-        p.change = joint_key(j, "COMP_FILE") + ": trim -" + fmt("%.2f", p.value) + " um * sin(2 pi pos / " +
-                   fmt("%.3f", j.cyclic_pitch_mm) + " mm " + fmt("%+.3f", j.cyclic_phase_rad) + " rad) over " +
-                   fmt("%.1f", j.cyclic_from_mm) + ".." + fmt("%.1f", j.cyclic_to_mm) + " mm (the tested span)";
+        p.change = joint_key(j, "COMP_FILE") + ": trim -" + fmt("%.2f", p.value) +
+                   " um * sin(2 pi pos / " + fmt("%.3f", j.cyclic_pitch_mm) + " mm " +
+                   fmt("%+.3f", j.cyclic_phase_rad) + " rad) over " +
+                   fmt("%.1f", j.cyclic_from_mm) + ".." + fmt("%.1f", j.cyclic_to_mm) +
+                   " mm (the tested span)";
       }
     } else if (d.name == "servo_mismatch") {
-      const double m_s = p.value * 1e-3;
-      const int slow = m_s > 0 ? 0 : 1, fast = 1 - slow;
-      JointCompensation &js = plan.joints[slow], &jf = plan.joints[fast];
-      const char slow_axis = slow == 0 ? 'X' : 'Y', fast_axis = fast == 0 ? 'X' : 'Y';
+      const double m_s = std::fabs(p.value) * 1e-3;
+      const int slow = p.value > 0 ? 0 : 1, fast = 1 - slow;
+      JointCompensation &js = primary(slow), &jf = primary(fast);
+      const std::string slow_axis(1, slow == 0 ? 'X' : 'Y'), fast_axis(1, fast == 0 ? 'X' : 'Y');
+      // every joint of an axis changes alike (a gantry's two sides), so every one needs its P
+      auto all_have_p = [&](int ax) {
+        for (const auto& jj : plan.joints)
+          if (jj.axis_index == ax && !(jj.p_gain && *jj.p_gain > 0)) return false;
+        return true;
+      };
+      auto ff_ok = [](const JointCompensation& jj) {
+        return jj.ff1.value_or(0) >= 0 && jj.ff1.value_or(0) < 0.99;
+      };
       if (!significant) {
         not_significant();
-      } else if (js.p_gain && jf.p_gain && *js.p_gain > 0 && *jf.p_gain > 0) {
+      } else if (!js.p_gain || !jf.p_gain || !(*js.p_gain > 0) || !(*jf.p_gain > 0)) {
+        const double tau_s = (lag_ms + 0.5 * std::fabs(p.value)) * 1e-3;
+        p.reason = "the INI has no P for [" + js.section + "] and [" + jf.section +
+                   "] (the loop is in the drive): raise " + slow_axis +
+                   "'s position-loop gain Kv so its lag 1/Kv falls by " +
+                   fmt("%.3f", std::fabs(p.value)) + " ms (about " + fmt("%.1f", 1 / tau_s) +
+                   " -> " + fmt("%.1f", tau_s - m_s > 0 ? 1 / (tau_s - m_s) : 0.0) +
+                   " 1/s), or its velocity feed-forward";
+        p.change = "drive gain (by hand)";
+      } else if (!ff_ok(js) || !ff_ok(jf)) {
+        p.reason = "[" + js.section + "] FF1 " + fmt("%.3g", js.ff1.value_or(0)) + ", [" +
+                   jf.section + "] FF1 " + fmt("%.3g", jf.ff1.value_or(0)) +
+                   ": with velocity feed-forward near 1 the lag is not (1-FF1)/P; the mismatch is "
+                   "in the drives or "
+                   "FF1/FF2: tune by hand (no gain changed)";
+      } else {
         const double ff_s = js.ff1.value_or(0), ff_f = jf.ff1.value_or(0);
         const double tau_s = (1 - ff_s) / *js.p_gain, tau_f = (1 - ff_f) / *jf.p_gain;
-        p.compensated = true;
-        if (tau_s - std::fabs(m_s) > 0.5 * tau_s) {  // raise the slow axis's gain by at most 2x
-          js.new_p_gain = (1 - ff_s) / (tau_s - std::fabs(m_s));
-          p.change = std::string(1, slow_axis) + " lags " + fmt("%.3f", std::fabs(p.value)) + " ms more: " +
-                     joint_key(js, "P") + " " + fmt("%.4g", *js.p_gain) + " -> " + fmt("%.4g", *js.new_p_gain) +
-                     " (lag (1-FF1)/P " + fmt("%.2f", tau_s * 1e3) + " -> " + fmt("%.2f", (tau_s - std::fabs(m_s)) * 1e3) +
-                     " ms); or FF1 " + fmt("%.3f", ff_s) + " -> " + fmt("%.3f", ff_s + std::fabs(m_s) * *js.p_gain);
-        } else {
-          jf.new_p_gain = (1 - ff_f) / (tau_f + std::fabs(m_s));
-          p.change = std::string(1, slow_axis) + " lags " + fmt("%.3f", std::fabs(p.value)) + " ms more: " +
-                     joint_key(jf, "P") + " " + fmt("%.4g", *jf.p_gain) + " -> " + fmt("%.4g", *jf.new_p_gain) +
-                     " (" + std::string(1, fast_axis) + " slowed to match; raising " + std::string(1, slow_axis) +
-                     " would more than double its gain)";
+        // raise the slow axis's gain (at most 2x), or else lower the fast one's (at least 0.5x)
+        std::optional<double> ratio;
+        int changed_axis = slow;
+        std::string how;
+        if (tau_s - m_s > 0) {
+          const double r = tau_s / (tau_s - m_s);
+          if (r <= lim::kMaxGainRatio) {
+            ratio = r;
+            how = slow_axis + " lags " + fmt("%.3f", std::fabs(p.value)) +
+                  " ms more: " + slow_axis + " P x" + fmt("%.4f", r) + " (lag (1-FF1)/P " +
+                  fmt("%.2f", tau_s * 1e3) + " -> " + fmt("%.2f", (tau_s - m_s) * 1e3) +
+                  " ms); or FF1 " + fmt("%.3f", ff_s) + " -> " +
+                  fmt("%.3f", ff_s + m_s * *js.p_gain);
+          }
         }
-      } else {
-        const double tau_s = (lag_ms + 0.5 * std::fabs(p.value)) * 1e-3;
-        p.reason = "the INI has no P for [" + js.section + "] and [" + jf.section + "] (the loop is in the drive): raise " +
-                   std::string(1, slow_axis) + "'s position-loop gain Kv so its lag 1/Kv falls by " +
-                   fmt("%.3f", std::fabs(p.value)) + " ms (about " + fmt("%.1f", 1 / tau_s) + " -> " +
-                   fmt("%.1f", 1 / (tau_s - std::fabs(m_s))) + " 1/s), or its velocity feed-forward";
-        p.change = "drive gain (by hand)";
+        if (!ratio) {
+          const double r = tau_f / (tau_f + m_s);
+          if (r >= lim::kMinGainRatio) {
+            ratio = r;
+            changed_axis = fast;
+            how = slow_axis + " lags " + fmt("%.3f", std::fabs(p.value)) +
+                  " ms more: " + fast_axis + " P x" + fmt("%.4f", r) + " (" + fast_axis +
+                  " slowed to match; raising " + slow_axis + " would more than double its gain)";
+          }
+        }
+        if (!ratio) {
+          p.reason = "the mismatch (" + fmt("%.3f", std::fabs(p.value)) +
+                     " ms) needs more than doubling " + slow_axis + "'s P or halving " + fast_axis +
+                     "'s: beyond what circdiag changes; tune the loops by hand";
+        } else if (!all_have_p(changed_axis)) {
+          p.reason = how +
+                     "; not written: a joint of that axis has no P in the INI (a gantry's sides "
+                     "must change alike)";
+        } else if (plan.pid_model != "position-1/s") {
+          p.reason = how +
+                     "; advice only, not written: the loop model is not stated (set [CIRCDIAG] "
+                     "PID_MODEL = "
+                     "position-1/s when P is in 1/s with a velocity-command drive)";
+        } else {
+          p.compensated = true;
+          std::string list;
+          for (auto& jj : plan.joints)
+            if (jj.axis_index == changed_axis) {
+              jj.new_p_gain = *jj.p_gain * *ratio;
+              list += (list.empty() ? "" : ", ") + joint_key(jj, "P") + " " +
+                      fmt("%.4g", *jj.p_gain) + " -> " + fmt("%.4g", *jj.new_p_gain);
+            }
+          p.change = list + " (" + how + ")";
+        }
       }
     } else if (d.name == "squareness") {
-      p.reason = "mechanical: X and Y are " + fmt("%.1f", std::fabs(p.value)) + " urad out of square (moving Y +100 mm moves X " +
-                 fmt("%+.2f", p.value * 0.1) + " um); realign (shim) the ways; LinuxCNC's trivkins cannot correct it";
+      p.reason = "mechanical: X and Y are " + fmt("%.1f", std::fabs(p.value)) +
+                 " urad out of square (moving Y +100 mm moves X " + fmt("%+.2f", p.value * 0.1) +
+                 " um); realign (shim) the ways; LinuxCNC's trivkins cannot correct it";
     } else if (d.name == "straightness_x" || d.name == "straightness_y") {
       const char ax = axis == 0 ? 'X' : 'Y', other = axis == 0 ? 'Y' : 'X';
-      p.reason = std::string("mechanical: ") + ax + "'s travel bows " + fmt("%+.2f", p.value) + " um along " + other +
-                 " at +-" + fmt("%.0f", plan.radius_mm) + " mm from the middle; scrape or shim the " + ax +
+      p.reason = std::string("mechanical: ") + ax + "'s travel bows " + fmt("%+.2f", p.value) +
+                 " um along " + other + " at +-" + fmt("%.0f", plan.radius_mm) +
+                 " mm from the middle; scrape or shim the " + ax +
                  " ways (a cross-axis error: a joint's own table cannot correct it)";
     } else if (d.name == "lateral_play_x" || d.name == "lateral_play_y") {
       const char ax = axis == 0 ? 'X' : 'Y', other = axis == 0 ? 'Y' : 'X';
-      p.reason = std::string("mechanical: ") + ax + " shifts " + fmt("%.2f", std::fabs(p.value)) + " um sideways when " +
-                 other + " reverses; adjust the gibs / guideway preload";
+      p.reason = std::string("mechanical: ") + ax + " shifts " + fmt("%.2f", std::fabs(p.value)) +
+                 " um sideways when " + other + " reverses; adjust the gibs / guideway preload";
     } else if (d.name == "reversal_spike_x" || d.name == "reversal_spike_y") {
-      p.reason = "friction at reversal: lubrication and guideway preload, or the drive's friction feed-forward / more "
-                 "integral gain; not a position compensation";
+      p.reason =
+          "friction at reversal: lubrication and guideway preload, or the drive's friction "
+          "feed-forward / more "
+          "integral gain; not a position compensation";
     } else if (d.name == "vibration") {
       p.reason = "vibration at " + fmt("%.1f", d.params.count("hz") ? d.params.at("hz") : 0) +
                  " Hz: find the source (servo tuning, a resonance, a spindle); not compensated";
     } else if (d.name == "drift") {
-      p.reason = "thermal drift during the test: warm the machine up; a static table cannot follow it";
+      p.reason =
+          "thermal drift during the test: warm the machine up; a static table cannot follow it";
     } else {
       p.reason = "no compensation known for this effect";
     }
-    if (blind_load && !p.compensated && p.reason.empty()) p.reason = "the measurement (joint feedback) cannot see it";
+    if (blind_load && !p.compensated && p.reason.empty())
+      p.reason = "the measurement (joint feedback) cannot see it";
     if (p.compensated) removed.push_back(d.name);
     plan.proposals.push_back(p);
   }
 
+  // A gantry: the axis's other joints get the same correction as its first.
+  for (auto& jj : plan.joints)
+    if (jj.follower) {
+      const JointCompensation& src = primary(jj.axis_index);
+      jj.add_backlash_mm = src.add_backlash_mm;
+      jj.scale_ppm = src.scale_ppm;
+      jj.cyclic_um = src.cyclic_um;
+      jj.cyclic_pitch_mm = src.cyclic_pitch_mm;
+      jj.cyclic_phase_rad = src.cyclic_phase_rad;
+    }
+
   // A joint that needs a table gets its backlash in the table too.
   for (auto& p : plan.proposals) {
     if (!p.compensated || (p.effect != "backlash_x" && p.effect != "backlash_y")) continue;
-    const JointCompensation& j = plan.joints[p.effect == "backlash_x" ? 0 : 1];
-    p.change = j.needs_table() ? joint_key(j, "COMP_FILE") + ": forward trims " + fmt("%+.4f", 0.5 * j.add_backlash_mm) +
-                                     ", reverse trims " + fmt("%+.4f", -0.5 * j.add_backlash_mm) + " mm"
-                               : joint_key(j, "BACKLASH") + " " + fmt("%.4f", j.backlash_mm) + " -> " +
-                                     fmt("%.4f", j.new_backlash_mm()) + " mm";
+    const int ax = p.effect == "backlash_x" ? 0 : 1;
+    p.change.clear();
+    for (const auto& j : plan.joints) {
+      if (j.axis_index != ax) continue;
+      const double u = plan.units.per_mm;
+      const char* f = u == 1.0 ? "%.4f" : "%.6f";
+      p.change +=
+          (p.change.empty() ? "" : "; ") +
+          (j.needs_table() ? joint_key(j, "COMP_FILE") + ": forward trims " +
+                                 fmt(u == 1.0 ? "%+.4f" : "%+.6f", 0.5 * j.add_backlash_mm * u) +
+                                 ", reverse trims " +
+                                 fmt(u == 1.0 ? "%+.4f" : "%+.6f", -0.5 * j.add_backlash_mm * u) +
+                                 " " + plan.units.name
+                           : joint_key(j, "BACKLASH") + " " + fmt(f, j.backlash_mm * u) + " -> " +
+                                 fmt(f, j.new_backlash_mm() * u) + " " + plan.units.name);
+    }
   }
 
   // Expected effect: the model's circularity on an ideal machine with and
   // without the compensated effects (and without each one alone).
-  const double servo_hz = period_s > 0 ? 1.0 / period_s : 1000;
+  const double servo_hz = 1.0 / period_s;
   if (model_circularity(plan, diagnosed, lag_ms, servo_hz, plan.model_circularity_um)) {
     auto without = [&](const std::vector<std::string>& names) {
       std::vector<Diagnosed> kept;
@@ -501,24 +1083,32 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
   } else {
     plan.model_circularity_um = plan.model_after_um = plan.circularity_um;
   }
-  plan.expected_after_um =
-      std::max(2 * noise_um, plan.circularity_um - (plan.model_circularity_um - plan.model_after_um));
+  plan.expected_after_um = std::max(
+      2 * noise_um, plan.circularity_um - (plan.model_circularity_um - plan.model_after_um));
   return true;
 }
 
 std::string plan_text(const CompensationPlan& plan) {
   std::ostringstream o;
   char b[512];
-  std::snprintf(b, sizeof b, "compensation from %s (R %.1f mm, F %.0f mm/min%s%s): circularity G %.2f um\n",
-                plan.test_name.c_str(), plan.radius_mm, plan.feed_mm_min, plan.measured_by.empty() ? "" : ", measured by ",
-                plan.measured_by.c_str(), plan.circularity_um);
-  o << b << "\ncompensated:\n";
+  std::snprintf(b, sizeof b,
+                "compensation from %s (R %.1f mm, F %.0f mm/min%s%s): circularity G %.2f um\n",
+                printable_message(plan.test_name, 60).c_str(), plan.radius_mm, plan.feed_mm_min,
+                plan.measured_by.empty() ? "" : ", measured by ", plan.measured_by.c_str(),
+                plan.circularity_um);
+  o << b;
+  o << "machine: LINEAR_UNITS " << plan.units.name << " (INI values in " << plan.units.name << ")";
+  for (const auto& j : plan.joints)
+    if (j.follower)
+      o << "; gantry: [" << j.section << "] drives " << static_cast<char>(std::toupper(j.axis))
+        << " too and gets the same correction";
+  o << "\n\ncompensated:\n";
   bool any = false;
   for (const auto& p : plan.proposals)
     if (p.compensated) {
-      std::snprintf(b, sizeof b, "  %-17s %9.3f %-5s  model G %+.2f um alone\n      %s\n", p.effect.c_str(), p.value,
-                    p.unit.c_str(), -p.model_gain_um, p.change.c_str());
-      o << b;
+      std::snprintf(b, sizeof b, "  %-17s %9.3f %-5s  model G %+.2f um alone\n", p.effect.c_str(),
+                    p.value, p.unit.c_str(), -p.model_gain_um);
+      o << b << "      " << p.change << "\n";
       any = true;
     }
   if (!any) o << "  nothing LinuxCNC can compensate was found\n";
@@ -529,7 +1119,8 @@ std::string plan_text(const CompensationPlan& plan) {
       o << b << p.reason << "\n";
     }
   if (!plan.suggested.empty()) {
-    o << "\nsuggested by the analysis, not in its model (analyse again with them in --effects / [CIRCDIAG] EFFECTS to "
+    o << "\nsuggested by the analysis, not in its model (analyse again with them in --effects / "
+         "[CIRCDIAG] EFFECTS to "
          "compensate them):\n";
     for (const auto& sg : plan.suggested) {
       std::snprintf(b, sizeof b, "  %-17s would explain %.2f um\n", sg.first.c_str(), sg.second);
@@ -537,63 +1128,280 @@ std::string plan_text(const CompensationPlan& plan) {
     }
   }
   std::snprintf(b, sizeof b,
-                "\nexpected: circularity G %.2f -> about %.2f um (the fitted model on an ideal machine: %.2f -> %.2f um)\n",
-                plan.circularity_um, plan.expected_after_um, plan.model_circularity_um, plan.model_after_um);
+                "\nexpected: circularity G %.2f -> about %.2f um (the fitted model on an ideal "
+                "machine: %.2f -> %.2f um)\n",
+                plan.circularity_um, plan.expected_after_um, plan.model_circularity_um,
+                plan.model_after_um);
   o << b;
   return o.str();
 }
 
-std::string default_compensated_ini_path(const std::string& ini_path, const std::string& test_name) {
+std::string default_compensated_ini_path(const std::string& ini_path,
+                                         const std::string& test_name) {
   std::filesystem::path p(ini_path);
   return (p.parent_path() / (p.stem().string() + "." + test_name + ".ini")).string();
 }
 
-bool write_compensation(const CompensationPlan& plan, const IniText& ini, const std::string& new_ini_path,
-                        std::vector<std::string>& written, std::string& error) {
-  written.clear();
-  IniText out = ini;
+// ---------------------------------------------------------------- output
+
+namespace {
+
+bool refuse(std::string& error, const std::string& msg) {
+  error = msg;
+  return false;
+}
+
+// A value as LinuxCNC converts it (boost::lexical_cast<double> in IniFile::Find).
+bool check_number_written(const std::string& section, const std::string& key,
+                          const std::string& text, double lo, double hi, const std::string& unit,
+                          std::string& error) {
+  double v = 0;
+  if (!strict_number(text, v))
+    return refuse(error, "refused to write [" + section + "] " + key + " = " + text +
+                             ": not a finite number");
+  if (v < lo || v > hi)
+    return refuse(error, "refused to write [" + section + "] " + key + " = " + text + ": outside " +
+                             number_text(lo) + ".." + number_text(hi) + " " + unit);
+  return true;
+}
+
+}  // namespace
+
+bool build_compensation(const CompensationPlan& plan, const IniText& ini,
+                        const std::string& new_ini_path, CompensationOutput& out,
+                        std::string& error) {
+  out = CompensationOutput{};
+  out.ini_path = new_ini_path;
+  IniText text = ini;
+  const double upm = plan.units.per_mm;
+  const bool inch = plan.units.name == "inch";
+  const std::string unit = plan.units.name;
+  const char* bl_fmt = inch ? "%.7f" : "%.5f";
   std::filesystem::path np(new_ini_path);
-  const std::string origin = "circdiag compensate: from test " + plan.test_name + " (" + plan.result_path + ")";
+  const std::string origin = "circdiag compensate: from test " +
+                             printable_message(plan.test_name, 60) + " (" +
+                             printable_message(plan.result_path, 120) + ")";
+  auto set = [&](const std::string& section, const std::string& key, const std::string& value,
+                 const std::string& comment) {
+    out.changes.push_back({section, key, ini.get(section, key), value});
+    text.set(section, key, value, comment);
+  };
   for (const JointCompensation& j : plan.joints) {
-    bool touched = false;
     if (j.needs_table()) {
-      std::vector<CompPoint> t = j.new_table();
-      std::string name = np.stem().string() + ".joint" + std::to_string(j.joint) + ".comp";
-      std::string body;
-      char b[128];
-      for (const auto& r : t) {
-        std::snprintf(b, sizeof b, "%.6f %.7f %.7f\n", r.nominal_mm, r.forward_mm, r.reverse_mm);
-        body += b;
+      if (!j.has_limits)
+        return refuse(error, "refused: [" + j.section +
+                                 "] needs MIN_LIMIT and MAX_LIMIT for a COMP_FILE table's span");
+      TableOutput t;
+      t.joint = j.joint;
+      t.rows_mm = j.new_table();
+      t.name = np.stem().string() + ".joint" + std::to_string(j.joint) + ".comp";
+      t.path = (np.parent_path() / t.name).string();
+      const std::string where =
+          "refused to write the table " + qtext(t.name) + " for [" + j.section + "]: ";
+      if (t.rows_mm.size() < 2 || t.rows_mm.size() > lim::kMaxCompRows)
+        return refuse(error, where + std::to_string(t.rows_mm.size()) +
+                                 " rows (LinuxCNC takes 2.." + std::to_string(lim::kMaxCompRows) +
+                                 ")");
+      for (std::size_t i = 0; i < t.rows_mm.size(); ++i) {
+        const CompPoint& r = t.rows_mm[i];
+        const std::string row =
+            "row " + std::to_string(i + 1) + " (nominal " + number_text(r.nominal_mm) + " mm): ";
+        if (!std::isfinite(r.nominal_mm) || !std::isfinite(r.forward_mm) ||
+            !std::isfinite(r.reverse_mm))
+          return refuse(error, where + row + "a value that is not finite");
+        if (r.nominal_mm < j.min_limit_mm - 1e-9 || r.nominal_mm > j.max_limit_mm + 1e-9)
+          return refuse(error, where + row + "outside the joint's travel " +
+                                   fmt("%.4f", j.min_limit_mm) + ".." +
+                                   fmt("%.4f", j.max_limit_mm) + " mm");
+        if (i > 0 && !(r.nominal_mm > t.rows_mm[i - 1].nominal_mm))
+          return refuse(error, where + row + "nominals do not ascend");
+        if (std::fabs(r.forward_mm) > lim::kMaxTrimMm || std::fabs(r.reverse_mm) > lim::kMaxTrimMm)
+          return refuse(error, where + row + "trim " + fmt("%+.4f", r.forward_mm) + " / " +
+                                   fmt("%+.4f", r.reverse_mm) + " mm above the bound of " +
+                                   fmt("%g", lim::kMaxTrimMm) + " mm");
+        if (std::fabs(r.forward_mm - r.reverse_mm) > lim::kMaxBacklashMm)
+          return refuse(error, where + row + "forward minus reverse " +
+                                   fmt("%.4f", r.forward_mm - r.reverse_mm) +
+                                   " mm: backlash above the bound of " +
+                                   fmt("%g", lim::kMaxBacklashMm) + " mm");
+        const double old_f =
+            j.table.empty() ? 0.5 * j.backlash_mm : comp_trim_at(j.table, r.nominal_mm, true);
+        const double old_r =
+            j.table.empty() ? -0.5 * j.backlash_mm : comp_trim_at(j.table, r.nominal_mm, false);
+        const double allowed =
+            j.added_at(r.nominal_mm) * (1 + lim::kAddedMarginFraction) + lim::kAddedMarginMm;
+        const double added =
+            std::max(std::fabs(r.forward_mm - old_f), std::fabs(r.reverse_mm - old_r));
+        if (added > allowed)
+          return refuse(error, where + row + "adds " + fmt("%.4f", added) +
+                                   " mm, more than the test measured there (" +
+                                   fmt("%.4f", j.added_at(r.nominal_mm)) + " mm) plus the margin");
       }
-      body += "# " + origin + "\n# COMP_FILE_TYPE 1: nominal, trim moving up, trim moving down (mm, added to the "
-              "motor command)\n";
-      if (!j.comp_file.empty()) body += "# includes the earlier table " + j.comp_file + "\n";
+      char b[160];
+      for (const auto& r : t.rows_mm) {
+        std::snprintf(b, sizeof b, inch ? "%.7f %.8f %.8f\n" : "%.6f %.7f %.7f\n",
+                      r.nominal_mm * upm, r.forward_mm * upm, r.reverse_mm * upm);
+        t.text += b;
+      }
+      t.text += "# " + origin +
+                "\n# COMP_FILE_TYPE 1: nominal, trim moving up, trim moving down (" + unit +
+                ", added to the motor command)\n";
+      if (!j.comp_file.empty())
+        t.text += "# includes the earlier table " + printable_message(j.comp_file, 120) + "\n";
       if (j.table.empty() && j.backlash_mm != 0)
-        body += "# includes the earlier BACKLASH " + fmt("%.4f", j.backlash_mm) + " mm\n";
-      std::string path = (np.parent_path() / name).string();
-      if (!write_file_atomic(path, body, error)) return false;
-      written.push_back(path);
-      out.set(j.section, "COMP_FILE", name, origin + " (was " + (j.comp_file.empty() ? "none" : j.comp_file) + ")");
-      out.set(j.section, "COMP_FILE_TYPE", "1", "");
+        t.text += "# includes the earlier BACKLASH " + fmt(bl_fmt, j.backlash_mm * upm) + " " +
+                  unit + "\n";
+      // the table as LinuxCNC will read it
+      std::vector<CompPoint> back;
+      std::string perr;
+      if (!parse_comp_text(t.text, t.name, 1, back, perr, upm) || back.size() != t.rows_mm.size())
+        return refuse(error, where + "it does not read back (" + perr + ")");
+      for (std::size_t i = 0; i < back.size(); ++i)
+        if (std::fabs(back[i].nominal_mm - t.rows_mm[i].nominal_mm) > 1e-5 ||
+            std::fabs(back[i].forward_mm - t.rows_mm[i].forward_mm) > 1e-5 ||
+            std::fabs(back[i].reverse_mm - t.rows_mm[i].reverse_mm) > 1e-5)
+          return refuse(error,
+                        where + "row " + std::to_string(i + 1) + " does not read back as computed");
+      set(j.section, "COMP_FILE", t.name,
+          origin + " (was " + (j.comp_file.empty() ? "none" : printable_message(j.comp_file, 120)) +
+              ")");
+      set(j.section, "COMP_FILE_TYPE", "1", "");
       if (j.backlash_mm != 0 || j.add_backlash_mm != 0)
-        out.set(j.section, "BACKLASH", "0.0",
-                "the backlash (" + fmt("%.4f", j.table.empty() ? j.new_backlash_mm() : j.add_backlash_mm) +
-                    " mm) is in the COMP_FILE: LinuxCNC does not use BACKLASH with one");
-      touched = true;
+        set(j.section, "BACKLASH", "0.0",
+            "the backlash (" +
+                fmt(bl_fmt, (j.table.empty() ? j.new_backlash_mm() : j.add_backlash_mm) * upm) +
+                " " + unit + ") is in the COMP_FILE: LinuxCNC does not use BACKLASH with one");
+      out.tables.push_back(t);
     } else if (j.add_backlash_mm != 0) {
-      out.set(j.section, "BACKLASH", fmt("%.5f", j.new_backlash_mm()),
-              origin + " (was " + fmt("%.5f", j.backlash_mm) + ")");
-      touched = true;
+      const std::string v = fmt(bl_fmt, j.new_backlash_mm() * upm);
+      if (!check_number_written(
+              j.section, "BACKLASH", v, 0, lim::kMaxBacklashMm * upm,
+              unit + " (BACKLASH at most " + fmt("%g", lim::kMaxBacklashMm) + " mm)", error))
+        return false;
+      set(j.section, "BACKLASH", v, origin + " (was " + fmt(bl_fmt, j.backlash_mm * upm) + ")");
     }
     if (j.new_p_gain) {
-      out.set(j.section, "P", fmt("%.6g", *j.new_p_gain), origin + " (was " + fmt("%.6g", j.p_gain.value_or(0)) + ")");
-      touched = true;
+      if (!j.p_gain || !(*j.p_gain > 0))
+        return refuse(error, "refused to write [" + j.section +
+                                 "] P: the INI has no positive P to start from");
+      const std::string v = fmt("%.6g", *j.new_p_gain);
+      const double old = *j.p_gain;
+      if (!check_number_written(j.section, "P", v, old * lim::kMinGainRatio * (1 - 1e-6),
+                                old * lim::kMaxGainRatio * (1 + 1e-6),
+                                "(0.5 to 2 times the present P " + fmt("%.6g", old) + ")", error))
+        return false;
+      double nv = 0;
+      strict_number(v, nv);
+      if (!(nv > 0))
+        return refuse(error,
+                      "refused to write [" + j.section + "] P = " + v + ": a gain must not be 0");
+      set(j.section, "P", v, origin + " (was " + fmt("%.6g", old) + ")");
     }
-    (void)touched;
   }
-  out.prepend_comment(origin + "\nexpected circularity G " + fmt("%.2f", plan.circularity_um) + " -> about " +
-                      fmt("%.2f", plan.expected_after_um) + " um; the original INI is unchanged");
-  if (!write_file_atomic(new_ini_path, out.text(), error)) return false;
+  text.prepend_comment(origin + "\nexpected circularity G " + fmt("%.2f", plan.circularity_um) +
+                       " -> about " + fmt("%.2f", plan.expected_after_um) +
+                       " um; the original INI is unchanged");
+  out.ini_text = text.text();
+  // circdiag's own reader sees what was meant
+  IniText back;
+  back.set_text(out.ini_text);
+  for (const auto& c : out.changes)
+    if (back.get(c.section, c.key).value_or("\x01") != c.new_value)
+      return refuse(error, "refused: the new INI does not read back [" + c.section + "] " + c.key +
+                               " = " + c.new_value);
+  return true;
+}
+
+std::string output_diff_text(const CompensationOutput& out, const std::string& old_ini_path) {
+  std::ostringstream o;
+  if (out.changes.empty() && out.tables.empty()) {
+    o << "\nno INI line changes\n";
+    return o.str();
+  }
+  o << "\nchanges (--- " << printable_message(old_ini_path, 200) << "  +++ "
+    << printable_message(out.ini_path, 200) << "):\n";
+  std::string section;
+  for (const auto& c : out.changes) {
+    if (c.section != section) {
+      o << "  [" << c.section << "]\n";
+      section = c.section;
+    }
+    if (c.old_value) o << "  -" << c.key << " = " << printable_message(*c.old_value, 200) << "\n";
+    o << "  +" << c.key << " = " << c.new_value << "\n";
+  }
+  for (const auto& t : out.tables) {
+    double fmin = 1e300, fmax = -1e300, rmin = 1e300, rmax = -1e300;
+    for (const auto& r : t.rows_mm) {
+      fmin = std::min(fmin, r.forward_mm);
+      fmax = std::max(fmax, r.forward_mm);
+      rmin = std::min(rmin, r.reverse_mm);
+      rmax = std::max(rmax, r.reverse_mm);
+    }
+    char b[400];
+    std::snprintf(b, sizeof b,
+                  "  new table %s (COMP_FILE_TYPE 1, joint %d): %zu rows, nominal %.3f..%.3f mm, "
+                  "forward trims "
+                  "%+.4f..%+.4f mm, reverse trims %+.4f..%+.4f mm\n",
+                  printable_message(t.path, 200).c_str(), t.joint, t.rows_mm.size(),
+                  t.rows_mm.front().nominal_mm, t.rows_mm.back().nominal_mm, fmin, fmax, rmin,
+                  rmax);
+    o << b;
+  }
+  return o.str();
+}
+
+bool check_outputs(const std::vector<std::string>& outputs, const std::vector<std::string>& inputs,
+                   std::string& error) {
+  struct stat in_st[64];
+  std::size_t n = 0;
+  for (const auto& in : inputs) {
+    if (n == 64) break;
+    if (!in.empty() && ::stat(in.c_str(), &in_st[n]) == 0) ++n;
+  }
+  for (const auto& outp : outputs) {
+    struct stat st {};
+    if (::stat(outp.c_str(), &st) != 0)
+      continue;  // new (or a dangling link: replaced, nothing read through it)
+    for (std::size_t i = 0; i < n; ++i)
+      if (st.st_dev == in_st[i].st_dev && st.st_ino == in_st[i].st_ino)
+        return refuse(error, "refused to write " + qtext(outp) +
+                                 ": it is one of the inputs (the same file as " + qtext(inputs[i]) +
+                                 ")");
+    if (!S_ISREG(st.st_mode))
+      return refuse(error,
+                    "refused to write " + qtext(outp) + ": it exists and is not a regular file");
+  }
+  return true;
+}
+
+bool write_compensation(const CompensationPlan& plan, const IniText& ini,
+                        const std::string& new_ini_path, std::vector<std::string>& written,
+                        std::string& error) {
+  written.clear();
+  CompensationOutput out;
+  if (!build_compensation(plan, ini, new_ini_path, out, error)) return false;
+  std::vector<std::string> outputs, inputs = {plan.result_path, plan.ini_path};
+  for (const auto& t : out.tables) outputs.push_back(t.path);
+  outputs.push_back(new_ini_path);
+  for (const auto& j : plan.joints)
+    if (!j.comp_file_path.empty()) inputs.push_back(j.comp_file_path);
+  if (!check_outputs(outputs, inputs, error)) return false;
+  const std::string scratch =
+      new_ini_path + ".check." + std::to_string(static_cast<long>(::getpid()));
+  if (!check_ini_reads_back(out.ini_text, out.changes, scratch, error)) return false;
+  for (const auto& t : out.tables) {
+    if (!write_file_atomic(t.path, t.text, error)) {
+      for (const auto& w : written) std::remove(w.c_str());
+      written.clear();
+      return false;
+    }
+    written.push_back(t.path);
+  }
+  if (!write_file_atomic(new_ini_path, out.ini_text, error)) {
+    for (const auto& w : written) std::remove(w.c_str());
+    written.clear();
+    return false;
+  }
   written.push_back(new_ini_path);
   return true;
 }

@@ -10,6 +10,7 @@
 #include "analysis.h"
 #include "commands.h"
 #include "compensation.h"
+#include "effect.h"
 #include "json_read.h"
 #include "plot.h"
 #include "trajectory.h"
@@ -25,6 +26,18 @@ int bad(const std::string& msg) {
 
 bool read_json_file(const std::string& path, JsonValue& out, std::string& error) {
   std::string text;
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (!ec && std::filesystem::exists(st) && !std::filesystem::is_regular_file(st)) {
+    error = "'" + printable_message(path, 200) + "' is not a regular file" +
+            (std::filesystem::is_directory(st) ? " (a folder)" : "");
+    return false;
+  }
+  if (!ec && std::filesystem::is_regular_file(st) &&
+      std::filesystem::file_size(path, ec) > (16u << 20)) {
+    error = "'" + printable_message(path, 200) + "' is larger than 16 MB: not a circdiag result";
+    return false;
+  }
   if (!read_file_text(path, text, error)) {
     error = "cannot read '" + path + "'";
     return false;
@@ -61,7 +74,9 @@ int cmd_compensate(const std::vector<std::string>& args) {
     }
   }
   if (result_path.empty() || ini_path.empty())
-    return bad("compensate: usage: circdiag compensate RESULT.json --ini machine.ini [--write] [--out NEW.ini]");
+    return bad(
+        "compensate: usage: circdiag compensate RESULT.json --ini machine.ini [--write] [--out "
+        "NEW.ini]");
   if (!out_path.empty() && !write) return bad("compensate: --out needs --write");
   std::string err;
   JsonValue result;
@@ -69,16 +84,23 @@ int cmd_compensate(const std::vector<std::string>& args) {
   IniText ini;
   if (!ini.load(ini_path, err)) return bad("compensate: " + err);
   CompensationPlan plan;
-  if (!plan_compensation(result, result_path, ini, ini_path, plan, err)) return bad("compensate: " + err);
-  std::cout << plan_text(plan);
+  if (!plan_compensation(result, result_path, ini, ini_path, plan, err))
+    return bad("compensate: " + err);
+  if (out_path.empty()) out_path = default_compensated_ini_path(ini_path, plan.test_name);
+  // Everything --write would write, checked against the limits before
+  // anything is shown as a plan: a refused value is exit 2 with the reason.
+  CompensationOutput output;
+  if (!build_compensation(plan, ini, out_path, output, err)) return bad("compensate: " + err);
+  std::cout << plan_text(plan) << output_diff_text(output, ini_path);
   if (!write) {
-    std::cout << "(nothing written: add --write for a new INI and tables beside " << ini_path << ")\n";
+    std::cout << "(nothing written: add --write for a new INI and tables beside " << ini_path
+              << ")\n";
     return 0;
   }
-  if (out_path.empty()) out_path = default_compensated_ini_path(ini_path, plan.test_name);
   std::error_code ec;
   if (std::filesystem::equivalent(out_path, ini_path, ec))
-    return bad("compensate: --out is the original INI: the new one is written beside it, never in place");
+    return bad(
+        "compensate: --out is the original INI: the new one is written beside it, never in place");
   std::vector<std::string> written;
   if (!write_compensation(plan, ini, out_path, written, err)) return bad("compensate: " + err);
   for (const auto& w : written) std::cout << "wrote " << w << "\n";
@@ -98,7 +120,8 @@ int cmd_compare(const std::vector<std::string>& args) {
       jsons.push_back(args[i]);
     }
   }
-  if (jsons.size() != 2) return bad("compare: usage: circdiag compare BEFORE.json AFTER.json [--plot overlay.png]");
+  if (jsons.size() != 2)
+    return bad("compare: usage: circdiag compare BEFORE.json AFTER.json [--plot overlay.png]");
   std::string err;
   JsonValue doc[2];
   for (int k = 0; k < 2; ++k)
@@ -125,7 +148,8 @@ int cmd_compare(const std::vector<std::string>& args) {
   for (int k = 0; k < 2; ++k) {
     const JsonValue* m = doc[k].find("model");
     const JsonValue* es = m ? m->find("effects") : nullptr;
-    if (!es || !es->is_array()) return bad("compare: '" + jsons[k] + "' is not a circdiag result (no model.effects)");
+    if (!es || !es->is_array())
+      return bad("compare: '" + jsons[k] + "' is not a circdiag result (no model.effects)");
     for (const auto& e : es->items) {
       std::string n = e.string_or("name", "");
       if (std::find(names.begin(), names.end(), n) == names.end()) names.push_back(n);
@@ -141,9 +165,15 @@ int cmd_compare(const std::vector<std::string>& args) {
   for (const auto& n : names) {
     double v0 = 0, v1 = 0;
     bool h0 = value(doc[0], n, v0), h1 = value(doc[1], n, v1);
-    std::string c = h0 && h1 && v0 != 0 ? (std::snprintf(b, sizeof b, "%+8.0f%%", 100.0 * (std::fabs(v1) - std::fabs(v0)) / std::fabs(v0)), std::string(b)) : std::string("");
-    std::string s0 = h0 ? (std::snprintf(b, sizeof b, "%12.3f", v0), std::string(b)) : std::string(12, ' ');
-    std::string s1 = h1 ? (std::snprintf(b, sizeof b, "%12.3f", v1), std::string(b)) : std::string(12, ' ');
+    std::string c = h0 && h1 && v0 != 0
+                        ? (std::snprintf(b, sizeof b, "%+8.0f%%",
+                                         100.0 * (std::fabs(v1) - std::fabs(v0)) / std::fabs(v0)),
+                           std::string(b))
+                        : std::string("");
+    std::string s0 =
+        h0 ? (std::snprintf(b, sizeof b, "%12.3f", v0), std::string(b)) : std::string(12, ' ');
+    std::string s1 =
+        h1 ? (std::snprintf(b, sizeof b, "%12.3f", v1), std::string(b)) : std::string(12, ' ');
     std::snprintf(b, sizeof b, "%-18s %s %s %s\n", n.c_str(), s0.c_str(), s1.c_str(), c.c_str());
     std::cout << b;
   }
@@ -152,14 +182,17 @@ int cmd_compare(const std::vector<std::string>& args) {
   for (int k = 0; k < 2; ++k) {
     const JsonValue* cd = doc[k].find("circdiag");
     std::string csv = cd ? cd->string_or("capture_csv", "") : "";
-    if (csv.empty()) return bad("compare: '" + jsons[k] + "' names no capture_csv (a circle_diag result is needed for --plot)");
+    if (csv.empty())
+      return bad("compare: '" + jsons[k] +
+                 "' names no capture_csv (a circle_diag result is needed for --plot)");
     std::filesystem::path p(csv);
     if (p.is_relative()) p = std::filesystem::path(jsons[k]).parent_path() / p;
     Trajectory traj;
     if (!load_trajectory(p.string(), traj, err)) return bad("compare: " + err);
     if (!find_circle_test(traj, tests[k], err)) return bad("compare: " + p.string() + ": " + err);
   }
-  if (!write_polar_overlay(tests[0], tests[1], "before", "after", plot_path, err)) return bad("compare: " + err);
+  if (!write_polar_overlay(tests[0], tests[1], "before", "after", plot_path, err))
+    return bad("compare: " + err);
   std::cout << "wrote " << plot_path << "\n";
   return 0;
 }

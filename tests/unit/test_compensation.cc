@@ -26,9 +26,11 @@ const double kPi = 3.14159265358979323846;
 const std::string kDir = "compensation_files";
 
 const char* kIni =
-    "[EMC]\nMACHINE = test\n\n[CIRCDIAG]\nX_JOINT = 0\nY_JOINT = 1\n\n"
-    "[JOINT_0]\nTYPE = LINEAR\nBACKLASH = 0.000\nMIN_LIMIT = -254\nMAX_LIMIT = 254\nP = 96.15\nFF1 = 0\n\n"
-    "[JOINT_1]\nTYPE = LINEAR\nBACKLASH = 0.003\nMIN_LIMIT = -254\nMAX_LIMIT = 254\nP = 104.17\nFF1 = 0\n";
+    "[EMC]\nMACHINE = test\n\n[CIRCDIAG]\nX_JOINT = 0\nY_JOINT = 1\nPID_MODEL = position-1/s\n\n"
+    "[JOINT_0]\nTYPE = LINEAR\nBACKLASH = 0.000\nMIN_LIMIT = -254\nMAX_LIMIT = 254\nP = 96.15\nFF1 "
+    "= 0\n\n"
+    "[JOINT_1]\nTYPE = LINEAR\nBACKLASH = 0.003\nMIN_LIMIT = -254\nMAX_LIMIT = 254\nP = "
+    "104.17\nFF1 = 0\n";
 
 std::string read(const std::string& path) {
   std::ifstream in(path);
@@ -56,14 +58,16 @@ JsonValue diagnose(const std::string& inject, const std::string& effects) {
   return doc;
 }
 
-CompensationPlan plan_for(const JsonValue& doc, const std::string& ini_text, const std::string& ini_path) {
+CompensationPlan plan_for(const JsonValue& doc, const std::string& ini_text,
+                          const std::string& ini_path) {
   fs::create_directories(kDir);
   write(ini_path, ini_text);
   IniText ini;
   std::string err;
   BOOST_REQUIRE_MESSAGE(ini.load(ini_path, err), err);
   CompensationPlan plan;
-  BOOST_REQUIRE_MESSAGE(plan_compensation(doc, kDir + "/test-0001.json", ini, ini_path, plan, err), err);
+  BOOST_REQUIRE_MESSAGE(plan_compensation(doc, kDir + "/test-0001.json", ini, ini_path, plan, err),
+                        err);
   BOOST_TEST_MESSAGE(plan_text(plan));
   return plan;
 }
@@ -76,7 +80,8 @@ const Proposal* find(const CompensationPlan& p, const std::string& effect) {
 
 int run_cli(const std::string& args, std::string& err) {
   std::string err_path = kDir + "/stderr.txt";
-  int status = std::system((std::string(CIRCDIAG_BINARY) + " " + args + " > /dev/null 2> " + err_path).c_str());
+  int status = std::system(
+      (std::string(CIRCDIAG_BINARY) + " " + args + " > /dev/null 2> " + err_path).c_str());
   err = read(err_path);
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
@@ -84,7 +89,8 @@ int run_cli(const std::string& args, std::string& err) {
 }  // namespace
 
 BOOST_AUTO_TEST_CASE(backlash_adds_to_the_ini_value) {
-  CompensationPlan plan = plan_for(diagnose("backlash_x=8,backlash_y=5", "default"), kIni, kDir + "/a.ini");
+  CompensationPlan plan =
+      plan_for(diagnose("backlash_x=8,backlash_y=5", "default"), kIni, kDir + "/a.ini");
   const Proposal* bx = find(plan, "backlash_x");
   BOOST_REQUIRE(bx && bx->compensated);
   BOOST_TEST(plan.joints[0].new_backlash_mm() == 0.008, boost::test_tools::tolerance(0.1));
@@ -100,7 +106,8 @@ BOOST_AUTO_TEST_CASE(backlash_adds_to_the_ini_value) {
 
 BOOST_AUTO_TEST_CASE(scale_and_cyclic_trims_are_the_errors_negative) {
   CompensationPlan plan =
-      plan_for(diagnose("scale_mismatch=40,cyclic_x=3,cyclic_x.pitch_mm=10", "default,cyclic_x"), kIni, kDir + "/b.ini");
+      plan_for(diagnose("scale_mismatch=40,cyclic_x=3,cyclic_x.pitch_mm=10", "default,cyclic_x"),
+               kIni, kDir + "/b.ini");
   BOOST_REQUIRE(find(plan, "scale_mismatch") && find(plan, "scale_mismatch")->compensated);
   BOOST_REQUIRE(find(plan, "cyclic_x") && find(plan, "cyclic_x")->compensated);
   const JointCompensation& jx = plan.joints[0];
@@ -121,11 +128,13 @@ BOOST_AUTO_TEST_CASE(scale_and_cyclic_trims_are_the_errors_negative) {
   BOOST_TEST(0.5 * (comp_trim_at(ty, 100, true) + comp_trim_at(ty, 100, false)) == 20e-6 * 100,
              boost::test_tools::tolerance(0.1));
   // JOINT_1's 3 µm BACKLASH moves into its table (LinuxCNC ignores BACKLASH with a COMP_FILE)
-  BOOST_TEST(comp_trim_at(ty, 0, true) - comp_trim_at(ty, 0, false) == 0.003, boost::test_tools::tolerance(0.05));
+  BOOST_TEST(comp_trim_at(ty, 0, true) - comp_trim_at(ty, 0, false) == 0.003,
+             boost::test_tools::tolerance(0.05));
 }
 
 BOOST_AUTO_TEST_CASE(an_effect_only_suggested_is_named_not_compensated) {
-  CompensationPlan plan = plan_for(diagnose("backlash_x=6,cyclic_y=3", "default"), kIni, kDir + "/e.ini");
+  CompensationPlan plan =
+      plan_for(diagnose("backlash_x=6,cyclic_y=3", "default"), kIni, kDir + "/e.ini");
   BOOST_TEST(!find(plan, "cyclic_y"));
   bool named = false;
   for (const auto& sg : plan.suggested) named = named || sg.first == "cyclic_y";
@@ -135,7 +144,8 @@ BOOST_AUTO_TEST_CASE(an_effect_only_suggested_is_named_not_compensated) {
 }
 
 BOOST_AUTO_TEST_CASE(servo_mismatch_raises_the_slower_axis_gain) {
-  CompensationPlan plan = plan_for(diagnose("servo_mismatch=0.8", "default"), kIni, kDir + "/c.ini");
+  CompensationPlan plan =
+      plan_for(diagnose("servo_mismatch=0.8", "default"), kIni, kDir + "/c.ini");
   const Proposal* s = find(plan, "servo_mismatch");
   BOOST_REQUIRE(s && s->compensated);
   BOOST_TEST(s->value > 0);  // X lags more
@@ -151,11 +161,13 @@ BOOST_AUTO_TEST_CASE(an_existing_table_is_kept_and_added_to) {
   // type 0: nominal, actual moving up, actual moving down
   write(kDir + "/old.comp", "-300 -300.002 -299.998\n0 -0.002 0.002\n300 299.998 300.002\n");
   std::string ini = kIni;
-  ini.replace(ini.find("BACKLASH = 0.000"), 16, "BACKLASH = 0.000\nCOMP_FILE = old.comp\nCOMP_FILE_TYPE = 0");
+  ini.replace(ini.find("BACKLASH = 0.000"), 16,
+              "BACKLASH = 0.000\nCOMP_FILE = old.comp\nCOMP_FILE_TYPE = 0");
   CompensationPlan plan = plan_for(diagnose("backlash_x=6", "default"), ini, kDir + "/d.ini");
   std::vector<CompPoint> t = plan.joints[0].new_table();
   // the old table's 4 µm of reversal plus the 6 µm seen
-  BOOST_TEST(comp_trim_at(t, 10, true) - comp_trim_at(t, 10, false) == 0.010, boost::test_tools::tolerance(0.1));
+  BOOST_TEST(comp_trim_at(t, 10, true) - comp_trim_at(t, 10, false) == 0.010,
+             boost::test_tools::tolerance(0.1));
   std::vector<std::string> written;
   std::string err;
   IniText text;
@@ -203,7 +215,8 @@ BOOST_AUTO_TEST_CASE(bad_input_is_one_line_and_exit_2) {
     BOOST_TEST(std::count(err.begin(), err.end(), '\n') == 1);
   }
   BOOST_TEST(read(kDir + "/good.ini") == kIni);
-  BOOST_TEST(run_cli("compensate " + kDir + "/good.json --ini " + kDir + "/good.ini --write", err) == 0);
+  BOOST_TEST(
+      run_cli("compensate " + kDir + "/good.json --ini " + kDir + "/good.ini --write", err) == 0);
   BOOST_TEST(fs::exists(kDir + "/good.good.ini"));
   BOOST_TEST(read(kDir + "/good.ini") == kIni);
 }
