@@ -810,17 +810,6 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
               (ps && ps->is_object() ? " (empty)" : "") + ": the effect's parameters are needed";
       return false;
     }
-    for (const auto& m : ps->members) {
-      double x = 0;
-      if (!jr.number(*ps, m.first, ew + ".params", -lim::kMaxAnyParam, lim::kMaxAnyParam, true, x))
-        return false;
-      d.params[m.first] = x;
-    }
-    const std::string p0 = ef->params().front().name;
-    if (!d.params.count(p0)) {
-      error = qtext(result_path) + ": " + ew + ".params has no '" + p0 + "'";
-      return false;
-    }
     // Plausible sizes for what compensate turns into machine values.
     double dummy = 0;
     const std::string pw = ew + ".params";
@@ -839,6 +828,17 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     if (d.name == "servo_mismatch" &&
         !jr.number(*ps, "ms", pw, -lim::kMaxServoMs, lim::kMaxServoMs, true, dummy, "ms"))
       return false;
+    for (const auto& m : ps->members) {
+      double x = 0;
+      if (!jr.number(*ps, m.first, ew + ".params", -lim::kMaxAnyParam, lim::kMaxAnyParam, true, x))
+        return false;
+      d.params[m.first] = x;
+    }
+    const std::string p0 = ef->params().front().name;
+    if (!d.params.count(p0)) {
+      error = qtext(result_path) + ": " + ew + ".params has no '" + p0 + "'";
+      return false;
+    }
     if (!jr.number(e, "explains_um", ew, 0, lim::kMaxUm, false, d.explains_um)) return false;
     diagnosed.push_back(d);
   }
