@@ -582,10 +582,46 @@ def compensate_retest(args, inject, effect, extra, model=None, fall=0.80):
     return before, after, text
 
 
+def ini_value(text, section, key):
+    """The first `key = value` of the first [section], as LinuxCNC's IniFile reads it (None when absent)."""
+    cur, seen = None, False
+    for line in text.splitlines():
+        t = line.strip()
+        if t.startswith("[") and t.endswith("]"):
+            if seen and cur == section:
+                return None
+            cur = t[1:-1].strip()
+            seen = seen or cur == section
+        elif cur == section and "=" in t and not t.startswith(("#", ";")):
+            k, v = [u.strip() for u in t.split("=", 1)]
+            if k == key:
+                return v
+    return None
+
+
+def ini_number(text, section, key):
+    v = ini_value(text, section, key)
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return None
+
+
+def backlash_written(out, section, want_mm, what, tol_mm=0.0005):
+    """[section] BACKLASH of the new INI, read as a number, within tol_mm (0.5 um) of want_mm."""
+    got = ini_number(out[2], section, "BACKLASH")
+    check(got is not None and abs(got - want_mm) <= tol_mm,
+          "%s: [%s] BACKLASH %s mm, want %.4f +- %.4f" % (what, section, got, want_mm, tol_mm))
+    return got
+
+
 def case_comp_backlash_x(args):
     out = compensate_retest(args, "backlash_x=8", "backlash_x", ["--radius", "30", "--feed", "3000"])
     if out:
-        check("BACKLASH = 0.008" in out[2], "[JOINT_0] BACKLASH about 0.008 mm in the new INI")
+        # what was written is what the first test fitted (a fit of 7.994 um writes 0.00799), and about the 8 injected
+        fitted = effect_from_json(out[0], "backlash_x")
+        got = backlash_written(out, "JOINT_0", fitted * 1e-3, "the fitted backlash", tol_mm=0.00001)
+        check(got is not None and abs(got - 0.008) <= 0.0005, "[JOINT_0] BACKLASH about 0.008 mm (%s)" % got)
 
 
 def case_comp_backlash_partial(args):
@@ -598,19 +634,24 @@ def case_comp_backlash_partial(args):
     if out:
         before = effect_from_json(out[0], "backlash_x")
         check(abs(before - 3) < 0.5, "the first test sees the 3 um not yet compensated (%.3f)" % before)
-        check("BACKLASH = 0.008" in out[2] and "(was 0.00500)" in out[2],
-              "the new [JOINT_0] BACKLASH is the old 0.005 plus what the test saw")
+        backlash_written(out, "JOINT_0", 0.005 + before * 1e-3,
+                         "the new [JOINT_0] BACKLASH is the old 0.005 plus what the test saw", tol_mm=0.00001)
 
 
 def case_comp_backlash_y(args):
-    compensate_retest(args, "backlash_y=6", "backlash_y", ["--radius", "30", "--feed", "3000"])
+    out = compensate_retest(args, "backlash_y=6", "backlash_y", ["--radius", "30", "--feed", "3000"])
+    if out:
+        backlash_written(out, "JOINT_1", effect_from_json(out[0], "backlash_y") * 1e-3, "the fitted backlash",
+                         tol_mm=0.00001)
 
 
 def case_comp_scale(args):
     out = compensate_retest(args, "scale_mismatch=60", "scale_mismatch", ["--radius", "40", "--feed", "3000"])
     if out:
-        check("COMP_FILE = machine.compensated.joint0.comp" in out[2] and
-              "COMP_FILE = machine.compensated.joint1.comp" in out[2], "both joints get a COMP_FILE table")
+        check(ini_value(out[2], "JOINT_0", "COMP_FILE") == "machine.compensated.joint0.comp" and
+              ini_value(out[2], "JOINT_1", "COMP_FILE") == "machine.compensated.joint1.comp" and
+              ini_number(out[2], "JOINT_0", "COMP_FILE_TYPE") == 1 and
+              ini_number(out[2], "JOINT_1", "COMP_FILE_TYPE") == 1, "both joints get a type-1 COMP_FILE table")
 
 
 def case_comp_cyclic(args):
@@ -619,14 +660,16 @@ def case_comp_cyclic(args):
 
 
 def case_comp_servo(args):
-    """Servo mismatch: the simulated loop follows [JOINT_n]P; the suggested P lowers the mismatch."""
-    out = compensate_retest(args, "servo_mismatch=0.8", "servo_mismatch", ["--radius", "30", "--feed", "3000"],
+    """Servo mismatch: the simulated loop follows [JOINT_n]P (P in 1/s, stated by [CIRCDIAG] PID_MODEL);
+    the suggested P lowers the mismatch and stays within 0.5..2x the old one."""
+    out = compensate_retest(args, "servo_mismatch=0.8", "servo_mismatch", ["--radius", "30", "--feed", "3000",
+                                                                           "--ini-set", "PID_MODEL=position-1/s"],
                             fall=0.5)
     if out:
-        import re
-        m = re.search(r"\[JOINT_0\][^\[]*?\nP = ([0-9.]+)", out[2])
-        check(m is not None and float(m.group(1)) > 100.0 / 1.04 + 0.5,
-              "the slower X joint's P is raised (%s, was %.2f)" % (m.group(1) if m else None, 100.0 / 1.04))
+        old = 100.0 / 1.04
+        p = ini_number(out[2], "JOINT_0", "P")
+        check(p is not None and old + 0.5 < p <= 2 * old,
+              "the slower X joint's P is raised within 2x (%s, was %.2f)" % (p, old))
 
 
 def valid_result_file(path):

@@ -7,7 +7,7 @@
 #  - With -DCIRCDIAG_FUZZ=ON (clang, see scripts/fuzz and `make fuzz`):
 #    fuzz_<target>, the libFuzzer binary.
 option(CIRCDIAG_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
-set(FUZZ_TARGETS trajectory effects models image compensate)
+set(FUZZ_TARGETS trajectory effects models image compensate comp_result comp_ini comp_table)
 foreach(target ${FUZZ_TARGETS})
   set(src ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_${target}.cc)
   add_executable(fuzz_replay_${target} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/replay_main.cc)
