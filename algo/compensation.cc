@@ -1187,7 +1187,9 @@ bool build_compensation(const CompensationPlan& plan, const IniText& ini,
     text.set(section, key, value, comment);
   };
   for (const JointCompensation& j : plan.joints) {
-    if (j.needs_table()) {
+    // A joint whose table nothing is added to keeps its table (and INI lines) as they are.
+    const bool adds = j.add_backlash_mm != 0 || j.scale_ppm != 0 || j.cyclic_um != 0;
+    if (j.needs_table() && adds) {
       if (!j.has_limits)
         return refuse(error, "refused: [" + j.section +
                                  "] needs MIN_LIMIT and MAX_LIMIT for a COMP_FILE table's span");

@@ -62,4 +62,25 @@ inline void check_compensation_output(const CompensationPlan& plan, const Compen
   }
 }
 
+// plan_compensation and build_compensation as `compensate` runs them on
+// (result, ini), nothing written; a refusal must be one line, an output
+// must hold the bounds. True (with `plan`, `out`) when something would be written.
+inline bool plan_and_check(const JsonValue& result, const IniText& ini, CompensationPlan& plan,
+                           CompensationOutput& out) {
+  std::string error;
+  if (!plan_compensation(result, "test-0001.json", ini, "/nonexistent-circdiag-fuzz/machine.ini",
+                         plan, error)) {
+    check_error_line(error, "plan_compensation");
+    return false;
+  }
+  check(!plan_text(plan).empty(), "a plan has a text");
+  error.clear();
+  if (!build_compensation(plan, ini, "/nonexistent-circdiag-fuzz/new.ini", out, error)) {
+    check_error_line(error, "build_compensation");
+    return false;
+  }
+  check_compensation_output(plan, out);
+  return true;
+}
+
 }  // namespace circdiag::fuzz

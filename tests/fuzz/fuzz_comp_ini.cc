@@ -31,20 +31,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   IniText ini;
   ini.set_text(std::string(reinterpret_cast<const char*>(data), size));
   CompensationPlan plan;
-  std::string error;
-  if (!plan_compensation(result, "test-0001.json", ini, "/nonexistent-circdiag-fuzz/machine.ini",
-                         plan, error)) {
-    fuzz::check_error_line(error, "plan_compensation");
-    return 0;
-  }
   CompensationOutput out;
-  error.clear();
-  if (!build_compensation(plan, ini, "/nonexistent-circdiag-fuzz/new.ini", out, error)) {
-    fuzz::check_error_line(error, "build_compensation");
-    return 0;
-  }
-  fuzz::check_compensation_output(plan, out);
-  error.clear();
+  if (!fuzz::plan_and_check(result, ini, plan, out)) return 0;
+  std::string error;
   if (!check_ini_reads_back(out.ini_text, out.changes, scratch, error))
     fuzz::check_error_line(error, "check_ini_reads_back");
   return 0;

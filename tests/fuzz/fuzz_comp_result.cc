@@ -56,19 +56,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   IniText ini;
   ini.set_text(ini_text);
   CompensationPlan plan;
-  error.clear();
-  if (!plan_compensation(result, "test-0001.json", ini, "/nonexistent-circdiag-fuzz/machine.ini",
-                         plan, error)) {
-    fuzz::check_error_line(error, "plan_compensation");
-    return 0;
-  }
-  fuzz::check(!plan_text(plan).empty(), "a plan has a text");
   CompensationOutput out;
-  error.clear();
-  if (!build_compensation(plan, ini, "/nonexistent-circdiag-fuzz/new.ini", out, error)) {
-    fuzz::check_error_line(error, "build_compensation");
-    return 0;
-  }
-  fuzz::check_compensation_output(plan, out);
+  fuzz::plan_and_check(result, ini, plan, out);
   return 0;
 }

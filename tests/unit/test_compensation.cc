@@ -14,6 +14,7 @@
 
 #include "analysis.h"
 #include "compensation.h"
+#include "compensation_files.h"
 #include "json_read.h"
 #include "sim_machine.h"
 
@@ -31,15 +32,6 @@ const char* kIni =
     "= 0\n\n"
     "[JOINT_1]\nTYPE = LINEAR\nBACKLASH = 0.003\nMIN_LIMIT = -254\nMAX_LIMIT = 254\nP = "
     "104.17\nFF1 = 0\n";
-
-std::string read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-void write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 // A machine from the simulator, analysed as circle_diag does, as its JSON.
 JsonValue diagnose(const std::string& inject, const std::string& effects) {
@@ -78,13 +70,7 @@ const Proposal* find(const CompensationPlan& p, const std::string& effect) {
   return nullptr;
 }
 
-int run_cli(const std::string& args, std::string& err) {
-  std::string err_path = kDir + "/stderr.txt";
-  int status = std::system(
-      (std::string(CIRCDIAG_BINARY) + " " + args + " > /dev/null 2> " + err_path).c_str());
-  err = read(err_path);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
+int run_cli(const std::string& args, std::string& err) { return run_cli(args, kDir, err); }
 
 }  // namespace
 

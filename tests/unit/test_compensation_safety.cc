@@ -19,6 +19,7 @@
 
 #include "analysis.h"
 #include "compensation.h"
+#include "compensation_files.h"
 #include "json_read.h"
 #include "sim_machine.h"
 
@@ -40,15 +41,6 @@ const char* kIni =
     "[JOINT_1]\nTYPE = LINEAR\nBACKLASH = 0.000\nMIN_LIMIT = -254\nMAX_LIMIT = 254\nP = "
     "104.17\nFF1 = 0\n\n"
     "[JOINT_2]\nTYPE = LINEAR\nMIN_LIMIT = -50\nMAX_LIMIT = 100\n";
-
-std::string read(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-void write(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 std::string replaced(std::string s, const std::string& from, const std::string& to) {
   std::size_t at = s.find(from);
@@ -144,13 +136,7 @@ double number_in(const std::string& ini_text, const std::string& section, const 
   return *v;
 }
 
-int run_cli(const std::string& args, std::string& err) {
-  std::string err_path = kDir + "/stderr.txt";
-  int status = std::system(
-      (std::string(CIRCDIAG_BINARY) + " " + args + " > /dev/null 2> " + err_path).c_str());
-  err = read(err_path);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
+int run_cli(const std::string& args, std::string& err) { return run_cli(args, kDir, err); }
 
 std::vector<std::string> listing(const std::string& dir) {
   std::vector<std::string> names;
@@ -614,4 +600,26 @@ BOOST_AUTO_TEST_CASE(cli_refusals_are_exit_2_one_line_nothing_written) {
   BOOST_TEST(std::stod(m[1].str()) == number_in(read(d + "/new.ini"), "JOINT_0", "BACKLASH"),
              tt::tolerance(1e-9));
   BOOST_TEST(std::regex_search(dry, std::regex("-BACKLASH = 0\\.000")));
+}
+
+BOOST_AUTO_TEST_CASE(a_joint_with_nothing_new_keeps_its_table) {
+  // JOINT_1 has a table; the test finds backlash on X only: JOINT_1's lines stay as they are
+  write(kDir + "/y.comp", "-254 0.001 -0.001\n254 0.001 -0.001\n");
+  std::string ini = replaced(
+      kIni, "[JOINT_1]\nTYPE = LINEAR\nBACKLASH = 0.000",
+      "[JOINT_1]\nTYPE = LINEAR\nBACKLASH = 0.000\nCOMP_FILE = y.comp\nCOMP_FILE_TYPE = 1");
+  CompensationPlan p;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(plan(diagnosed_json("backlash_x=8", "default"), ini, "keep.ini", p, err),
+                        err);
+  IniText t;
+  t.set_text(ini);
+  CompensationOutput out;
+  BOOST_REQUIRE_MESSAGE(build_compensation(p, t, kDir + "/keep.new.ini", out, err), err);
+  BOOST_TEST(out.tables.empty());
+  for (const auto& c : out.changes) BOOST_TEST(c.section != "JOINT_1", c.key);
+  IniText back;
+  back.set_text(out.ini_text);
+  BOOST_TEST(back.get("JOINT_1", "COMP_FILE").value_or("") == "y.comp");
+  BOOST_TEST(number_in(out.ini_text, "JOINT_0", "BACKLASH") == 0.008, tt::tolerance(0.1));
 }
