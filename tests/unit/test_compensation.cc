@@ -70,7 +70,7 @@ const Proposal* find(const CompensationPlan& p, const std::string& effect) {
   return nullptr;
 }
 
-int run_cli(const std::string& args, std::string& err) { return run_cli(args, kDir, err); }
+int run_cli(const std::string& args, std::string& err) { return ::run_cli(args, kDir, err); }
 
 }  // namespace
 

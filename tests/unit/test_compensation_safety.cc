@@ -136,7 +136,7 @@ double number_in(const std::string& ini_text, const std::string& section, const 
   return *v;
 }
 
-int run_cli(const std::string& args, std::string& err) { return run_cli(args, kDir, err); }
+int run_cli(const std::string& args, std::string& err) { return ::run_cli(args, kDir, err); }
 
 std::vector<std::string> listing(const std::string& dir) {
   std::vector<std::string> names;
