@@ -611,7 +611,7 @@ def backlash_written(out, section, want_mm, what, tol_mm=0.0005):
     """[section] BACKLASH of the new INI, read as a number, within tol_mm (0.5 um) of want_mm."""
     got = ini_number(out[2], section, "BACKLASH")
     check(got is not None and abs(got - want_mm) <= tol_mm,
-          "%s: [%s] BACKLASH %s mm, want %.4f +- %.4f" % (what, section, got, want_mm, tol_mm))
+          "%s: [%s] BACKLASH %s mm, want %.6f +- %.6f" % (what, section, got, want_mm, tol_mm))
     return got
 
 
