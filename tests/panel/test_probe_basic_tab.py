@@ -238,10 +238,18 @@ def main():
         same = f.read() == ini_before
     check(len(new_inis) == 1 and same, "a new INI %s beside the original, which is unchanged" % new_inis)
     if new_inis:
-        with open(os.path.join(config_dir, new_inis[0])) as f:
-            body = f.read()
-        check("BACKLASH = 0.00" in body and "circdiag compensate: from test" in body,
-              "the new INI's [JOINT_0] BACKLASH comes from the test")
+        new_ini = configparser.ConfigParser(strict=False, interpolation=None, inline_comment_prefixes=None)
+        new_ini.optionxform = str
+        new_ini.read(os.path.join(config_dir, new_inis[0]))
+        with open(panel.latest.json_path) as f:
+            fitted_um = {e["name"]: e["params"] for e in json.load(f)["model"]["effects"]}.get("backlash_x", {}).get("um")
+        try:
+            written_mm = float(new_ini.get("JOINT_0", "BACKLASH"))
+        except (configparser.Error, ValueError):
+            written_mm = None
+        check(fitted_um is not None and written_mm is not None and abs(written_mm - fitted_um * 1e-3) < 2e-5,
+              "the new INI's [JOINT_0] BACKLASH %s mm is the test's backlash_x %s um (the old one was 0)"
+              % (written_mm, fitted_um))
 
     # 2. the suggestion and its add button -> refit
     sugg = [r[0] for r in snap["suggestions"]]
