@@ -37,7 +37,9 @@ class Parser {
 
  private:
   void skip() {
-    while (pos_ < s_.size() && (s_[pos_] == ' ' || s_[pos_] == '\n' || s_[pos_] == '\r' || s_[pos_] == '\t')) ++pos_;
+    while (pos_ < s_.size() &&
+           (s_[pos_] == ' ' || s_[pos_] == '\n' || s_[pos_] == '\r' || s_[pos_] == '\t'))
+      ++pos_;
   }
   bool fail(const char* why) {
     error_ = why;
@@ -61,14 +63,25 @@ class Parser {
       if (pos_ >= s_.size()) break;
       char e = s_[pos_++];
       switch (e) {
-        case 'n': out += '\n'; break;
-        case 't': out += '\t'; break;
-        case 'r': out += '\r'; break;
-        case 'b': out += '\b'; break;
-        case 'f': out += '\f'; break;
+        case 'n':
+          out += '\n';
+          break;
+        case 't':
+          out += '\t';
+          break;
+        case 'r':
+          out += '\r';
+          break;
+        case 'b':
+          out += '\b';
+          break;
+        case 'f':
+          out += '\f';
+          break;
         case 'u': {
           if (pos_ + 4 > s_.size()) return fail("short \\u escape");
-          unsigned code = static_cast<unsigned>(std::strtoul(s_.substr(pos_, 4).c_str(), nullptr, 16));
+          unsigned code =
+              static_cast<unsigned>(std::strtoul(s_.substr(pos_, 4).c_str(), nullptr, 16));
           pos_ += 4;
           if (code < 0x80) {
             out += static_cast<char>(code);
@@ -82,7 +95,8 @@ class Parser {
           }
           break;
         }
-        default: out += e;
+        default:
+          out += e;
       }
     }
     return fail("unterminated string");
@@ -148,10 +162,33 @@ class Parser {
       v.kind = JsonValue::Kind::null;
       return literal("null");
     }
+    // JSON's number grammar (RFC 8259): -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)?
+    // checked before strtod, which also takes NaN, inf, hex and a leading '+'.
+    std::size_t k = pos_;
+    auto digits = [&]() {
+      std::size_t from = k;
+      while (k < s_.size() && s_[k] >= '0' && s_[k] <= '9') ++k;
+      return k > from;
+    };
+    if (k < s_.size() && s_[k] == '-') ++k;
+    if (k < s_.size() && s_[k] == '0') {
+      ++k;
+    } else if (!digits()) {
+      return fail("expected a value");
+    }
+    if (k < s_.size() && s_[k] == '.') {
+      ++k;
+      if (!digits()) return fail("expected a digit after '.' in a number");
+    }
+    if (k < s_.size() && (s_[k] == 'e' || s_[k] == 'E')) {
+      ++k;
+      if (k < s_.size() && (s_[k] == '+' || s_[k] == '-')) ++k;
+      if (!digits()) return fail("expected a digit in a number's exponent");
+    }
     const char* begin = s_.c_str() + pos_;
     char* end = nullptr;
     v.number = std::strtod(begin, &end);
-    if (end == begin) return fail("expected a value");
+    if (end != s_.c_str() + k) return fail("expected a value");
     v.kind = JsonValue::Kind::number;
     pos_ += static_cast<std::size_t>(end - begin);
     return true;

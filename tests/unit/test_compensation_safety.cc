@@ -153,7 +153,7 @@ BOOST_AUTO_TEST_CASE(result_values_not_finite_or_not_numbers_are_refused) {
   const std::string& j = backlash_json();
   expect_refused(with_param(j, "backlash_x", "um", "1e999"), kIni, "backlash_x");  // inf
   expect_refused(with_param(j, "backlash_x", "um", "-1e999"), kIni, "params.um");
-  expect_refused(with_param(j, "backlash_x", "um", "-nan"), kIni, "params.um");  // strtod takes it
+  expect_refused(with_param(j, "backlash_x", "um", "-nan"), kIni, "not valid JSON");  // not a JSON number (json_read)
   expect_refused(with_param(j, "backlash_x", "um", "\"eight\""), kIni, "\"eight\"");
   expect_refused(with_param(j, "backlash_x", "um", "null"), kIni, "null");
   expect_refused(with_param(j, "backlash_x", "um", "1e308"), kIni, "backlash_x");
