@@ -1,8 +1,11 @@
 #include "simulator.h"
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <vector>
+
+#include "file_safety.h"
 
 namespace circdiag {
 
@@ -147,6 +150,26 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
   moves.push_back({true, 0, 0, 0, 0, 2 * kPi + margin_rad, -margin_rad, v, o.dwell_s});
   moves.push_back({false, sx, sy, cx, cy, 0, 0, rapid, o.dwell_s});
 
+  // Bounded before any sample is made: the number of samples the moves and
+  // dwells take at the servo rate.
+  {
+    double total_s = 0;
+    for (const Move& m : moves) {
+      double L = m.arc ? std::fabs(m.a1 - m.a0) * R : std::hypot(m.x1 - m.x0, m.y1 - m.y0), duration = 0;
+      trapezoid(0, L, m.speed, o.accel_mm_s2, duration);
+      total_s += duration + m.dwell_after_s + 2 * dt;
+    }
+    const double samples = total_s * o.servo_hz;
+    const std::uint64_t limit = max_samples();
+    if (!std::isfinite(samples) || samples > static_cast<double>(limit)) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "simulate: this test (R %g mm, F %g mm/min, %g Hz) would take %.3g s, %.3g samples, more than ",
+                    R, o.feed_mm_min, o.servo_hz, total_s, samples);
+      error = buf + limit_text(limit, "CIRCDIAG_MAX_SAMPLES");
+      return false;
+    }
+    out.reserve(static_cast<std::size_t>(samples) + 16);
+  }
   std::mt19937 rng(o.seed);
   std::normal_distribution<double> noise(0.0, o.noise_um * 1e-3);
   ax.reset(cx);

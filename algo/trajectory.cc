@@ -1,5 +1,7 @@
 #include "trajectory.h"
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -9,11 +11,14 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <charconv>
 #include <sstream>
 #include <string_view>
 #include <thread>
+
+#include "file_safety.h"
 
 namespace circdiag {
 
@@ -95,10 +100,11 @@ bool parse_number(std::string_view field, double& value) {
   return res.ec == std::errc() && res.ptr == field.data() + field.size() && std::isfinite(value);
 }
 
-// Splits a line into at most `max_fields` views (comma or whitespace separated).
-std::size_t split(std::string_view line, bool whitespace, std::string_view* fields, std::size_t max_fields) {
+// Splits a line into at most `max_fields` views, at `separator` (',' or
+// ';') or, for separator 0, at runs of blanks.
+std::size_t split(std::string_view line, char separator, std::string_view* fields, std::size_t max_fields) {
   std::size_t n = 0;
-  if (whitespace) {
+  if (separator == 0) {
     std::size_t i = 0;
     while (i < line.size()) {
       while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
@@ -112,7 +118,7 @@ std::size_t split(std::string_view line, bool whitespace, std::string_view* fiel
   } else {
     std::size_t start = 0;
     while (true) {
-      std::size_t comma = line.find(',', start);
+      std::size_t comma = line.find(separator, start);
       if (n < max_fields) fields[n] = line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
       ++n;
       if (comma == std::string_view::npos) break;
@@ -128,7 +134,8 @@ namespace {
 
 // How the rows of a file are laid out: found from its first line.
 struct RowFormat {
-  bool whitespace = false;
+  char separator = ',';  // ',', ';' or 0 (blanks: tabs, spaces)
+  std::size_t max_rows = 0;
   std::size_t fields_per_row = 0;
   std::array<int, 5> column_of{};  // index of t, x_cmd, ... in a row
 };
@@ -174,7 +181,7 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
   std::string_view line;
   while (next_line(body, pos, line_no, line, error)) {
     if (line.empty() || line[0] == '#') continue;
-    std::size_t n = split(line, format.whitespace, fields, kMaxFields);
+    std::size_t n = split(line, format.separator, fields, kMaxFields);
     if (n != format.fields_per_row) {
       error = "line " + std::to_string(line_no) + ": " + std::to_string(n) + " fields, want " +
               std::to_string(format.fields_per_row);
@@ -185,12 +192,19 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
       if (!parse_number(fields[format.column_of[k]], v[k])) {
         error = "line " + std::to_string(line_no) + ": column '" + kColumns[k] + "' is not a finite number ('" +
                 trim(std::string(fields[format.column_of[k]].substr(0, 40))) + "')";
+        if (format.separator == ';' && fields[format.column_of[k]].find(',') != std::string_view::npos)
+          error += ": decimal commas are not read, write decimal points";
         return false;
       }
     }
     if (!out.t_s.empty() && !(v[0] > out.t_s.back())) {
       error = "line " + std::to_string(line_no) + ": time " + trim(std::string(fields[format.column_of[0]])) +
               " does not increase";
+      return false;
+    }
+    if (out.size() >= format.max_rows) {
+      error = "more than " + std::to_string(format.max_rows) + " samples, " +
+              limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES");
       return false;
     }
     out.push_back(v[0], v[1], v[2], v[3], v[4]);
@@ -204,7 +218,9 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
 bool parse_trajectory(const std::string& text, Trajectory& out, std::string& error) {
   out.clear();
   error.clear();
-  const std::string_view all(text);
+  std::string_view all(text);
+  // A UTF-8 byte order mark (spreadsheets write one) is skipped.
+  if (all.substr(0, 3) == "\xEF\xBB\xBF") all.remove_prefix(3);
   const char* const kBinary = "not a trajectory file: it holds binary (non-text) bytes";
   // Binary bytes anywhere in the file are reported before any other fault.
   auto header_fault = [&](const std::string& message) {
@@ -216,6 +232,7 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   std::string_view line;
   bool have_format = false;
   RowFormat format;
+  format.max_rows = static_cast<std::size_t>(std::min<std::uint64_t>(max_samples(), SIZE_MAX / 2));
   std::string_view fields[kMaxFields];
   std::size_t body_begin = 0, body_line_no = 0;
   while (!have_format) {
@@ -227,23 +244,29 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
     if (line.empty() || line[0] == '#') continue;
     have_format = true;
     if (binary_bytes(line)) return header_fault(kBinary);
-    if (line.find(',') != std::string_view::npos) {
-      format.fields_per_row = split(line, false, fields, kMaxFields);
-      if (format.fields_per_row > kMaxFields)
-        return header_fault("CSV header has more than " + std::to_string(kMaxFields) + " columns");
+    // The separator: ';' where the line has one (a spreadsheet's CSV, maybe
+    // with decimal commas), else ',', else blanks (tabs or spaces).
+    format.separator = line.find(';') != std::string_view::npos   ? ';'
+                       : line.find(',') != std::string_view::npos ? ','
+                                                                  : 0;
+    format.fields_per_row = split(line, format.separator, fields, kMaxFields);
+    if (format.fields_per_row > kMaxFields)
+      return header_fault("the header has more than " + std::to_string(kMaxFields) + " columns");
+    double first_value = 0;
+    const bool header = format.separator == ',' || !parse_number(fields[0], first_value);
+    if (header) {
+      const char* kind = format.separator == ',' ? "CSV header" : format.separator == ';' ? "header (';'-separated)"
+                                                                                         : "header (tab/space-separated)";
       for (std::size_t k = 0; k < kColumns.size(); ++k) {
         format.column_of[k] = -1;
         for (std::size_t j = 0; j < format.fields_per_row; ++j)
           if (trim(std::string(fields[j])) == kColumns[k]) format.column_of[k] = static_cast<int>(j);
         if (format.column_of[k] < 0)
-          return header_fault(std::string("CSV header lacks column '") + kColumns[k] +
-                              "' (want t,x_cmd,y_cmd,x_fb,y_fb)");
+          return header_fault(std::string(kind) + " lacks column '" + kColumns[k] + "' (want t,x_cmd,y_cmd,x_fb,y_fb)");
       }
       body_begin = pos;  // the rows follow the header
       body_line_no = line_no;
     } else {
-      format.whitespace = true;
-      format.fields_per_row = split(line, true, fields, kMaxFields);
       if (format.fields_per_row != 5 && format.fields_per_row != 6)
         return header_fault("line " + std::to_string(line_no) +
                             ": not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
@@ -303,6 +326,12 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   out.y_cmd_mm.insert(out.y_cmd_mm.end(), tail.y_cmd_mm.begin(), tail.y_cmd_mm.end());
   out.x_fb_mm.insert(out.x_fb_mm.end(), tail.x_fb_mm.begin(), tail.x_fb_mm.end());
   out.y_fb_mm.insert(out.y_fb_mm.end(), tail.y_fb_mm.begin(), tail.y_fb_mm.end());
+  if (out.size() > format.max_rows) {
+    error = "more than " + std::to_string(format.max_rows) + " samples, " +
+            limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES");
+    out.clear();
+    return false;
+  }
   if (out.size() == 0) {
     error = "trajectory file has a header but no samples";
     return false;
@@ -311,38 +340,32 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
 }
 
 bool read_file_text(const std::string& path, std::string& text, std::string& error) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    error = "cannot open '" + path + "'";
-    return false;
-  }
-  // One read into a string of the file's size (no stream copy); a file
-  // that is not seekable (a pipe) is read through the stream buffer.
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  in.seekg(0, std::ios::beg);
-  if (size >= 0 && in) {
-    text.resize(static_cast<std::size_t>(size));
-    in.read(text.data(), size);
-    if (in.gcount() == size && !in.bad()) return true;
-    error = "cannot read '" + path + "'";
-    return false;
-  }
-  in.clear();
-  std::ostringstream buf;
-  buf << in.rdbuf();
-  if (in.bad()) {
-    error = "cannot read '" + path + "'";
-    return false;
-  }
-  text = buf.str();
-  return true;
+  return read_input_file(path, max_input_bytes(), text, error);
+}
+
+bool time_in_seconds(const Trajectory& traj, std::string& error) {
+  // The median step of the first 2000 samples: a servo thread samples every
+  // 0.1 to 10 ms; a step of 0.5 or more is a time column in ms or us (a
+  // 1 kHz capture in ms steps by 1).
+  const std::size_t n = std::min<std::size_t>(traj.size(), 2001);
+  if (n < 3) return true;
+  std::vector<double> steps(n - 1);
+  for (std::size_t i = 1; i < n; ++i) steps[i - 1] = traj.t_s[i] - traj.t_s[i - 1];
+  std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
+  const double step = steps[steps.size() / 2];
+  if (step < kMaxSampleStepS) return true;
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.6g", step);
+  error = std::string("the time column 't' steps by ") + buf + " per sample, so it is not in seconds (a 1 kHz "
+          "capture steps by 0.001 s): if it is in milliseconds, divide it by 1000";
+  return false;
 }
 
 bool load_trajectory(const std::string& path, Trajectory& out, std::string& error) {
   std::string text;
   if (!read_file_text(path, text, error)) return false;
-  if (!parse_trajectory(text, out, error)) {
+  if (!parse_trajectory(text, out, error) || !time_in_seconds(out, error)) {
+    out.clear();
     error = path + ": " + error;
     return false;
   }
@@ -350,26 +373,47 @@ bool load_trajectory(const std::string& path, Trajectory& out, std::string& erro
 }
 
 bool write_file_atomic(const std::string& path, const std::string& content, std::string& error) {
-  std::string tmp = path + ".tmp." + std::to_string(static_cast<long>(getpid()));
-  {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) {
-      error = "cannot write '" + tmp + "'";
-      return false;
-    }
-    bool ok = std::fwrite(content.data(), 1, content.size(), f) == content.size();
-    ok = (std::fflush(f) == 0) && ok;
-    ok = (fsync(fileno(f)) == 0) && ok;
-    ok = (std::fclose(f) == 0) && ok;
-    if (!ok) {
-      std::remove(tmp.c_str());
-      error = "cannot write '" + tmp + "'";
-      return false;
-    }
+  // Only regular files are written; a symbolic link's target is replaced
+  // (the link stays). The temporary file sits beside the file it becomes,
+  // so rename() is atomic; leftovers of dead runs there are removed first.
+  std::string target;
+  if (!output_target(path, target, error)) return false;
+  const std::size_t slash = target.rfind('/');
+  remove_stale_temporaries(slash == std::string::npos ? "." : (slash == 0 ? "/" : target.substr(0, slash)));
+  const std::string tmp = target + ".tmp." + std::to_string(static_cast<long>(getpid()));
+  const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0666);
+  if (fd < 0) {
+    error = "cannot write '" + path + "': " + std::strerror(errno);
+    return false;
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    error = "cannot rename '" + tmp + "' to '" + path + "'";
+  bool ok = true;
+  struct stat st {};
+  if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) ok = false;
+  for (std::size_t done = 0; ok && done < content.size();) {
+    const ssize_t n = write(fd, content.data() + done, content.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) ok = false;
+    else done += static_cast<std::size_t>(n);
+  }
+  const int write_errno = errno;
+  ok = ok && fsync(fd) == 0;
+  ok = (close(fd) == 0) && ok;
+  if (!ok) {
+    unlink(tmp.c_str());
+    error = "cannot write '" + path + "': " + std::strerror(write_errno ? write_errno : EIO);
+    return false;
+  }
+  // The target may have become something else meanwhile: check again.
+  std::string again;
+  if (!output_target(path, again, error) || again != target) {
+    unlink(tmp.c_str());
+    if (error.empty()) error = "'" + path + "' changed while circdiag wrote it";
+    return false;
+  }
+  if (std::rename(tmp.c_str(), target.c_str()) != 0) {
+    const int e = errno;
+    unlink(tmp.c_str());
+    error = "cannot rename '" + tmp + "' to '" + target + "': " + std::strerror(e);
     return false;
   }
   return true;

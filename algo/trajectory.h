@@ -29,17 +29,34 @@ struct Trajectory {
 // time not increasing, over-long line, binary content.
 bool load_trajectory(const std::string& path, Trajectory& out, std::string& error);
 
+// A UTF-8 byte order mark is skipped; columns may be separated by ',', ';'
+// or blanks (tabs, spaces), with a header of the column names (always for
+// ',') or without (5 or 6 numbers, halsampler's order). At most
+// max_samples() rows (algo/file_safety.h); the file at most
+// max_input_bytes(), refused before it is read. load_trajectory also
+// refuses a time column that is not in seconds (time_in_seconds).
+//
 // Same, from text already in memory (used by tests and the HAL adapter).
 bool parse_trajectory(const std::string& text, Trajectory& out, std::string& error);
+
+// Refuses (false, one line) a time column whose median step over the first
+// 2000 samples is kMaxSampleStepS or more: a capture in ms or us.
+constexpr double kMaxSampleStepS = 0.5;
+bool time_in_seconds(const Trajectory& traj, std::string& error);
 
 // Writes the CSV of DESIGN.md atomically (temp file, then rename).
 bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::string& error);
 
-// Reads a whole file into `text`. False with "cannot open 'path'" or
-// "cannot read 'path'" in `error`.
+// Reads a whole file into `text`: read_input_file (algo/file_safety.h)
+// with max_input_bytes(). False with one line in `error` ("cannot open
+// 'path': ...", a folder, a device, too long, a silent pipe).
 bool read_file_text(const std::string& path, std::string& text, std::string& error);
 
 // Writes `content` to `path` atomically: `path.tmp.<pid>` then rename().
+// Only a regular file (or a new one) is written; for a symbolic link its
+// target is replaced and the link stays (output_target in
+// algo/file_safety.h); a folder, device, FIFO or socket is refused. Stale
+// `*.tmp.PID` files of dead runs in the same folder are removed first.
 bool write_file_atomic(const std::string& path, const std::string& content, std::string& error);
 
 }  // namespace circdiag

@@ -16,7 +16,9 @@
 #include <string>
 #include <vector>
 
+#include "args.h"
 #include "circle_test.h"
+#include "file_safety.h"
 #include "commands.h"
 #include "recognition/classifiers.h"
 #include "recognition/evaluation.h"
@@ -32,12 +34,13 @@ namespace {
 
 using namespace circdiag::recognition;
 
+// One line, names escaped as in cli/main.cc.
 int bad(const std::string& verb, const std::string& msg) {
-  std::cerr << "circdiag " << verb << ": " << msg << "\n";
+  std::cerr << "circdiag " << verb << ": " << printable_message(msg, 400) << "\n";
   return 2;
 }
 int internal(const std::string& verb, const std::string& msg) {
-  std::cerr << "circdiag " << verb << ": internal error: " << msg << "\n";
+  std::cerr << "circdiag " << verb << ": internal error: " << printable_message(msg, 400) << "\n";
   return 1;
 }
 
@@ -49,62 +52,6 @@ void out(const char* format, ...) {
   std::vsnprintf(buf, sizeof buf, format, ap);
   va_end(ap);
   std::cout << buf;
-}
-
-// Options: `--name value` pairs from `with_value`, flags from `flags`, the rest positional.
-struct Args {
-  std::vector<std::string> positional;
-  std::vector<std::pair<std::string, std::string>> values;
-  std::vector<std::string> flags;
-  bool get(const std::string& name, std::string& v) const {
-    for (const auto& kv : values)
-      if (kv.first == name) {
-        v = kv.second;
-        return true;
-      }
-    return false;
-  }
-  bool flag(const std::string& name) const { return std::find(flags.begin(), flags.end(), name) != flags.end(); }
-};
-
-bool parse_args(const std::vector<std::string>& args, const std::vector<std::string>& with_value,
-                const std::vector<std::string>& flags, Args& out, std::string& error) {
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    bool is_option = a.size() > 1 && a[0] == '-' && !std::isdigit(static_cast<unsigned char>(a[1])) && a[1] != '.';
-    if (!is_option) {
-      out.positional.push_back(a);
-      continue;
-    }
-    if (std::find(flags.begin(), flags.end(), a) != flags.end()) {
-      out.flags.push_back(a);
-      continue;
-    }
-    if (std::find(with_value.begin(), with_value.end(), a) == with_value.end()) {
-      error = "unknown option '" + a + "'";
-      return false;
-    }
-    if (i + 1 >= args.size()) {
-      error = "option '" + a + "' needs a value";
-      return false;
-    }
-    out.values.emplace_back(a, args[++i]);
-  }
-  return true;
-}
-
-bool positive_number(const std::string& s, double& v) {
-  char* end = nullptr;
-  v = std::strtod(s.c_str(), &end);
-  return !s.empty() && end == s.c_str() + s.size() && std::isfinite(v) && v > 0;
-}
-
-bool count_value(const std::string& s, int lo, int hi, int& v) {
-  char* end = nullptr;
-  long x = std::strtol(s.c_str(), &end, 10);
-  if (s.empty() || end != s.c_str() + s.size() || x < lo || x > hi) return false;
-  v = static_cast<int>(x);
-  return true;
 }
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -151,14 +98,6 @@ bool write_png(const std::string& path, const cv::Mat& img, std::string& error) 
     return false;
   }
   return write_file_atomic(path, std::string(buf.begin(), buf.end()), error);
-}
-
-bool is_picture_path(const std::string& p) {
-  std::string ext = std::filesystem::path(p).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  for (const char* e : {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm"})
-    if (ext == e) return true;
-  return false;
 }
 
 // The corners and the centre drawn over a picture, for --render with a picture.
@@ -296,20 +235,14 @@ bool corner_sweep(int threads, std::string& error) {
 
 int cmd_train(const std::vector<std::string>& raw) {
   const std::string verb = "train";
-  Args a;
+  TrainCommand c;
   std::string error;
-  if (!parse_args(raw, {"--out", "--per-class", "--composites", "--threads"}, {}, a, error)) return bad(verb, error);
-  if (!a.positional.empty()) return bad(verb, "unexpected argument '" + a.positional[0] + "'");
+  if (!parse_train(raw, c, error)) return bad(verb, error);
   TrainingSettings s;
-  std::string v;
-  if (a.get("--per-class", v) && !count_value(v, 4, 5000, s.svm_machines_per_class))
-    return bad(verb, "--per-class takes a whole number from 4 to 5000");
-  if (a.get("--composites", v) && !count_value(v, 0, 20000, s.rbf_composite_machines))
-    return bad(verb, "--composites takes a whole number from 0 to 20000");
-  if (a.get("--threads", v) && !count_value(v, 1, 8, s.threads)) return bad(verb, "--threads takes 1 to 8");
-  std::string dir = default_model_dir();
-  a.get("--out", dir);
-  if (dir.empty()) return bad(verb, "--out needs a folder");
+  if (c.per_class > 0) s.svm_machines_per_class = c.per_class;
+  if (c.composites >= 0) s.rbf_composite_machines = c.composites;
+  if (c.threads > 0) s.threads = c.threads;
+  const std::string dir = c.out_dir.empty() ? default_model_dir() : c.out_dir;
 
   out("circdiag train: SVM and RBF network on simulated machines\n");
   out("  features: %s\n  feature hash: %s\n", feature_definition().c_str(), short_hash(feature_definition()).c_str());
@@ -336,17 +269,11 @@ int cmd_train(const std::vector<std::string>& raw) {
 
 int cmd_evaluate(const std::vector<std::string>& raw) {
   const std::string verb = "evaluate";
-  Args a;
-  std::string error, v;
-  if (!parse_args(raw, {"--cases", "--models", "--physical", "--threads"}, {"--no-sweep"}, a, error))
-    return bad(verb, error);
-  if (!a.positional.empty()) return bad(verb, "unexpected argument '" + a.positional[0] + "'");
-  int cases = 500, physical = 30, threads = 2;
-  if (a.get("--cases", v) && !count_value(v, 5, 100000, cases)) return bad(verb, "--cases takes a whole number from 5");
-  if (a.get("--physical", v) && !count_value(v, 0, 10000, physical)) return bad(verb, "--physical takes a whole number");
-  if (a.get("--threads", v) && !count_value(v, 1, 8, threads)) return bad(verb, "--threads takes 1 to 8");
-  std::string dir = default_model_dir();
-  a.get("--models", dir);
+  EvaluateCommand c;
+  std::string error;
+  if (!parse_evaluate(raw, c, error)) return bad(verb, error);
+  const int cases = c.cases, physical = c.physical, threads = c.threads;
+  const std::string dir = c.models.empty() ? default_model_dir() : c.models;
   Models models;
   if (!load_models(dir, models, error)) return bad(verb, error);
   auto t0 = std::chrono::steady_clock::now();
@@ -364,7 +291,7 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
                  fixed_machine(150, 3000, "reversal_spike_x=10,reversal_spike_y=10", 12), error))
     return internal(verb, error);
 
-  if (!a.flag("--no-sweep") && !corner_sweep(threads, error)) return internal(verb, error);
+  if (!c.no_sweep && !corner_sweep(threads, error)) return internal(verb, error);
 
   // The paper's SVM experiment: 15 samples, 67 % train / 33 % test.
   out("\n== SVM, the paper's experiment: 15 samples (3 per class, R 150 mm, F 3000 mm/min), 10 train / 5 test ==\n");
@@ -517,22 +444,17 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
 
 int cmd_image(const std::vector<std::string>& raw) {
   const std::string verb = "image";
-  Args a;
-  std::string error, v;
-  if (!parse_args(raw, {"--radius", "--scale", "--trace", "--models", "--render"}, {}, a, error))
-    return bad(verb, error);
-  if (a.positional.size() != 1)
-    return bad(verb, "give one picture (or trajectory CSV): circdiag image shot.png --radius R --scale UM_PER_PX");
-  const std::string input = a.positional[0];
-  std::string model_dir = default_model_dir();
-  a.get("--models", model_dir);
-  std::string render_path;
-  a.get("--render", render_path);
+  ImageCommand c;
+  std::string error;
+  if (!parse_image(raw, c, error)) return bad(verb, error);
+  const std::string& input = c.input;
+  const std::string model_dir = c.models.empty() ? default_model_dir() : c.models;
+  const std::string& render_path = c.render_path;
   TraceColour colour = TraceColour::automatic;
-  if (a.get("--trace", v) && !parse_trace_colour(v, colour))
-    return bad(verb, "--trace takes auto, red (cw), blue (ccw) or dark");
+  parse_trace_colour(c.trace, colour);
+  if (!check_outputs({render_path}, {input}, error)) return bad(verb, error);
 
-  if (!is_picture_path(input)) {
+  if (!c.picture) {
     // A trajectory: draw its error circle, read the drawing back, compare paths.
     Trajectory traj;
     CircleTest test;
@@ -568,13 +490,7 @@ int cmd_image(const std::vector<std::string>& raw) {
     return 0;
   }
 
-  double radius_mm = 0, um_per_px = 0;
-  if (!a.get("--radius", v)) return bad(verb, "a picture needs --radius R (mm, the test's radius)");
-  if (!positive_number(v, radius_mm)) return bad(verb, "--radius takes a positive number of millimetres");
-  if (!a.get("--scale", v)) return bad(verb, "a picture needs --scale UM_PER_PX (um of deviation per pixel)");
-  if (!positive_number(v, um_per_px)) return bad(verb, "--scale takes a positive number of um per pixel");
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(input, ec)) return bad(verb, "cannot read '" + input + "': no such file");
+  const double radius_mm = c.radius_mm, um_per_px = c.um_per_px;
   cv::Mat picture;
   if (!load_picture(input, picture, error)) return bad(verb, error);
   ImageTrace trace;

@@ -1,0 +1,295 @@
+#include "args.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
+namespace circdiag::cli {
+
+bool Args::get(const std::string& name, std::string& v) const {
+  for (const auto& kv : values)
+    if (kv.first == name) {
+      v = kv.second;
+      return true;
+    }
+  return false;
+}
+
+bool Args::flag(const std::string& name) const { return std::find(flags.begin(), flags.end(), name) != flags.end(); }
+
+bool parse_args(const std::vector<std::string>& args, const std::vector<std::string>& with_value,
+                const std::vector<std::string>& flags, Args& out, std::string& error) {
+  out = Args{};
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    const bool is_option =
+        a.size() > 1 && a[0] == '-' && !std::isdigit(static_cast<unsigned char>(a[1])) && a[1] != '.';
+    if (!is_option) {
+      out.positional.push_back(a);
+      continue;
+    }
+    const bool is_flag = std::find(flags.begin(), flags.end(), a) != flags.end();
+    if (!is_flag && std::find(with_value.begin(), with_value.end(), a) == with_value.end()) {
+      error = "unknown option '" + a + "'";
+      return false;
+    }
+    std::string seen;
+    if (out.flag(a) || out.get(a, seen)) {
+      error = "option '" + a + "' is given twice";
+      return false;
+    }
+    if (is_flag) {
+      out.flags.push_back(a);
+      continue;
+    }
+    if (i + 1 >= args.size()) {
+      error = "option '" + a + "' needs a value";
+      return false;
+    }
+    out.values.emplace_back(a, args[++i]);
+  }
+  return true;
+}
+
+bool parse_number_arg(const std::string& s, double& v) {
+  char* end = nullptr;
+  v = std::strtod(s.c_str(), &end);
+  return !s.empty() && end == s.c_str() + s.size() && std::isfinite(v);
+}
+
+namespace {
+
+bool count_value(const std::string& s, int lo, int hi, int& v) {
+  char* end = nullptr;
+  const long x = std::strtol(s.c_str(), &end, 10);
+  if (s.empty() || end != s.c_str() + s.size() || x < lo || x > hi) return false;
+  v = static_cast<int>(x);
+  return true;
+}
+
+bool positive_number(const std::string& s, double& v) { return parse_number_arg(s, v) && v > 0; }
+
+}  // namespace
+
+bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, std::string& error) {
+  cmd = SimulateCommand{};
+  Args a;
+  if (!parse_args(args,
+                  {"--radius", "--feed", "--inject", "--noise", "--seed", "-o", "--center", "--servo-hz", "--accel",
+                   "--lag-ms"},
+                  {}, a, error))
+    return false;
+  if (!a.positional.empty()) {
+    error = "unexpected argument '" + a.positional.front() + "'";
+    return false;
+  }
+  SimOptions& o = cmd.options;
+  std::string v;
+  double seed = 1;
+  for (const auto& [name, target] :
+       std::vector<std::pair<const char*, double*>>{{"--radius", &o.radius_mm},   {"--feed", &o.feed_mm_min},
+                                                    {"--noise", &o.noise_um},     {"--seed", &seed},
+                                                    {"--servo-hz", &o.servo_hz}, {"--accel", &o.accel_mm_s2},
+                                                    {"--lag-ms", &o.base_lag_ms}})
+    if (a.get(name, v) && !parse_number_arg(v, *target)) {
+      error = std::string(name) + " '" + v + "' is not a number";
+      return false;
+    }
+  if (a.get("--center", v)) {
+    const std::size_t comma = v.find(',');
+    if (comma == std::string::npos || !parse_number_arg(v.substr(0, comma), o.center_x_mm) ||
+        !parse_number_arg(v.substr(comma + 1), o.center_y_mm)) {
+      error = "--center wants X,Y in mm";
+      return false;
+    }
+  }
+  if (!(seed >= 0 && seed <= 4294967295.0)) {
+    error = "--seed takes a whole number from 0 to 4294967295";
+    return false;
+  }
+  o.seed = static_cast<std::uint32_t>(seed);
+  if (a.get("--inject", v) && !parse_effect_values(v, cmd.inject, error)) {
+    error = "--inject: " + error;
+    return false;
+  }
+  if (!a.get("-o", cmd.out_path) || cmd.out_path.empty()) {
+    error = "give the output file with -o run.csv";
+    return false;
+  }
+  if (o.radius_mm > 10000 || o.feed_mm_min > 1e6 || o.servo_hz > 1e6 || std::fabs(o.center_x_mm) > 1e6 ||
+      std::fabs(o.center_y_mm) > 1e6 || o.noise_um > 1e6 || std::fabs(o.base_lag_ms) > 1e4 || o.accel_mm_s2 > 1e9) {
+    error = "radius, feed or servo rate out of range";
+    return false;
+  }
+  if (!(o.radius_mm > 0) || !(o.feed_mm_min > 0) || !(o.servo_hz > 0) || !(o.accel_mm_s2 > 0) || !(o.noise_um >= 0)) {
+    error = "radius, feed, servo rate and acceleration must be positive, noise not negative";
+    return false;
+  }
+  return true;
+}
+
+bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, std::string& error) {
+  cmd = AnalyzeCommand{};
+  Args a;
+  if (!parse_args(args, {"--effects", "--json", "--plot", "--tol-circularity", "--tol-residual"}, {}, a, error))
+    return false;
+  if (a.positional.size() != 1) {
+    error = "give one trajectory file";
+    return false;
+  }
+  cmd.input = a.positional[0];
+  std::string v;
+  if (a.get("--effects", v)) cmd.options.effects = v;
+  if (a.get("--json", cmd.json_path) && cmd.json_path.empty()) {
+    error = "--json needs a file name";
+    return false;
+  }
+  if (a.get("--plot", cmd.plot_path) && cmd.plot_path.empty()) {
+    error = "--plot needs a file name";
+    return false;
+  }
+  if (a.get("--tol-circularity", v) && !(parse_number_arg(v, cmd.options.tolerances.circularity_um) &&
+                                         cmd.options.tolerances.circularity_um > 0)) {
+    error = "--tol-circularity wants a positive number of µm";
+    return false;
+  }
+  if (a.get("--tol-residual", v) &&
+      !(parse_number_arg(v, cmd.options.tolerances.residual_rms_um) && cmd.options.tolerances.residual_rms_um > 0)) {
+    error = "--tol-residual wants a positive number of µm";
+    return false;
+  }
+  return true;
+}
+
+bool parse_train(const std::vector<std::string>& args, TrainCommand& cmd, std::string& error) {
+  cmd = TrainCommand{};
+  Args a;
+  if (!parse_args(args, {"--out", "--per-class", "--composites", "--threads"}, {}, a, error)) return false;
+  if (!a.positional.empty()) {
+    error = "unexpected argument '" + a.positional[0] + "'";
+    return false;
+  }
+  std::string v;
+  if (a.get("--per-class", v) && !count_value(v, 4, 5000, cmd.per_class)) {
+    error = "--per-class takes a whole number from 4 to 5000";
+    return false;
+  }
+  if (a.get("--composites", v) && !count_value(v, 0, 20000, cmd.composites)) {
+    error = "--composites takes a whole number from 0 to 20000";
+    return false;
+  }
+  if (a.get("--threads", v) && !count_value(v, 1, 8, cmd.threads)) {
+    error = "--threads takes 1 to 8";
+    return false;
+  }
+  if (a.get("--out", cmd.out_dir) && cmd.out_dir.empty()) {
+    error = "--out needs a folder";
+    return false;
+  }
+  return true;
+}
+
+bool parse_evaluate(const std::vector<std::string>& args, EvaluateCommand& cmd, std::string& error) {
+  cmd = EvaluateCommand{};
+  Args a;
+  if (!parse_args(args, {"--cases", "--models", "--physical", "--threads"}, {"--no-sweep"}, a, error)) return false;
+  if (!a.positional.empty()) {
+    error = "unexpected argument '" + a.positional[0] + "'";
+    return false;
+  }
+  std::string v;
+  if (a.get("--cases", v) && !count_value(v, 5, 100000, cmd.cases)) {
+    error = "--cases takes a whole number from 5";
+    return false;
+  }
+  if (a.get("--physical", v) && !count_value(v, 0, 10000, cmd.physical)) {
+    error = "--physical takes a whole number";
+    return false;
+  }
+  if (a.get("--threads", v) && !count_value(v, 1, 8, cmd.threads)) {
+    error = "--threads takes 1 to 8";
+    return false;
+  }
+  a.get("--models", cmd.models);
+  cmd.no_sweep = a.flag("--no-sweep");
+  return true;
+}
+
+bool is_picture_path(const std::string& p) {
+  std::string ext = std::filesystem::path(p).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  for (const char* e : {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm"})
+    if (ext == e) return true;
+  return false;
+}
+
+bool parse_image(const std::vector<std::string>& args, ImageCommand& cmd, std::string& error) {
+  cmd = ImageCommand{};
+  Args a;
+  if (!parse_args(args, {"--radius", "--scale", "--trace", "--models", "--render"}, {}, a, error)) return false;
+  if (a.positional.size() != 1) {
+    error = "give one picture (or trajectory CSV): circdiag image shot.png --radius R --scale UM_PER_PX";
+    return false;
+  }
+  cmd.input = a.positional[0];
+  a.get("--models", cmd.models);
+  if (a.get("--render", cmd.render_path) && cmd.render_path.empty()) {
+    error = "--render needs a file name";
+    return false;
+  }
+  a.get("--trace", cmd.trace);
+  if (cmd.trace != "auto" && cmd.trace != "red" && cmd.trace != "cw" && cmd.trace != "blue" && cmd.trace != "ccw" &&
+      cmd.trace != "dark") {
+    error = "--trace takes auto, red (cw), blue (ccw) or dark";
+    return false;
+  }
+  cmd.picture = is_picture_path(cmd.input);
+  if (!cmd.picture) return true;
+  std::string v;
+  if (!a.get("--radius", v)) {
+    error = "a picture needs --radius R (mm, the test's radius)";
+    return false;
+  }
+  if (!positive_number(v, cmd.radius_mm) || cmd.radius_mm > 1e5) {
+    error = "--radius takes a positive number of millimetres";
+    return false;
+  }
+  if (!a.get("--scale", v)) {
+    error = "a picture needs --scale UM_PER_PX (um of deviation per pixel)";
+    return false;
+  }
+  if (!positive_number(v, cmd.um_per_px) || cmd.um_per_px > 1e6) {
+    error = "--scale takes a positive number of um per pixel";
+    return false;
+  }
+  return true;
+}
+
+bool parse_verb(const std::string& verb, const std::vector<std::string>& args, std::string& error) {
+  if (verb == "simulate") {
+    SimulateCommand c;
+    return parse_simulate(args, c, error);
+  }
+  if (verb == "analyze" || verb == "fit") {
+    AnalyzeCommand c;
+    return parse_analyze(args, c, error);
+  }
+  if (verb == "train") {
+    TrainCommand c;
+    return parse_train(args, c, error);
+  }
+  if (verb == "evaluate") {
+    EvaluateCommand c;
+    return parse_evaluate(args, c, error);
+  }
+  if (verb == "image") {
+    ImageCommand c;
+    return parse_image(args, c, error);
+  }
+  error = "unknown verb '" + verb + "'";
+  return false;
+}
+
+}  // namespace circdiag::cli
