@@ -52,9 +52,9 @@ bool ends_with(const std::string& s, const char* suffix) {
 }
 
 std::string too_long(const std::string& path, std::uint64_t max_bytes) {
-  return "'" + path + "' is longer than " + std::to_string(max_bytes) + " bytes, " +
-         limit_text(max_samples(), "CIRCDIAG_MAX_SAMPLES") + " samples of " +
-         std::to_string(kInputBytesPerSample) + " bytes each";
+  return "'" + path + "' is longer than " + std::to_string(max_bytes) + " bytes, the limit for " +
+         std::to_string(max_samples()) + " samples of " + std::to_string(kInputBytesPerSample) +
+         " bytes (set CIRCDIAG_MAX_SAMPLES=N to raise it)";
 }
 
 // A pipe: read as the writer writes, each wait bounded by pipe_timeout_s().
@@ -115,8 +115,8 @@ double pipe_timeout_s() {
   return 10.0;
 }
 
-std::string limit_text(std::uint64_t limit, const char* env_name) {
-  return "the limit of " + std::to_string(limit) + " (set " + env_name + "=N to raise it)";
+std::string limit_text(std::uint64_t limit, const char* env_name, const char* unit) {
+  return "the limit of " + std::to_string(limit) + (*unit ? " " : "") + unit + " (set " + env_name + "=N to raise it)";
 }
 
 bool read_input_file(const std::string& path, std::uint64_t max_bytes, std::string& text, std::string& error) {

@@ -32,8 +32,8 @@ std::uint64_t max_picture_pixels();
 // $CIRCDIAG_PIPE_TIMEOUT_S, default 10 s.
 double pipe_timeout_s();
 
-// "the limit of N (set CIRCDIAG_X=M to raise it)" for a refusal message.
-std::string limit_text(std::uint64_t limit, const char* env_name);
+// "the limit of N UNIT (set CIRCDIAG_X=N to raise it)" for a refusal message.
+std::string limit_text(std::uint64_t limit, const char* env_name, const char* unit = "");
 
 // ---- inputs ---------------------------------------------------------------
 

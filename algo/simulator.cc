@@ -163,9 +163,9 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
     const std::uint64_t limit = max_samples();
     if (!std::isfinite(samples) || samples > static_cast<double>(limit)) {
       char buf[160];
-      std::snprintf(buf, sizeof buf, "simulate: this test (R %g mm, F %g mm/min, %g Hz) would take %.3g s, %.3g samples, more than ",
+      std::snprintf(buf, sizeof buf, "simulate: this test (R %g mm, F %g mm/min, %g Hz) would take %.3g s, %.3g samples, more than",
                     R, o.feed_mm_min, o.servo_hz, total_s, samples);
-      error = buf + limit_text(limit, "CIRCDIAG_MAX_SAMPLES");
+      error = buf + (" " + limit_text(limit, "CIRCDIAG_MAX_SAMPLES", "samples"));
       return false;
     }
     out.reserve(static_cast<std::size_t>(samples) + 16);

@@ -203,8 +203,8 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
       return false;
     }
     if (out.size() >= format.max_rows) {
-      error = "more than " + std::to_string(format.max_rows) + " samples, " +
-              limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES");
+      error = "more samples than " +
+              limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES", "samples");
       return false;
     }
     out.push_back(v[0], v[1], v[2], v[3], v[4]);
@@ -327,8 +327,8 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   out.x_fb_mm.insert(out.x_fb_mm.end(), tail.x_fb_mm.begin(), tail.x_fb_mm.end());
   out.y_fb_mm.insert(out.y_fb_mm.end(), tail.y_fb_mm.begin(), tail.y_fb_mm.end());
   if (out.size() > format.max_rows) {
-    error = "more than " + std::to_string(format.max_rows) + " samples, " +
-            limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES");
+    error = "more samples than " +
+            limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES", "samples");
     out.clear();
     return false;
   }

@@ -2,11 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <climits>
 #include <cstdio>
+#include <cstdlib>
+#include <zlib.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc.hpp>
 
+#include "../file_safety.h"
 #include "../trajectory.h"
 
 namespace circdiag::recognition {
@@ -100,12 +104,118 @@ const char* trace_colour_name(TraceColour c) {
   }
 }
 
+namespace {
+
+std::uint32_t be32(const unsigned char* p) {
+  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) | p[3];
+}
+
+// A PNG's structure before libpng sees it (libpng would print its own
+// line for a truncated or damaged file): signature, IHDR first, every
+// chunk whole with its CRC right, IEND at the end. Sets the size.
+bool check_png(const std::string& bytes, std::uint64_t& width, std::uint64_t& height, std::string& error) {
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
+  const std::size_t n = bytes.size();
+  std::size_t at = 8;
+  bool first = true;
+  while (true) {
+    if (at + 12 > n) {
+      error = "a truncated PNG (it ends before its IEND chunk)";
+      return false;
+    }
+    const std::uint32_t len = be32(p + at);
+    const std::string type(reinterpret_cast<const char*>(p + at + 4), 4);
+    for (char ch : type)
+      if (!std::isalpha(static_cast<unsigned char>(ch))) {
+        error = "a damaged PNG (a chunk without a name at byte " + std::to_string(at) + ")";
+        return false;
+      }
+    if (len > 0x7fffffffu || at + 12 + len > n) {
+      error = "a truncated PNG (it ends inside its " + type + " chunk)";
+      return false;
+    }
+    const std::uint32_t crc = static_cast<std::uint32_t>(crc32(0, p + at + 4, static_cast<uInt>(len + 4)));
+    if (crc != be32(p + at + 8 + len)) {
+      error = "a damaged PNG (the " + type + " chunk's checksum is wrong)";
+      return false;
+    }
+    if (first) {
+      if (type != "IHDR" || len != 13) {
+        error = "a damaged PNG (no IHDR chunk first)";
+        return false;
+      }
+      width = be32(p + at + 8);
+      height = be32(p + at + 12);
+      first = false;
+    }
+    if (type == "IEND") return true;
+    at += 12 + len;
+  }
+}
+
+// A JPEG's size from its first frame header (SOFn), without decoding.
+bool jpeg_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height, std::string& error) {
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
+  const std::size_t n = bytes.size();
+  std::size_t at = 2;
+  while (at + 4 <= n) {
+    if (p[at] != 0xFF) break;
+    const unsigned char marker = p[at + 1];
+    if (marker == 0xFF) {
+      ++at;
+      continue;
+    }
+    const std::size_t len = (std::size_t{p[at + 2]} << 8) | p[at + 3];
+    if ((marker >= 0xC0 && marker <= 0xCF) && marker != 0xC4 && marker != 0xC8 && marker != 0xCC) {
+      if (at + 9 > n) break;
+      height = (std::uint64_t{p[at + 5]} << 8) | p[at + 6];
+      width = (std::uint64_t{p[at + 7]} << 8) | p[at + 8];
+      if (n < 2 || p[n - 2] != 0xFF || p[n - 1] != 0xD9) {
+        error = "a truncated JPEG (no end-of-image marker)";
+        return false;
+      }
+      return true;
+    }
+    if (len < 2) break;
+    at += 2 + len;
+  }
+  error = "a truncated or damaged JPEG (no frame header)";
+  return false;
+}
+
+}  // namespace
+
+bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height, std::string& error) {
+  width = height = 0;
+  static const char kPng[] = "\x89PNG\r\n\x1a\n";
+  if (bytes.size() >= 8 && bytes.compare(0, 8, kPng, 8) == 0) return check_png(bytes, width, height, error);
+  if (bytes.size() >= 3 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xD8)
+    return jpeg_size(bytes, width, height, error);
+  return true;  // another format: OpenCV's own limit applies (decode_picture)
+}
+
 bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) {
   out.release();
+  // The pixel limit before any pixel is decoded: from the header of a PNG
+  // or JPEG; OpenCV applies the same limit to other formats (read once, at
+  // its first decode).
+  const std::uint64_t limit = max_picture_pixels();
+  static const bool opencv_limit_set = [limit] {
+    setenv("OPENCV_IO_MAX_IMAGE_PIXELS", std::to_string(limit).c_str(), 0);
+    return true;
+  }();
+  (void)opencv_limit_set;
+  std::uint64_t width = 0, height = 0;
+  if (!picture_size(bytes, width, height, error)) return false;
+  if (width * height > limit || width > (1u << 20) || height > (1u << 20)) {
+    error = "a picture of " + std::to_string(width) + " x " + std::to_string(height) + " pixels, more than " +
+            limit_text(limit, "CIRCDIAG_MAX_PIXELS", "pixels");
+    return false;
+  }
   cv::Mat picture;
   try {
     const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
-    if (!bytes.empty()) picture = cv::imdecode(buf, cv::IMREAD_UNCHANGED);
+    if (!bytes.empty() && bytes.size() < static_cast<std::size_t>(INT_MAX)) picture = cv::imdecode(buf, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception&) {
     picture.release();
   }
@@ -120,10 +230,7 @@ bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) 
 
 bool load_picture(const std::string& path, cv::Mat& out, std::string& error) {
   std::string bytes;
-  if (!read_file_text(path, bytes, error)) {
-    if (error.rfind("cannot open", 0) == 0) error = "cannot read '" + path + "': no such file";
-    return false;
-  }
+  if (!read_file_text(path, bytes, error)) return false;
   if (!decode_picture(bytes, out, error)) {
     error = "'" + path + "' is " + error;
     return false;
@@ -200,9 +307,29 @@ bool read_trace(const cv::Mat& input, TraceColour colour, ImageTrace& out, std::
   for (int i = 1; i < n; ++i)
     if (stats.at<int>(i, cv::CC_STAT_AREA) >= largest / 10) keep.setTo(255, labels == i);
 
-  // 4. Skeletonise.
-  cv::Mat skel;
-  cv::ximgproc::thinning(keep, skel, cv::ximgproc::THINNING_ZHANGSUEN);
+  // 4. Skeletonise. Zhang-Suen thinning peels one pixel per pass from each
+  // side: its cost is (pixels of the trace's box) x (half the trace's
+  // thickness), which for a filled area grows with the cube of its size.
+  // Bounded before it starts: the thickness from the distance transform.
+  const cv::Rect box = cv::boundingRect(keep);
+  cv::Mat dist;
+  cv::distanceTransform(keep(box), dist, cv::DIST_L2, 3);
+  double half_thickness = 0;
+  cv::minMaxLoc(dist, nullptr, &half_thickness);
+  if (half_thickness > kMaxTraceHalfThicknessPx) {
+    error = "the trace in the picture is " + std::to_string(static_cast<int>(2 * half_thickness)) +
+            " px thick (a filled area, not a drawn line; at most " +
+            std::to_string(static_cast<int>(2 * kMaxTraceHalfThicknessPx)) + " px): crop the picture to the trace";
+    return false;
+  }
+  cv::Mat skel = cv::Mat::zeros(keep.size(), CV_8U);
+  {
+    // Thinned inside the trace's box (plus a border), not the whole picture.
+    const cv::Rect pad = (box + cv::Size(2, 2) - cv::Point(1, 1)) & cv::Rect(0, 0, keep.cols, keep.rows);
+    cv::Mat part;
+    cv::ximgproc::thinning(keep(pad), part, cv::ximgproc::THINNING_ZHANGSUEN);
+    part.copyTo(skel(pad));
+  }
   std::vector<cv::Point> px;
   cv::findNonZero(skel, px);
   if (static_cast<int>(px.size()) < kMinTracePixels) {

@@ -4,6 +4,7 @@
 // paper's pre-processing: denoise, keep one trace, binarise, skeletonise
 // (cv::ximgproc::thinning), points Z_i and centre C.
 #pragma once
+#include <cstdint>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -38,6 +39,18 @@ const char* trace_colour_name(TraceColour c);
 // count, 16-bit scaled to 8-bit. Returns false with one line on bytes that
 // are no picture.
 bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error);
+// Refuses, before decoding: a PNG that is truncated or damaged (chunks,
+// checksums, IEND; libpng never sees it), a JPEG without its end marker, a
+// picture of more than max_picture_pixels() (algo/file_safety.h) by its
+// header.
+//
+// The size in a PNG's or JPEG's header (0 x 0 for other formats); false
+// with one line for a truncated or damaged PNG or JPEG.
+bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height, std::string& error);
+// Half the thickest trace read_trace thins (px): a thicker one is a filled
+// area, whose thinning would take minutes (its cost is the trace's box
+// times this half thickness); refused with one line.
+constexpr double kMaxTraceHalfThicknessPx = 40;
 // Same, from a file.
 bool load_picture(const std::string& path, cv::Mat& out, std::string& error);
 
