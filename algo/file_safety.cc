@@ -254,10 +254,12 @@ bool check_outputs(const std::vector<std::string>& outputs, const std::vector<st
       // A new file: the same new name twice is the same file (folder by inode).
       struct stat dst {};
       const std::string folder = folder_of(target);
+      if (stat(folder.c_str(), &dst) != 0 || !S_ISDIR(dst.st_mode)) {
+        error = "cannot write '" + out + "': the folder '" + folder + "' does not exist";
+        return false;
+      }
       const std::string name = target.substr(target.rfind('/') == std::string::npos ? 0 : target.rfind('/') + 1);
-      std::string key = name;
-      if (stat(folder.c_str(), &dst) == 0)
-        key = std::to_string(dst.st_dev) + ":" + std::to_string(dst.st_ino) + "/" + name;
+      const std::string key = std::to_string(dst.st_dev) + ":" + std::to_string(dst.st_ino) + "/" + name;
       for (const auto& s : seen)
         if (s.second == key) {
           error = "the outputs '" + s.first + "' and '" + out + "' are the same file";

@@ -5,6 +5,8 @@
 #include <climits>
 #include <cstdio>
 #include <cstdlib>
+#include <fcntl.h>
+#include <unistd.h>
 #include <zlib.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -213,11 +215,32 @@ bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) 
     return false;
   }
   cv::Mat picture;
-  try {
-    const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
-    if (!bytes.empty() && bytes.size() < static_cast<std::size_t>(INT_MAX)) picture = cv::imdecode(buf, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {
-    picture.release();
+  {
+    // The decoders' own messages (libpng's "Not enough image data", libjpeg's
+    // "Premature end of JPEG file", OpenCV's) go nowhere: circdiag says in
+    // its one line what is wrong. Standard error is set aside for the call.
+    struct QuietStderr {
+      int saved = -1, null = -1;
+      QuietStderr() {
+        std::fflush(stderr);
+        saved = dup(2);
+        null = open("/dev/null", O_WRONLY | O_CLOEXEC);
+        if (saved >= 0 && null >= 0) dup2(null, 2);
+      }
+      ~QuietStderr() {  // also when the decoder throws
+        std::fflush(stderr);
+        if (saved >= 0 && null >= 0) dup2(saved, 2);
+        if (saved >= 0) close(saved);
+        if (null >= 0) close(null);
+      }
+    } quiet;
+    try {
+      const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
+      if (!bytes.empty() && bytes.size() < static_cast<std::size_t>(INT_MAX))
+        picture = cv::imdecode(buf, cv::IMREAD_UNCHANGED);
+    } catch (const cv::Exception&) {
+      picture.release();
+    }
   }
   if (picture.empty()) {
     error = "not a picture OpenCV can read";
