@@ -32,12 +32,12 @@ bool parse_args(const std::vector<std::string>& args, const std::vector<std::str
     }
     const bool is_flag = std::find(flags.begin(), flags.end(), a) != flags.end();
     if (!is_flag && std::find(with_value.begin(), with_value.end(), a) == with_value.end()) {
-      error = "unknown option '" + a + "'";
+      error = "unknown option '" + printable_message(a, 60) + "'";
       return false;
     }
     std::string seen;
     if (out.flag(a) || out.get(a, seen)) {
-      error = "option '" + a + "' is given twice";
+      error = "option '" + printable_message(a, 60) + "' is given twice";
       return false;
     }
     if (is_flag) {
@@ -45,7 +45,7 @@ bool parse_args(const std::vector<std::string>& args, const std::vector<std::str
       continue;
     }
     if (i + 1 >= args.size()) {
-      error = "option '" + a + "' needs a value";
+      error = "option '" + printable_message(a, 60) + "' needs a value";
       return false;
     }
     out.values.emplace_back(a, args[++i]);
@@ -82,7 +82,7 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, 
                   {}, a, error))
     return false;
   if (!a.positional.empty()) {
-    error = "unexpected argument '" + a.positional.front() + "'";
+    error = "unexpected argument '" + printable_message(a.positional.front(), 60) + "'";
     return false;
   }
   SimOptions& o = cmd.options;
@@ -94,7 +94,7 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, 
                                                     {"--servo-hz", &o.servo_hz}, {"--accel", &o.accel_mm_s2},
                                                     {"--lag-ms", &o.base_lag_ms}})
     if (a.get(name, v) && !parse_number_arg(v, *target)) {
-      error = std::string(name) + " '" + v + "' is not a number";
+      error = std::string(name) + " '" + printable_message(v, 60) + "' is not a number";
       return false;
     }
   if (a.get("--center", v)) {
@@ -168,7 +168,7 @@ bool parse_train(const std::vector<std::string>& args, TrainCommand& cmd, std::s
   Args a;
   if (!parse_args(args, {"--out", "--per-class", "--composites", "--threads"}, {}, a, error)) return false;
   if (!a.positional.empty()) {
-    error = "unexpected argument '" + a.positional[0] + "'";
+    error = "unexpected argument '" + printable_message(a.positional[0], 60) + "'";
     return false;
   }
   std::string v;
@@ -196,7 +196,7 @@ bool parse_evaluate(const std::vector<std::string>& args, EvaluateCommand& cmd, 
   Args a;
   if (!parse_args(args, {"--cases", "--models", "--physical", "--threads"}, {"--no-sweep"}, a, error)) return false;
   if (!a.positional.empty()) {
-    error = "unexpected argument '" + a.positional[0] + "'";
+    error = "unexpected argument '" + printable_message(a.positional[0], 60) + "'";
     return false;
   }
   std::string v;
@@ -288,7 +288,7 @@ bool parse_verb(const std::string& verb, const std::vector<std::string>& args, s
     ImageCommand c;
     return parse_image(args, c, error);
   }
-  error = "unknown verb '" + verb + "'";
+  error = "unknown verb '" + printable_message(verb, 60) + "'";
   return false;
 }
 

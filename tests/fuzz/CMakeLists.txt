@@ -7,18 +7,22 @@
 #  - With -DCIRCDIAG_FUZZ=ON (clang, see scripts/fuzz and `make fuzz`):
 #    fuzz_<target>, the libFuzzer binary.
 option(CIRCDIAG_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
-set(FUZZ_TARGETS trajectory effects models image compensate)
+set(FUZZ_TARGETS trajectory effects models image compensate cli_args)
+# cli_args reaches the command line's argument parsing (cli/args.cc).
+set(FUZZ_EXTRA_SOURCES_cli_args ${CMAKE_SOURCE_DIR}/cli/args.cc)
 foreach(target ${FUZZ_TARGETS})
   set(src ${CMAKE_CURRENT_SOURCE_DIR}/fuzz_${target}.cc)
-  add_executable(fuzz_replay_${target} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/replay_main.cc)
+  add_executable(fuzz_replay_${target} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/replay_main.cc ${FUZZ_EXTRA_SOURCES_${target}})
   target_link_libraries(fuzz_replay_${target} PRIVATE circdiag_algo)
+  target_include_directories(fuzz_replay_${target} PRIVATE ${CMAKE_SOURCE_DIR}/cli)
   target_compile_definitions(fuzz_replay_${target} PRIVATE CIRCDIAG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_test(NAME fuzz_regression_${target}
     COMMAND fuzz_replay_${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target})
   set_tests_properties(fuzz_regression_${target} PROPERTIES TIMEOUT 300 LABELS fuzz)
   if(CIRCDIAG_FUZZ)
-    add_executable(fuzz_${target} ${src})
+    add_executable(fuzz_${target} ${src} ${FUZZ_EXTRA_SOURCES_${target}})
     target_link_libraries(fuzz_${target} PRIVATE circdiag_algo)
+    target_include_directories(fuzz_${target} PRIVATE ${CMAKE_SOURCE_DIR}/cli)
     target_compile_definitions(fuzz_${target} PRIVATE CIRCDIAG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
     target_compile_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
     target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
