@@ -216,24 +216,6 @@ bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) 
   }
   cv::Mat picture;
   {
-    // The decoders' own messages (libpng's "Not enough image data", libjpeg's
-    // "Premature end of JPEG file", OpenCV's) go nowhere: circdiag says in
-    // its one line what is wrong. Standard error is set aside for the call.
-    struct QuietStderr {
-      int saved = -1, null = -1;
-      QuietStderr() {
-        std::fflush(stderr);
-        saved = dup(2);
-        null = open("/dev/null", O_WRONLY | O_CLOEXEC);
-        if (saved >= 0 && null >= 0) dup2(null, 2);
-      }
-      ~QuietStderr() {  // also when the decoder throws
-        std::fflush(stderr);
-        if (saved >= 0 && null >= 0) dup2(saved, 2);
-        if (saved >= 0) close(saved);
-        if (null >= 0) close(null);
-      }
-    } quiet;
     try {
       const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
       if (!bytes.empty() && bytes.size() < static_cast<std::size_t>(INT_MAX))
@@ -254,7 +236,29 @@ bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) 
 bool load_picture(const std::string& path, cv::Mat& out, std::string& error) {
   std::string bytes;
   if (!read_file_text(path, bytes, error)) return false;
-  if (!decode_picture(bytes, out, error)) {
+  bool decoded = false;
+  {
+    // The decoders' own messages (libpng's "Not enough image data", libjpeg's
+    // "Premature end of JPEG file", OpenCV's) go nowhere: circdiag says in
+    // its one line what is wrong. Standard error is set aside for the call.
+    struct QuietStderr {
+      int saved = -1, null = -1;
+      QuietStderr() {
+        std::fflush(stderr);
+        saved = dup(2);
+        null = open("/dev/null", O_WRONLY | O_CLOEXEC);
+        if (saved >= 0 && null >= 0) dup2(null, 2);
+      }
+      ~QuietStderr() {  // also when the decoder throws
+        std::fflush(stderr);
+        if (saved >= 0 && null >= 0) dup2(saved, 2);
+        if (saved >= 0) close(saved);
+        if (null >= 0) close(null);
+      }
+    } quiet;
+    decoded = decode_picture(bytes, out, error);
+  }
+  if (!decoded) {
     error = "'" + path + "' is " + error;
     return false;
   }

@@ -51,7 +51,9 @@ bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t&
 // area, whose thinning would take minutes (its cost is the trace's box
 // times this half thickness); refused with one line.
 constexpr double kMaxTraceHalfThicknessPx = 40;
-// Same, from a file.
+// Same, from a file (a regular file within max_input_bytes()). The
+// decoders' own lines on standard error (libpng, libjpeg, OpenCV) are
+// silenced during the decode: the one line is circdiag's.
 bool load_picture(const std::string& path, cv::Mat& out, std::string& error);
 
 // A trace found in a picture.
