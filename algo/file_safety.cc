@@ -58,7 +58,8 @@ std::string too_long(const std::string& path, std::uint64_t max_bytes) {
 }
 
 // A pipe: read as the writer writes, each wait bounded by pipe_timeout_s().
-bool read_pipe(int fd, const std::string& path, std::uint64_t max_bytes, std::string& text, std::string& error) {
+bool read_pipe(int fd, const std::string& path, std::uint64_t max_bytes, std::string& text,
+               std::string& error) {
   const int timeout_ms = static_cast<int>(std::lround(pipe_timeout_s() * 1000));
   char buf[65536];
   while (true) {
@@ -72,7 +73,8 @@ bool read_pipe(int fd, const std::string& path, std::uint64_t max_bytes, std::st
     if (r == 0) {
       char secs[32];
       std::snprintf(secs, sizeof secs, "%g", timeout_ms / 1000.0);
-      error = "'" + path + "' is a pipe that sent nothing for " + secs + " s (set CIRCDIAG_PIPE_TIMEOUT_S to wait longer, or give a regular file)";
+      error = "'" + path + "' is a pipe that sent nothing for " + secs +
+              " s (set CIRCDIAG_PIPE_TIMEOUT_S to wait longer, or give a regular file)";
       return false;
     }
     const ssize_t n = read(fd, buf, sizeof buf);
@@ -116,10 +118,12 @@ double pipe_timeout_s() {
 }
 
 std::string limit_text(std::uint64_t limit, const char* env_name, const char* unit) {
-  return "the limit of " + std::to_string(limit) + (*unit ? " " : "") + unit + " (set " + env_name + "=N to raise it)";
+  return "the limit of " + std::to_string(limit) + (*unit ? " " : "") + unit + " (set " + env_name +
+         "=N to raise it)";
 }
 
-bool read_input_file(const std::string& path, std::uint64_t max_bytes, std::string& text, std::string& error) {
+bool read_input_file(const std::string& path, std::uint64_t max_bytes, std::string& text,
+                     std::string& error) {
   text.clear();
   if (path.empty()) {
     error = "cannot open '': no file name";
@@ -130,8 +134,9 @@ bool read_input_file(const std::string& path, std::uint64_t max_bytes, std::stri
   if (fd < 0) {
     const int e = errno;
     error = "cannot open '" + path + "': " +
-            (e == ENOENT ? std::string("no such file") : e == EACCES ? std::string("permission denied")
-                                                                      : std::string(std::strerror(e)));
+            (e == ENOENT   ? std::string("no such file")
+             : e == EACCES ? std::string("permission denied")
+                           : std::string(std::strerror(e)));
     return false;
   }
   struct Closer {
@@ -203,7 +208,9 @@ bool output_target(const std::string& path, std::string& target, std::string& er
     // Policy: a link's target is written (safely, atomically); the link stays.
     char* real = realpath(path.c_str(), nullptr);
     if (!real) {
-      error = "'" + path + "' is a symbolic link to a missing file or folder: circdiag writes a link's target only when it exists";
+      error = "'" + path +
+              "' is a symbolic link to a missing file or folder: circdiag writes a link's target "
+              "only when it exists";
       return false;
     }
     target = real;
@@ -241,7 +248,8 @@ bool check_outputs(const std::vector<std::string>& outputs, const std::vector<st
     if (stat(target.c_str(), &st) == 0) {
       for (const auto& in : in_ids)
         if (in.second.dev == st.st_dev && in.second.ino == st.st_ino) {
-          error = "the output '" + out + "' is the input '" + in.first + "': circdiag does not overwrite its input";
+          error = "the output '" + out + "' is the input '" + in.first +
+                  "': circdiag does not overwrite its input";
           return false;
         }
       for (const auto& o : out_ids)
@@ -258,8 +266,10 @@ bool check_outputs(const std::vector<std::string>& outputs, const std::vector<st
         error = "cannot write '" + out + "': the folder '" + folder + "' does not exist";
         return false;
       }
-      const std::string name = target.substr(target.rfind('/') == std::string::npos ? 0 : target.rfind('/') + 1);
-      const std::string key = std::to_string(dst.st_dev) + ":" + std::to_string(dst.st_ino) + "/" + name;
+      const std::string name =
+          target.substr(target.rfind('/') == std::string::npos ? 0 : target.rfind('/') + 1);
+      const std::string key =
+          std::to_string(dst.st_dev) + ":" + std::to_string(dst.st_ino) + "/" + name;
       for (const auto& s : seen)
         if (s.second == key) {
           error = "the outputs '" + s.first + "' and '" + out + "' are the same file";
@@ -282,14 +292,17 @@ int remove_stale_temporaries(const std::string& folder) {
     const std::size_t at = name.rfind(".tmp.");
     if (at == std::string::npos || at == 0) continue;
     const std::string pid_text = name.substr(at + 5), stem = name.substr(0, at);
-    if (pid_text.empty() || pid_text.size() > 9 || pid_text.find_first_not_of("0123456789") != std::string::npos)
+    if (pid_text.empty() || pid_text.size() > 9 ||
+        pid_text.find_first_not_of("0123456789") != std::string::npos)
       continue;
     bool ours = false;
-    for (const char* ext : {".json", ".png", ".csv", ".ini", ".yml", ".txt", ".tbl"}) ours = ours || ends_with(stem, ext);
+    for (const char* ext : {".json", ".png", ".csv", ".ini", ".yml", ".txt", ".tbl"})
+      ours = ours || ends_with(stem, ext);
     if (!ours) continue;
     const long pid = std::strtol(pid_text.c_str(), nullptr, 10);
     if (pid <= 0 || pid == self) continue;
-    if (kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // alive (or not ours to ask)
+    if (kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH)
+      continue;  // alive (or not ours to ask)
     const std::string full = (folder.empty() ? std::string(".") : folder) + "/" + name;
     struct stat st {};
     if (lstat(full.c_str(), &st) != 0 || !S_ISREG(st.st_mode) || st.st_uid != me) continue;
@@ -317,7 +330,8 @@ std::string json_with_plot_name(const std::string& json, const std::string& plot
   }
   std::size_t end = close;
   while (end > 0 && (json[end - 1] == ' ' || json[end - 1] == '\n')) --end;
-  return json.substr(0, end) + ",\n  \"files\": {\"plot\": \"" + quoted + "\"}\n" + json.substr(close);
+  return json.substr(0, end) + ",\n  \"files\": {\"plot\": \"" + quoted + "\"}\n" +
+         json.substr(close);
 }
 
 }  // namespace circdiag

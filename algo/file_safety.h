@@ -41,7 +41,8 @@ std::string limit_text(std::uint64_t limit, const char* env_name, const char* un
 // one line in `error`: a missing or unreadable file ("cannot open '...'"),
 // a folder, a device, a socket, a file or stream longer than `max_bytes`, a
 // pipe (FIFO, process substitution) silent for pipe_timeout_s().
-bool read_input_file(const std::string& path, std::uint64_t max_bytes, std::string& text, std::string& error);
+bool read_input_file(const std::string& path, std::uint64_t max_bytes, std::string& text,
+                     std::string& error);
 
 // ---- outputs --------------------------------------------------------------
 

@@ -155,7 +155,8 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
   {
     double total_s = 0;
     for (const Move& m : moves) {
-      double L = m.arc ? std::fabs(m.a1 - m.a0) * R : std::hypot(m.x1 - m.x0, m.y1 - m.y0), duration = 0;
+      double L = m.arc ? std::fabs(m.a1 - m.a0) * R : std::hypot(m.x1 - m.x0, m.y1 - m.y0),
+             duration = 0;
       trapezoid(0, L, m.speed, o.accel_mm_s2, duration);
       total_s += duration + m.dwell_after_s + 2 * dt;
     }
@@ -163,7 +164,9 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
     const std::uint64_t limit = max_samples();
     if (!std::isfinite(samples) || samples > static_cast<double>(limit)) {
       char buf[160];
-      std::snprintf(buf, sizeof buf, "simulate: this test (R %g mm, F %g mm/min, %g Hz) would take %.3g s, %.3g samples, more than",
+      std::snprintf(buf, sizeof buf,
+                    "simulate: this test (R %g mm, F %g mm/min, %g Hz) would take %.3g s, %.3g "
+                    "samples, more than",
                     R, o.feed_mm_min, o.servo_hz, total_s, samples);
       error = buf + (" " + limit_text(limit, "CIRCDIAG_MAX_SAMPLES", "samples"));
       return false;

@@ -7,13 +7,13 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
-#include <charconv>
 #include <sstream>
 #include <string_view>
 #include <thread>
@@ -102,7 +102,8 @@ bool parse_number(std::string_view field, double& value) {
 
 // Splits a line into at most `max_fields` views, at `separator` (',' or
 // ';') or, for separator 0, at runs of blanks.
-std::size_t split(std::string_view line, char separator, std::string_view* fields, std::size_t max_fields) {
+std::size_t split(std::string_view line, char separator, std::string_view* fields,
+                  std::size_t max_fields) {
   std::size_t n = 0;
   if (separator == 0) {
     std::size_t i = 0;
@@ -192,7 +193,8 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
       if (!parse_number(fields[format.column_of[k]], v[k])) {
         error = "line " + std::to_string(line_no) + ": column '" + kColumns[k] + "' is not a finite number ('" +
                 trim(std::string(fields[format.column_of[k]].substr(0, 40))) + "')";
-        if (format.separator == ';' && fields[format.column_of[k]].find(',') != std::string_view::npos)
+        if (format.separator == ';' &&
+            fields[format.column_of[k]].find(',') != std::string_view::npos)
           error += ": decimal commas are not read, write decimal points";
         return false;
       }
@@ -203,8 +205,7 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
       return false;
     }
     if (out.size() >= format.max_rows) {
-      error = "more samples than " +
-              limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES", "samples");
+      error = "more samples than " + limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES", "samples");
       return false;
     }
     out.push_back(v[0], v[1], v[2], v[3], v[4]);
@@ -255,14 +256,16 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
     double first_value = 0;
     const bool header = format.separator == ',' || !parse_number(fields[0], first_value);
     if (header) {
-      const char* kind = format.separator == ',' ? "CSV header" : format.separator == ';' ? "header (';'-separated)"
-                                                                                         : "header (tab/space-separated)";
+      const char* kind = format.separator == ','   ? "CSV header"
+                         : format.separator == ';' ? "header (';'-separated)"
+                                                   : "header (tab/space-separated)";
       for (std::size_t k = 0; k < kColumns.size(); ++k) {
         format.column_of[k] = -1;
         for (std::size_t j = 0; j < format.fields_per_row; ++j)
           if (trim(std::string(fields[j])) == kColumns[k]) format.column_of[k] = static_cast<int>(j);
         if (format.column_of[k] < 0)
-          return header_fault(std::string(kind) + " lacks column '" + kColumns[k] + "' (want t,x_cmd,y_cmd,x_fb,y_fb)");
+          return header_fault(std::string(kind) + " lacks column '" + kColumns[k] +
+                              "' (want t,x_cmd,y_cmd,x_fb,y_fb)");
       }
       body_begin = pos;  // the rows follow the header
       body_line_no = line_no;
@@ -327,8 +330,7 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   out.x_fb_mm.insert(out.x_fb_mm.end(), tail.x_fb_mm.begin(), tail.x_fb_mm.end());
   out.y_fb_mm.insert(out.y_fb_mm.end(), tail.y_fb_mm.begin(), tail.y_fb_mm.end());
   if (out.size() > format.max_rows) {
-    error = "more samples than " +
-            limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES", "samples");
+    error = "more samples than " + limit_text(format.max_rows, "CIRCDIAG_MAX_SAMPLES", "samples");
     out.clear();
     return false;
   }
@@ -356,7 +358,8 @@ bool time_in_seconds(const Trajectory& traj, std::string& error) {
   if (step < kMaxSampleStepS) return true;
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.6g", step);
-  error = std::string("the time column 't' steps by ") + buf + " per sample, so it is not in seconds (a 1 kHz "
+  error = std::string("the time column 't' steps by ") + buf +
+          " per sample, so it is not in seconds (a 1 kHz "
           "capture steps by 0.001 s): if it is in milliseconds, divide it by 1000";
   return false;
 }
@@ -379,7 +382,8 @@ bool write_file_atomic(const std::string& path, const std::string& content, std:
   std::string target;
   if (!output_target(path, target, error)) return false;
   const std::size_t slash = target.rfind('/');
-  remove_stale_temporaries(slash == std::string::npos ? "." : (slash == 0 ? "/" : target.substr(0, slash)));
+  remove_stale_temporaries(
+      slash == std::string::npos ? "." : (slash == 0 ? "/" : target.substr(0, slash)));
   const std::string tmp = target + ".tmp." + std::to_string(static_cast<long>(getpid()));
   const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0666);
   if (fd < 0) {
@@ -392,8 +396,10 @@ bool write_file_atomic(const std::string& path, const std::string& content, std:
   for (std::size_t done = 0; ok && done < content.size();) {
     const ssize_t n = write(fd, content.data() + done, content.size() - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) ok = false;
-    else done += static_cast<std::size_t>(n);
+    if (n <= 0)
+      ok = false;
+    else
+      done += static_cast<std::size_t>(n);
   }
   const int write_errno = errno;
   ok = ok && fsync(fd) == 0;

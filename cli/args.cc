@@ -17,15 +17,17 @@ bool Args::get(const std::string& name, std::string& v) const {
   return false;
 }
 
-bool Args::flag(const std::string& name) const { return std::find(flags.begin(), flags.end(), name) != flags.end(); }
+bool Args::flag(const std::string& name) const {
+  return std::find(flags.begin(), flags.end(), name) != flags.end();
+}
 
 bool parse_args(const std::vector<std::string>& args, const std::vector<std::string>& with_value,
                 const std::vector<std::string>& flags, Args& out, std::string& error) {
   out = Args{};
   for (std::size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
-    const bool is_option =
-        a.size() > 1 && a[0] == '-' && !std::isdigit(static_cast<unsigned char>(a[1])) && a[1] != '.';
+    const bool is_option = a.size() > 1 && a[0] == '-' &&
+                           !std::isdigit(static_cast<unsigned char>(a[1])) && a[1] != '.';
     if (!is_option) {
       out.positional.push_back(a);
       continue;
@@ -73,12 +75,13 @@ bool positive_number(const std::string& s, double& v) { return parse_number_arg(
 
 }  // namespace
 
-bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, std::string& error) {
+bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd,
+                    std::string& error) {
   cmd = SimulateCommand{};
   Args a;
   if (!parse_args(args,
-                  {"--radius", "--feed", "--inject", "--noise", "--seed", "-o", "--center", "--servo-hz", "--accel",
-                   "--lag-ms"},
+                  {"--radius", "--feed", "--inject", "--noise", "--seed", "-o", "--center",
+                   "--servo-hz", "--accel", "--lag-ms"},
                   {}, a, error))
     return false;
   if (!a.positional.empty()) {
@@ -89,9 +92,12 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, 
   std::string v;
   double seed = 1;
   for (const auto& [name, target] :
-       std::vector<std::pair<const char*, double*>>{{"--radius", &o.radius_mm},   {"--feed", &o.feed_mm_min},
-                                                    {"--noise", &o.noise_um},     {"--seed", &seed},
-                                                    {"--servo-hz", &o.servo_hz}, {"--accel", &o.accel_mm_s2},
+       std::vector<std::pair<const char*, double*>>{{"--radius", &o.radius_mm},
+                                                    {"--feed", &o.feed_mm_min},
+                                                    {"--noise", &o.noise_um},
+                                                    {"--seed", &seed},
+                                                    {"--servo-hz", &o.servo_hz},
+                                                    {"--accel", &o.accel_mm_s2},
                                                     {"--lag-ms", &o.base_lag_ms}})
     if (a.get(name, v) && !parse_number_arg(v, *target)) {
       error = std::string(name) + " '" + printable_message(v, 60) + "' is not a number";
@@ -118,12 +124,14 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, 
     error = "give the output file with -o run.csv";
     return false;
   }
-  if (o.radius_mm > 10000 || o.feed_mm_min > 1e6 || o.servo_hz > 1e6 || std::fabs(o.center_x_mm) > 1e6 ||
-      std::fabs(o.center_y_mm) > 1e6 || o.noise_um > 1e6 || std::fabs(o.base_lag_ms) > 1e4 || o.accel_mm_s2 > 1e9) {
+  if (o.radius_mm > 10000 || o.feed_mm_min > 1e6 || o.servo_hz > 1e6 ||
+      std::fabs(o.center_x_mm) > 1e6 || std::fabs(o.center_y_mm) > 1e6 || o.noise_um > 1e6 ||
+      std::fabs(o.base_lag_ms) > 1e4 || o.accel_mm_s2 > 1e9) {
     error = "radius, feed or servo rate out of range";
     return false;
   }
-  if (!(o.radius_mm > 0) || !(o.feed_mm_min > 0) || !(o.servo_hz > 0) || !(o.accel_mm_s2 > 0) || !(o.noise_um >= 0)) {
+  if (!(o.radius_mm > 0) || !(o.feed_mm_min > 0) || !(o.servo_hz > 0) || !(o.accel_mm_s2 > 0) ||
+      !(o.noise_um >= 0)) {
     error = "radius, feed, servo rate and acceleration must be positive, noise not negative";
     return false;
   }
@@ -133,7 +141,8 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, 
 bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, std::string& error) {
   cmd = AnalyzeCommand{};
   Args a;
-  if (!parse_args(args, {"--effects", "--json", "--plot", "--tol-circularity", "--tol-residual"}, {}, a, error))
+  if (!parse_args(args, {"--effects", "--json", "--plot", "--tol-circularity", "--tol-residual"},
+                  {}, a, error))
     return false;
   if (a.positional.size() != 1) {
     error = "give one trajectory file";
@@ -150,13 +159,14 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
     error = "--plot needs a file name";
     return false;
   }
-  if (a.get("--tol-circularity", v) && !(parse_number_arg(v, cmd.options.tolerances.circularity_um) &&
-                                         cmd.options.tolerances.circularity_um > 0)) {
+  if (a.get("--tol-circularity", v) &&
+      !(parse_number_arg(v, cmd.options.tolerances.circularity_um) &&
+        cmd.options.tolerances.circularity_um > 0)) {
     error = "--tol-circularity wants a positive number of µm";
     return false;
   }
-  if (a.get("--tol-residual", v) &&
-      !(parse_number_arg(v, cmd.options.tolerances.residual_rms_um) && cmd.options.tolerances.residual_rms_um > 0)) {
+  if (a.get("--tol-residual", v) && !(parse_number_arg(v, cmd.options.tolerances.residual_rms_um) &&
+                                      cmd.options.tolerances.residual_rms_um > 0)) {
     error = "--tol-residual wants a positive number of µm";
     return false;
   }
@@ -166,7 +176,8 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
 bool parse_train(const std::vector<std::string>& args, TrainCommand& cmd, std::string& error) {
   cmd = TrainCommand{};
   Args a;
-  if (!parse_args(args, {"--out", "--per-class", "--composites", "--threads"}, {}, a, error)) return false;
+  if (!parse_args(args, {"--out", "--per-class", "--composites", "--threads"}, {}, a, error))
+    return false;
   if (!a.positional.empty()) {
     error = "unexpected argument '" + printable_message(a.positional[0], 60) + "'";
     return false;
@@ -191,10 +202,13 @@ bool parse_train(const std::vector<std::string>& args, TrainCommand& cmd, std::s
   return true;
 }
 
-bool parse_evaluate(const std::vector<std::string>& args, EvaluateCommand& cmd, std::string& error) {
+bool parse_evaluate(const std::vector<std::string>& args, EvaluateCommand& cmd,
+                    std::string& error) {
   cmd = EvaluateCommand{};
   Args a;
-  if (!parse_args(args, {"--cases", "--models", "--physical", "--threads"}, {"--no-sweep"}, a, error)) return false;
+  if (!parse_args(args, {"--cases", "--models", "--physical", "--threads"}, {"--no-sweep"}, a,
+                  error))
+    return false;
   if (!a.positional.empty()) {
     error = "unexpected argument '" + printable_message(a.positional[0], 60) + "'";
     return false;
@@ -219,7 +233,8 @@ bool parse_evaluate(const std::vector<std::string>& args, EvaluateCommand& cmd, 
 
 bool is_picture_path(const std::string& p) {
   std::string ext = std::filesystem::path(p).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   for (const char* e : {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm"})
     if (ext == e) return true;
   return false;
@@ -228,9 +243,12 @@ bool is_picture_path(const std::string& p) {
 bool parse_image(const std::vector<std::string>& args, ImageCommand& cmd, std::string& error) {
   cmd = ImageCommand{};
   Args a;
-  if (!parse_args(args, {"--radius", "--scale", "--trace", "--models", "--render"}, {}, a, error)) return false;
+  if (!parse_args(args, {"--radius", "--scale", "--trace", "--models", "--render"}, {}, a, error))
+    return false;
   if (a.positional.size() != 1) {
-    error = "give one picture (or trajectory CSV): circdiag image shot.png --radius R --scale UM_PER_PX";
+    error =
+        "give one picture (or trajectory CSV): circdiag image shot.png --radius R --scale "
+        "UM_PER_PX";
     return false;
   }
   cmd.input = a.positional[0];
@@ -240,8 +258,8 @@ bool parse_image(const std::vector<std::string>& args, ImageCommand& cmd, std::s
     return false;
   }
   a.get("--trace", cmd.trace);
-  if (cmd.trace != "auto" && cmd.trace != "red" && cmd.trace != "cw" && cmd.trace != "blue" && cmd.trace != "ccw" &&
-      cmd.trace != "dark") {
+  if (cmd.trace != "auto" && cmd.trace != "red" && cmd.trace != "cw" && cmd.trace != "blue" &&
+      cmd.trace != "ccw" && cmd.trace != "dark") {
     error = "--trace takes auto, red (cw), blue (ccw) or dark";
     return false;
   }

@@ -60,7 +60,7 @@ bool parse_evaluate(const std::vector<std::string>& args, EvaluateCommand& cmd, 
 
 struct ImageCommand {
   std::string input, models, render_path, trace = "auto";
-  bool picture = false;  // by the file name's extension
+  bool picture = false;                 // by the file name's extension
   double radius_mm = 0, um_per_px = 0;  // a picture needs both
 };
 bool parse_image(const std::vector<std::string>& args, ImageCommand& cmd, std::string& error);

@@ -8,10 +8,10 @@
 #include <vector>
 
 #include "allocator.h"
-#include "args.h"
-#include "file_safety.h"
 #include "analysis.h"
+#include "args.h"
 #include "commands.h"
+#include "file_safety.h"
 #include "plot.h"
 #include "simulator.h"
 #include "trajectory.h"
@@ -39,8 +39,8 @@ int cmd_simulate(const std::vector<std::string>& args) {
   if (!simulate(c.options, c.inject, traj, err)) return bad(err);
   if (!write_trajectory_csv(c.out_path, traj, err)) return bad(err);
   const SimOptions& o = c.options;
-  std::cout << "wrote " << c.out_path << ": " << traj.size() << " samples, R " << o.radius_mm << " mm, F "
-            << o.feed_mm_min << " mm/min; the servo lag alone changes the radius by "
+  std::cout << "wrote " << c.out_path << ": " << traj.size() << " samples, R " << o.radius_mm
+            << " mm, F " << o.feed_mm_min << " mm/min; the servo lag alone changes the radius by "
             << lag_radius_loss_um(o.radius_mm, o.feed_mm_min, o.base_lag_ms) << " um\n";
   return 0;
 }
@@ -66,7 +66,8 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
     std::cout << "plot: " << c.plot_path << "\n";
   }
   if (!c.json_path.empty()) {
-    const std::string json = c.plot_path.empty() ? to_json(result) : json_with_plot_name(to_json(result), c.plot_path);
+    const std::string json =
+        c.plot_path.empty() ? to_json(result) : json_with_plot_name(to_json(result), c.plot_path);
     if (!write_file_atomic(c.json_path, json, err)) return bad(err);
   }
   return 0;
@@ -110,7 +111,8 @@ int main(int argc, char** argv) {
     std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: simulate, analyze, fit, train, evaluate, image, compensate, compare)\n";
     return 2;
   } catch (const std::bad_alloc&) {
-    std::cerr << "circdiag: out of memory (CIRCDIAG_MAX_SAMPLES and CIRCDIAG_MAX_PIXELS bound the input)\n";
+    std::cerr << "circdiag: out of memory (CIRCDIAG_MAX_SAMPLES and CIRCDIAG_MAX_PIXELS bound the "
+                 "input)\n";
     return 1;
   } catch (const std::exception& e) {
     std::cerr << "circdiag: internal error: " << e.what() << "\n";

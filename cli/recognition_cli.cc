@@ -1,9 +1,6 @@
 // circdiag train / evaluate / image: the paper's graphic recognition
 // (algo/recognition/). Exit 0 on success, 2 on bad input with one line on
 // stderr, 1 on an internal error.
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -12,14 +9,16 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "args.h"
 #include "circle_test.h"
-#include "file_safety.h"
 #include "commands.h"
+#include "file_safety.h"
 #include "recognition/classifiers.h"
 #include "recognition/evaluation.h"
 #include "recognition/features.h"

@@ -1,13 +1,14 @@
 #include "image.h"
 
-#include <algorithm>
-#include <cmath>
-#include <climits>
-#include <cstdio>
-#include <cstdlib>
 #include <fcntl.h>
 #include <unistd.h>
 #include <zlib.h>
+
+#include <algorithm>
+#include <climits>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc.hpp>
@@ -109,13 +110,15 @@ const char* trace_colour_name(TraceColour c) {
 namespace {
 
 std::uint32_t be32(const unsigned char* p) {
-  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) | p[3];
+  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) |
+         p[3];
 }
 
 // A PNG's structure before libpng sees it (libpng would print its own
 // line for a truncated or damaged file): signature, IHDR first, every
 // chunk whole with its CRC right, IEND at the end. Sets the size.
-bool check_png(const std::string& bytes, std::uint64_t& width, std::uint64_t& height, std::string& error) {
+bool check_png(const std::string& bytes, std::uint64_t& width, std::uint64_t& height,
+               std::string& error) {
   const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
   const std::size_t n = bytes.size();
   std::size_t at = 8;
@@ -136,7 +139,8 @@ bool check_png(const std::string& bytes, std::uint64_t& width, std::uint64_t& he
       error = "a truncated PNG (it ends inside its " + type + " chunk)";
       return false;
     }
-    const std::uint32_t crc = static_cast<std::uint32_t>(crc32(0, p + at + 4, static_cast<uInt>(len + 4)));
+    const std::uint32_t crc =
+        static_cast<std::uint32_t>(crc32(0, p + at + 4, static_cast<uInt>(len + 4)));
     if (crc != be32(p + at + 8 + len)) {
       error = "a damaged PNG (the " + type + " chunk's checksum is wrong)";
       return false;
@@ -156,7 +160,8 @@ bool check_png(const std::string& bytes, std::uint64_t& width, std::uint64_t& he
 }
 
 // A JPEG's size from its first frame header (SOFn), without decoding.
-bool jpeg_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height, std::string& error) {
+bool jpeg_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height,
+               std::string& error) {
   const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
   const std::size_t n = bytes.size();
   std::size_t at = 2;
@@ -187,11 +192,14 @@ bool jpeg_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& he
 
 }  // namespace
 
-bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height, std::string& error) {
+bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height,
+                  std::string& error) {
   width = height = 0;
   static const char kPng[] = "\x89PNG\r\n\x1a\n";
-  if (bytes.size() >= 8 && bytes.compare(0, 8, kPng, 8) == 0) return check_png(bytes, width, height, error);
-  if (bytes.size() >= 3 && static_cast<unsigned char>(bytes[0]) == 0xFF && static_cast<unsigned char>(bytes[1]) == 0xD8)
+  if (bytes.size() >= 8 && bytes.compare(0, 8, kPng, 8) == 0)
+    return check_png(bytes, width, height, error);
+  if (bytes.size() >= 3 && static_cast<unsigned char>(bytes[0]) == 0xFF &&
+      static_cast<unsigned char>(bytes[1]) == 0xD8)
     return jpeg_size(bytes, width, height, error);
   return true;  // another format: OpenCV's own limit applies (decode_picture)
 }
@@ -210,8 +218,8 @@ bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) 
   std::uint64_t width = 0, height = 0;
   if (!picture_size(bytes, width, height, error)) return false;
   if (width * height > limit || width > (1u << 20) || height > (1u << 20)) {
-    error = "a picture of " + std::to_string(width) + " x " + std::to_string(height) + " pixels, more than " +
-            limit_text(limit, "CIRCDIAG_MAX_PIXELS", "pixels");
+    error = "a picture of " + std::to_string(width) + " x " + std::to_string(height) +
+            " pixels, more than " + limit_text(limit, "CIRCDIAG_MAX_PIXELS", "pixels");
     return false;
   }
   cv::Mat picture;
@@ -346,13 +354,15 @@ bool read_trace(const cv::Mat& input, TraceColour colour, ImageTrace& out, std::
   if (half_thickness > kMaxTraceHalfThicknessPx) {
     error = "the trace in the picture is " + std::to_string(static_cast<int>(2 * half_thickness)) +
             " px thick (a filled area, not a drawn line; at most " +
-            std::to_string(static_cast<int>(2 * kMaxTraceHalfThicknessPx)) + " px): crop the picture to the trace";
+            std::to_string(static_cast<int>(2 * kMaxTraceHalfThicknessPx)) +
+            " px): crop the picture to the trace";
     return false;
   }
   cv::Mat skel = cv::Mat::zeros(keep.size(), CV_8U);
   {
     // Thinned inside the trace's box (plus a border), not the whole picture.
-    const cv::Rect pad = (box + cv::Size(2, 2) - cv::Point(1, 1)) & cv::Rect(0, 0, keep.cols, keep.rows);
+    const cv::Rect pad =
+        (box + cv::Size(2, 2) - cv::Point(1, 1)) & cv::Rect(0, 0, keep.cols, keep.rows);
     cv::Mat part;
     cv::ximgproc::thinning(keep(pad), part, cv::ximgproc::THINNING_ZHANGSUEN);
     part.copyTo(skel(pad));

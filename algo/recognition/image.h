@@ -46,7 +46,8 @@ bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error);
 //
 // The size in a PNG's or JPEG's header (0 x 0 for other formats); false
 // with one line for a truncated or damaged PNG or JPEG.
-bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height, std::string& error);
+bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height,
+                  std::string& error);
 // Half the thickest trace read_trace thins (px): a thicker one is a filled
 // area, whose thinning would take minutes (its cost is the trace's box
 // times this half thickness); refused with one line.

@@ -18,8 +18,10 @@ using namespace circdiag::cli;
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   std::vector<std::string> words(1);
   for (std::size_t i = 0; i < size; ++i) {
-    if (data[i] == 0) words.emplace_back();
-    else words.back() += static_cast<char>(data[i]);
+    if (data[i] == 0)
+      words.emplace_back();
+    else
+      words.back() += static_cast<char>(data[i]);
   }
   if (words.size() > 64) return 0;
   const std::string verb = words[0];
@@ -33,36 +35,43 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     SimulateCommand c;
     fuzz::check(parse_simulate(args, c, error), "parse_simulate agrees with parse_verb");
     const SimOptions& o = c.options;
-    fuzz::check(o.radius_mm > 0 && o.radius_mm <= 10000 && o.feed_mm_min > 0 && o.feed_mm_min <= 1e6 &&
-                    o.servo_hz > 0 && o.servo_hz <= 1e6 && o.accel_mm_s2 > 0 && o.noise_um >= 0 &&
+    fuzz::check(o.radius_mm > 0 && o.radius_mm <= 10000 && o.feed_mm_min > 0 &&
+                    o.feed_mm_min <= 1e6 && o.servo_hz > 0 && o.servo_hz <= 1e6 &&
+                    o.accel_mm_s2 > 0 && o.noise_um >= 0 &&
                     std::isfinite(o.center_x_mm + o.center_y_mm + o.base_lag_ms),
                 "an accepted simulate has positive, finite, bounded options");
     fuzz::check(!c.out_path.empty(), "an accepted simulate names its output");
     for (const auto& [effect, params] : c.inject)
-      for (const auto& [param, value] : params) fuzz::check(std::isfinite(value), "an injected value is finite");
+      for (const auto& [param, value] : params)
+        fuzz::check(std::isfinite(value), "an injected value is finite");
   } else if (verb == "analyze" || verb == "fit") {
     AnalyzeCommand c;
     fuzz::check(parse_analyze(args, c, error), "parse_analyze agrees with parse_verb");
-    fuzz::check(c.options.tolerances.circularity_um > 0 && std::isfinite(c.options.tolerances.circularity_um) &&
+    fuzz::check(c.options.tolerances.circularity_um > 0 &&
+                    std::isfinite(c.options.tolerances.circularity_um) &&
                     (c.options.tolerances.residual_rms_um == -1 ||  // the default: not checked
-                     (c.options.tolerances.residual_rms_um > 0 && std::isfinite(c.options.tolerances.residual_rms_um))),
+                     (c.options.tolerances.residual_rms_um > 0 &&
+                      std::isfinite(c.options.tolerances.residual_rms_um))),
                 "accepted tolerances are positive and finite");
   } else if (verb == "image") {
     ImageCommand c;
     fuzz::check(parse_image(args, c, error), "parse_image agrees with parse_verb");
     fuzz::check(!c.input.empty() || !c.picture, "a picture has a name");
     if (c.picture)
-      fuzz::check(c.radius_mm > 0 && std::isfinite(c.radius_mm) && c.um_per_px > 0 && std::isfinite(c.um_per_px),
+      fuzz::check(c.radius_mm > 0 && std::isfinite(c.radius_mm) && c.um_per_px > 0 &&
+                      std::isfinite(c.um_per_px),
                   "a picture's radius and scale are positive and finite");
   } else if (verb == "train") {
     TrainCommand c;
     fuzz::check(parse_train(args, c, error), "parse_train agrees with parse_verb");
-    fuzz::check(c.per_class == 0 || (c.per_class >= 4 && c.per_class <= 5000), "--per-class in range");
+    fuzz::check(c.per_class == 0 || (c.per_class >= 4 && c.per_class <= 5000),
+                "--per-class in range");
     fuzz::check(c.threads >= 0 && c.threads <= 8, "--threads in range");
   } else if (verb == "evaluate") {
     EvaluateCommand c;
     fuzz::check(parse_evaluate(args, c, error), "parse_evaluate agrees with parse_verb");
-    fuzz::check(c.cases >= 5 && c.threads >= 1 && c.threads <= 8 && c.physical >= 0, "evaluate counts in range");
+    fuzz::check(c.cases >= 5 && c.threads >= 1 && c.threads <= 8 && c.physical >= 0,
+                "evaluate counts in range");
   }
   return 0;
 }

@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include <boost/test/unit_test.hpp>
 #include <cstdlib>
@@ -14,7 +15,6 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
-#include <zlib.h>
 
 #include "file_safety.h"
 #include "json_read.h"
@@ -30,7 +30,9 @@ const std::string kDir = "cli_safety_files";
 struct Outcome {
   int exit_code;
   std::string err;
-  std::size_t lines() const { return static_cast<std::size_t>(std::count(err.begin(), err.end(), '\n')); }
+  std::size_t lines() const {
+    return static_cast<std::size_t>(std::count(err.begin(), err.end(), '\n'));
+  }
 };
 
 std::string q(const std::string& s) {  // shell single quotes
@@ -42,8 +44,8 @@ std::string q(const std::string& s) {  // shell single quotes
 // Runs `env circdiag args` in the test folder, with a 60 s bound.
 Outcome run(const std::string& args, const std::string& env = "") {
   const std::string err_path = "stderr.txt";
-  const std::string cmd = "cd " + kDir + " && " + env + " timeout 60 " + q(CIRCDIAG_BINARY) + " " + args +
-                          " > stdout.txt 2> " + err_path;
+  const std::string cmd = "cd " + kDir + " && " + env + " timeout 60 " + q(CIRCDIAG_BINARY) + " " +
+                          args + " > stdout.txt 2> " + err_path;
   const int status = std::system(cmd.c_str());
   std::ifstream in(kDir + "/" + err_path);
   std::stringstream ss;
@@ -101,7 +103,8 @@ double backlash_x(const std::string& json) {
   const JsonValue* effects = doc.find("model") ? doc.find("model")->find("effects") : nullptr;
   if (!effects) return std::nan("");
   for (const auto& e : effects->items)
-    if (e.string_or("name", "") == "backlash_x" && e.find("params")) return e.find("params")->number_or("um", NAN);
+    if (e.string_or("name", "") == "backlash_x" && e.find("params"))
+      return e.find("params")->number_or("um", NAN);
   return std::nan("");
 }
 
@@ -114,7 +117,8 @@ std::string png_chunk(const char* type, const std::string& data) {
   u32(static_cast<std::uint32_t>(data.size()));
   std::string body = std::string(type, 4) + data;
   out += body;
-  u32(static_cast<std::uint32_t>(crc32(0, reinterpret_cast<const Bytef*>(body.data()), static_cast<uInt>(body.size()))));
+  u32(static_cast<std::uint32_t>(
+      crc32(0, reinterpret_cast<const Bytef*>(body.data()), static_cast<uInt>(body.size()))));
   return out;
 }
 std::string png_header_only(std::uint32_t w, std::uint32_t h) {
@@ -122,8 +126,8 @@ std::string png_header_only(std::uint32_t w, std::uint32_t h) {
   for (std::uint32_t v : {w, h})
     for (int s = 24; s >= 0; s -= 8) ihdr += static_cast<char>((v >> s) & 0xff);
   ihdr += std::string("\x08\x00\x00\x00\x00", 5);
-  return std::string("\x89PNG\r\n\x1a\n", 8) + png_chunk("IHDR", ihdr) + png_chunk("IDAT", std::string("\x78\x01", 2)) +
-         png_chunk("IEND", "");
+  return std::string("\x89PNG\r\n\x1a\n", 8) + png_chunk("IHDR", ihdr) +
+         png_chunk("IDAT", std::string("\x78\x01", 2)) + png_chunk("IEND", "");
 }
 
 std::string encode(const cv::Mat& img) {
@@ -150,10 +154,11 @@ BOOST_AUTO_TEST_CASE(an_output_that_is_the_input_is_refused_and_the_input_kept) 
   write("copy.csv", before);
   symlink("copy.csv", path("link.csv").c_str());
   link(path("copy.csv").c_str(), path("hard.csv").c_str());
-  for (const std::string args : {"analyze copy.csv --json copy.csv", "analyze copy.csv --plot copy.csv",
-                                 "analyze copy.csv --json link.csv", "analyze link.csv --json hard.csv",
-                                 "fit copy.csv --effects center,backlash_x --json ./copy.csv",
-                                 "image copy.csv --render hard.csv", "analyze copy.csv --json r1.json --plot r1.json"}) {
+  for (const std::string args :
+       {"analyze copy.csv --json copy.csv", "analyze copy.csv --plot copy.csv",
+        "analyze copy.csv --json link.csv", "analyze link.csv --json hard.csv",
+        "fit copy.csv --effects center,backlash_x --json ./copy.csv",
+        "image copy.csv --render hard.csv", "analyze copy.csv --json r1.json --plot r1.json"}) {
     Outcome o = run(args);
     BOOST_TEST(o.exit_code == 2, args << ": exit " << o.exit_code << " " << o.err);
     BOOST_TEST(o.lines() == 1u, args << ": " << o.err);
@@ -210,10 +215,12 @@ BOOST_AUTO_TEST_CASE(a_result_json_names_the_plot_written_with_it) {
   BOOST_TEST(png.size() > 1000u);
   BOOST_TEST((png.size() > 12 && png.compare(png.size() - 8, 4, "IEND") == 0));
   // The plot is written first: the JSON is the newer (or as new) file.
-  struct stat sj {}, sp {};
+  struct stat sj {
+  }, sp{};
   stat(path("set.json").c_str(), &sj);
   stat(path("set.png").c_str(), &sp);
-  BOOST_TEST(sj.st_mtim.tv_sec * 1e9 + sj.st_mtim.tv_nsec >= sp.st_mtim.tv_sec * 1e9 + sp.st_mtim.tv_nsec);
+  BOOST_TEST(sj.st_mtim.tv_sec * 1e9 + sj.st_mtim.tv_nsec >=
+             sp.st_mtim.tv_sec * 1e9 + sp.st_mtim.tv_nsec);
   BOOST_TEST(std::fabs(backlash_x("set.json") - 6.0) < 0.5);
 }
 
@@ -221,7 +228,8 @@ BOOST_AUTO_TEST_CASE(stale_temporaries_of_dead_runs_are_removed_live_ones_kept) 
   const pid_t child = fork();
   if (child == 0) _exit(0);
   waitpid(child, nullptr, 0);  // a pid that is dead
-  const std::string dead = "stale.json.tmp." + std::to_string(child), dead_png = "stale.png.tmp." + std::to_string(child);
+  const std::string dead = "stale.json.tmp." + std::to_string(child),
+                    dead_png = "stale.png.tmp." + std::to_string(child);
   const std::string live = "stale.json.tmp." + std::to_string(getpid());
   const std::string other = "notes.doc.tmp." + std::to_string(child);  // not a circdiag file
   for (const auto& n : {dead, dead_png, live, other}) write(n, "partial");
@@ -241,8 +249,12 @@ BOOST_AUTO_TEST_CASE(simulate_refuses_a_test_above_the_sample_limit_before_it_ru
   BOOST_TEST(o.lines() == 1u);
   BOOST_TEST(!exists("big.csv"));
   // The same limit, lowered and raised, on a small test (6.5 k samples).
-  BOOST_TEST(run("simulate --radius 10 --feed 2000 -o small.csv", "CIRCDIAG_MAX_SAMPLES=5000").exit_code == 2);
-  BOOST_TEST(run("simulate --radius 10 --feed 2000 -o small.csv", "CIRCDIAG_MAX_SAMPLES=8000").exit_code == 0);
+  BOOST_TEST(
+      run("simulate --radius 10 --feed 2000 -o small.csv", "CIRCDIAG_MAX_SAMPLES=5000").exit_code ==
+      2);
+  BOOST_TEST(
+      run("simulate --radius 10 --feed 2000 -o small.csv", "CIRCDIAG_MAX_SAMPLES=8000").exit_code ==
+      0);
   Trajectory t;
   std::string err;
   BOOST_TEST(load_trajectory(path("small.csv"), t, err), err);
@@ -361,12 +373,14 @@ BOOST_AUTO_TEST_CASE(bom_semicolons_tabs_and_pipes_give_the_same_result) {
   // halsampler-like without a header, ';'-separated
   write("semi_noheader.csv", replaced(',', ';').substr(text.find('\n') + 1));
   BOOST_REQUIRE(run("analyze run.csv --json plain.json").exit_code == 0);
-  const double g = json_number("plain.json", {"iso230_4", "G_bidirectional_um"}), b = backlash_x("plain.json");
+  const double g = json_number("plain.json", {"iso230_4", "G_bidirectional_um"}),
+               b = backlash_x("plain.json");
   BOOST_REQUIRE(std::isfinite(g));
   for (const std::string f : {"bom.csv", "semi.csv", "tab.tsv", "semi_noheader.csv"}) {
     Outcome o = run("analyze " + f + " --json " + f + ".json");
     BOOST_TEST(o.exit_code == 0, f << ": " << o.err);
-    BOOST_TEST(std::fabs(json_number(f + ".json", {"iso230_4", "G_bidirectional_um"}) - g) < 1e-6, f);
+    BOOST_TEST(std::fabs(json_number(f + ".json", {"iso230_4", "G_bidirectional_um"}) - g) < 1e-6,
+               f);
     BOOST_TEST(std::fabs(backlash_x(f + ".json") - b) < 1e-6, f);
   }
   // Decimal commas with ';': refused, one line.
@@ -379,7 +393,8 @@ BOOST_AUTO_TEST_CASE(bom_semicolons_tabs_and_pipes_give_the_same_result) {
   // A FIFO with a writer is read as it comes.
   mkfifo(path("pipe.csv").c_str(), 0644);
   const std::string cmd = "cd " + kDir + " && { timeout 60 " + q(CIRCDIAG_BINARY) +
-                          " analyze pipe.csv --json pipe.json > /dev/null 2> pipe.err & sleep 0.2; cat run.csv > pipe.csv; wait $!; }";
+                          " analyze pipe.csv --json pipe.json > /dev/null 2> pipe.err & sleep 0.2; "
+                          "cat run.csv > pipe.csv; wait $!; }";
   const int status = std::system(cmd.c_str());
   BOOST_TEST((WIFEXITED(status) && WEXITSTATUS(status) == 0), slurp("pipe.err"));
   BOOST_TEST(std::fabs(backlash_x("pipe.json") - b) < 1e-6);
