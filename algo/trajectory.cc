@@ -385,7 +385,10 @@ bool write_file_atomic(const std::string& path, const std::string& content, std:
   remove_stale_temporaries(
       slash == std::string::npos ? "." : (slash == 0 ? "/" : target.substr(0, slash)));
   const std::string tmp = target + ".tmp." + std::to_string(static_cast<long>(getpid()));
-  const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0666);
+  // A new file of our own (O_EXCL): a leftover of this PID is removed first,
+  // and whatever else sits there (a FIFO would block an open) is refused.
+  unlink(tmp.c_str());
+  const int fd = open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0666);
   if (fd < 0) {
     error = "cannot write '" + path + "': " + std::strerror(errno);
     return false;
