@@ -1,0 +1,116 @@
+// The verbs' argument parsing (cli/args.cc), in process: what an accepted
+// command holds (values, with tolerances) and that each refusal is one line.
+// cli/args.cc is part of the circdiag program, not of the library: it is
+// compiled into this test directly.
+#define BOOST_TEST_MODULE cli_args
+#include <boost/test/unit_test.hpp>
+#include <cmath>
+
+#include "../../cli/args.cc"
+
+using namespace circdiag;
+using namespace circdiag::cli;
+
+namespace {
+bool one_line(const std::string& e) { return !e.empty() && e.find('\n') == std::string::npos; }
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(simulate_takes_the_numbers_given) {
+  SimulateCommand c;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(
+      parse_simulate({"--radius", "50", "--feed", "1000", "--center", "1.5,-2", "--noise", "0.3",
+                      "--seed", "7", "--inject", "backlash_x=8", "-o", "run.csv"},
+                     c, err),
+      err);
+  BOOST_TEST(c.options.radius_mm == 50.0, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.options.feed_mm_min == 1000.0, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.options.center_x_mm == 1.5, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.options.center_y_mm == -2.0, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.options.noise_um == 0.3, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.options.seed == 7u);
+  BOOST_TEST(effect_value(c.inject, "backlash_x", "um") == 8.0,
+             boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.out_path == "run.csv");
+}
+
+BOOST_AUTO_TEST_CASE(simulate_refuses_what_it_cannot_run) {
+  const std::vector<std::vector<std::string>> bad = {
+      {"--radius", "-5", "-o", "x.csv"},
+      {"--radius", "1e999", "-o", "x.csv"},
+      {"--feed", "nan", "-o", "x.csv"},
+      {"--radius", "20000", "-o", "x.csv"},
+      {"--seed", "-1", "-o", "x.csv"},
+      {"--seed", "1e10", "-o", "x.csv"},
+      {"--radius", "10"},
+      {"-o", ""},
+      {"--radius", "10", "--radius", "20", "-o", "x.csv"},
+      {"--radius", "10", "-o", "x.csv", "extra"},
+      {"--frob\nnicate", "1", "-o", "x.csv"},
+      {"--radius"},
+  };
+  for (const auto& args : bad) {
+    SimulateCommand c;
+    std::string err;
+    BOOST_TEST(!parse_simulate(args, c, err), args.size());
+    BOOST_TEST(one_line(err), err);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(analyze_takes_its_files_and_tolerances) {
+  AnalyzeCommand c;
+  std::string err;
+  BOOST_REQUIRE(parse_analyze({"run.csv", "--json", "r.json", "--plot", "r.png",
+                               "--tol-circularity", "12.5", "--effects", "all"},
+                              c, err));
+  BOOST_TEST(c.input == "run.csv");
+  BOOST_TEST(c.json_path == "r.json");
+  BOOST_TEST(c.plot_path == "r.png");
+  BOOST_TEST(c.options.tolerances.circularity_um == 12.5, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.options.effects == "all");
+  for (const std::vector<std::string>& args :
+       std::vector<std::vector<std::string>>{{},
+                                             {"a.csv", "b.csv"},
+                                             {"a.csv", "--json", ""},
+                                             {"a.csv", "--json", "x", "--json", "y"},
+                                             {"a.csv", "--tol-circularity", "-1"},
+                                             {"a.csv", "--plot"}}) {
+    BOOST_TEST(!parse_analyze(args, c, err));
+    BOOST_TEST(one_line(err), err);
+  }
+}
+
+BOOST_AUTO_TEST_CASE(image_needs_radius_and_scale_for_a_picture_only) {
+  ImageCommand c;
+  std::string err;
+  BOOST_TEST(parse_image({"run.csv"}, c, err), err);
+  BOOST_TEST(!c.picture);
+  BOOST_TEST(!parse_image({"shot.PNG"}, c, err));
+  BOOST_TEST(one_line(err));
+  BOOST_REQUIRE(
+      parse_image({"shot.PNG", "--radius", "150", "--scale", "0.5", "--trace", "red"}, c, err));
+  BOOST_TEST(c.picture);
+  BOOST_TEST(c.radius_mm == 150.0, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.um_per_px == 0.5, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(!parse_image({"shot.png", "--radius", "150", "--scale", "0"}, c, err));
+  BOOST_TEST(
+      !parse_image({"shot.png", "--radius", "150", "--scale", "1", "--trace", "green"}, c, err));
+}
+
+BOOST_AUTO_TEST_CASE(train_and_evaluate_counts_are_bounded) {
+  TrainCommand t;
+  EvaluateCommand e;
+  std::string err;
+  BOOST_REQUIRE(parse_train({"--per-class", "40", "--threads", "2"}, t, err));
+  BOOST_TEST(t.per_class == 40);
+  BOOST_TEST(t.threads == 2);
+  BOOST_TEST(t.composites == -1);  // the default
+  BOOST_TEST(!parse_train({"--per-class", "3"}, t, err));
+  BOOST_TEST(!parse_train({"--threads", "9"}, t, err));
+  BOOST_REQUIRE(parse_evaluate({"--cases", "50", "--no-sweep"}, e, err));
+  BOOST_TEST(e.cases == 50);
+  BOOST_TEST(e.no_sweep);
+  BOOST_TEST(!parse_evaluate({"--no-sweep", "--no-sweep"}, e, err));
+  BOOST_TEST(!parse_verb("frob\nnicate", {}, err));
+  BOOST_TEST(one_line(err));
+}
