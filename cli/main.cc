@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
                  "input)\n";
     return 1;
   } catch (const std::exception& e) {
-    std::cerr << "circdiag: internal error: " << e.what() << "\n";
+    std::cerr << "circdiag: internal error: " << circdiag::printable_message(e.what(), 400) << "\n";
     return 1;
   }
 }
