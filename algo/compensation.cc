@@ -1,5 +1,6 @@
 #include "compensation.h"
 
+
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -16,6 +17,7 @@
 #include "analysis.h"
 #include "circle_test.h"
 #include "effect.h"
+#include "file_safety.h"
 #include "simulator.h"
 #include "trajectory.h"
 
@@ -1350,30 +1352,6 @@ std::string output_diff_text(const CompensationOutput& out, const std::string& o
     o << b;
   }
   return o.str();
-}
-
-bool check_outputs(const std::vector<std::string>& outputs, const std::vector<std::string>& inputs,
-                   std::string& error) {
-  struct stat in_st[64];
-  std::size_t n = 0;
-  for (const auto& in : inputs) {
-    if (n == 64) break;
-    if (!in.empty() && ::stat(in.c_str(), &in_st[n]) == 0) ++n;
-  }
-  for (const auto& outp : outputs) {
-    struct stat st {};
-    if (::stat(outp.c_str(), &st) != 0)
-      continue;  // new (or a dangling link: replaced, nothing read through it)
-    for (std::size_t i = 0; i < n; ++i)
-      if (st.st_dev == in_st[i].st_dev && st.st_ino == in_st[i].st_ino)
-        return refuse(error, "refused to write " + qtext(outp) +
-                                 ": it is one of the inputs (the same file as " + qtext(inputs[i]) +
-                                 ")");
-    if (!S_ISREG(st.st_mode))
-      return refuse(error,
-                    "refused to write " + qtext(outp) + ": it exists and is not a regular file");
-  }
-  return true;
 }
 
 bool write_compensation(const CompensationPlan& plan, const IniText& ini,

@@ -194,10 +194,7 @@ bool check_ini_reads_back(const std::string& ini_text, const std::vector<IniChan
 // True when the check above uses LinuxCNC's IniFile.
 bool have_linuxcnc_ini_parser();
 
-// Refuses an output that is one of the inputs (same device and inode,
-// through symlinks), or an existing path that is not a regular file.
-bool check_outputs(const std::vector<std::string>& outputs, const std::vector<std::string>& inputs,
-                   std::string& error);
+// Outputs are checked against the inputs by check_outputs (file_safety.h).
 
 // Builds and checks (build_compensation, check_ini_reads_back,
 // check_outputs against the result, the INI and the existing tables), then
