@@ -34,7 +34,7 @@ effect table of DESIGN.md:
   drift.x=D             -> X drift-um-min = D
 
 All lengths in the parameters are in µm unless the name says mm; positions
-on the pins are in mm.  Noise is from a per-instance xorshift32 generator
+on the pins are in machine units (mm, or inches with mm-per-unit 25.4).  Noise is from a per-instance xorshift32 generator
 (seed param), Gaussian by the sum of 12 uniforms: deterministic, no libc.
 
 The function allocates nothing, takes no lock and prints nothing.
@@ -71,6 +71,7 @@ param rw float straightness_span_mm = 50 "distance from mid where the bow reache
 param rw float lateral_play_um = 0 "sideways shift of this axis when the other reverses (total), um";
 param rw float noise_um = 0 "sensor noise of load-pos, standard deviation, um";
 param rw u32 seed = 0 "noise generator seed (0: derived from the instance)";
+param rw float mm_per_unit = 1 "millimetres per machine unit of the position pins (1 on a metric machine, 25.4 on an inch one): the model works in mm";
 
 option extra_setup yes;
 
@@ -126,7 +127,8 @@ static double aes_gauss(unsigned *s) {
 }
 
 FUNCTION(_) {
-    double dt = fperiod, cmd = motor_pos_cmd, v, motor_actual, half, load, u;
+    double k = mm_per_unit > 0 ? mm_per_unit : 1.0;
+    double dt = fperiod, cmd = motor_pos_cmd * k, other = other_pos * k, v, motor_actual, half, load, u;
     int d;
 
     if (!started) {                       /* start at rest where motion is */
@@ -164,20 +166,20 @@ FUNCTION(_) {
     if (motor_actual - drive < -half) drive = motor_actual + half;
 
     /* the load's own errors and the cross-axis terms */
-    load = drive + scale_ppm * 1e-6 * drive + squareness_urad * 1e-6 * other_pos +
+    load = drive + scale_ppm * 1e-6 * drive + squareness_urad * 1e-6 * other +
            drift_um_min * 1e-3 * t / 60.0 + offset_um * 1e-3 - 0.5e-3 * lateral_play_um * other_dir;
     if (cyclic_um != 0)
         load += cyclic_um * 1e-3 * sin(2 * AES_PI * drive / (cyclic_pitch_mm > 0 ? cyclic_pitch_mm : 1) +
                                        cyclic_phase_rad);
     if (straightness_um != 0 && straightness_span_mm > 0) {
-        u = (other_pos - straightness_mid_mm) / straightness_span_mm;
+        u = (other - straightness_mid_mm) / straightness_span_mm;
         load += straightness_um * 1e-3 * u * u;
     }
     if (noise_um > 0) load += noise_um * 1e-3 * aes_gauss(&rng);
 
-    motor_pos_fb = motor_actual;
-    drive_pos = drive;
+    motor_pos_fb = motor_actual / k;
+    drive_pos = drive / k;
     motor_dir = dir;
-    load_pos = load;
+    load_pos = load / k;
     t += dt;
 }

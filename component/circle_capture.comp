@@ -12,19 +12,30 @@ Load with
     addf circle-capture servo-thread      (after motion-controller and any
                                            component that produces x-meas/y-meas)
 
-Each stream sample holds 7 values (typestring "fffffuu"):
+Each stream sample holds 9 values (typestring "fffffffuu"):
 
     t       float  seconds since the rising edge of enable (period count * period)
     x-cmd   float  the pins below, as read this period (mm)
     y-cmd   float
     x-meas  float  x-meas - x-meas-offset (mm)
     y-meas  float  y-meas - y-meas-offset
+    x-comp  float  the x-comp pin: LinuxCNC's own compensation of X this
+                   period (joint.N.backlash-filt: BACKLASH and COMP_FILE), the
+                   part of the motor command that is not the path
+    y-comp  float  likewise for Y
     flags   u32    bit 0 FIRST: first sample of a test that reached the stream
                    bit 1 LAST:  end marker (falling edge); its positions are
                                 the last period's, it is not a sample of the test
                    bit 2 LOST:  samples of this test were lost before this one
                                 (the stream was full)
     seq     u32    test number, counts rising edges of enable from 1
+
+Capture: while *enable* is true, or while *capture-req* is true and was
+switched on (a rising edge) since *program-idle* was last true: an abort or
+an E-stop ends the test at once (the program becomes idle), a feed hold
+does not, and an output left on by an aborted test does not capture the
+next program.  This is the arming logic, inside the component, so that a
+configuration needs no generic module (edge, flipflop, and2) of its own.
 
 The end marker is retried every period until the stream has room, so a
 reader that catches up always sees where the test ended.
@@ -34,8 +45,12 @@ Wire x-meas/y-meas to what the machine measures: joint feedback
 instrument (sees the mechanics too).  See docs/hal-reference.md.
 
 It is also the realtime end of the production gate: gate-ok is diag-ok
-(circle-diag.ok) while the analyser's heartbeat moves, so an analyser that
-was killed or hangs cannot leave a stale "ok" on motion.digital-in-NN.
+(circle-diag.ok) while the analyser's heartbeat moves and the machine is
+ready (machine-on, all-homed, no following error on x-ferror/y-ferror), so
+an analyser that was killed or hangs, an E-stop, an un-homed machine or a
+following-error trip cannot leave a stale "ok" on motion.digital-in-NN.
+machine-lost counts the periods where the machine stopped being ready: the
+analyser (circle-diag.machine-lost) drops its result when it changes.
 
 The function allocates nothing, takes no lock and prints nothing: it reads
 pins, writes one sample into a preallocated lock-free stream and updates
@@ -46,15 +61,27 @@ license "GPL";
 author "circdiag";
 
 pin in bit enable "capture while true; a rising edge starts a new test, a falling edge ends it";
+pin in bit capture_req "the G-code's capture output (motion.digital-out-NN, M62/M63): captures while true once armed";
+pin in bit program_idle "halui.program.is-idle: disarms capture-req (an abort or E-stop ends the test)";
+pin out bit capturing "capturing now (enable, or capture-req while armed)";
+pin out bit armed "capture-req rose since the program was last idle";
 pin in float x_cmd "commanded X position (mm), e.g. joint.0.pos-cmd";
 pin in float y_cmd "commanded Y position (mm), e.g. joint.1.pos-cmd";
 pin in float x_meas "measured X position (mm): joint.0.motor-pos-fb, a scale or an instrument";
 pin in float y_meas "measured Y position (mm)";
 pin in float x_meas_offset "subtracted from x-meas: joint.0.motor-offset when x-meas is in motor coordinates (the homing offset)";
 pin in float y_meas_offset "subtracted from y-meas: joint.1.motor-offset likewise";
+pin in float x_comp "joint.0.backlash-filt: LinuxCNC's own compensation (BACKLASH, COMP_FILE), streamed with the sample";
+pin in float y_comp "joint.1.backlash-filt likewise";
+pin in bit machine_on "motion.motion-enabled: the gate is closed while false";
+pin in bit all_homed "motion.is-all-homed: the gate is closed while false";
+pin in bit x_ferror "joint.0.f-errored: the gate is closed while true";
+pin in bit y_ferror "joint.1.f-errored likewise";
+pin out bit machine_ready "machine-on and all-homed and no following error";
+pin out u32 machine_lost "counts the falling edges of machine-ready (wire to circle-diag.machine-lost)";
 pin in bit diag_ok "circle-diag.ok, the analyser's verdict";
 pin in u32 diag_heartbeat "circle-diag.heartbeat: counts while the analyser's read loop runs";
-pin out bit gate_ok "diag-ok while the analyser is alive: wire this to motion.digital-in-NN for M66";
+pin out bit gate_ok "diag-ok while the analyser is alive and the machine ready: wire this to motion.digital-in-NN for M66";
 pin out bit analyser_alive "the heartbeat changed within heartbeat-timeout-ms";
 pin out u32 sample_count "samples written in the current (or last) test";
 pin out u32 overruns "samples lost in the current (or last) test because the stream was full";
@@ -73,6 +100,8 @@ option extra_setup yes;
 option extra_cleanup yes;
 
 variable int prev_enable = 0;
+variable int prev_req = 0;
+variable int prev_ready = 0;
 variable int end_pending = 0;
 variable int lost = 0;
 variable unsigned ticks = 0;
@@ -98,7 +127,7 @@ EXTRA_SETUP() {
     (void)extra_arg;
     (void)__comp_inst;
     if (depth < 16) depth = 16;
-    r = hal_stream_create(&cc_stream, comp_id, key, depth, "fffffuu");
+    r = hal_stream_create(&cc_stream, comp_id, key, depth, "fffffffuu");
     if (r < 0) {
         rtapi_print_msg(RTAPI_MSG_ERR,
                         "circle_capture: hal_stream_create(key=0x%x, depth=%d) failed: %d\n",
@@ -114,21 +143,32 @@ EXTRA_CLEANUP() {
     cc_stream_ok = 0;
 }
 
-static int cc_write(double t, double xc, double yc, double xm, double ym, unsigned flags,
-                    unsigned seq) {
-    union hal_stream_data d[7];
+static int cc_write(double t, double xc, double yc, double xm, double ym, double xk, double yk,
+                    unsigned flags, unsigned seq) {
+    union hal_stream_data d[9];
     d[0].f = t;
     d[1].f = xc;
     d[2].f = yc;
     d[3].f = xm;
     d[4].f = ym;
-    d[5].u = flags;
-    d[6].u = seq;
+    d[5].f = xk;
+    d[6].f = yk;
+    d[7].u = flags;
+    d[8].u = seq;
     return hal_stream_write(&cc_stream, d);
 }
 
 FUNCTION(_) {
-    int en = enable ? 1 : 0;
+    int req = capture_req ? 1 : 0, en, ready;
+    double xk = x_comp, yk = y_comp;
+
+    /* arming: a rising edge of capture-req arms, an idle program disarms
+       (idle wins, as flipflop's reset does) */
+    if (program_idle) armed = 0;
+    else if (req && !prev_req) armed = 1;
+    prev_req = req;
+    en = (enable || (req && armed)) ? 1 : 0;
+    capturing = en;
 
     if (en && !prev_enable) {             /* rising edge: a new test */
         test_seq = test_seq + 1;
@@ -143,8 +183,8 @@ FUNCTION(_) {
 
     if (en) {
         unsigned flags = (sample_count == 0 ? CC_FIRST : 0u) | (lost ? CC_LOST : 0u);
-        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas - x_meas_offset, y_meas - y_meas_offset, flags,
-                     test_seq) < 0) {
+        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas - x_meas_offset, y_meas - y_meas_offset, xk, yk,
+                     flags, test_seq) < 0) {
             lost = 1;
             overruns = overruns + 1;
             total_overruns = total_overruns + 1;
@@ -155,8 +195,8 @@ FUNCTION(_) {
         state = lost ? 2 : 1;
     } else if (end_pending) {
         unsigned flags = CC_LAST | (lost ? CC_LOST : 0u);
-        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas - x_meas_offset, y_meas - y_meas_offset, flags,
-                     test_seq) == 0) {
+        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas - x_meas_offset, y_meas - y_meas_offset, xk, yk,
+                     flags, test_seq) == 0) {
             end_pending = 0;
             state = 0;
         } else {
@@ -176,5 +216,9 @@ FUNCTION(_) {
         beat_age_s += fperiod;
     }
     analyser_alive = beat_age_s * 1000.0 < heartbeat_timeout_ms;
-    gate_ok = diag_ok && analyser_alive;
+    ready = machine_on && all_homed && !x_ferror && !y_ferror;
+    if (prev_ready && !ready) machine_lost = machine_lost + 1;
+    prev_ready = ready;
+    machine_ready = ready;
+    gate_ok = diag_ok && analyser_alive && ready;
 }

@@ -67,6 +67,10 @@ constexpr int kFaultBadTolerance = 17;   // tolerances missing or invalid (CIRCU
 constexpr int kFaultBadModel = 18;       // EFFECTS invalid, or recognition models refused (other features, corrupt)
 constexpr int kFaultWrongWiring = 19;    // the captured positions are not an X-Y circle and its measurement
 constexpr int kFaultTestMismatch = 20;   // the captured radius/feed differ from TEST_RADIUS_MM/TEST_FEED_MM_MIN
+constexpr int kFaultNoWriter = 21;       // a measured-position pin is linked to no signal, or to one nothing writes
+constexpr int kFaultCannotJudge = 22;    // the measured position is the command (stepgen feedback): nothing to judge
+constexpr int kFaultMachineLost = 23;    // E-stop, un-homed or following error since the last result: test again
+constexpr int kFaultNoStream = 24;       // circle_capture's stream did not appear within STREAM_WAIT_S
 
 const char* fault_name(int code) {
   switch (code) {
@@ -86,6 +90,10 @@ const char* fault_name(int code) {
     case kFaultBadModel: return "bad-model";
     case kFaultWrongWiring: return "wrong-wiring";
     case kFaultTestMismatch: return "test-mismatch";
+    case kFaultNoWriter: return "no-writer";
+    case kFaultCannotJudge: return "cannot-judge";
+    case kFaultMachineLost: return "machine-lost";
+    case kFaultNoStream: return "no-stream";
   }
   return "unknown";
 }
@@ -104,6 +112,15 @@ struct Config {
   double max_age_s = 86400;
   std::size_t max_samples = 1200000;  // 20 min at 1 kHz
   std::string measured_by = "joint-feedback";
+  // [TRAJ]LINEAR_UNITS: the capture's positions are in machine units; the
+  // analysis, the CSV, the JSON and the pins are in mm (DESIGN.md).
+  double mm_per_unit = 1.0;
+  std::string linear_units = "mm";
+  // How long to wait for circle_capture's stream (TWOPASS loads circle_diag first).
+  double stream_wait_s = 30;
+  // A source whose feedback never leaves the command by more than this is
+  // the command itself (stepgen position-fb): "cannot judge" (mm).
+  double echo_tolerance_mm = 0.0002;
   AnalysisOptions analysis;
   // The test the configuration expects (0: not checked).
   double test_radius_mm = 0, test_feed_mm_min = 0;
@@ -182,10 +199,29 @@ bool parse_effect_max(const std::string& text, std::map<std::string, double>& ou
   return true;
 }
 
+// LinuxCNC's spellings of [TRAJ]LINEAR_UNITS (emc/ini/initraj.cc): mm per unit, 0 if unknown.
+double mm_per_unit_of(const std::string& units) {
+  std::string u;
+  for (char ch : units) u += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (u == "mm" || u == "metric") return 1.0;
+  if (u == "in" || u == "inch" || u == "imperial") return 25.4;
+  if (u == "cm") return 10.0;
+  return 0;
+}
+
 bool apply_ini(Config& c, const std::string& path, std::string& error) {
-  std::map<std::string, std::string> kv;
+  std::map<std::string, std::string> kv, traj;
   if (!read_ini_section(path, "CIRCDIAG", kv, error)) return false;
+  if (!read_ini_section(path, "TRAJ", traj, error)) return false;
   c.config_read = true;
+  if (traj.count("LINEAR_UNITS") && !traj["LINEAR_UNITS"].empty()) {
+    c.linear_units = traj["LINEAR_UNITS"];
+    c.mm_per_unit = mm_per_unit_of(c.linear_units);
+    if (c.mm_per_unit <= 0) {
+      error = "[TRAJ]LINEAR_UNITS = '" + c.linear_units + "': expected mm, metric, in, inch or imperial";
+      return false;
+    }
+  }
   auto num = [&](const char* k, double& dst) {
     if (!kv.count(k) || kv[k].empty()) return true;
     if (!parse_number(kv[k], dst)) {
@@ -223,7 +259,8 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
     }
   if (c.models.empty() && kv.count("MODELS")) c.models = kv["MODELS"];
   double max_samples = static_cast<double>(c.max_samples), key = c.key;
-  if (!num("MAX_SAMPLES", max_samples) || !num("STREAM_KEY", key)) return false;
+  if (!num("MAX_SAMPLES", max_samples) || !num("STREAM_KEY", key) || !num("STREAM_WAIT_S", c.stream_wait_s))
+    return false;
   if (max_samples < 1000 || max_samples > 2e7) {
     error = "[CIRCDIAG]MAX_SAMPLES must be between 1000 and 20000000";
     return false;
@@ -259,6 +296,23 @@ void check_recognition_models(Config& c) {
 const char* kUsage =
     "usage: circle_diag --results DIR [--ini FILE] [--config FILE] [--key N] [--name NAME]\n"
     "                   [--max-age-s S] [--replay CAPTURE.csv]\n";
+
+void visibility(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind);
+
+// A gate limit on an effect the source cannot see passes whatever that
+// effect is: refused (fault bad-tolerance) with the effects named.
+void check_visible_limits(Config& c) {
+  std::vector<std::string> sees, blind;
+  visibility(c.measured_by, sees, blind);
+  std::string names;
+  for (const auto& kv : c.analysis.tolerances.effect_max)
+    for (const auto& b : blind)
+      if (kv.first == b) names += (names.empty() ? "" : ", ") + b;
+  if (!names.empty())
+    c.fault(kFaultBadTolerance, "[CIRCDIAG]EFFECT_MAX limits " + names + ", which " + c.measured_by +
+                                    " (MEASURED_BY) cannot see: the gate would pass any value; remove them or "
+                                    "measure with a linear scale or an instrument");
+}
 
 bool parse_args(int argc, char** argv, Config& c, std::string& error) {
   std::string config_file;
@@ -334,6 +388,7 @@ bool parse_args(int argc, char** argv, Config& c, std::string& error) {
     error = "[CIRCDIAG]MEASURED_BY must be joint-feedback, linear-scale or instrument, not '" + c.measured_by + "'";
     return false;
   }
+  check_visible_limits(c);
   return true;
 }
 
@@ -566,6 +621,26 @@ bool wiring_fault(const Trajectory& traj, const Config& c, std::string& message)
   return false;
 }
 
+// A measured position that is the command itself (a stepgen's position-fb
+// counts the steps it was told to make): no error can show, the verdict is
+// "cannot judge", never ok.
+bool echoes_command(const Trajectory& traj, const Config& c, std::string& message) {
+  const std::size_t n = traj.size();
+  if (n < 200) return false;
+  double worst = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    worst = std::max({worst, std::fabs(traj.x_fb_mm[i] - traj.x_cmd_mm[i]), std::fabs(traj.y_fb_mm[i] - traj.y_cmd_mm[i])});
+  if (worst > c.echo_tolerance_mm) return false;
+  char b[400];
+  std::snprintf(b, sizeof b,
+                "cannot judge: the measured positions (%s, %s) never differ from the command by more than %.2g um "
+                "over the whole test - they are the command itself (a stepper's stepgen position-fb, or a loopback): "
+                "measure with a linear scale or an instrument",
+                c.x_meas_signal.c_str(), c.y_meas_signal.c_str(), worst * 1000);
+  message = b;
+  return true;
+}
+
 // The test found in the capture against the test the configuration expects.
 bool test_mismatch(const CircleTest& t, const Config& c, std::string& message) {
   char b[400];
@@ -641,6 +716,9 @@ class Analyser {
     } else if (too_long) {
       o.fault = kFaultTooLong;
       o.message = "the test had more than " + std::to_string(cfg_.max_samples) + " samples (MAX_SAMPLES)";
+    } else if (echoes_command(traj, cfg_, wiring)) {
+      o.fault = kFaultCannotJudge;
+      o.message = wiring;
     } else if (wiring_fault(traj, cfg_, wiring)) {
       o.fault = kFaultWrongWiring;
       o.message = wiring;
@@ -792,7 +870,7 @@ int run_hal(const Config& c) {
 
   HalAdapter hal;
   std::string err;
-  if (!hal.init(c.name, effect_pins, class_pins, err) || !hal.attach(c.key, err)) {
+  if (!hal.init(c.name, effect_pins, class_pins, err)) {
     std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
     return 1;
   }
@@ -842,8 +920,70 @@ int run_hal(const Config& c) {
     }
   });
 
+  // Ready at once: under TWOPASS `loadusr -Wn` runs (and waits for this)
+  // before any loadrt, so circle_capture's stream may not exist yet. It is
+  // attached below, retried until it appears (fault no-stream after
+  // STREAM_WAIT_S, retrying still).
   hal.ready();
   write_status(st, c, 0);
+  const auto started = std::chrono::steady_clock::now();
+  auto since = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  };
+  bool stream_reported = false;
+  while (!g_stop && !hal.attach(c.key, err)) {
+    if (since(started) > c.stream_wait_s && !stream_reported) {
+      stream_reported = true;
+      st.pins.fault_code = st.result_fault = kFaultNoStream;
+      st.message = err + "; waited " + std::to_string(static_cast<int>(c.stream_wait_s)) +
+                   " s ([CIRCDIAG]STREAM_WAIT_S), still trying";
+      std::fprintf(stderr, "circle_diag: %s (fault %d %s)\n", st.message.c_str(), kFaultNoStream,
+                   fault_name(kFaultNoStream));
+      write_status(st, c, 0);
+    }
+    ++st.pins.heartbeat;
+    hal.publish(st.pins);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  if (stream_reported) {
+    st.pins.fault_code = st.result_fault = kFaultNoResult;
+    st.message = "no test since the analyser started";
+  }
+  const auto attached_at = std::chrono::steady_clock::now();
+  unsigned machine_lost = hal.machine_lost();
+  bool machine_lost_pending = false;
+  // The measured-position pins must carry a signal that something writes
+  // (a misspelt X_MEAS_SIGNAL makes a new, empty signal). Checked once the
+  // configuration's nets are made (a few seconds after the stream exists:
+  // TWOPASS links after loading) and again at every test.
+  int writer_fault = kFaultNone;
+  std::string writer_message;
+  bool writers_checked = false;
+  auto check_writers = [&]() {
+    writers_checked = true;
+    writer_fault = kFaultNone;
+    writer_message.clear();
+    struct M {
+      const char* pin;
+      const std::string& key_value;
+      const char* key;
+    };
+    for (const M& m : {M{"circle-capture.x-meas", c.x_meas_signal, "X_MEAS_SIGNAL"},
+                       M{"circle-capture.y-meas", c.y_meas_signal, "Y_MEAS_SIGNAL"}}) {
+      std::string sig;
+      int w = HalAdapter::signal_writers(m.pin, sig);
+      if (w > 0) continue;
+      writer_fault = kFaultNoWriter;
+      writer_message = w < 0 ? std::string(m.pin) + " is linked to no signal: [CIRCDIAG]" + m.key +
+                                   " names nothing to measure (is circdiag.hal loaded after your feedback's HAL file?)"
+                             : std::string("signal '") + sig + "' on " + m.pin + " has no writer: [CIRCDIAG]" + m.key +
+                                   " = '" + m.key_value + "' names a signal nothing drives (misspelt, or made by "
+                                   "circdiag.hal itself); name the signal of your feedback, scale or instrument";
+      std::fprintf(stderr, "circle_diag: %s: ok stays false (fault %d %s)\n", writer_message.c_str(), kFaultNoWriter,
+                   fault_name(kFaultNoWriter));
+      break;
+    }
+  };
 
   // Collector.
   bool collecting = false, lost = false, too_long = false, skipping = false;
@@ -852,6 +992,7 @@ int run_hal(const Config& c) {
   unsigned analysed_seq = 0;
 
   auto start_test = [&](unsigned s) {
+    check_writers();
     capture.clear();
     collecting = true;
     lost = too_long = false;
@@ -945,13 +1086,38 @@ int run_hal(const Config& c) {
         end_test();
         continue;
       }
+      // Machine units to mm at this boundary; a joint's feedback without
+      // LinuxCNC's own compensation (BACKLASH, COMP_FILE moved the motor by
+      // it: the path is pos-cmd, what the joint did is motor-pos-fb -
+      // motor-offset - compensation, i.e. joint.N.pos-fb). A scale or an
+      // instrument sees the load, which the compensation really moved.
+      const double k = c.mm_per_unit;
+      const bool joint = c.measured_by == "joint-feedback";
       if (capture.size() < c.max_samples)
-        capture.push_back(s.t, s.x_cmd, s.y_cmd, s.x_meas, s.y_meas);
+        capture.push_back(s.t, k * s.x_cmd, k * s.y_cmd, k * (s.x_meas - (joint ? s.x_comp : 0.0)),
+                          k * (s.y_meas - (joint ? s.y_comp : 0.0)));
       else
         too_long = true;
     }
 
     bool finished = take_finished();
+
+    if (!writers_checked && since(attached_at) > 3.0) check_writers();
+    // E-stop, un-homing or a following error since the result: it no
+    // longer describes this machine's state (circle_capture counts them).
+    const unsigned ml = hal.machine_lost();
+    if (ml != machine_lost) {
+      machine_lost = ml;
+      machine_lost_pending = true;
+    }
+    if (machine_lost_pending && !collecting && !analysing) {
+      machine_lost_pending = false;
+      if (st.have_result || st.result_fault == kFaultNone || st.result_fault == kFaultOutOfTolerance) {
+        st.have_result = false;
+        st.result_fault = kFaultMachineLost;
+        st.message = "E-stop, un-homed or following error since the last result: run the circle test again";
+      }
+    }
 
     // What the pins say now.
     int fault = st.result_fault;
@@ -963,6 +1129,10 @@ int run_hal(const Config& c) {
     bool busy = collecting || analysing;
     st.pins.testing = busy;
     if (busy) fault = kFaultTesting;
+    if (writer_fault != kFaultNone && !busy) {
+      fault = writer_fault;
+      st.message = writer_message;
+    }
     if (c.config_fault != kFaultNone) fault = c.config_fault;  // until the configuration is fixed
     int previous = st.pins.fault_code;
     st.pins.fault_code = fault;

@@ -32,6 +32,7 @@ struct HalAdapter::Impl {
     hal_float_t* age_s;
     hal_float_t* radius_mm;
     hal_float_t* feed_mm_min;
+    hal_u32_t* machine_lost;
   }* pins = nullptr;
   struct FloatPin {
     hal_float_t* p;
@@ -76,6 +77,7 @@ bool HalAdapter::init(const std::string& name, const std::vector<std::string>& e
   r |= hal_pin_float_newf(HAL_OUT, &P->age_s, comp, "%s.age-s", pfx);
   r |= hal_pin_float_newf(HAL_OUT, &P->radius_mm, comp, "%s.radius-mm", pfx);
   r |= hal_pin_float_newf(HAL_OUT, &P->feed_mm_min, comp, "%s.feed-mm-min", pfx);
+  r |= hal_pin_u32_newf(HAL_IN, &P->machine_lost, comp, "%s.machine-lost", pfx);
   if (r != 0) {
     error = "cannot create the " + name + ".* pins";
     return false;
@@ -98,7 +100,7 @@ bool HalAdapter::init(const std::string& name, const std::vector<std::string>& e
 }
 
 bool HalAdapter::attach(int key, std::string& error) {
-  int r = hal_stream_attach(&impl_->stream, impl_->comp_id, key, "fffffuu");
+  int r = hal_stream_attach(&impl_->stream, impl_->comp_id, key, "fffffffuu");
   if (r < 0) {
     char msg[160];
     std::snprintf(msg, sizeof msg,
@@ -109,6 +111,41 @@ bool HalAdapter::attach(int key, std::string& error) {
   }
   impl_->attached = true;
   return true;
+}
+
+bool HalAdapter::attached() const { return impl_ && impl_->attached; }
+
+unsigned HalAdapter::machine_lost() const { return impl_ && impl_->pins ? *impl_->pins->machine_lost : 0; }
+
+namespace {
+std::string run_halcmd(const std::string& args) {
+  std::string out;
+  FILE* p = ::popen(("halcmd -s " + args + " 2>/dev/null").c_str(), "r");
+  if (!p) return out;
+  char b[512];
+  while (std::fgets(b, sizeof b, p)) out += b;
+  ::pclose(p);
+  return out;
+}
+}  // namespace
+
+int HalAdapter::signal_writers(const std::string& pin, std::string& signal) {
+  // "show pin P": "... P <== SIG" (or ==> / <=> for the other directions)
+  std::string out = run_halcmd("show pin " + pin);
+  signal.clear();
+  for (const char* arrow : {"<==", "==>", "<=>"}) {
+    std::size_t a = out.find(std::string(pin) + " " + arrow);
+    if (a == std::string::npos) continue;
+    std::size_t s = a + pin.size() + 5, e = out.find_first_of(" \t\r\n", s);
+    signal = out.substr(s, e == std::string::npos ? std::string::npos : e - s);
+    break;
+  }
+  if (signal.empty()) return -1;
+  // "show sig S": one "<== PIN" (or "<=> PIN") line per writer
+  out = run_halcmd("show sig " + signal);
+  int writers = 0;
+  for (std::size_t at = 0; (at = out.find("<=", at)) != std::string::npos; at += 2) ++writers;
+  return writers;
 }
 
 void HalAdapter::ready() { hal_ready(impl_->comp_id); }
@@ -124,8 +161,10 @@ int HalAdapter::read(StreamSample* out, int max) {
     s.y_cmd = d[2].f;
     s.x_meas = d[3].f;
     s.y_meas = d[4].f;
-    s.flags = d[5].u;
-    s.seq = d[6].u;
+    s.x_comp = d[5].f;
+    s.y_comp = d[6].f;
+    s.flags = d[7].u;
+    s.seq = d[8].u;
   }
   return n;
 }

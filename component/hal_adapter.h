@@ -11,6 +11,7 @@ namespace circdiag {
 // One sample of the circle_capture stream (see component/circle_capture.comp).
 struct StreamSample {
   double t = 0, x_cmd = 0, y_cmd = 0, x_meas = 0, y_meas = 0;
+  double x_comp = 0, y_comp = 0;  // LinuxCNC's own compensation (motor-pos-cmd - motor-offset - pos-cmd)
   std::uint32_t flags = 0, seq = 0;
 };
 constexpr std::uint32_t kFlagFirst = 1, kFlagLast = 2, kFlagLost = 4;
@@ -41,8 +42,17 @@ class HalAdapter {
   // `name.<effect_pin>` / `name.<class_pin>` per entry. Allocates; call once.
   bool init(const std::string& name, const std::vector<std::string>& effect_pins,
             const std::vector<std::string>& class_pins, std::string& error);
-  // Attaches to circle_capture's stream (typestring "fffffuu").
+  // Attaches to circle_capture's stream (typestring "fffffffuu"). false
+  // while the stream does not exist yet (TWOPASS loads circle_diag before
+  // circle_capture): try again.
   bool attach(int key, std::string& error);
+  bool attached() const;
+  // circle-diag.machine-lost (input, from circle-capture.machine-lost).
+  unsigned machine_lost() const;
+  // The writers of the signal linked to pin `pin` (halcmd show pin/sig):
+  // -1 when the pin is linked to no signal, else the number of writers;
+  // `signal` gets the signal's name.
+  static int signal_writers(const std::string& pin, std::string& signal);
   void ready();
   // Reads up to `max` samples without blocking; returns how many were read.
   int read(StreamSample* out, int max);

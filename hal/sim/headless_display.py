@@ -20,6 +20,9 @@ list) and writes what it saw to $CIRCDIAG_STATUS (JSON):
   tmax                      record the functions' time/tmax (realtime cost; tmax is
                             reset at the start of each run, so it is the test's maximum)
   sleep=S                   wait S seconds
+  estop                     E-stop the machine, record the pins and the analyser's
+                            status.json while it is off, then reset, switch on and
+                            home again (the gate's lifetime)
 
 After each run it waits until the analyser has handled the test (if one was
 captured) and records the circle-diag.* pins, the operator messages and
@@ -94,6 +97,29 @@ class Machine:
             return hal.get_value(name)
         except Exception:
             return None
+
+
+def diag_status(m):
+    """The analyser's status.json as it is now (the results folder of [CIRCDIAG]RESULTS)."""
+    res = m.ini.find("CIRCDIAG", "RESULTS") or ""
+    path = os.path.join(os.path.dirname(m.ini_path), res, "status.json")
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def estop(m):
+    m.c.state(linuxcnc.STATE_ESTOP)
+    m.c.wait_complete()
+    m.wait(lambda: m.s.task_state == linuxcnc.STATE_ESTOP, "E-stop")
+    time.sleep(0.5)
+    pins = diag_pins()
+    st = diag_status(m)
+    m.start()
+    time.sleep(0.3)
+    return {"step": "estop", "pins": pins, "diag_status": st, "pins_after_rehome": diag_pins()}
 
 
 def diag_pins():
@@ -233,7 +259,7 @@ def run_program(m, prog, action):
     return {"step": "run", "program": prog, "action": action, "test_seq": seq, "captured": seq != seq0,
             "analysis_wait_s": handled, "analyser_rss_kb": rss, "messages": msgs,
             "completed": any(x["text"].startswith("circdiag: program end") for x in msgs),
-            "aborted": any(x["kind"] == "error" for x in msgs), "pins": diag_pins()}
+            "aborted": any(x["kind"] == "error" for x in msgs), "pins": diag_pins(), "diag_status": diag_status(m)}
 
 
 def tmax():
@@ -282,6 +308,8 @@ def main():
                 status["steps"].append({"step": "sleep", "pins": diag_pins()})
             elif st.startswith("signal="):
                 status["steps"].append(signal_analyser(m, st[7:]))
+            elif st == "estop":
+                status["steps"].append(estop(m))
             elif st == "tmax":
                 status["steps"].append(tmax())
             else:

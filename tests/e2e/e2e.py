@@ -159,8 +159,7 @@ def case_good_machine(args):
     g = r.gates()[-1]
     check(g["completed"] and not gate_blocked(g), "the production gate program runs to its end")
     check(r.rc == 0, "runner exit code 0 (gate passed)")
-    with open(os.path.join(results, "status.json")) as f:
-        st = json.load(f)
+    st = t["diag_status"]  # as it was while the machine was on (switching it off drops the result)
     check(st["ok"] is True and st["result"] and os.path.exists(os.path.join(results, st["result"])),
           "status.json says ok and names an existing result")
     check(os.path.getsize(os.path.join(results, "latest.png")) > 1000, "latest.png is a plot")
@@ -216,8 +215,7 @@ def case_bad_machine_gate(args):
     check(gate_blocked(g), "the gate program aborted with 'production blocked'")
     check(not g["completed"], "production did not reach its end")
     check(r.rc == 3 and "BLOCKED" in r.out, "runner exit code 3 and 'BLOCKED' printed")
-    with open(os.path.join(results, "status.json")) as f:
-        st = json.load(f)
+    st = t["diag_status"]
     check(st["fault"] == "out-of-tolerance" and "circularity" in st["message"], "status.json gives the reason")
 
 
