@@ -23,6 +23,13 @@ foreach(case ${E2E_CASES})
   set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600
     LABELS "e2e;linuxcnc")
 endforeach()
+# machine kinds (issue 21): inch, TWOPASS, stepper, a joint with BACKLASH, the
+# gate's lifetime; label "machines" so they can be left out of a pass
+foreach(case machine_inch machine_twopass machine_stepper joint_backlash_ini gate_lifetime)
+  add_test(NAME e2e_${case} COMMAND /usr/bin/python3 ${E2E} ${case} --build ${CMAKE_BINARY_DIR})
+  set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600
+    LABELS "e2e;linuxcnc;machines")
+endforeach()
 # bad_input, replay, kill_loop and bad_config start no HAL
 set_tests_properties(e2e_bad_input e2e_replay e2e_kill_loop e2e_bad_config PROPERTIES RESOURCE_LOCK "" RUN_SERIAL FALSE TIMEOUT 120)
 # the soak: 50 short circle tests in one LinuxCNC session (a few minutes)

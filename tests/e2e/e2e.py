@@ -394,6 +394,7 @@ X_JOINT = 0
 Y_JOINT = 1
 X_MEAS_SIGNAL = x-scale
 Y_MEAS_SIGNAL = y-scale
+MEASURED_BY = linear-scale
 """
 
 
@@ -454,6 +455,9 @@ def case_bad_config(args):
     replay_fault(args, "circularity-negative", csv, {"CIRCULARITY_UM": "-5"}, 17, 2, ["CIRCULARITY_UM", "positive"])
     replay_fault(args, "circularity-text", csv, {"CIRCULARITY_UM": "twenty"}, 17, 2, ["CIRCULARITY_UM", "'twenty'"])
     replay_fault(args, "effect-max-unknown", csv, {"EFFECT_MAX": "backlash_z=3"}, 17, 2, ["EFFECT_MAX", "backlash_z"])
+    # a gate limit on what the source cannot see (joint feedback is blind to backlash and squareness): 17
+    replay_fault(args, "effect-max-blind", csv, {"MEASURED_BY": "joint-feedback", "EFFECT_MAX": "backlash_x=10,squareness=50"},
+                 17, 2, ["EFFECT_MAX", "backlash_x, squareness", "cannot see"])
     # models: 18
     replay_fault(args, "effects-unknown", csv, {"EFFECTS": "default,backlash_q"}, 18, 2, ["EFFECTS", "backlash_q"])
     models = os.path.join(args.work, "other-models")
@@ -490,7 +494,9 @@ def case_bad_config_hal(args):
              ["measured X does not follow", "circdiag-y-load"]),
             ("X_JOINT wired to Z", ["--ini-set", "X_JOINT=2"], 19, ["commanded X", "joint.2.pos-cmd"]),
             ("CIRCULARITY_UM negative", ["--ini-set", "CIRCULARITY_UM=-5"], 17, ["CIRCULARITY_UM"]),
-            ("G-code R40, TEST_RADIUS_MM 50", ["--ini-set", "TEST_RADIUS_MM=50"], 20, ["TEST_RADIUS_MM"])):
+            ("G-code R40, TEST_RADIUS_MM 50", ["--ini-set", "TEST_RADIUS_MM=50"], 20, ["TEST_RADIUS_MM"]),
+            ("X_MEAS_SIGNAL misspelt", ["--ini-set", "X_MEAS_SIGNAL=circdiag-x-laod"], 21,
+             ["circdiag-x-laod", "no writer"])):
         results = os.path.join(args.work, "results-%d" % code + name.split()[0])
         r = Run(args, results, extra + ["--gate", "--radius", "40", "--feed", "3000"])
         t = r.tests()[0]
@@ -731,6 +737,106 @@ def case_kill_loop(args):
     check(p.returncode == 0, "the next run works (exit %d)" % p.returncode)
     near(effect_from_json(load_latest(res), "backlash_x"), 8, "backlash_x after the kill loop")
     nothing_half_written(res)
+
+
+# ---------------------------------------------------------------- machine kinds (issue 21)
+
+def case_machine_inch(args):
+    """An inch machine ([TRAJ]LINEAR_UNITS = inch): the same test as on the metric mill gives the same mm/um
+    results within 1 %, and TEST_RADIUS_MM / TEST_FEED_MM_MIN compare in mm."""
+    inject = "backlash_x=8,squareness=20"
+    common = ["--inject", inject, "--radius", "50", "--feed", "2000", "--circularity-um", "100",
+              "--ini-set", "TEST_RADIUS_MM=50", "--ini-set", "TEST_FEED_MM_MIN=2000"]
+    got = {}
+    for machine in ("mill", "mill-inch"):
+        results = os.path.join(args.work, "results-" + machine)
+        r = Run(args, results, common + ["--machine", machine])
+        t = r.tests()[0]
+        check(pin(t, "ok") is True and pin(t, "fault-code") == 0,
+              "%s: ok true, fault-code %s (the test matches TEST_RADIUS_MM 50, TEST_FEED_MM_MIN 2000)" % (
+                  machine, pin(t, "fault-code")))
+        got[machine] = {"backlash-x-um": pin(t, "backlash-x-um"), "squareness-urad": pin(t, "squareness-urad"),
+                        "circularity-um": pin(t, "circularity-um"), "radius-mm": pin(t, "radius-mm"),
+                        "feed-mm-min": pin(t, "feed-mm-min")}
+        doc = load_latest(results)
+        check(abs(doc["test"]["radius_mm"] - 50) < 0.05, "%s: JSON radius %.4f mm" % (machine, doc["test"]["radius_mm"]))
+        with open(os.path.join(results, "latest.csv")) as f:
+            rows = [ln for ln in f if ln[:1].isdigit()]
+        xs = [float(ln.split(",")[1]) for ln in rows[:: max(1, len(rows) // 2000)]]
+        check(45 < max(xs) - min(xs) < 105, "%s: the capture CSV spans %.2f mm in X (mm, not inches)" % (
+            machine, max(xs) - min(xs)))
+    near(got["mill-inch"]["backlash-x-um"], 8, "inch machine: pin circle-diag.backlash-x-um")
+    near(got["mill-inch"]["squareness-urad"], 20, "inch machine: pin circle-diag.squareness-urad")
+    for k, v in got["mill"].items():
+        w = got["mill-inch"][k]
+        check(v is not None and w is not None and abs(w - v) <= max(0.01 * abs(v), 0.05),
+              "%s: inch %.4f, metric %.4f (within 1 %%)" % (k, w, v))
+
+
+def case_machine_twopass(args):
+    """[HAL] TWOPASS = on with the configuration's own and2/flipflop/edge loaded with count=: LinuxCNC starts,
+    circle_diag waits for the stream, the test is analysed and the gate passes a good machine."""
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--machine", "mill-twopass", "--inject", "backlash_x=6", "--effect-max", "backlash_x=10",
+                            "--radius", "40", "--feed", "3000", "--gate"])
+    t = r.tests()[0]
+    check(t["captured"] and pin(t, "samples") > 1000, "the test was captured (%s samples)" % pin(t, "samples"))
+    check(pin(t, "ok") is True and pin(t, "fault-code") == 0, "ok true, fault-code %s" % pin(t, "fault-code"))
+    near(pin(t, "backlash-x-um"), 6, "pin circle-diag.backlash-x-um under TWOPASS")
+    g = r.gates()[-1]
+    check(g["completed"] and not gate_blocked(g) and r.rc == 0, "the production gate passes")
+
+
+def case_machine_stepper(args):
+    """A stepper (feedback = command, as stepgen's position-fb): "cannot judge" (fault 22), never ok, and the gate
+    blocks production, although the machine has 10 um of backlash."""
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--machine", "stepper", "--inject", "backlash_x=10", "--radius", "40", "--feed", "3000",
+                            "--gate"])
+    t = r.tests()[0]
+    st = t["diag_status"]
+    check(t["captured"] and pin(t, "ok") is False and pin(t, "fault-code") == 22,
+          "ok %s, fault-code %s (22 cannot-judge)" % (pin(t, "ok"), pin(t, "fault-code")))
+    check(st and st["fault"] == "cannot-judge" and "cannot judge" in st["message"] and "Xpos" in st["message"],
+          "status.json says why: %s" % (st or {}).get("message"))
+    check(pin(t, "result-ready") is False, "no result is published")
+    check(gate_blocked(r.gates()[-1]) and r.rc == 3, "the production gate blocks the stepper machine")
+
+
+def case_joint_backlash_ini(args):
+    """A joint with BACKLASH already in the INI: the scale sees the true remaining backlash (10 injected,
+    0.006 compensated: 4), the joint feedback no false one (LinuxCNC's compensation removed, as pos-fb does)."""
+    ini = os.path.join(args.work, "backlash.ini")
+    with open(ini, "w") as f:
+        f.write("[JOINT_0]\nBACKLASH = 0.006\n[JOINT_1]\nBACKLASH = 0.000\n")
+    for source, want in (("load", 4.0), ("motor", 0.0)):
+        results = os.path.join(args.work, "results-" + source)
+        r = Run(args, results, ["--source", source, "--machine-ini", ini, "--inject", "backlash_x=10",
+                                "--radius", "30", "--feed", "3000"])
+        t = r.tests()[0]
+        b = pin(t, "backlash-x-um")
+        what = "scale" if source == "load" else "joint feedback"
+        check(b is not None and abs(b - want) <= 0.6, "%s: backlash-x-um %.3f, expected %.1f (+-0.6)" % (what, b, want))
+
+
+def case_gate_lifetime(args):
+    """A passing test, then E-stop: gate-ok falls at once, ok false with fault 23 (machine-lost), still after the
+    machine is switched on and homed again, and the production gate blocks."""
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--steps", "run=circdiag_run.ngc;estop;run=production_gate.ngc", "--radius", "40",
+                            "--feed", "3000"])
+    t = r.tests()[0]
+    check(pin(t, "ok") is True and t["pins"].get("circle-capture.gate-ok") is True, "the test passes: ok, gate-ok")
+    e = [s for s in r.status["steps"] if s["step"] == "estop"][0]
+    check(e["pins"].get("circle-capture.gate-ok") is False, "E-stop: circle-capture.gate-ok false")
+    check(e["pins"].get("circle-diag.ok") is False and e["pins"].get("circle-diag.fault-code") == 23,
+          "E-stop: circle-diag.ok %s, fault-code %s (23 machine-lost)" % (
+              e["pins"].get("circle-diag.ok"), e["pins"].get("circle-diag.fault-code")))
+    check(e["diag_status"] and e["diag_status"]["fault"] == "machine-lost", "status.json says machine-lost")
+    a = e["pins_after_rehome"]
+    check(a.get("circle-diag.ok") is False and a.get("circle-capture.gate-ok") is False,
+          "switched on and homed again: still not ok until a new test")
+    check(gate_blocked(r.gates()[-1]) and r.rc == 3, "the production gate blocks after the E-stop")
 
 
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
