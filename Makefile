@@ -4,7 +4,7 @@ PREFIX ?= /usr/local
 DESTDIR ?=
 JOBS   ?= 2
 
-.PHONY: all deps build test test-asan fuzz demo bench install clean check-contract
+.PHONY: all deps build compile test test-asan fuzz demo bench install clean check-contract
 
 all: build
 
@@ -14,7 +14,12 @@ deps:
 $(BUILD)/CMakeCache.txt:
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_INSTALL_PREFIX=$(PREFIX)
 
-build: deps $(BUILD)/CMakeCache.txt
+build: deps
+	$(MAKE) compile
+
+# compile without looking for missing packages (make install uses it: a
+# production controller is not changed by apt-get; `make deps` installs them)
+compile: $(BUILD)/CMakeCache.txt
 	cmake --build $(BUILD) -j$(JOBS)
 
 test: build
@@ -61,7 +66,9 @@ bench: build
 check-contract: build
 	../shared/tools/check-contract $(BUILD)/cli/circdiag
 
-install: build
+# installs only: no apt-get (run `make deps` first on a machine without the
+# build dependencies; a missing one stops cmake with its name)
+install: compile
 	DESTDIR=$(DESTDIR) cmake --install $(BUILD) --prefix $(PREFIX)
 
 clean:
