@@ -819,6 +819,20 @@ def case_joint_backlash_ini(args):
         check(b is not None and abs(b - want) <= 0.6, "%s: backlash-x-um %.3f, expected %.1f (+-0.6)" % (what, b, want))
 
 
+def case_machine_gantry(args):
+    """A gantry (LinuxCNC's gantry sim layout: trivkins xyyz, two Y joints homed together): the test on the X
+    joint and one Y joint finds the injected backlash of Y, and the gate passes within tolerance."""
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--machine", "gantry", "--inject", "backlash_y=6,squareness=15", "--radius", "40",
+                            "--feed", "3000", "--circularity-um", "40", "--gate"])
+    t = r.tests()[0]
+    check(t["captured"] and pin(t, "ok") is True and pin(t, "fault-code") == 0,
+          "ok %s, fault-code %s" % (pin(t, "ok"), pin(t, "fault-code")))
+    near(pin(t, "backlash-y-um"), 6, "gantry: pin circle-diag.backlash-y-um")
+    near(pin(t, "squareness-urad"), 15, "gantry: pin circle-diag.squareness-urad")
+    check(r.gates() and r.gates()[-1]["completed"] and r.rc == 0, "the production gate passes")
+
+
 def case_gate_lifetime(args):
     """A passing test, then E-stop: gate-ok falls at once, ok false with fault 23 (machine-lost), still after the
     machine is switched on and homed again, and the production gate blocks."""
