@@ -833,6 +833,50 @@ def case_machine_gantry(args):
     check(r.gates() and r.gates()[-1]["completed"] and r.rc == 0, "the production gate passes")
 
 
+def case_stream_wait(args):
+    """circle_diag loaded before circle_capture (what TWOPASS does): it is ready at once, reports no-stream
+    (fault 24) after STREAM_WAIT_S, and attaches when circle_capture is loaded later (fault back to 1). Plain HAL
+    (halrun), no LinuxCNC: a few seconds."""
+    import fcntl
+    import pwd
+    user = "cnc" if os.geteuid() == 0 else None
+    res = os.path.join(args.work, "results")
+    os.makedirs(res, exist_ok=True)
+    cfg = os.path.join(args.work, "wait.ini")
+    with open(cfg, "w") as f:
+        f.write(config_with({"STREAM_WAIT_S": 1, "STREAM_KEY": 1667524401}))
+    hal = os.path.join(args.work, "late.hal")
+    with open(hal, "w") as f:
+        f.write("loadusr -Wn circle-diag %s --results %s --config %s\n" % (
+            os.path.join(args.build, "component", "circle_diag"), res, cfg) +
+            "loadusr -w sleep 3\nshow pin circle-diag.fault-code\n"
+            "loadrt circle_capture key=1667524401 depth=1024\nloadusr -w sleep 2\n"
+            "show pin circle-diag.fault-code\n")
+    if user:
+        pw = pwd.getpwnam(user)
+        for p in (res, cfg, hal):
+            os.chown(p, pw.pw_uid, pw.pw_gid)
+    with open("/tmp/circdiag-hal.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        built = os.path.join(args.build, "component", "rt", "circle_capture.so")
+        inst = "/usr/lib/linuxcnc/modules/circle_capture.so"
+        if os.geteuid() == 0 and os.path.exists(built):
+            shutil.copy(built, inst + ".tmp.%d" % os.getpid())
+            os.replace(inst + ".tmp.%d" % os.getpid(), inst)
+        cmd = ["halrun", "-f", hal]
+        if user:
+            cmd = ["runuser", "-u", user, "--"] + cmd
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=args.work)
+        subprocess.run((["runuser", "-u", user, "--"] if user else []) + ["halrun", "-U"], capture_output=True)
+    print(p.stdout[-3000:] + p.stderr[-2000:])
+    codes = [int(ln.split()[3]) for ln in p.stdout.splitlines() if ln.strip().endswith("circle-diag.fault-code")]
+    check(len(codes) == 2, "two readings of circle-diag.fault-code (%s)" % codes)
+    if len(codes) == 2:
+        check(codes[0] == 24, "before circle_capture is loaded: fault-code %d (24 no-stream)" % codes[0])
+        check(codes[1] == 1, "after the late loadrt circle_capture: fault-code %d (1 no result: attached)" % codes[1])
+    check("no-stream" in p.stderr + p.stdout, "circle_diag said no-stream on its standard error")
+
+
 def case_gate_lifetime(args):
     """A passing test, then E-stop: gate-ok falls at once, ok false with fault 23 (machine-lost), still after the
     machine is switched on and homed again, and the production gate blocks."""
