@@ -23,6 +23,7 @@ list) and writes what it saw to $CIRCDIAG_STATUS (JSON):
   estop                     E-stop the machine, record the pins and the analyser's
                             status.json while it is off, then reset, switch on and
                             home again (the gate's lifetime)
+  unhome                    un-home all joints, record the same, home again
 
 After each run it waits until the analyser has handled the test (if one was
 captured) and records the circle-diag.* pins, the operator messages and
@@ -110,16 +111,26 @@ def diag_status(m):
         return None
 
 
-def estop(m):
-    m.c.state(linuxcnc.STATE_ESTOP)
-    m.c.wait_complete()
-    m.wait(lambda: m.s.task_state == linuxcnc.STATE_ESTOP, "E-stop")
+def estop(m, kind="estop"):
+    if kind == "estop":
+        m.c.state(linuxcnc.STATE_ESTOP)
+        m.c.wait_complete()
+        m.wait(lambda: m.s.task_state == linuxcnc.STATE_ESTOP, "E-stop")
+    else:
+        m.c.mode(linuxcnc.MODE_MANUAL)
+        m.c.wait_complete()
+        m.c.teleop_enable(0)  # joints are un-homed in joint mode
+        m.c.wait_complete()
+        for j in range(m.s.joints):
+            m.c.unhome(j)
+            m.c.wait_complete()
+        m.wait(lambda: not any(m.s.homed[i] for i in range(m.s.joints)), "un-homed")
     time.sleep(0.5)
     pins = diag_pins()
     st = diag_status(m)
     m.start()
     time.sleep(0.3)
-    return {"step": "estop", "pins": pins, "diag_status": st, "pins_after_rehome": diag_pins()}
+    return {"step": kind, "pins": pins, "diag_status": st, "pins_after_rehome": diag_pins()}
 
 
 def diag_pins():
@@ -308,8 +319,8 @@ def main():
                 status["steps"].append({"step": "sleep", "pins": diag_pins()})
             elif st.startswith("signal="):
                 status["steps"].append(signal_analyser(m, st[7:]))
-            elif st == "estop":
-                status["steps"].append(estop(m))
+            elif st in ("estop", "unhome"):
+                status["steps"].append(estop(m, st))
             elif st == "tmax":
                 status["steps"].append(tmax())
             else:

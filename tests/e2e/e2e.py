@@ -879,22 +879,27 @@ def case_stream_wait(args):
 
 def case_gate_lifetime(args):
     """A passing test, then E-stop: gate-ok falls at once, ok false with fault 23 (machine-lost), still after the
-    machine is switched on and homed again, and the production gate blocks."""
+    machine is switched on and homed again, and the production gate blocks; a new passing test, then un-homing:
+    the same."""
     results = os.path.join(args.work, "results")
-    r = Run(args, results, ["--steps", "run=circdiag_run.ngc;estop;run=production_gate.ngc", "--radius", "40",
-                            "--feed", "3000"])
-    t = r.tests()[0]
-    check(pin(t, "ok") is True and t["pins"].get("circle-capture.gate-ok") is True, "the test passes: ok, gate-ok")
-    e = [s for s in r.status["steps"] if s["step"] == "estop"][0]
-    check(e["pins"].get("circle-capture.gate-ok") is False, "E-stop: circle-capture.gate-ok false")
-    check(e["pins"].get("circle-diag.ok") is False and e["pins"].get("circle-diag.fault-code") == 23,
-          "E-stop: circle-diag.ok %s, fault-code %s (23 machine-lost)" % (
-              e["pins"].get("circle-diag.ok"), e["pins"].get("circle-diag.fault-code")))
-    check(e["diag_status"] and e["diag_status"]["fault"] == "machine-lost", "status.json says machine-lost")
-    a = e["pins_after_rehome"]
-    check(a.get("circle-diag.ok") is False and a.get("circle-capture.gate-ok") is False,
-          "switched on and homed again: still not ok until a new test")
-    check(gate_blocked(r.gates()[-1]) and r.rc == 3, "the production gate blocks after the E-stop")
+    prog = "circdiag_run.ngc"
+    r = Run(args, results, ["--steps", "run=%s;estop;run=production_gate.ngc;run=%s;unhome;run=production_gate.ngc"
+                            % (prog, prog), "--radius", "40", "--feed", "3000"])
+    for i, kind in enumerate(("estop", "unhome")):
+        t = r.tests()[i]
+        check(pin(t, "ok") is True and t["pins"].get("circle-capture.gate-ok") is True,
+              "test %d passes: ok, gate-ok" % (i + 1))
+        e = [s for s in r.status["steps"] if s["step"] == kind][0]
+        check(e["pins"].get("circle-capture.gate-ok") is False, "%s: circle-capture.gate-ok false" % kind)
+        check(e["pins"].get("circle-diag.ok") is False and e["pins"].get("circle-diag.fault-code") == 23,
+              "%s: circle-diag.ok %s, fault-code %s (23 machine-lost)" % (
+                  kind, e["pins"].get("circle-diag.ok"), e["pins"].get("circle-diag.fault-code")))
+        check(e["diag_status"] and e["diag_status"]["fault"] == "machine-lost", "%s: status.json says machine-lost" % kind)
+        a = e["pins_after_rehome"]
+        check(a.get("circle-diag.ok") is False and a.get("circle-capture.gate-ok") is False,
+              "%s: on and homed again: still not ok until a new test" % kind)
+        check(gate_blocked(r.gates()[i]), "%s: the production gate blocks" % kind)
+    check(r.rc == 3, "runner exit code 3")
 
 
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
