@@ -159,6 +159,13 @@ TIMED_FUNCTIONS = ("circle-capture", "aes-x", "aes-y", "motion-controller")
 TIME_SAMPLES = {}  # function -> `.time` of the periods sampled during the last captures
 
 
+def interp_state(m):
+    """The interpreter's modal state and the machine position, as a GUI sees them (linuxcnc.stat)."""
+    m.poll()
+    return {"gcodes": sorted(g for g in m.s.gcodes if g >= 0), "mcodes": sorted(c for c in m.s.mcodes if c >= 0),
+            "settings": list(m.s.settings), "position": list(m.s.actual_position[:3])}
+
+
 def run_program(m, prog, action):
     prefix = m.ini.find("DISPLAY", "PROGRAM_PREFIX") or ""
     path = prog if os.path.isabs(prog) else os.path.join(prefix, prog)
@@ -168,6 +175,7 @@ def run_program(m, prog, action):
     m.c.wait_complete()
     m.c.program_open(path)
     m.c.wait_complete()
+    before = interp_state(m)
     for f in TIMED_FUNCTIONS:
         subprocess.run(["halcmd", "setp", f + ".tmax", "0"], capture_output=True)
     TIME_SAMPLES.clear()
@@ -233,7 +241,8 @@ def run_program(m, prog, action):
     return {"step": "run", "program": prog, "action": action, "test_seq": seq, "captured": seq != seq0,
             "analysis_wait_s": handled, "analyser_rss_kb": rss, "messages": msgs,
             "completed": any(x["text"].startswith("circdiag: program end") for x in msgs),
-            "aborted": any(x["kind"] == "error" for x in msgs), "pins": diag_pins()}
+            "aborted": any(x["kind"] == "error" for x in msgs), "pins": diag_pins(),
+            "before": before, "after": interp_state(m)}
 
 
 def tmax():
