@@ -18,6 +18,8 @@ set(E2E_CASES
   comp_backlash_x comp_backlash_partial comp_backlash_y comp_scale comp_cyclic comp_servo)
 # reliability (docs/reliability.md)
 list(APPEND E2E_CASES kill_loop bad_config fault_hung bad_config_hal)
+# safe motion of nc/circle_test.ngc (docs/linuxcnc.md)
+list(APPEND E2E_CASES motion_refused motion_safe_path)
 foreach(case ${E2E_CASES})
   add_test(NAME e2e_${case} COMMAND /usr/bin/python3 ${E2E} ${case} --build ${CMAKE_BINARY_DIR})
   set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600

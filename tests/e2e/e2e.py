@@ -735,6 +735,102 @@ def case_kill_loop(args):
     nothing_half_written(res)
 
 
+# ---------------------------------------------------------------- safe motion (nc/circle_test.ngc)
+
+def write_program(args, name, lines):
+    """A G-code file in the work folder (readable by the HAL user): its absolute path."""
+    path = os.path.join(args.work, name)
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.chmod(path, 0o644)
+    return path
+
+
+def moved_mm(step):
+    return max(abs(a - b) for a, b in zip(step["before"]["position"], step["after"]["position"]))
+
+
+def errors(step):
+    return " | ".join(m["text"] for m in step["messages"] if m["kind"] == "error")
+
+
+def case_motion_refused(args):
+    """A circle that leaves the soft limits after the work offset, and a running spindle: each refused
+    before any motion (machine position unchanged, no capture) with a clear operator error."""
+    results = os.path.join(args.work, "results")
+    # G55 puts the centre at machine X230: X230 + R50 = 280 > [AXIS_X]MAX_LIMIT 254. Without the
+    # offset the same call fits (the third program), so it is the offset that is checked.
+    limit = write_program(args, "refuse_limit.ngc", [
+        "G21 G90 G17", "G10 L2 P2 X230 Y0 Z0", "G55",
+        "o<circle_test> call [0] [0] [50] [2000]", "(MSG, circdiag: program end)", "M2"])
+    spindle = write_program(args, "refuse_spindle.ngc", [
+        "G21 G90 G17 G54", "M3 S1000",
+        "o<circle_test> call [0] [0] [20] [2000]", "(MSG, circdiag: program end)", "M2"])
+    r = Run(args, results, ["--steps", "run=%s;run=%s" % (limit, spindle)])
+    lim, spi = r.runs()
+    for step, what, words in ((lim, "soft limits", ("soft limits", "X")), (spi, "spindle", ("spindle is on",))):
+        msg = errors(step)
+        check(all(w in msg for w in words), "%s: refused with the operator error '%s'" % (what, msg))
+        check(not step["completed"], "%s: the program did not reach its end" % what)
+        check(not step["captured"] and pin(step, "samples") in (0, None),
+              "%s: nothing captured (test-seq %s, samples %s)" % (what, step["test_seq"], pin(step, "samples")))
+        check(moved_mm(step) < 1e-6, "%s: the machine did not move (%.6f mm)" % (what, moved_mm(step)))
+    check("230" in errors(lim) and "254" in errors(lim),
+          "the limit message names the machine position and the limit (%s)" % errors(lim))
+
+
+def case_motion_safe_path(args):
+    """The shipped run_circle_test.ngc with the test from the INI, called from a CAM-like program in
+    G20 G91 G18 G61: the modal state afterwards equals the one before, Z went to the clearance in
+    machine coordinates, the whole captured path is on the test circle (a ballbar is never pushed
+    in, nothing goes through the centre), the machine stops on the circle, and the analyser still
+    finds both full revolutions (good machine: ok, the INI's radius and feed)."""
+    results = os.path.join(args.work, "results")
+    cx, cy, radius, feed, clearance = 10.0, -5.0, 40.0, 3000.0, 20.0
+    # the caller's modes: set by one program (no M2: M2 resets plane and distance mode), kept by the next
+    modes = write_program(args, "modes.ngc", ["G54 M5", "G20 G91 G18 G61 G94 F7", "(MSG, circdiag: program end)"])
+    with open(os.path.join(REPO, "nc", "run_circle_test.ngc")) as f:
+        shipped = [l.rstrip("\n") for l in f if l.strip() != "M2"]
+    test = write_program(args, "run_circle_test_no_m2.ngc", shipped)
+    r = Run(args, results, [
+        "--steps", "run=%s;run=%s" % (modes, test), "--ini-set", "TEST_RADIUS_MM=%g" % radius,
+        "--ini-set", "TEST_FEED_MM_MIN=%g" % feed, "--ini-set", "TEST_CENTRE_X_MM=%g" % cx,
+        "--ini-set", "TEST_CENTRE_Y_MM=%g" % cy, "--ini-set", "CLEARANCE_Z_MACHINE=%g" % clearance])
+    set_step, t = r.runs()
+    before, after = t["before"], t["after"]
+    for g, what in ((200, "G20"), (910, "G91"), (180, "G18"), (610, "G61")):
+        check(g in before["gcodes"], "the caller's %s is active before the test" % what)
+    check(after["gcodes"] == before["gcodes"],
+          "active G-codes after the test equal those before (%s / %s)" % (before["gcodes"], after["gcodes"]))
+    check(after["mcodes"] == before["mcodes"], "active M-codes unchanged (%s / %s)" % (before["mcodes"], after["mcodes"]))
+    check(abs(after["settings"][1] - before["settings"][1]) < 1e-9,
+          "feed rate F after the test %g = before %g" % (after["settings"][1], before["settings"][1]))
+    check(all(abs(a - b) < 1e-9 for a, b in zip(after["settings"][3:5], before["settings"][3:5])),
+          "G64 P/Q tolerances unchanged (%s / %s)" % (before["settings"][3:5], after["settings"][3:5]))
+    check(t["completed"] and not t["aborted"], "the test program ran to its end (%s)" % (errors(t) or "no error"))
+    check(pin(t, "ok") is True and pin(t, "fault-code") == 0, "ok true, fault-code %s" % pin(t, "fault-code"))
+    near(pin(t, "radius-mm"), radius, "radius-mm (TEST_RADIUS_MM)", rel=1e-3)
+    near(pin(t, "feed-mm-min"), feed, "feed-mm-min (TEST_FEED_MM_MIN)", rel=1e-2)
+    check(pin(t, "circularity-um") < 5, "circularity %.2f um < 5 um" % pin(t, "circularity-um"))
+    x, y, z = after["position"]
+    check(abs(z - clearance) < 0.01, "Z ends at CLEARANCE_Z_MACHINE %g (machine Z %.3f)" % (clearance, z))
+    end_r = ((x - cx) ** 2 + (y - cy) ** 2) ** 0.5
+    check(abs(end_r - radius) < 0.05, "the machine stops on the circle (%.3f mm from the centre)" % end_r)
+    rows = []
+    with open(os.path.join(results, "latest.csv")) as f:
+        head = f.readline().strip().split(",")
+        ix, iy = head.index("x_cmd"), head.index("y_cmd")
+        for line in f:
+            if line.strip() and not line.startswith("#"):
+                v = line.split(",")
+                rows.append((float(v[ix]), float(v[iy])))
+    rad = [((px - cx) ** 2 + (py - cy) ** 2) ** 0.5 for px, py in rows]
+    check(len(rows) > 1000, "the capture has %d commanded samples" % len(rows))
+    tol = 0.005
+    check(min(rad) >= radius - tol, "no commanded point inside the circle: min radius %.4f mm >= R - %g" % (min(rad), tol))
+    check(max(rad) <= radius + tol, "no commanded point outside the circle: max radius %.4f mm <= R + %g" % (max(rad), tol))
+
+
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
 
 
