@@ -19,7 +19,7 @@ set(E2E_CASES
 # reliability (docs/reliability.md)
 list(APPEND E2E_CASES kill_loop bad_config fault_hung bad_config_hal)
 # safe motion of nc/circle_test.ngc (docs/linuxcnc.md)
-list(APPEND E2E_CASES motion_refused motion_safe_path)
+list(APPEND E2E_CASES motion_refused motion_safe_path gcode_interp)
 foreach(case ${E2E_CASES})
   add_test(NAME e2e_${case} COMMAND /usr/bin/python3 ${E2E} ${case} --build ${CMAKE_BINARY_DIR})
   set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600
@@ -27,6 +27,8 @@ foreach(case ${E2E_CASES})
 endforeach()
 # bad_input, replay, kill_loop and bad_config start no HAL
 set_tests_properties(e2e_bad_input e2e_replay e2e_kill_loop e2e_bad_config PROPERTIES RESOURCE_LOCK "" RUN_SERIAL FALSE TIMEOUT 120)
+# gcode_interp runs nc/circle_test.ngc through LinuxCNC's rs274 interpreter only (no HAL)
+set_tests_properties(e2e_gcode_interp PROPERTIES RESOURCE_LOCK "" RUN_SERIAL FALSE TIMEOUT 120)
 # the soak: 50 short circle tests in one LinuxCNC session (a few minutes)
 add_test(NAME e2e_soak COMMAND /usr/bin/python3 ${E2E} soak --build ${CMAKE_BINARY_DIR})
 set_tests_properties(e2e_soak PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 900 LABELS "e2e;linuxcnc;soak")

@@ -831,6 +831,95 @@ def case_motion_safe_path(args):
     check(max(rad) <= radius + tol, "no commanded point outside the circle: max radius %.4f mm <= R + %g" % (max(rad), tol))
 
 
+def rs274(args, ini_text, program_lines):
+    """Run a program through LinuxCNC's own interpreter (rs274, no HAL) with nc/ on the subroutine path:
+    (canonical commands, operator messages)."""
+    d = tempfile.mkdtemp(prefix="rs274-", dir=args.work)
+    ini = os.path.join(d, "m.ini")
+    with open(ini, "w") as f:
+        f.write("[RS274NGC]\nPARAMETER_FILE = m.var\nSUBROUTINE_PATH = %s\n%s" % (os.path.join(REPO, "nc"), ini_text))
+    open(os.path.join(d, "m.var"), "w").close()
+    prog = os.path.join(d, "p.ngc")
+    with open(prog, "w") as f:
+        f.write("\n".join(program_lines) + "\nM2\n")
+    env = dict(os.environ, INI_FILE_NAME=ini)  # #<_metric_machine> reads [TRAJ]LINEAR_UNITS from it
+    p = subprocess.run(["rs274", "-i", ini, "-g", prog], capture_output=True, text=True, cwd=d, env=env, timeout=60)
+    canon, text = [], p.stdout + p.stderr
+    for line in p.stdout.splitlines():
+        f = line.split(None, 2)
+        if len(f) == 3 and f[1] == "N.....":
+            canon.append(f[2])
+    return canon, text
+
+
+def canon_moves(canon):
+    """(kind, x, y, z) of every traverse, feed and arc (arc: end point; positions in mm here)."""
+    out = []
+    for c in canon:
+        for kind in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "ARC_FEED"):
+            if c.startswith(kind + "("):
+                v = [float(x) for x in c[len(kind) + 1:-1].split(",")]
+                out.append((kind, v[0], v[1], v[5] if kind == "ARC_FEED" else v[2]))
+    return out
+
+
+def case_gcode_interp(args):
+    """nc/circle_test.ngc through LinuxCNC's interpreter for the cases a sim run would take minutes for:
+    soft limits after G55/G92 in G20 and G21 on a metric and an inch machine (its limits in inches),
+    the clearance in machine units, every feed move on the circle, the caller's modes restored."""
+    if not check(shutil.which("rs274") is not None, "LinuxCNC's rs274 interpreter is installed"):
+        return
+    limits = ("[AXIS_X]\nMIN_LIMIT = %s\nMAX_LIMIT = %s\n[AXIS_Y]\nMIN_LIMIT = %s\nMAX_LIMIT = %s\n"
+              "[AXIS_Z]\nMIN_LIMIT = %s\nMAX_LIMIT = %s\n")
+    mm = "[TRAJ]\nLINEAR_UNITS = mm\n[CIRCDIAG]\nCAPTURE_DOUT = 2\n" + limits % (-254, 254, -254, 254, -50.8, 101.6)
+    inch = "[TRAJ]\nLINEAR_UNITS = inch\n" + limits % (-10, 2.0, -10, 10, -2, 4)
+    call = "o<circle_test> call [0] [0] [50] [2000]"
+
+    def moves_of(ini, lines):
+        canon, text = rs274(args, ini, lines)
+        return canon_moves(canon), text, canon
+
+    # metric machine: G55 at X230 puts the circle at 180..280 > 254
+    mv, text, _ = moves_of(mm, ["G10 L2 P2 X230", "G55", call])
+    check("leaves the X soft limits" in text and "230" in text and not mv,
+          "G55 X230 R50 on a +/-254 mm machine: refused, no move (%s)" % text.strip().splitlines()[-1:])
+    # the same circle without the offset runs; G92 in inches shifts it back out (8.5 in = 215.9 mm)
+    mv, text, canon = moves_of(mm, [call])
+    check(len(mv) > 5 and "circle_test:" not in text, "R50 about the origin runs (%d moves)" % len(mv))
+    check("SET_MOTION_OUTPUT_BIT(2)" in canon and "CLEAR_MOTION_OUTPUT_BIT(2)" in canon,
+          "the capture is switched on [CIRCDIAG]CAPTURE_DOUT 2")
+    mv, text, _ = moves_of(mm, ["G20 G92 X-8.5", call])
+    check("leaves the X soft limits" in text and "215.9" in text and not mv,
+          "G20 G92 X-8.5 (machine X 215.9 mm): refused, no move")
+    # inch machine: X MAX_LIMIT 2 in = 50.8 mm, so R50 about X0 fits, about X1 mm does not
+    mv, text, _ = moves_of(inch, [call])
+    check(len(mv) > 5 and "circle_test:" not in text, "inch machine, X limit 2 in: R50 about X0 fits")
+    zc = 4 * 25.4 - 0.5
+    check(mv and mv[0][0] == "STRAIGHT_TRAVERSE" and abs(mv[0][3] - zc) < 1e-3,
+          "inch machine: first move Z to 0.5 mm below MAX_LIMIT 4 in = %.2f mm (got %s)" % (zc, mv[:1]))
+    mv, text, _ = moves_of(inch, ["o<circle_test> call [1] [0] [50] [2000]"])
+    check("leaves the X soft limits" in text and not mv, "inch machine: R50 about X1 mm (51 > 50.8 mm) refused")
+    # every move after the approach (traverse to S) is on the circle; none through the centre
+    mv, text, _ = moves_of(mm, ["G21", "G10 L2 P1 X20 Y-10", "G54", "o<circle_test> call [5] [5] [30] [1500]"])
+    after_s = mv[2:]
+    rad = [((x - 5) ** 2 + (y - 5) ** 2) ** 0.5 for _, x, y, _ in mv[1:]]
+    check(all(k == "ARC_FEED" for k, _, _, _ in after_s) and len(after_s) >= 6,
+          "after Z and the rapid to S only arcs (%s)" % [k for k, _, _, _ in after_s])
+    check(rad and max(abs(r - 30) for r in rad) < 1e-3,
+          "S and every arc end point lie on the circle (radii %.4f..%.4f)" % (min(rad), max(rad)))
+    # the caller's modes come back
+    # (under G93 LinuxCNC's M73 gives the mode back but not F, which G93 wants on every move anyway)
+    for modes, want in (("G20 G91 G18 G61 G94 F7 G1", "1.000000 1.000000 180.000000 0.000000 10.000000 7.000000"),
+                        ("G21 G90 G19 G64 G93 G0", "0.000000 0.000000 190.000000 1.000000 0.000000")):
+        _, text, _ = moves_of(mm, [modes, call, "(debug, modes #<_imperial> #<_incremental> #<_plane> "
+                                   "#<_inverse_time> #<_motion_mode> #<_feed>)"])
+        check("modes " + want in text, "%s restored after the call (%s)" %
+              (modes, [l.split("MESSAGE")[-1] for l in text.splitlines() if "modes" in l and "debug" not in l][:1]))
+    # the spindle: refused before any move
+    mv, text, _ = moves_of(mm, ["M3 S1000", call])
+    check("spindle is on" in text and not mv, "M3 before the call: refused, no move")
+
+
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
 
 
