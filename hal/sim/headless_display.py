@@ -162,7 +162,8 @@ TIME_SAMPLES = {}  # function -> `.time` of the periods sampled during the last 
 def interp_state(m):
     """The interpreter's modal state and the machine position, as a GUI sees them (linuxcnc.stat)."""
     m.poll()
-    return {"gcodes": sorted(g for g in m.s.gcodes if g >= 0), "mcodes": sorted(c for c in m.s.mcodes if c >= 0),
+    # gcodes[0], mcodes[0] and settings[0] are the interpreter's line number, not a mode
+    return {"gcodes": sorted(g for g in m.s.gcodes[1:] if g >= 0), "mcodes": sorted(c for c in m.s.mcodes[1:] if c >= 0),
             "settings": list(m.s.settings), "position": list(m.s.actual_position[:3])}
 
 

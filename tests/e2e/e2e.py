@@ -787,11 +787,12 @@ def case_motion_safe_path(args):
     finds both full revolutions (good machine: ok, the INI's radius and feed)."""
     results = os.path.join(args.work, "results")
     cx, cy, radius, feed, clearance = 10.0, -5.0, 40.0, 3000.0, 20.0
-    # the caller's modes: set by one program (no M2: M2 resets plane and distance mode), kept by the next
-    modes = write_program(args, "modes.ngc", ["G54 M5", "G20 G91 G18 G61 G94 F7", "(MSG, circdiag: program end)"])
+    # the caller's modes: set by one program, kept by the next; both end at a '%' line, not M2 (which
+    # resets plane and distance mode and would hide what the subroutine leaves behind)
+    modes = write_program(args, "modes.ngc", ["%", "G54 M5", "G20 G91 G18 G61 G94 F7", "(MSG, circdiag: program end)", "%"])
     with open(os.path.join(REPO, "nc", "run_circle_test.ngc")) as f:
         shipped = [l.rstrip("\n") for l in f if l.strip() != "M2"]
-    test = write_program(args, "run_circle_test_no_m2.ngc", shipped)
+    test = write_program(args, "run_circle_test_no_m2.ngc", ["%"] + shipped + ["%"])
     r = Run(args, results, [
         "--steps", "run=%s;run=%s" % (modes, test), "--ini-set", "TEST_RADIUS_MM=%g" % radius,
         "--ini-set", "TEST_FEED_MM_MIN=%g" % feed, "--ini-set", "TEST_CENTRE_X_MM=%g" % cx,
@@ -910,6 +911,7 @@ def case_gcode_interp(args):
     # the caller's modes come back
     # (under G93 LinuxCNC's M73 gives the mode back but not F, which G93 wants on every move anyway)
     for modes, want in (("G20 G91 G18 G61 G94 F7 G1", "1.000000 1.000000 180.000000 0.000000 10.000000 7.000000"),
+                        ("G20 G94 F0.275591 G1", "1.000000 0.000000 170.000000 0.000000 10.000000 0.275591"),
                         ("G21 G90 G19 G64 G93 G0", "0.000000 0.000000 190.000000 1.000000 0.000000")):
         _, text, _ = moves_of(mm, [modes, call, "(debug, modes #<_imperial> #<_incremental> #<_plane> "
                                    "#<_inverse_time> #<_motion_mode> #<_feed>)"])
