@@ -920,6 +920,19 @@ def case_gcode_interp(args):
     # the spindle: refused before any move
     mv, text, _ = moves_of(mm, ["M3 S1000", call])
     check("spindle is on" in text and not mv, "M3 before the call: refused, no move")
+    # a ballbar: down to TEST_Z_MACHINE at S, M0 to mount it, then arcs at that height; a second call
+    # from S at the test height makes no approach (Z is not lifted with the bar mounted)
+    bar = mm.replace("[CIRCDIAG]\n", "[CIRCDIAG]\nTEST_Z_MACHINE = -30\nPAUSE_AT_START = 1\nCLEARANCE_Z_MACHINE = 50\n")
+    canon, text = rs274(args, bar, [call, call])
+    kinds = [c.split("(")[0] for c in canon if c.split("(")[0] in
+             ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "ARC_FEED", "PROGRAM_STOP")]
+    mv = canon_moves(canon)
+    check(kinds[:5] == ["STRAIGHT_TRAVERSE", "STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "PROGRAM_STOP", "ARC_FEED"]
+          and abs(mv[0][3] - 50) < 1e-6 and abs(mv[2][3] + 30) < 1e-6,
+          "ballbar: Z 50, rapid to S, feed down to Z-30, M0, then the arcs (%s)" % kinds[:5])
+    check(kinds[5:] == ["ARC_FEED"] * 6 + ["ARC_FEED"] * 7 and all(abs(m[3] + 30) < 1e-6 for m in mv[3:]),
+          "ballbar: the second call starts at S without any approach, all at Z-30 (%d moves after the first)" %
+          (len(kinds) - 5))
 
 
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
