@@ -945,6 +945,206 @@ def case_gate_lifetime(args):
     check(r.rc == 3, "runner exit code 3")
 
 
+# ---------------------------------------------------------------- safe motion (nc/circle_test.ngc)
+
+def write_program(args, name, lines):
+    """A G-code file in the work folder (readable by the HAL user): its absolute path."""
+    path = os.path.join(args.work, name)
+    with open(path, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    os.chmod(path, 0o644)
+    return path
+
+
+def moved_mm(step):
+    return max(abs(a - b) for a, b in zip(step["before"]["position"], step["after"]["position"]))
+
+
+def errors(step):
+    return " | ".join(m["text"] for m in step["messages"] if m["kind"] == "error")
+
+
+def case_motion_refused(args):
+    """A circle that leaves the soft limits after the work offset, and a running spindle: each refused
+    before any motion (machine position unchanged, no capture) with a clear operator error."""
+    results = os.path.join(args.work, "results")
+    # G55 puts the centre at machine X230: X230 + R50 = 280 > [AXIS_X]MAX_LIMIT 254. Without the
+    # offset the same call fits (the third program), so it is the offset that is checked.
+    limit = write_program(args, "refuse_limit.ngc", [
+        "G21 G90 G17", "G10 L2 P2 X230 Y0 Z0", "G55",
+        "o<circle_test> call [0] [0] [50] [2000]", "(MSG, circdiag: program end)", "M2"])
+    spindle = write_program(args, "refuse_spindle.ngc", [
+        "G21 G90 G17 G54", "M3 S1000",
+        "o<circle_test> call [0] [0] [20] [2000]", "(MSG, circdiag: program end)", "M2"])
+    r = Run(args, results, ["--steps", "run=%s;run=%s" % (limit, spindle)])
+    lim, spi = r.runs()
+    for step, what, words in ((lim, "soft limits", ("soft limits", "X")), (spi, "spindle", ("spindle is on",))):
+        msg = errors(step)
+        check(all(w in msg for w in words), "%s: refused with the operator error '%s'" % (what, msg))
+        check(not step["completed"], "%s: the program did not reach its end" % what)
+        check(not step["captured"] and pin(step, "samples") in (0, None),
+              "%s: nothing captured (test-seq %s, samples %s)" % (what, step["test_seq"], pin(step, "samples")))
+        check(moved_mm(step) < 1e-6, "%s: the machine did not move (%.6f mm)" % (what, moved_mm(step)))
+    check("230" in errors(lim) and "254" in errors(lim),
+          "the limit message names the machine position and the limit (%s)" % errors(lim))
+
+
+def case_motion_safe_path(args):
+    """The shipped run_circle_test.ngc with the test from the INI, called from a CAM-like program in
+    G20 G91 G18 G61: the modal state afterwards equals the one before, Z went to the clearance in
+    machine coordinates, the whole captured path is on the test circle (a ballbar is never pushed
+    in, nothing goes through the centre), the machine stops on the circle, and the analyser still
+    finds both full revolutions (good machine: ok, the INI's radius and feed)."""
+    results = os.path.join(args.work, "results")
+    cx, cy, radius, feed, clearance = 10.0, -5.0, 40.0, 3000.0, 20.0
+    # the caller's modes: set by one program, kept by the next; both end at a '%' line, not M2 (which
+    # resets plane and distance mode and would hide what the subroutine leaves behind)
+    modes = write_program(args, "modes.ngc", ["%", "G54 M5", "G20 G91 G18 G61 G94 F7", "(MSG, circdiag: program end)", "%"])
+    with open(os.path.join(REPO, "nc", "run_circle_test.ngc")) as f:
+        shipped = [l.rstrip("\n") for l in f if l.strip() != "M2"]
+    test = write_program(args, "run_circle_test_no_m2.ngc", ["%"] + shipped + ["%"])
+    r = Run(args, results, [
+        "--steps", "run=%s;run=%s" % (modes, test), "--ini-set", "TEST_RADIUS_MM=%g" % radius,
+        "--ini-set", "TEST_FEED_MM_MIN=%g" % feed, "--ini-set", "TEST_CENTRE_X_MM=%g" % cx,
+        "--ini-set", "TEST_CENTRE_Y_MM=%g" % cy, "--ini-set", "CLEARANCE_Z_MACHINE=%g" % clearance])
+    set_step, t = r.runs()
+    before, after = t["before"], t["after"]
+    for g, what in ((200, "G20"), (910, "G91"), (180, "G18"), (610, "G61")):
+        check(g in before["gcodes"], "the caller's %s is active before the test" % what)
+    check(after["gcodes"] == before["gcodes"],
+          "active G-codes after the test equal those before (%s / %s)" % (before["gcodes"], after["gcodes"]))
+    check(after["mcodes"] == before["mcodes"], "active M-codes unchanged (%s / %s)" % (before["mcodes"], after["mcodes"]))
+    check(abs(after["settings"][1] - before["settings"][1]) < 1e-9,
+          "feed rate F after the test %g = before %g" % (after["settings"][1], before["settings"][1]))
+    check(all(abs(a - b) < 1e-9 for a, b in zip(after["settings"][3:5], before["settings"][3:5])),
+          "G64 P/Q tolerances unchanged (%s / %s)" % (before["settings"][3:5], after["settings"][3:5]))
+    check(t["completed"] and not t["aborted"], "the test program ran to its end (%s)" % (errors(t) or "no error"))
+    check(pin(t, "ok") is True and pin(t, "fault-code") == 0, "ok true, fault-code %s" % pin(t, "fault-code"))
+    near(pin(t, "radius-mm"), radius, "radius-mm (TEST_RADIUS_MM)", rel=1e-3)
+    near(pin(t, "feed-mm-min"), feed, "feed-mm-min (TEST_FEED_MM_MIN)", rel=1e-2)
+    check(pin(t, "circularity-um") < 5, "circularity %.2f um < 5 um" % pin(t, "circularity-um"))
+    x, y, z = after["position"]
+    check(abs(z - clearance) < 0.01, "Z ends at CLEARANCE_Z_MACHINE %g (machine Z %.3f)" % (clearance, z))
+    end_r = ((x - cx) ** 2 + (y - cy) ** 2) ** 0.5
+    check(abs(end_r - radius) < 0.05, "the machine stops on the circle (%.3f mm from the centre)" % end_r)
+    rows = []
+    with open(os.path.join(results, "latest.csv")) as f:
+        head = f.readline().strip().split(",")
+        ix, iy = head.index("x_cmd"), head.index("y_cmd")
+        for line in f:
+            if line.strip() and not line.startswith("#"):
+                v = line.split(",")
+                rows.append((float(v[ix]), float(v[iy])))
+    rad = [((px - cx) ** 2 + (py - cy) ** 2) ** 0.5 for px, py in rows]
+    check(len(rows) > 1000, "the capture has %d commanded samples" % len(rows))
+    tol = 0.005
+    check(min(rad) >= radius - tol, "no commanded point inside the circle: min radius %.4f mm >= R - %g" % (min(rad), tol))
+    check(max(rad) <= radius + tol, "no commanded point outside the circle: max radius %.4f mm <= R + %g" % (max(rad), tol))
+
+
+def rs274(args, ini_text, program_lines):
+    """Run a program through LinuxCNC's own interpreter (rs274, no HAL) with nc/ on the subroutine path:
+    (canonical commands, operator messages)."""
+    d = tempfile.mkdtemp(prefix="rs274-", dir=args.work)
+    ini = os.path.join(d, "m.ini")
+    with open(ini, "w") as f:
+        f.write("[RS274NGC]\nPARAMETER_FILE = m.var\nSUBROUTINE_PATH = %s\n%s" % (os.path.join(REPO, "nc"), ini_text))
+    open(os.path.join(d, "m.var"), "w").close()
+    prog = os.path.join(d, "p.ngc")
+    with open(prog, "w") as f:
+        f.write("\n".join(program_lines) + "\nM2\n")
+    env = dict(os.environ, INI_FILE_NAME=ini)  # #<_metric_machine> reads [TRAJ]LINEAR_UNITS from it
+    p = subprocess.run(["rs274", "-i", ini, "-g", prog], capture_output=True, text=True, cwd=d, env=env, timeout=60)
+    canon, text = [], p.stdout + p.stderr
+    for line in p.stdout.splitlines():
+        f = line.split(None, 2)
+        if len(f) == 3 and f[1] == "N.....":
+            canon.append(f[2])
+    return canon, text
+
+
+def canon_moves(canon):
+    """(kind, x, y, z) of every traverse, feed and arc (arc: end point; positions in mm here)."""
+    out = []
+    for c in canon:
+        for kind in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "ARC_FEED"):
+            if c.startswith(kind + "("):
+                v = [float(x) for x in c[len(kind) + 1:-1].split(",")]
+                out.append((kind, v[0], v[1], v[5] if kind == "ARC_FEED" else v[2]))
+    return out
+
+
+def case_gcode_interp(args):
+    """nc/circle_test.ngc through LinuxCNC's interpreter for the cases a sim run would take minutes for:
+    soft limits after G55/G92 in G20 and G21 on a metric and an inch machine (its limits in inches),
+    the clearance in machine units, every feed move on the circle, the caller's modes restored."""
+    if not check(shutil.which("rs274") is not None, "LinuxCNC's rs274 interpreter is installed"):
+        return
+    limits = ("[AXIS_X]\nMIN_LIMIT = %s\nMAX_LIMIT = %s\n[AXIS_Y]\nMIN_LIMIT = %s\nMAX_LIMIT = %s\n"
+              "[AXIS_Z]\nMIN_LIMIT = %s\nMAX_LIMIT = %s\n")
+    mm = "[TRAJ]\nLINEAR_UNITS = mm\n[CIRCDIAG]\nCAPTURE_DOUT = 2\n" + limits % (-254, 254, -254, 254, -50.8, 101.6)
+    inch = "[TRAJ]\nLINEAR_UNITS = inch\n" + limits % (-10, 2.0, -10, 10, -2, 4)
+    call = "o<circle_test> call [0] [0] [50] [2000]"
+
+    def moves_of(ini, lines):
+        canon, text = rs274(args, ini, lines)
+        return canon_moves(canon), text, canon
+
+    # metric machine: G55 at X230 puts the circle at 180..280 > 254
+    mv, text, _ = moves_of(mm, ["G10 L2 P2 X230", "G55", call])
+    check("leaves the X soft limits" in text and "230" in text and not mv,
+          "G55 X230 R50 on a +/-254 mm machine: refused, no move (%s)" % text.strip().splitlines()[-1:])
+    # the same circle without the offset runs; G92 in inches shifts it back out (8.5 in = 215.9 mm)
+    mv, text, canon = moves_of(mm, [call])
+    check(len(mv) > 5 and "circle_test:" not in text, "R50 about the origin runs (%d moves)" % len(mv))
+    check("SET_MOTION_OUTPUT_BIT(2)" in canon and "CLEAR_MOTION_OUTPUT_BIT(2)" in canon,
+          "the capture is switched on [CIRCDIAG]CAPTURE_DOUT 2")
+    mv, text, _ = moves_of(mm, ["G20 G92 X-8.5", call])
+    check("leaves the X soft limits" in text and "215.9" in text and not mv,
+          "G20 G92 X-8.5 (machine X 215.9 mm): refused, no move")
+    # inch machine: X MAX_LIMIT 2 in = 50.8 mm, so R50 about X0 fits, about X1 mm does not
+    mv, text, _ = moves_of(inch, [call])
+    check(len(mv) > 5 and "circle_test:" not in text, "inch machine, X limit 2 in: R50 about X0 fits")
+    zc = 4 * 25.4 - 0.5
+    check(mv and mv[0][0] == "STRAIGHT_TRAVERSE" and abs(mv[0][3] - zc) < 1e-3,
+          "inch machine: first move Z to 0.5 mm below MAX_LIMIT 4 in = %.2f mm (got %s)" % (zc, mv[:1]))
+    mv, text, _ = moves_of(inch, ["o<circle_test> call [1] [0] [50] [2000]"])
+    check("leaves the X soft limits" in text and not mv, "inch machine: R50 about X1 mm (51 > 50.8 mm) refused")
+    # every move after the approach (traverse to S) is on the circle; none through the centre
+    mv, text, _ = moves_of(mm, ["G21", "G10 L2 P1 X20 Y-10", "G54", "o<circle_test> call [5] [5] [30] [1500]"])
+    after_s = mv[2:]
+    rad = [((x - 5) ** 2 + (y - 5) ** 2) ** 0.5 for _, x, y, _ in mv[1:]]
+    check(all(k == "ARC_FEED" for k, _, _, _ in after_s) and len(after_s) >= 6,
+          "after Z and the rapid to S only arcs (%s)" % [k for k, _, _, _ in after_s])
+    check(rad and max(abs(r - 30) for r in rad) < 1e-3,
+          "S and every arc end point lie on the circle (radii %.4f..%.4f)" % (min(rad), max(rad)))
+    # the caller's modes come back
+    # (under G93 LinuxCNC's M73 gives the mode back but not F, which G93 wants on every move anyway)
+    for modes, want in (("G20 G91 G18 G61 G94 F7 G1", "1.000000 1.000000 180.000000 0.000000 10.000000 7.000000"),
+                        ("G20 G94 F0.275591 G1", "1.000000 0.000000 170.000000 0.000000 10.000000 0.275591"),
+                        ("G21 G90 G19 G64 G93 G0", "0.000000 0.000000 190.000000 1.000000 0.000000")):
+        _, text, _ = moves_of(mm, [modes, call, "(debug, modes #<_imperial> #<_incremental> #<_plane> "
+                                   "#<_inverse_time> #<_motion_mode> #<_feed>)"])
+        check("modes " + want in text, "%s restored after the call (%s)" %
+              (modes, [l.split("MESSAGE")[-1] for l in text.splitlines() if "modes" in l and "debug" not in l][:1]))
+    # the spindle: refused before any move
+    mv, text, _ = moves_of(mm, ["M3 S1000", call])
+    check("spindle is on" in text and not mv, "M3 before the call: refused, no move")
+    # a ballbar: down to TEST_Z_MACHINE at S, M0 to mount it, then arcs at that height; a second call
+    # from S at the test height makes no approach (Z is not lifted with the bar mounted)
+    bar = mm.replace("[CIRCDIAG]\n", "[CIRCDIAG]\nTEST_Z_MACHINE = -30\nPAUSE_AT_START = 1\nCLEARANCE_Z_MACHINE = 50\n")
+    canon, text = rs274(args, bar, [call, call])
+    kinds = [c.split("(")[0] for c in canon if c.split("(")[0] in
+             ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "ARC_FEED", "PROGRAM_STOP")]
+    mv = canon_moves(canon)
+    check(kinds[:5] == ["STRAIGHT_TRAVERSE", "STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "PROGRAM_STOP", "ARC_FEED"]
+          and abs(mv[0][3] - 50) < 1e-6 and abs(mv[2][3] + 30) < 1e-6,
+          "ballbar: Z 50, rapid to S, feed down to Z-30, M0, then the arcs (%s)" % kinds[:5])
+    check(kinds[5:] == ["ARC_FEED"] * 6 + ["ARC_FEED"] * 7 and all(abs(m[3] + 30) < 1e-6 for m in mv[3:]),
+          "ballbar: the second call starts at S without any approach, all at Z-30 (%d moves after the first)" %
+          (len(kinds) - 5))
+
+
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
 
 
