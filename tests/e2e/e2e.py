@@ -1127,6 +1127,15 @@ def case_gcode_interp(args):
                                    "#<_inverse_time> #<_motion_mode> #<_feed>)"])
         check("modes " + want in text, "%s restored after the call (%s)" %
               (modes, [l.split("MESSAGE")[-1] for l in text.splitlines() if "modes" in l and "debug" not in l][:1]))
+    # a caller in G1 with F 0 (what M2 leaves after a program without F): a bare G1 would be refused
+    # ("Cannot do g1 with zero feed rate"), so the sub gives back G80 and a second call runs as well
+    mv, text, _ = moves_of(mm, ["G1 F100 X0", "F0", call, call, "(debug, state_after_two_calls #<_motion_mode> #<_feed>)"])
+    arcs = [k for k, _, _, _ in mv if k == "ARC_FEED"]
+    after = [l.split("state_after_two_calls")[-1].split() for l in text.splitlines()
+             if "state_after_two_calls" in l and "debug" not in l]
+    vals = [float(v.strip("\")")) for v in after[0][:2]] if after and len(after[0]) >= 2 else []
+    check("zero feed" not in text and len(arcs) >= 12 and vals and abs(vals[0] - 800) < 1e-6 and abs(vals[1]) < 1e-9,
+          "G1 with F0 before two calls: both run (%d arcs), G80 and F0 after (%s)" % (len(arcs), vals))
     # the spindle: refused before any move
     mv, text, _ = moves_of(mm, ["M3 S1000", call])
     check("spindle is on" in text and not mv, "M3 before the call: refused, no move")
