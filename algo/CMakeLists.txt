@@ -1,12 +1,16 @@
 file(GLOB ALGO_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/*.cc
-  ${CMAKE_CURRENT_SOURCE_DIR}/effects/*.cc
-  ${CMAKE_CURRENT_SOURCE_DIR}/recognition/*.cc)
+  ${CMAKE_CURRENT_SOURCE_DIR}/effects/*.cc)
 add_library(circdiag_algo STATIC ${ALGO_SOURCES})
 target_include_directories(circdiag_algo PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)  # the plots' PNG encoder (algo/png.cc)
-target_link_libraries(circdiag_algo PUBLIC Eigen3::Eigen ${OpenCV_LIBS} Threads::Threads ZLIB::ZLIB)
+# Only the OpenCV modules each part uses (issue 14 §4): the core (cv::Mat in
+# png.h, the effects' DFT) and imgproc for the plots' drawing. imgcodecs and
+# ximgproc pull in ~125 more shared libraries (GDAL, DICOM, codecs) that
+# every process would load at start: only circdiag_image links them.
+target_link_libraries(circdiag_algo PUBLIC Eigen3::Eigen opencv_core Threads::Threads
+                      PRIVATE opencv_imgproc ZLIB::ZLIB)
 set_target_properties(circdiag_algo PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # circdiag compensate re-reads the INI it writes with LinuxCNC's own parser
 # (algo/compensation_ini_check.cc) when liblinuxcncini is installed.
@@ -19,3 +23,21 @@ if(LINUXCNCINI_LIBRARY AND LINUXCNCINI_INCLUDE_DIR)
 else()
   message(STATUS "liblinuxcncini not found: compensate checks its INI with circdiag's own reader")
 endif()
+
+# The paper's graphic recognition from the samples (features, SVM, RBF
+# network, training): core and ml. analyze() calls recognize(), so the two
+# static libraries name each other; whoever links one links both.
+file(GLOB RECOGNITION_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/recognition/*.cc)
+list(REMOVE_ITEM RECOGNITION_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/recognition/image.cc)
+add_library(circdiag_recognition STATIC ${RECOGNITION_SOURCES})
+target_link_libraries(circdiag_recognition PUBLIC circdiag_algo opencv_core opencv_ml)
+set_target_properties(circdiag_recognition PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(circdiag_algo PRIVATE circdiag_recognition)
+
+# Pictures (recognition/image.cc: render, decode, skeletonise): the only
+# user of imgcodecs and ximgproc. Linked by `circdiag image`'s plug-in
+# (cli/), the image tests, the fuzzers and the bench, never by the analyser.
+add_library(circdiag_image STATIC ${CMAKE_CURRENT_SOURCE_DIR}/recognition/image.cc)
+target_link_libraries(circdiag_image PUBLIC circdiag_recognition opencv_core
+                      PRIVATE opencv_imgproc opencv_imgcodecs opencv_ximgproc)
+set_target_properties(circdiag_image PROPERTIES POSITION_INDEPENDENT_CODE ON)

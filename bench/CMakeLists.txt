@@ -1,2 +1,2 @@
 add_executable(circdiag_bench bench_analysis.cc)
-target_link_libraries(circdiag_bench PRIVATE circdiag_algo)
+target_link_libraries(circdiag_bench PRIVATE circdiag_algo circdiag_image)

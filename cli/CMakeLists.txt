@@ -1,4 +1,16 @@
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+list(REMOVE_ITEM CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/image_cli.cc)  # the image plug-in, below
 add_executable(circdiag ${CLI_SOURCES})
-target_link_libraries(circdiag PRIVATE circdiag_algo)
+target_link_libraries(circdiag PRIVATE circdiag_algo circdiag_recognition ${CMAKE_DL_LIBS})
 install(TARGETS circdiag RUNTIME DESTINATION bin)
+
+# `circdiag image` (cli/image_plugin.h): the only part of the command line
+# that links imgcodecs and ximgproc, opened by cmd_image() when that verb runs.
+add_library(circdiag_image_verb MODULE image_cli.cc args.cc)
+target_link_libraries(circdiag_image_verb PRIVATE circdiag_image circdiag_recognition circdiag_algo
+                      opencv_imgcodecs opencv_imgproc)
+set_target_properties(circdiag_image_verb PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+                      CXX_VISIBILITY_PRESET hidden)
+target_link_options(circdiag_image_verb PRIVATE -Wl,--exclude-libs,ALL)
+add_dependencies(circdiag circdiag_image_verb)
+install(TARGETS circdiag_image_verb LIBRARY DESTINATION lib/circdiag)

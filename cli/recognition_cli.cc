@@ -1,4 +1,4 @@
-// circdiag train / evaluate / image: the paper's graphic recognition
+// circdiag train / evaluate (image: cli/image_cli.cc): the paper's graphic recognition
 // (algo/recognition/). Exit 0 on success, 2 on bad input with one line on
 // stderr, 1 on an internal error.
 #include <algorithm>
@@ -9,8 +9,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
 #include <vector>
@@ -22,9 +20,9 @@
 #include "recognition/classifiers.h"
 #include "recognition/evaluation.h"
 #include "recognition/features.h"
-#include "recognition/image.h"
 #include "recognition/recognize.h"
 #include "recognition/training.h"
+#include "recognition_common.h"
 #include "trajectory.h"
 
 namespace circdiag::cli {
@@ -32,86 +30,7 @@ namespace circdiag::cli {
 namespace {
 
 using namespace circdiag::recognition;
-
-// One line, names escaped as in cli/main.cc.
-int bad(const std::string& verb, const std::string& msg) {
-  std::cerr << "circdiag " << verb << ": " << printable_message(msg, 400) << "\n";
-  return 2;
-}
-int internal(const std::string& verb, const std::string& msg) {
-  std::cerr << "circdiag " << verb << ": internal error: " << printable_message(msg, 400) << "\n";
-  return 1;
-}
-
-void out(const char* format, ...) __attribute__((format(printf, 1, 2)));
-void out(const char* format, ...) {
-  char buf[4096];
-  va_list ap;
-  va_start(ap, format);
-  std::vsnprintf(buf, sizeof buf, format, ap);
-  va_end(ap);
-  std::cout << buf;
-}
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// ---- printing ---------------------------------------------------------------
-
-void print_feature_matrix(const char* title, const FeatureVector& f, const FeatureDetail* d) {
-  out("%s\n", title);
-  out("  sector  from(deg cw)   R_i = dR_i/R   cnt(i) = CNT(i)/CNT%s\n", d ? "   points  corners" : "");
-  for (int s = 0; s < kSectorCount; ++s) {
-    out("  %6d  %11.1f   %12.4f   %19.4f", s + 1, s * 22.5, f[s], f[kSectorCount + s]);
-    if (d) out("   %6d  %7d", d->sector_points[s], d->sector_corners[s]);
-    out("\n");
-  }
-  if (d)
-    out("  R = %.1f px, delta_t = %.2f px (k = %.2f x std d), CNT = %d corners of %zu points\n", d->mean_distance_px,
-        d->corner_threshold_px, feature_settings().corner_k, d->corner_count, d->distance_px.size());
-}
-
-void print_recognition(const Models& models, const FeatureVector& cw) {
-  int c = models.svm.predict(cw);
-  out("SVM (one-vs-one, RBF kernel): %s\n", c >= 0 && c < kClassCount ? class_names()[c].c_str() : "unknown");
-  auto y = models.rbf.predict(cw);
-  out("RBF network outputs (read against %.1f):\n", kRbfThreshold);
-  std::string detected;
-  for (int k = 0; k < kClassCount; ++k) {
-    out("  %-15s %7.4f%s\n", class_names()[k].c_str(), y[k], y[k] >= kRbfThreshold ? "  <- detected" : "");
-    if (y[k] >= kRbfThreshold) detected += (detected.empty() ? "" : ", ") + class_names()[k];
-  }
-  out("detected: %s\n", detected.empty() ? "none" : detected.c_str());
-}
-
-bool write_png(const std::string& path, const cv::Mat& img, std::string& error) {
-  std::vector<unsigned char> buf;
-  try {
-    if (!cv::imencode(".png", img, buf)) {
-      error = "cannot encode the picture";
-      return false;
-    }
-  } catch (const cv::Exception& e) {
-    error = std::string("cannot encode the picture: ") + e.what();
-    return false;
-  }
-  return write_file_atomic(path, std::string(buf.begin(), buf.end()), error);
-}
-
-// The corners and the centre drawn over a picture, for --render with a picture.
-cv::Mat corner_overlay(const cv::Mat& picture, const ImageTrace& trace, const FeatureDetail& d) {
-  cv::Mat img;
-  if (picture.channels() == 3) img = picture.clone();
-  else cv::cvtColor(picture, img, picture.channels() == 4 ? cv::COLOR_BGRA2BGR : cv::COLOR_GRAY2BGR);
-  img = img * 0.4 + cv::Scalar(153, 153, 153);
-  for (std::size_t i = 0; i < trace.skeleton.size() && i < d.is_corner.size(); ++i) {
-    cv::Point p(static_cast<int>(trace.skeleton[i].x), static_cast<int>(trace.skeleton[i].y));
-    img.at<cv::Vec3b>(p) = d.is_corner[i] ? cv::Vec3b(0, 160, 0) : cv::Vec3b(0, 0, 0);
-  }
-  cv::circle(img, {static_cast<int>(trace.centre.x), static_cast<int>(trace.centre.y)}, 4, cv::Scalar(0, 160, 0), 2);
-  return img;
-}
+using namespace recognition_verbs;
 
 // ---- evaluate parts -----------------------------------------------------------
 
@@ -436,81 +355,6 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
           phys_c.precision(k), phys_c.recall(k));
   }
   out("\nevaluate_seconds: %.1f\n", seconds_since(t0));
-  return 0;
-}
-
-// ---- image ----------------------------------------------------------------------------
-
-int cmd_image(const std::vector<std::string>& raw) {
-  const std::string verb = "image";
-  ImageCommand c;
-  std::string error;
-  if (!parse_image(raw, c, error)) return bad(verb, error);
-  const std::string& input = c.input;
-  const std::string model_dir = c.models.empty() ? default_model_dir() : c.models;
-  const std::string& render_path = c.render_path;
-  TraceColour colour = TraceColour::automatic;
-  parse_trace_colour(c.trace, colour);
-  if (!check_outputs({render_path}, {input}, error)) return bad(verb, error);
-
-  if (!c.picture) {
-    // A trajectory: draw its error circle, read the drawing back, compare paths.
-    Trajectory traj;
-    CircleTest test;
-    if (!load_trajectory(input, traj, error)) return bad(verb, error);
-    if (!find_circle_test(traj, test, error)) return bad(verb, error);
-    RenderedCircle rc;
-    if (!render_error_circle(test, rc, error)) return bad(verb, error);
-    out("error circle of %s: %s\n", input.c_str(), rc.caption.c_str());
-    out("  the trace fills R0 %g px +- %g px; deviation magnified x%.0f (%.4g um per px)\n",
-        display_geometry().nominal_radius_px, display_geometry().band_px, rc.magnification, rc.um_per_px);
-    if (!render_path.empty()) {
-      if (!write_png(render_path, rc.image, error)) return bad(verb, error);
-      out("  wrote %s\n", render_path.c_str());
-    }
-    RunFeatures samples;
-    if (!features_from_test(test, samples, error)) return bad(verb, error);
-    FeatureVector cw_image{};
-    for (TraceColour c : {TraceColour::red, TraceColour::blue}) {
-      ImageTrace it;
-      FeatureVector f;
-      if (!read_trace(rc.image, c, it, error) || !features_from_image(it, rc.um_per_px, feature_settings(), f, nullptr, error))
-        return internal(verb, error);
-      const FeatureVector& s = c == TraceColour::red ? samples.cw : samples.ccw;
-      FeatureAgreement ag = compare_features(f, s);
-      out("  %s run: image path vs sample path: max |dR_i| %.4f, max |dcnt(i)| %.4f\n",
-          c == TraceColour::red ? "cw " : "ccw", ag.max_radius_diff, ag.max_count_diff);
-      if (c == TraceColour::red) cw_image = f;
-    }
-    print_feature_matrix("cw run, sample path:", samples.cw, nullptr);
-    Models models;
-    if (!load_models(model_dir, models, error)) return bad(verb, error);
-    print_recognition(models, samples.cw);
-    return 0;
-  }
-
-  const double radius_mm = c.radius_mm, um_per_px = c.um_per_px;
-  cv::Mat picture;
-  if (!load_picture(input, picture, error)) return bad(verb, error);
-  ImageTrace trace;
-  if (!read_trace(picture, colour, trace, error)) return bad(verb, error);
-  FeatureVector f;
-  FeatureDetail d;
-  if (!features_from_image(trace, um_per_px, feature_settings(), f, &d, error)) return bad(verb, error);
-  double geometry_px_per_um = trace.mean_radius_px / (radius_mm * 1000.0);
-  out("picture %s: %s trace, %zu skeleton points, centre (%.1f, %.1f) px, mean radius %.1f px\n", input.c_str(),
-      trace_colour_name(trace.colour), trace.skeleton.size(), trace.centre.x, trace.centre.y, trace.mean_radius_px);
-  out("  deviation scale %.4g um/px: magnification x%.0f of the %g mm circle\n", um_per_px,
-      (1.0 / um_per_px) / geometry_px_per_um, radius_mm);
-  if (!render_path.empty()) {
-    // The corners over the picture, at the picture's own geometry.
-    if (!write_png(render_path, corner_overlay(picture, trace, d), error)) return bad(verb, error);
-    out("  wrote %s (skeleton black, corners green)\n", render_path.c_str());
-  }
-  print_feature_matrix("features (image path, mapped onto the canonical display):", f, &d);
-  Models models;
-  if (!load_models(model_dir, models, error)) return bad(verb, error);
-  print_recognition(models, f);
   return 0;
 }
 

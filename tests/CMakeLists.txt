@@ -16,7 +16,7 @@ foreach(src ${UNIT_TESTS})
     continue()
   endif()
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE circdiag_algo Boost::unit_test_framework)
+  target_link_libraries(${name} PRIVATE circdiag_algo circdiag_image opencv_imgcodecs Boost::unit_test_framework)
   target_compile_definitions(${name} PRIVATE BOOST_TEST_DYN_LINK
     CIRCDIAG_BINARY="$<TARGET_FILE:circdiag>" CIRCDIAG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(${name} circdiag)
