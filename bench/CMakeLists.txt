@@ -1,2 +1,5 @@
 add_executable(circdiag_bench bench_analysis.cc)
 target_link_libraries(circdiag_bench PRIVATE circdiag_algo circdiag_image)
+# The whole `circdiag analyze` process is timed too (issue 14 §4).
+target_compile_definitions(circdiag_bench PRIVATE CIRCDIAG_BINARY="$<TARGET_FILE:circdiag>")
+add_dependencies(circdiag_bench circdiag)

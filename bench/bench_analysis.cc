@@ -2,7 +2,10 @@
 // scaling with the number of samples, and how close the fit is to the limit
 // (a plain pass over the samples; NumPy's lstsq on the same design matrix,
 // timed by scripts/bench). Prints figures; asserts nothing.
+#include <fcntl.h>
+#include <spawn.h>
 #include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -42,6 +45,28 @@ std::vector<double> sorted_times_ms(int repeats, const std::function<void()>& f)
 double median_ms(int repeats, const std::function<void()>& f) {
   const std::vector<double> t = sorted_times_ms(repeats, f);
   return t[t.size() / 2];
+}
+
+// Wall time of one whole `circdiag analyze CSV` process (spawn, load, analyse,
+// print, exit), as the operator panel starts it on every refit; its output
+// goes to /dev/null. -1 when it could not run or failed.
+double analyze_process_ms(const std::string& csv) {
+  const std::string binary = CIRCDIAG_BINARY;
+  std::vector<std::string> args = {binary, "analyze", csv};
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+  auto a = Clock::now();
+  pid_t pid = 0;
+  int rc = posix_spawn(&pid, binary.c_str(), &actions, nullptr, argv.data(), environ);
+  int status = 0;
+  if (rc == 0) waitpid(pid, &status, 0);
+  double ms = std::chrono::duration<double, std::milli>(Clock::now() - a).count();
+  posix_spawn_file_actions_destroy(&actions);
+  return rc == 0 && WIFEXITED(status) && WEXITSTATUS(status) == 0 ? ms : -1;
 }
 
 long peak_rss_kb() {
@@ -221,7 +246,18 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.2f ms   (circle_diag keeps the capture before analysing it)\n", "write the capture CSV",
               t_write_csv);
   std::printf("%-44s %10.3f ms   fit / pass = %.0f\n", "one plain pass over the samples", t_pass, t_fit / t_pass);
-  std::printf("peak memory after the standard test: %ld MB\n\n", peak_rss_kb() / 1024);
+  std::printf("peak memory after the standard test: %ld MB\n", peak_rss_kb() / 1024);
+  {
+    std::vector<double> t;
+    for (int i = 0; i < 9; ++i) t.push_back(analyze_process_ms(csv));
+    std::sort(t.begin(), t.end());
+    if (t.front() < 0)
+      std::printf("%-44s     failed (%s)\n", "circdiag analyze process", CIRCDIAG_BINARY);
+    else
+      std::printf("%-44s %10.2f ms   (wall, median of 9, fastest %.2f ms; target <= 60 ms)\n",
+                  "circdiag analyze process (standard test)", t[4], t[0]);
+  }
+  std::printf("\n");
 
   std::printf("scaling (R 50 mm, default model + suggestions; ~10 k samples in the runs at 1 kHz, ~100 k, ~1 M and ~3 M at 10 kHz; beyond 1 M the data no longer fit any cache)\n"
               "%10s %10s %6s %8s %10s %11s %13s %13s %8s\n",
