@@ -41,3 +41,6 @@ add_library(circdiag_image STATIC ${CMAKE_CURRENT_SOURCE_DIR}/recognition/image.
 target_link_libraries(circdiag_image PUBLIC circdiag_recognition opencv_core
                       PRIVATE opencv_imgproc opencv_imgcodecs opencv_ximgproc)
 set_target_properties(circdiag_image PROPERTIES POSITION_INDEPENDENT_CODE ON)
+# The build tree's models/ as an absolute path (recognize.cc's __FILE__
+# fallback is relative under ccache's base_dir, and then not found).
+target_compile_definitions(circdiag_recognition PRIVATE CIRCDIAG_SOURCE_MODELS="${PROJECT_SOURCE_DIR}/models")
