@@ -116,6 +116,7 @@ def write_ini(path, results, max_age_s):
                 "[CIRCDIAG]\nRESULTS = %s\nMAX_AGE_S = %s\nCIRCULARITY_UM = 20\n"
                 "[AXIS_X]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[AXIS_Y]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
+                "[AXIS_Z]\nMIN_LIMIT = -100\nMAX_LIMIT = 100\n"
                 "[JOINT_0]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[JOINT_1]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 % (os.path.join(REPO, "nc"), results, max_age_s))

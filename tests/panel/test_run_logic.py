@@ -81,8 +81,9 @@ def write_ini(folder, circdiag, xlim=(-254, 254), ylim=(-254, 254)):
         f.write("[RS274NGC]\nPARAMETER_FILE = machine.var\nSUBROUTINE_PATH = nc\n\n[CIRCDIAG]\n")
         for k, v in circdiag.items():
             f.write("%s = %s\n" % (k, v))
+        # Z's travel too: the O-sub lifts Z to a clearance below [AXIS_Z]MAX_LIMIT before any XY move
         f.write("\n[AXIS_X]\nMIN_LIMIT = %g\nMAX_LIMIT = %g\n\n[AXIS_Y]\nMIN_LIMIT = %g\nMAX_LIMIT = %g\n"
-                % (xlim + ylim))
+                "\n[AXIS_Z]\nMIN_LIMIT = -100\nMAX_LIMIT = 100\n" % (xlim + ylim))
     return path, var
 
 
@@ -160,8 +161,10 @@ def main():
         fb = [p for k, pts in plan.segments if k == "feed" for p in pts]
         check(abs(min(x for x, _ in fb) + 20) < 1e-3 and abs(max(x for x, _ in fb) - 40) < 1e-3,
               "feed moves reach cx - r and cx + r")
-        check(not plan.z_moved() and plan.summary()["z_range_machine"] == [20.0, 20.0],
-              "the shipped O-sub leaves Z where it is (machine Z 20): %s" % plan.summary()["z_range_machine"])
+        zr = plan.summary()["z_range_machine"]
+        check(plan.z_moved() and zr and abs(max(zr) - 99.5) < 1e-3,
+              "the shipped O-sub lifts Z from machine Z 20 to the clearance 0.5 mm below [AXIS_Z]MAX_LIMIT 100: %s"
+              % zr)
         check(abs(plan.margin_mm - (254 - 100.0)) < 1e-3, "margin to the soft limits %.3f mm" % plan.margin_mm)
         with open(var) as f:
             check(f.read() == var_before, "the machine's parameter file is untouched by the preview")
@@ -181,7 +184,9 @@ def main():
         check(plan.problem and "Y soft limits" in plan.problem, "G92 Y-240: refused (%s)" % plan.problem)
         st = FakeStat(rotation_xy=90.0, g5x_offset=(0.0, 230.0, 0.0) + (0.0,) * 6, actual_position=(0.0, 230.0, 0.0))
         plan = runner.plan(0.0, 0.0, 30.0, 3000.0, stat=st)
-        check(plan.problem and "Y soft limits" in plan.problem, "rotated 90 deg at Y230: refused (%s)" % plan.problem)
+        check(plan.problem and "rotated" in plan.problem,
+              "rotated 90 deg at Y230: refused by the O-sub, which does not support a rotated system (%s)"
+              % plan.problem)
         f_m = M.work_to_machine({"g5x": (1.0, 2.0), "g92": (0.0, 0.0), "rot_deg": 90.0, "tool": (0.0, 0.0)})
         x, y = f_m(10.0, 0.0)
         check(abs(x - 1.0) < 1e-9 and abs(y - 12.0) < 1e-9, "rotation 90 deg: work X10 -> machine X1 Y12")
