@@ -810,6 +810,27 @@ def case_machine_inch(args):
             machine, max(xs) - min(xs)))
     near(got["mill-inch"]["backlash-x-um"], 8, "inch machine: pin circle-diag.backlash-x-um")
     near(got["mill-inch"]["squareness-urad"], 20, "inch machine: pin circle-diag.squareness-urad")
+    # compensation in the INI's units: the inch machine's result into its own INI gives BACKLASH in inches,
+    # read back with LinuxCNC's own INI parser (the metric mill's in mm, for comparison)
+    import linuxcnc
+    for machine, ini_name, mm_per_unit in (("mill-inch", "circdiag_sim_inch.ini", 25.4),
+                                           ("mill", "circdiag_sim.ini", 1.0)):
+        results = os.path.join(args.work, "results-" + machine)
+        fitted_um = {e["name"]: e["params"] for e in load_latest(results)["model"]["effects"]}["backlash_x"]["um"]
+        out = os.path.join(args.work, "compensated-" + machine + ".ini")
+        p = subprocess.run([os.path.join(args.build, "cli", "circdiag"), "compensate",
+                            os.path.join(results, "latest.json"), "--ini", os.path.join(REPO, "hal", "sim", ini_name),
+                            "--write", "--out", out], capture_output=True, text=True)
+        check(p.returncode == 0 and os.path.isfile(out), "%s: compensate --write exit %d %s" % (
+            machine, p.returncode, p.stderr.strip()[-200:]))
+        if p.returncode != 0:
+            continue
+        old = float(linuxcnc.ini(os.path.join(REPO, "hal", "sim", ini_name)).find("JOINT_0", "BACKLASH") or 0)
+        new = float(linuxcnc.ini(out).find("JOINT_0", "BACKLASH"))
+        want = old + fitted_um * 1e-3 / mm_per_unit
+        check(abs(new - want) <= 0.01 * abs(want) + 1e-7,
+              "%s: [JOINT_0] BACKLASH %.7f in the INI's units, want %.7f (%.3f um / %.1f mm per unit)" % (
+                  machine, new, want, fitted_um, mm_per_unit))
     for k, v in got["mill"].items():
         w = got["mill-inch"][k]
         check(v is not None and w is not None and abs(w - v) <= max(0.01 * abs(v), 0.05),
