@@ -66,7 +66,7 @@ class Run:
         return [s for s in self.status["steps"] if s["step"] == "run"]
 
     def tests(self):
-        return [s for s in self.runs() if "production_gate" not in s["program"]]
+        return [s for s in self.runs() if "production_gate" not in s["program"] and "park" not in s["program"]]
 
     def gates(self):
         return [s for s in self.runs() if "production_gate" in s["program"]]
@@ -947,8 +947,15 @@ def case_gate_lifetime(args):
     the same."""
     results = os.path.join(args.work, "results")
     prog = "circdiag_run.ngc"
-    r = Run(args, results, ["--steps", "run=%s;estop;run=production_gate.ngc;run=%s;unhome;run=production_gate.ngc"
-                            % (prog, prog), "--radius", "40", "--feed", "3000"])
+    # The test ends on its circle (X +20 here) with Z at its clearance near the top of travel; LinuxCNC's
+    # simulated_home.hal shares one home switch between X and Z (HOME_IS_SHARED) that is closed for X above
+    # 1 mm or Z above its home switch, and LinuxCNC refuses to home while it is closed ("Cannot home while
+    # shared home switch is closed"): park at machine X0 Y0 Z0 first (the sim has no ballbar to mind), where
+    # the old test ended.
+    park = write_program(args, "circdiag_park.ngc", ["G53 G0 X0 Y0", "G53 G0 Z0", "M2"])
+    r = Run(args, results, ["--program", park, "--steps",
+                            "run=%s;run=circdiag_park.ngc;estop;run=production_gate.ngc;run=%s;run=circdiag_park.ngc;"
+                            "unhome;run=production_gate.ngc" % (prog, prog), "--radius", "40", "--feed", "3000"])
     for i, kind in enumerate(("estop", "unhome")):
         t = r.tests()[i]
         check(pin(t, "ok") is True and t["pins"].get("circle-capture.gate-ok") is True,
