@@ -4,7 +4,10 @@
 
 #include <hal.h>
 #include <rtapi.h>
+#include <sys/ipc.h>
+#include <sys/shm.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <cstring>
 
@@ -100,11 +103,29 @@ bool HalAdapter::init(const std::string& name, const std::vector<std::string>& e
 }
 
 bool HalAdapter::attach(int key, std::string& error) {
+  // hal_stream_attach creates the key's shared memory at header size when it
+  // does not exist yet, finds no stream in it and deletes it again: a
+  // circle_capture loadrt that falls into that window (TWOPASS loads
+  // circle_diag first, and it retries every 0.2 s) fails with EINVAL and
+  // LinuxCNC aborts. So attach only once the segment exists (uspace: RTAPI's
+  // shared memory keys are System V keys), which circle_capture creates at
+  // its full size.
+  if (::shmget(static_cast<key_t>(key), 0, 0) < 0 && errno == ENOENT) {
+    char msg[160];
+    std::snprintf(msg, sizeof msg,
+                  "cannot attach to the circle_capture stream (key %d): it does not exist yet (is "
+                  "circle_capture "
+                  "loaded with that key?)",
+                  key);
+    error = msg;
+    return false;
+  }
   int r = hal_stream_attach(&impl_->stream, impl_->comp_id, key, "fffffffuu");
   if (r < 0) {
     char msg[160];
     std::snprintf(msg, sizeof msg,
-                  "cannot attach to the circle_capture stream (key %d): %s (is circle_capture loaded with that key?)",
+                  "cannot attach to the circle_capture stream (key %d): %s (is circle_capture "
+                  "loaded with that key?)",
                   key, std::strerror(-r));
     error = msg;
     return false;
@@ -115,7 +136,9 @@ bool HalAdapter::attach(int key, std::string& error) {
 
 bool HalAdapter::attached() const { return impl_ && impl_->attached; }
 
-unsigned HalAdapter::machine_lost() const { return impl_ && impl_->pins ? *impl_->pins->machine_lost : 0; }
+unsigned HalAdapter::machine_lost() const {
+  return impl_ && impl_->pins ? *impl_->pins->machine_lost : 0;
+}
 
 namespace {
 std::string run_halcmd(const std::string& args) {
