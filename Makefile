@@ -29,8 +29,12 @@ ASAN_BUILD ?= build-asan
 SAN_FLAGS = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all
 SAN_LOGS = $(abspath $(ASAN_BUILD))/sanitizer-logs
 # The soak (label soak) is left out: it measures the analyser's memory over
-# many runs, which ASan's quarantine inflates; it runs in `make test`.
-ASAN_CTEST_ARGS ?= -LE soak
+# many runs, which ASan's quarantine inflates; it runs in `make test`. So are
+# the machine kinds (label machines: inch, TWOPASS, stepper, gantry, about
+# 5.5 min) and the real AXIS (label gui, about 1 min), to keep .ci/run under
+# an hour; both run in `make test`, and `make test-asan ASAN_CTEST_ARGS=`
+# runs everything.
+ASAN_CTEST_ARGS ?= -LE "soak|machines|gui"
 
 $(ASAN_BUILD)/CMakeCache.txt:
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_INSTALL_PREFIX=$(PREFIX) \

@@ -34,5 +34,5 @@ if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test
     COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_axis_tab.py --build ${CMAKE_BINARY_DIR}
             --artifacts ${PANEL_ARTIFACTS})
     # budget: HAL lock wait <= 200 s, LinuxCNC run <= 240 s, clean-up; the run itself is about a minute
-  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal)
+  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal LABELS "gui;linuxcnc")
 endif()
