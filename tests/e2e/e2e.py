@@ -1148,21 +1148,33 @@ def case_gcode_interp(args):
           "S and every arc end point lie on the circle (radii %.4f..%.4f)" % (min(rad), max(rad)))
     # the caller's modes come back
     # (under G93 LinuxCNC's M73 gives the mode back but not F, which G93 wants on every move anyway)
-    for modes, want in (("G20 G91 G18 G61 G94 F7 G1", "1.000000 1.000000 180.000000 0.000000 10.000000 7.000000"),
-                        ("G20 G94 F0.275591 G1", "1.000000 0.000000 170.000000 0.000000 10.000000 0.275591"),
-                        ("G21 G90 G19 G64 G93 G0", "0.000000 0.000000 190.000000 1.000000 0.000000")):
+    def debug_values(text, tag):
+        """The numbers a `(debug, TAG #<..> ...)` line printed, as floats (None when absent)."""
+        for line in text.splitlines():
+            if tag in line and "debug" not in line:
+                words = line.split(tag)[-1].replace('"', " ").replace(")", " ").split()
+                try:
+                    return [float(w) for w in words]
+                except ValueError:
+                    return None
+        return None
+
+    # (#<_imperial>, #<_incremental>, #<_plane>, #<_inverse_time>, #<_motion_mode>, #<_feed>)
+    for modes, want in (("G20 G91 G18 G61 G94 F7 G1", (1, 1, 180, 0, 10, 7)),
+                        ("G20 G94 F0.275591 G1", (1, 0, 170, 0, 10, 0.275591)),
+                        ("G21 G90 G19 G64 G93 G0", (0, 0, 190, 1, 0))):
         _, text, _ = moves_of(mm, [modes, call, "(debug, modes #<_imperial> #<_incremental> #<_plane> "
                                    "#<_inverse_time> #<_motion_mode> #<_feed>)"])
-        check("modes " + want in text, "%s restored after the call (%s)" %
-              (modes, [l.split("MESSAGE")[-1] for l in text.splitlines() if "modes" in l and "debug" not in l][:1]))
+        got = debug_values(text, "modes")
+        check(got is not None and len(got) >= len(want) and
+              all(abs(g - w) < 1e-6 for g, w in zip(got, want)),
+              "%s restored after the call (got %s, want %s)" % (modes, got, list(want)))
     # a caller in G1 with F 0 (what M2 leaves after a program without F): a bare G1 would be refused
     # ("Cannot do g1 with zero feed rate"), so the sub gives back G80 and a second call runs as well
     mv, text, _ = moves_of(mm, ["G1 F100 X0", "F0", call, call, "(debug, state_after_two_calls #<_motion_mode> #<_feed>)"])
     arcs = [k for k, _, _, _ in mv if k == "ARC_FEED"]
-    after = [l.split("state_after_two_calls")[-1].split() for l in text.splitlines()
-             if "state_after_two_calls" in l and "debug" not in l]
-    vals = [float(v.strip("\")")) for v in after[0][:2]] if after and len(after[0]) >= 2 else []
-    check("zero feed" not in text and len(arcs) >= 12 and vals and abs(vals[0] - 800) < 1e-6 and abs(vals[1]) < 1e-9,
+    vals = debug_values(text, "state_after_two_calls") or []
+    check("zero feed" not in text and len(arcs) >= 12 and len(vals) >= 2 and abs(vals[0] - 800) < 1e-6 and abs(vals[1]) < 1e-9,
           "G1 with F0 before two calls: both run (%d arcs), G80 and F0 after (%s)" % (len(arcs), vals))
     # the spindle: refused before any move
     mv, text, _ = moves_of(mm, ["M3 S1000", call])
