@@ -33,20 +33,11 @@ const char* kIni =
     "[JOINT_1]\nTYPE = LINEAR\nBACKLASH = 0.003\nMIN_LIMIT = -254\nMAX_LIMIT = 254\nP = "
     "104.17\nFF1 = 0\n";
 
-// A machine from the simulator, analysed as circle_diag does, as its JSON.
+// A machine from the simulator (R 40 mm), analysed as circle_diag does, as its JSON.
 JsonValue diagnose(const std::string& inject, const std::string& effects) {
-  SimOptions o;
-  o.radius_mm = 40;
-  o.feed_mm_min = 2000;
-  o.base_lag_ms = 10;
-  Trajectory traj = simulated_machine(inject, o);
-  AnalysisOptions opt;
-  opt.effects = effects;
-  AnalysisResult r;
-  std::string err;
-  BOOST_REQUIRE_MESSAGE(analyze(traj, opt, r, err), err);
   JsonValue doc;
-  BOOST_REQUIRE_MESSAGE(parse_json(to_json(r), doc, err), err);
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(parse_json(diagnosed_json(inject, effects, 0, 0, 40), doc, err), err);
   return doc;
 }
 

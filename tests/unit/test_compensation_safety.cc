@@ -48,24 +48,6 @@ std::string replaced(std::string s, const std::string& from, const std::string& 
   return s.replace(at, from.size(), to);
 }
 
-// A simulated machine analysed as circle_diag does, as result JSON text.
-std::string diagnosed_json(const std::string& inject, const std::string& effects, double cx = 0,
-                           double cy = 0, double radius = 30) {
-  SimOptions o;
-  o.radius_mm = radius;
-  o.feed_mm_min = 2000;
-  o.base_lag_ms = 10;
-  o.center_x_mm = cx;
-  o.center_y_mm = cy;
-  Trajectory traj = simulated_machine(inject, o);
-  AnalysisOptions opt;
-  opt.effects = effects;
-  AnalysisResult r;
-  std::string err;
-  BOOST_REQUIRE_MESSAGE(analyze(traj, opt, r, err), err);
-  return to_json(r);
-}
-
 const std::string& backlash_json() {
   static const std::string j = diagnosed_json("backlash_x=8,backlash_y=5", "default");
   return j;
