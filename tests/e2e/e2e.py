@@ -885,7 +885,8 @@ def case_joint_backlash_ini(args):
 
 def case_machine_gantry(args):
     """A gantry (LinuxCNC's gantry sim layout: trivkins xyyz, two Y joints homed together): the test on the X
-    joint and one Y joint finds the injected backlash of Y, and the gate passes within tolerance."""
+    joint and one Y joint finds the injected backlash of Y, and the gate passes within tolerance; measured on the
+    other Y joint (the second side, its own backlash), the test finds that side's backlash."""
     results = os.path.join(args.work, "results")
     r = Run(args, results, ["--machine", "gantry", "--inject", "backlash_y=6,squareness=15", "--radius", "40",
                             "--feed", "3000", "--circularity-um", "40", "--gate"])
@@ -895,6 +896,17 @@ def case_machine_gantry(args):
     near(pin(t, "backlash-y-um"), 6, "gantry: pin circle-diag.backlash-y-um")
     near(pin(t, "squareness-urad"), 15, "gantry: pin circle-diag.squareness-urad")
     check(r.gates() and r.gates()[-1]["completed"] and r.rc == 0, "the production gate passes")
+    # each side: the second Y side (joint 2) has its own backlash; the test measures it with Y_JOINT = 2
+    # and that side's scale, and finds it, not the first side's
+    r2 = Run(args, os.path.join(args.work, "results-side2"),
+             ["--machine", "gantry", "--inject", "backlash_y=6,squareness=15", "--inject-y2", "backlash_y=11",
+              "--radius", "40", "--feed", "3000", "--circularity-um", "40",
+              "--ini-set", "Y_JOINT=2", "--ini-set", "Y_MEAS_SIGNAL=circdiag-y2-load"])
+    t2 = r2.tests()[0]
+    check(t2["captured"] and pin(t2, "ok") is True and pin(t2, "fault-code") == 0,
+          "side 2: ok %s, fault-code %s" % (pin(t2, "ok"), pin(t2, "fault-code")))
+    near(pin(t2, "backlash-y-um"), 11, "gantry side 2 (joint 2): pin circle-diag.backlash-y-um")
+    near(pin(t2, "squareness-urad"), 15, "gantry side 2: pin circle-diag.squareness-urad")
 
 
 def case_stream_wait(args):
