@@ -24,6 +24,8 @@ list) and writes what it saw to $CIRCDIAG_STATUS (JSON):
                             status.json while it is off, then reset, switch on and
                             home again (the gate's lifetime)
   unhome                    un-home all joints, record the same, home again
+  ferror                    trip a following error (X's simulated motor shakes 7 mm;
+                            LinuxCNC switches the machine off), record the same, on again
 
 After each run it waits until the analyser has handled the test (if one was
 captured) and records the circle-diag.* pins, the operator messages and
@@ -88,8 +90,12 @@ class Machine:
         self.wait(lambda: self.s.task_state == linuxcnc.STATE_ON, "machine on")
         self.c.mode(linuxcnc.MODE_MANUAL)
         self.c.wait_complete()
-        self.c.home(-1)
-        self.wait(lambda: all(self.s.homed[i] for i in range(self.s.joints)), "homing")
+        self.poll()
+        if not all(self.s.homed[i] for i in range(self.s.joints)):  # E-stop and f-errors keep the homes
+            self.c.teleop_enable(0)  # joints are homed in joint mode
+            self.c.wait_complete()
+            self.c.home(-1)
+            self.wait(lambda: all(self.s.homed[i] for i in range(self.s.joints)), "homing")
         self.c.mode(linuxcnc.MODE_AUTO)
         self.c.wait_complete()
 
@@ -112,10 +118,18 @@ def diag_status(m):
 
 
 def estop(m, kind="estop"):
+    first_message = len(m.messages)
     if kind == "estop":
         m.c.state(linuxcnc.STATE_ESTOP)
         m.c.wait_complete()
         m.wait(lambda: m.s.task_state == linuxcnc.STATE_ESTOP, "E-stop")
+    elif kind == "ferror":
+        # a following-error trip: X's motor (the sim's axis_error_sim) shakes 7 mm, beyond the INI's
+        # MIN_FERROR, LinuxCNC reports the joint's following error and switches the machine off
+        hal.set_p("aes-x.vibration-hz", "20")
+        hal.set_p("aes-x.vibration-um", "7000")
+        m.wait(lambda: m.s.task_state != linuxcnc.STATE_ON, "following-error trip (machine off)")
+        hal.set_p("aes-x.vibration-um", "0")
     else:
         m.c.mode(linuxcnc.MODE_MANUAL)
         m.c.wait_complete()
@@ -130,7 +144,8 @@ def estop(m, kind="estop"):
     st = diag_status(m)
     m.start()
     time.sleep(0.3)
-    return {"step": kind, "pins": pins, "diag_status": st, "pins_after_rehome": diag_pins()}
+    return {"step": kind, "pins": pins, "diag_status": st, "pins_after_rehome": diag_pins(),
+            "errors": [x["text"] for x in m.messages[first_message:] if x["kind"] == "error"]}
 
 
 def diag_pins():
@@ -329,7 +344,7 @@ def main():
                 status["steps"].append({"step": "sleep", "pins": diag_pins()})
             elif st.startswith("signal="):
                 status["steps"].append(signal_analyser(m, st[7:]))
-            elif st in ("estop", "unhome"):
+            elif st in ("estop", "unhome", "ferror"):
                 status["steps"].append(estop(m, st))
             elif st == "tmax":
                 status["steps"].append(tmax())

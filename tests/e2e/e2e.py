@@ -956,7 +956,7 @@ def case_stream_wait(args):
 def case_gate_lifetime(args):
     """A passing test, then E-stop: gate-ok falls at once, ok false with fault 23 (machine-lost), still after the
     machine is switched on and homed again, and the production gate blocks; a new passing test, then un-homing:
-    the same."""
+    the same; a third, then a following-error trip (LinuxCNC switches the machine off): the same."""
     results = os.path.join(args.work, "results")
     prog = "circdiag_run.ngc"
     # The test ends on its circle (X +20 here) with Z at its clearance near the top of travel; LinuxCNC's
@@ -965,14 +965,17 @@ def case_gate_lifetime(args):
     # shared home switch is closed"): park at machine X0 Y0 Z0 first (the sim has no ballbar to mind), where
     # the old test ended.
     park = write_program(args, "circdiag_park.ngc", ["G53 G0 X0 Y0", "G53 G0 Z0", "M2"])
-    r = Run(args, results, ["--program", park, "--steps",
-                            "run=%s;run=circdiag_park.ngc;estop;run=production_gate.ngc;run=%s;run=circdiag_park.ngc;"
-                            "unhome;run=production_gate.ngc" % (prog, prog), "--radius", "40", "--feed", "3000"])
-    for i, kind in enumerate(("estop", "unhome")):
+    kinds = ("estop", "unhome", "ferror")
+    steps = ";".join("run=%s;run=circdiag_park.ngc;%s;run=production_gate.ngc" % (prog, k) for k in kinds)
+    r = Run(args, results, ["--program", park, "--steps", steps, "--radius", "40", "--feed", "3000"])
+    for i, kind in enumerate(kinds):
         t = r.tests()[i]
         check(pin(t, "ok") is True and t["pins"].get("circle-capture.gate-ok") is True,
               "test %d passes: ok, gate-ok" % (i + 1))
         e = [s for s in r.status["steps"] if s["step"] == kind][0]
+        if kind == "ferror":
+            check(any("following error" in x for x in e.get("errors", [])),
+                  "ferror: LinuxCNC reported a following error (%s)" % e.get("errors"))
         check(e["pins"].get("circle-capture.gate-ok") is False, "%s: circle-capture.gate-ok false" % kind)
         check(e["pins"].get("circle-diag.ok") is False and e["pins"].get("circle-diag.fault-code") == 23,
               "%s: circle-diag.ok %s, fault-code %s (23 machine-lost)" % (
