@@ -190,6 +190,31 @@ bool jpeg_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& he
   return false;
 }
 
+// A BMP's size from its info header (Windows BITMAPINFOHEADER or OS/2
+// core header), without decoding; a negative height is a top-down picture.
+bool bmp_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height,
+              std::string& error) {
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
+  const auto le32 = [p](std::size_t at) {
+    return std::uint32_t{p[at]} | std::uint32_t{p[at + 1]} << 8 | std::uint32_t{p[at + 2]} << 16 |
+           std::uint32_t{p[at + 3]} << 24;
+  };
+  if (bytes.size() < 26) {
+    error = "a truncated BMP (no info header)";
+    return false;
+  }
+  if (le32(14) == 12) {  // OS/2 core header: 16-bit sizes
+    width = std::uint32_t{p[18]} | std::uint32_t{p[19]} << 8;
+    height = std::uint32_t{p[20]} | std::uint32_t{p[21]} << 8;
+    return true;
+  }
+  const auto w = static_cast<std::int32_t>(le32(18));
+  const auto h = static_cast<std::int32_t>(le32(22));
+  width = static_cast<std::uint64_t>(w < 0 ? -static_cast<std::int64_t>(w) : w);
+  height = static_cast<std::uint64_t>(h < 0 ? -static_cast<std::int64_t>(h) : h);
+  return true;
+}
+
 }  // namespace
 
 bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t& height,
@@ -201,7 +226,8 @@ bool picture_size(const std::string& bytes, std::uint64_t& width, std::uint64_t&
   if (bytes.size() >= 3 && static_cast<unsigned char>(bytes[0]) == 0xFF &&
       static_cast<unsigned char>(bytes[1]) == 0xD8)
     return jpeg_size(bytes, width, height, error);
-  return true;  // another format: OpenCV's own limit applies (decode_picture)
+  if (bytes.size() >= 2 && bytes.compare(0, 2, "BM") == 0) return bmp_size(bytes, width, height, error);
+  return true;  // another format (TIFF, WebP, ...): OpenCV's own limit applies (decode_picture)
 }
 
 bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) {
@@ -233,7 +259,9 @@ bool decode_picture(const std::string& bytes, cv::Mat& out, std::string& error) 
     }
   }
   if (picture.empty()) {
-    error = "not a picture OpenCV can read";
+    error = width == 0 ? "not a picture OpenCV can read (nor one within " +
+                             limit_text(limit, "CIRCDIAG_MAX_PIXELS", "pixels") + ")"
+                       : "not a picture OpenCV can read";
     return false;
   }
   if (picture.depth() != CV_8U) picture.convertTo(picture, CV_8U, picture.depth() == CV_16U ? 1.0 / 256 : 1.0);

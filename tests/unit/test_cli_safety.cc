@@ -130,9 +130,9 @@ std::string png_header_only(std::uint32_t w, std::uint32_t h) {
          png_chunk("IDAT", std::string("\x78\x01", 2)) + png_chunk("IEND", "");
 }
 
-std::string encode(const cv::Mat& img) {
+std::string encode(const cv::Mat& img, const char* ext = ".png") {
   std::vector<unsigned char> buf;
-  cv::imencode(".png", img, buf);
+  cv::imencode(ext, img, buf);
   return std::string(buf.begin(), buf.end());
 }
 
@@ -292,6 +292,18 @@ BOOST_AUTO_TEST_CASE(image_refuses_a_huge_picture_from_its_header_and_a_filled_a
   o = run("image huge.png --radius 10 --scale 1", "CIRCDIAG_MAX_PIXELS=500000000");
   BOOST_TEST(o.exit_code == 2, o.err);
   BOOST_TEST(o.lines() == 1u);
+  // A BMP's header is read the same way: 20 000 x 20 000 px refused before
+  // OpenCV allocates 1.2 GB, naming the limit; a small BMP is a picture.
+  std::string bmp = encode(cv::Mat(8, 8, CV_8UC3, cv::Scalar(255, 255, 255)), ".bmp");
+  for (int at : {18, 22}) {  // width, height: little-endian int32
+    const std::uint32_t n = 20000;
+    for (int b = 0; b < 4; ++b) bmp[at + b] = static_cast<char>((n >> (8 * b)) & 0xff);
+  }
+  write("huge.bmp", bmp);
+  o = run("image huge.bmp --radius 10 --scale 1");
+  BOOST_TEST(o.exit_code == 2, o.err);
+  BOOST_TEST(o.lines() == 1u);
+  BOOST_TEST(o.err.find("CIRCDIAG_MAX_PIXELS") != std::string::npos, o.err);
   // A filled disc of 4000 px: its thinning would take minutes.
   cv::Mat disc(4000, 4000, CV_8UC3, cv::Scalar(255, 255, 255));
   cv::circle(disc, {2000, 2000}, 1800, cv::Scalar(0, 0, 0), cv::FILLED);
