@@ -144,11 +144,14 @@ constexpr std::size_t kMaxFields = 64;
 
 // True when the text holds a byte that is not printable ASCII, tab, CR or
 // LF. No early exit, so the compiler vectorises it (16 bytes per step).
+// Control bytes other than line ends and tabs (a picture, a zip, a NUL)
+// make a file binary; bytes from 0x80 up are text (UTF-8 in a comment, a
+// machine's name), and a row that holds them is refused as no number.
 bool binary_bytes(std::string_view text) {
   unsigned bad = 0;
   for (char ch : text) {
     const unsigned char c = static_cast<unsigned char>(ch);
-    bad |= static_cast<unsigned>(static_cast<unsigned char>(c - 32) >= 95) & (c != '\n') & (c != '\r') & (c != '\t');
+    bad |= static_cast<unsigned>((c < 32 || c == 127)) & (c != '\n') & (c != '\r') & (c != '\t');
   }
   return bad != 0;
 }

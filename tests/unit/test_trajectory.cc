@@ -29,6 +29,21 @@ BOOST_AUTO_TEST_CASE(csv_columns_in_any_order_with_comments) {
   BOOST_TEST(t.y_fb_mm[0] == 4.0);
 }
 
+BOOST_AUTO_TEST_CASE(utf8_comments_are_text_control_bytes_and_utf8_numbers_are_not) {
+  Trajectory t;
+  std::string err;
+  // A machine's name with umlauts, a dash and a µ in comment lines
+  BOOST_REQUIRE_MESSAGE(parse_trajectory("# Fr\xC3\xA4se 7 \xE2\x80\x94 Halle 2, \xC2\xB5m\nt,x_cmd,y_cmd,x_fb,y_fb\n"
+                                         "0.5,1,2,3,4\n# sp\xC3\xA4ter\n0.6,5,6,7,8\n", t, err), err);
+  BOOST_TEST(t.size() == 2u);
+  BOOST_TEST(t.x_fb_mm[1] == 7.0);
+  // a NUL or an escape is binary; a non-ASCII byte in a row is not a number
+  BOOST_TEST(!parse_trajectory(std::string("t,x_cmd,y_cmd,x_fb,y_fb\n0.5,1,2,3,4\n0.6,5\0,6,7,8\n", 49), t, err));
+  BOOST_TEST(err.find("binary") != std::string::npos, err);
+  BOOST_TEST(!parse_trajectory("t,x_cmd,y_cmd,x_fb,y_fb\n0.5,1,2,3,4\n0.6,5\xC2\xB5,6,7,8\n", t, err));
+  BOOST_TEST(err.find("line 3") != std::string::npos, err);
+}
+
 BOOST_AUTO_TEST_CASE(halsampler_output_with_and_without_sample_number) {
   Trajectory a, b;
   std::string err;
