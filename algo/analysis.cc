@@ -11,6 +11,7 @@
 #include <sstream>
 #include <thread>
 
+#include "faults.h"
 #include "recognition/recognize.h"
 
 namespace circdiag {
@@ -564,7 +565,9 @@ std::string to_json(const AnalysisResult& r) {
       << ",\n    \"ccw_residual_um\": " << series(e[0]) << ",\n    \"cw_measured_um\": " << series(m[1])
       << ",\n    \"cw_model_um\": " << series(f[1]) << ",\n    \"cw_residual_um\": " << series(e[1]) << "},\n";
   }
-  o << "  \"verdict\": {\"ok\": " << (r.verdict.ok ? "true" : "false") << ", \"reasons\": [";
+  const Fault verdict = verdict_fault(r.verdict.ok);  // the fault vocabulary (algo/faults.h)
+  o << "  \"verdict\": {\"ok\": " << (r.verdict.ok ? "true" : "false") << ", \"fault_code\": " << code(verdict)
+    << ", \"fault\": \"" << fault_name(verdict) << "\", \"reasons\": [";
   for (std::size_t i = 0; i < r.verdict.reasons.size(); ++i) o << (i ? ", " : "") << quote(r.verdict.reasons[i]);
   o << "]}\n}\n";
   return o.str();

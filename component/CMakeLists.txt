@@ -7,11 +7,27 @@
 #    (CIRCDIAG_RTLIB_DIR, default /usr/lib/linuxcnc/modules, DESTDIR honoured);
 #    `cmake --build build --target install-rt` does only that (as root).
 
+# circle_diag in parts: configure (diag_config), the collector's state
+# machine (collector), the per-test pipeline (test_pipeline) and the results
+# store (results_store) are a library without HAL, which the unit tests
+# (tests/unit/test_collector.cc) link; circle_diag.cc adds the publisher and
+# hal_adapter.cc, the only file that includes hal.h. The INI is read with
+# LinuxCNC's own IniFile (liblinuxcncini).
+find_package(Threads REQUIRED)
+find_library(LINUXCNCINI_LIBRARY linuxcncini)
+if(NOT LINUXCNCINI_LIBRARY)
+  message(FATAL_ERROR "circle_diag reads its INI with LinuxCNC's liblinuxcncini, which was not found")
+endif()
+add_library(circle_diag_core STATIC diag_config.cc collector.cc test_pipeline.cc results_store.cc)
+target_include_directories(circle_diag_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(circle_diag_core SYSTEM PRIVATE ${HAL_INCLUDE_DIR})
+target_link_libraries(circle_diag_core PUBLIC circdiag_algo circdiag_recognition Threads::Threads
+                      PRIVATE ${LINUXCNCINI_LIBRARY})
+
 add_executable(circle_diag circle_diag.cc hal_adapter.cc)
 target_include_directories(circle_diag PRIVATE ${HAL_INCLUDE_DIR})
 target_compile_definitions(circle_diag PRIVATE ULAPI)
-find_package(Threads REQUIRED)
-target_link_libraries(circle_diag PRIVATE circdiag_algo circdiag_recognition ${HAL_LIBRARY} Threads::Threads)
+target_link_libraries(circle_diag PRIVATE circle_diag_core ${HAL_LIBRARY})
 install(TARGETS circle_diag RUNTIME DESTINATION bin)
 
 set(CIRCDIAG_RTLIB_DIR /usr/lib/linuxcnc/modules CACHE PATH "LinuxCNC realtime module folder")

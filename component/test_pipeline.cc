@@ -1,0 +1,200 @@
+#include "test_pipeline.h"
+
+#include <cctype>
+#include <thread>
+
+#include "capture_checks.h"
+#include "effect.h"
+#include "measurement_source.h"
+#include "plot.h"
+
+namespace circdiag {
+namespace {
+
+std::string hyphen(std::string s) {
+  for (char& ch : s)
+    if (ch == '_') ch = '-';
+  return s;
+}
+
+std::string unit_token(const std::string& unit) {
+  std::string o;
+  for (std::size_t i = 0; i < unit.size(); ++i) {
+    unsigned char ch = static_cast<unsigned char>(unit[i]);
+    if (ch == 0xC2 && i + 1 < unit.size() && static_cast<unsigned char>(unit[i + 1]) == 0xB5) {  // µ
+      o += 'u';
+      ++i;
+    } else if (ch == '/') {
+      o += '-';
+    } else {
+      o += static_cast<char>(std::tolower(ch));
+    }
+  }
+  return o;
+}
+
+// backlash_x.um -> backlash-x-um, center.x (µm) -> center-x-um, drift.x -> drift-x-um-min
+std::string effect_pin_name(const std::string& effect, const ParamSpec& p) {
+  static const char* units[] = {"um", "urad", "ms", "ppm", "hz", "mm", "s", "deg"};
+  std::string pn = hyphen(p.name);
+  bool is_unit = false;
+  for (const char* u : units) {
+    std::string us = u;
+    if (pn == us || (pn.size() > us.size() && pn.compare(pn.size() - us.size() - 1, us.size() + 1, "-" + us) == 0))
+      is_unit = true;
+  }
+  return hyphen(effect) + "-" + pn + (is_unit ? "" : "-" + unit_token(p.unit));
+}
+
+// The fault of a failed analysis: an aborted, held or otherwise
+// incomplete circle is a partial test; anything else an analysis failure.
+Fault fault_of(AnalysisFailure failure) {
+  switch (failure) {
+    case AnalysisFailure::incomplete_test:
+    case AnalysisFailure::not_a_circle_test: return Fault::partial_test;
+    default: return Fault::analysis_failed;
+  }
+}
+
+// Writes a capture CSV on its own thread; wait() gives the outcome (once
+// joined, again the same). The destructor joins, so no path leaves it running.
+class CaptureWriter {
+ public:
+  CaptureWriter(std::string path, const Trajectory& traj)
+      : thread_([this, path = std::move(path), &traj] { ok_ = write_trajectory_csv(path, traj, error_); }) {}
+  ~CaptureWriter() {
+    if (thread_.joinable()) thread_.join();
+  }
+  bool wait(std::string& error) {
+    if (thread_.joinable()) thread_.join();
+    if (!ok_) error = error_;
+    return ok_;
+  }
+
+ private:
+  bool ok_ = false;
+  std::string error_;
+  std::thread thread_;  // last: starts after ok_ and error_ exist
+};
+
+}  // namespace
+
+std::vector<EffectSlot> effect_slots() {
+  std::vector<EffectSlot> v;
+  for (const auto& e : effect_library())
+    for (const ParamSpec& p : e->params()) v.push_back({e->name(), p.name, effect_pin_name(e->name(), p)});
+  return v;
+}
+
+const std::vector<std::string>& recognition_classes() {
+  static const std::vector<std::string> v = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch"};
+  return v;
+}
+
+std::vector<std::string> recognition_pins() {
+  std::vector<std::string> v;
+  for (const auto& k : recognition_classes()) v.push_back("recognition-" + hyphen(k));
+  return v;
+}
+
+TestPipeline::TestPipeline(const Config& c, ResultsStore& store) : cfg_(c), store_(store), slots_(effect_slots()) {}
+
+// The faults found before the analysis: the configuration, the capture, the
+// wiring (Fault::none: go on).
+Outcome TestPipeline::checked(const Trajectory& traj, bool lost, bool too_long) {
+  Outcome o;
+  o.fault = Fault::none;
+  if (cfg_.config_fault != Fault::none) {
+    o.fault = cfg_.config_fault;
+    o.message = cfg_.config_message;
+  } else if (lost) {
+    o.fault = Fault::overrun;
+    o.message = "samples were lost during the capture (the stream was full): the test is not used";
+  } else if (too_long) {
+    o.fault = Fault::too_long;
+    o.message = "the test had more than " + std::to_string(cfg_.max_samples) + " samples (MAX_SAMPLES)";
+  } else if (CheckOutcome c = check_capture(traj, cfg_.expect)) {
+    o.fault = c.fault;
+    o.message = c.message;
+  }
+  return o;
+}
+
+Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, bool lost, bool too_long) {
+  Outcome o = checked(traj, lost, too_long);
+  o.stem = store_.new_stem(seq);
+  std::string err;
+  // The capture is kept whatever the analysis says. It is written on a
+  // second thread while the analysis runs; nothing is published before
+  // it is on disk (wait() before any result file or link).
+  CaptureWriter csv(store_.path(o.stem, ".csv"), traj);
+  if (o.fault == Fault::none) {
+    AnalysisResult r;
+    CircleTest test;
+    std::string test_error;
+    // Validate before work: a capture of another test than the configured
+    // one is refused before it is analysed.
+    CheckOutcome mismatch;
+    if (find_circle_test(traj, test, test_error)) mismatch = check_test(test, cfg_.expect);
+    if (mismatch) {
+      o.fault = mismatch.fault;
+      o.message = mismatch.message;
+    } else if (!analyze(traj, cfg_.analysis, r, err)) {
+      o.fault = fault_of(r.failure);
+      o.message = err;
+    } else {
+      fill_pins(r, o.pins);
+      o.pins.samples = static_cast<int>(traj.size());
+      std::string json = to_json(r);
+      std::size_t brace = json.find('{');
+      std::vector<std::string> sees, blind;
+      visibility(cfg_.measured_by, sees, blind);
+      std::string extra = "\n  \"circdiag\": {\"test_seq\": " + std::to_string(seq) + ", \"captured_at\": \"" +
+                          iso_now() + "\", \"capture_csv\": \"" + o.stem + ".csv\", \"plot\": \"" + o.stem +
+                          ".png\", \"measured_by\": \"" + cfg_.measured_by + "\", \"sees\": " + json_list(sees) +
+                          ", \"blind_to\": " + json_list(blind) + "},";
+      if (brace != std::string::npos) json.insert(brace + 1, extra);
+      if (!csv.wait(err)) return write_failed(o, err);
+      if (!write_plots(r, store_.path(o.stem, ".png"), err)) return write_failed(o, "plot: " + err);
+      if (!store_.write_result(o.stem, json, err)) return write_failed(o, err);
+      o.have_result = true;
+      o.fault = verdict_fault(r.verdict.ok);
+      for (std::size_t i = 0; i < r.verdict.reasons.size(); ++i)
+        o.message += (i ? "; " : "") + r.verdict.reasons[i];
+      if (o.message.empty()) o.message = "within tolerance";
+    }
+  }
+  if (!csv.wait(err)) return write_failed(o, err);
+  if (!o.have_result && !store_.write_fault(o.stem, seq, o.fault, o.message, traj.size(), err))
+    return write_failed(o, err);
+  return o;
+}
+
+Outcome& TestPipeline::write_failed(Outcome& o, const std::string& err) {
+  o.fault = Fault::write_failed;
+  o.message = "cannot write the results: " + err;
+  o.have_result = false;
+  return o;
+}
+
+void TestPipeline::fill_pins(const AnalysisResult& r, PinValues& p) const {
+  p.circularity_um = r.iso.G_bidirectional_um;
+  p.hysteresis_um = r.iso.H_um;
+  p.residual_rms_um = r.fit.residual_rms_um;
+  p.measured_rms_um = r.measured_rms_um;
+  p.noise_floor_um = r.noise_floor_um;
+  p.radius_mm = r.test.radius_mm;
+  p.feed_mm_min = r.test.feed_mm_min;
+  p.unexplained = r.unexplained.present;
+  p.effects.assign(slots_.size(), 0.0);
+  for (std::size_t i = 0; i < slots_.size(); ++i)
+    for (const FittedEffect& e : r.fit.effects)
+      if (e.name == slots_[i].effect && e.params.count(slots_[i].param)) p.effects[i] = e.params.at(slots_[i].param);
+  const auto& classes = recognition_classes();
+  p.classes.assign(classes.size(), 0.0);
+  if (r.recognition.present)
+    for (std::size_t i = 0; i < classes.size() && i < r.recognition.rbf.size(); ++i)
+      p.classes[i] = r.recognition.rbf[i];
+}
+
+}  // namespace circdiag

@@ -1,0 +1,630 @@
+// circle_diag's collector without HAL (issue 14 §3): the state machine fed
+// StreamSamples of simulated circle tests, with the real per-test pipeline
+// (checks, analysis, plot) and the real results store in a temporary
+// folder. HAL is replaced by a port that records the published pins (the
+// real one is exercised end to end by tests/e2e). Every fault code of
+// algo/faults.h is reached here, and what a user checks is asserted: the
+// pins (ok, fault-code, values), status.json and the files of the test.
+#define BOOST_TEST_MODULE collector
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <boost/test/unit_test.hpp>
+#include <cstdio>
+#include <cstdlib>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "analysis.h"
+#include "collector.h"
+#include "diag_config.h"
+#include "json_read.h"
+#include "results_store.h"
+#include "sim_machine.h"
+#include "test_pipeline.h"
+
+using namespace circdiag;
+
+namespace {
+
+// HAL as the collector sees it: the published pins, the machine-lost
+// counter of circle_capture, the writers of the measured-position signals.
+class TestPort : public CollectorPort {
+ public:
+  void publish(const PinValues& pins) override {
+    last = pins;
+    ++published;
+  }
+  unsigned machine_lost() override { return lost_count; }
+  int signal_writers(const std::string&, std::string& signal) override {
+    signal = "circdiag-x-meas";
+    return writers;
+  }
+  PinValues last;
+  int published = 0;
+  unsigned lost_count = 0;
+  int writers = 1;
+};
+
+// Runs the pipeline in the caller's thread; `hold` keeps the outcome back
+// until release() (an analysis still running).
+class InlineWorker : public AnalysisWorker {
+ public:
+  explicit InlineWorker(TestPipeline& p) : pipeline_(p) {}
+  void submit(Trajectory& capture, unsigned seq, bool lost, bool too_long) override {
+    std::swap(capture, work_);
+    seq_ = seq;
+    lost_ = lost;
+    too_long_ = too_long;
+    pending_ = true;
+    ++submitted;
+    if (!hold) release();
+  }
+  bool take(Outcome& out) override {
+    if (!ready_) return false;
+    ready_ = false;
+    out = std::move(result_);
+    return true;
+  }
+  void release() {
+    if (!pending_) return;
+    pending_ = false;
+    result_ = pipeline_.run(work_, seq_, lost_, too_long_);
+    ready_ = true;
+  }
+  bool hold = false;
+  int submitted = 0;
+
+ private:
+  TestPipeline& pipeline_;
+  Trajectory work_;
+  unsigned seq_ = 0;
+  bool lost_ = false, too_long_ = false, pending_ = false, ready_ = false;
+  Outcome result_;
+};
+
+std::string temp_folder() {
+  char tmpl[] = "/tmp/circdiag-collector-XXXXXX";
+  BOOST_REQUIRE(::mkdtemp(tmpl));
+  return tmpl;
+}
+
+// Fixed seeds: the same machines every run.
+const Trajectory& machine(const std::string& inject) {
+  static std::map<std::string, Trajectory> cache;
+  auto it = cache.find(inject);
+  if (it != cache.end()) return it->second;
+  SimOptions o;
+  o.radius_mm = 20;
+  o.feed_mm_min = 2000;
+  o.seed = 7;
+  Trajectory t;
+  if (inject.empty()) {
+    std::string err;
+    BOOST_REQUIRE_MESSAGE(simulate(o, {}, t, err), err);
+  } else {
+    t = simulated_machine(inject, o);
+  }
+  return cache[inject] = t;
+}
+
+// The stream circle_capture writes for a test: the first sample flagged
+// first, then the samples, then one flagged last (not part of the test).
+std::vector<StreamSample> stream_of(const Trajectory& t, unsigned seq, std::size_t from = 0,
+                                    std::size_t to = static_cast<std::size_t>(-1)) {
+  std::vector<StreamSample> v;
+  to = std::min(to, t.size());
+  for (std::size_t i = from; i < to; ++i) {
+    StreamSample s;
+    s.t = t.t_s[i];
+    s.x_cmd = t.x_cmd_mm[i];
+    s.y_cmd = t.y_cmd_mm[i];
+    s.x_meas = t.x_fb_mm[i];
+    s.y_meas = t.y_fb_mm[i];
+    s.seq = seq;
+    s.flags = i == from && from == 0 ? kFlagFirst : 0;
+    v.push_back(s);
+  }
+  StreamSample end = v.back();
+  end.flags = kFlagLast;
+  v.push_back(end);
+  return v;
+}
+
+struct Rig {
+  explicit Rig(Config c = base_config()) : cfg(std::move(c)) {
+    if (cfg.results.empty()) cfg.results = temp_folder();
+    std::string err;
+    BOOST_REQUIRE_MESSAGE(ResultsStore::prepare(cfg.results, err), err);
+    store = std::make_unique<ResultsStore>(cfg.results, cfg.measured_by);
+    store->on_written = [this](const std::string& path, bool complete) {
+      written.push_back(path);
+      complete_written += complete;
+    };
+    pipeline = std::make_unique<TestPipeline>(cfg, *store);
+    worker = std::make_unique<InlineWorker>(*pipeline);
+    collector = std::make_unique<Collector>(cfg, *store, *worker, port, pipeline->slots().size(),
+                                            recognition_pins().size());
+  }
+  ~Rig() { std::system(("rm -rf '" + cfg.results + "'").c_str()); }
+
+  static Config base_config() {
+    Config c;
+    c.analysis.tolerances.circularity_um = 1000;
+    c.max_samples = 200000;
+    return c;
+  }
+  void start_and_attach() {
+    collector->start(now);
+    collector->attached(now);
+    step();
+  }
+  // Feeds the samples as circle_diag's loop does (4096 per read), a step per read.
+  void feed(const std::vector<StreamSample>& v) {
+    for (std::size_t i = 0; i < v.size(); i += 4096) {
+      const int n = static_cast<int>(std::min<std::size_t>(4096, v.size() - i));
+      now += n * 0.001;
+      collector->feed(v.data() + i, n, now);
+      step();
+    }
+  }
+  void step(double dt_s = 0.005) {
+    now += dt_s;
+    collector->step(now);
+  }
+  int fault() const { return port.last.fault_code; }
+  JsonValue status() const { return json_file(cfg.results + "/status.json"); }
+  static JsonValue json_file(const std::string& path) {
+    std::ifstream f(path);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    JsonValue v;
+    std::string err;
+    BOOST_REQUIRE_MESSAGE(parse_json(ss.str(), v, err), path + ": " + err);
+    return v;
+  }
+  bool exists(const std::string& name) const {
+    struct stat st{};
+    return ::stat((cfg.results + "/" + name).c_str(), &st) == 0;
+  }
+  // The newest .fault.json written.
+  JsonValue last_fault_file() const {
+    for (auto it = written.rbegin(); it != written.rend(); ++it)
+      if (it->size() > 11 && it->compare(it->size() - 11, 11, ".fault.json") == 0) return json_file(*it);
+    BOOST_FAIL("no .fault.json written");
+    return {};
+  }
+  std::size_t slot(const std::string& pin) const {
+    const auto& s = pipeline->slots();
+    for (std::size_t i = 0; i < s.size(); ++i)
+      if (s[i].pin == pin) return i;
+    BOOST_FAIL("no effect pin " + pin);
+    return 0;
+  }
+
+  Config cfg;
+  TestPort port;
+  std::unique_ptr<ResultsStore> store;
+  std::unique_ptr<TestPipeline> pipeline;
+  std::unique_ptr<InlineWorker> worker;
+  std::unique_ptr<Collector> collector;
+  std::vector<std::string> written;
+  int complete_written = 0;
+  double now = 100;
+};
+
+// The pins and status.json agree on one fault, by code and by name.
+void expect_fault(const Rig& r, Fault f) {
+  BOOST_TEST(r.port.last.fault_code == code(f));
+  BOOST_TEST(r.port.last.ok == (f == Fault::none));
+  const JsonValue st = r.status();
+  BOOST_TEST(st.number_or("fault_code", -1) == code(f));
+  BOOST_TEST(st.string_or("fault", "") == fault_name(f));
+  BOOST_TEST(st.string_or("fault_kind", "") == fault_kind_name(fault_kind(f)));
+}
+
+// A test that gave no result: its capture and a .fault.json with the fault, no latest.*.
+void expect_fault_file(const Rig& r, Fault f, const std::string& words) {
+  const JsonValue fj = r.last_fault_file();
+  BOOST_TEST(fj.number_or("fault_code", -1) == code(f));
+  BOOST_TEST(fj.string_or("fault", "") == fault_name(f));
+  BOOST_TEST(fj.string_or("message", "").find(words) != std::string::npos, fj.string_or("message", ""));
+  BOOST_TEST(r.exists(fj.string_or("capture_csv", "?")));
+  BOOST_TEST(!r.exists("latest.json"));
+}
+
+// One test fed to a fresh collector gives no result: fault `f` on the pins,
+// in status.json and in its .fault.json (whose message has `words`).
+void expect_refused(const Config& c, const std::vector<StreamSample>& test, Fault f, const std::string& words) {
+  Rig r(c);
+  r.start_and_attach();
+  r.feed(test);
+  expect_fault(r, f);
+  expect_fault_file(r, f, words);
+  BOOST_TEST(!r.port.last.result_ready);
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(vocabulary_codes_and_names_are_those_of_the_docs) {
+  // docs/hal-reference.md, "Fault codes": the codes stay, each name once.
+  const std::vector<std::pair<int, std::string>> documented = {
+      {0, "none"},          {1, "no-result"},     {2, "out-of-tolerance"}, {3, "stale"},
+      {4, "testing"},       {10, "overrun"},      {11, "partial-test"},    {12, "too-long"},
+      {13, "analysis-failed"}, {14, "write-failed"}, {15, "lost-test"},     {16, "busy"},
+      {17, "bad-tolerance"}, {18, "bad-model"},   {19, "wrong-wiring"},    {20, "test-mismatch"},
+      {21, "no-writer"},    {22, "cannot-judge"}, {23, "machine-lost"},    {24, "no-stream"}};
+  BOOST_TEST(all_faults().size() == documented.size());
+  for (const auto& d : documented) {
+    Fault by_code, by_name;
+    BOOST_TEST_REQUIRE(fault_from_code(d.first, by_code));
+    BOOST_TEST_REQUIRE(fault_from_name(d.second, by_name));
+    BOOST_TEST(code(by_name) == d.first);
+    BOOST_TEST(fault_name(by_code) == d.second);
+  }
+  Fault f;
+  BOOST_TEST(!fault_from_code(5, f));
+  BOOST_TEST(!fault_from_name("partial", f));
+}
+
+BOOST_AUTO_TEST_CASE(staleness_is_decided_once) {
+  BOOST_TEST(code(with_staleness(Fault::none, true, 11, 10)) == code(Fault::stale));
+  BOOST_TEST(code(with_staleness(Fault::out_of_tolerance, true, 11, 10)) == code(Fault::stale));
+  BOOST_TEST(code(with_staleness(Fault::none, true, 9, 10)) == code(Fault::none));
+  BOOST_TEST(code(with_staleness(Fault::partial_test, true, 11, 10)) == code(Fault::partial_test));
+  BOOST_TEST(code(with_staleness(Fault::none, false, 11, 10)) == code(Fault::none));
+}
+
+BOOST_AUTO_TEST_CASE(no_result_at_start_then_testing_then_a_good_result) {
+  Rig r;
+  r.start_and_attach();
+  expect_fault(r, Fault::no_result);  // 1
+  BOOST_TEST(!r.port.last.result_ready);
+
+  const Trajectory& t = machine("backlash_x=8");
+  std::vector<StreamSample> s = stream_of(t, 3);
+  r.feed(std::vector<StreamSample>(s.begin(), s.begin() + 5000));
+  expect_fault(r, Fault::testing);  // 4: while captured
+  BOOST_TEST(r.port.last.testing);
+  BOOST_TEST(r.exists(".in-progress"));
+  r.feed(std::vector<StreamSample>(s.begin() + 5000, s.end()));
+  expect_fault(r, Fault::none);  // 0
+  BOOST_TEST(r.port.last.result_ready);
+  BOOST_TEST(!r.port.last.testing);
+  BOOST_TEST(r.port.last.last_seq == 3);
+  BOOST_TEST(r.port.last.tests == 1);
+  BOOST_TEST(r.port.last.samples == static_cast<int>(t.size()));
+  BOOST_TEST(!r.exists(".in-progress"));
+
+  // The pins carry the analysis of the capture.
+  AnalysisResult direct;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(analyze(t, r.cfg.analysis, direct, err), err);
+  BOOST_TEST(r.port.last.circularity_um == direct.iso.G_bidirectional_um, boost::test_tools::tolerance(1e-9));
+  BOOST_TEST(std::fabs(r.port.last.effects[r.slot("backlash-x-um")] - 8.0) < 0.5);  // injected 8 um
+  BOOST_TEST(r.port.last.radius_mm == 20.0, boost::test_tools::tolerance(1e-3));
+
+  // The files: latest.json is this result, named by status.json, with the verdict by code and name.
+  const JsonValue st = r.status();
+  BOOST_TEST(r.complete_written == 1);
+  const JsonValue res = Rig::json_file(r.cfg.results + "/latest.json");
+  BOOST_TEST(st.string_or("result", "") == r.written.back().substr(r.cfg.results.size() + 1));
+  const JsonValue* verdict = res.find("verdict");
+  BOOST_TEST_REQUIRE(verdict);
+  BOOST_TEST(verdict->string_or("fault", "") == "none");
+  BOOST_TEST(verdict->number_or("fault_code", -1) == 0);
+  BOOST_TEST(r.exists("latest.png"));
+  BOOST_TEST(r.exists("latest.csv"));
+  BOOST_TEST(st.number_or("result_latency_ms", -1) >= 0);
+}
+
+BOOST_AUTO_TEST_CASE(out_of_tolerance_then_stale_then_machine_lost) {
+  Config c = Rig::base_config();
+  c.analysis.tolerances.circularity_um = 3;
+  c.max_age_s = 60;
+  Rig r(c);
+  r.start_and_attach();
+  r.feed(stream_of(machine("backlash_x=8"), 1));
+  expect_fault(r, Fault::out_of_tolerance);  // 2
+  BOOST_TEST(r.port.last.result_ready);
+  BOOST_TEST(r.port.last.circularity_um > 3.0);
+  BOOST_TEST(r.status().string_or("message", "").find("circularity") != std::string::npos);
+  const JsonValue res = Rig::json_file(r.cfg.results + "/latest.json");
+  BOOST_TEST(res.find("verdict")->string_or("fault", "") == "out-of-tolerance");
+
+  r.step(59);
+  expect_fault(r, Fault::out_of_tolerance);
+  BOOST_TEST(r.port.last.age_s == 59.0, boost::test_tools::tolerance(0.01));
+  r.step(2);
+  expect_fault(r, Fault::stale);  // 3
+  BOOST_TEST(r.status().string_or("message", "").find("MAX_AGE_S") != std::string::npos);
+
+  r.port.lost_count = 1;  // E-stop
+  r.step();
+  expect_fault(r, Fault::machine_lost);  // 23
+  BOOST_TEST(!r.port.last.result_ready);
+}
+
+BOOST_AUTO_TEST_CASE(machine_lost_waits_for_the_test_in_progress) {
+  Rig r;
+  r.start_and_attach();
+  r.feed(stream_of(machine(""), 1));
+  expect_fault(r, Fault::none);
+  std::vector<StreamSample> s = stream_of(machine(""), 2);
+  r.feed(std::vector<StreamSample>(s.begin(), s.begin() + 100));
+  r.port.lost_count = 5;
+  r.step();
+  expect_fault(r, Fault::testing);  // the test runs on
+  r.feed(std::vector<StreamSample>(s.begin() + 100, s.end()));
+  // The count changed before that test ended: the new result does not outlive it.
+  expect_fault(r, Fault::machine_lost);
+}
+
+BOOST_AUTO_TEST_CASE(overrun_when_samples_were_lost) {
+  std::vector<StreamSample> s = stream_of(machine(""), 4);
+  s[2000].flags |= kFlagLost;
+  expect_refused(Rig::base_config(), s, Fault::overrun, "samples were lost");  // 10
+}
+
+BOOST_AUTO_TEST_CASE(overrun_when_a_new_test_starts_before_the_end) {
+  Rig r;
+  r.start_and_attach();
+  std::vector<StreamSample> a = stream_of(machine(""), 1), b = stream_of(machine(""), 2);
+  a.pop_back();  // the last sample of test 1 never came
+  a.insert(a.end(), b.begin(), b.begin() + 10);
+  r.feed(a);
+  BOOST_TEST(r.worker->submitted == 1);
+  expect_fault(r, Fault::testing);  // test 2 is being captured
+  r.feed(std::vector<StreamSample>(b.begin() + 10, b.end()));
+  expect_fault(r, Fault::none);  // test 2 is good
+  BOOST_TEST(r.port.last.tests == 2);
+  BOOST_TEST(r.last_fault_file().string_or("fault", "") == "overrun");  // test 1 was cut off
+}
+
+BOOST_AUTO_TEST_CASE(partial_test_when_the_circle_is_cut_short) {
+  const Trajectory& t = machine("");
+  // aborted in the first circle
+  expect_refused(Rig::base_config(), stream_of(t, 5, 0, t.size() / 3), Fault::partial_test, "");  // 11
+}
+
+BOOST_AUTO_TEST_CASE(too_long_beyond_max_samples) {
+  Config c = Rig::base_config();
+  c.max_samples = 3000;
+  expect_refused(c, stream_of(machine(""), 6), Fault::too_long, "more than 3000 samples");  // 12
+}
+
+BOOST_AUTO_TEST_CASE(analysis_failed_on_a_model_the_analysis_refuses) {
+  Config c = Rig::base_config();
+  c.analysis.effects = "backlash_x,no_such_effect";  // configure() refuses it as bad-model first
+  expect_refused(c, stream_of(machine(""), 7), Fault::analysis_failed, "no_such_effect");  // 13
+}
+
+BOOST_AUTO_TEST_CASE(write_failed_when_a_link_cannot_be_replaced) {
+  Rig r;
+  r.start_and_attach();
+  BOOST_REQUIRE(::mkdir((r.cfg.results + "/latest.json").c_str(), 0755) == 0);  // not replaceable by a link
+  r.feed(stream_of(machine(""), 8));
+  expect_fault(r, Fault::write_failed);  // 14
+  BOOST_TEST(r.status().string_or("message", "").find("latest.json") != std::string::npos);
+  BOOST_TEST(!r.port.last.result_ready);
+}
+
+BOOST_AUTO_TEST_CASE(lost_test_after_a_restart_during_a_test) {
+  Rig first;
+  first.start_and_attach();
+  std::vector<StreamSample> s = stream_of(machine(""), 9);
+  first.feed(std::vector<StreamSample>(s.begin(), s.begin() + 3000));  // killed here
+  BOOST_TEST(first.exists(".in-progress"));
+  Config c = first.cfg;
+  Rig again(c);
+  again.start_and_attach();
+  expect_fault(again, Fault::lost_test);  // 15
+  BOOST_TEST(!again.exists(".in-progress"));
+  // The rest of the test arrives: joined mid-way, not analysed.
+  again.feed(std::vector<StreamSample>(s.begin() + 3000, s.end()));
+  expect_fault(again, Fault::lost_test);
+  BOOST_TEST(again.port.last.last_seq == 9);
+  BOOST_TEST(again.worker->submitted == 0);
+  // The next whole test clears it.
+  again.feed(stream_of(machine(""), 10));
+  expect_fault(again, Fault::none);
+  first.cfg.results.clear();  // one folder, removed once
+}
+
+BOOST_AUTO_TEST_CASE(busy_when_a_test_ends_during_the_analysis) {
+  Rig r;
+  r.start_and_attach();
+  r.worker->hold = true;  // the analysis of test 1 takes long
+  r.feed(stream_of(machine(""), 1));
+  expect_fault(r, Fault::testing);
+  r.feed(stream_of(machine(""), 2));
+  BOOST_TEST(r.worker->submitted == 1);  // test 2 was not analysed
+  expect_fault(r, Fault::testing);
+  r.worker->release();
+  r.step();
+  // Test 1's result is written, but the newest test was dropped: not ok.
+  expect_fault(r, Fault::busy);  // 16
+  BOOST_TEST(r.complete_written == 1);
+  BOOST_TEST(r.port.last.tests == 2);
+  BOOST_TEST(r.port.last.last_seq == 2);
+  BOOST_TEST(r.status().string_or("message", "").find("test 2") != std::string::npos);
+  r.worker->hold = false;
+  r.feed(stream_of(machine(""), 3));
+  expect_fault(r, Fault::none);
+}
+
+// configure() with a real INI read by LinuxCNC's IniFile.
+Config configured(const std::string& circdiag_section, std::string& dir) {
+  dir = temp_folder();
+  const std::string ini = dir + "/machine.ini";
+  std::ofstream(ini) << "[EMC]\nMACHINE = test\n\n[TRAJ]\nLINEAR_UNITS = mm\n\n[CIRCDIAG]\n" << circdiag_section
+                     << "\n";
+  std::string results = dir + "/results", ini_arg = ini;
+  std::vector<std::string> args = {"circle_diag", "--results", results, "--ini", ini_arg};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  Config c;
+  bool help = false;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(configure(static_cast<int>(argv.size()), argv.data(), c, help, err), err);
+  return c;
+}
+
+BOOST_AUTO_TEST_CASE(configure_reads_the_ini_with_linuxcnc_iniFile) {
+  std::string dir;
+  Config c = configured("CIRCULARITY_UM = 12.5\nRESIDUAL_RMS_UM = 3\nMAX_AGE_S = 600\nTEST_RADIUS_MM = 20\n"
+                        "EFFECT_MAX = backlash_x=4, servo_mismatch=0.5\nMEASURED_BY = linear-scale\n"
+                        "X_MEAS_SIGNAL = xscale\nSTREAM_KEY = 0x10\nCIRCULARITY_UM = 99",
+                        dir);
+  BOOST_TEST(code(c.config_fault) == code(Fault::none), c.config_message);
+  BOOST_TEST(c.analysis.tolerances.circularity_um == 12.5);  // the first value wins, as in LinuxCNC
+  BOOST_TEST(c.analysis.tolerances.residual_rms_um == 3.0);
+  BOOST_TEST(c.max_age_s == 600.0);
+  BOOST_TEST(c.expect.test_radius_mm == 20.0);
+  BOOST_TEST(c.analysis.tolerances.effect_max.at("backlash_x") == 4.0);
+  BOOST_TEST(c.analysis.tolerances.effect_max.at("servo_mismatch") == 0.5);
+  BOOST_TEST(c.measured_by == "linear-scale");
+  BOOST_TEST(c.expect.x_meas_signal == "xscale");
+  BOOST_TEST(c.key == 16);
+  std::system(("rm -rf '" + dir + "'").c_str());
+}
+
+BOOST_AUTO_TEST_CASE(bad_tolerance_and_bad_model_stay_through_tests) {
+  BOOST_TEST_REQUIRE(!std::getenv("CIRCDIAG_MODELS"));  // MODELS sets it (recognize() reads it): unset below
+  struct Case {
+    const char* section;
+    Fault fault;
+    const char* words;
+  };
+  for (const Case& k :
+       {Case{"EFFECTS = default", Fault::bad_tolerance, "CIRCULARITY_UM is missing"},
+        Case{"CIRCULARITY_UM = -3", Fault::bad_tolerance, "positive number"},
+        Case{"CIRCULARITY_UM = 10\nEFFECT_MAX = backlash_x=abc", Fault::bad_tolerance, "EFFECT_MAX"},
+        Case{"CIRCULARITY_UM = 10\nEFFECT_MAX = squareness=20", Fault::bad_tolerance, "cannot see"},
+        Case{"CIRCULARITY_UM = 10\nEFFECTS = backlash_x,bogus", Fault::bad_model, "EFFECTS"},
+        Case{"CIRCULARITY_UM = 10\nMODELS = /nonexistent/models", Fault::bad_model, "MODELS"}}) {
+    BOOST_TEST_CONTEXT(k.section) {
+      std::string dir;
+      Config c = configured(k.section, dir);
+      BOOST_TEST(code(c.config_fault) == code(k.fault));
+      BOOST_TEST(c.config_message.find(k.words) != std::string::npos, c.config_message);
+      {
+        Rig r(c);
+        r.start_and_attach();
+        expect_fault(r, k.fault);  // 17, 18 from the start
+        r.feed(stream_of(machine(""), 1));
+        expect_fault(r, k.fault);  // and after a good test
+        expect_fault_file(r, k.fault, k.words);
+      }
+      std::system(("rm -rf '" + dir + "'").c_str());
+      ::unsetenv("CIRCDIAG_MODELS");
+    }
+  }
+}
+
+BOOST_AUTO_TEST_CASE(configure_refuses_bad_input_with_one_line) {
+  for (const char* section : {"CIRCULARITY_UM = 10\nMEASURED_BY = laser", "CIRCULARITY_UM = 10\nMAX_SAMPLES = 12x",
+                              "CIRCULARITY_UM = 10\nMAX_SAMPLES = 10"}) {
+    BOOST_TEST_CONTEXT(section) {
+      const std::string dir = temp_folder(), ini = dir + "/m.ini";
+      std::ofstream(ini) << "[CIRCDIAG]\n" << section << "\n";
+      std::vector<std::string> args = {"circle_diag", "--results", dir, "--ini", ini};
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      Config c;
+      bool help = false;
+      std::string err;
+      BOOST_TEST(!configure(static_cast<int>(argv.size()), argv.data(), c, help, err));
+      BOOST_TEST(!err.empty());
+      BOOST_TEST(err.find('\n') == std::string::npos);
+      std::system(("rm -rf '" + dir + "'").c_str());
+    }
+  }
+}
+
+BOOST_AUTO_TEST_CASE(wrong_wiring_when_a_measurement_carries_another_axis) {
+  Config c = Rig::base_config();
+  c.expect.y_meas_signal = "xpos";
+  Trajectory t = machine("");
+  t.y_fb_mm = t.x_fb_mm;  // Y_MEAS_SIGNAL names X's feedback
+  expect_refused(c, stream_of(t, 11), Fault::wrong_wiring, "Y_MEAS_SIGNAL (xpos)");  // 19
+}
+
+BOOST_AUTO_TEST_CASE(wrong_wiring_when_x_and_y_are_one_joint) {
+  Trajectory t = machine("");
+  t.y_cmd_mm = t.x_cmd_mm;
+  t.y_fb_mm = t.x_fb_mm;
+  expect_refused(Rig::base_config(), stream_of(t, 12), Fault::wrong_wiring, "same joint");
+}
+
+BOOST_AUTO_TEST_CASE(test_mismatch_against_the_configured_test) {
+  Config c = Rig::base_config();
+  c.expect.test_radius_mm = 25;
+  expect_refused(c, stream_of(machine(""), 13), Fault::test_mismatch, "radius 20.000");  // 20
+  Config f = Rig::base_config();
+  f.expect.test_feed_mm_min = 3000;
+  expect_refused(f, stream_of(machine(""), 14), Fault::test_mismatch, "TEST_FEED_MM_MIN is 3000");
+}
+
+BOOST_AUTO_TEST_CASE(no_writer_at_start_and_at_every_test) {
+  Rig r;
+  r.port.writers = 0;  // X_MEAS_SIGNAL names a signal nothing drives
+  r.start_and_attach();
+  expect_fault(r, Fault::no_result);  // the nets are not made yet
+  r.step(3.5);
+  expect_fault(r, Fault::no_writer);  // 21
+  BOOST_TEST(r.status().string_or("message", "").find("has no writer") != std::string::npos);
+  r.feed(stream_of(machine(""), 1));
+  expect_fault(r, Fault::no_writer);  // a good test does not hide it
+  r.port.writers = 1;                 // fixed; checked again at the next test
+  r.feed(stream_of(machine(""), 2));
+  expect_fault(r, Fault::none);
+  r.port.writers = -1;  // linked to no signal
+  r.feed(stream_of(machine(""), 3));
+  expect_fault(r, Fault::no_writer);
+  BOOST_TEST(r.status().string_or("message", "").find("linked to no signal") != std::string::npos);
+}
+
+BOOST_AUTO_TEST_CASE(cannot_judge_when_the_measurement_is_the_command) {
+  Trajectory t = machine("");
+  t.x_fb_mm = t.x_cmd_mm;  // a stepgen's position-fb
+  t.y_fb_mm = t.y_cmd_mm;
+  expect_refused(Rig::base_config(), stream_of(t, 15), Fault::cannot_judge, "cannot judge");  // 22
+}
+
+BOOST_AUTO_TEST_CASE(no_stream_after_stream_wait_then_cleared_on_attach) {
+  Config c = Rig::base_config();
+  c.stream_wait_s = 2;
+  Rig r(c);
+  r.collector->start(r.now);
+  r.collector->stream_missing(r.now + 1, "no stream 0x63646731");
+  BOOST_TEST(r.port.last.fault_code == code(Fault::no_result));
+  r.collector->stream_missing(r.now + 2.5, "no stream 0x63646731");
+  expect_fault(r, Fault::no_stream);  // 24
+  BOOST_TEST(r.status().string_or("message", "").find("STREAM_WAIT_S") != std::string::npos);
+  BOOST_TEST(r.port.published == 2);  // one PinValues per loop, heartbeat counting
+  BOOST_TEST(r.port.last.heartbeat == 2u);
+  r.now += 3;
+  r.collector->attached(r.now);
+  r.step();
+  expect_fault(r, Fault::no_result);
+}
+
+BOOST_AUTO_TEST_CASE(units_of_the_machine_become_mm) {
+  Config c = Rig::base_config();
+  c.mm_per_unit = 25.4;  // [TRAJ]LINEAR_UNITS = inch
+  Rig r(c);
+  r.start_and_attach();
+  Trajectory t = machine("backlash_x=8");
+  for (auto* v : {&t.x_cmd_mm, &t.y_cmd_mm, &t.x_fb_mm, &t.y_fb_mm})
+    for (double& x : *v) x /= 25.4;
+  r.feed(stream_of(t, 1));
+  expect_fault(r, Fault::none);
+  BOOST_TEST(r.port.last.radius_mm == 20.0, boost::test_tools::tolerance(1e-3));
+  BOOST_TEST(std::fabs(r.port.last.effects[r.slot("backlash-x-um")] - 8.0) < 0.5);
+}
