@@ -87,7 +87,8 @@ def main():
     lr = R.read_latest(d, max_age_s=3600, now=old)
     check(lr.freshness == "stale" and not lr.ok_from_files, "3 days later: stale, not OK")
     with open(os.path.join(d, "status.json"), "w") as f:
-        f.write('{"ok": false, "fault": "overrun", "message": "samples were lost", "result": null}')
+        f.write('{"ok": false, "fault_code": 10, "fault": "overrun", "fault_kind": "test", '
+                '"message": "samples were lost", "result": null}')
     lr = R.read_latest(d)
     check(lr.freshness == "superseded" and "samples were lost" in lr.message, "overrun after it: superseded")
     with open(os.path.join(d, "status.json"), "w") as f:

@@ -26,8 +26,9 @@ import re
 
 REQUIRED_KEYS = ("test", "iso230_4", "model", "verdict")
 MAX_JSON_BYTES = 5 * 1024 * 1024
-FAULTS_WITHOUT_RESULT = {"overrun", "partial-test", "too-long", "analysis-failed", "write-failed",
-                         "lost-test", "busy"}
+# status.json says what kind its fault is (algo/faults.h, the one fault
+# vocabulary): "test" means the last test gave no result.
+FAULT_KIND_NO_RESULT = "test"
 
 
 def parse_iso_time(text):
@@ -202,10 +203,11 @@ def _read_latest(folder, max_age_s, now):
     st = out.status or {}
     st_fault = st.get("fault") if isinstance(st.get("fault"), str) else None
     st_result = st.get("result") if isinstance(st.get("result"), str) else None
+    st_no_result = st.get("fault_kind") == FAULT_KIND_NO_RESULT
     newer_fault = _newer_fault_file(folder, out.json_path)
-    if st_fault in FAULTS_WITHOUT_RESULT or newer_fault is not None:
+    if st_no_result or newer_fault is not None:
         out.freshness = "superseded"
-        why = st.get("message") if st_fault in FAULTS_WITHOUT_RESULT else None
+        why = st.get("message") if st_no_result else None
         if not why and newer_fault is not None:
             fd, _ = read_json_file(newer_fault)
             why = (fd or {}).get("message") or (fd or {}).get("fault") or os.path.basename(newer_fault)
