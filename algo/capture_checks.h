@@ -20,6 +20,9 @@ struct CaptureExpectations {
   // A source whose feedback never leaves the command by more than this is
   // the command itself (stepgen position-fb): "cannot judge" (mm).
   double echo_tolerance_mm = 0.0002;
+  // false: a capture file from elsewhere (circdiag analyze): the messages
+  // name its columns (x_cmd, x_fb, ...) instead of the [CIRCDIAG] keys.
+  bool from_ini = true;
 };
 
 struct CheckOutcome {

@@ -141,7 +141,9 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd,
 bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, std::string& error) {
   cmd = AnalyzeCommand{};
   Args a;
-  if (!parse_args(args, {"--effects", "--json", "--plot", "--tol-circularity", "--tol-residual"},
+  cmd.expect.from_ini = false;
+  if (!parse_args(args, {"--effects", "--json", "--plot", "--tol-circularity", "--tol-residual", "--test-radius-mm",
+                         "--test-feed-mm-min"},
                   {}, a, error))
     return false;
   if (a.positional.size() != 1) {
@@ -168,6 +170,15 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
   if (a.get("--tol-residual", v) && !(parse_number_arg(v, cmd.options.tolerances.residual_rms_um) &&
                                       cmd.options.tolerances.residual_rms_um > 0)) {
     error = "--tol-residual wants a positive number of µm";
+    return false;
+  }
+  if (a.get("--test-radius-mm", v) && !(parse_number_arg(v, cmd.expect.test_radius_mm) && cmd.expect.test_radius_mm > 0)) {
+    error = "--test-radius-mm wants a positive number of mm";
+    return false;
+  }
+  if (a.get("--test-feed-mm-min", v) &&
+      !(parse_number_arg(v, cmd.expect.test_feed_mm_min) && cmd.expect.test_feed_mm_min > 0)) {
+    error = "--test-feed-mm-min wants a positive number of mm/min";
     return false;
   }
   return true;

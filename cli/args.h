@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "analysis.h"
+#include "capture_checks.h"
 #include "effect.h"
 #include "simulator.h"
 
@@ -42,6 +43,9 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, 
 struct AnalyzeCommand {
   std::string input, json_path, plot_path;
   AnalysisOptions options;
+  // Checked before the analysis (algo/capture_checks.h): the capture, and
+  // the test against --test-radius-mm / --test-feed-mm-min when given.
+  CaptureExpectations expect;
 };
 bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, std::string& error);
 

@@ -54,6 +54,14 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
   if (!check_outputs({c.json_path, c.plot_path}, {c.input}, err)) return bad(verb + ": " + err);
   Trajectory traj;
   if (!load_trajectory(c.input, traj, err)) return bad(err);
+  // Validate before work, as circle_diag does: a capture that cannot show
+  // the machine's errors, or of another test than the one asked for.
+  CheckOutcome refused = check_capture(traj, c.expect);
+  CircleTest test;
+  if (!refused && (c.expect.test_radius_mm > 0 || c.expect.test_feed_mm_min > 0) &&
+      find_circle_test(traj, test, err))
+    refused = check_test(test, c.expect);
+  if (refused) return bad(c.input + ": " + refused.message + " (" + fault_name(refused.fault) + ")");
   AnalysisResult result;
   if (!analyze(traj, c.options, result, err)) return bad(c.input + ": " + err);
   std::cout << to_text(result);
@@ -78,6 +86,7 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
 static void usage() {
   std::cerr << "usage: circdiag simulate --radius R --feed F --inject 'backlash_x=8,...' [--noise 0.2] [--seed N] -o run.csv\n"
                "       circdiag analyze  run.csv [--effects LIST|default|all] [--json out.json] [--plot out.png]\n"
+               "                         [--test-radius-mm R] [--test-feed-mm-min F]\n"
                "       circdiag fit      run.csv --effects center,backlash_x,... [--json out.json] [--plot out.png]\n"
                "       circdiag train    [--out DIR]\n"
                "       circdiag evaluate [--cases N]\n"

@@ -68,12 +68,19 @@ BOOST_AUTO_TEST_CASE(analyze_takes_its_files_and_tolerances) {
   BOOST_TEST(c.plot_path == "r.png");
   BOOST_TEST(c.options.tolerances.circularity_um == 12.5, boost::test_tools::tolerance(1e-12));
   BOOST_TEST(c.options.effects == "all");
+  BOOST_TEST(c.expect.test_radius_mm == 0.0);  // not checked unless asked
+  BOOST_REQUIRE(parse_analyze({"run.csv", "--test-radius-mm", "50", "--test-feed-mm-min", "2000"}, c, err));
+  BOOST_TEST(c.expect.test_radius_mm == 50.0, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(c.expect.test_feed_mm_min == 2000.0, boost::test_tools::tolerance(1e-12));
+  BOOST_TEST(!c.expect.from_ini);  // messages name the file's columns
   for (const std::vector<std::string>& args :
        std::vector<std::vector<std::string>>{{},
                                              {"a.csv", "b.csv"},
                                              {"a.csv", "--json", ""},
                                              {"a.csv", "--json", "x", "--json", "y"},
                                              {"a.csv", "--tol-circularity", "-1"},
+                                             {"a.csv", "--test-radius-mm", "0"},
+                                             {"a.csv", "--test-feed-mm-min", "fast"},
                                              {"a.csv", "--plot"}}) {
     BOOST_TEST(!parse_analyze(args, c, err));
     BOOST_TEST(one_line(err), err);

@@ -38,7 +38,9 @@ void write(const std::string& name, const std::string& content) {
   std::ofstream(kDir + "/" + name, std::ios::binary) << content;
 }
 
-std::string sim_csv(std::size_t keep_rows) {
+// `columns` rewrites a row's positions (x_cmd, y_cmd, x_fb, y_fb) as a
+// wrongly wired capture would hold them.
+std::string sim_csv(std::size_t keep_rows, void (*columns)(double*) = nullptr) {
   Trajectory t;
   std::string err;
   SimOptions o;
@@ -47,8 +49,11 @@ std::string sim_csv(std::size_t keep_rows) {
   simulate(o, {}, t, err);
   std::ostringstream s;
   s << "t,x_cmd,y_cmd,x_fb,y_fb\n";
-  for (std::size_t i = 0; i < t.size() && i < keep_rows; ++i)
-    s << t.t_s[i] << "," << t.x_cmd_mm[i] << "," << t.y_cmd_mm[i] << "," << t.x_fb_mm[i] << "," << t.y_fb_mm[i] << "\n";
+  for (std::size_t i = 0; i < t.size() && i < keep_rows; ++i) {
+    double p[4] = {t.x_cmd_mm[i], t.y_cmd_mm[i], t.x_fb_mm[i], t.y_fb_mm[i]};
+    if (columns) columns(p);
+    s << t.t_s[i] << "," << p[0] << "," << p[1] << "," << p[2] << "," << p[3] << "\n";
+  }
   return s.str();
 }
 
@@ -69,6 +74,11 @@ struct Setup {
     write("partial.csv", sim_csv(rows / 4));       // stops inside the CCW circle
     write("single_run.csv", sim_csv(rows * 55 / 100));  // CCW complete, CW cut
     write("good.csv", full);
+    write("echo.csv", sim_csv(rows, [](double* p) {
+      p[2] = p[0];
+      p[3] = p[1];
+    }));  // stepgen position-fb
+    write("y_is_x.csv", sim_csv(rows, [](double* p) { p[3] = p[2]; }));            // y_fb holds X
   }
 };
 
@@ -92,6 +102,24 @@ const BadCase kBad[] = {
     {"negative radius", "simulate --radius -5 --feed 1000 -o cli_bad_input_files/x.csv"},
     {"unknown option", "analyze cli_bad_input_files/good.csv --frobnicate 3"},
     {"unknown verb", "frobnicate"},
+    {"feedback is the command", "analyze cli_bad_input_files/echo.csv"},
+    {"y_fb holds X", "analyze cli_bad_input_files/y_is_x.csv"},
+    {"another radius", "analyze cli_bad_input_files/good.csv --test-radius-mm 12"},
+    {"another feed", "fit cli_bad_input_files/good.csv --effects center --test-feed-mm-min 2500"},
+};
+
+// The checks before the analysis (algo/capture_checks.h) say which fault of
+// circle_diag's vocabulary the capture has, and the column or option to look at.
+struct CheckedCase {
+  const char* args;
+  const char* fault;
+  const char* names;
+};
+const CheckedCase kChecked[] = {
+    {"analyze cli_bad_input_files/echo.csv", "(cannot-judge)", "column x_fb"},
+    {"analyze cli_bad_input_files/y_is_x.csv", "(wrong-wiring)", "column y_fb"},
+    {"analyze cli_bad_input_files/good.csv --test-radius-mm 12", "(test-mismatch)", "radius 10.000 mm"},
+    {"analyze cli_bad_input_files/good.csv --test-feed-mm-min 2500", "(test-mismatch)", "feed is 2000 mm/min"},
 };
 
 }  // namespace
@@ -116,4 +144,18 @@ BOOST_AUTO_TEST_CASE(good_file_passes_and_writes_json) {
   std::stringstream ss;
   ss << in.rdbuf();
   BOOST_TEST(ss.str().find("\"verdict\"") != std::string::npos);
+}
+
+BOOST_DATA_TEST_CASE(checks_before_the_analysis_name_the_fault, bdata::xrange(sizeof kChecked / sizeof kChecked[0]),
+                     i) {
+  const CheckedCase& c = kChecked[i];
+  Outcome o = run(c.args);
+  BOOST_TEST(o.exit_code == 2, c.args << ": exit " << o.exit_code);
+  BOOST_TEST(o.err.find(c.fault) != std::string::npos, o.err);
+  BOOST_TEST(o.err.find(c.names) != std::string::npos, o.err);
+}
+
+BOOST_AUTO_TEST_CASE(the_configured_test_passes_its_checks) {
+  Outcome o = run("analyze cli_bad_input_files/good.csv --test-radius-mm 10 --test-feed-mm-min 2000");
+  BOOST_TEST(o.exit_code == 0, o.err);
 }
