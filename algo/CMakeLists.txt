@@ -13,12 +13,14 @@ target_link_libraries(circdiag_algo PUBLIC Eigen3::Eigen opencv_core Threads::Th
                       PRIVATE opencv_imgproc ZLIB::ZLIB)
 set_target_properties(circdiag_algo PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # circdiag compensate re-reads the INI it writes with LinuxCNC's own parser
-# (algo/compensation_ini_check.cc) when liblinuxcncini is installed.
+# (algo/compensation_ini_check.cc), and circle_diag and `analyze --ini` read
+# [CIRCDIAG] with it (algo/linuxcnc_ini.cc), when liblinuxcncini is installed.
 find_library(LINUXCNCINI_LIBRARY linuxcncini)
 find_path(LINUXCNCINI_INCLUDE_DIR inifile.hh PATHS /usr/include/linuxcnc NO_DEFAULT_PATH)
 if(LINUXCNCINI_LIBRARY AND LINUXCNCINI_INCLUDE_DIR)
-  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/compensation_ini_check.cc PROPERTIES
-    INCLUDE_DIRECTORIES ${LINUXCNCINI_INCLUDE_DIR} COMPILE_DEFINITIONS CIRCDIAG_HAVE_LINUXCNCINI=1)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/compensation_ini_check.cc
+    ${CMAKE_CURRENT_SOURCE_DIR}/linuxcnc_ini.cc PROPERTIES
+    COMPILE_OPTIONS "-isystem${LINUXCNCINI_INCLUDE_DIR}" COMPILE_DEFINITIONS CIRCDIAG_HAVE_LINUXCNCINI=1)
   target_link_libraries(circdiag_algo PUBLIC ${LINUXCNCINI_LIBRARY})
 else()
   message(STATUS "liblinuxcncini not found: compensate checks its INI with circdiag's own reader")

@@ -14,6 +14,9 @@ namespace circdiag {
 
 using IniValue = std::function<std::string(const char* key)>;
 
+// `text` without the blanks (spaces, tabs, CR, LF) around it.
+std::string trim_blanks(const std::string& text);
+
 // A whole finite number (std::from_chars; a leading '+' allowed). False
 // for "", "12abc", "nan", "inf".
 bool parse_number(const std::string& text, double& value);
@@ -33,5 +36,8 @@ bool read_tolerance(const IniValue& ini, const char* key, bool positive, const c
 bool read_tolerances(const IniValue& ini, Tolerances& t, std::string& fault);
 // EFFECT_MAX into `t.effect_max`; `fault` gets the bad line.
 void read_effect_max(const IniValue& ini, Tolerances& t, std::string& fault);
+// A gate limit on an effect the source (MEASURED_BY) cannot see passes
+// whatever that effect is: the line saying so, or "" when every limit is seen.
+std::string blind_limits(const Tolerances& t, const std::string& measured_by);
 
 }  // namespace circdiag

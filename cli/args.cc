@@ -143,7 +143,7 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
   Args a;
   cmd.expect.from_ini = false;
   if (!parse_args(args, {"--effects", "--json", "--plot", "--tol-circularity", "--tol-residual", "--test-radius-mm",
-                         "--test-feed-mm-min"},
+                         "--test-feed-mm-min", "--ini"},
                   {}, a, error))
     return false;
   if (a.positional.size() != 1) {
@@ -161,6 +161,15 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
     error = "--plot needs a file name";
     return false;
   }
+  // The machine's [CIRCDIAG] policy (algo/circdiag_policy.h), as circle_diag
+  // applies it; the --tol-* options below replace its values. The file is
+  // read by the command (this parse opens nothing).
+  if (a.get("--ini", cmd.ini_path) && cmd.ini_path.empty()) {
+    error = "--ini needs a file name";
+    return false;
+  }
+  cmd.circularity_given = a.get("--tol-circularity", v);
+  cmd.residual_given = a.get("--tol-residual", v);
   if (a.get("--tol-circularity", v) &&
       !(parse_number_arg(v, cmd.options.tolerances.circularity_um) &&
         cmd.options.tolerances.circularity_um > 0)) {

@@ -42,6 +42,8 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, 
 
 struct AnalyzeCommand {
   std::string input, json_path, plot_path;
+  std::string ini_path;  // --ini: the machine's [CIRCDIAG] tolerances and EFFECT_MAX (read by the command)
+  bool circularity_given = false, residual_given = false;  // --tol-*: they win over the INI
   AnalysisOptions options;
   // Checked before the analysis (algo/capture_checks.h): the capture, and
   // the test against --test-radius-mm / --test-feed-mm-min when given.

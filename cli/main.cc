@@ -12,6 +12,7 @@
 #include "args.h"
 #include "commands.h"
 #include "file_safety.h"
+#include "linuxcnc_ini.h"
 #include "plot.h"
 #include "simulator.h"
 #include "trajectory.h"
@@ -52,6 +53,13 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
   if (!parse_analyze(args, c, err)) return bad(verb + ": " + err);
   // Before any work: no output may be the input, or not a regular file.
   if (!check_outputs({c.json_path, c.plot_path}, {c.input}, err)) return bad(verb + ": " + err);
+  if (!c.ini_path.empty()) {  // the verdict as circle_diag gives it on this machine
+    Tolerances ini;
+    if (!read_ini_tolerances(c.ini_path, ini, err)) return bad(verb + ": " + err);
+    if (c.circularity_given) ini.circularity_um = c.options.tolerances.circularity_um;
+    if (c.residual_given) ini.residual_rms_um = c.options.tolerances.residual_rms_um;
+    c.options.tolerances = ini;
+  }
   Trajectory traj;
   if (!load_trajectory(c.input, traj, err)) return bad(err);
   // Validate before work, as circle_diag does: a capture that cannot show
@@ -86,7 +94,7 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
 static void usage() {
   std::cerr << "usage: circdiag simulate --radius R --feed F --inject 'backlash_x=8,...' [--noise 0.2] [--seed N] -o run.csv\n"
                "       circdiag analyze  run.csv [--effects LIST|default|all] [--json out.json] [--plot out.png]\n"
-               "                         [--test-radius-mm R] [--test-feed-mm-min F]\n"
+               "                         [--ini machine.ini] [--test-radius-mm R] [--test-feed-mm-min F]\n"
                "       circdiag fit      run.csv --effects center,backlash_x,... [--json out.json] [--plot out.png]\n"
                "       circdiag train    [--out DIR]\n"
                "       circdiag evaluate [--cases N]\n"

@@ -12,17 +12,11 @@
 # store (results_store) are a library without HAL, which the unit tests
 # (tests/unit/test_collector.cc) link; circle_diag.cc adds the publisher and
 # hal_adapter.cc, the only file that includes hal.h. The INI is read with
-# LinuxCNC's own IniFile (liblinuxcncini).
+# LinuxCNC's own IniFile (algo/linuxcnc_ini.h, liblinuxcncini).
 find_package(Threads REQUIRED)
-find_library(LINUXCNCINI_LIBRARY linuxcncini)
-if(NOT LINUXCNCINI_LIBRARY)
-  message(FATAL_ERROR "circle_diag reads its INI with LinuxCNC's liblinuxcncini, which was not found")
-endif()
 add_library(circle_diag_core STATIC diag_config.cc collector.cc test_pipeline.cc results_store.cc)
 target_include_directories(circle_diag_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_include_directories(circle_diag_core SYSTEM PRIVATE ${HAL_INCLUDE_DIR})
-target_link_libraries(circle_diag_core PUBLIC circdiag_algo circdiag_recognition Threads::Threads
-                      PRIVATE ${LINUXCNCINI_LIBRARY})
+target_link_libraries(circle_diag_core PUBLIC circdiag_algo circdiag_recognition Threads::Threads)
 
 add_executable(circle_diag circle_diag.cc hal_adapter.cc)
 target_include_directories(circle_diag PRIVATE ${HAL_INCLUDE_DIR})

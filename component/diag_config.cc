@@ -1,6 +1,5 @@
 #include "diag_config.h"
 
-#include <inifile.hh>
 #include <sys/stat.h>
 
 #include <cctype>
@@ -10,7 +9,7 @@
 
 #include "circdiag_policy.h"
 #include "effect.h"
-#include "measurement_source.h"
+#include "linuxcnc_ini.h"
 #include "recognition/classifiers.h"
 #include "recognition/recognize.h"
 
@@ -21,11 +20,6 @@ const char* const kUsage =
     "                   [--max-age-s S] [--replay CAPTURE.csv]\n";
 
 namespace {
-
-std::string trim(const std::string& s) {
-  std::size_t a = s.find_first_not_of(" \t\r\n"), b = s.find_last_not_of(" \t\r\n");
-  return a == std::string::npos ? "" : s.substr(a, b - a + 1);
-}
 
 // A positive int, decimal or 0x-hexadecimal (the stream key).
 bool parse_key(const std::string& text, int& key) {
@@ -51,18 +45,9 @@ double mm_per_unit_of(const std::string& units) {
 
 // [CIRCDIAG] and [TRAJ] as LinuxCNC reads them: its own IniFile (first value wins).
 bool apply_ini(Config& c, const std::string& path, std::string& error) {
-  IniFile file;
-  if (!file.Open(path.c_str())) {
-    error = "cannot read INI file '" + path + "'";
-    return false;
-  }
-  auto in = [&file](const char* section) -> IniValue {
-    return [&file, section](const char* key) {
-      const char* v = file.Find(key, section);
-      return v ? trim(v) : std::string();
-    };
-  };
-  const IniValue kv = in("CIRCDIAG"), traj = in("TRAJ");
+  LinuxcncIni file;
+  if (!file.open(path, error)) return false;
+  const IniValue kv = file.section("CIRCDIAG"), traj = file.section("TRAJ");
   c.config_read = true;
   if (!traj("LINEAR_UNITS").empty()) {
     c.linear_units = traj("LINEAR_UNITS");
@@ -140,19 +125,10 @@ void check_recognition_models(Config& c) {
                                   (c.models.empty() ? "" : " ([CIRCDIAG]MODELS)") + ": " + err);
 }
 
-// A gate limit on an effect the source cannot see passes whatever that
-// effect is: refused (fault bad-tolerance) with the effects named.
+// A gate limit on an effect the source cannot see: refused (fault bad-tolerance).
 void check_visible_limits(Config& c) {
-  std::vector<std::string> sees, blind;
-  visibility(c.measured_by, sees, blind);
-  std::string names;
-  for (const auto& kv : c.analysis.tolerances.effect_max)
-    for (const auto& b : blind)
-      if (kv.first == b) names += (names.empty() ? "" : ", ") + b;
-  if (!names.empty())
-    c.fault(Fault::bad_tolerance, "[CIRCDIAG]EFFECT_MAX limits " + names + ", which " + c.measured_by +
-                                      " (MEASURED_BY) cannot see: the gate would pass any value; remove them or "
-                                      "measure with a linear scale or an instrument");
+  const std::string blind = blind_limits(c.analysis.tolerances, c.measured_by);
+  if (!blind.empty()) c.fault(Fault::bad_tolerance, blind);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "json_read.h"
 #include "simulator.h"
 #include "trajectory.h"
 
@@ -78,6 +79,12 @@ struct Setup {
       p[2] = p[0];
       p[3] = p[1];
     }));  // stepgen position-fb
+    // The servo lag's radius loss of good.csv is 22 um, its backlash about 0 (limit 5).
+    write("tight.ini", "[CIRCDIAG]\nCIRCULARITY_UM = 0.5\nEFFECT_MAX = radius=10, backlash_x=5\n"
+                       "MEASURED_BY = linear-scale\n");
+    write("loose.ini", "[CIRCDIAG]\nCIRCULARITY_UM = 500\n");
+    write("blind.ini", "[CIRCDIAG]\nCIRCULARITY_UM = 10\nEFFECT_MAX = backlash_x=3\n");  // joint feedback
+    write("bad_tolerance.ini", "[CIRCDIAG]\nCIRCULARITY_UM = tight\n");
     write("y_is_x.csv", sim_csv(rows, [](double* p) { p[3] = p[2]; }));            // y_fb holds X
   }
 };
@@ -106,6 +113,9 @@ const BadCase kBad[] = {
     {"y_fb holds X", "analyze cli_bad_input_files/y_is_x.csv"},
     {"another radius", "analyze cli_bad_input_files/good.csv --test-radius-mm 12"},
     {"another feed", "fit cli_bad_input_files/good.csv --effects center --test-feed-mm-min 2500"},
+    {"bad INI tolerance", "analyze cli_bad_input_files/good.csv --ini cli_bad_input_files/bad_tolerance.ini"},
+    {"INI limit the source cannot see", "analyze cli_bad_input_files/good.csv --ini cli_bad_input_files/blind.ini"},
+    {"no such INI", "analyze cli_bad_input_files/good.csv --ini cli_bad_input_files/none.ini"},
 };
 
 // The checks before the analysis (algo/capture_checks.h) say which fault of
@@ -158,4 +168,29 @@ BOOST_DATA_TEST_CASE(checks_before_the_analysis_name_the_fault, bdata::xrange(si
 BOOST_AUTO_TEST_CASE(the_configured_test_passes_its_checks) {
   Outcome o = run("analyze cli_bad_input_files/good.csv --test-radius-mm 10 --test-feed-mm-min 2000");
   BOOST_TEST(o.exit_code == 0, o.err);
+}
+
+// --ini: the verdict with the machine's [CIRCDIAG] policy, as circle_diag gives it.
+BOOST_AUTO_TEST_CASE(the_machines_policy_judges_the_refit) {
+  auto verdict = [](const std::string& options) {
+    Outcome o = run("analyze cli_bad_input_files/good.csv --json cli_bad_input_files/policy.json " + options);
+    BOOST_TEST(o.exit_code == 0, o.err);
+    std::ifstream in(kDir + "/policy.json");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    JsonValue doc;
+    std::string err;
+    BOOST_TEST_REQUIRE(parse_json(ss.str(), doc, err), err);
+    const JsonValue* v = doc.find("verdict");
+    BOOST_TEST_REQUIRE(v);
+    return *v;
+  };
+  const JsonValue tight = verdict("--ini cli_bad_input_files/tight.ini");
+  BOOST_TEST(tight.string_or("fault", "") == "out-of-tolerance");
+  BOOST_TEST(tight.find("reasons")->items.size() == 2u);  // circularity and radius; backlash_x within 5
+  const JsonValue loose = verdict("--ini cli_bad_input_files/loose.ini");
+  BOOST_TEST(loose.string_or("fault", "") == "none");
+  // An option given on the command line wins over the INI.
+  const JsonValue wider = verdict("--ini cli_bad_input_files/tight.ini --tol-circularity 500");
+  BOOST_TEST(wider.find("reasons")->items.size() == 1u);
 }
