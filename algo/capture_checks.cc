@@ -27,15 +27,18 @@ CheckOutcome echoes_command(const Trajectory& traj, const CaptureExpectations& c
   if (n < 200) return {};
   double worst = 0;
   for (std::size_t i = 0; i < n; ++i)
-    worst = std::max({worst, std::fabs(traj.x_fb_mm[i] - traj.x_cmd_mm[i]), std::fabs(traj.y_fb_mm[i] - traj.y_cmd_mm[i])});
+    worst = std::max({worst, std::fabs(traj.x_fb_mm[i] - traj.x_cmd_mm[i]),
+                      std::fabs(traj.y_fb_mm[i] - traj.y_cmd_mm[i])});
   if (worst > c.echo_tolerance_mm) return {};
   char b[400];
   std::snprintf(b, sizeof b,
-                "cannot judge: the measured positions (%s, %s) never differ from the command by more than %.2g um "
-                "over the whole test - they are the command itself (a stepper's stepgen position-fb, or a loopback): "
+                "cannot judge: the measured positions (%s, %s) never differ from the command by "
+                "more than %.2g um "
+                "over the whole test - they are the command itself (a stepper's stepgen "
+                "position-fb, or a loopback): "
                 "measure with a linear scale or an instrument",
-                c.from_ini ? c.x_meas_signal.c_str() : "column x_fb", c.from_ini ? c.y_meas_signal.c_str() : "column y_fb",
-                worst * 1000);
+                c.from_ini ? c.x_meas_signal.c_str() : "column x_fb",
+                c.from_ini ? c.y_meas_signal.c_str() : "column y_fb", worst * 1000);
   return refused(Fault::cannot_judge, b);
 }
 
@@ -56,13 +59,16 @@ CheckOutcome wiring_fault(const Trajectory& traj, const CaptureExpectations& c) 
     const bool x_still = sx < sy;
     if (!c.from_ini) {
       std::snprintf(b, sizeof b,
-                    "the commanded %s (column %s) hardly moves during the test (%.3f mm rms, %s %.3f mm): the "
-                    "column holds another joint", x_still ? "X" : "Y", x_still ? "x_cmd" : "y_cmd",
-                    std::min(sx, sy), x_still ? "Y" : "X", larger);
+                    "the commanded %s (column %s) hardly moves during the test (%.3f mm rms, %s "
+                    "%.3f mm): the "
+                    "column holds another joint",
+                    x_still ? "X" : "Y", x_still ? "x_cmd" : "y_cmd", std::min(sx, sy),
+                    x_still ? "Y" : "X", larger);
       return refused(Fault::wrong_wiring, b);
     }
     std::snprintf(b, sizeof b,
-                  "the commanded %s (joint.%s.pos-cmd) hardly moves during the test (%.3f mm rms, %s %.3f mm): "
+                  "the commanded %s (joint.%s.pos-cmd) hardly moves during the test (%.3f mm rms, "
+                  "%s %.3f mm): "
                   "[CIRCDIAG]%s_JOINT names the wrong joint",
                   x_still ? "X" : "Y", (x_still ? c.x_joint : c.y_joint).c_str(), std::min(sx, sy),
                   x_still ? "Y" : "X", larger, x_still ? "X" : "Y");
@@ -71,10 +77,15 @@ CheckOutcome wiring_fault(const Trajectory& traj, const CaptureExpectations& c) 
   std::vector<double> d(n);
   for (std::size_t i = 0; i < n; ++i) d[i] = traj.x_cmd_mm[i] - traj.y_cmd_mm[i];
   if (n >= 1000 && stddev(d) < 1e-3 * larger) {
-    if (!c.from_ini) return refused(Fault::wrong_wiring, "the commanded X and Y are the same motion: columns x_cmd and "
-                                                         "y_cmd hold the same joint");
-    std::snprintf(b, sizeof b, "the commanded X and Y are the same motion: [CIRCDIAG]X_JOINT (%s) and Y_JOINT (%s) "
-                  "name the same joint", c.x_joint.c_str(), c.y_joint.c_str());
+    if (!c.from_ini)
+      return refused(Fault::wrong_wiring,
+                     "the commanded X and Y are the same motion: columns x_cmd and "
+                     "y_cmd hold the same joint");
+    std::snprintf(
+        b, sizeof b,
+        "the commanded X and Y are the same motion: [CIRCDIAG]X_JOINT (%s) and Y_JOINT (%s) "
+        "name the same joint",
+        c.x_joint.c_str(), c.y_joint.c_str());
     return refused(Fault::wrong_wiring, b);
   }
   struct Axis {
@@ -91,16 +102,18 @@ CheckOutcome wiring_fault(const Trajectory& traj, const CaptureExpectations& c) 
     const double off = stddev(d) / a.cmd_rms;
     if (off > 0.3 && !c.from_ini) {
       std::snprintf(b, sizeof b,
-                    "the measured %s does not follow the commanded %s (difference %.0f %% of the motion): column "
-                    "%s_fb carries another axis, a fixed value or other units", a.name, a.name, 100 * off,
-                    a.name[0] == 'X' ? "x" : "y");
+                    "the measured %s does not follow the commanded %s (difference %.0f %% of the "
+                    "motion): column "
+                    "%s_fb carries another axis, a fixed value or other units",
+                    a.name, a.name, 100 * off, a.name[0] == 'X' ? "x" : "y");
       return refused(Fault::wrong_wiring, b);
     }
     if (off > 0.3) {
-      std::snprintf(b, sizeof b,
-                    "the measured %s does not follow the commanded %s (difference %.0f %% of the motion): "
-                    "[CIRCDIAG]%s_MEAS_SIGNAL (%s) carries another axis, a fixed value or other units",
-                    a.name, a.name, 100 * off, a.name, a.signal.c_str());
+      std::snprintf(
+          b, sizeof b,
+          "the measured %s does not follow the commanded %s (difference %.0f %% of the motion): "
+          "[CIRCDIAG]%s_MEAS_SIGNAL (%s) carries another axis, a fixed value or other units",
+          a.name, a.name, 100 * off, a.name, a.signal.c_str());
       return refused(Fault::wrong_wiring, b);
     }
   }
@@ -118,15 +131,20 @@ CheckOutcome check_test(const CircleTest& t, const CaptureExpectations& c) {
   char b[400];
   const char* radius_key = c.from_ini ? "[CIRCDIAG]TEST_RADIUS_MM" : "--test-radius-mm";
   const char* feed_key = c.from_ini ? "[CIRCDIAG]TEST_FEED_MM_MIN" : "--test-feed-mm-min";
-  if (c.test_radius_mm > 0 && std::fabs(t.radius_mm - c.test_radius_mm) > std::max(0.01, 0.005 * c.test_radius_mm)) {
-    std::snprintf(b, sizeof b, "the captured circle has radius %.3f mm, %s is %g: the G-code "
-                  "does not run the configured test", t.radius_mm, radius_key, c.test_radius_mm);
+  if (c.test_radius_mm > 0 &&
+      std::fabs(t.radius_mm - c.test_radius_mm) > std::max(0.01, 0.005 * c.test_radius_mm)) {
+    std::snprintf(b, sizeof b,
+                  "the captured circle has radius %.3f mm, %s is %g: the G-code "
+                  "does not run the configured test",
+                  t.radius_mm, radius_key, c.test_radius_mm);
     return refused(Fault::test_mismatch, b);
   }
-  if (c.test_feed_mm_min > 0 && std::fabs(t.feed_mm_min - c.test_feed_mm_min) > 0.02 * c.test_feed_mm_min) {
-    std::snprintf(b, sizeof b, "the captured feed is %.0f mm/min, %s is %g: the G-code "
-                  "does not run the configured test (or the feed override was not 100 %%)", t.feed_mm_min,
-                  feed_key, c.test_feed_mm_min);
+  if (c.test_feed_mm_min > 0 &&
+      std::fabs(t.feed_mm_min - c.test_feed_mm_min) > 0.02 * c.test_feed_mm_min) {
+    std::snprintf(b, sizeof b,
+                  "the captured feed is %.0f mm/min, %s is %g: the G-code "
+                  "does not run the configured test (or the feed override was not 100 %%)",
+                  t.feed_mm_min, feed_key, c.test_feed_mm_min);
     return refused(Fault::test_mismatch, b);
   }
   return {};

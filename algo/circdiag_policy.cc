@@ -25,7 +25,8 @@ bool parse_number(const std::string& text, double& value) {
   return true;
 }
 
-bool parse_effect_max(const std::string& text, std::map<std::string, double>& out, std::string& error) {
+bool parse_effect_max(const std::string& text, std::map<std::string, double>& out,
+                      std::string& error) {
   std::stringstream ss(text);
   std::string item;
   while (std::getline(ss, item, ',')) {
@@ -47,8 +48,8 @@ bool parse_effect_max(const std::string& text, std::map<std::string, double>& ou
   return true;
 }
 
-bool read_tolerance(const IniValue& ini, const char* key, bool positive, const char* what, double& value,
-                    std::string& fault) {
+bool read_tolerance(const IniValue& ini, const char* key, bool positive, const char* what,
+                    double& value, std::string& fault) {
   const std::string text = ini(key);
   if (text.empty()) return false;
   double v = 0;
@@ -61,9 +62,11 @@ bool read_tolerance(const IniValue& ini, const char* key, bool positive, const c
 }
 
 bool read_tolerances(const IniValue& ini, Tolerances& t, std::string& fault) {
-  read_tolerance(ini, "CIRCULARITY_UM", true, "the circularity tolerance must be a positive number of um",
-                 t.circularity_um, fault);
-  read_tolerance(ini, "RESIDUAL_RMS_UM", false, "the residual tolerance must be a number of um (-1: not checked)",
+  read_tolerance(ini, "CIRCULARITY_UM", true,
+                 "the circularity tolerance must be a positive number of um", t.circularity_um,
+                 fault);
+  read_tolerance(ini, "RESIDUAL_RMS_UM", false,
+                 "the residual tolerance must be a number of um (-1: not checked)",
                  t.residual_rms_um, fault);
   return !ini("CIRCULARITY_UM").empty();
 }
@@ -71,7 +74,8 @@ bool read_tolerances(const IniValue& ini, Tolerances& t, std::string& fault) {
 void read_effect_max(const IniValue& ini, Tolerances& t, std::string& fault) {
   const std::string text = ini("EFFECT_MAX");
   std::string error;
-  if (!text.empty() && !parse_effect_max(text, t.effect_max, error) && fault.empty()) fault = "[CIRCDIAG]" + error;
+  if (!text.empty() && !parse_effect_max(text, t.effect_max, error) && fault.empty())
+    fault = "[CIRCDIAG]" + error;
 }
 
 std::string blind_limits(const Tolerances& t, const std::string& measured_by) {
@@ -83,7 +87,8 @@ std::string blind_limits(const Tolerances& t, const std::string& measured_by) {
       if (kv.first == b) names += (names.empty() ? "" : ", ") + b;
   if (names.empty()) return "";
   return "[CIRCDIAG]EFFECT_MAX limits " + names + ", which " + measured_by +
-         " (MEASURED_BY) cannot see: the gate would pass any value; remove them or measure with a linear scale or "
+         " (MEASURED_BY) cannot see: the gate would pass any value; remove them or measure with a "
+         "linear scale or "
          "an instrument";
 }
 

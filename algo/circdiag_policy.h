@@ -23,13 +23,14 @@ bool parse_number(const std::string& text, double& value);
 
 // EFFECT_MAX = backlash_x=5,squareness=30: names of the effect library,
 // limits >= 0. False with one line in `error`.
-bool parse_effect_max(const std::string& text, std::map<std::string, double>& out, std::string& error);
+bool parse_effect_max(const std::string& text, std::map<std::string, double>& out,
+                      std::string& error);
 
 // One tolerance key: absent ("") leaves `value` and returns false; a bad
 // value sets `fault` (if still empty) to "[CIRCDIAG]KEY = 'v': what" and
 // returns false; a good one is stored, true. `positive`: must be > 0.
-bool read_tolerance(const IniValue& ini, const char* key, bool positive, const char* what, double& value,
-                    std::string& fault);
+bool read_tolerance(const IniValue& ini, const char* key, bool positive, const char* what,
+                    double& value, std::string& fault);
 
 // CIRCULARITY_UM and RESIDUAL_RMS_UM into `t`. `fault` gets the first bad
 // line; returns whether CIRCULARITY_UM was given at all (it must be).

@@ -12,22 +12,30 @@ const std::vector<FaultInfo>& all_faults() {
       {Fault::stale, "stale", K::state, "the last result is older than MAX_AGE_S"},
       {Fault::testing, "testing", K::state, "a test is being captured or analysed"},
       {Fault::overrun, "overrun", K::test, "samples were lost during the capture (stream full)"},
-      {Fault::partial_test, "partial-test", K::test, "no full CCW and CW revolution at constant feed"},
+      {Fault::partial_test, "partial-test", K::test,
+       "no full CCW and CW revolution at constant feed"},
       {Fault::too_long, "too-long", K::test, "the test had more than MAX_SAMPLES samples"},
-      {Fault::analysis_failed, "analysis-failed", K::test, "the analysis rejected the data for another reason"},
+      {Fault::analysis_failed, "analysis-failed", K::test,
+       "the analysis rejected the data for another reason"},
       {Fault::write_failed, "write-failed", K::test, "the results could not be written"},
       {Fault::lost_test, "lost-test", K::test,
        "the analyser was restarted during a test or joined a test mid-way"},
-      {Fault::busy, "busy", K::test, "a test ended while the previous one was still being analysed"},
-      {Fault::bad_tolerance, "bad-tolerance", K::config, "a [CIRCDIAG] tolerance is missing or invalid"},
+      {Fault::busy, "busy", K::test,
+       "a test ended while the previous one was still being analysed"},
+      {Fault::bad_tolerance, "bad-tolerance", K::config,
+       "a [CIRCDIAG] tolerance is missing or invalid"},
       {Fault::bad_model, "bad-model", K::config, "EFFECTS or the recognition models are invalid"},
-      {Fault::wrong_wiring, "wrong-wiring", K::test, "the capture is not an X-Y circle and its measurement"},
+      {Fault::wrong_wiring, "wrong-wiring", K::test,
+       "the capture is not an X-Y circle and its measurement"},
       {Fault::test_mismatch, "test-mismatch", K::test,
        "the captured radius or feed differs from TEST_RADIUS_MM / TEST_FEED_MM_MIN"},
-      {Fault::no_writer, "no-writer", K::config, "a measured-position pin has no signal or no writer"},
+      {Fault::no_writer, "no-writer", K::config,
+       "a measured-position pin has no signal or no writer"},
       {Fault::cannot_judge, "cannot-judge", K::test, "the measured positions are the command"},
-      {Fault::machine_lost, "machine-lost", K::state, "E-stop, un-homed or following error since the result"},
-      {Fault::no_stream, "no-stream", K::state, "circle_capture's stream did not appear within STREAM_WAIT_S"},
+      {Fault::machine_lost, "machine-lost", K::state,
+       "E-stop, un-homed or following error since the result"},
+      {Fault::no_stream, "no-stream", K::state,
+       "circle_capture's stream did not appear within STREAM_WAIT_S"},
   };
   return v;
 }
@@ -54,10 +62,14 @@ FaultKind fault_kind(Fault f) {
 
 const char* fault_kind_name(FaultKind k) {
   switch (k) {
-    case FaultKind::verdict: return "verdict";
-    case FaultKind::state: return "state";
-    case FaultKind::test: return "test";
-    case FaultKind::config: return "config";
+    case FaultKind::verdict:
+      return "verdict";
+    case FaultKind::state:
+      return "state";
+    case FaultKind::test:
+      return "test";
+    case FaultKind::config:
+      return "config";
   }
   return "test";
 }

@@ -21,7 +21,8 @@ bool LinuxcncIni::open(const std::string& path, std::string& error) {
   if (!impl_->open) error = "cannot read INI file '" + path + "'";
   return impl_->open;
 #else
-  error = "cannot read INI file '" + path + "': circdiag was built without LinuxCNC's liblinuxcncini";
+  error =
+      "cannot read INI file '" + path + "': circdiag was built without LinuxCNC's liblinuxcncini";
   return false;
 #endif
 }
@@ -50,7 +51,8 @@ bool read_ini_tolerances(const std::string& path, Tolerances& tolerances, std::s
   const bool circularity = read_tolerances(kv, tolerances, fault);
   read_effect_max(kv, tolerances, fault);
   std::string measured_by = kv("MEASURED_BY");
-  if (fault.empty()) fault = blind_limits(tolerances, measured_by.empty() ? "joint-feedback" : measured_by);
+  if (fault.empty())
+    fault = blind_limits(tolerances, measured_by.empty() ? "joint-feedback" : measured_by);
   if (fault.empty() && !circularity)
     fault = "[CIRCDIAG]CIRCULARITY_UM is missing: set the circularity tolerance (um)";
   if (!fault.empty()) error = path + ": " + fault;

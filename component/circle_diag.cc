@@ -68,8 +68,8 @@ int replay(const Config& c, ResultsStore& store) {
     s.fault = c.config_fault;
     s.message = c.config_message;
     store.write_status(s);
-    std::fprintf(stderr, "circle_diag: %s (fault %d %s)\n", c.config_message.c_str(), code(c.config_fault),
-                 fault_name(c.config_fault));
+    std::fprintf(stderr, "circle_diag: %s (fault %d %s)\n", c.config_message.c_str(),
+                 code(c.config_fault), fault_name(c.config_fault));
     return 2;
   }
   Trajectory traj;

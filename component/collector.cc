@@ -53,8 +53,8 @@ void ThreadWorker::stop() {
 }
 
 // ------------------------------------------------------------ collector
-Collector::Collector(const Config& c, ResultsStore& store, AnalysisWorker& worker, CollectorPort& port,
-                     std::size_t effect_pins, std::size_t class_pins)
+Collector::Collector(const Config& c, ResultsStore& store, AnalysisWorker& worker,
+                     CollectorPort& port, std::size_t effect_pins, std::size_t class_pins)
     : cfg_(c), store_(store), worker_(worker), port_(port) {
   capture_.reserve(c.max_samples);
   pins_.effects.assign(effect_pins, 0.0);
@@ -80,8 +80,9 @@ void Collector::start(double now_s) {
     result_fault_ = cfg_.config_fault;
     pins_.fault_code = code(result_fault_);
     message_ = cfg_.config_message;
-    std::fprintf(stderr, "circle_diag: %s: ok stays false (fault %d %s)\n", cfg_.config_message.c_str(),
-                 code(cfg_.config_fault), fault_name(cfg_.config_fault));
+    std::fprintf(stderr, "circle_diag: %s: ok stays false (fault %d %s)\n",
+                 cfg_.config_message.c_str(), code(cfg_.config_fault),
+                 fault_name(cfg_.config_fault));
   }
   if (store_.marker_found()) {
     result_fault_ = Fault::lost_test;
@@ -99,8 +100,8 @@ void Collector::stream_missing(double now_s, const std::string& error) {
     pins_.fault_code = code(result_fault_);
     message_ = error + "; waited " + std::to_string(static_cast<int>(cfg_.stream_wait_s)) +
                " s ([CIRCDIAG]STREAM_WAIT_S), still trying";
-    std::fprintf(stderr, "circle_diag: %s (fault %d %s)\n", message_.c_str(), code(Fault::no_stream),
-                 fault_name(Fault::no_stream));
+    std::fprintf(stderr, "circle_diag: %s (fault %d %s)\n", message_.c_str(),
+                 code(Fault::no_stream), fault_name(Fault::no_stream));
     write_status(0);
   }
   ++pins_.heartbeat;
@@ -136,11 +137,14 @@ void Collector::check_writers() {
     int w = port_.signal_writers(m.pin, sig);
     if (w > 0) continue;
     writer_fault_ = Fault::no_writer;
-    writer_message_ = w < 0 ? std::string(m.pin) + " is linked to no signal: [CIRCDIAG]" + m.key +
-                                  " names nothing to measure (is circdiag.hal loaded after your feedback's HAL file?)"
-                            : std::string("signal '") + sig + "' on " + m.pin + " has no writer: [CIRCDIAG]" + m.key +
-                                  " = '" + m.key_value + "' names a signal nothing drives (misspelt, or made by "
-                                  "circdiag.hal itself); name the signal of your feedback, scale or instrument";
+    writer_message_ =
+        w < 0 ? std::string(m.pin) + " is linked to no signal: [CIRCDIAG]" + m.key +
+                    " names nothing to measure (is circdiag.hal loaded after your feedback's HAL "
+                    "file?)"
+              : std::string("signal '") + sig + "' on " + m.pin + " has no writer: [CIRCDIAG]" +
+                    m.key + " = '" + m.key_value +
+                    "' names a signal nothing drives (misspelt, or made by "
+                    "circdiag.hal itself); name the signal of your feedback, scale or instrument";
     std::fprintf(stderr, "circle_diag: %s: ok stays false (fault %d %s)\n", writer_message_.c_str(),
                  code(Fault::no_writer), fault_name(Fault::no_writer));
     break;
@@ -182,7 +186,8 @@ void Collector::feed(const StreamSample* samples, int n, double now_s) {
   for (int i = 0; i < n; ++i) {
     const StreamSample& s = samples[i];
     bool first = s.flags & kFlagFirst, last = s.flags & kFlagLast;
-    if (collecting_ && s.seq != seq_) {  // a new test without the end of the last: treat it as cut off
+    if (collecting_ &&
+        s.seq != seq_) {  // a new test without the end of the last: treat it as cut off
       lost_ = true;
       end_test(now_s);
     }
@@ -190,7 +195,8 @@ void Collector::feed(const StreamSample* samples, int n, double now_s) {
       if (first && !last) {
         skipping_ = false;
         start_test(s.seq);
-      } else if (!skipping_ || s.seq != skip_seq_) {  // joined a test mid-way (analyser started late)
+      } else if (!skipping_ ||
+                 s.seq != skip_seq_) {  // joined a test mid-way (analyser started late)
         skipping_ = true;
         skip_seq_ = s.seq;
         result_fault_ = Fault::lost_test;
@@ -252,7 +258,8 @@ bool Collector::take_finished() {
 }
 
 std::string Collector::busy_message() const {
-  return "test " + std::to_string(dropped_seq_) + " ended while the previous one was still analysed: dropped";
+  return "test " + std::to_string(dropped_seq_) +
+         " ended while the previous one was still analysed: dropped";
 }
 
 void Collector::step(double now_s) {
@@ -272,7 +279,8 @@ void Collector::step(double now_s) {
     if (have_result_ || result_fault_ == Fault::none || result_fault_ == Fault::out_of_tolerance) {
       have_result_ = false;
       result_fault_ = Fault::machine_lost;
-      message_ = "E-stop, un-homed or following error since the last result: run the circle test again";
+      message_ =
+          "E-stop, un-homed or following error since the last result: run the circle test again";
     }
   }
 
@@ -286,7 +294,8 @@ void Collector::step(double now_s) {
     fault = writer_fault_;
     message_ = writer_message_;
   }
-  if (cfg_.config_fault != Fault::none) fault = cfg_.config_fault;  // until the configuration is fixed
+  if (cfg_.config_fault != Fault::none)
+    fault = cfg_.config_fault;  // until the configuration is fixed
   const int previous = pins_.fault_code;
   pins_.fault_code = code(fault);
   pins_.age_s = age;
@@ -296,7 +305,8 @@ void Collector::step(double now_s) {
   port_.publish(pins_);
   if (finished) result_latency_ms_ = (now_s - test_end_time_s_) * 1000.0;
   if (finished || pins_.fault_code != previous) {
-    if (fault == Fault::stale) message_ = "the last result is older than MAX_AGE_S: run the circle test again";
+    if (fault == Fault::stale)
+      message_ = "the last result is older than MAX_AGE_S: run the circle test again";
     write_status(collecting_ ? seq_ : analysed_seq_);
   }
 }

@@ -111,7 +111,7 @@ class Collector {
   PinValues pins_;
   bool have_result_ = false;
   double result_time_s_ = 0, test_end_time_s_ = 0;
-  double result_latency_ms_ = -1;          // from the end of the last test to its result on the pins
+  double result_latency_ms_ = -1;  // from the end of the last test to its result on the pins
   Fault result_fault_ = Fault::no_result;  // fault of the last finished test (or the state)
   std::string message_ = "no test since the analyser started";
   std::string stem_;

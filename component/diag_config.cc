@@ -53,7 +53,8 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
     c.linear_units = traj("LINEAR_UNITS");
     c.mm_per_unit = mm_per_unit_of(c.linear_units);
     if (c.mm_per_unit <= 0) {
-      error = "[TRAJ]LINEAR_UNITS = '" + c.linear_units + "': expected mm, metric, in, inch or imperial";
+      error = "[TRAJ]LINEAR_UNITS = '" + c.linear_units +
+              "': expected mm, metric, in, inch or imperial";
       return false;
     }
   }
@@ -70,11 +71,13 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
   // it runs with ok false and fault bad-tolerance, saying which line to fix.
   std::string fault;
   c.circularity_given |= read_tolerances(kv, c.analysis.tolerances, fault);
-  read_tolerance(kv, "MAX_AGE_S", true, "the result's age limit must be a positive number of seconds", c.max_age_s,
-                 fault);
-  read_tolerance(kv, "TEST_RADIUS_MM", false, "the test's radius must be a number of mm (0: not checked)",
+  read_tolerance(kv, "MAX_AGE_S", true,
+                 "the result's age limit must be a positive number of seconds", c.max_age_s, fault);
+  read_tolerance(kv, "TEST_RADIUS_MM", false,
+                 "the test's radius must be a number of mm (0: not checked)",
                  c.expect.test_radius_mm, fault);
-  read_tolerance(kv, "TEST_FEED_MM_MIN", false, "the test's feed must be a number of mm/min (0: not checked)",
+  read_tolerance(kv, "TEST_FEED_MM_MIN", false,
+                 "the test's feed must be a number of mm/min (0: not checked)",
                  c.expect.test_feed_mm_min, fault);
   if (!fault.empty()) c.fault(Fault::bad_tolerance, fault);
   struct Name {
@@ -82,7 +85,8 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
     std::string& dst;
   };
   for (const Name& n : {Name{"X_JOINT", c.expect.x_joint}, Name{"Y_JOINT", c.expect.y_joint},
-                        Name{"X_MEAS_SIGNAL", c.expect.x_meas_signal}, Name{"Y_MEAS_SIGNAL", c.expect.y_meas_signal}})
+                        Name{"X_MEAS_SIGNAL", c.expect.x_meas_signal},
+                        Name{"Y_MEAS_SIGNAL", c.expect.y_meas_signal}})
     if (!kv(n.key).empty() && n.dst == "?") n.dst = kv(n.key);
   if (c.models.empty()) c.models = kv("MODELS");
   double max_samples = static_cast<double>(c.max_samples);
@@ -114,10 +118,11 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
 void check_recognition_models(Config& c) {
   if (!c.models.empty()) ::setenv("CIRCDIAG_MODELS", c.models.c_str(), 1);  // recognize() reads it
   const std::string dir = c.models.empty() ? default_model_dir() : c.models;
-  struct stat st{};
+  struct stat st {};
   bool present = ::stat((dir + "/" + recognition::kSvmFileName).c_str(), &st) == 0 ||
                  ::stat((dir + "/" + recognition::kRbfFileName).c_str(), &st) == 0;
-  if (!present && c.models.empty()) return;  // no recognition installed: the JSON has no recognition block
+  if (!present && c.models.empty())
+    return;  // no recognition installed: the JSON has no recognition block
   recognition::Models m;
   std::string err;
   if (!recognition::load_models(dir, m, err))
@@ -194,15 +199,18 @@ bool configure(int argc, char** argv, Config& c, bool& help, std::string& error)
     return false;
   }
   if (c.config_read && !c.circularity_given)
-    c.fault(Fault::bad_tolerance, "[CIRCDIAG]CIRCULARITY_UM is missing: set the circularity tolerance (um)");
+    c.fault(Fault::bad_tolerance,
+            "[CIRCDIAG]CIRCULARITY_UM is missing: set the circularity tolerance (um)");
   std::vector<ModelTerm> terms;
   bool all = false;
   std::string model_error;
   if (!parse_model_terms(c.analysis.effects, terms, all, model_error))
     c.fault(Fault::bad_model, "[CIRCDIAG]EFFECTS = '" + c.analysis.effects + "': " + model_error);
   check_recognition_models(c);
-  if (c.measured_by != "joint-feedback" && c.measured_by != "linear-scale" && c.measured_by != "instrument") {
-    error = "[CIRCDIAG]MEASURED_BY must be joint-feedback, linear-scale or instrument, not '" + c.measured_by + "'";
+  if (c.measured_by != "joint-feedback" && c.measured_by != "linear-scale" &&
+      c.measured_by != "instrument") {
+    error = "[CIRCDIAG]MEASURED_BY must be joint-feedback, linear-scale or instrument, not '" +
+            c.measured_by + "'";
     return false;
   }
   check_visible_limits(c);

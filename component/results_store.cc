@@ -24,7 +24,7 @@ std::string local_time(const char* format) {
 }
 
 bool ensure_dir(const std::string& dir, std::string& error) {
-  struct stat st{};
+  struct stat st {};
   if (::stat(dir.c_str(), &st) == 0) {
     if (S_ISDIR(st.st_mode) && ::access(dir.c_str(), W_OK) == 0) return true;
     error = "results folder '" + dir + "' is not a writable folder";
@@ -102,10 +102,12 @@ std::string ResultsStore::path(const std::string& stem, const char* suffix) cons
 }
 
 // latest.* -> target, atomically (a new symlink renamed over the old one).
-bool ResultsStore::link_atomic(const std::string& link, const std::string& target, std::string& error) const {
+bool ResultsStore::link_atomic(const std::string& link, const std::string& target,
+                               std::string& error) const {
   std::string tmp = folder_ + "/" + link + ".tmp." + std::to_string(static_cast<long>(getpid()));
   ::unlink(tmp.c_str());
-  if (::symlink(target.c_str(), tmp.c_str()) != 0 || ::rename(tmp.c_str(), (folder_ + "/" + link).c_str()) != 0) {
+  if (::symlink(target.c_str(), tmp.c_str()) != 0 ||
+      ::rename(tmp.c_str(), (folder_ + "/" + link).c_str()) != 0) {
     ::unlink(tmp.c_str());
     error = "cannot update " + folder_ + "/" + link;
     return false;
@@ -113,23 +115,27 @@ bool ResultsStore::link_atomic(const std::string& link, const std::string& targe
   return true;
 }
 
-bool ResultsStore::write_result(const std::string& stem, const std::string& json, std::string& error) {
+bool ResultsStore::write_result(const std::string& stem, const std::string& json,
+                                std::string& error) {
   const std::string json_path = path(stem, ".json");
   if (!write_file_atomic(json_path, json, error)) return false;
-  if (!link_atomic("latest.png", stem + ".png", error) || !link_atomic("latest.csv", stem + ".csv", error) ||
+  if (!link_atomic("latest.png", stem + ".png", error) ||
+      !link_atomic("latest.csv", stem + ".csv", error) ||
       !link_atomic("latest.json", stem + ".json", error))
     return false;
   if (on_written) on_written(json_path, true);
   return true;
 }
 
-bool ResultsStore::write_fault(const std::string& stem, unsigned seq, Fault fault, const std::string& message,
-                               std::size_t samples, std::string& error) {
+bool ResultsStore::write_fault(const std::string& stem, unsigned seq, Fault fault,
+                               const std::string& message, std::size_t samples,
+                               std::string& error) {
   const std::string fault_path = path(stem, ".fault.json");
-  std::string fj = "{\"test_seq\": " + std::to_string(seq) + ", \"fault_code\": " + std::to_string(code(fault)) +
-                   ", \"fault\": \"" + fault_name(fault) + "\", \"fault_kind\": \"" +
-                   fault_kind_name(fault_kind(fault)) + "\", \"message\": \"" + json_escape(message) +
-                   "\", \"capture_csv\": \"" + stem + ".csv\", \"samples\": " + std::to_string(samples) + "}\n";
+  std::string fj =
+      "{\"test_seq\": " + std::to_string(seq) + ", \"fault_code\": " + std::to_string(code(fault)) +
+      ", \"fault\": \"" + fault_name(fault) + "\", \"fault_kind\": \"" +
+      fault_kind_name(fault_kind(fault)) + "\", \"message\": \"" + json_escape(message) +
+      "\", \"capture_csv\": \"" + stem + ".csv\", \"samples\": " + std::to_string(samples) + "}\n";
   if (!write_file_atomic(fault_path, fj, error)) return false;
   if (on_written) on_written(fault_path, false);
   return true;
@@ -137,12 +143,13 @@ bool ResultsStore::write_fault(const std::string& stem, unsigned seq, Fault faul
 
 std::string ResultsStore::status_json(const StatusReport& s) const {
   std::ostringstream o;
-  o << "{\"ok\": " << (s.ok ? "true" : "false") << ", \"fault_code\": " << code(s.fault) << ", \"fault\": \""
-    << fault_name(s.fault) << "\", \"fault_kind\": \"" << fault_kind_name(fault_kind(s.fault))
-    << "\", \"message\": \"" << json_escape(s.message) << "\", \"test_seq\": " << s.test_seq
-    << ", \"tests\": " << s.tests << ", \"result\": "
-    << (!s.result_stem.empty() ? "\"" + s.result_stem + ".json\"" : std::string("null")) << ", \"measured_by\": \""
-    << measured_by_ << "\", \"result_latency_ms\": " << s.result_latency_ms << ", \"updated_at\": \"" << iso_now()
+  o << "{\"ok\": " << (s.ok ? "true" : "false") << ", \"fault_code\": " << code(s.fault)
+    << ", \"fault\": \"" << fault_name(s.fault) << "\", \"fault_kind\": \""
+    << fault_kind_name(fault_kind(s.fault)) << "\", \"message\": \"" << json_escape(s.message)
+    << "\", \"test_seq\": " << s.test_seq << ", \"tests\": " << s.tests << ", \"result\": "
+    << (!s.result_stem.empty() ? "\"" + s.result_stem + ".json\"" : std::string("null"))
+    << ", \"measured_by\": \"" << measured_by_
+    << "\", \"result_latency_ms\": " << s.result_latency_ms << ", \"updated_at\": \"" << iso_now()
     << "\"}\n";
   return o.str();
 }
@@ -153,7 +160,9 @@ void ResultsStore::write_status(const StatusReport& s) const {
     std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
 }
 
-bool ResultsStore::marker_found() const { return ::access((folder_ + "/.in-progress").c_str(), F_OK) == 0; }
+bool ResultsStore::marker_found() const {
+  return ::access((folder_ + "/.in-progress").c_str(), F_OK) == 0;
+}
 
 void ResultsStore::set_marker(unsigned seq) const {
   std::string e;

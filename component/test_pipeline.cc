@@ -21,7 +21,8 @@ std::string unit_token(const std::string& unit) {
   std::string o;
   for (std::size_t i = 0; i < unit.size(); ++i) {
     unsigned char ch = static_cast<unsigned char>(unit[i]);
-    if (ch == 0xC2 && i + 1 < unit.size() && static_cast<unsigned char>(unit[i + 1]) == 0xB5) {  // µ
+    if (ch == 0xC2 && i + 1 < unit.size() &&
+        static_cast<unsigned char>(unit[i + 1]) == 0xB5) {  // µ
       o += 'u';
       ++i;
     } else if (ch == '/') {
@@ -40,7 +41,8 @@ std::string effect_pin_name(const std::string& effect, const ParamSpec& p) {
   bool is_unit = false;
   for (const char* u : units) {
     std::string us = u;
-    if (pn == us || (pn.size() > us.size() && pn.compare(pn.size() - us.size() - 1, us.size() + 1, "-" + us) == 0))
+    if (pn == us || (pn.size() > us.size() &&
+                     pn.compare(pn.size() - us.size() - 1, us.size() + 1, "-" + us) == 0))
       is_unit = true;
   }
   return hyphen(effect) + "-" + pn + (is_unit ? "" : "-" + unit_token(p.unit));
@@ -51,8 +53,10 @@ std::string effect_pin_name(const std::string& effect, const ParamSpec& p) {
 Fault fault_of(AnalysisFailure failure) {
   switch (failure) {
     case AnalysisFailure::incomplete_test:
-    case AnalysisFailure::not_a_circle_test: return Fault::partial_test;
-    default: return Fault::analysis_failed;
+    case AnalysisFailure::not_a_circle_test:
+      return Fault::partial_test;
+    default:
+      return Fault::analysis_failed;
   }
 }
 
@@ -61,7 +65,9 @@ Fault fault_of(AnalysisFailure failure) {
 class CaptureWriter {
  public:
   CaptureWriter(std::string path, const Trajectory& traj)
-      : thread_([this, path = std::move(path), &traj] { ok_ = write_trajectory_csv(path, traj, error_); }) {}
+      : thread_([this, path = std::move(path), &traj] {
+          ok_ = write_trajectory_csv(path, traj, error_);
+        }) {}
   ~CaptureWriter() {
     if (thread_.joinable()) thread_.join();
   }
@@ -82,12 +88,14 @@ class CaptureWriter {
 std::vector<EffectSlot> effect_slots() {
   std::vector<EffectSlot> v;
   for (const auto& e : effect_library())
-    for (const ParamSpec& p : e->params()) v.push_back({e->name(), p.name, effect_pin_name(e->name(), p)});
+    for (const ParamSpec& p : e->params())
+      v.push_back({e->name(), p.name, effect_pin_name(e->name(), p)});
   return v;
 }
 
 const std::vector<std::string>& recognition_classes() {
-  static const std::vector<std::string> v = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch"};
+  static const std::vector<std::string> v = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y",
+                                             "scale_mismatch"};
   return v;
 }
 
@@ -97,7 +105,8 @@ std::vector<std::string> recognition_pins() {
   return v;
 }
 
-TestPipeline::TestPipeline(const Config& c, ResultsStore& store) : cfg_(c), store_(store), slots_(effect_slots()) {}
+TestPipeline::TestPipeline(const Config& c, ResultsStore& store)
+    : cfg_(c), store_(store), slots_(effect_slots()) {}
 
 // The faults found before the analysis: the configuration, the capture, the
 // wiring (Fault::none: go on).
@@ -112,7 +121,8 @@ Outcome TestPipeline::checked(const Trajectory& traj, bool lost, bool too_long) 
     o.message = "samples were lost during the capture (the stream was full): the test is not used";
   } else if (too_long) {
     o.fault = Fault::too_long;
-    o.message = "the test had more than " + std::to_string(cfg_.max_samples) + " samples (MAX_SAMPLES)";
+    o.message =
+        "the test had more than " + std::to_string(cfg_.max_samples) + " samples (MAX_SAMPLES)";
   } else if (CheckOutcome c = check_capture(traj, cfg_.expect)) {
     o.fault = c.fault;
     o.message = c.message;
@@ -149,9 +159,10 @@ Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, bool lost, bool 
       std::size_t brace = json.find('{');
       std::vector<std::string> sees, blind;
       visibility(cfg_.measured_by, sees, blind);
-      std::string extra = "\n  \"circdiag\": {\"test_seq\": " + std::to_string(seq) + ", \"captured_at\": \"" +
-                          iso_now() + "\", \"capture_csv\": \"" + o.stem + ".csv\", \"plot\": \"" + o.stem +
-                          ".png\", \"measured_by\": \"" + cfg_.measured_by + "\", \"sees\": " + json_list(sees) +
+      std::string extra = "\n  \"circdiag\": {\"test_seq\": " + std::to_string(seq) +
+                          ", \"captured_at\": \"" + iso_now() + "\", \"capture_csv\": \"" + o.stem +
+                          ".csv\", \"plot\": \"" + o.stem + ".png\", \"measured_by\": \"" +
+                          cfg_.measured_by + "\", \"sees\": " + json_list(sees) +
                           ", \"blind_to\": " + json_list(blind) + "},";
       if (brace != std::string::npos) json.insert(brace + 1, extra);
       if (!csv.wait(err)) return write_failed(o, err);
@@ -189,7 +200,8 @@ void TestPipeline::fill_pins(const AnalysisResult& r, PinValues& p) const {
   p.effects.assign(slots_.size(), 0.0);
   for (std::size_t i = 0; i < slots_.size(); ++i)
     for (const FittedEffect& e : r.fit.effects)
-      if (e.name == slots_[i].effect && e.params.count(slots_[i].param)) p.effects[i] = e.params.at(slots_[i].param);
+      if (e.name == slots_[i].effect && e.params.count(slots_[i].param))
+        p.effects[i] = e.params.at(slots_[i].param);
   const auto& classes = recognition_classes();
   p.classes.assign(classes.size(), 0.0);
   if (r.recognition.present)

@@ -10,14 +10,16 @@
 #include <unistd.h>
 
 #include <boost/test/unit_test.hpp>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cmath>
 #include <fstream>
 #include <map>
 #include <memory>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "analysis.h"
@@ -136,6 +138,15 @@ std::vector<StreamSample> stream_of(const Trajectory& t, unsigned seq, std::size
   return v;
 }
 
+// The index of circle-diag.<pin> among the effect pins.
+std::size_t slot_index(const TestPipeline& p, const std::string& pin) {
+  const auto& s = p.slots();
+  for (std::size_t i = 0; i < s.size(); ++i)
+    if (s[i].pin == pin) return i;
+  BOOST_FAIL("no effect pin " + pin);
+  return 0;
+}
+
 struct Rig {
   explicit Rig(Config c = base_config()) : cfg(std::move(c)) {
     if (cfg.results.empty()) cfg.results = temp_folder();
@@ -189,23 +200,18 @@ struct Rig {
     return v;
   }
   bool exists(const std::string& name) const {
-    struct stat st{};
+    struct stat st {};
     return ::stat((cfg.results + "/" + name).c_str(), &st) == 0;
   }
   // The newest .fault.json written.
   JsonValue last_fault_file() const {
     for (auto it = written.rbegin(); it != written.rend(); ++it)
-      if (it->size() > 11 && it->compare(it->size() - 11, 11, ".fault.json") == 0) return json_file(*it);
+      if (it->size() > 11 && it->compare(it->size() - 11, 11, ".fault.json") == 0)
+        return json_file(*it);
     BOOST_FAIL("no .fault.json written");
     return {};
   }
-  std::size_t slot(const std::string& pin) const {
-    const auto& s = pipeline->slots();
-    for (std::size_t i = 0; i < s.size(); ++i)
-      if (s[i].pin == pin) return i;
-    BOOST_FAIL("no effect pin " + pin);
-    return 0;
-  }
+  std::size_t slot(const std::string& pin) const { return slot_index(*pipeline, pin); }
 
   Config cfg;
   TestPort port;
@@ -233,14 +239,16 @@ void expect_fault_file(const Rig& r, Fault f, const std::string& words) {
   const JsonValue fj = r.last_fault_file();
   BOOST_TEST(fj.number_or("fault_code", -1) == code(f));
   BOOST_TEST(fj.string_or("fault", "") == fault_name(f));
-  BOOST_TEST(fj.string_or("message", "").find(words) != std::string::npos, fj.string_or("message", ""));
+  BOOST_TEST(fj.string_or("message", "").find(words) != std::string::npos,
+             fj.string_or("message", ""));
   BOOST_TEST(r.exists(fj.string_or("capture_csv", "?")));
   BOOST_TEST(!r.exists("latest.json"));
 }
 
 // One test fed to a fresh collector gives no result: fault `f` on the pins,
 // in status.json and in its .fault.json (whose message has `words`).
-void expect_refused(const Config& c, const std::vector<StreamSample>& test, Fault f, const std::string& words) {
+void expect_refused(const Config& c, const std::vector<StreamSample>& test, Fault f,
+                    const std::string& words) {
   Rig r(c);
   r.start_and_attach();
   r.feed(test);
@@ -254,11 +262,13 @@ void expect_refused(const Config& c, const std::vector<StreamSample>& test, Faul
 BOOST_AUTO_TEST_CASE(vocabulary_codes_and_names_are_those_of_the_docs) {
   // docs/hal-reference.md, "Fault codes": the codes stay, each name once.
   const std::vector<std::pair<int, std::string>> documented = {
-      {0, "none"},          {1, "no-result"},     {2, "out-of-tolerance"}, {3, "stale"},
-      {4, "testing"},       {10, "overrun"},      {11, "partial-test"},    {12, "too-long"},
-      {13, "analysis-failed"}, {14, "write-failed"}, {15, "lost-test"},     {16, "busy"},
-      {17, "bad-tolerance"}, {18, "bad-model"},   {19, "wrong-wiring"},    {20, "test-mismatch"},
-      {21, "no-writer"},    {22, "cannot-judge"}, {23, "machine-lost"},    {24, "no-stream"}};
+      {0, "none"},           {1, "no-result"},  {2, "out-of-tolerance"},
+      {3, "stale"},          {4, "testing"},    {10, "overrun"},
+      {11, "partial-test"},  {12, "too-long"},  {13, "analysis-failed"},
+      {14, "write-failed"},  {15, "lost-test"}, {16, "busy"},
+      {17, "bad-tolerance"}, {18, "bad-model"}, {19, "wrong-wiring"},
+      {20, "test-mismatch"}, {21, "no-writer"}, {22, "cannot-judge"},
+      {23, "machine-lost"},  {24, "no-stream"}};
   BOOST_TEST(all_faults().size() == documented.size());
   for (const auto& d : documented) {
     Fault by_code, by_name;
@@ -305,7 +315,8 @@ BOOST_AUTO_TEST_CASE(no_result_at_start_then_testing_then_a_good_result) {
   AnalysisResult direct;
   std::string err;
   BOOST_REQUIRE_MESSAGE(analyze(t, r.cfg.analysis, direct, err), err);
-  BOOST_TEST(r.port.last.circularity_um == direct.iso.G_bidirectional_um, boost::test_tools::tolerance(1e-9));
+  BOOST_TEST(r.port.last.circularity_um == direct.iso.G_bidirectional_um,
+             boost::test_tools::tolerance(1e-9));
   BOOST_TEST(std::fabs(r.port.last.effects[r.slot("backlash-x-um")] - 8.0) < 0.5);  // injected 8 um
   BOOST_TEST(r.port.last.radius_mm == 20.0, boost::test_tools::tolerance(1e-3));
 
@@ -389,7 +400,8 @@ BOOST_AUTO_TEST_CASE(overrun_when_a_new_test_starts_before_the_end) {
 BOOST_AUTO_TEST_CASE(partial_test_when_the_circle_is_cut_short) {
   const Trajectory& t = machine("");
   // aborted in the first circle
-  expect_refused(Rig::base_config(), stream_of(t, 5, 0, t.size() / 3), Fault::partial_test, "");  // 11
+  expect_refused(Rig::base_config(), stream_of(t, 5, 0, t.size() / 3), Fault::partial_test,
+                 "");  // 11
 }
 
 BOOST_AUTO_TEST_CASE(too_long_beyond_max_samples) {
@@ -407,7 +419,8 @@ BOOST_AUTO_TEST_CASE(analysis_failed_on_a_model_the_analysis_refuses) {
 BOOST_AUTO_TEST_CASE(write_failed_when_a_link_cannot_be_replaced) {
   Rig r;
   r.start_and_attach();
-  BOOST_REQUIRE(::mkdir((r.cfg.results + "/latest.json").c_str(), 0755) == 0);  // not replaceable by a link
+  BOOST_REQUIRE(::mkdir((r.cfg.results + "/latest.json").c_str(), 0755) ==
+                0);  // not replaceable by a link
   r.feed(stream_of(machine(""), 8));
   expect_fault(r, Fault::write_failed);  // 14
   BOOST_TEST(r.status().string_or("message", "").find("latest.json") != std::string::npos);
@@ -462,8 +475,8 @@ BOOST_AUTO_TEST_CASE(busy_when_a_test_ends_during_the_analysis) {
 Config configured(const std::string& circdiag_section, std::string& dir) {
   dir = temp_folder();
   const std::string ini = dir + "/machine.ini";
-  std::ofstream(ini) << "[EMC]\nMACHINE = test\n\n[TRAJ]\nLINEAR_UNITS = mm\n\n[CIRCDIAG]\n" << circdiag_section
-                     << "\n";
+  std::ofstream(ini) << "[EMC]\nMACHINE = test\n\n[TRAJ]\nLINEAR_UNITS = mm\n\n[CIRCDIAG]\n"
+                     << circdiag_section << "\n";
   std::string results = dir + "/results", ini_arg = ini;
   std::vector<std::string> args = {"circle_diag", "--results", results, "--ini", ini_arg};
   std::vector<char*> argv;
@@ -477,10 +490,11 @@ Config configured(const std::string& circdiag_section, std::string& dir) {
 
 BOOST_AUTO_TEST_CASE(configure_reads_the_ini_with_linuxcnc_iniFile) {
   std::string dir;
-  Config c = configured("CIRCULARITY_UM = 12.5\nRESIDUAL_RMS_UM = 3\nMAX_AGE_S = 600\nTEST_RADIUS_MM = 20\n"
-                        "EFFECT_MAX = backlash_x=4, servo_mismatch=0.5\nMEASURED_BY = linear-scale\n"
-                        "X_MEAS_SIGNAL = xscale\nSTREAM_KEY = 0x10\nCIRCULARITY_UM = 99",
-                        dir);
+  Config c = configured(
+      "CIRCULARITY_UM = 12.5\nRESIDUAL_RMS_UM = 3\nMAX_AGE_S = 600\nTEST_RADIUS_MM = 20\n"
+      "EFFECT_MAX = backlash_x=4, servo_mismatch=0.5\nMEASURED_BY = linear-scale\n"
+      "X_MEAS_SIGNAL = xscale\nSTREAM_KEY = 0x10\nCIRCULARITY_UM = 99",
+      dir);
   BOOST_TEST(code(c.config_fault) == code(Fault::none), c.config_message);
   BOOST_TEST(c.analysis.tolerances.circularity_um == 12.5);  // the first value wins, as in LinuxCNC
   BOOST_TEST(c.analysis.tolerances.residual_rms_um == 3.0);
@@ -495,7 +509,8 @@ BOOST_AUTO_TEST_CASE(configure_reads_the_ini_with_linuxcnc_iniFile) {
 }
 
 BOOST_AUTO_TEST_CASE(bad_tolerance_and_bad_model_stay_through_tests) {
-  BOOST_TEST_REQUIRE(!std::getenv("CIRCDIAG_MODELS"));  // MODELS sets it (recognize() reads it): unset below
+  BOOST_TEST_REQUIRE(
+      !std::getenv("CIRCDIAG_MODELS"));  // MODELS sets it (recognize() reads it): unset below
   struct Case {
     const char* section;
     Fault fault;
@@ -504,7 +519,8 @@ BOOST_AUTO_TEST_CASE(bad_tolerance_and_bad_model_stay_through_tests) {
   for (const Case& k :
        {Case{"EFFECTS = default", Fault::bad_tolerance, "CIRCULARITY_UM is missing"},
         Case{"CIRCULARITY_UM = -3", Fault::bad_tolerance, "positive number"},
-        Case{"CIRCULARITY_UM = 10\nEFFECT_MAX = backlash_x=abc", Fault::bad_tolerance, "EFFECT_MAX"},
+        Case{"CIRCULARITY_UM = 10\nEFFECT_MAX = backlash_x=abc", Fault::bad_tolerance,
+             "EFFECT_MAX"},
         Case{"CIRCULARITY_UM = 10\nEFFECT_MAX = squareness=20", Fault::bad_tolerance, "cannot see"},
         Case{"CIRCULARITY_UM = 10\nEFFECTS = backlash_x,bogus", Fault::bad_model, "EFFECTS"},
         Case{"CIRCULARITY_UM = 10\nMODELS = /nonexistent/models", Fault::bad_model, "MODELS"}}) {
@@ -528,8 +544,9 @@ BOOST_AUTO_TEST_CASE(bad_tolerance_and_bad_model_stay_through_tests) {
 }
 
 BOOST_AUTO_TEST_CASE(configure_refuses_bad_input_with_one_line) {
-  for (const char* section : {"CIRCULARITY_UM = 10\nMEASURED_BY = laser", "CIRCULARITY_UM = 10\nMAX_SAMPLES = 12x",
-                              "CIRCULARITY_UM = 10\nMAX_SAMPLES = 10"}) {
+  for (const char* section :
+       {"CIRCULARITY_UM = 10\nMEASURED_BY = laser", "CIRCULARITY_UM = 10\nMAX_SAMPLES = 12x",
+        "CIRCULARITY_UM = 10\nMAX_SAMPLES = 10"}) {
     BOOST_TEST_CONTEXT(section) {
       const std::string dir = temp_folder(), ini = dir + "/m.ini";
       std::ofstream(ini) << "[CIRCDIAG]\n" << section << "\n";
@@ -627,4 +644,41 @@ BOOST_AUTO_TEST_CASE(units_of_the_machine_become_mm) {
   expect_fault(r, Fault::none);
   BOOST_TEST(r.port.last.radius_mm == 20.0, boost::test_tools::tolerance(1e-3));
   BOOST_TEST(std::fabs(r.port.last.effects[r.slot("backlash-x-um")] - 8.0) < 0.5);
+}
+
+// circle_diag's own worker: the analysis on a second thread while the loop
+// goes on; the loop sees testing until the outcome is in.
+BOOST_AUTO_TEST_CASE(thread_worker_analyses_beside_the_loop) {
+  Config c = Rig::base_config();
+  c.results = temp_folder();
+  ResultsStore store(c.results, c.measured_by);
+  TestPipeline pipeline(c, store);
+  ThreadWorker worker(pipeline, c.max_samples);
+  TestPort port;
+  Collector collector(c, store, worker, port, pipeline.slots().size(), recognition_pins().size());
+  double now = 10;
+  collector.start(now);
+  collector.attached(now);
+  const std::vector<StreamSample> s = stream_of(machine("backlash_x=8"), 1);
+  collector.feed(s.data(), static_cast<int>(s.size()), now);
+  collector.step(now);
+  BOOST_TEST(port.last.testing);  // analysing, or just finished: never ok before the outcome
+  // Steps until the outcome is in (bounded: the analysis takes well under a second).
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (collector.analysing() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::yield();
+    collector.step(now += 0.001);
+  }
+  BOOST_TEST_REQUIRE(!collector.analysing());
+  BOOST_TEST(port.last.fault_code == code(Fault::none));
+  BOOST_TEST(std::fabs(port.last.effects[slot_index(pipeline, "backlash-x-um")] - 8.0) < 0.5);
+  // A test pending when the loop stops is finished by stop(), then taken by finish().
+  const std::vector<StreamSample> s2 = stream_of(machine(""), 2);
+  collector.feed(s2.data(), static_cast<int>(s2.size()), now);
+  worker.stop();
+  collector.finish();
+  BOOST_TEST(!collector.analysing());
+  BOOST_TEST(Rig::json_file(c.results + "/status.json").number_or("test_seq", 0) == 2);
+  BOOST_TEST(Rig::json_file(c.results + "/status.json").number_or("tests", 0) == 2);
+  std::system(("rm -rf '" + c.results + "'").c_str());
 }
