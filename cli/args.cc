@@ -141,7 +141,9 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd,
 bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, std::string& error) {
   cmd = AnalyzeCommand{};
   Args a;
-  if (!parse_args(args, {"--effects", "--json", "--plot", "--tol-circularity", "--tol-residual"},
+  cmd.expect.from_ini = false;
+  if (!parse_args(args, {"--effects", "--json", "--plot", "--tol-circularity", "--tol-residual", "--test-radius-mm",
+                         "--test-feed-mm-min", "--ini"},
                   {}, a, error))
     return false;
   if (a.positional.size() != 1) {
@@ -159,6 +161,15 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
     error = "--plot needs a file name";
     return false;
   }
+  // The machine's [CIRCDIAG] policy (algo/circdiag_policy.h), as circle_diag
+  // applies it; the --tol-* options below replace its values. The file is
+  // read by the command (this parse opens nothing).
+  if (a.get("--ini", cmd.ini_path) && cmd.ini_path.empty()) {
+    error = "--ini needs a file name";
+    return false;
+  }
+  cmd.circularity_given = a.get("--tol-circularity", v);
+  cmd.residual_given = a.get("--tol-residual", v);
   if (a.get("--tol-circularity", v) &&
       !(parse_number_arg(v, cmd.options.tolerances.circularity_um) &&
         cmd.options.tolerances.circularity_um > 0)) {
@@ -168,6 +179,15 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
   if (a.get("--tol-residual", v) && !(parse_number_arg(v, cmd.options.tolerances.residual_rms_um) &&
                                       cmd.options.tolerances.residual_rms_um > 0)) {
     error = "--tol-residual wants a positive number of µm";
+    return false;
+  }
+  if (a.get("--test-radius-mm", v) && !(parse_number_arg(v, cmd.expect.test_radius_mm) && cmd.expect.test_radius_mm > 0)) {
+    error = "--test-radius-mm wants a positive number of mm";
+    return false;
+  }
+  if (a.get("--test-feed-mm-min", v) &&
+      !(parse_number_arg(v, cmd.expect.test_feed_mm_min) && cmd.expect.test_feed_mm_min > 0)) {
+    error = "--test-feed-mm-min wants a positive number of mm/min";
     return false;
   }
   return true;

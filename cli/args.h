@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "analysis.h"
+#include "capture_checks.h"
 #include "effect.h"
 #include "simulator.h"
 
@@ -41,7 +42,12 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd, 
 
 struct AnalyzeCommand {
   std::string input, json_path, plot_path;
+  std::string ini_path;  // --ini: the machine's [CIRCDIAG] tolerances and EFFECT_MAX (read by the command)
+  bool circularity_given = false, residual_given = false;  // --tol-*: they win over the INI
   AnalysisOptions options;
+  // Checked before the analysis (algo/capture_checks.h): the capture, and
+  // the test against --test-radius-mm / --test-feed-mm-min when given.
+  CaptureExpectations expect;
 };
 bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, std::string& error);
 
