@@ -122,6 +122,18 @@ CheckOutcome wiring_fault(const Trajectory& traj, const CaptureExpectations& c) 
 
 }  // namespace
 
+bool is_step_generator_feedback(const std::string& pin) {
+  const std::string tail = ".position-fb";
+  if (pin.size() <= tail.size() || pin.compare(pin.size() - tail.size(), tail.size(), tail) != 0)
+    return false;
+  // a component or instance named stepgen (stepgen.0, hm2_7i76e.0.stepgen.00, pluto-step's)
+  for (std::size_t at = pin.find("stepgen"); at != std::string::npos; at = pin.find("stepgen", at + 1))
+    if ((at == 0 || pin[at - 1] == '.' || pin[at - 1] == '-' || pin[at - 1] == '_') &&
+        pin[at + 7] == '.')
+      return true;
+  return false;
+}
+
 CheckOutcome check_capture(const Trajectory& traj, const CaptureExpectations& expect) {
   CheckOutcome o = echoes_command(traj, expect);
   return o ? o : wiring_fault(traj, expect);

@@ -31,6 +31,11 @@ struct CheckOutcome {
   explicit operator bool() const { return fault != Fault::none; }  // true: refused
 };
 
+// A HAL pin that is a step generator's position feedback: LinuxCNC's
+// stepgen.N.position-fb, hostmot2's hm2_<board>.N.stepgen.NN.position-fb
+// and the like: the count of the steps it was told to make.
+bool is_step_generator_feedback(const std::string& pin);
+
 // The capture itself: cannot-judge (the measured positions are the command)
 // or wrong-wiring (a commanded axis does not move, X and Y are the same
 // joint, a measured position does not follow its command).

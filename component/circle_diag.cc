@@ -53,8 +53,9 @@ class HalPort : public CollectorPort {
   explicit HalPort(HalAdapter& hal) : hal_(hal) {}
   void publish(const PinValues& pins) override { hal_.publish(pins); }
   unsigned machine_lost() override { return hal_.machine_lost(); }
-  int signal_writers(const std::string& pin, std::string& signal) override {
-    return HalAdapter::signal_writers(pin, signal);
+  int signal_writers(const std::string& pin, std::string& signal,
+                     std::vector<std::string>& writer_pins) override {
+    return HalAdapter::signal_writers(pin, signal, writer_pins);
   }
 
  private:
@@ -79,7 +80,7 @@ int replay(const Config& c, ResultsStore& store) {
     return 2;
   }
   TestPipeline pipeline(c, store);
-  Outcome o = pipeline.run(traj, 0, false, false);
+  Outcome o = pipeline.run(traj, 0, CaptureFlags{});
   StatusReport s;
   s.fault = o.fault;
   s.ok = o.fault == Fault::none;

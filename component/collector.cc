@@ -3,6 +3,8 @@
 #include <cstdio>
 #include <utility>
 
+#include "capture_checks.h"
+
 namespace circdiag {
 
 // ------------------------------------------------------------ worker thread
@@ -14,7 +16,7 @@ ThreadWorker::ThreadWorker(TestPipeline& pipeline, std::size_t max_samples) : pi
       cv_.wait(lk, [this] { return job_ || quit_; });
       if (quit_ && !job_) return;
       lk.unlock();
-      Outcome o = pipeline_.run(work_, seq_, lost_, too_long_);
+      Outcome o = pipeline_.run(work_, seq_, flags_);
       lk.lock();
       result_ = std::move(o);
       job_ = false;
@@ -25,12 +27,11 @@ ThreadWorker::ThreadWorker(TestPipeline& pipeline, std::size_t max_samples) : pi
 
 ThreadWorker::~ThreadWorker() { stop(); }
 
-void ThreadWorker::submit(Trajectory& capture, unsigned seq, bool lost, bool too_long) {
+void ThreadWorker::submit(Trajectory& capture, unsigned seq, const CaptureFlags& flags) {
   std::lock_guard<std::mutex> lk(mu_);
   std::swap(capture, work_);
   seq_ = seq;
-  lost_ = lost;
-  too_long_ = too_long;
+  flags_ = flags;
   job_ = true;
   cv_.notify_one();
 }
@@ -126,6 +127,8 @@ void Collector::check_writers() {
   writers_checked_ = true;
   writer_fault_ = Fault::none;
   writer_message_.clear();
+  step_generator_pin_.clear();
+  step_generator_key_.clear();
   struct M {
     const char* pin;
     const std::string& key_value;
@@ -134,7 +137,13 @@ void Collector::check_writers() {
   for (const M& m : {M{"circle-capture.x-meas", cfg_.expect.x_meas_signal, "X_MEAS_SIGNAL"},
                      M{"circle-capture.y-meas", cfg_.expect.y_meas_signal, "Y_MEAS_SIGNAL"}}) {
     std::string sig;
-    int w = port_.signal_writers(m.pin, sig);
+    std::vector<std::string> writer_pins;
+    int w = port_.signal_writers(m.pin, sig, writer_pins);
+    for (const std::string& p : writer_pins)
+      if (step_generator_pin_.empty() && is_step_generator_feedback(p)) {
+        step_generator_pin_ = p;
+        step_generator_key_ = std::string(m.key) + " = '" + m.key_value + "'";
+      }
     if (w > 0) continue;
     writer_fault_ = Fault::no_writer;
     writer_message_ =
@@ -179,7 +188,12 @@ void Collector::end_test(double now_s) {
   }
   analysing_ = true;
   analysed_seq_ = seq_;
-  worker_.submit(capture_, seq_, lost_, too_long_);
+  CaptureFlags flags;
+  flags.lost = lost_;
+  flags.too_long = too_long_;
+  flags.step_generator_pin = step_generator_pin_;
+  flags.step_generator_key = step_generator_key_;
+  worker_.submit(capture_, seq_, flags);
 }
 
 void Collector::feed(const StreamSample* samples, int n, double now_s) {

@@ -10,6 +10,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "diag_config.h"
 #include "faults.h"
@@ -28,8 +29,10 @@ class CollectorPort {
   virtual void publish(const PinValues& pins) = 0;
   // circle-diag.machine-lost: changes on E-stop, un-homing, following error.
   virtual unsigned machine_lost() = 0;
-  // HalAdapter::signal_writers: -1 no signal on `pin`, else its writers.
-  virtual int signal_writers(const std::string& pin, std::string& signal) = 0;
+  // HalAdapter::signal_writers: -1 no signal on `pin`, else its writers
+  // (their pin names in `writer_pins`).
+  virtual int signal_writers(const std::string& pin, std::string& signal,
+                             std::vector<std::string>& writer_pins) = 0;
 };
 
 // Analyses one test at a time away from the collector's loop.
@@ -38,7 +41,7 @@ class AnalysisWorker {
   virtual ~AnalysisWorker() = default;
   // Takes the capture by swapping it with its own buffer (no allocation);
   // called only when the previous outcome was taken.
-  virtual void submit(Trajectory& capture, unsigned seq, bool lost, bool too_long) = 0;
+  virtual void submit(Trajectory& capture, unsigned seq, const CaptureFlags& flags) = 0;
   // The outcome of the submitted test, once it is ready (false until then).
   virtual bool take(Outcome& out) = 0;
 };
@@ -48,7 +51,7 @@ class ThreadWorker : public AnalysisWorker {
  public:
   ThreadWorker(TestPipeline& pipeline, std::size_t max_samples);
   ~ThreadWorker() override;  // stop()
-  void submit(Trajectory& capture, unsigned seq, bool lost, bool too_long) override;
+  void submit(Trajectory& capture, unsigned seq, const CaptureFlags& flags) override;
   bool take(Outcome& out) override;
   // Finishes the test being analysed (if any) and ends the thread.
   void stop();
@@ -60,7 +63,7 @@ class ThreadWorker : public AnalysisWorker {
   std::condition_variable cv_;
   bool job_ = false, done_ = false, quit_ = false;
   unsigned seq_ = 0;
-  bool lost_ = false, too_long_ = false;
+  CaptureFlags flags_;
   Outcome result_;
   std::thread thread_;  // last
 };
@@ -122,6 +125,7 @@ class Collector {
   bool machine_lost_pending_ = false;
   // The measured-position pins must carry a signal that something writes.
   Fault writer_fault_ = Fault::none;
+  std::string step_generator_pin_, step_generator_key_;  // see CaptureFlags
   std::string writer_message_;
   bool writers_checked_ = false;
 

@@ -152,7 +152,9 @@ std::string run_halcmd(const std::string& args) {
 }
 }  // namespace
 
-int HalAdapter::signal_writers(const std::string& pin, std::string& signal) {
+int HalAdapter::signal_writers(const std::string& pin, std::string& signal,
+                               std::vector<std::string>& writer_pins) {
+  writer_pins.clear();
   // "show pin P": "... P <== SIG" (or ==> / <=> for the other directions)
   std::string out = run_halcmd("show pin " + pin);
   signal.clear();
@@ -167,7 +169,13 @@ int HalAdapter::signal_writers(const std::string& pin, std::string& signal) {
   // "show sig S": one "<== PIN" (or "<=> PIN") line per writer
   out = run_halcmd("show sig " + signal);
   int writers = 0;
-  for (std::size_t at = 0; (at = out.find("<=", at)) != std::string::npos; at += 2) ++writers;
+  for (std::size_t at = 0; (at = out.find("<=", at)) != std::string::npos; at += 2) {
+    ++writers;
+    const std::size_t s = out.find_first_not_of("=> \t", at + 2);
+    if (s == std::string::npos) continue;
+    const std::size_t e = out.find_first_of(" \t\r\n", s);
+    writer_pins.push_back(out.substr(s, e == std::string::npos ? std::string::npos : e - s));
+  }
   return writers;
 }
 

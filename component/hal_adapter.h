@@ -52,7 +52,8 @@ class HalAdapter {
   // The writers of the signal linked to pin `pin` (halcmd show pin/sig):
   // -1 when the pin is linked to no signal, else the number of writers;
   // `signal` gets the signal's name.
-  static int signal_writers(const std::string& pin, std::string& signal);
+  static int signal_writers(const std::string& pin, std::string& signal,
+                            std::vector<std::string>& writer_pins);
   void ready();
   // Reads up to `max` samples without blocking; returns how many were read.
   int read(StreamSample* out, int max);

@@ -110,19 +110,25 @@ TestPipeline::TestPipeline(const Config& c, ResultsStore& store)
 
 // The faults found before the analysis: the configuration, the capture, the
 // wiring (Fault::none: go on).
-Outcome TestPipeline::checked(const Trajectory& traj, bool lost, bool too_long) {
+Outcome TestPipeline::checked(const Trajectory& traj, const CaptureFlags& flags) {
   Outcome o;
   o.fault = Fault::none;
   if (cfg_.config_fault != Fault::none) {
     o.fault = cfg_.config_fault;
     o.message = cfg_.config_message;
-  } else if (lost) {
+  } else if (flags.lost) {
     o.fault = Fault::overrun;
     o.message = "samples were lost during the capture (the stream was full): the test is not used";
-  } else if (too_long) {
+  } else if (flags.too_long) {
     o.fault = Fault::too_long;
     o.message =
         "the test had more than " + std::to_string(cfg_.max_samples) + " samples (MAX_SAMPLES)";
+  } else if (!flags.step_generator_pin.empty()) {
+    o.fault = Fault::cannot_judge;
+    o.message = "cannot judge: [CIRCDIAG]" + flags.step_generator_key + " is written by " +
+                flags.step_generator_pin +
+                ", a step generator's count of the steps it was told to make - it follows the "
+                "command, not the machine: measure with a linear scale or an instrument";
   } else if (CheckOutcome c = check_capture(traj, cfg_.expect)) {
     o.fault = c.fault;
     o.message = c.message;
@@ -130,8 +136,8 @@ Outcome TestPipeline::checked(const Trajectory& traj, bool lost, bool too_long) 
   return o;
 }
 
-Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, bool lost, bool too_long) {
-  Outcome o = checked(traj, lost, too_long);
+Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, const CaptureFlags& flags) {
+  Outcome o = checked(traj, flags);
   o.stem = store_.new_stem(seq);
   std::string err;
   // The capture is kept whatever the analysis says. It is written on a

@@ -25,6 +25,17 @@ const std::vector<std::string>& recognition_classes();
 // The pin names of the recognition classes: recognition-backlash, ...
 std::vector<std::string> recognition_pins();
 
+// What the collector knows of a capture besides its samples.
+struct CaptureFlags {
+  bool lost = false;      // samples lost (the stream was full)
+  bool too_long = false;  // more than MAX_SAMPLES
+  // The pin writing a measured-position signal when it is a step
+  // generator's feedback (stepgen.N.position-fb): the steps it was told to
+  // make, not the machine. "" otherwise.
+  std::string step_generator_pin;
+  std::string step_generator_key;  // X_MEAS_SIGNAL or Y_MEAS_SIGNAL
+};
+
 struct Outcome {
   Fault fault = Fault::no_result;
   std::string message;
@@ -38,14 +49,13 @@ class TestPipeline {
   TestPipeline(const Config& c, ResultsStore& store);
 
   // CSV, checks, analysis, JSON, plot, links (or .fault.json).
-  // `lost`/`too_long` come from the capture.
-  Outcome run(const Trajectory& traj, unsigned seq, bool lost, bool too_long);
+  Outcome run(const Trajectory& traj, unsigned seq, const CaptureFlags& flags);
 
   const std::vector<EffectSlot>& slots() const { return slots_; }
 
  private:
   Outcome& write_failed(Outcome& o, const std::string& err);
-  Outcome checked(const Trajectory& traj, bool lost, bool too_long);
+  Outcome checked(const Trajectory& traj, const CaptureFlags& flags);
   void fill_pins(const AnalysisResult& r, PinValues& p) const;
 
   const Config& cfg_;

@@ -852,8 +852,9 @@ def case_machine_twopass(args):
 
 
 def case_machine_stepper(args):
-    """A stepper (feedback = command, as stepgen's position-fb): "cannot judge" (fault 22), never ok, and the gate
-    blocks production, although the machine has 10 um of backlash."""
+    """A stepper (LinuxCNC's software stepgen, its position-fb measured: the steps it was told to make, delayed by
+    its own loop, not the machine): "cannot judge" (fault 22), never ok, and the gate blocks production, although
+    the machine has 10 um of backlash."""
     results = os.path.join(args.work, "results")
     r = Run(args, results, ["--machine", "stepper", "--inject", "backlash_x=10", "--radius", "40", "--feed", "3000",
                             "--gate"])
@@ -861,7 +862,7 @@ def case_machine_stepper(args):
     st = t["diag_status"]
     check(t["captured"] and pin(t, "ok") is False and pin(t, "fault-code") == 22,
           "ok %s, fault-code %s (22 cannot-judge)" % (pin(t, "ok"), pin(t, "fault-code")))
-    check(st and st["fault"] == "cannot-judge" and "cannot judge" in st["message"] and "Xpos" in st["message"],
+    check(st and st["fault"] == "cannot-judge" and "stepgen.0.position-fb" in st["message"],
           "status.json says why: %s" % (st or {}).get("message"))
     check(pin(t, "result-ready") is False, "no result is published")
     check(gate_blocked(r.gates()[-1]) and r.rc == 3, "the production gate blocks the stepper machine")

@@ -21,8 +21,10 @@
 #include <string>
 #include <thread>
 #include <vector>
+#include <algorithm>
 
 #include "analysis.h"
+#include "capture_checks.h"
 #include "collector.h"
 #include "diag_config.h"
 #include "json_read.h"
@@ -43,14 +45,17 @@ class TestPort : public CollectorPort {
     ++published;
   }
   unsigned machine_lost() override { return lost_count; }
-  int signal_writers(const std::string&, std::string& signal) override {
+  int signal_writers(const std::string&, std::string& signal,
+                     std::vector<std::string>& writer_pins) override {
     signal = "circdiag-x-meas";
+    writer_pins.assign(static_cast<std::size_t>(std::max(writers, 0)), writer_pin);
     return writers;
   }
   PinValues last;
   int published = 0;
   unsigned lost_count = 0;
   int writers = 1;
+  std::string writer_pin = "aes-x.load-pos";
 };
 
 // Runs the pipeline in the caller's thread; `hold` keeps the outcome back
@@ -58,11 +63,10 @@ class TestPort : public CollectorPort {
 class InlineWorker : public AnalysisWorker {
  public:
   explicit InlineWorker(TestPipeline& p) : pipeline_(p) {}
-  void submit(Trajectory& capture, unsigned seq, bool lost, bool too_long) override {
+  void submit(Trajectory& capture, unsigned seq, const CaptureFlags& flags) override {
     std::swap(capture, work_);
     seq_ = seq;
-    lost_ = lost;
-    too_long_ = too_long;
+    flags_ = flags;
     pending_ = true;
     ++submitted;
     if (!hold) release();
@@ -76,7 +80,7 @@ class InlineWorker : public AnalysisWorker {
   void release() {
     if (!pending_) return;
     pending_ = false;
-    result_ = pipeline_.run(work_, seq_, lost_, too_long_);
+    result_ = pipeline_.run(work_, seq_, flags_);
     ready_ = true;
   }
   bool hold = false;
@@ -86,7 +90,8 @@ class InlineWorker : public AnalysisWorker {
   TestPipeline& pipeline_;
   Trajectory work_;
   unsigned seq_ = 0;
-  bool lost_ = false, too_long_ = false, pending_ = false, ready_ = false;
+  CaptureFlags flags_;
+  bool pending_ = false, ready_ = false;
   Outcome result_;
 };
 
@@ -612,6 +617,32 @@ BOOST_AUTO_TEST_CASE(cannot_judge_when_the_measurement_is_the_command) {
   t.x_fb_mm = t.x_cmd_mm;  // a stepgen's position-fb
   t.y_fb_mm = t.y_cmd_mm;
   expect_refused(Rig::base_config(), stream_of(t, 15), Fault::cannot_judge, "cannot judge");  // 22
+}
+
+BOOST_AUTO_TEST_CASE(cannot_judge_when_a_step_generator_writes_the_measurement) {
+  // LinuxCNC's stepgen in position mode: its position-fb follows the command
+  // through stepgen's own loop (delayed, in steps), so the capture is no echo
+  // sample by sample, yet it never sees the machine.
+  Rig r;
+  r.port.writer_pin = "stepgen.0.position-fb";
+  r.start_and_attach();
+  r.feed(stream_of(machine("backlash_x=10"), 1));
+  expect_fault(r, Fault::cannot_judge);  // 22
+  expect_fault_file(r, Fault::cannot_judge, "stepgen.0.position-fb");
+  BOOST_TEST(!r.port.last.result_ready);
+  BOOST_TEST(!r.port.last.ok);
+  r.port.writer_pin = "hm2_7i76e.0.encoder.00.position";  // scales fitted: judged again at the next test
+  r.feed(stream_of(machine(""), 2));
+  expect_fault(r, Fault::none);
+}
+
+BOOST_AUTO_TEST_CASE(step_generator_feedback_pins_are_recognised_by_name) {
+  for (const char* pin : {"stepgen.0.position-fb", "hm2_7i76e.0.stepgen.00.position-fb",
+                          "hm2_5i25.0.stepgen.03.position-fb", "pluto-step.stepgen.1.position-fb"})
+    BOOST_TEST(is_step_generator_feedback(pin), pin);
+  for (const char* pin : {"stepgen.0.position-cmd", "hm2_5i25.0.encoder.00.position", "aes-x.load-pos",
+                          "mystepgen2.position-fb", "joint.0.motor-pos-fb", "stepgen"})
+    BOOST_TEST(!is_step_generator_feedback(pin), pin);
 }
 
 BOOST_AUTO_TEST_CASE(no_stream_after_stream_wait_then_cleared_on_attach) {
