@@ -76,6 +76,7 @@ std::array<std::vector<double>, 2> degree_bins(const CircleTest& t, const Eigen:
 
 Iso230 iso230_4(const CircleTest& t) {
   Iso230 iso;
+  iso.partial = t.arc.partial;
   auto run_figures = [&](Direction d, IsoRun& out) {
     int run = run_index(t, d);
     if (run < 0) return;
@@ -242,7 +243,8 @@ std::vector<ModelTerm> frozen(const std::vector<ModelTerm>& terms, const FitResu
 // `threads` threads; each result has its own slot, so the ranking is the
 // same whatever the number of threads.
 std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vector<ModelTerm>& model_terms,
-                                         const FitResult& base, int threads) {
+                                         const FitResult& base, int threads,
+                                         const std::vector<NotIdentifiable>& hidden) {
   std::vector<Suggestion> out;
   ModelExtender extender(ctx, base);
   if (!extender.ready()) return out;
@@ -250,7 +252,7 @@ std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vecto
   for (const auto& e : effect_library()) {
     if (std::any_of(model_terms.begin(), model_terms.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
       continue;
-    if (e->name() != "center") candidates.push_back(e.get());
+    if (e->name() != "center" && !hidden_effect(hidden, e->name())) candidates.push_back(e.get());
   }
   // Longest first (so the threads finish together): by the time each effect
   // took in the last ranking of this process, else searched effects with more
@@ -296,8 +298,12 @@ std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vecto
     std::lock_guard<std::mutex> lock(cost_mutex);
     for (std::size_t i = 0; i < candidates.size(); ++i) last_cost_ms[candidates[i]->name()] = took_ms[i];
   }
-  for (std::size_t i = 0; i < slot.size(); ++i)
-    if (tried[i]) out.push_back(slot[i]);
+  // A period longer than the axis's travel in the arc is no period on it.
+  for (std::size_t i = 0; i < slot.size(); ++i) {
+    const auto pitch = slot[i].effect.params.find("pitch_mm");
+    if (tried[i] && !(pitch != slot[i].effect.params.end() && pitch_hidden(hidden, slot[i].effect.name, pitch->second)))
+      out.push_back(slot[i]);
+  }
   std::sort(out.begin(), out.end(),
             [](const Suggestion& a, const Suggestion& b) { return a.residual_rms_um < b.residual_rms_um; });
   return out;
@@ -347,6 +353,11 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
                                                               : AnalysisFailure::not_a_circle_test;
     return false;
   }
+  // What the arc cannot see is said, not fitted.
+  out.not_identifiable = not_identifiable(out.test);
+  out.model_terms.erase(std::remove_if(out.model_terms.begin(), out.model_terms.end(),
+                                       [&](const ModelTerm& t) { return hidden_effect(out.not_identifiable, t.name); }),
+                        out.model_terms.end());
   FitContext ctx{traj, out.test};
   const int threads = options.threads > 0 ? options.threads
                                           : static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
@@ -359,7 +370,9 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   auto independent = [&] {
     iso = iso230_4(out.test);
     std::string rec_error;  // the recognition is optional: no models, no result
-    recognition.present = recognize(traj, out.test, "", recognition, rec_error);
+    // The paper's features need every one of its 16 sectors of 22.5°.
+    if (out.test.arc.arc_deg >= 360.0 - 360.0 / kSectors)
+      recognition.present = recognize(traj, out.test, "", recognition, rec_error);
   };
   std::future<void> independent_done;
   if (threads > 1)
@@ -387,7 +400,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   out.where = out.fit.residual_rms_um <= limit
                   ? "nowhere: the residual is at the noise floor"
                   : describe_residual(out.test, out.fit.residual_um, nullptr);
-  if (options.suggestions) out.suggestions = rank_suggestions(ctx, out.model_terms, out.fit, threads);
+  if (options.suggestions) out.suggestions = rank_suggestions(ctx, out.model_terms, out.fit, threads, out.not_identifiable);
 
   // Unexplained: is the residual well above noise even after adding every
   // known effect that helps significantly?
@@ -403,7 +416,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     added.push_back(s.effect.name);
     best = fit_model(ctx, best_terms);
     if (best.status != FitStatus::ok || best.residual_rms_um <= limit) break;  // explained: no need to rank again
-    ranked = rank_suggestions(ctx, best_terms, best, threads);
+    ranked = rank_suggestions(ctx, best_terms, best, threads, out.not_identifiable);
   }
   Unexplained& u = out.unexplained;
   if (best.status == FitStatus::ok && best.residual_rms_um > limit) {
@@ -502,12 +515,16 @@ std::string to_json(const AnalysisResult& r) {
     << ", \"center_mm\": [" << num(t.center_x_mm) << ", " << num(t.center_y_mm) << "], \"runs\": [";
   for (std::size_t i = 0; i < t.runs.size(); ++i) o << (i ? ", " : "") << quote(direction_name(t.runs[i].direction));
   o << "], \"samples\": " << t.samples() << ", \"servo_period_s\": " << num(t.servo_period_s)
-    << ", \"lag_ms\": " << num(t.lag_s * 1000) << "},\n";
+    << ", \"lag_ms\": " << num(t.lag_s * 1000) << ", \"plane\": " << quote(t.plane) << ", \"axes\": ["
+    << quote(std::string(1, t.axes[0])) << ", " << quote(std::string(1, t.axes[1])) << "], \"start_deg\": "
+    << num(t.arc.start_deg) << ", \"arc_deg\": " << num(t.arc.arc_deg)
+    << ", \"partial\": " << (t.arc.partial ? "true" : "false") << ", \"note\": " << quote(t.arc.note) << "},\n";
   auto iso_run = [&](const IsoRun& x) {
     return "{\"G_um\": " + num(x.G_um) + ", \"F_max_um\": " + num(x.F_max_um) + ", \"F_min_um\": " + num(x.F_min_um) + "}";
   };
   o << "  \"iso230_4\": {\"ccw\": " << iso_run(r.iso.ccw) << ", \"cw\": " << iso_run(r.iso.cw)
-    << ", \"G_bidirectional_um\": " << num(r.iso.G_bidirectional_um) << ", \"H_um\": " << num(r.iso.H_um) << "},\n";
+    << ", \"G_bidirectional_um\": " << num(r.iso.G_bidirectional_um) << ", \"H_um\": " << num(r.iso.H_um)
+    << ", \"partial\": " << (r.iso.partial ? "true" : "false") << "},\n";
   o << "  \"model\": {\"effects\": [";
   for (std::size_t i = 0; i < r.fit.effects.size(); ++i) {
     const FittedEffect& e = r.fit.effects[i];
@@ -522,6 +539,14 @@ std::string to_json(const AnalysisResult& r) {
   o << "], \"cw_rms_um\": [";
   for (int k = 0; k < kSectors; ++k) o << (k ? ", " : "") << num(r.sectors.cw_rms_um[k]);
   o << "]}";
+  o << ",\n    \"not_identifiable\": [";
+  for (std::size_t i = 0; i < r.not_identifiable.size(); ++i) {
+    const NotIdentifiable& n = r.not_identifiable[i];
+    o << (i ? ",\n      " : "\n      ") << "{\"effect\": " << quote(n.effect) << ", \"reason\": " << quote(n.reason);
+    if (n.pitch_limit_mm > 0) o << ", \"pitch_over_mm\": " << num(n.pitch_limit_mm);
+    o << "}";
+  }
+  o << "]";
   if (!r.dropped.empty()) {
     o << ",\n    \"dropped_as_insignificant\": [";
     for (std::size_t i = 0; i < r.dropped.size(); ++i) o << (i ? ", " : "") << quote(r.dropped[i]);
@@ -577,6 +602,13 @@ std::string to_text(const AnalysisResult& r) {
   std::snprintf(line, sizeof line, "circle test: R %.3f mm, F %.0f mm/min, centre (%.3f, %.3f) mm, %zu samples, lag %.1f ms\n",
                 t.radius_mm, t.feed_mm_min, t.center_x_mm, t.center_y_mm, t.samples(), t.lag_s * 1000);
   o << line;
+  if (t.arc.partial) {
+    std::snprintf(line, sizeof line, "arc: %.0f° from %.0f° in %s (partial: the ISO 230-4 figures are over the arc)\n",
+                  t.arc.arc_deg, t.arc.start_deg, t.plane.c_str());
+    o << line;
+  }
+  if (!t.arc.note.empty()) o << "note: " << t.arc.note << "\n";
+  for (const NotIdentifiable& n : r.not_identifiable) o << "not identifiable: " << n.effect << ": " << n.reason << "\n";
   std::snprintf(line, sizeof line,
                 "ISO 230-4: G ccw %.2f µm, G cw %.2f µm, G bidirectional %.2f µm, H %.2f µm, F ccw %+.2f/%+.2f µm, F cw %+.2f/%+.2f µm\n\n",
                 r.iso.ccw.G_um, r.iso.cw.G_um, r.iso.G_bidirectional_um, r.iso.H_um, r.iso.ccw.F_max_um,

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "arc_coverage.h"
 #include "circle_test.h"
 #include "fit.h"
 #include "trajectory.h"
@@ -19,6 +20,7 @@ struct IsoRun {
 struct Iso230 {
   IsoRun ccw, cw;
   double G_bidirectional_um = 0, H_um = 0;
+  bool partial = false;  // over a partial arc, not the full circle ISO 230-4 asks for
 };
 
 // ISO 230-4: circular deviation G per run (about its own least-squares
@@ -92,6 +94,7 @@ struct AnalysisResult {
   RecognitionResult recognition;
   Verdict verdict;
   std::vector<std::string> dropped;  // with `all`: effects left out as not significant
+  std::vector<NotIdentifiable> not_identifiable;  // what the test's arc cannot see (left out of the model)
   AnalysisFailure failure = AnalysisFailure::none;  // when analyze() returned false
   bool user_listed_model = false;    // --effects was a plain list (not default/all): show before/after
 };

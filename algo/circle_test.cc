@@ -71,10 +71,242 @@ bool command_circle(const Trajectory& tr, double& cx, double& cy, double& radius
 }
 
 struct Segment {
-  std::size_t begin, end;  // [begin, end)
+  std::size_t begin, end;  // [begin, end): the constant-feed part
   int dir;
-  double span_deg;
+  double span_deg;        // of the constant-feed part
+  double programmed_deg;  // of the whole move on the circle (with its ramps)
 };
+
+// Angle covered by samples [b, e) of a path turning one way.
+double span_rad(const std::vector<double>& theta, std::size_t b, std::size_t e) {
+  double span = 0;
+  for (std::size_t k = b; k + 1 < e; ++k) span += std::fabs(wrap_pi(theta[k + 1] - theta[k]));
+  return span;
+}
+
+// Following lag of each axis: its error against its commanded velocity,
+// least squares over the samples of `ranges` (e = -lag * v).
+template <class Ranges>
+void following_lags(const Trajectory& tr, const CircleTest& t, const Ranges& ranges, double& lag_x_s,
+                    double& lag_y_s) {
+  double exv = 0, vxx = 0, eyv = 0, vyy = 0;
+  for (const auto& r : ranges)
+    for (std::size_t k = r.begin; k < r.end; ++k) {
+      exv += (tr.x_fb_mm[k] - tr.x_cmd_mm[k]) * t.vx_cmd_mm_s[k];
+      vxx += t.vx_cmd_mm_s[k] * t.vx_cmd_mm_s[k];
+      eyv += (tr.y_fb_mm[k] - tr.y_cmd_mm[k]) * t.vy_cmd_mm_s[k];
+      vyy += t.vy_cmd_mm_s[k] * t.vy_cmd_mm_s[k];
+    }
+  lag_x_s = vxx > 0 ? std::clamp(-exv / vxx, 0.0, 1.0) : 0.0;
+  lag_y_s = vyy > 0 ? std::clamp(-eyv / vyy, 0.0, 1.0) : 0.0;
+}
+
+// The servo settles within this many lags after the ramp that starts a run
+// on the circle (a first-order loop's transient falls to e^-5, under 1 %).
+constexpr double kSettleLags = 5.0;
+// CCW and CW runs over the same arc cover the same angle to within this
+// (degrees, plus 5 % of the arc); more is an interrupted test.
+constexpr double kSameArcDeg = 5.0;
+
+std::string deg_text(double deg) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.0f", deg);
+  return b;
+}
+
+// The CCW and CW runs of a test without full revolutions: the pair of runs
+// of at least kMinArcDeg (after the servo's settling) that share the
+// longest arc, each cut to that arc. False with a one-line message.
+bool choose_arc_runs(const Trajectory& tr, const std::vector<Segment>& segments,
+                     const std::vector<double>& theta, CircleTest& out, std::string& error) {
+  std::vector<Segment> candidates;
+  double longest_deg = 0;
+  for (const Segment& s : segments) {
+    longest_deg = std::max(longest_deg, s.span_deg);
+    if (s.span_deg >= kMinArcDeg) candidates.push_back(s);
+  }
+  bool have_ccw = false, have_cw = false;
+  for (const Segment& s : candidates) (s.dir > 0 ? have_ccw : have_cw) = true;
+  if (!have_ccw || !have_cw) {
+    out.problem = TestProblem::incomplete;
+    if (!have_ccw && !have_cw)
+      error = "no arc of at least " + deg_text(kMinArcDeg) + " deg at constant feed (longest arc " +
+              deg_text(longest_deg) + " deg)";
+    else
+      error = std::string("only a ") + (have_ccw ? "CCW" : "CW") +
+              " run found: a circle test needs a CCW (G3) and a CW (G2) run over the same arc of at "
+              "least " +
+              deg_text(kMinArcDeg) + " deg";
+    return false;
+  }
+  // The servo settles after the ramp that starts each run: that part is left out.
+  double lag_x_s = 0, lag_y_s = 0;
+  following_lags(tr, out, candidates, lag_x_s, lag_y_s);
+  const double settle_s = kSettleLags * std::max(lag_x_s, lag_y_s);
+  for (Segment& s : candidates) {
+    const std::size_t first = s.begin;
+    while (s.begin + 1 < s.end && tr.t_s[s.begin] - tr.t_s[first] < settle_s) ++s.begin;
+    s.span_deg = span_rad(theta, s.begin, s.end) * 180 / kPi;
+  }
+  // Unwrapped angles: a CCW run covers [theta(begin), +span], a CW run [-span, theta(begin)].
+  auto interval = [&](const Segment& s, double& lo, double& hi) {
+    const double span = s.span_deg * kPi / 180;
+    lo = s.dir > 0 ? theta[s.begin] : theta[s.begin] - span;
+    hi = lo + span;
+  };
+  const Segment* best_ccw = nullptr;
+  const Segment* best_cw = nullptr;
+  double best_lo = 0, best_hi = 0, best_common = -1, mismatch_ccw = 0, mismatch_cw = 0;
+  for (const Segment& c : candidates) {
+    if (c.dir < 0) continue;
+    for (const Segment& w : candidates) {
+      if (w.dir > 0) continue;
+      double clo, chi, wlo, whi;
+      interval(c, clo, chi);
+      interval(w, wlo, whi);
+      const double turns = std::round(((clo + chi) - (wlo + whi)) / 2 / (2 * kPi));
+      for (double k = turns - 1; k <= turns + 1; k += 1) {
+        const double lo = std::max(clo, wlo + 2 * kPi * k), hi = std::min(chi, whi + 2 * kPi * k);
+        const double common_deg = (hi - lo) * 180 / kPi;
+        const bool same_arc =
+            std::fabs(c.span_deg - w.span_deg) <= kSameArcDeg + 0.05 * std::max(c.span_deg, w.span_deg);
+        if (!same_arc) {
+          mismatch_ccw = c.span_deg;
+          mismatch_cw = w.span_deg;
+          continue;
+        }
+        if (common_deg > best_common + 1e-9) {
+          best_common = common_deg;
+          best_ccw = &c;
+          best_cw = &w;
+          best_lo = lo;
+          best_hi = hi;
+        }
+      }
+    }
+  }
+  if (!best_ccw) {
+    out.problem = TestProblem::incomplete;
+    error = "the CCW and CW runs cover different arcs (" + deg_text(mismatch_ccw) + " and " +
+            deg_text(mismatch_cw) + " deg at constant feed): an interrupted test?";
+    return false;
+  }
+  if (best_common < kMinArcDeg) {
+    out.problem = TestProblem::incomplete;
+    error = "the CCW and CW runs share only " + deg_text(std::max(0.0, best_common)) +
+            " deg of arc at constant feed and settled servo (need " + deg_text(kMinArcDeg) + ")";
+    return false;
+  }
+  // Cut each run to the shared arc [best_lo, best_hi] (in the CCW run's unwrapped angle).
+  std::vector<const Segment*> chosen = {best_ccw, best_cw};
+  std::sort(chosen.begin(), chosen.end(), [](const Segment* a, const Segment* b) { return a->begin < b->begin; });
+  for (const Segment* s : chosen) {
+    double lo, hi;
+    interval(*s, lo, hi);
+    const double shift = std::round(((best_lo + best_hi) - (lo + hi)) / 2 / (2 * kPi)) * 2 * kPi;
+    double angle = theta[s->begin] + shift;  // unwrapped, in the shared arc's turn
+    std::size_t b = s->end, e = s->begin;
+    for (std::size_t k = s->begin; k < s->end; ++k) {
+      if (k > s->begin) angle += wrap_pi(theta[k] - theta[k - 1]);
+      if (angle >= best_lo - 1e-12 && angle <= best_hi + 1e-12) {
+        b = std::min(b, k);
+        e = k + 1;
+      }
+    }
+    if (b >= e) {
+      out.problem = TestProblem::incomplete;
+      error = "no samples on the shared arc";
+      return false;
+    }
+    Run run;
+    run.direction = s->dir > 0 ? Direction::ccw : Direction::cw;
+    run.begin = b;
+    run.end = e;
+    run.start_angle_rad = theta[b];
+    run.span_deg = span_rad(theta, b, e) * 180 / kPi;
+    out.runs.push_back(run);
+  }
+  TestArc& arc = out.arc;
+  arc.arc_deg = best_common;
+  arc.start_deg = wrap_pi(best_lo) * 180 / kPi;
+  arc.partial = true;
+  const double programmed_deg = std::min(best_ccw->programmed_deg, best_cw->programmed_deg);
+  arc.note = (programmed_deg >= kFullRunDeg ? "a full circle without lead-in arcs: its acceleration ramps sit on it, so "
+                                              "it is analysed over the "
+                                            : "the arc's acceleration ramps and the servo's settling after them are "
+                                              "left out: it is analysed over the ") +
+             deg_text(best_common) + " deg of the " + deg_text(programmed_deg) +
+             " deg programmed at constant feed and settled servo";
+  return true;
+}
+
+// A full CCW and a full CW revolution, each trimmed to exactly 360°,
+// centred in its constant-feed part; the runs in time order.
+bool full_runs(const std::vector<double>& theta, const Segment* ccw, const Segment* cw, CircleTest& out) {
+  std::vector<const Segment*> chosen = {ccw, cw};
+  std::sort(chosen.begin(), chosen.end(),
+            [](const Segment* a, const Segment* b) { return a->begin < b->begin; });
+  for (const Segment* s : chosen) {
+    double excess = (s->span_deg - 360.0) * kPi / 180;
+    std::size_t b = s->begin, e = s->end;
+    if (excess > 0) {
+      double cut = 0;
+      while (b + 1 < e && cut + std::fabs(wrap_pi(theta[b + 1] - theta[b])) <= excess / 2) {
+        cut += std::fabs(wrap_pi(theta[b + 1] - theta[b]));
+        ++b;
+      }
+      double span = 0;
+      std::size_t k = b;
+      while (k + 1 < e && span + std::fabs(wrap_pi(theta[k + 1] - theta[k])) < 2 * kPi) {
+        span += std::fabs(wrap_pi(theta[k + 1] - theta[k]));
+        ++k;
+      }
+      e = k + 1;
+    }
+    Run run;
+    run.direction = s->dir > 0 ? Direction::ccw : Direction::cw;
+    run.begin = b;
+    run.end = e;
+    run.start_angle_rad = theta[b];
+    run.span_deg = span_rad(theta, b, e) * 180 / kPi;
+    out.runs.push_back(run);
+  }
+  const Run& first_ccw = out.runs[0].direction == Direction::ccw ? out.runs[0] : out.runs[1];
+  out.arc = TestArc{};
+  out.arc.start_deg = first_ccw.start_angle_rad * 180 / kPi;
+  out.arc.arc_deg = 360;
+  return true;
+}
+
+// Both axes must move in the runs, in the command and in the measurement:
+// an axis whose feedback stands still (an encoder not connected, a scale
+// unplugged) is not a circle test.
+bool axes_follow(const Trajectory& tr, CircleTest& out, std::string& error) {
+  const std::vector<double>* cmd[2] = {&tr.x_cmd_mm, &tr.y_cmd_mm};
+  const std::vector<double>* fb[2] = {&tr.x_fb_mm, &tr.y_fb_mm};
+  for (int a = 0; a < 2; ++a) {
+    double cmin = 1e300, cmax = -1e300, fmin = 1e300, fmax = -1e300;
+    for (const Run& r : out.runs)
+      for (std::size_t k = r.begin; k < r.end; ++k) {
+        cmin = std::min(cmin, (*cmd[a])[k]);
+        cmax = std::max(cmax, (*cmd[a])[k]);
+        fmin = std::min(fmin, (*fb[a])[k]);
+        fmax = std::max(fmax, (*fb[a])[k]);
+      }
+    const double commanded = cmax - cmin, measured = fmax - fmin;
+    if (!(measured >= 0.5 * commanded)) {
+      char msg[200];
+      std::snprintf(msg, sizeof msg,
+                    "the measured %c does not follow its command (it moves %.3f mm of the %.3f mm "
+                    "commanded): is its feedback connected?",
+                    out.axes[a], measured, commanded);
+      out.problem = TestProblem::no_circle;
+      error = msg;
+      return false;
+    }
+  }
+  return true;
+}
 
 }  // namespace
 
@@ -100,6 +332,23 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
     out.vy_cmd_mm_s[i] = (tr.y_cmd_mm[b] - tr.y_cmd_mm[a]) / dt;
   }
 
+  {
+    // An axis the program does not move: a line, not a circle.
+    const auto [xmin, xmax] = std::minmax_element(tr.x_cmd_mm.begin(), tr.x_cmd_mm.end());
+    const auto [ymin, ymax] = std::minmax_element(tr.y_cmd_mm.begin(), tr.y_cmd_mm.end());
+    const double range[2] = {*xmax - *xmin, *ymax - *ymin};
+    for (int a = 0; a < 2; ++a)
+      if (range[1 - a] > 1e-3 && !(range[a] > 1e-3 * range[1 - a])) {
+        char msg[200];
+        std::snprintf(msg, sizeof msg,
+                      "the commanded %c does not move (%.4f mm while %c moves %.3f mm): a circle test "
+                      "moves both axes of its plane",
+                      out.axes[a], range[a], out.axes[1 - a], range[1 - a]);
+        out.problem = TestProblem::no_circle;
+        error = msg;
+        return false;
+      }
+  }
   double cx, cy, radius;
   if (!command_circle(tr, cx, cy, radius)) {
     out.problem = TestProblem::no_circle;
@@ -143,89 +392,45 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
     };
     while (first < last && !steady(first)) ++first;
     while (last > first && !steady(last)) --last;
-    double span = 0;
-    for (std::size_t k = first; k < last; ++k) span += std::fabs(wrap_pi(theta[k + 1] - theta[k]));
-    segments.push_back({first, last + 1, d, span * 180 / kPi});
+    segments.push_back({first, last + 1, d, span_rad(theta, first, last + 1) * 180 / kPi,
+                        span_rad(theta, i, j + 1) * 180 / kPi});
     i = j + 1;
   }
 
   const Segment* ccw = nullptr;
   const Segment* cw = nullptr;
-  double best_partial_deg = 0;
+  bool partial_seen = false;
   for (const Segment& s : segments) {
     if (s.span_deg >= kFullRunDeg) {
       if (s.dir > 0 && !ccw) ccw = &s;
       if (s.dir < 0 && !cw) cw = &s;
     } else {
-      best_partial_deg = std::max(best_partial_deg, s.span_deg);
+      partial_seen = partial_seen || s.span_deg > 1;
     }
   }
-  char msg[200];
-  if (!ccw && !cw) {
-    std::snprintf(msg, sizeof msg,
-                  "no complete revolution at constant feed (longest arc %.0f deg of the needed %.0f)",
-                  best_partial_deg, kFullRunDeg);
-    out.problem = TestProblem::incomplete;
-    error = msg;
-    return false;
-  }
-  if (!ccw || !cw) {
+  if (ccw && cw) {
+    if (!full_runs(theta, ccw, cw, out)) return false;
+  } else if (ccw || cw) {
+    // One full revolution and no full other one: an interrupted full test,
+    // not an arc test (whose runs cover the same arc).
+    char msg[200];
     std::snprintf(msg, sizeof msg,
                   "only a %s run found: a circle test needs one full CCW (G3) and one full CW (G2) "
                   "revolution%s",
-                  ccw ? "CCW" : "CW", best_partial_deg > 1 ? " (the other is partial)" : "");
+                  ccw ? "CCW" : "CW", partial_seen ? " (the other is partial)" : "");
     out.problem = TestProblem::incomplete;
     error = msg;
     return false;
+  } else if (!choose_arc_runs(tr, segments, theta, out, error)) {
+    return false;
   }
-
-  std::vector<const Segment*> chosen = {ccw, cw};
-  std::sort(chosen.begin(), chosen.end(),
-            [](const Segment* a, const Segment* b) { return a->begin < b->begin; });
   std::vector<double> speeds;
-  for (const Segment* s : chosen) {
-    // Trim to exactly 360°, centred in the constant-feed part.
-    double excess = (s->span_deg - 360.0) * kPi / 180;
-    std::size_t b = s->begin, e = s->end;
-    if (excess > 0) {
-      double cut = 0;
-      while (b + 1 < e && cut + std::fabs(wrap_pi(theta[b + 1] - theta[b])) <= excess / 2) {
-        cut += std::fabs(wrap_pi(theta[b + 1] - theta[b]));
-        ++b;
-      }
-      double span = 0;
-      std::size_t k = b;
-      while (k + 1 < e && span + std::fabs(wrap_pi(theta[k + 1] - theta[k])) < 2 * kPi) {
-        span += std::fabs(wrap_pi(theta[k + 1] - theta[k]));
-        ++k;
-      }
-      e = k + 1;
-    }
-    Run run;
-    run.direction = s->dir > 0 ? Direction::ccw : Direction::cw;
-    run.begin = b;
-    run.end = e;
-    run.start_angle_rad = theta[b];
-    run.span_deg = 0;
-    for (std::size_t k = b; k + 1 < e; ++k) run.span_deg += std::fabs(wrap_pi(theta[k + 1] - theta[k]));
-    run.span_deg *= 180 / kPi;
-    out.runs.push_back(run);
-    for (std::size_t k = b; k < e; ++k) speeds.push_back(dist(out.vx_cmd_mm_s[k], out.vy_cmd_mm_s[k]));
-  }
-  out.feed_mm_min = median(speeds) * 60;
-
-  // Following lag of each axis: its error against its commanded velocity,
-  // least squares over the runs (e = -lag * v).
-  double exv = 0, vxx = 0, eyv = 0, vyy = 0;
   for (const Run& r : out.runs)
-    for (std::size_t k = r.begin; k < r.end; ++k) {
-      exv += (tr.x_fb_mm[k] - tr.x_cmd_mm[k]) * out.vx_cmd_mm_s[k];
-      vxx += out.vx_cmd_mm_s[k] * out.vx_cmd_mm_s[k];
-      eyv += (tr.y_fb_mm[k] - tr.y_cmd_mm[k]) * out.vy_cmd_mm_s[k];
-      vyy += out.vy_cmd_mm_s[k] * out.vy_cmd_mm_s[k];
-    }
-  out.lag_x_s = vxx > 0 ? std::clamp(-exv / vxx, 0.0, 1.0) : 0.0;
-  out.lag_y_s = vyy > 0 ? std::clamp(-eyv / vyy, 0.0, 1.0) : 0.0;
+    for (std::size_t k = r.begin; k < r.end; ++k) speeds.push_back(dist(out.vx_cmd_mm_s[k], out.vy_cmd_mm_s[k]));
+  out.feed_mm_min = median(speeds) * 60;
+  if (!axes_follow(tr, out, error)) return false;
+
+  following_lags(tr, out, out.runs, out.lag_x_s, out.lag_y_s);
   out.lag_s = 0.5 * (out.lag_x_s + out.lag_y_s);
 
   // Estimated motor position: the command through each axis's lag.

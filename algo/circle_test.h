@@ -12,16 +12,27 @@ namespace circdiag {
 enum class Direction : int { ccw = 1, cw = -1 };
 const char* direction_name(Direction d);
 
-// One full revolution in one direction: samples [begin, end) of the trajectory.
+// One run in one direction, a full revolution or the test's arc: samples
+// [begin, end) of the trajectory.
 struct Run {
   Direction direction = Direction::ccw;
   std::size_t begin = 0, end = 0;
   double start_angle_rad = 0;  // commanded angle at `begin`
-  double span_deg = 0;         // angle covered (360 after trimming)
+  double span_deg = 0;         // angle covered (360 after trimming a full circle)
+};
+
+// The arc both runs cover, in the plane's (first, second) axes: from
+// start_deg counter-clockwise over arc_deg (360 for a full circle).
+struct TestArc {
+  double start_deg = 0, arc_deg = 360;
+  bool partial = false;  // under 360°
+  std::string note;      // why the arc is shorter than the program's (ramps on it), or ""
 };
 
 // Why a trajectory is not a usable circle test.
 enum class TestProblem { none, too_few_samples, no_circle, incomplete };
+
+constexpr double kMinArcDeg = 180.0;  // the shortest arc analysed
 
 // A circle test as found from the commanded path.
 struct CircleTest {
@@ -36,6 +47,9 @@ struct CircleTest {
   // minus the nominal centre; the radial deviation is taken about it.
   double measured_center_offset_x_um = 0, measured_center_offset_y_um = 0;
   std::vector<Run> runs;  // the first full CCW run and the first full CW run, in time order
+  TestArc arc;            // what the runs cover
+  std::string plane = "XY";            // DESIGN.md "Planes, arcs and traces"
+  char axes[2] = {'x', 'y'};           // the plane's first and second axis
 
   // Derived over the whole trajectory (same length as it):
   std::vector<double> vx_cmd_mm_s, vy_cmd_mm_s;    // commanded velocity
@@ -55,10 +69,14 @@ struct CircleTest {
 };
 
 // Finds the runs: samples on the commanded circle, at constant feed, turning
-// one way; lead-in/out arcs, ramps, dwells and rapids are left out. Each run
-// is trimmed to exactly 360° (centred in the constant-feed part). Needs one
-// full CCW and one full CW run. Returns false with a one-line message on a
-// partial circle, a single run, too few samples, or no circle at all.
+// one way; lead-in/out arcs, ramps, dwells and rapids are left out. A full
+// CCW and a full CW run are each trimmed to exactly 360° (centred in the
+// constant-feed part). Without full runs, a CCW and a CW run of at least
+// kMinArcDeg over the same arc are cut to the arc they share, less the
+// servo's settling after the ramp that starts each run (test.arc says
+// which arc, with a note). Returns false with a one-line message on an arc
+// under kMinArcDeg, a single run, runs over different arcs (an interrupted
+// test), an axis that does not move, too few samples, or no circle at all.
 bool find_circle_test(const Trajectory& traj, CircleTest& out, std::string& error);
 
 }  // namespace circdiag

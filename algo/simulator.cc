@@ -95,6 +95,10 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
     error = "simulate: radius, feed, servo rate and acceleration must be positive, noise not negative";
     return false;
   }
+  if (!(o.arc_length_deg >= 0 && o.arc_length_deg <= 360) || !(std::fabs(o.arc_start_deg) <= 360)) {
+    error = "simulate: the arc's length must be 0 to 360 deg and its start -360 to 360 deg";
+    return false;
+  }
   for (const auto& kv : inject)
     if (!find_effect(kv.first)) {
       error = "simulate: unknown effect '" + kv.first + "'";
@@ -142,12 +146,18 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
   // the position loop lie outside one full revolution at constant feed.
   double ramp_mm = v * v / (2 * o.accel_mm_s2);
   double margin_rad = (ramp_mm + 10 * lag_s * v) / R + 5 * kPi / 180;
+  // The arc's ends: a full circle with the margin at both ends, or the given arc.
+  double a_start = -margin_rad, a_end = 2 * kPi + margin_rad;
+  if (o.arc_length_deg != 0) {
+    a_start = o.arc_start_deg * kPi / 180;
+    a_end = a_start + o.arc_length_deg * kPi / 180;
+  }
   std::vector<Move> moves;
-  double sx = cx + R * std::cos(-margin_rad), sy = cy + R * std::sin(-margin_rad);
+  double sx = cx + R * std::cos(a_start), sy = cy + R * std::sin(a_start);
   double rapid = std::max(v, 50.0);
   moves.push_back({false, cx, cy, sx, sy, 0, 0, rapid, o.dwell_s});
-  moves.push_back({true, 0, 0, 0, 0, -margin_rad, 2 * kPi + margin_rad, v, o.dwell_s});
-  moves.push_back({true, 0, 0, 0, 0, 2 * kPi + margin_rad, -margin_rad, v, o.dwell_s});
+  moves.push_back({true, 0, 0, 0, 0, a_start, a_end, v, o.dwell_s});
+  moves.push_back({true, 0, 0, 0, 0, a_end, a_start, v, o.dwell_s});
   moves.push_back({false, sx, sy, cx, cy, 0, 0, rapid, o.dwell_s});
 
   // Bounded before any sample is made: the number of samples the moves and

@@ -23,14 +23,19 @@ struct SimOptions {
   double noise_um = 0.2;         // sensor noise, standard deviation per axis
   std::uint32_t seed = 1;
   double dwell_s = 0.25;         // between the moves
+  // The test's arc (--arc START:LENGTH): CCW from arc_start_deg over
+  // arc_length_deg, dwell, CW back, with the ramps on the arc and no lead
+  // arcs. 0 (the default): a full circle with overtravel past 360°.
+  double arc_start_deg = 0, arc_length_deg = 0;
   // Extra load error not in the library (tests use it for an unknown effect):
   // called each sample with time and load position, adds to dx_um, dy_um.
   std::function<void(double t_s, double x_mm, double y_mm, double& dx_um, double& dy_um)> extra;
 };
 
-// Simulates: rapid from the centre to the start, CCW circle with overtravel,
-// dwell, CW circle back, rapid to the centre. Returns false with a message on
-// bad options (non-positive radius or feed, unknown effects).
+// Simulates: rapid from the centre to the start, CCW circle with overtravel
+// (or the CCW arc of arc_length_deg), dwell, CW back, rapid to the centre.
+// Returns false with a message on bad options (non-positive radius or feed,
+// an arc length outside 0..360, unknown effects).
 bool simulate(const SimOptions& options, const EffectValues& inject, Trajectory& out,
               std::string& error);
 

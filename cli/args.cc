@@ -81,7 +81,7 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd,
   Args a;
   if (!parse_args(args,
                   {"--radius", "--feed", "--inject", "--noise", "--seed", "-o", "--center",
-                   "--servo-hz", "--accel", "--lag-ms"},
+                   "--servo-hz", "--accel", "--lag-ms", "--arc"},
                   {}, a, error))
     return false;
   if (!a.positional.empty()) {
@@ -108,6 +108,15 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd,
     if (comma == std::string::npos || !parse_number_arg(v.substr(0, comma), o.center_x_mm) ||
         !parse_number_arg(v.substr(comma + 1), o.center_y_mm)) {
       error = "--center wants X,Y in mm";
+      return false;
+    }
+  }
+  if (a.get("--arc", v)) {
+    const std::size_t colon = v.find(':');
+    if (colon == std::string::npos || !parse_number_arg(v.substr(0, colon), o.arc_start_deg) ||
+        !parse_number_arg(v.substr(colon + 1), o.arc_length_deg) || !(o.arc_length_deg > 0) ||
+        o.arc_length_deg > 360 || std::fabs(o.arc_start_deg) > 360) {
+      error = "--arc wants START_DEG:LENGTH_DEG, the start -360 to 360, the length over 0 up to 360";
       return false;
     }
   }

@@ -76,7 +76,7 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
 }  // namespace circdiag::cli
 
 static void usage() {
-  std::cerr << "usage: circdiag simulate --radius R --feed F --inject 'backlash_x=8,...' [--noise 0.2] [--seed N] -o run.csv\n"
+  std::cerr << "usage: circdiag simulate --radius R --feed F --inject 'backlash_x=8,...' [--noise 0.2] [--seed N] [--arc START:LENGTH] -o run.csv\n"
                "       circdiag analyze  run.csv [--effects LIST|default|all] [--json out.json] [--plot out.png]\n"
                "       circdiag fit      run.csv --effects center,backlash_x,... [--json out.json] [--plot out.png]\n"
                "       circdiag train    [--out DIR]\n"

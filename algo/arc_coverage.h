@@ -1,0 +1,35 @@
+// What a circle test's arc can and cannot identify: an axis that does not
+// reverse inside the arc hides its backlash, its reversal spike and the
+// other axis's lateral play; a cyclic error's pitch longer than the axis's
+// travel in the arc is no period on it. A full circle sees everything.
+// No HAL, no GUI.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "circle_test.h"
+
+namespace circdiag {
+
+// A reversal closer than this to an end of the arc is not seen: the fit
+// needs the motion on both of its sides.
+constexpr double kReversalMarginDeg = 10.0;
+
+struct NotIdentifiable {
+  std::string effect;         // e.g. "backlash_y"
+  std::string reason;         // one line, for people
+  double pitch_limit_mm = 0;  // > 0: only pitches over this are not identifiable (cyclic_*)
+};
+
+// The effects of the library this test's arc cannot identify (none for a
+// full circle), in the library's order.
+std::vector<NotIdentifiable> not_identifiable(const CircleTest& test);
+
+// True when `effect` is listed in `hidden` as not identifiable at all (not
+// only above a pitch).
+bool hidden_effect(const std::vector<NotIdentifiable>& hidden, const std::string& effect);
+
+// True when a cyclic error with this pitch is beyond what the arc shows.
+bool pitch_hidden(const std::vector<NotIdentifiable>& hidden, const std::string& effect, double pitch_mm);
+
+}  // namespace circdiag
