@@ -1,7 +1,8 @@
 // What a circle test's arc can and cannot identify: an axis that does not
 // reverse inside the arc hides its backlash, its reversal spike and the
 // other axis's lateral play; a cyclic error's pitch longer than the axis's
-// travel in the arc is no period on it. A full circle sees everything.
+// travel in the arc is no period on it; a trace without the command cannot
+// time the servo. A full circle with its command sees everything.
 // No HAL, no GUI.
 #pragma once
 #include <string>
@@ -21,8 +22,9 @@ struct NotIdentifiable {
   double pitch_limit_mm = 0;  // > 0: only pitches over this are not identifiable (cyclic_*)
 };
 
-// The effects of the library this test's arc cannot identify (none for a
-// full circle), in the library's order.
+// The effects of the library this test cannot identify, in the library's
+// order: none for a full circle with its command; the servo mismatch for a
+// trace without the command; what the arc cannot see for a partial arc.
 std::vector<NotIdentifiable> not_identifiable(const CircleTest& test);
 
 // True when `effect` is listed in `hidden` as not identifiable at all (not

@@ -50,6 +50,7 @@ struct CircleTest {
   TestArc arc;            // what the runs cover
   std::string plane = "XY";            // DESIGN.md "Planes, arcs and traces"
   char axes[2] = {'x', 'y'};           // the plane's first and second axis
+  TraceKind kind = TraceKind::commanded;  // measured or radial only: no command to time the servo against
 
   // Derived over the whole trajectory (same length as it):
   std::vector<double> vx_cmd_mm_s, vy_cmd_mm_s;    // commanded velocity

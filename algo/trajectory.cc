@@ -39,6 +39,10 @@ void Trajectory::push_back(double t, double xc, double yc, double xf, double yf)
 }
 
 void Trajectory::clear() {
+  plane = "XY";
+  axes = {{'x', 'y'}};
+  kind = TraceKind::commanded;
+  header = TraceHeader{};
   t_s.clear();
   x_cmd_mm.clear();
   y_cmd_mm.clear();
@@ -49,7 +53,6 @@ void Trajectory::clear() {
 namespace {
 
 constexpr std::size_t kMaxLineChars = 4096;
-const std::array<const char*, 5> kColumns = {"t", "x_cmd", "y_cmd", "x_fb", "y_fb"};
 
 std::string trim(const std::string& s) {
   std::size_t b = 0, e = s.size();
@@ -138,7 +141,8 @@ struct RowFormat {
   char separator = ',';  // ',', ';' or 0 (blanks: tabs, spaces)
   std::size_t max_rows = 0;
   std::size_t fields_per_row = 0;
-  std::array<int, 5> column_of{};  // index of t, x_cmd, ... in a row
+  std::array<int, 5> column_of{};  // index of t, x_cmd, ... in a row; -1: not in the file (0 is read)
+  std::array<std::string, 5> names{{"t", "x_cmd", "y_cmd", "x_fb", "y_fb"}};  // for messages
 };
 constexpr std::size_t kMaxFields = 64;
 
@@ -188,10 +192,11 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
               std::to_string(format.fields_per_row);
       return false;
     }
-    double v[5];
+    double v[5] = {0, 0, 0, 0, 0};
     for (std::size_t k = 0; k < 5; ++k) {
+      if (format.column_of[k] < 0) continue;
       if (!parse_number(fields[format.column_of[k]], v[k])) {
-        error = "line " + std::to_string(line_no) + ": column '" + kColumns[k] + "' is not a finite number ('" +
+        error = "line " + std::to_string(line_no) + ": column '" + format.names[k] + "' is not a finite number ('" +
                 trim(std::string(fields[format.column_of[k]].substr(0, 40))) + "')";
         if (format.separator == ';' &&
             fields[format.column_of[k]].find(',') != std::string_view::npos)
@@ -236,12 +241,16 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   format.max_rows = static_cast<std::size_t>(std::min<std::uint64_t>(max_samples(), SIZE_MAX / 2));
   std::string_view fields[kMaxFields];
   std::size_t body_begin = 0, body_line_no = 0;
+  TraceHeader trace_header;
+  TraceColumns layout;
   while (!have_format) {
     const std::size_t line_begin = pos, line_begin_no = line_no;
     if (!next_line(all, pos, line_no, line, error)) {
       if (!error.empty()) return header_fault(error);
       break;
     }
+    if (!line.empty() && line[0] == '#' && !parse_header_line(line, trace_header, error))
+      return header_fault("line " + std::to_string(line_no) + ": " + error);
     if (line.empty() || line[0] == '#') continue;
     have_format = true;
     if (binary_bytes(line)) return header_fault(kBinary);
@@ -259,14 +268,11 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
       const char* kind = format.separator == ','   ? "CSV header"
                          : format.separator == ';' ? "header (';'-separated)"
                                                    : "header (tab/space-separated)";
-      for (std::size_t k = 0; k < kColumns.size(); ++k) {
-        format.column_of[k] = -1;
-        for (std::size_t j = 0; j < format.fields_per_row; ++j)
-          if (trim(std::string(fields[j])) == kColumns[k]) format.column_of[k] = static_cast<int>(j);
-        if (format.column_of[k] < 0)
-          return header_fault(std::string(kind) + " lacks column '" + kColumns[k] +
-                              "' (want t,x_cmd,y_cmd,x_fb,y_fb)");
-      }
+      std::vector<std::string> names;
+      for (std::size_t j = 0; j < format.fields_per_row; ++j) names.push_back(trim(std::string(fields[j])));
+      if (!find_trace_columns(names, trace_header, kind, layout, error)) return header_fault(error);
+      format.column_of = layout.column_of;
+      format.names = layout.names;
       body_begin = pos;  // the rows follow the header
       body_line_no = line_no;
     } else {
@@ -274,6 +280,10 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
         return header_fault("line " + std::to_string(line_no) +
                             ": not a CSV header and not halsampler output (want 5 or 6 numbers, got " +
                             std::to_string(format.fields_per_row) + " fields)");
+      if (!trace_header.plane.empty()) {  // halsampler's columns in the plane's order
+        layout.plane = trace_header.plane;
+        plane_axes(layout.plane, layout.axes);
+      }
       std::size_t skip_leading = format.fields_per_row == 6 ? 1 : 0;
       for (std::size_t k = 0; k < 5; ++k) format.column_of[k] = static_cast<int>(k + skip_leading);
       body_begin = line_begin;  // halsampler output has no header: this line is a row
@@ -336,6 +346,14 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
   }
   if (out.size() == 0) {
     error = "trajectory file has a header but no samples";
+    return false;
+  }
+  out.header = trace_header;
+  out.kind = layout.kind;
+  out.plane = layout.plane;
+  out.axes = layout.axes;
+  if (!complete_trace(out, error)) {
+    out.clear();
     return false;
   }
   return true;

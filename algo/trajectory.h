@@ -1,9 +1,12 @@
 // Trajectory samples and their loading from the CSV of DESIGN.md or from
 // halsampler output. No HAL, no GUI.
 #pragma once
+#include <array>
 #include <cstddef>
 #include <string>
 #include <vector>
+
+#include "trace_format.h"
 
 namespace circdiag {
 
@@ -13,6 +16,11 @@ struct Trajectory {
   std::vector<double> t_s;
   std::vector<double> x_cmd_mm, y_cmd_mm;
   std::vector<double> x_fb_mm, y_fb_mm;
+  // The x_* and y_* columns hold the plane's first and second axis.
+  std::string plane = "XY";
+  std::array<char, 2> axes{{'x', 'y'}};
+  TraceKind kind = TraceKind::commanded;  // measured only, radial only: the command is the nominal circle
+  TraceHeader header;                     // the file's `# key: value` lines
 
   std::size_t size() const { return t_s.size(); }
   void reserve(std::size_t n);
@@ -21,7 +29,9 @@ struct Trajectory {
 };
 
 // Reads a trajectory from a file. Accepts the CSV of DESIGN.md (header
-// `t,x_cmd,y_cmd,x_fb,y_fb`, columns in any order, `#` comments) and
+// `t,x_cmd,y_cmd,x_fb,y_fb`, columns found by name in any order, `#`
+// comments, `# key: value` header lines before the column names; a
+// measured-only or radial-only trace: algo/trace_format.h) and
 // halsampler output (whitespace separated, 5 values per line
 // t x_cmd y_cmd x_fb y_fb, or 6 with halsampler's leading sample number).
 // Returns false with a one-line message in `error` on any bad input:
@@ -46,6 +56,10 @@ bool time_in_seconds(const Trajectory& traj, std::string& error);
 
 // Writes the CSV of DESIGN.md atomically (temp file, then rename).
 bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::string& error);
+
+// A measured-only or radial-only trace's missing columns from its header's
+// nominal circle (algo/trace_format.cc); a commanded trace is left as it is.
+bool complete_trace(Trajectory& traj, std::string& error);
 
 // Reads a whole file into `text`: read_input_file (algo/file_safety.h)
 // with max_input_bytes(). False with one line in `error` ("cannot open
