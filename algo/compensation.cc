@@ -18,6 +18,7 @@
 #include "circle_test.h"
 #include "effect.h"
 #include "file_safety.h"
+#include "remedy.h"
 #include "simulator.h"
 #include "trajectory.h"
 
@@ -55,11 +56,7 @@ bool key_of(const std::string& line, std::string& key, std::string& value) {
   return !key.empty();
 }
 
-std::string fmt(const char* f, double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, f, v);
-  return b;
-}
+using remedy::fmt;
 
 // A user's text quoted on one line.
 std::string qtext(const std::string& s) { return "'" + printable_message(s, 60) + "'"; }
@@ -382,16 +379,14 @@ bool model_circularity(const CompensationPlan& plan, const std::vector<Diagnosed
   o.noise_um = 0;
   EffectValues inject;
   for (const auto& e : effects) {
-    if (e.name == "center" || e.name == "drift") continue;
     const Effect* ef = find_effect(e.name);
-    if (!ef) continue;
+    if (!ef || !ef->in_machine_model()) continue;
     for (const auto& spec : ef->params()) {
       auto it = e.params.find(spec.name);
       if (it != e.params.end()) inject[e.name][spec.name] = it->second;
     }
+    if (inject.count(e.name)) ef->bound_for_model(inject[e.name], lag_ms);
   }
-  if (inject.count("servo_mismatch") && std::fabs(inject["servo_mismatch"]["ms"]) > 2 * lag_ms)
-    inject["servo_mismatch"]["ms"] = std::copysign(2 * lag_ms, inject["servo_mismatch"]["ms"]);
   // Bounded work: the model's run is skipped (no estimate) above 2 M samples.
   const double samples = 2 * 2 * kPi * plan.radius_mm / (plan.feed_mm_min / 60.0) * servo_hz;
   if (!(samples > 0) || samples > 2e6) return false;
@@ -402,10 +397,6 @@ bool model_circularity(const CompensationPlan& plan, const std::vector<Diagnosed
   if (!find_circle_test(traj, test, err)) return false;
   g_um = iso230_4(test).G_bidirectional_um;
   return true;
-}
-
-std::string joint_key(const JointCompensation& j, const std::string& key) {
-  return "[" + j.section + "] " + key;
 }
 
 }  // namespace
@@ -815,21 +806,8 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     // Plausible sizes for what compensate turns into machine values.
     double dummy = 0;
     const std::string pw = ew + ".params";
-    if ((d.name == "backlash_x" || d.name == "backlash_y") &&
-        !jr.number(*ps, "um", pw, -lim::kMaxBacklashUm, lim::kMaxBacklashUm, true, dummy,
-                   "um of lost motion"))
-      return false;
-    if (d.name == "scale_mismatch" &&
-        !jr.number(*ps, "ppm", pw, -lim::kMaxScalePpm, lim::kMaxScalePpm, true, dummy, "um/m"))
-      return false;
-    if ((d.name == "cyclic_x" || d.name == "cyclic_y") &&
-        (!jr.number(*ps, "um", pw, -lim::kMaxCyclicUm, lim::kMaxCyclicUm, true, dummy, "um") ||
-         !jr.number(*ps, "pitch_mm", pw, lim::kMinPitchMm, lim::kMaxPitchMm, false, dummy, "mm") ||
-         !jr.number(*ps, "phase_rad", pw, -1000, 1000, false, dummy, "rad")))
-      return false;
-    if (d.name == "servo_mismatch" &&
-        !jr.number(*ps, "ms", pw, -lim::kMaxServoMs, lim::kMaxServoMs, true, dummy, "ms"))
-      return false;
+    for (const ParamLimit& l : ef->limits())
+      if (!jr.number(*ps, l.param, pw, l.lo, l.hi, l.required, dummy, l.what)) return false;
     for (const auto& m : ps->members) {
       double x = 0;
       if (!jr.number(*ps, m.first, ew + ".params", -lim::kMaxAnyParam, lim::kMaxAnyParam, true, x))
@@ -866,169 +844,9 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     const ParamSpec p0 = ef->params().front();
     p.value = d.params.at(p0.name);
     p.unit = p0.unit;
-    const bool significant = d.explains_um >= significant_um;
-    auto not_significant = [&]() {
-      p.reason = "not significant (explains " + fmt("%.2f", d.explains_um) + " um, below " +
-                 fmt("%.2f", significant_um) + " um): nothing to change";
-    };
-    const int axis = d.name.size() > 2 && d.name.compare(d.name.size() - 2, 2, "_y") == 0 ? 1 : 0;
-    JointCompensation& j = primary(axis);
-    if (d.name == "center") {
-      p.reason = "the set-up offset of the test circle, not a machine error";
-    } else if (d.name == "radius") {
-      p.reason =
-          "mean radius error: the servo lag of both axes alike (FF1 on both joints lowers it) and "
-          "the "
-          "mean length calibration (a laser); a circle test cannot tell them apart";
-    } else if (d.name == "backlash_x" || d.name == "backlash_y") {
-      if (!significant) {
-        not_significant();
-      } else {
-        p.compensated = true;
-        j.add_backlash_mm = p.value * 1e-3;
-      }
-    } else if (d.name == "scale_mismatch") {
-      if (!significant) {
-        not_significant();
-      } else {
-        p.compensated = true;
-        primary(0).scale_ppm = 0.5 * p.value;
-        primary(1).scale_ppm = -0.5 * p.value;
-        p.change = "COMP_FILE tables: " + joint_key(primary(0), "") + "trim " +
-                   fmt("%+.2f", -0.5 * p.value) + " um/m x, " + joint_key(primary(1), "") +
-                   "trim " + fmt("%+.2f", 0.5 * p.value) +
-                   " um/m y (a circle test sees only X minus Y: half on each; the absolute scale "
-                   "needs a laser)";
-      }
-    } else if (d.name == "cyclic_x" || d.name == "cyclic_y") {
-      if (!significant) {
-        not_significant();
-      } else if (!d.params.count("phase_rad")) {
-        p.reason =
-            "the result has no phase for it (made by an older circdiag): analyse the capture again";
-      } else {
-        p.compensated = true;
-        j.cyclic_um = p.value;
-        j.cyclic_pitch_mm = d.params.count("pitch_mm") ? d.params.at("pitch_mm") : 10;
-        j.cyclic_phase_rad = d.params.at("phase_rad");
-        p.change = joint_key(j, "COMP_FILE") + ": trim -" + fmt("%.2f", p.value) +
-                   " um * sin(2 pi pos / " + fmt("%.3f", j.cyclic_pitch_mm) + " mm " +
-                   fmt("%+.3f", j.cyclic_phase_rad) + " rad) over " +
-                   fmt("%.1f", j.cyclic_from_mm) + ".." + fmt("%.1f", j.cyclic_to_mm) +
-                   " mm (the tested span)";
-      }
-    } else if (d.name == "servo_mismatch") {
-      const double m_s = std::fabs(p.value) * 1e-3;
-      const int slow = p.value > 0 ? 0 : 1, fast = 1 - slow;
-      JointCompensation &js = primary(slow), &jf = primary(fast);
-      const std::string slow_axis(1, slow == 0 ? 'X' : 'Y'), fast_axis(1, fast == 0 ? 'X' : 'Y');
-      // every joint of an axis changes alike (a gantry's two sides), so every one needs its P
-      auto all_have_p = [&](int ax) {
-        for (const auto& jj : plan.joints)
-          if (jj.axis_index == ax && !(jj.p_gain && *jj.p_gain > 0)) return false;
-        return true;
-      };
-      auto ff_ok = [](const JointCompensation& jj) {
-        return jj.ff1.value_or(0) >= 0 && jj.ff1.value_or(0) < 0.99;
-      };
-      if (!significant) {
-        not_significant();
-      } else if (!js.p_gain || !jf.p_gain || !(*js.p_gain > 0) || !(*jf.p_gain > 0)) {
-        const double tau_s = (lag_ms + 0.5 * std::fabs(p.value)) * 1e-3;
-        p.reason = "the INI has no P for [" + js.section + "] and [" + jf.section +
-                   "] (the loop is in the drive): raise " + slow_axis +
-                   "'s position-loop gain Kv so its lag 1/Kv falls by " +
-                   fmt("%.3f", std::fabs(p.value)) + " ms (about " + fmt("%.1f", 1 / tau_s) +
-                   " -> " + fmt("%.1f", tau_s - m_s > 0 ? 1 / (tau_s - m_s) : 0.0) +
-                   " 1/s), or its velocity feed-forward";
-        p.change = "drive gain (by hand)";
-      } else if (!ff_ok(js) || !ff_ok(jf)) {
-        p.reason = "[" + js.section + "] FF1 " + fmt("%.3g", js.ff1.value_or(0)) + ", [" +
-                   jf.section + "] FF1 " + fmt("%.3g", jf.ff1.value_or(0)) +
-                   ": with velocity feed-forward near 1 the lag is not (1-FF1)/P; the mismatch is "
-                   "in the drives or "
-                   "FF1/FF2: tune by hand (no gain changed)";
-      } else {
-        const double ff_s = js.ff1.value_or(0), ff_f = jf.ff1.value_or(0);
-        const double tau_s = (1 - ff_s) / *js.p_gain, tau_f = (1 - ff_f) / *jf.p_gain;
-        // raise the slow axis's gain (at most 2x), or else lower the fast one's (at least 0.5x)
-        std::optional<double> ratio;
-        int changed_axis = slow;
-        std::string how;
-        if (tau_s - m_s > 0) {
-          const double r = tau_s / (tau_s - m_s);
-          if (r <= lim::kMaxGainRatio) {
-            ratio = r;
-            how = slow_axis + " lags " + fmt("%.3f", std::fabs(p.value)) +
-                  " ms more: " + slow_axis + " P x" + fmt("%.4f", r) + " (lag (1-FF1)/P " +
-                  fmt("%.2f", tau_s * 1e3) + " -> " + fmt("%.2f", (tau_s - m_s) * 1e3) +
-                  " ms); or FF1 " + fmt("%.3f", ff_s) + " -> " +
-                  fmt("%.3f", ff_s + m_s * *js.p_gain);
-          }
-        }
-        if (!ratio) {
-          const double r = tau_f / (tau_f + m_s);
-          if (r >= lim::kMinGainRatio) {
-            ratio = r;
-            changed_axis = fast;
-            how = slow_axis + " lags " + fmt("%.3f", std::fabs(p.value)) +
-                  " ms more: " + fast_axis + " P x" + fmt("%.4f", r) + " (" + fast_axis +
-                  " slowed to match; raising " + slow_axis + " would more than double its gain)";
-          }
-        }
-        if (!ratio) {
-          p.reason = "the mismatch (" + fmt("%.3f", std::fabs(p.value)) +
-                     " ms) needs more than doubling " + slow_axis + "'s P or halving " + fast_axis +
-                     "'s: beyond what circdiag changes; tune the loops by hand";
-        } else if (!all_have_p(changed_axis)) {
-          p.reason = how +
-                     "; not written: a joint of that axis has no P in the INI (a gantry's sides "
-                     "must change alike)";
-        } else if (plan.pid_model != "position-1/s") {
-          p.reason = how +
-                     "; advice only, not written: the loop model is not stated (set [CIRCDIAG] "
-                     "PID_MODEL = "
-                     "position-1/s when P is in 1/s with a velocity-command drive)";
-        } else {
-          p.compensated = true;
-          std::string list;
-          for (auto& jj : plan.joints)
-            if (jj.axis_index == changed_axis) {
-              jj.new_p_gain = *jj.p_gain * *ratio;
-              list += (list.empty() ? "" : ", ") + joint_key(jj, "P") + " " +
-                      fmt("%.4g", *jj.p_gain) + " -> " + fmt("%.4g", *jj.new_p_gain);
-            }
-          p.change = list + " (" + how + ")";
-        }
-      }
-    } else if (d.name == "squareness") {
-      p.reason = "mechanical: X and Y are " + fmt("%.1f", std::fabs(p.value)) +
-                 " urad out of square (moving Y +100 mm moves X " + fmt("%+.2f", p.value * 0.1) +
-                 " um); realign (shim) the ways; LinuxCNC's trivkins cannot correct it";
-    } else if (d.name == "straightness_x" || d.name == "straightness_y") {
-      const char ax = axis == 0 ? 'X' : 'Y', other = axis == 0 ? 'Y' : 'X';
-      p.reason = std::string("mechanical: ") + ax + "'s travel bows " + fmt("%+.2f", p.value) +
-                 " um along " + other + " at +-" + fmt("%.0f", plan.radius_mm) +
-                 " mm from the middle; scrape or shim the " + ax +
-                 " ways (a cross-axis error: a joint's own table cannot correct it)";
-    } else if (d.name == "lateral_play_x" || d.name == "lateral_play_y") {
-      const char ax = axis == 0 ? 'X' : 'Y', other = axis == 0 ? 'Y' : 'X';
-      p.reason = std::string("mechanical: ") + ax + " shifts " + fmt("%.2f", std::fabs(p.value)) +
-                 " um sideways when " + other + " reverses; adjust the gibs / guideway preload";
-    } else if (d.name == "reversal_spike_x" || d.name == "reversal_spike_y") {
-      p.reason =
-          "friction at reversal: lubrication and guideway preload, or the drive's friction "
-          "feed-forward / more "
-          "integral gain; not a position compensation";
-    } else if (d.name == "vibration") {
-      p.reason = "vibration at " + fmt("%.1f", d.params.count("hz") ? d.params.at("hz") : 0) +
-                 " Hz: find the source (servo tuning, a resonance, a spindle); not compensated";
-    } else if (d.name == "drift") {
-      p.reason =
-          "thermal drift during the test: warm the machine up; a static table cannot follow it";
-    } else {
-      p.reason = "no compensation known for this effect";
-    }
+    RemedyContext ctx{plan, p, d.params, d.explains_um >= significant_um, significant_um, d.explains_um,
+                      lag_ms, std::max(ef->axis(), 0)};
+    ef->remedy(ctx);
     if (blind_load && !p.compensated && p.reason.empty())
       p.reason = "the measurement (joint feedback) cannot see it";
     if (p.compensated) removed.push_back(d.name);
@@ -1046,26 +864,7 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
       jj.cyclic_phase_rad = src.cyclic_phase_rad;
     }
 
-  // A joint that needs a table gets its backlash in the table too.
-  for (auto& p : plan.proposals) {
-    if (!p.compensated || (p.effect != "backlash_x" && p.effect != "backlash_y")) continue;
-    const int ax = p.effect == "backlash_x" ? 0 : 1;
-    p.change.clear();
-    for (const auto& j : plan.joints) {
-      if (j.axis_index != ax) continue;
-      const double u = plan.units.per_mm;
-      const char* f = u == 1.0 ? "%.4f" : "%.6f";
-      p.change +=
-          (p.change.empty() ? "" : "; ") +
-          (j.needs_table() ? joint_key(j, "COMP_FILE") + ": forward trims " +
-                                 fmt(u == 1.0 ? "%+.4f" : "%+.6f", 0.5 * j.add_backlash_mm * u) +
-                                 ", reverse trims " +
-                                 fmt(u == 1.0 ? "%+.4f" : "%+.6f", -0.5 * j.add_backlash_mm * u) +
-                                 " " + plan.units.name
-                           : joint_key(j, "BACKLASH") + " " + fmt(f, j.backlash_mm * u) + " -> " +
-                                 fmt(f, j.new_backlash_mm() * u) + " " + plan.units.name);
-    }
-  }
+  remedy::finish_backlash(plan);
 
   // Expected effect: the model's circularity on an ideal machine with and
   // without the compensated effects (and without each one alone).

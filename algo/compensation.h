@@ -113,6 +113,7 @@ struct Proposal {
   std::string change;        // the change, in machine terms
   std::string reason;        // when not compensated: why
   double model_gain_um = 0;  // fall of the model's circularity G if only this were removed
+  int backlash_axis = -1;    // a lost motion compensated on this axis (remedy::backlash)
 };
 
 // [TRAJ] LINEAR_UNITS: the INI's length unit.

@@ -1,8 +1,12 @@
 // The physical effect library: each effect knows how it shapes the radial
 // deviation of both runs (its signature) as columns of a linear
 // least-squares design, with at most one nonlinear parameter found by a
-// small search. A new effect is one file in algo/effects/ plus one line in
-// algo/effects/all_effects.def.
+// small search. Each effect also states everything else the system needs
+// to know about it (the catalogue: `circdiag effects [--json]`): which
+// measurement sources see it, whether it is in the default model, its
+// remedy, how the simulated machine injects it. A new effect is one file
+// in algo/effects/ plus one line in algo/effects/all_effects.def
+// (docs/adding-an-effect.md).
 #pragma once
 #include <Eigen/Dense>
 #include <map>
@@ -14,6 +18,42 @@
 #include "trajectory.h"
 
 namespace circdiag {
+
+struct RemedyContext;  // algo/remedy.h
+
+// The measurement sources of DESIGN.md ("What is measured"), as bits.
+enum Source : unsigned {
+  kJointFeedback = 1,  // the motor's encoder of a semi-closed loop: sees the servo only
+  kLinearScale = 2,    // a scale on the axis: also the drive train (backlash, screw, scale)
+  kInstrument = 4,     // a ballbar, a grid encoder: also the geometry between the axes
+};
+constexpr unsigned kServoSources = kJointFeedback | kLinearScale | kInstrument;
+constexpr unsigned kAxisSources = kLinearScale | kInstrument;
+constexpr unsigned kGeometrySources = kInstrument;
+// Source names as [CIRCDIAG]MEASURED_BY spells them, in bit order.
+const std::vector<std::string>& source_names();
+
+// How the simulated machine (component/axis_error_sim.comp, instances
+// aes-x and aes-y, set by hal/sim/run-circle-test) shows an effect: the pin
+// gets `scale * value` of the parameter added to the run's base value of
+// that pin (0, or --lag-ms for lag-ms); with no parameter it is set to
+// `scale` (a fixed phase).
+struct SimPin {
+  std::string pin;    // e.g. "aes-x.backlash-um"
+  std::string param;  // the effect's parameter, "" for a constant
+  double scale = 1;
+  bool magnitude = false;  // the pin takes |value| (a gap has no sign)
+  bool positive = false;   // the parameter must be > 0 to be simulated
+};
+
+// A plausible range for a parameter that compensate turns into machine
+// values (checked when a result is read, algo/compensation.cc).
+struct ParamLimit {
+  std::string param;
+  double lo, hi;
+  bool required;     // the result must have it
+  std::string what;  // what it measures, for the message ("um of lost motion")
+};
 
 struct ParamSpec {
   std::string name;       // e.g. "um", "pitch_mm"
@@ -70,6 +110,35 @@ class Effect {
   // Reported parameters from the fitted coefficients (sizes in DESIGN units).
   virtual std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& coef,
                                                double nonlinear) const = 0;
+
+  // ---- The catalogue (`circdiag effects`): what the rest of the system reads.
+  // The axis of an axis effect (0 X, 1 Y, 2 Z), -1 for an effect of the plane.
+  virtual int axis() const { return -1; }
+  // The measurement sources that see it (Source bits).
+  virtual unsigned seen_by() const = 0;
+  // In the model `default` (algo/fit.cc, the panel's check boxes).
+  virtual bool in_default_model() const { return false; }
+  // In every model (the fit adds it; the set-up, not a machine error).
+  virtual bool always_in_model() const { return false; }
+  // One line for the docs: how it shapes the polar plot.
+  virtual std::string signature() const = 0;
+  // The simulated machine's pins for it; empty: the simulator cannot inject
+  // it (then `sim_note()` may say why).
+  virtual std::vector<SimPin> sim_pins() const { return {}; }
+  virtual std::string sim_note() const { return ""; }
+  // In the ideal-machine model behind compensate's expected gain (the
+  // set-up and the drift are not machine errors a compensation removes).
+  virtual bool in_machine_model() const { return true; }
+  // Bounds its parameters to what that model can simulate (lag_ms the base lag).
+  virtual void bound_for_model(std::map<std::string, double>& params, double lag_ms) const {
+    (void)params;
+    (void)lag_ms;
+  }
+  // Plausible ranges of what compensate reads of it.
+  virtual std::vector<ParamLimit> limits() const { return {}; }
+  // What follows from its fitted value: a compensation (a change to the
+  // plan's joints) or advice (ctx.proposal.reason). algo/remedy.h.
+  virtual void remedy(RemedyContext& ctx) const;
 };
 
 // All registered effects, in report order (see algo/effects/all_effects.def).
@@ -85,6 +154,17 @@ bool parse_effect_values(const std::string& text, EffectValues& out, std::string
 // characters (a newline, NUL, ...) shown as \n, \t, \r or \xNN, and at
 // most `max_chars` characters (then "...").
 std::string printable_message(const std::string& message, std::size_t max_chars = 300);
+
+// The names of the effects in the model `default`, in report order.
+std::vector<std::string> default_model_names();
+// The effects a source (MEASURED_BY) sees and is blind to, in report order.
+void effects_seen_by(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind);
+
+// The catalogue as `circdiag effects` prints it: a table for people, JSON
+// for programs (the panel, the sim runner), Markdown for docs/.
+std::string catalogue_text();
+std::string catalogue_json();
+std::string catalogue_markdown();
 
 // The value of `effect.param`, or its default when absent.
 double effect_value(const EffectValues& values, const std::string& effect, const std::string& param);

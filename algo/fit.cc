@@ -19,9 +19,7 @@ const char* fit_status_message(FitStatus s) {
   return "?";
 }
 
-std::vector<std::string> default_model() {
-  return {"center", "radius", "scale_mismatch", "squareness", "servo_mismatch", "backlash_x", "backlash_y"};
-}
+std::vector<std::string> default_model() { return default_model_names(); }
 
 bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, bool& all, std::string& error) {
   out.clear();

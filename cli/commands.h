@@ -7,6 +7,7 @@
 namespace circdiag::cli {
 
 int cmd_simulate(const std::vector<std::string>& args);
+int cmd_effects(const std::vector<std::string>& args);
 int cmd_analyze(const std::vector<std::string>& args, bool fit_verb);
 int cmd_train(const std::vector<std::string>& args);     // cli/recognition_cli.cc
 int cmd_evaluate(const std::vector<std::string>& args);  // cli/recognition_cli.cc

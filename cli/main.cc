@@ -45,6 +45,23 @@ int cmd_simulate(const std::vector<std::string>& args) {
   return 0;
 }
 
+// `circdiag effects [--json|--markdown]`: the catalogue of the effect library.
+int cmd_effects(const std::vector<std::string>& args) {
+  if (args.empty()) {
+    std::cout << catalogue_text();
+    return 0;
+  }
+  if (args.size() == 1 && args[0] == "--json") {
+    std::cout << catalogue_json();
+    return 0;
+  }
+  if (args.size() == 1 && args[0] == "--markdown") {
+    std::cout << catalogue_markdown();
+    return 0;
+  }
+  return bad("effects: expected no argument, --json or --markdown, got '" + args[0] + "'");
+}
+
 int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
   const std::string verb = fit_verb ? "fit" : "analyze";
   AnalyzeCommand c;
@@ -76,7 +93,8 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
 }  // namespace circdiag::cli
 
 static void usage() {
-  std::cerr << "usage: circdiag simulate --radius R --feed F --inject 'backlash_x=8,...' [--noise 0.2] [--seed N] -o run.csv\n"
+  std::cerr << "usage: circdiag effects [--json|--markdown]\n"
+               "       circdiag simulate --radius R --feed F --inject 'backlash_x=8,...' [--noise 0.2] [--seed N] -o run.csv\n"
                "       circdiag analyze  run.csv [--effects LIST|default|all] [--json out.json] [--plot out.png]\n"
                "       circdiag fit      run.csv --effects center,backlash_x,... [--json out.json] [--plot out.png]\n"
                "       circdiag train    [--out DIR]\n"
@@ -97,6 +115,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 2, argv + argc);
   try {
     if (verb == "simulate") return cmd_simulate(args);
+    if (verb == "effects") return cmd_effects(args);
     if (verb == "analyze") return cmd_analyze(args, false);
     if (verb == "fit") return cmd_analyze(args, true);
     if (verb == "train") return cmd_train(args);
@@ -108,7 +127,7 @@ int main(int argc, char** argv) {
       usage();
       return 0;
     }
-    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: simulate, analyze, fit, train, evaluate, image, compensate, compare)\n";
+    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: effects, simulate, analyze, fit, train, evaluate, image, compensate, compare)\n";
     return 2;
   } catch (const std::bad_alloc&) {
     std::cerr << "circdiag: out of memory (CIRCDIAG_MAX_SAMPLES and CIRCDIAG_MAX_PIXELS bound the "

@@ -41,6 +41,7 @@
 #include "analysis.h"
 #include "effect.h"
 #include "hal_adapter.h"
+#include "measurement_source.h"
 #include "plot.h"
 #include "recognition/classifiers.h"
 #include "recognition/recognize.h"
@@ -297,8 +298,6 @@ const char* kUsage =
     "usage: circle_diag --results DIR [--ini FILE] [--config FILE] [--key N] [--name NAME]\n"
     "                   [--max-age-s S] [--replay CAPTURE.csv]\n";
 
-void visibility(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind);
-
 // A gate limit on an effect the source cannot see passes whatever that
 // effect is: refused (fault bad-tolerance) with the effects named.
 void check_visible_limits(Config& c) {
@@ -390,30 +389,6 @@ bool parse_args(int argc, char** argv, Config& c, std::string& error) {
   }
   check_visible_limits(c);
   return true;
-}
-
-// ------------------------------------------------------------ what a source sees
-// (DESIGN.md, "What is measured"; docs/linuxcnc.md explains.)
-void visibility(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind) {
-  const std::vector<std::string> servo = {"radius", "servo_mismatch", "reversal_spike_x", "reversal_spike_y",
-                                          "vibration"};
-  const std::vector<std::string> axis = {"backlash_x", "backlash_y", "cyclic_x", "cyclic_y", "scale_mismatch",
-                                         "drift"};
-  const std::vector<std::string> geometry = {"squareness", "straightness_x", "straightness_y", "lateral_play_x",
-                                             "lateral_play_y"};
-  sees = servo;
-  blind.clear();
-  auto add = [](std::vector<std::string>& d, const std::vector<std::string>& s) { d.insert(d.end(), s.begin(), s.end()); };
-  if (source == "joint-feedback") {
-    add(blind, axis);
-    add(blind, geometry);
-  } else if (source == "linear-scale") {
-    add(sees, axis);
-    add(blind, geometry);
-  } else {
-    add(sees, axis);
-    add(sees, geometry);
-  }
 }
 
 std::string json_list(const std::vector<std::string>& v) {

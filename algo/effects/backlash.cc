@@ -1,8 +1,10 @@
-// backlash_x, backlash_y: total lost motion at the axis's reversal (µm).
+// backlash_<axis> (all_effects.def: backlash_x, backlash_y): total lost motion at the axis's reversal (µm).
 // The load sits behind the motor in a real deadband: after a reversal it
 // stands still until the motor has taken up the gap, then follows at -gap/2.
 // The shape depends on the gap itself, so the fit iterates on it.
 #include "effect_util.h"
+#include "../compensation_limits.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -14,6 +16,20 @@ class Backlash : public Effect {
   std::string meaning() const override { return "lost motion at the axis's reversal (deadband)"; }
   int columns() const override { return 1; }
   bool shape_depends_on_size() const override { return true; }
+  int axis() const override { return axis_; }
+  unsigned seen_by() const override { return kAxisSources; }
+  bool in_default_model() const override { return true; }
+  std::string signature() const override {
+    return "a step where the axis reverses, outward on the new side, opposite in CCW and CW";
+  }
+  std::vector<SimPin> sim_pins() const override {
+    return {{effects::sim_instance(axis_) + "backlash-um", "um", 1, true}};
+  }
+  std::vector<ParamLimit> limits() const override {
+    return {{"um", -comp_limits::kMaxBacklashUm, comp_limits::kMaxBacklashUm, true, "um of lost motion"}};
+  }
+  // The joint's BACKLASH, or its COMP_FILE's forward/reverse trims.
+  void remedy(RemedyContext& ctx) const override { remedy::backlash(ctx); }
   // The shape is the load's lag behind the motor in gaps: exactly -1/2 or
   // +1/2 while the motor drags the load along (whatever the gap, so a new
   // gap changes only the take-up rows after each reversal; the fit's
@@ -71,6 +87,5 @@ class Backlash : public Effect {
   int axis_;
 };
 }  // namespace
-std::unique_ptr<Effect> make_backlash_x() { return std::make_unique<Backlash>(0); }
-std::unique_ptr<Effect> make_backlash_y() { return std::make_unique<Backlash>(1); }
+std::unique_ptr<Effect> make_backlash(char axis) { return std::make_unique<Backlash>(effects::axis_index(axis)); }
 }  // namespace circdiag

@@ -1,6 +1,7 @@
 // center: set-up offset of the circle centre (µm). Always in the model. It
 // moves the measured point along its own direction from the centre.
 #include "effect_util.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -10,6 +11,15 @@ class Center : public Effect {
   std::vector<ParamSpec> params() const override { return {{"x", "µm", 0}, {"y", "µm", 0}}; }
   std::string meaning() const override { return "set-up offset of the circle centre"; }
   int columns() const override { return 2; }
+  unsigned seen_by() const override { return kServoSources; }
+  bool in_default_model() const override { return true; }
+  bool always_in_model() const override { return true; }
+  std::string signature() const override { return "one lobe: the plot shifted along the offset"; }
+  std::vector<SimPin> sim_pins() const override { return {{"aes-x.offset-um", "x"}, {"aes-y.offset-um", "y"}}; }
+  bool in_machine_model() const override { return false; }
+  void remedy(RemedyContext& ctx) const override {
+    ctx.proposal.reason = "the set-up offset of the test circle, not a machine error";
+  }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {
       cols(r, 0) = ctx.test.cos_theta_fb[r];

@@ -1,9 +1,11 @@
-// cyclic_x, cyclic_y: periodic error along the axis with its position (µm
+// cyclic_<axis> (cyclic_x, cyclic_y): periodic error along the axis with its position (µm
 // amplitude, half peak-to-peak; mm period, e.g. the screw lead). Two linear
 // coefficients (sine and cosine phase) per period; the period is searched.
 #include <opencv2/core.hpp>
 
 #include "effect_util.h"
+#include "../compensation_limits.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -15,6 +17,26 @@ class Cyclic : public Effect {
   std::string meaning() const override { return "periodic error along the axis (screw, scale)"; }
   int columns() const override { return 2; }
   std::string nonlinear_param() const override { return "pitch_mm"; }
+  int axis() const override { return axis_; }
+  unsigned seen_by() const override { return kAxisSources; }
+  std::string signature() const override {
+    return "ripples along the axis, one per pitch of travel, the same in CCW and CW";
+  }
+  // A fixed phase per axis, so that the X and Y errors differ.
+  std::vector<SimPin> sim_pins() const override {
+    const std::string a = effects::sim_instance(axis_);
+    const double phase_rad[] = {0.7, 1.3, 1.9};
+    return {{a + "cyclic-um", "um"}, {a + "cyclic-pitch-mm", "pitch_mm", 1, false, true},
+            {a + "cyclic-phase-rad", "", phase_rad[axis_ % 3]}};
+  }
+  std::vector<ParamLimit> limits() const override {
+    namespace lim = comp_limits;
+    return {{"um", -lim::kMaxCyclicUm, lim::kMaxCyclicUm, true, "um"},
+            {"pitch_mm", lim::kMinPitchMm, lim::kMaxPitchMm, false, "mm"},
+            {"phase_rad", -1000, 1000, false, "rad"}};
+  }
+  // The joint's COMP_FILE over the tested span.
+  void remedy(RemedyContext& ctx) const override { remedy::cyclic_table(ctx); }
   std::vector<double> search_grid(const FitContext& ctx) const override {
     // From 1 mm to the diameter: longer periods are not periodic on this circle.
     return effects::log_grid(1.0, 2 * ctx.test.radius_mm, 80);
@@ -84,6 +106,5 @@ class Cyclic : public Effect {
   int axis_;
 };
 }  // namespace
-std::unique_ptr<Effect> make_cyclic_x() { return std::make_unique<Cyclic>(0); }
-std::unique_ptr<Effect> make_cyclic_y() { return std::make_unique<Cyclic>(1); }
+std::unique_ptr<Effect> make_cyclic(char axis) { return std::make_unique<Cyclic>(effects::axis_index(axis)); }
 }  // namespace circdiag

@@ -1,5 +1,6 @@
 // drift: thermal drift of the centre during the test (µm/min in X and Y).
 #include "effect_util.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -9,6 +10,15 @@ class Drift : public Effect {
   std::vector<ParamSpec> params() const override { return {{"x", "µm/min", 0}, {"y", "µm/min", 0}}; }
   std::string meaning() const override { return "thermal drift of the centre during the test"; }
   int columns() const override { return 2; }
+  unsigned seen_by() const override { return kAxisSources; }
+  std::string signature() const override { return "the two runs' centres apart, the start and end of each run apart"; }
+  std::vector<SimPin> sim_pins() const override {
+    return {{"aes-x.drift-um-min", "x"}, {"aes-y.drift-um-min", "y"}};
+  }
+  bool in_machine_model() const override { return false; }
+  void remedy(RemedyContext& ctx) const override {
+    ctx.proposal.reason = "thermal drift during the test: warm the machine up; a static table cannot follow it";
+  }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     double t_first = ctx.traj.t_s[t.index.front()], t_last = ctx.traj.t_s[t.index.back()];

@@ -2,6 +2,7 @@
 // state of the estimated motor position. Internal to algo/effects/.
 #pragma once
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "../effect.h"
@@ -73,7 +74,11 @@ class PhaseSeries {
   int rows_since_exact_ = 32;
 };
 
-inline char axis_letter(int axis) { return axis == 0 ? 'x' : 'y'; }
+inline char axis_letter(int axis) { return static_cast<char>('x' + axis); }
+// The axis index of an axis letter of all_effects.def: x 0, y 1, z 2.
+inline int axis_index(char letter) { return letter - 'x'; }
+// The simulated machine's instance for an axis (hal/sim: aes-x, aes-y).
+inline std::string sim_instance(int axis) { return std::string("aes-") + axis_letter(axis) + "."; }
 
 // Log-spaced grid from lo to hi, `per_decade` points per decade.
 inline std::vector<double> log_grid(double lo, double hi, int per_decade) {

@@ -1,7 +1,8 @@
-// lateral_play_x, lateral_play_y: total sideways shift of that axis when the
+// lateral_play_<axis> (lateral_play_x, lateral_play_y): total sideways shift of that axis when the
 // other axis reverses (µm). lateral_play_x: X shifts by -um/2 * sign(vy),
 // a kink at 90° and 270° whose sign flips with the direction of the run.
 #include "effect_util.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -12,6 +13,18 @@ class LateralPlay : public Effect {
   std::vector<ParamSpec> params() const override { return {{"um", "µm", 0}}; }
   std::string meaning() const override { return "sideways shift of the axis when the other axis reverses"; }
   int columns() const override { return 1; }
+  int axis() const override { return axis_; }
+  unsigned seen_by() const override { return kGeometrySources; }
+  std::string signature() const override {
+    return "a kink where the other axis reverses, opposite in CCW and CW";
+  }
+  std::vector<SimPin> sim_pins() const override { return {{effects::sim_instance(axis_) + "lateral-play-um", "um"}}; }
+  void remedy(RemedyContext& ctx) const override {
+    const char ax = remedy::axis_name(axis_), other = remedy::axis_name(1 - axis_);
+    ctx.proposal.reason = std::string("mechanical: ") + ax + " shifts " +
+                          remedy::fmt("%.2f", std::fabs(ctx.proposal.value)) + " um sideways when " + other +
+                          " reverses; adjust the gibs / guideway preload";
+  }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const std::vector<double>& v = axis_ == 0 ? t.vy_motor_mm_s : t.vx_motor_mm_s;  // the other axis
@@ -34,6 +47,7 @@ class LateralPlay : public Effect {
   int axis_;
 };
 }  // namespace
-std::unique_ptr<Effect> make_lateral_play_x() { return std::make_unique<LateralPlay>(0); }
-std::unique_ptr<Effect> make_lateral_play_y() { return std::make_unique<LateralPlay>(1); }
+std::unique_ptr<Effect> make_lateral_play(char axis) {
+  return std::make_unique<LateralPlay>(effects::axis_index(axis));
+}
 }  // namespace circdiag

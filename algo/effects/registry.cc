@@ -4,22 +4,59 @@
 #include <sstream>
 
 #include "../effect.h"
+#include "../remedy.h"
 
 namespace circdiag {
 
-#define CIRCDIAG_EFFECT(factory) std::unique_ptr<Effect> factory();
+#define CIRCDIAG_EFFECT(name) std::unique_ptr<Effect> make_##name();
+#define CIRCDIAG_AXIS_EFFECT(name, axis) std::unique_ptr<Effect> make_##name(char axis_letter);
 #include "all_effects.def"
 #undef CIRCDIAG_EFFECT
+#undef CIRCDIAG_AXIS_EFFECT
 
 const std::vector<std::unique_ptr<Effect>>& effect_library() {
   static const std::vector<std::unique_ptr<Effect>> library = [] {
     std::vector<std::unique_ptr<Effect>> v;
-#define CIRCDIAG_EFFECT(factory) v.push_back(factory());
+#define CIRCDIAG_EFFECT(name) v.push_back(make_##name());
+#define CIRCDIAG_AXIS_EFFECT(name, axis) v.push_back(make_##name(#axis[0]));
 #include "all_effects.def"
 #undef CIRCDIAG_EFFECT
+#undef CIRCDIAG_AXIS_EFFECT
     return v;
   }();
   return library;
+}
+
+void Effect::remedy(RemedyContext& ctx) const { ctx.proposal.reason = "no compensation known for this effect"; }
+
+const std::vector<std::string>& source_names() {
+  static const std::vector<std::string> names = {"joint-feedback", "linear-scale", "instrument"};
+  return names;
+}
+
+std::vector<std::string> default_model_names() {
+  std::vector<std::string> names;
+  for (const auto& e : effect_library())
+    if (e->in_default_model()) names.push_back(e->name());
+  return names;
+}
+
+// Servo effects first (seen by every source), then those of the drive train,
+// then the geometry; report order within each. The set-up (always in the
+// model) is not a machine error and in neither list.
+void effects_seen_by(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind) {
+  sees.clear();
+  blind.clear();
+  unsigned bit = 0;
+  for (std::size_t i = 0; i < source_names().size(); ++i)
+    if (source_names()[i] == source) bit = 1u << i;
+  if (!bit) bit = kInstrument;  // as before: an unknown source counts as an instrument (refused earlier)
+  for (int sources = 3; sources >= 1; --sources)
+    for (const auto& e : effect_library()) {
+      const unsigned s = e->seen_by();
+      if (e->always_in_model() || __builtin_popcount(s) != sources) continue;
+      (s & bit ? sees : blind).push_back(e->name());
+    }
 }
 
 const Effect* find_effect(const std::string& name) {

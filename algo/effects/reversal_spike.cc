@@ -1,7 +1,8 @@
-// reversal_spike_x, reversal_spike_y: friction spike after the axis reverses
+// reversal_spike_<axis> (reversal_spike_x, reversal_spike_y): friction spike after the axis reverses
 // (µm peak, ms time constant). Stiction holds the axis back against its new
 // direction; the error decays as exp(-t/τ). τ is found by a search.
 #include "effect_util.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -15,6 +16,21 @@ class ReversalSpike : public Effect {
   std::string meaning() const override { return "friction spike after the axis reverses"; }
   int columns() const override { return 1; }
   std::string nonlinear_param() const override { return "ms"; }
+  int axis() const override { return axis_; }
+  unsigned seen_by() const override { return kServoSources; }
+  std::string signature() const override {
+    return "a spike just after the axis reverses, decaying in time, opposite in CCW and CW";
+  }
+  std::vector<SimPin> sim_pins() const override {
+    const std::string a = effects::sim_instance(axis_);
+    return {{a + "spike-um", "um"}, {a + "spike-ms", "ms", 1, false, true}};
+  }
+  void remedy(RemedyContext& ctx) const override {
+    ctx.proposal.reason =
+        "friction at reversal: lubrication and guideway preload, or the drive's friction "
+        "feed-forward / more "
+        "integral gain; not a position compensation";
+  }
   std::vector<double> search_grid(const FitContext&) const override {
     return effects::log_grid(1.0, 200.0, 12);
   }
@@ -67,6 +83,7 @@ class ReversalSpike : public Effect {
   int axis_;
 };
 }  // namespace
-std::unique_ptr<Effect> make_reversal_spike_x() { return std::make_unique<ReversalSpike>(0); }
-std::unique_ptr<Effect> make_reversal_spike_y() { return std::make_unique<ReversalSpike>(1); }
+std::unique_ptr<Effect> make_reversal_spike(char axis) {
+  return std::make_unique<ReversalSpike>(effects::axis_index(axis));
+}
 }  // namespace circdiag

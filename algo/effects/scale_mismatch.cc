@@ -1,6 +1,8 @@
 // scale_mismatch: X scale error minus Y scale error (µm/m). The circle
 // becomes an ellipse along the axes: dr = R (sx - sy)/2 cos 2θ.
 #include "effect_util.h"
+#include "../compensation_limits.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -10,6 +12,18 @@ class ScaleMismatch : public Effect {
   std::vector<ParamSpec> params() const override { return {{"ppm", "µm/m", 0}}; }
   std::string meaning() const override { return "X scale error minus Y scale error"; }
   int columns() const override { return 1; }
+  unsigned seen_by() const override { return kAxisSources; }
+  bool in_default_model() const override { return true; }
+  std::string signature() const override { return "two lobes on the axes: an ellipse along X and Y (cos 2θ)"; }
+  // Half on each axis, opposite signs.
+  std::vector<SimPin> sim_pins() const override {
+    return {{"aes-x.scale-ppm", "ppm", 0.5}, {"aes-y.scale-ppm", "ppm", -0.5}};
+  }
+  std::vector<ParamLimit> limits() const override {
+    return {{"ppm", -comp_limits::kMaxScalePpm, comp_limits::kMaxScalePpm, true, "um/m"}};
+  }
+  // Half on each joint's COMP_FILE.
+  void remedy(RemedyContext& ctx) const override { remedy::scale_difference(ctx); }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const double half_radius_m = 0.5 * ctx.test.radius_mm * 1e-3;  // µm per ppm
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {

@@ -4,6 +4,8 @@
 // order the unequal lags also shrink the two axes unequally (an ellipse
 // along the axes): -3/2 v²/R τ̄ Δτ cos 2θ, with τ̄ the measured mean lag.
 #include "effect_util.h"
+#include "../compensation_limits.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -13,6 +15,25 @@ class ServoMismatch : public Effect {
   std::vector<ParamSpec> params() const override { return {{"ms", "ms", 0}}; }
   std::string meaning() const override { return "X position-loop lag minus Y lag (1/Kv difference)"; }
   int columns() const override { return 1; }
+  unsigned seen_by() const override { return kServoSources; }
+  bool in_default_model() const override { return true; }
+  std::string signature() const override {
+    return "two lobes on the diagonals, tilted one way in CCW and the other in CW";
+  }
+  // The axes' lags about the base lag (the runner sets each from the INI's P and FF1).
+  std::vector<SimPin> sim_pins() const override {
+    return {{"aes-x.lag-ms", "ms", 0.5}, {"aes-y.lag-ms", "ms", -0.5}};
+  }
+  // An axis cannot lag less than nothing.
+  void bound_for_model(std::map<std::string, double>& params, double lag_ms) const override {
+    auto it = params.find("ms");
+    if (it != params.end() && std::fabs(it->second) > 2 * lag_ms) it->second = std::copysign(2 * lag_ms, it->second);
+  }
+  std::vector<ParamLimit> limits() const override {
+    return {{"ms", -comp_limits::kMaxServoMs, comp_limits::kMaxServoMs, true, "ms"}};
+  }
+  // The position loop's P of the slow (or the fast) axis.
+  void remedy(RemedyContext& ctx) const override { remedy::position_loop_gain(ctx); }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {

@@ -1,6 +1,7 @@
 // squareness: X-Y out-of-squareness angle (µrad). X moves by angle * y:
 // the circle becomes an ellipse along the diagonals, dr = R α/2 sin 2θ.
 #include "effect_util.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -10,6 +11,16 @@ class Squareness : public Effect {
   std::vector<ParamSpec> params() const override { return {{"urad", "µrad", 0}}; }
   std::string meaning() const override { return "X-Y out-of-squareness angle"; }
   int columns() const override { return 1; }
+  unsigned seen_by() const override { return kGeometrySources; }
+  bool in_default_model() const override { return true; }
+  std::string signature() const override { return "two lobes on the diagonals: an ellipse at 45° (sin 2θ)"; }
+  std::vector<SimPin> sim_pins() const override { return {{"aes-x.squareness-urad", "urad"}}; }
+  void remedy(RemedyContext& ctx) const override {
+    const double v = ctx.proposal.value;
+    ctx.proposal.reason = "mechanical: X and Y are " + remedy::fmt("%.1f", std::fabs(v)) +
+                          " urad out of square (moving Y +100 mm moves X " + remedy::fmt("%+.2f", v * 0.1) +
+                          " um); realign (shim) the ways; LinuxCNC's trivkins cannot correct it";
+  }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const double half_radius_m = 0.5 * ctx.test.radius_mm * 1e-3;  // µm per µrad
     for (Eigen::Index r = 0; r < cols.rows(); ++r)

@@ -1,7 +1,8 @@
-// straightness_x, straightness_y: bow of the axis's travel seen across it
+// straightness_<axis> (straightness_x, straightness_y): bow of the axis's travel seen across it
 // (µm at ±R from the middle of the test). straightness_x moves Y by
 // um * ((x - xc)/R)^2: mostly a 3θ lobe once the centre is fitted.
 #include "effect_util.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -12,6 +13,21 @@ class Straightness : public Effect {
   std::vector<ParamSpec> params() const override { return {{"um", "µm", 0}}; }
   std::string meaning() const override { return "bow of the axis's travel, seen across it"; }
   int columns() const override { return 1; }
+  int axis() const override { return axis_; }
+  unsigned seen_by() const override { return kGeometrySources; }
+  std::string signature() const override { return "mostly three lobes (3θ) once the centre is fitted"; }
+  // The bow is seen across the axis: on the other axis's instance (its
+  // mid and span are the run's centre and radius).
+  std::vector<SimPin> sim_pins() const override {
+    return {{effects::sim_instance(1 - axis_) + "straightness-um", "um"}};
+  }
+  void remedy(RemedyContext& ctx) const override {
+    const char ax = remedy::axis_name(axis_), other = remedy::axis_name(1 - axis_);
+    ctx.proposal.reason = std::string("mechanical: ") + ax + "'s travel bows " +
+                          remedy::fmt("%+.2f", ctx.proposal.value) + " um along " + other + " at +-" +
+                          remedy::fmt("%.0f", ctx.plan.radius_mm) + " mm from the middle; scrape or shim the " +
+                          ax + " ways (a cross-axis error: a joint's own table cannot correct it)";
+  }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const double mid = axis_ == 0 ? t.center_x_mm : t.center_y_mm;
@@ -28,6 +44,7 @@ class Straightness : public Effect {
   int axis_;
 };
 }  // namespace
-std::unique_ptr<Effect> make_straightness_x() { return std::make_unique<Straightness>(0); }
-std::unique_ptr<Effect> make_straightness_y() { return std::make_unique<Straightness>(1); }
+std::unique_ptr<Effect> make_straightness(char axis) {
+  return std::make_unique<Straightness>(effects::axis_index(axis));
+}
 }  // namespace circdiag

@@ -5,6 +5,7 @@
 #include <opencv2/core.hpp>
 
 #include "effect_util.h"
+#include "../remedy.h"
 
 namespace circdiag {
 namespace {
@@ -15,6 +16,17 @@ class Vibration : public Effect {
   std::string meaning() const override { return "vibration in time"; }
   int columns() const override { return 4; }
   std::string nonlinear_param() const override { return "hz"; }
+  unsigned seen_by() const override { return kServoSources; }
+  std::string signature() const override { return "waves in time along the whole circle, unrelated to position"; }
+  // Both axes, at different phases.
+  std::vector<SimPin> sim_pins() const override {
+    return {{"aes-x.vibration-um", "um"}, {"aes-y.vibration-um", "um"},  {"aes-x.vibration-hz", "hz"},
+            {"aes-y.vibration-hz", "hz"}, {"aes-x.vibration-phase-rad", "", 0.4}, {"aes-y.vibration-phase-rad", "", 1.9}};
+  }
+  void remedy(RemedyContext& ctx) const override {
+    ctx.proposal.reason = "vibration at " + remedy::fmt("%.1f", ctx.param_or("hz", 0)) +
+                          " Hz: find the source (servo tuning, a resonance, a spindle); not compensated";
+  }
   std::vector<double> search_grid(const FitContext& ctx) const override {
     return effects::log_grid(1.0, 0.25 / ctx.test.servo_period_s, 40);
   }

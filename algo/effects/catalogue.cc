@@ -1,0 +1,138 @@
+// The catalogue of the effect library as `circdiag effects` prints it: for
+// people (text), for programs (JSON: the panel, hal/sim/run-circle-test,
+// tests) and for docs/ (Markdown, `make docs-effects`). Everything here is
+// read from the effects themselves (algo/effect.h).
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "../effect.h"
+
+namespace circdiag {
+namespace {
+
+std::string quote(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') o += '\\';
+    o += static_cast<unsigned char>(c) < 0x20 ? ' ' : c;
+  }
+  return o + "\"";
+}
+
+std::string number(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+std::string sources_of(unsigned bits, const std::string& sep) {
+  std::string o;
+  for (std::size_t i = 0; i < source_names().size(); ++i)
+    if (bits & (1u << i)) o += (o.empty() ? "" : sep) + source_names()[i];
+  return o;
+}
+
+std::string json_list(const std::vector<std::string>& v) {
+  std::string o = "[";
+  for (std::size_t i = 0; i < v.size(); ++i) o += (i ? ", " : "") + quote(v[i]);
+  return o + "]";
+}
+
+// "aes-x.scale-ppm = 0.5 ppm", "aes-x.backlash-um = |um|", "aes-x.cyclic-phase-rad = 0.7".
+std::string pin_text(const SimPin& p) {
+  std::string v;
+  if (p.param.empty())
+    v = number(p.scale);
+  else if (p.magnitude)
+    v = "|" + p.param + "|";
+  else if (p.scale == 1)
+    v = p.param;
+  else
+    v = number(p.scale) + " " + p.param;
+  return p.pin + " = " + v + (p.positive ? " (> 0)" : "");
+}
+
+}  // namespace
+
+std::string catalogue_json() {
+  std::ostringstream o;
+  o << "{\"sources\": " << json_list(source_names())
+    << ",\n \"default_model\": " << json_list(default_model_names()) << ",\n \"effects\": [";
+  bool first = true;
+  for (const auto& e : effect_library()) {
+    o << (first ? "\n  " : ",\n  ") << "{\"name\": " << quote(e->name())
+      << ", \"meaning\": " << quote(e->meaning()) << ", \"signature\": " << quote(e->signature())
+      << ",\n   \"params\": [";
+    first = false;
+    const std::vector<ParamSpec> ps = e->params();
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      o << (i ? ", " : "") << "{\"name\": " << quote(ps[i].name)
+        << ", \"unit\": " << quote(ps[i].unit) << ", \"default\": " << number(ps[i].default_value)
+        << "}";
+    o << "],\n   \"axis\": ";
+    if (e->axis() < 0)
+      o << "null";
+    else
+      o << quote(std::string(1, static_cast<char>('x' + e->axis())));
+    std::vector<std::string> seen;
+    for (std::size_t i = 0; i < source_names().size(); ++i)
+      if (e->seen_by() & (1u << i)) seen.push_back(source_names()[i]);
+    o << ", \"seen_by\": " << json_list(seen)
+      << ", \"default_model\": " << (e->in_default_model() ? "true" : "false")
+      << ", \"always_in_model\": " << (e->always_in_model() ? "true" : "false")
+      << ",\n   \"sim\": {\"pins\": [";
+    const std::vector<SimPin> pins = e->sim_pins();
+    for (std::size_t i = 0; i < pins.size(); ++i)
+      o << (i ? ", " : "") << "{\"pin\": " << quote(pins[i].pin)
+        << ", \"param\": " << (pins[i].param.empty() ? "null" : quote(pins[i].param))
+        << ", \"scale\": " << number(pins[i].scale)
+        << ", \"magnitude\": " << (pins[i].magnitude ? "true" : "false")
+        << ", \"positive\": " << (pins[i].positive ? "true" : "false") << "}";
+    o << "], \"note\": " << quote(e->sim_note()) << "}}";
+  }
+  o << "\n]}\n";
+  return o.str();
+}
+
+std::string catalogue_text() {
+  std::ostringstream o;
+  for (const auto& e : effect_library()) {
+    o << e->name()
+      << (e->always_in_model()    ? " (always in the model)"
+          : e->in_default_model() ? " (default model)"
+                                  : "")
+      << ": " << e->meaning() << "\n  params:";
+    for (const ParamSpec& p : e->params())
+      o << " " << p.name << " [" << p.unit << ", default " << number(p.default_value) << "]";
+    o << "\n  signature: " << e->signature() << "\n  seen by: " << sources_of(e->seen_by(), ", ")
+      << "\n  simulated: ";
+    const std::vector<SimPin> pins = e->sim_pins();
+    if (pins.empty()) o << "no" << (e->sim_note().empty() ? "" : " (" + e->sim_note() + ")");
+    for (std::size_t i = 0; i < pins.size(); ++i) o << (i ? "; " : "") << pin_text(pins[i]);
+    o << "\n";
+  }
+  return o.str();
+}
+
+// The table of docs/hal-reference.md (what run-circle-test --inject writes).
+std::string catalogue_markdown() {
+  std::ostringstream o;
+  o << "| effect | parameters | seen by | setp (`inject.hal`) | signature "
+       "|\n|---|---|---|---|---|\n";
+  for (const auto& e : effect_library()) {
+    o << "| `" << e->name() << "`" << (e->in_default_model() ? " (default)" : "") << " | ";
+    const std::vector<ParamSpec> ps = e->params();
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      o << (i ? ", " : "") << "`" << ps[i].name << "` " << ps[i].unit;
+    o << " | " << sources_of(e->seen_by(), ", ") << " | ";
+    const std::vector<SimPin> pins = e->sim_pins();
+    if (pins.empty()) o << "not simulated" << (e->sim_note().empty() ? "" : ": " + e->sim_note());
+    for (std::size_t i = 0; i < pins.size(); ++i)
+      o << (i ? ", " : "") << "`" << pin_text(pins[i]) << "`";
+    o << " | " << e->signature() << " |\n";
+  }
+  return o.str();
+}
+
+}  // namespace circdiag

@@ -1,0 +1,12 @@
+#include "measurement_source.h"
+
+#include "effect.h"
+
+namespace circdiag {
+
+void visibility(const std::string& source, std::vector<std::string>& sees,
+                std::vector<std::string>& blind) {
+  effects_seen_by(source, sees, blind);
+}
+
+}  // namespace circdiag
