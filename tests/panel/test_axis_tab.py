@@ -419,7 +419,7 @@ def main():
         lag_ms=10.0, noise=0.2, seed=1, build=build,
         ini_set=["TEST_RADIUS_MM=%g" % a.radius, "TEST_FEED_MM_MIN=%g" % a.feed,
                  "TEST_CENTRE_X_MM=%g" % TEST_CX, "TEST_CENTRE_Y_MM=%g" % TEST_CY])
-    ns.effects_injected = mod.parse_inject(a.inject)
+    ns.effects_injected = mod.parse_inject(a.inject, build)
     if user is not None:
         os.chown(results, user.pw_uid, user.pw_gid)
     run = mod.prepare_run_dir(ns, build, user, results)
