@@ -1,27 +1,39 @@
-"""The effect library as DESIGN.md names it: parameters, units, meaning."""
+"""The effect library as the circdiag program describes it (`circdiag effects
+--json`, from algo/effects/): parameters, units, meaning, the default model.
+load() reads it once per program; until then the lists are empty."""
+import json
+import subprocess
 
-# name -> (((param, unit), ...), short meaning)
-EFFECTS = {
-    "center": ((("x", "µm"), ("y", "µm")), "set-up offset of the circle centre"),
-    "radius": ((("dr", "µm"),), "mean radius error (servo lag, length calibration)"),
-    "scale_mismatch": ((("ppm", "µm/m"),), "X scale error minus Y scale error"),
-    "squareness": ((("urad", "µrad"),), "X-Y out-of-squareness"),
-    "servo_mismatch": ((("ms", "ms"),), "X lag minus Y lag (1/Kv difference)"),
-    "backlash_x": ((("um", "µm"),), "lost motion at X reversal"),
-    "backlash_y": ((("um", "µm"),), "lost motion at Y reversal"),
-    "reversal_spike_x": ((("um", "µm"), ("ms", "ms")), "friction spike after X reverses"),
-    "reversal_spike_y": ((("um", "µm"), ("ms", "ms")), "friction spike after Y reverses"),
-    "lateral_play_x": ((("um", "µm"),), "sideways shift of X when Y reverses"),
-    "lateral_play_y": ((("um", "µm"),), "sideways shift of Y when X reverses"),
-    "cyclic_x": ((("um", "µm"), ("pitch_mm", "mm")), "periodic error along X"),
-    "cyclic_y": ((("um", "µm"), ("pitch_mm", "mm")), "periodic error along Y"),
-    "straightness_x": ((("um", "µm"),), "bow of X travel"),
-    "straightness_y": ((("um", "µm"),), "bow of Y travel"),
-    "vibration": ((("um", "µm"), ("hz", "Hz")), "vibration in time"),
-    "drift": ((("x", "µm/min"), ("y", "µm/min")), "thermal drift of the centre"),
-}
-ALWAYS_IN_MODEL = ("center",)
-DEFAULT_MODEL = ("center", "radius", "scale_mismatch", "squareness", "servo_mismatch", "backlash_x", "backlash_y")
+# name -> (((param, unit), ...), short meaning), in report order
+EFFECTS = {}
+ALWAYS_IN_MODEL = ()
+DEFAULT_MODEL = ()
+_loaded_from = None
+
+
+def load(circdiag_bin):
+    """Fill EFFECTS, ALWAYS_IN_MODEL and DEFAULT_MODEL from `circdiag_bin effects --json`.
+    Returns "" or a one-line reason the catalogue could not be read (the lists then stay as they were)."""
+    global ALWAYS_IN_MODEL, DEFAULT_MODEL, _loaded_from
+    if not circdiag_bin:
+        return "the circdiag program was not found"
+    if _loaded_from == circdiag_bin:
+        return ""
+    try:
+        out = subprocess.run([circdiag_bin, "effects", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             timeout=30, check=True).stdout
+        cat = json.loads(out.decode("utf-8"))
+        effects = {e["name"]: (tuple((p["name"], p["unit"]) for p in e["params"]), e["meaning"]) for e in cat["effects"]}
+        always = tuple(e["name"] for e in cat["effects"] if e.get("always_in_model"))
+        default = tuple(cat["default_model"])
+    except (OSError, subprocess.SubprocessError, ValueError, KeyError, TypeError) as ex:
+        return "%s effects --json: %s" % (circdiag_bin, str(ex).splitlines()[0] if str(ex) else type(ex).__name__)
+    EFFECTS.clear()
+    EFFECTS.update(effects)
+    ALWAYS_IN_MODEL, DEFAULT_MODEL, _loaded_from = always, default, circdiag_bin
+    return ""
+
+
 RECOGNITION_CLASSES = ("backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch")
 RBF_THRESHOLD = 0.7
 

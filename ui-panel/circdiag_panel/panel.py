@@ -79,6 +79,7 @@ class CircDiagPanel(QWidget):
         self._test_answers = []
         self.snapshot_path = os.environ.get("CIRCDIAG_PANEL_SNAPSHOT") or None
         self.tmpdir = tempfile.mkdtemp(prefix="circdiag-panel-")
+        self.effects_problem = E.load(self.config.circdiag_bin)  # the effect list of the model tab
         self._build()
         self.watcher = QFileSystemWatcher(self)
         self.watcher.directoryChanged.connect(lambda _p: self.refresh())
@@ -241,6 +242,8 @@ class CircDiagPanel(QWidget):
                 cb.setEnabled(False)
             grid.addWidget(cb, i // 3, i % 3)
             self.effect_checks[name] = cb
+        if self.effects_problem:
+            grid.addWidget(self._label("effects_problem", "effect list not known: " + self.effects_problem), 0, 0)
         v.addWidget(grid_box)
         row = QHBoxLayout()
         self.refit_button = QPushButton("Refit")
