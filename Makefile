@@ -4,7 +4,7 @@ PREFIX ?= /usr/local
 DESTDIR ?=
 JOBS   ?= 2
 
-.PHONY: all deps build test test-asan fuzz demo bench install clean check-contract
+.PHONY: all deps build test test-asan fuzz demo bench install clean check-contract docs-effects
 
 all: build
 
@@ -58,6 +58,10 @@ fuzz:
 
 demo: build
 	scripts/demo $(BUILD)
+
+# The effect table of docs/hal-reference.md from the catalogue (algo/effects/).
+docs-effects: build
+	cmake --build $(BUILD) --target docs-effects
 
 bench: build
 	scripts/bench $(BUILD)

@@ -14,3 +14,10 @@ set_target_properties(circdiag_image_verb PROPERTIES PREFIX "lib" LIBRARY_OUTPUT
 target_link_options(circdiag_image_verb PRIVATE -Wl,--exclude-libs,ALL)
 add_dependencies(circdiag circdiag_image_verb)
 install(TARGETS circdiag_image_verb LIBRARY DESTINATION lib/circdiag)
+
+# `make docs-effects`: the effect table of docs/hal-reference.md from the
+# catalogue (`circdiag effects --markdown`); the test docs_effects_table
+# (tests/docs/) fails when the checked-in table is stale.
+add_custom_target(docs-effects
+  COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/effects-doc --circdiag $<TARGET_FILE:circdiag>
+  DEPENDS circdiag COMMENT "docs/hal-reference.md: the effect table from circdiag effects --markdown")

@@ -121,7 +121,8 @@ std::string catalogue_markdown() {
   o << "| effect | parameters | seen by | setp (`inject.hal`) | signature "
        "|\n|---|---|---|---|---|\n";
   for (const auto& e : effect_library()) {
-    o << "| `" << e->name() << "`" << (e->in_default_model() ? " (default)" : "") << " | ";
+    o << "| `" << e->name() << "`" << (e->always_in_model() ? " (always)" : e->in_default_model() ? " (default)" : "")
+      << " | ";
     const std::vector<ParamSpec> ps = e->params();
     for (std::size_t i = 0; i < ps.size(); ++i)
       o << (i ? ", " : "") << "`" << ps[i].name << "` " << ps[i].unit;

@@ -1,0 +1,6 @@
+# docs_effects_table: the effect table checked into docs/hal-reference.md is
+# the one the built catalogue prints (scripts/effects-doc --check; fails
+# when an effect file changed and `make docs-effects` was not run).
+add_test(NAME docs_effects_table
+  COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/effects-doc --circdiag $<TARGET_FILE:circdiag> --check)
+set_tests_properties(docs_effects_table PROPERTIES TIMEOUT 60)
