@@ -176,7 +176,9 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
 bool parse_train(const std::vector<std::string>& args, TrainCommand& cmd, std::string& error) {
   cmd = TrainCommand{};
   Args a;
-  if (!parse_args(args, {"--out", "--per-class", "--composites", "--threads"}, {}, a, error))
+  if (!parse_args(args, {"--out", "--per-class", "--composites", "--threads", "--config", "--rbf-centres",
+                          "--rbf-spread", "--calibration"},
+                  {}, a, error))
     return false;
   if (!a.positional.empty()) {
     error = "unexpected argument '" + printable_message(a.positional[0], 60) + "'";
@@ -198,6 +200,26 @@ bool parse_train(const std::vector<std::string>& args, TrainCommand& cmd, std::s
   if (a.get("--out", cmd.out_dir) && cmd.out_dir.empty()) {
     error = "--out needs a folder";
     return false;
+  }
+  if (a.get("--config", cmd.config) && cmd.config != "paper" && cmd.config != "widened") {
+    error = "--config takes 'paper' or 'widened'";
+    return false;
+  }
+  if (a.get("--rbf-centres", v) && !count_value(v, 1, 500, cmd.rbf_centres)) {
+    error = "--rbf-centres takes a whole number from 1 to 500";
+    return false;
+  }
+  if (a.get("--calibration", v) && !count_value(v, 2, 5000, cmd.calibration)) {
+    error = "--calibration takes a whole number from 2 to 5000 (machines per class)";
+    return false;
+  }
+  if (a.get("--rbf-spread", v)) {
+    char* end = nullptr;
+    cmd.rbf_spread = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end != '\0' || !(cmd.rbf_spread >= 0.05 && cmd.rbf_spread <= 100)) {
+      error = "--rbf-spread takes a number from 0.05 to 100";
+      return false;
+    }
   }
   return true;
 }

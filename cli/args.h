@@ -48,6 +48,10 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
 struct TrainCommand {
   int per_class = 0, composites = -1, threads = 0;  // 0 / -1: the default
   std::string out_dir;                              // empty: the default folder
+  std::string config = "widened";                   // --config paper|widened
+  int rbf_centres = 0;                              // 0: the configuration's
+  double rbf_spread = 0;                            // 0: the configuration's
+  int calibration = 0;                              // per class (composites 3x); 0: the default
 };
 bool parse_train(const std::vector<std::string>& args, TrainCommand& cmd, std::string& error);
 

@@ -34,22 +34,6 @@ using namespace recognition_verbs;
 
 // ---- evaluate parts -----------------------------------------------------------
 
-Machine fixed_machine(double radius_mm, double feed, const std::string& inject, std::uint32_t seed) {
-  Machine m;
-  m.sim.radius_mm = radius_mm;
-  m.sim.feed_mm_min = feed;
-  m.sim.noise_um = 0.2;
-  m.sim.seed = seed;
-  std::string error;
-  parse_effect_values(inject, m.effects, error);
-  for (const auto& e : m.effects) {
-    int k = class_of_effect(e.first);
-    if (k >= 0) m.truth[k] = true;
-    else m.extra_effects += (m.extra_effects.empty() ? "" : "+") + e.first;
-  }
-  return m;
-}
-
 bool table_for(const char* title, const Machine& m, std::string& error) {
   Trajectory traj;
   CircleTest test;
@@ -87,15 +71,41 @@ void print_multilabel(const MultiLabelScore& s) {
   out("\n");
 }
 
+// The SVM with its reject option on single-error machines: forced accuracy,
+// how many it rejects, accuracy of what it answers.
+struct RejectScore {
+  int cases = 0, forced_right = 0, rejected = 0, answered_right = 0;
+};
+RejectScore score_reject(const SvmModel& svm, const MachineSet& singles) {
+  RejectScore r;
+  std::vector<int> truth = singles.single_labels();
+  for (std::size_t i = 0; i < singles.features.size(); ++i) {
+    if (truth[i] < 0) continue;
+    SvmAnswer a = svm.answer(singles.features[i]);
+    ++r.cases;
+    r.forced_right += svm.predict(singles.features[i].cw) == truth[i];
+    if (a.answer < 0) ++r.rejected;
+    else r.answered_right += a.answer == truth[i];
+  }
+  return r;
+}
+
+void print_reject_row(const char* label, const RejectScore& r) {
+  const int answered = r.cases - r.rejected;
+  out("  %-34s %9.2f%% %9.2f%% %12.2f%%\n", label, 100.0 * r.forced_right / std::max(r.cases, 1),
+      100.0 * r.rejected / std::max(r.cases, 1), 100.0 * r.answered_right / std::max(answered, 1));
+}
+
 // The corner threshold experiment: Δt = k·std(d) for several k.
 bool corner_sweep(int threads, std::string& error) {
   out("\n== Corner threshold rule: delta_t = k * std(d), k by experiment ==\n");
   out("  200 single-error machines (SVM 5-fold CV accuracy), RBF trained on them + 300 composites,\n"
       "  exact match on 200 other composites; features of the cw run\n");
   MachineSet singles, comp_train, comp_test;
-  if (!featurize(single_error_machines(5101, 40), singles, error, threads, true) ||
-      !featurize(composite_machines(5102, 300), comp_train, error, threads, true) ||
-      !featurize(composite_machines(5103, 200), comp_test, error, threads, true))
+  const MachineRanges wide = MachineRanges::widened();
+  if (!featurize(single_error_machines(5101, 40, wide), singles, error, threads, true) ||
+      !featurize(composite_machines(5102, 300, wide), comp_train, error, threads, true) ||
+      !featurize(composite_machines(5103, 200, wide), comp_test, error, threads, true))
     return false;
   out("  %5s %12s %8s %8s %14s\n", "k", "SVM CV acc", "C", "gamma", "RBF exact");
   for (double k : {0.5, 1.0, 1.5, 2.0, 2.5, 3.0}) {
@@ -131,10 +141,11 @@ bool corner_sweep(int threads, std::string& error) {
   std::vector<ClassSet> y = singles.truths(), yc = comp_train.truths();
   x.insert(x.end(), xc.begin(), xc.end());
   y.insert(y.end(), yc.begin(), yc.end());
-  out("\n  RBF network settings (same machines): exact match on the 200 composites, training MSE\n");
+  out("\n  RBF network settings (same machines): exact match on the 200 held-out composites, training MSE\n");
   out("  %8s %8s %10s %10s\n", "centres", "spread", "exact", "train MSE");
-  for (int h : {15, 30, 60, 120})
-    for (double spread : {0.9, 3.0}) {
+  const RbfTrainOptions shipped_rbf = TrainingSettings{}.rbf;
+  for (int h : {15, 30, 60, 120, 240})
+    for (double spread : {0.9, 3.0, 6.0}) {
       RbfNetwork rbf;
       RbfTrainOptions ro;
       ro.seed = 5105;
@@ -142,7 +153,9 @@ bool corner_sweep(int threads, std::string& error) {
       ro.spread = spread;
       if (!train_rbf(x, y, ro, rbf, error)) return false;
       out("  %8d %8.1f %9.1f%% %10.4f%s\n", h, spread, 100 * score_rbf(rbf, comp_test).exact_rate(), rbf.train_mse,
-          h == 15 && spread == 0.9 ? "   <- the paper's, built in" : "");
+          h == 15 && spread == 0.9                                        ? "   <- the paper's (--config paper)"
+          : h == shipped_rbf.hidden_units && spread == shipped_rbf.spread ? "   <- default (best held-out)"
+                                                                          : "");
     }
   return true;
 }
@@ -156,10 +169,21 @@ int cmd_train(const std::vector<std::string>& raw) {
   TrainCommand c;
   std::string error;
   if (!parse_train(raw, c, error)) return bad(verb, error);
-  TrainingSettings s;
+  TrainingSettings s = c.config == "paper" ? TrainingSettings::paper() : TrainingSettings{};
+  if (c.rbf_centres > 0) s.rbf.hidden_units = c.rbf_centres;
+  if (c.rbf_spread > 0) s.rbf.spread = c.rbf_spread;
   if (c.per_class > 0) s.svm_machines_per_class = c.per_class;
   if (c.composites >= 0) s.rbf_composite_machines = c.composites;
   if (c.threads > 0) s.threads = c.threads;
+  if (c.calibration > 0) {
+    s.calibration_per_class = c.calibration;
+    s.calibration_composites = 3 * c.calibration;
+  }
+  s.novelty_centres_per_class = std::min(s.novelty_centres_per_class, std::max(1, s.svm_machines_per_class / 4));
+  const int rbf_samples = kClassCount * s.svm_machines_per_class + s.rbf_composite_machines;
+  if (rbf_samples < s.rbf.hidden_units)
+    return bad(verb, std::to_string(s.rbf.hidden_units) + " RBF centres need at least as many training machines (" +
+                         std::to_string(rbf_samples) + " asked); raise --per-class/--composites or lower --rbf-centres");
   const std::string dir = c.out_dir.empty() ? default_model_dir() : c.out_dir;
 
   out("circdiag train: SVM and RBF network on simulated machines\n");
@@ -174,7 +198,7 @@ int cmd_train(const std::vector<std::string>& raw) {
       models.svm.svm->getSupportVectors().rows);
   out("  RBF: %d k-means centres, spread %g, training MSE %.4f (goal %g: %s)\n",
       static_cast<int>(models.rbf.centres.rows()), s.rbf.spread, models.rbf.train_mse, s.rbf.goal_mse,
-      models.rbf.goal_reached ? "reached" : "not reached with 15 units");
+      models.rbf.goal_reached ? "reached" : "not reached");
   if (!save_models(dir, models, error)) return bad(verb, error);
   out("  wrote %s/%s and %s/%s\n", dir.c_str(), kSvmFileName, dir.c_str(), kRbfFileName);
   out("  time: %.1f s for %d machines (simulation and features %.1f s, SVM grid search %.1f s, RBF %.2f s)\n",
@@ -256,7 +280,7 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
   // Held-out single-error machines.
   MachineSet singles;
   int per_class = std::max(1, cases / kClassCount);
-  if (!featurize(single_error_machines(kHeldOutSingleSeed, per_class), singles, error, threads))
+  if (!featurize(single_error_machines(kHeldOutSingleSeed, per_class, MachineRanges::widened()), singles, error, threads))
     return internal(verb, error);
   SvmScore ss = score_svm(models.svm, singles);
   out("\n== SVM on %d held-out single-error machines (seed %u) ==\n", ss.cases, kHeldOutSingleSeed);
@@ -270,11 +294,58 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
 
   // Held-out composite machines.
   MachineSet composites;
-  if (!featurize(composite_machines(kHeldOutCompositeSeed, cases), composites, error, threads))
+  if (!featurize(composite_machines(kHeldOutCompositeSeed, cases, MachineRanges::widened()), composites, error, threads))
     return internal(verb, error);
   out("\n== RBF network on %zu held-out composite machines (1-4 errors, seed %u), outputs >= %.1f ==\n",
       composites.machines.size(), kHeldOutCompositeSeed, kRbfThreshold);
   print_multilabel(score_rbf(models.rbf, composites));
+
+  // The paper's configuration, trained here (same seeds), on the same machines.
+  {
+    Models paper;
+    TrainingReport report;
+    TrainingSettings ps = TrainingSettings::paper();
+    ps.threads = threads;
+    if (!train_models(ps, paper, report, error)) return internal(verb, error);
+    MachineSet singles_paper;
+    if (!featurize(single_error_machines(kHeldOutSingleSeed, per_class, MachineRanges::paper()), singles_paper, error,
+                   threads))
+      return internal(verb, error);
+    out("\n== The shipped models (widened ranges, RBF %d/%g) vs the paper's configuration (paper ranges, RBF 15/0.9; "
+        "trained here in %.0f s) ==\n",
+        static_cast<int>(models.rbf.centres.rows()), TrainingSettings{}.rbf.spread, report.total_s);
+    out("  SVM on %d held-out single-error machines; reject option: confidence < %.3f is \"unknown\"\n", ss.cases,
+        models.svm.calibration.alpha);
+    out("  %-34s %10s %10s %13s\n", "models / held-out machines", "forced", "rejected", "answered ok");
+    print_reject_row("shipped / widened ranges", score_reject(models.svm, singles));
+    print_reject_row("paper's / widened ranges", score_reject(paper.svm, singles));
+    print_reject_row("shipped / paper's ranges", score_reject(models.svm, singles_paper));
+    print_reject_row("paper's / paper's ranges", score_reject(paper.svm, singles_paper));
+    MultiLabelScore ms = score_rbf(models.rbf, composites), mp = score_rbf(paper.rbf, composites);
+    int rej_s = 0, rej_p = 0;
+    for (const RunFeatures& f : composites.features) {
+      rej_s += models.rbf.confidence(f.cw) < models.rbf.calibration.alpha;
+      rej_p += paper.rbf.confidence(f.cw) < paper.rbf.calibration.alpha;
+    }
+    out("  RBF on the %d widened composites: exact match shipped %.1f %% (rejected %.1f %%), paper's %.1f %% "
+        "(rejected %.1f %%)\n",
+        ms.cases, 100 * ms.exact_rate(), 100.0 * rej_s / std::max(ms.cases, 1), 100 * mp.exact_rate(),
+        100.0 * rej_p / std::max(mp.cases, 1));
+  }
+
+  // Machines with an error outside the five classes.
+  out("\n== \"unknown\": machines with an error outside the five classes (R 150 mm, F 3000 mm/min, noise 0.2 um) ==\n");
+  out("  %-38s %-15s %8s %9s %10s %9s  %s\n", "machine", "SVM nearest", "margin", "distance", "SVM conf",
+      "RBF conf", "answer");
+  for (const NamedMachine& nm : unknown_machines()) {
+    RunFeatures f;
+    if (!machine_features(nm.machine, f, error)) return internal(verb, error);
+    SvmAnswer a = models.svm.answer(f);
+    double rc = models.rbf.confidence(f.cw);
+    out("  %-38s %-15s %8.3f %9.2f %10.4f %9.4f  %s\n", nm.name.c_str(), class_names()[a.best].c_str(), a.margin,
+        a.distance, a.confidence, rc,
+        a.answer < 0 ? "unknown" : (class_names()[a.answer] + (rc < models.rbf.calibration.alpha ? ", RBF unknown" : "")).c_str());
+  }
 
   // Table 4 like.
   out("\n== Table 4 like: six mixed machines (R 150 mm, F 3000 mm/min, noise 0.2 um) ==\n");

@@ -55,6 +55,89 @@ bool fit_svm(const cv::Mat& x, const std::vector<int>& label, double c, double g
   return true;
 }
 
+// k-means++ seeding, then Lloyd iterations, on the rows of X. Returns the
+// centres and each row's cluster.
+void kmeans(const Eigen::MatrixXd& X, int h, int iterations, std::mt19937& rng, Eigen::MatrixXd& C,
+            std::vector<int>& assign) {
+  const int n = static_cast<int>(X.rows());
+  C.resize(h, X.cols());
+  C.row(0) = X.row(std::uniform_int_distribution<int>(0, n - 1)(rng));
+  Eigen::VectorXd nearest = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::max());
+  for (int j = 1; j < h; ++j) {
+    for (int i = 0; i < n; ++i) nearest(i) = std::min(nearest(i), (X.row(i) - C.row(j - 1)).squaredNorm());
+    std::discrete_distribution<int> pick(nearest.data(), nearest.data() + n);
+    C.row(j) = X.row(nearest.sum() > 0 ? pick(rng) : std::uniform_int_distribution<int>(0, n - 1)(rng));
+  }
+  assign.assign(n, -1);
+  for (int it = 0; it < iterations; ++it) {
+    bool changed = false;
+    for (int i = 0; i < n; ++i) {
+      int best = 0;
+      double bd = std::numeric_limits<double>::max();
+      for (int j = 0; j < h; ++j) {
+        double d = (X.row(i) - C.row(j)).squaredNorm();
+        if (d < bd) {
+          bd = d;
+          best = j;
+        }
+      }
+      if (assign[i] != best) changed = true;
+      assign[i] = best;
+    }
+    Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(h, X.cols());
+    Eigen::VectorXi count = Eigen::VectorXi::Zero(h);
+    for (int i = 0; i < n; ++i) {
+      sum.row(assign[i]) += X.row(i);
+      ++count(assign[i]);
+    }
+    for (int j = 0; j < h; ++j) {
+      if (count(j) > 0) {
+        C.row(j) = sum.row(j) / count(j);
+      } else {  // empty cluster: reseed at the point farthest from its centre
+        int far = 0;
+        double fd = -1;
+        for (int i = 0; i < n; ++i) {
+          double d = (X.row(i) - C.row(assign[i])).squaredNorm();
+          if (d > fd) {
+            fd = d;
+            far = i;
+          }
+        }
+        C.row(j) = X.row(far);
+        changed = true;
+      }
+    }
+    if (!changed) break;
+  }
+}
+
+// The RMS distance of cluster j's members to its centre (half the distance
+// to the nearest other centre for a cluster of one).
+double cluster_width(const Eigen::MatrixXd& X, const Eigen::MatrixXd& C, const std::vector<int>& assign, int j) {
+  double s = 0;
+  int c = 0;
+  for (int i = 0; i < X.rows(); ++i)
+    if (assign[i] == j) {
+      s += (X.row(i) - C.row(j)).squaredNorm();
+      ++c;
+    }
+  double w = c > 1 ? std::sqrt(s / c) : 0;
+  if (!(w > 1e-6)) {
+    double nn = std::numeric_limits<double>::max();
+    for (int k = 0; k < C.rows(); ++k)
+      if (k != j) nn = std::min(nn, (C.row(k) - C.row(j)).norm());
+    w = std::max(0.5 * nn, 1e-3);
+  }
+  return w;
+}
+
+Eigen::MatrixXd to_eigen(const std::vector<FeatureVector>& x) {
+  Eigen::MatrixXd X(static_cast<Eigen::Index>(x.size()), kFeatureCount);
+  for (std::size_t i = 0; i < x.size(); ++i)
+    for (int j = 0; j < kFeatureCount; ++j) X(static_cast<Eigen::Index>(i), j) = x[i][j];
+  return X;
+}
+
 }  // namespace
 
 std::string short_hash(const std::string& text) {
@@ -74,6 +157,138 @@ int SvmModel::predict(const FeatureVector& f) const {
   cv::Mat row(1, kFeatureCount, CV_32F);
   for (int j = 0; j < kFeatureCount; ++j) row.at<float>(0, j) = static_cast<float>(f[j]);
   return static_cast<int>(std::lround(svm->predict(row)));
+}
+
+std::array<std::array<double, kClassCount>, kClassCount> SvmModel::decisions(const FeatureVector& f) const {
+  std::array<std::array<double, kClassCount>, kClassCount> d{};
+  const cv::Mat sv = svm->getSupportVectors();
+  std::vector<double> kernel(static_cast<std::size_t>(sv.rows));
+  const double g = svm->getGamma();
+  for (int s = 0; s < sv.rows; ++s) {
+    double d2 = 0;
+    for (int j = 0; j < kFeatureCount; ++j) {
+      double e = static_cast<double>(sv.at<float>(s, j)) - static_cast<double>(static_cast<float>(f[j]));
+      d2 += e * e;
+    }
+    kernel[static_cast<std::size_t>(s)] = std::exp(-g * d2);
+  }
+  int df = 0;
+  for (int i = 0; i < kClassCount; ++i)
+    for (int j = i + 1; j < kClassCount; ++j, ++df) {
+      cv::Mat alpha, index;
+      double sum = -svm->getDecisionFunction(df, alpha, index);
+      for (int k = 0; k < alpha.rows * alpha.cols; ++k)
+        sum += alpha.at<double>(k) * kernel[static_cast<std::size_t>(index.at<int>(k))];
+      d[i][j] = sum;
+      d[j][i] = -sum;
+    }
+  return d;
+}
+
+Eigen::VectorXd novelty_vector(const RunFeatures& f) {
+  Eigen::VectorXd v(kNoveltyDims);
+  for (int j = 0; j < kFeatureCount; ++j) {
+    v(j) = f.cw[j];
+    v(kFeatureCount + j) = f.ccw[j];
+  }
+  return v;
+}
+
+SvmAnswer SvmModel::answer(const RunFeatures& f) const {
+  SvmAnswer a;
+  const auto d = decisions(f.cw);
+  std::array<int, kClassCount> votes{};
+  for (int i = 0; i < kClassCount; ++i)
+    for (int j = i + 1; j < kClassCount; ++j) ++votes[d[i][j] > 0 ? i : j];
+  a.best = static_cast<int>(std::max_element(votes.begin(), votes.end()) - votes.begin());
+  a.margin = std::numeric_limits<double>::max();
+  for (int j = 0; j < kClassCount; ++j)
+    if (j != a.best) a.margin = std::min(a.margin, d[a.best][j]);
+  a.distance = novelty.centres.rows() ? novelty.distance(novelty_vector(f), a.best) : 0;
+  a.p_margin = RejectCalibration::p_low(calibration.svm_margin, a.margin);
+  a.p_distance = RejectCalibration::p_high(calibration.svm_distance, a.distance);
+  a.confidence = std::min(a.p_margin, a.p_distance);
+  a.answer = a.confidence < calibration.alpha ? -1 : a.best;
+  return a;
+}
+
+double RejectCalibration::p_low(const std::vector<double>& sorted, double v) {
+  if (sorted.empty()) return 1;
+  auto n = std::upper_bound(sorted.begin(), sorted.end(), v) - sorted.begin();
+  return (1.0 + static_cast<double>(n)) / (static_cast<double>(sorted.size()) + 1.0);
+}
+
+double RejectCalibration::p_high(const std::vector<double>& sorted, double v) {
+  if (sorted.empty()) return 1;
+  auto n = sorted.end() - std::lower_bound(sorted.begin(), sorted.end(), v);
+  return (1.0 + static_cast<double>(n)) / (static_cast<double>(sorted.size()) + 1.0);
+}
+
+double NoveltyModel::distance(const Eigen::VectorXd& x, int k) const {
+  double best = std::numeric_limits<double>::max();
+  for (Eigen::Index j = 0; j < centres.rows(); ++j)
+    if (class_of(j) == k) best = std::min(best, (centres.row(j) - x.transpose()).norm() / widths(j));
+  return best;
+}
+
+bool train_novelty(const std::vector<RunFeatures>& x, const std::vector<int>& label, int per_class,
+                   std::uint32_t seed, NoveltyModel& out, std::string& error) {
+  out = NoveltyModel{};
+  std::vector<Eigen::MatrixXd> cs;
+  std::vector<double> ws;
+  std::vector<int> ks;
+  std::mt19937 rng(seed);
+  for (int k = 0; k < kClassCount; ++k) {
+    std::vector<Eigen::VectorXd> xk;
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (label[i] == k) xk.push_back(novelty_vector(x[i]));
+    const int h = std::min<int>(per_class, static_cast<int>(xk.size()) / 2);
+    if (h < 1) {
+      error = "novelty model: too few samples of class " + class_names()[k];
+      return false;
+    }
+    Eigen::MatrixXd X(static_cast<Eigen::Index>(xk.size()), kNoveltyDims), C;
+    for (std::size_t i = 0; i < xk.size(); ++i) X.row(static_cast<Eigen::Index>(i)) = xk[i].transpose();
+    std::vector<int> assign;
+    kmeans(X, h, 100, rng, C, assign);
+    for (int j = 0; j < h; ++j) {
+      cs.push_back(C.row(j));
+      ws.push_back(cluster_width(X, C, assign, j));
+      ks.push_back(k);
+    }
+  }
+  const Eigen::Index m = static_cast<Eigen::Index>(cs.size());
+  out.centres.resize(m, kNoveltyDims);
+  out.widths.resize(m);
+  out.class_of.resize(m);
+  for (Eigen::Index j = 0; j < m; ++j) {
+    out.centres.row(j) = cs[static_cast<std::size_t>(j)];
+    out.widths(j) = ws[static_cast<std::size_t>(j)];
+    out.class_of(j) = ks[static_cast<std::size_t>(j)];
+  }
+  return true;
+}
+
+void calibrate(const std::vector<RunFeatures>& singles, const std::vector<RunFeatures>& composites, double alpha,
+               SvmModel& svm, RbfNetwork& rbf) {
+  RejectCalibration& c = svm.calibration;
+  c = RejectCalibration{};
+  c.alpha = alpha;
+  for (const RunFeatures& f : singles) {
+    SvmAnswer a = svm.answer(f);  // uncalibrated: p-values 1
+    c.svm_margin.push_back(a.margin);
+    c.svm_distance.push_back(a.distance);
+  }
+  std::sort(c.svm_margin.begin(), c.svm_margin.end());
+  std::sort(c.svm_distance.begin(), c.svm_distance.end());
+  c.machines = static_cast<int>(singles.size());
+  RejectCalibration& r = rbf.calibration;
+  r = RejectCalibration{};
+  r.alpha = alpha;
+  for (const auto* set : {&singles, &composites})
+    for (const RunFeatures& f : *set) r.rbf_activation.push_back(rbf.max_activation(f.cw));
+  std::sort(r.rbf_activation.begin(), r.rbf_activation.end());
+  r.machines = static_cast<int>(singles.size() + composites.size());
 }
 
 bool train_svm_fixed(const std::vector<FeatureVector>& x, const std::vector<int>& label, double c, double gamma,
@@ -167,81 +382,14 @@ bool train_rbf(const std::vector<FeatureVector>& x, const std::vector<ClassSet>&
     error = "RBF training needs at least as many samples as hidden units";
     return false;
   }
-  Eigen::MatrixXd X(n, kFeatureCount);
-  for (int i = 0; i < n; ++i)
-    for (int j = 0; j < kFeatureCount; ++j) X(i, j) = x[i][j];
-
-  // k-means++ seeding, then Lloyd iterations.
+  Eigen::MatrixXd X = to_eigen(x);
   std::mt19937 rng(o.seed);
-  Eigen::MatrixXd C(h, kFeatureCount);
-  C.row(0) = X.row(std::uniform_int_distribution<int>(0, n - 1)(rng));
-  Eigen::VectorXd nearest = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::max());
-  for (int j = 1; j < h; ++j) {
-    for (int i = 0; i < n; ++i) nearest(i) = std::min(nearest(i), (X.row(i) - C.row(j - 1)).squaredNorm());
-    std::discrete_distribution<int> pick(nearest.data(), nearest.data() + n);
-    C.row(j) = X.row(nearest.sum() > 0 ? pick(rng) : std::uniform_int_distribution<int>(0, n - 1)(rng));
-  }
-  std::vector<int> assign(n, -1);
-  for (int it = 0; it < o.kmeans_iterations; ++it) {
-    bool changed = false;
-    for (int i = 0; i < n; ++i) {
-      int best = 0;
-      double bd = std::numeric_limits<double>::max();
-      for (int j = 0; j < h; ++j) {
-        double d = (X.row(i) - C.row(j)).squaredNorm();
-        if (d < bd) {
-          bd = d;
-          best = j;
-        }
-      }
-      if (assign[i] != best) changed = true;
-      assign[i] = best;
-    }
-    Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(h, kFeatureCount);
-    Eigen::VectorXi count = Eigen::VectorXi::Zero(h);
-    for (int i = 0; i < n; ++i) {
-      sum.row(assign[i]) += X.row(i);
-      ++count(assign[i]);
-    }
-    for (int j = 0; j < h; ++j) {
-      if (count(j) > 0) {
-        C.row(j) = sum.row(j) / count(j);
-      } else {  // empty cluster: reseed at the point farthest from its centre
-        int far = 0;
-        double fd = -1;
-        for (int i = 0; i < n; ++i) {
-          double d = (X.row(i) - C.row(assign[i])).squaredNorm();
-          if (d > fd) {
-            fd = d;
-            far = i;
-          }
-        }
-        C.row(j) = X.row(far);
-        changed = true;
-      }
-    }
-    if (!changed) break;
-  }
-  // Widths: the RMS distance of a cluster's members to its centre (half the
-  // distance to the nearest other centre for a cluster of one), × spread.
+  Eigen::MatrixXd C;
+  std::vector<int> assign;
+  kmeans(X, h, o.kmeans_iterations, rng, C, assign);
+  // Widths: the k-means width of each cluster × spread.
   Eigen::VectorXd width(h);
-  for (int j = 0; j < h; ++j) {
-    double s = 0;
-    int c = 0;
-    for (int i = 0; i < n; ++i)
-      if (assign[i] == j) {
-        s += (X.row(i) - C.row(j)).squaredNorm();
-        ++c;
-      }
-    double w = c > 1 ? std::sqrt(s / c) : 0;
-    if (!(w > 1e-6)) {
-      double nn = std::numeric_limits<double>::max();
-      for (int k = 0; k < h; ++k)
-        if (k != j) nn = std::min(nn, (C.row(k) - C.row(j)).norm());
-      w = std::max(0.5 * nn, 1e-3);
-    }
-    width(j) = o.spread * w;
-  }
+  for (int j = 0; j < h; ++j) width(j) = o.spread * cluster_width(X, C, assign, j);
   out.centres = C;
   out.widths = width;
 
@@ -512,6 +660,35 @@ bool open_for_read(const std::string& text, const std::string& path, cv::FileSto
   return true;
 }
 
+void write_calibration(cv::FileStorage& fs, const RejectCalibration& c) {
+  fs << "reject_alpha" << c.alpha << "calibration_machines" << c.machines;
+  fs << "calibration_svm_margin" << c.svm_margin;
+  fs << "calibration_svm_distance" << c.svm_distance;
+  fs << "calibration_rbf_activation" << c.rbf_activation;
+}
+
+// Reads what write_calibration wrote; false when a part is missing or not sorted numbers.
+bool read_calibration(const cv::FileStorage& fs, RejectCalibration& c) {
+  c = RejectCalibration{};
+  if (!fs["reject_alpha"].isReal() || !fs["calibration_machines"].isInt()) return false;
+  c.alpha = static_cast<double>(fs["reject_alpha"]);
+  c.machines = static_cast<int>(fs["calibration_machines"]);
+  if (!(c.alpha >= 0 && c.alpha < 1) || c.machines < 0 || c.machines > 1'000'000) return false;
+  auto read = [&](const char* key, std::vector<double>& v) {
+    const cv::FileNode n = fs[key];
+    if (n.empty()) return true;  // an empty list is not written
+    if (!n.isSeq() || n.size() > 1'000'000) return false;
+    for (const cv::FileNode& x : n) {
+      if (!x.isInt() && !x.isReal()) return false;
+      v.push_back(static_cast<double>(x));
+      if (!std::isfinite(v.back()) || (v.size() > 1 && v[v.size() - 2] > v.back())) return false;
+    }
+    return true;
+  };
+  return read("calibration_svm_margin", c.svm_margin) && read("calibration_svm_distance", c.svm_distance) &&
+         read("calibration_rbf_activation", c.rbf_activation);
+}
+
 }  // namespace
 
 bool save_models(const std::string& dir, const Models& models, std::string& error) {
@@ -521,7 +698,7 @@ bool save_models(const std::string& dir, const Models& models, std::string& erro
     error = "cannot create the model folder '" + dir + "': " + ec.message();
     return false;
   }
-  if (models.svm.svm.empty() || models.rbf.centres.rows() == 0) {
+  if (models.svm.svm.empty() || models.rbf.centres.rows() == 0 || models.svm.novelty.centres.rows() == 0) {
     error = "no trained models to save";
     return false;
   }
@@ -530,6 +707,11 @@ bool save_models(const std::string& dir, const Models& models, std::string& erro
     cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
     write_header(fs, "circdiag-recognition-svm", models.svm.training);
     fs << "C" << models.svm.c << "gamma" << models.svm.gamma << "cv_accuracy" << models.svm.cv_accuracy;
+    const NoveltyModel& nv = models.svm.novelty;
+    fs << "novelty_centres" << eigen_to_mat(nv.centres);
+    fs << "novelty_widths" << eigen_to_mat(nv.widths);
+    fs << "novelty_class" << eigen_to_mat(nv.class_of.cast<double>());
+    write_calibration(fs, models.svm.calibration);
     fs << "svm" << "{";
     models.svm.svm->write(fs);
     fs << "}";
@@ -544,6 +726,7 @@ bool save_models(const std::string& dir, const Models& models, std::string& erro
     fr << "widths" << eigen_to_mat(models.rbf.widths);
     fr << "weights" << eigen_to_mat(models.rbf.weights);
     fr << "theta" << eigen_to_mat(models.rbf.theta);
+    write_calibration(fr, models.rbf.calibration);
     rbf_text = fr.releaseAndGetString();
   } catch (const cv::Exception& e) {
     error = std::string("cannot serialise the models: ") + e.what();
@@ -586,6 +769,25 @@ bool load_models_from_text(const std::string& svm_text, const std::string& svm_p
               " features (corrupt); run 'circdiag train'";
       return false;
     }
+    cv::Mat nc, nw, nk;
+    fs["novelty_centres"] >> nc;
+    fs["novelty_widths"] >> nw;
+    fs["novelty_class"] >> nk;
+    Eigen::MatrixXd enc, enw, enk;
+    bool nok = mat_to_eigen(nc, enc) && mat_to_eigen(nw, enw) && mat_to_eigen(nk, enk) && enc.rows() > 0 &&
+               enc.cols() == kNoveltyDims && enw.rows() == enc.rows() && enw.cols() == 1 &&
+               enk.rows() == enc.rows() && enk.cols() == 1 && (enw.array() > 0).all() &&
+               (enk.array() >= 0).all() && (enk.array() < kClassCount).all() &&
+               read_calibration(fs, svm.calibration) &&
+               svm.calibration.svm_margin.size() == svm.calibration.svm_distance.size();
+    for (int k = 0; nok && k < kClassCount; ++k) nok = (enk.array() == k).any();  // every class has centres
+    if (!nok) {
+      error = "model file '" + svm_path + "' holds no consistent reject option (novelty centres, calibration); run 'circdiag train'";
+      return false;
+    }
+    svm.novelty.centres = enc;
+    svm.novelty.widths = enw.col(0);
+    svm.novelty.class_of = enk.col(0).cast<int>();
     // Every class the SVM answers must be one of the five.
     cv::Mat probe(1, kFeatureCount, CV_32F, cv::Scalar(0));
     int c = static_cast<int>(std::lround(svm.svm->predict(probe)));
@@ -611,6 +813,7 @@ bool load_models_from_text(const std::string& svm_text, const std::string& svm_p
     const Eigen::Index h = ec.rows();
     ok = ok && h > 0 && ec.cols() == kFeatureCount && ew.rows() == h && ew.cols() == 1 && ev.rows() == h &&
          ev.cols() == kClassCount && et.rows() == kClassCount && et.cols() == 1 && (ew.array() > 0).all();
+    ok = ok && read_calibration(fr, rbf.calibration);
     if (!ok) {
       error = "model file '" + rbf_path + "' holds no consistent RBF network (corrupt); run 'circdiag train'";
       return false;

@@ -18,7 +18,7 @@
 
 namespace circdiag::recognition {
 
-constexpr int kModelFormatVersion = 1;
+constexpr int kModelFormatVersion = 2;  // 2: with the reject option (issue 19)
 constexpr double kRbfThreshold = 0.7;
 extern const char* const kSvmFileName;  // "recognition-svm.yml"
 extern const char* const kRbfFileName;  // "recognition-rbf.yml"
@@ -32,12 +32,60 @@ struct SvmTrainOptions {
   std::vector<double> gamma_grid{0.1, 0.3, 1, 3, 10, 30, 100};
 };
 
+// ---- Reject option ("unknown") ----------------------------------------------
+//
+// Conformal p-values against held-out calibration machines of the five
+// classes (never used in training): how many known machines look less
+// typical than this one. The SVM's is the smaller of two: its decision
+// margin (the winner's smallest pairwise decision value) and the distance to
+// the training data of the class it names (per-class k-means centres, the
+// distance in units of the nearest centre's cluster width). The RBF
+// network's is its largest hidden activation. An answer whose p-value is
+// below `alpha` is "unknown".
+struct RejectCalibration {
+  std::vector<double> svm_margin, svm_distance, rbf_activation;  // sorted ascending
+  double alpha = 0.01;
+  int machines = 0;  // calibration machines
+  // (1 + #{calibration value <= v}) / (n + 1); 1 when not calibrated.
+  static double p_low(const std::vector<double>& sorted, double v);
+  // (1 + #{calibration value >= v}) / (n + 1).
+  static double p_high(const std::vector<double>& sorted, double v);
+};
+
+// Per-class k-means of the SVM's training machines over the features of
+// both runs, [cw (32), ccw (32)]: the SVM reads the cw run only, but an
+// error outside the five can look like one of them in one run and not in
+// the other (lateral play's kinks flip with the direction of the run).
+constexpr int kNoveltyDims = 2 * kFeatureCount;
+Eigen::VectorXd novelty_vector(const RunFeatures& f);
+struct NoveltyModel {
+  Eigen::MatrixXd centres;  // rows: centres of all classes, kNoveltyDims columns
+  Eigen::VectorXd widths;   // RMS distance of the cluster's members
+  Eigen::VectorXi class_of; // class of each centre
+  // Smallest |x - c_j| / width_j over the centres of class k.
+  double distance(const Eigen::VectorXd& x, int k) const;
+};
+
+struct SvmAnswer {
+  int best = -1;              // the class the SVM votes for
+  int answer = -1;            // best, or -1 when rejected ("unknown")
+  double margin = 0;          // winner's smallest pairwise decision value
+  double distance = 0;        // to the training data of class `best`
+  double p_margin = 1, p_distance = 1;
+  double confidence = 1;      // min(p_margin, p_distance)
+};
+
 struct SvmModel {
   cv::Ptr<cv::ml::SVM> svm;
+  NoveltyModel novelty;
+  RejectCalibration calibration;
   double c = 0, gamma = 0;
   double cv_accuracy = -1;  // of the chosen (C, gamma), k-fold; -1 when not cross-validated
   std::string training;     // settings text, stored in the file
-  int predict(const FeatureVector& f) const;  // class index
+  int predict(const FeatureVector& f) const;  // class index (forced: no reject)
+  // Pairwise decision values d[i][j] (i < j; > 0 votes for i), as OpenCV's.
+  std::array<std::array<double, kClassCount>, kClassCount> decisions(const FeatureVector& f) const;
+  SvmAnswer answer(const RunFeatures& f) const;  // the cw run, with the reject option (both runs)
 };
 
 // Grid search over (C, gamma) by k-fold cross-validation (folds stratified
@@ -51,8 +99,10 @@ bool train_svm_fixed(const std::vector<FeatureVector>& x, const std::vector<int>
 // ---- RBF network -----------------------------------------------------------
 
 struct RbfTrainOptions {
-  int hidden_units = 15;
-  double spread = 0.9;       // width = spread × the k-means width of the cluster
+  // Default by held-out results (`circdiag evaluate`'s sweep on the widened
+  // ranges); the paper's 15 / 0.9 is TrainingSettings::paper() (--config paper).
+  int hidden_units = 240;
+  double spread = 3.0;       // width = spread × the k-means width of the cluster
   double goal_mse = 0.001;   // target mean squared output error
   int kmeans_iterations = 100;
   std::uint32_t seed = 1;
@@ -66,12 +116,25 @@ struct RbfNetwork {
   double train_mse = -1;
   bool goal_reached = false;
   std::string training;
+  RejectCalibration calibration;  // rbf_activation used
   std::array<double, kClassCount> predict(const FeatureVector& f) const;
   Eigen::VectorXd hidden(const FeatureVector& f) const;
+  double max_activation(const FeatureVector& f) const { return hidden(f).maxCoeff(); }
+  double confidence(const FeatureVector& f) const {  // p-value of the largest activation
+    return RejectCalibration::p_low(calibration.rbf_activation, max_activation(f));
+  }
 };
 
 bool train_rbf(const std::vector<FeatureVector>& x, const std::vector<ClassSet>& target,
                const RbfTrainOptions& options, RbfNetwork& out, std::string& error);
+
+// Trains the per-class novelty model on the SVM's training data.
+bool train_novelty(const std::vector<RunFeatures>& x, const std::vector<int>& label, int centres_per_class,
+                   std::uint32_t seed, NoveltyModel& out, std::string& error);
+// Fills both models' calibration from held-out machines: single-error ones
+// (SVM margin and distance, RBF activation) and composite ones (RBF).
+void calibrate(const std::vector<RunFeatures>& singles, const std::vector<RunFeatures>& composites,
+               double alpha, SvmModel& svm, RbfNetwork& rbf);
 
 // ---- Model files -------------------------------------------------------------
 

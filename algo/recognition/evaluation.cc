@@ -1,5 +1,7 @@
 #include "evaluation.h"
 
+#include <cmath>
+
 #include "../analysis.h"
 
 namespace circdiag::recognition {
@@ -46,6 +48,42 @@ MultiLabelScore score_rbf(const RbfNetwork& rbf, const MachineSet& machines) {
   for (std::size_t i = 0; i < machines.features.size(); ++i)
     s.add(machines.machines[i].truth, rbf_detected(rbf.predict(machines.features[i].cw)));
   return s;
+}
+
+Machine fixed_machine(double radius_mm, double feed, const std::string& inject, std::uint32_t seed) {
+  Machine m;
+  m.sim.radius_mm = radius_mm;
+  m.sim.feed_mm_min = feed;
+  m.sim.noise_um = 0.2;
+  m.sim.seed = seed;
+  std::string error;
+  parse_effect_values(inject, m.effects, error);
+  for (const auto& e : m.effects) {
+    int k = class_of_effect(e.first);
+    if (k >= 0) m.truth[k] = true;
+    else m.extra_effects += (m.extra_effects.empty() ? "" : "+") + e.first;
+  }
+  return m;
+}
+
+std::vector<NamedMachine> unknown_machines() {
+  std::vector<NamedMachine> v;
+  v.push_back({"sample 5: cyclic_x + straightness_x",
+               fixed_machine(150, 3000, "cyclic_x=4,cyclic_x.pitch_mm=10,straightness_x=8", 45)});
+  {
+    // A dent in the X guideway at X = +60 mm, 8 mm wide: the table moves
+    // 6 µm sideways (-Y) while the carriage passes it.
+    Machine m = fixed_machine(150, 3000, "", 61);
+    m.sim.extra = [](double, double x_mm, double, double&, double& dy_um) {
+      const double u = (x_mm - 60.0) / 4.0;
+      dy_um -= 6.0 * std::exp(-u * u);
+    };
+    m.extra_effects = "guideway dent (6 um at X 60 mm)";
+    v.push_back({"local guideway dent", m});
+  }
+  v.push_back({"vibration 3 um at 5 Hz", fixed_machine(150, 3000, "vibration=3,vibration.hz=5", 62)});
+  v.push_back({"lateral play 8 um (X and Y)", fixed_machine(150, 3000, "lateral_play_x=8,lateral_play_y=8", 63)});
+  return v;
 }
 
 int class_of_effect(const std::string& e) {

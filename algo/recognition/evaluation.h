@@ -34,6 +34,21 @@ struct MultiLabelScore {
 MultiLabelScore score_rbf(const RbfNetwork& rbf, const MachineSet& machines);
 ClassSet rbf_detected(const std::array<double, kClassCount>& outputs);
 
+// A machine at the paper's set-up (R, F, noise 0.2 µm, no centre offset)
+// with the effects of `inject` ("backlash_x=8,cyclic_x.pitch_mm=10"); its
+// truth are the five classes among them, the rest are extra_effects.
+Machine fixed_machine(double radius_mm, double feed_mm_min, const std::string& inject, std::uint32_t seed);
+
+// Machines whose error is outside the five classes, at the paper's set-up
+// (R 150 mm, F 3000 mm/min, noise 0.2 µm): the paper's sample 5 (cyclic_x +
+// straightness_x), a local dent in the X guideway, a vibration, lateral
+// play. The recognition must call them "unknown".
+struct NamedMachine {
+  std::string name;
+  Machine machine;
+};
+std::vector<NamedMachine> unknown_machines();
+
 // The physical model (analyze with --effects all) on one machine: the classes
 // of the effects it keeps, the class of the largest of them, and the other
 // effects it keeps (outside the five classes).

@@ -61,6 +61,51 @@ std::string Machine::describe() const {
   return o.str();
 }
 
+MachineRanges MachineRanges::widened() {
+  MachineRanges g;
+  g.name = "widened";
+  g.radius_min_mm = 10, g.radius_max_mm = 250;
+  g.feed_min_mm_min = 300, g.feed_max_mm_min = 6000;
+  g.noise_min_um = 0.05, g.noise_max_um = 1.0;
+  g.lag_min_ms = 5, g.lag_max_ms = 40;
+  g.spike_tau_min_ms = 5, g.spike_tau_max_ms = 80;
+  g.pitch_min_mm = 2, g.pitch_max_mm = 25;
+  g.scale_ppm_min = 10, g.scale_ppm_max = 200;
+  g.min_signal_to_noise = 2;
+  g.min_bins_per_pitch = 8;
+  g.background_probability = 0.5;
+  g.background_fraction = 0.2;
+  return g;
+}
+
+bool ranges_by_name(const std::string& name, MachineRanges& out) {
+  if (name == "paper") out = MachineRanges::paper();
+  else if (name == "widened") out = MachineRanges::widened();
+  else return false;
+  return true;
+}
+
+std::string MachineRanges::describe() const {
+  std::ostringstream o;
+  o << name << " ranges: radius " << radius_min_mm << "-" << radius_max_mm << " mm log-uniform"
+    << "; feed " << feed_min_mm_min << "-" << feed_max_mm_min << " mm/min (run <= " << max_run_s << " s)"
+    << "; noise " << noise_min_um << "-" << noise_max_um << " um"
+    << "; servo lag " << lag_min_ms << "-" << lag_max_ms << " ms"
+    << "; backlash " << backlash_min_um << "-" << backlash_max_um << " um"
+    << "; spike " << spike_min_um << "-" << spike_max_um << " um, " << spike_tau_min_ms << "-" << spike_tau_max_ms
+    << " ms"
+    << "; cyclic " << cyclic_min_um << "-" << cyclic_max_um << " um, pitch " << pitch_min_mm << "-" << pitch_max_mm
+    << " mm";
+  if (scale_ppm_max > 0) o << "; scale mismatch " << scale_ppm_min << "-" << scale_ppm_max << " ppm log-uniform";
+  else o << "; scale mismatch " << scale_amp_min_um << "-" << scale_amp_max_um << " um radial";
+  if (min_signal_to_noise > 0) o << "; noise <= smallest error / " << min_signal_to_noise;
+  if (min_bins_per_pitch > 0) o << "; pitch >= " << min_bins_per_pitch << " trace bins";
+  if (background_probability > 0)
+    o << "; background squareness, servo_mismatch, lateral_play (each p=" << background_probability << ", up to "
+      << background_fraction << " x the smallest error)";
+  return o.str();
+}
+
 Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlated, const MachineRanges& g) {
   Machine m;
   m.truth = present;
@@ -76,9 +121,12 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
   m.effects["center"]["y"] = uniform(rng, -g.center_offset_max_um, g.center_offset_max_um);
 
   double severity = uniform(rng, 0, 1);
+  double smallest_um = 1e9;  // the smallest error drawn (radial µm)
   auto size = [&](double lo, double hi) {
     double u = correlated ? std::clamp(severity + uniform(rng, -0.2, 0.2), 0.0, 1.0) : uniform(rng, 0, 1);
-    return lo + u * (hi - lo);
+    double v = lo + u * (hi - lo);
+    smallest_um = std::min(smallest_um, v);
+    return v;
   };
   if (present[0]) {
     bool x, y;
@@ -93,17 +141,42 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
     if (x) m.effects["reversal_spike_x"] = {{"um", size(g.spike_min_um, g.spike_max_um)}, {"ms", tau}};
     if (y) m.effects["reversal_spike_y"] = {{"um", size(g.spike_min_um, g.spike_max_um)}, {"ms", tau}};
   }
-  // A cyclic error shows at least three periods across the diameter.
-  double pitch_hi = std::max(g.pitch_min_mm + 1, std::min(g.pitch_max_mm, 2 * o.radius_mm / 3));
+  // A cyclic error shows at least three periods across the diameter (and,
+  // when asked, enough trace bins per period to be drawn).
+  double pitch_lo = g.pitch_min_mm;
+  if (g.min_bins_per_pitch > 0)
+    pitch_lo = std::max(pitch_lo, g.min_bins_per_pitch * 2 * kPi * o.radius_mm / display_geometry().angle_bins);
+  double pitch_hi = std::max(pitch_lo + 1, std::min(g.pitch_max_mm, 2 * o.radius_mm / 3));
   if (present[2])
     m.effects["cyclic_x"] = {{"um", size(g.cyclic_min_um, g.cyclic_max_um)},
-                             {"pitch_mm", uniform(rng, g.pitch_min_mm, pitch_hi)}};
+                             {"pitch_mm", uniform(rng, pitch_lo, pitch_hi)}};
   if (present[3])
     m.effects["cyclic_y"] = {{"um", size(g.cyclic_min_um, g.cyclic_max_um)},
-                             {"pitch_mm", uniform(rng, g.pitch_min_mm, pitch_hi)}};
+                             {"pitch_mm", uniform(rng, pitch_lo, pitch_hi)}};
   if (present[4]) {
-    double amp = size(g.scale_amp_min_um, g.scale_amp_max_um) * (coin(rng, 0.5) ? 1 : -1);
-    m.effects["scale_mismatch"]["ppm"] = 2000.0 * amp / o.radius_mm;
+    double sign = coin(rng, 0.5) ? 1 : -1;
+    if (g.scale_ppm_max > 0) {
+      double u = correlated ? std::clamp(severity + uniform(rng, -0.2, 0.2), 0.0, 1.0) : uniform(rng, 0, 1);
+      double ppm = std::exp(std::log(g.scale_ppm_min) + u * (std::log(g.scale_ppm_max) - std::log(g.scale_ppm_min)));
+      smallest_um = std::min(smallest_um, ppm * o.radius_mm / 2000.0);
+      m.effects["scale_mismatch"]["ppm"] = sign * ppm;
+    } else {
+      double amp = size(g.scale_amp_min_um, g.scale_amp_max_um) * sign;
+      m.effects["scale_mismatch"]["ppm"] = 2000.0 * amp / o.radius_mm;
+    }
+  }
+  if (g.min_signal_to_noise > 0 && smallest_um < 1e9)
+    o.noise_um = std::min(o.noise_um, smallest_um / g.min_signal_to_noise);
+  if (g.background_probability > 0 && smallest_um < 1e9) {
+    // Radial amplitudes: squareness R·α/2, servo mismatch v·Δτ/2, lateral play um/2.
+    auto amplitude = [&] { return uniform(rng, 0, g.background_fraction * smallest_um); };
+    const double v_mm_s = o.feed_mm_min / 60.0;
+    if (coin(rng, g.background_probability))
+      m.effects["squareness"]["urad"] = (coin(rng, 0.5) ? 1 : -1) * 2000.0 * amplitude() / o.radius_mm;
+    if (coin(rng, g.background_probability))
+      m.effects["servo_mismatch"]["ms"] = (coin(rng, 0.5) ? 1 : -1) * 2.0 * amplitude() / v_mm_s;
+    if (coin(rng, g.background_probability))
+      m.effects[coin(rng, 0.5) ? "lateral_play_x" : "lateral_play_y"]["um"] = 2.0 * amplitude();
   }
   return m;
 }

@@ -23,7 +23,11 @@ std::string class_code(const ClassSet& set);  // "10100"
 std::string class_list(const ClassSet& set);  // "backlash+cyclic_x"
 
 // The ranges machines are drawn from (documented in docs/recognition.md).
+// The defaults are the original ("paper") configuration; widened() gives
+// the ranges real machines show (issue 19), which the shipped models are
+// trained on.
 struct MachineRanges {
+  std::string name = "paper";
   double radius_min_mm = 10, radius_max_mm = 150;   // log-uniform
   double feed_min_mm_min = 500, feed_max_mm_min = 3000;
   double max_run_s = 20;               // feed raised so one run takes at most this
@@ -34,8 +38,28 @@ struct MachineRanges {
   double backlash_min_um = 3, backlash_max_um = 15;
   double spike_min_um = 4, spike_max_um = 16, spike_tau_min_ms = 5, spike_tau_max_ms = 25;
   double cyclic_min_um = 1.5, cyclic_max_um = 6, pitch_min_mm = 4, pitch_max_mm = 20;
-  double scale_amp_min_um = 2, scale_amp_max_um = 8;  // radial amplitude R·ppm/2
+  // Scale mismatch: a radial amplitude R·ppm/2 in this range, unless
+  // scale_ppm_max > 0: then ppm log-uniform in [scale_ppm_min, scale_ppm_max].
+  double scale_amp_min_um = 2, scale_amp_max_um = 8;
+  double scale_ppm_min = 0, scale_ppm_max = 0;
+  // Smallest error size / noise σ: a machine whose error is smaller gets
+  // less noise (an error below a few σ cannot be told from noise). 0: off.
+  double min_signal_to_noise = 0;
+  // A pitch shows at least this many trace bins per period (so the display
+  // can draw it): pitch >= R · 2π / 2048 · this. 0: off.
+  double min_bins_per_pitch = 0;
+  // Background effects of the physical library, each present with
+  // probability background_probability, its radial size uniform up to
+  // background_fraction × the machine's smallest error (squareness, servo
+  // mismatch, lateral play of X or Y): a real "clean" machine is not clean.
+  double background_probability = 0, background_fraction = 0;
+
+  static MachineRanges paper() { return MachineRanges{}; }
+  static MachineRanges widened();
+  std::string describe() const;
 };
+// "paper" or "widened"; false for another name.
+bool ranges_by_name(const std::string& name, MachineRanges& out);
 
 // One machine: how to simulate it and what it has.
 struct Machine {

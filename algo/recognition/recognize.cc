@@ -87,12 +87,20 @@ bool recognize(const Trajectory& traj, const CircleTest& test, const std::string
     out.features_ccw[i] = features.ccw[i];
     out.features_cw[i] = features.cw[i];
   }
-  int c = models->svm.predict(features.cw);
-  out.svm_class = c >= 0 && c < recognition::kClassCount ? recognition::class_names()[c] : "unknown";
+  const recognition::SvmAnswer a = models->svm.answer(features);
+  out.svm_nearest = recognition::class_names()[a.best];
+  out.svm_class = a.answer >= 0 ? recognition::class_names()[a.answer] : "unknown";
+  out.svm_confidence = a.confidence;
+  out.svm_margin = a.margin;
+  out.svm_distance = a.distance;
+  out.rbf_confidence = models->rbf.confidence(features.cw);
+  out.reject_alpha = models->svm.calibration.alpha;
+  // "unknown" (either classifier): nothing is detected.
+  const bool known = a.answer >= 0 && out.rbf_confidence >= models->rbf.calibration.alpha;
   std::array<double, recognition::kClassCount> y = models->rbf.predict(features.cw);
   for (int k = 0; k < recognition::kClassCount; ++k) {
     out.rbf[k] = y[k];
-    if (y[k] >= recognition::kRbfThreshold) out.detected.push_back(recognition::class_names()[k]);
+    if (known && y[k] >= recognition::kRbfThreshold) out.detected.push_back(recognition::class_names()[k]);
   }
   out.present = true;
   return true;

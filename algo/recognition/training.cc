@@ -99,19 +99,21 @@ std::string TrainingSettings::describe() const {
   std::ostringstream o;
   o << "seed=" << seed << "; single-error machines=" << svm_machines_per_class << " per class"
     << "; composite machines=" << rbf_composite_machines << " (1-4 errors, shared severity)"
-    << "; radius " << ranges.radius_min_mm << "-" << ranges.radius_max_mm << " mm log-uniform"
-    << "; feed " << ranges.feed_min_mm_min << "-" << ranges.feed_max_mm_min << " mm/min (run <= " << ranges.max_run_s
-    << " s)"
-    << "; noise " << ranges.noise_min_um << "-" << ranges.noise_max_um << " um"
-    << "; backlash " << ranges.backlash_min_um << "-" << ranges.backlash_max_um << " um"
-    << "; spike " << ranges.spike_min_um << "-" << ranges.spike_max_um << " um, " << ranges.spike_tau_min_ms << "-"
-    << ranges.spike_tau_max_ms << " ms"
-    << "; cyclic " << ranges.cyclic_min_um << "-" << ranges.cyclic_max_um << " um, pitch " << ranges.pitch_min_mm
-    << "-" << ranges.pitch_max_mm << " mm"
-    << "; scale mismatch " << ranges.scale_amp_min_um << "-" << ranges.scale_amp_max_um << " um radial"
+    << "; " << ranges.describe()
     << "; SVM C-SVC RBF, " << svm.folds << "-fold CV grid"
+    << "; reject: novelty " << novelty_centres_per_class << " k-means centres per class, calibrated on "
+    << calibration_per_class << " single-error machines per class + " << calibration_composites
+    << " composites (seeds +4, +5), alpha " << reject_alpha
     << "; RBF " << rbf.hidden_units << " k-means centres, spread " << rbf.spread << ", goal " << rbf.goal_mse;
   return o.str();
+}
+
+TrainingSettings TrainingSettings::paper() {
+  TrainingSettings s;
+  s.ranges = MachineRanges::paper();
+  s.rbf.hidden_units = 15;
+  s.rbf.spread = 0.9;
+  return s;
 }
 
 bool train_models(const TrainingSettings& s, Models& out, TrainingReport& report, std::string& error) {
@@ -122,7 +124,13 @@ bool train_models(const TrainingSettings& s, Models& out, TrainingReport& report
     return false;
   if (!featurize(composite_machines(s.seed + 1, s.rbf_composite_machines, s.ranges), composites, error, s.threads))
     return false;
+  MachineSet cal_singles, cal_composites;
+  if (!featurize(single_error_machines(s.seed + 4, s.calibration_per_class, s.ranges), cal_singles, error, s.threads))
+    return false;
+  if (!featurize(composite_machines(s.seed + 5, s.calibration_composites, s.ranges), cal_composites, error, s.threads))
+    return false;
   report.machines = static_cast<int>(singles.machines.size() + composites.machines.size());
+  report.calibration_machines = static_cast<int>(cal_singles.machines.size() + cal_composites.machines.size());
   report.simulate_s = seconds_since(t0);
 
   auto t1 = std::chrono::steady_clock::now();
@@ -140,6 +148,11 @@ bool train_models(const TrainingSettings& s, Models& out, TrainingReport& report
   ro.seed = s.seed + 3;
   if (!train_rbf(x, y, ro, out.rbf, error)) return false;
   report.rbf_s = seconds_since(t2);
+
+  if (!train_novelty(singles.features, singles.single_labels(), s.novelty_centres_per_class, s.seed + 6, out.svm.novelty,
+                     error))
+    return false;
+  calibrate(cal_singles.features, cal_composites.features, s.reject_alpha, out.svm, out.rbf);
 
   out.svm.training = s.describe() + "; chosen C=" + std::to_string(out.svm.c) +
                      " gamma=" + std::to_string(out.svm.gamma);

@@ -33,17 +33,26 @@ std::vector<Machine> composite_machines(std::uint32_t seed, int count, const Mac
 
 struct TrainingSettings {
   std::uint32_t seed = 20151001;
-  int svm_machines_per_class = 80;
+  int svm_machines_per_class = 160;
   int rbf_composite_machines = 600;  // plus the single-error machines of the SVM
+  // The reject option: per-class k-means centres of the novelty model, and
+  // held-out calibration machines (other seeds, never trained on).
+  int novelty_centres_per_class = 8;
+  int calibration_per_class = 100;
+  int calibration_composites = 300;
+  double reject_alpha = 0.015;  // two p-values: known machines rejected in at most ~2 alpha
   int threads = 2;
   SvmTrainOptions svm;
   RbfTrainOptions rbf;
-  MachineRanges ranges;
+  MachineRanges ranges = MachineRanges::widened();
   std::string describe() const;  // stored in the model files
+  // The paper's configuration: the original ranges, RBF 15 centres, spread 0.9.
+  static TrainingSettings paper();
 };
 
 struct TrainingReport {
   int machines = 0;
+  int calibration_machines = 0;
   double simulate_s = 0, svm_s = 0, rbf_s = 0, total_s = 0;
 };
 

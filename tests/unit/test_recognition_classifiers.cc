@@ -1,9 +1,14 @@
 // The shipped models (models/, trained by `circdiag train` with its fixed
-// seeds) on held-out simulated machines never seen in training:
-// - the SVM on 500 single-error machines: at least 99 % right, at realistic
-//   signal-to-noise: sensor noise σ 0.1-0.5 µm per axis, error sizes backlash
-//   3-15 µm, reversal spike 4-16 µm, cyclic 1.5-6 µm, scale mismatch 2-8 µm
-//   radial (size / σ from 3 to 160), radius 10-150 mm, feed 500-3000 mm/min;
+// seeds on the widened ranges, MachineRanges::widened()) on held-out
+// simulated machines never seen in training or calibration:
+// - the SVM on 500 single-error machines from the widened ranges (radius
+//   10-250 mm, feed 300-6000 mm/min, noise 0.05-1 µm, spike time constants
+//   5-80 ms, pitches 2-25 mm, scale 10-200 ppm, background squareness,
+//   servo mismatch and lateral play): at least 97 % right when forced, and
+//   its reject option calls at most 3 % of them "unknown";
+// - the same on the paper's original ranges;
+// - the paper's sample 5 and three machines with an error outside the five
+//   classes (a guideway dent, a vibration, lateral play): "unknown";
 // - the RBF network's exact-match rate on 300 composite machines (1-4
 //   errors) against the floor measured when it was built (see kRbfExactFloor).
 #define BOOST_TEST_MODULE recognition_classifiers
@@ -34,12 +39,25 @@ const Models& shipped() {
 }
 }  // namespace
 
-BOOST_AUTO_TEST_CASE(svm_on_500_held_out_single_error_machines) {
+namespace {
+// Forced accuracy, and the share the reject option calls "unknown".
+void check_singles(const MachineRanges& ranges, double min_accuracy) {
   const Models& models = shipped();
   MachineSet singles;
   std::string error;
-  BOOST_REQUIRE_MESSAGE(featurize(single_error_machines(kSingleSeed, 100), singles, error, 2), error);
+  BOOST_REQUIRE_MESSAGE(featurize(single_error_machines(kSingleSeed, 100, ranges), singles, error, 2), error);
   SvmScore s = score_svm(models.svm, singles);
+  int rejected = 0, answered_right = 0;
+  std::vector<int> truth = singles.single_labels();
+  for (std::size_t i = 0; i < singles.features.size(); ++i) {
+    SvmAnswer a = models.svm.answer(singles.features[i]);
+    BOOST_TEST(a.confidence >= 0.0);
+    BOOST_TEST(a.confidence <= 1.0);
+    if (a.answer < 0) ++rejected;
+    else answered_right += a.answer == truth[i];
+  }
+  BOOST_TEST_MESSAGE(ranges.name << ": SVM " << s.correct << " / " << s.cases << " = " << 100 * s.accuracy()
+                                 << " %; rejected " << rejected << ", right of the answered " << answered_right);
   BOOST_TEST_MESSAGE("SVM: " << s.correct << " / " << s.cases << " = " << 100 * s.accuracy() << " %");
   for (int t = 0; t < kClassCount; ++t) {
     std::string row = "  " + class_names()[t] + ":";
@@ -47,7 +65,42 @@ BOOST_AUTO_TEST_CASE(svm_on_500_held_out_single_error_machines) {
     BOOST_TEST_MESSAGE(row);
   }
   BOOST_TEST(s.cases == 500);
-  BOOST_TEST(s.accuracy() >= 0.99);
+  BOOST_TEST(s.accuracy() >= min_accuracy);
+  BOOST_TEST(rejected <= 15);  // known single errors called "unknown" in at most 3 %
+  BOOST_TEST(answered_right >= 0.97 * (s.cases - rejected));
+}
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(svm_on_500_held_out_machines_from_the_widened_ranges) {
+  check_singles(MachineRanges::widened(), 0.97);  // measured 99.4 % (seed 777001)
+}
+
+BOOST_AUTO_TEST_CASE(svm_on_500_held_out_machines_from_the_paper_ranges) {
+  check_singles(MachineRanges::paper(), 0.97);
+}
+
+BOOST_AUTO_TEST_CASE(errors_outside_the_five_classes_are_unknown) {
+  const Models& models = shipped();
+  for (const NamedMachine& nm : unknown_machines()) {
+    RunFeatures f;
+    std::string error;
+    BOOST_REQUIRE_MESSAGE(machine_features(nm.machine, f, error), error);
+    SvmAnswer a = models.svm.answer(f);
+    BOOST_TEST_MESSAGE(nm.name << ": nearest " << class_names()[a.best] << ", margin " << a.margin << ", distance "
+                               << a.distance << ", confidence " << a.confidence);
+    BOOST_TEST(a.answer == -1, nm.name << " named " << class_names()[a.best]);
+    BOOST_TEST(a.confidence < models.svm.calibration.alpha, nm.name);
+    // Through analyze's path: class "unknown", nothing detected.
+    Trajectory traj;
+    CircleTest test;
+    BOOST_REQUIRE(simulate_machine(nm.machine, traj, test, error));
+    RecognitionResult r;
+    BOOST_REQUIRE_MESSAGE(recognize(traj, test, std::string(CIRCDIAG_SOURCE_DIR) + "/models", r, error), error);
+    BOOST_TEST(r.svm_class == "unknown", nm.name);
+    BOOST_TEST(r.svm_nearest == class_names()[a.best]);
+    BOOST_TEST(r.svm_confidence == a.confidence, boost::test_tools::tolerance(1e-12));
+    BOOST_TEST(r.detected.empty(), nm.name);
+  }
 }
 
 BOOST_AUTO_TEST_CASE(rbf_exact_match_on_held_out_composite_machines) {
@@ -75,6 +128,9 @@ BOOST_AUTO_TEST_CASE(recognize_fills_the_json_block) {
   BOOST_REQUIRE_MESSAGE(recognize(traj, test, std::string(CIRCDIAG_SOURCE_DIR) + "/models", r, error), error);
   BOOST_TEST(r.present);
   BOOST_TEST(r.svm_class == "cyclic_y");
+  BOOST_TEST(r.svm_nearest == "cyclic_y");
+  BOOST_TEST(r.svm_confidence >= r.reject_alpha);
+  BOOST_TEST(r.reject_alpha > 0.0);
   double sum_cnt = 0;
   for (int s = 0; s < kSectorCount; ++s) sum_cnt += r.features_cw[kSectorCount + s];
   BOOST_TEST(sum_cnt == 1.0, boost::test_tools::tolerance(1e-9));

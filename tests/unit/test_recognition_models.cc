@@ -58,6 +58,10 @@ const Models& small_models() {
     TrainingSettings s;
     s.svm_machines_per_class = 8;
     s.rbf_composite_machines = 40;
+    s.novelty_centres_per_class = 2;
+    s.calibration_per_class = 4;
+    s.calibration_composites = 10;
+    s.rbf.hidden_units = 15;  // the paper's size (the default needs more samples)
     TrainingReport report;
     std::string error;
     BOOST_REQUIRE_MESSAGE(train_models(s, m, report, error), error);
@@ -97,6 +101,10 @@ BOOST_AUTO_TEST_CASE(round_trip) {
   BOOST_REQUIRE(featurize(composite_machines(123456, 20), test, error, 2));
   for (const RunFeatures& f : test.features) {
     BOOST_TEST(loaded.svm.predict(f.cw) == m.svm.predict(f.cw));
+    SvmAnswer la = loaded.svm.answer(f), ma = m.svm.answer(f);
+    BOOST_TEST(la.answer == ma.answer);
+    BOOST_TEST(la.confidence == ma.confidence, boost::test_tools::tolerance(1e-12));
+    BOOST_TEST(loaded.rbf.confidence(f.cw) == m.rbf.confidence(f.cw), boost::test_tools::tolerance(1e-12));
     auto a = loaded.rbf.predict(f.cw), b = m.rbf.predict(f.cw);
     for (int k = 0; k < kClassCount; ++k) BOOST_TEST(a[k] == b[k], boost::test_tools::tolerance(1e-12));
   }
@@ -111,7 +119,8 @@ BOOST_AUTO_TEST_CASE(files_say_what_they_were_trained_on) {
   ModelDir d;
   for (const std::string& p : {d.svm(), d.rbf()}) {
     std::string text = slurp(p);
-    BOOST_TEST(text.find("format_version: 1") != std::string::npos);
+    BOOST_TEST(text.find("format_version: 2") != std::string::npos);
+    BOOST_TEST(text.find("calibration_rbf_activation") != std::string::npos);
     BOOST_TEST(text.find(feature_definition()) != std::string::npos);
     BOOST_TEST(text.find("seed=20151001") != std::string::npos);
   }
@@ -139,6 +148,22 @@ BOOST_AUTO_TEST_CASE(bad_files_are_refused_in_process) {
     BOOST_TEST(!load_models(d.dir, m, error));
     BOOST_TEST(error.find("not found") != std::string::npos);
   }
+  {  // the reject option's parts: missing, or a calibration out of order
+    ModelDir d;
+    std::string text = slurp(d.svm());
+    std::string no_novelty = text;
+    no_novelty.replace(no_novelty.find("novelty_class"), 13, "novelty_kind_");
+    spit(d.svm(), no_novelty);
+    BOOST_TEST(!load_models(d.dir, m, error));
+    BOOST_TEST(error.find("reject option") != std::string::npos, error);
+    std::string unsorted = text;
+    const std::size_t at = unsorted.find("calibration_svm_margin: [");
+    BOOST_REQUIRE(at != std::string::npos);
+    unsorted.insert(at + 25, "1.0e+03, ");  // a large value first: not sorted
+    spit(d.svm(), unsorted);
+    BOOST_TEST(!load_models(d.dir, m, error));
+    BOOST_TEST(error.find("reject option") != std::string::npos, error);
+  }
 }
 
 BOOST_AUTO_TEST_CASE(cli_exit_2_with_one_line) {
@@ -165,7 +190,7 @@ BOOST_AUTO_TEST_CASE(cli_exit_2_with_one_line) {
   {  // another format version
     ModelDir d;
     std::string text = slurp(d.svm());
-    text.replace(text.find("format_version: 1"), 17, "format_version: 9");
+    text.replace(text.find("format_version: 2"), 17, "format_version: 9");
     spit(d.svm(), text);
     BOOST_TEST(run(eval + d.dir, err) == 2);
     BOOST_TEST(lines(err) == 1, err);
@@ -184,12 +209,16 @@ BOOST_AUTO_TEST_CASE(cli_exit_2_with_one_line) {
   BOOST_TEST(lines(err) == 1, err);
   BOOST_TEST(run("train --per-class 0", err) == 2);
   BOOST_TEST(lines(err) == 1, err);
+  BOOST_TEST(run("train --config mine", err) == 2);
+  BOOST_TEST(lines(err) == 1, err);
+  BOOST_TEST(run("train --per-class 6 --composites 10", err) == 2);  // fewer machines than RBF centres
+  BOOST_TEST(lines(err) == 1, err);
 }
 
 BOOST_AUTO_TEST_CASE(cli_train_writes_loadable_models) {
   const std::string dir = temp_dir();
   std::string err;
-  BOOST_TEST(run("train --per-class 6 --composites 30 --out " + dir, err) == 0, err);
+  BOOST_TEST(run("train --per-class 6 --composites 30 --rbf-centres 15 --calibration 4 --out " + dir, err) == 0, err);
   Models m;
   std::string error;
   BOOST_TEST(load_models(dir, m, error), error);

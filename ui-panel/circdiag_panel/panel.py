@@ -607,8 +607,15 @@ class CircDiagPanel(QWidget):
             return
         svm = rec.get("svm") if isinstance(rec.get("svm"), dict) else {}
         detected = rec.get("detected") if isinstance(rec.get("detected"), list) else []
+        cls = svm.get("class", "?")
+        conf = R.number(svm.get("confidence"))
+        if cls == "unknown":
+            cls = "unknown — none of the five errors it knows (nearest %s%s)" % (
+                svm.get("nearest", "?"), "" if conf is None else ", confidence %.3f" % conf)
+        elif conf is not None:
+            cls = "%s (confidence %.3f)" % (cls, conf)
         self.recognition_label.setText("SVM class: %s%s" % (
-            svm.get("class", "?"), ("   RBF detects: %s" % ", ".join(map(str, detected))) if detected else ""))
+            cls, ("   RBF detects: %s" % ", ".join(map(str, detected))) if detected else ""))
         rbf = rec.get("rbf") if isinstance(rec.get("rbf"), dict) else {}
         for cls in list(E.RECOGNITION_CLASSES) + [k for k in rbf if k not in E.RECOGNITION_CLASSES]:
             if cls not in rbf:
