@@ -331,6 +331,19 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
         "(rejected %.1f %%)\n",
         ms.cases, 100 * ms.exact_rate(), 100.0 * rej_s / std::max(ms.cases, 1), 100 * mp.exact_rate(),
         100.0 * rej_p / std::max(mp.cases, 1));
+    // As analyze reports it: `detected` is empty when either classifier says "unknown".
+    MultiLabelScore as_analyze;
+    int svm_unknown = 0;
+    for (std::size_t i = 0; i < composites.features.size(); ++i) {
+      const RunFeatures& f = composites.features[i];
+      const bool svm_rejects = models.svm.answer(f).answer < 0;
+      svm_unknown += svm_rejects;
+      const bool known = !svm_rejects && models.rbf.confidence(f.cw) >= models.rbf.calibration.alpha;
+      as_analyze.add(composites.machines[i].truth, known ? rbf_detected(models.rbf.predict(f.cw)) : ClassSet{});
+    }
+    out("  the SVM says \"unknown\" on %.1f %% of these composites (they are not one of its single errors); "
+        "exact match of analyze's `detected` (empty then) %.1f %%\n",
+        100.0 * svm_unknown / std::max(ms.cases, 1), 100 * as_analyze.exact_rate());
   }
 
   // Machines with an error outside the five classes.
@@ -366,7 +379,7 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
     RunFeatures f;
     if (!machine_features(m, f, error)) return internal(verb, error);
     six_y.push_back(models.rbf.predict(f.cw));
-    six_svm.push_back(models.svm.predict(f.cw));
+    six_svm.push_back(models.svm.answer(f).answer);  // -1: "unknown"
     std::string perr;
     six_phys_ok[i] = physical_answer(m, six_phys[i], perr);
     six_m.push_back(m);
@@ -385,7 +398,8 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
     ClassSet det = rbf_detected(six_y[i]);
     bool right = det == six_m[i].truth && six_m[i].extra_effects.empty();
     out("  %s: truth %s\n      RBF detected %s%s; SVM %s\n", six[i].first.c_str(), truth.c_str(),
-        class_list(det).c_str(), right ? " (right)" : " (wrong)", class_names()[six_svm[i]].c_str());
+        class_list(det).c_str(), right ? " (right)" : " (wrong)",
+        six_svm[i] >= 0 ? class_names()[six_svm[i]].c_str() : "unknown");
     if (six_phys_ok[i])
       out("      physical model (--effects all): %s%s%s%s\n", class_list(six_phys[i].detected).c_str(),
           six_phys[i].other_effects.empty() ? "" : " + ", six_phys[i].other_effects.c_str(),

@@ -23,7 +23,9 @@ using namespace circdiag::recognition;
 namespace {
 // Measured with the shipped models on this held-out set: see
 // docs/recognition.md. The floor leaves a margin of a few points.
-constexpr double kRbfExactFloor = 0.17;  // measured 20.7 % (62 / 300)
+// (240 centres, spread 3, on composites from the widened ranges; the
+// paper's 15 / 0.9 measured 15.8 % on such machines in `circdiag evaluate`.)
+constexpr double kRbfExactFloor = 0.35;  // measured 39.3 % (118 / 300)
 constexpr std::uint32_t kSingleSeed = 9090001, kCompositeSeed = 9090002;
 
 const Models& shipped() {
@@ -107,7 +109,8 @@ BOOST_AUTO_TEST_CASE(rbf_exact_match_on_held_out_composite_machines) {
   const Models& models = shipped();
   MachineSet composites;
   std::string error;
-  BOOST_REQUIRE_MESSAGE(featurize(composite_machines(kCompositeSeed, 300), composites, error, 2), error);
+  BOOST_REQUIRE_MESSAGE(featurize(composite_machines(kCompositeSeed, 300, MachineRanges::widened()), composites, error, 2),
+                        error);
   MultiLabelScore s = score_rbf(models.rbf, composites);
   BOOST_TEST_MESSAGE("RBF exact match: " << s.exact << " / " << s.cases << " = " << 100 * s.exact_rate()
                                          << " % (floor " << 100 * kRbfExactFloor << " %)");
@@ -115,7 +118,7 @@ BOOST_AUTO_TEST_CASE(rbf_exact_match_on_held_out_composite_machines) {
     BOOST_TEST_MESSAGE("  " << class_names()[k] << ": precision " << s.precision(k) << ", recall " << s.recall(k));
   BOOST_TEST(s.exact_rate() >= kRbfExactFloor);
   // What it does say, it mostly says right: precision of every output.
-  for (int k = 0; k < kClassCount; ++k) BOOST_TEST(s.precision(k) >= 0.65, class_names()[k]);  // measured 0.71 .. 1.0
+  for (int k = 0; k < kClassCount; ++k) BOOST_TEST(s.precision(k) >= 0.85, class_names()[k]);  // measured 0.93 .. 1.0
 }
 
 BOOST_AUTO_TEST_CASE(recognize_fills_the_json_block) {
