@@ -33,5 +33,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const int c = models.svm.predict(f);
   fuzz::check(c >= 0 && c < kClassCount, "a loaded SVM answers one of the five classes");
   for (double y : models.rbf.predict(f)) fuzz::check(std::isfinite(y), "a loaded RBF network answers finite outputs");
+  RunFeatures both;
+  both.cw = f;
+  both.ccw = f;
+  const SvmAnswer a = models.svm.answer(both);
+  fuzz::check(a.best >= 0 && a.best < kClassCount && a.answer >= -1 && a.answer < kClassCount,
+              "the reject option answers one of the five classes or unknown");
+  fuzz::check(a.confidence > 0 && a.confidence <= 1, "the SVM confidence is a p-value");
+  const double rc = models.rbf.confidence(f);
+  fuzz::check(rc > 0 && rc <= 1, "the RBF confidence is a p-value");
   return 0;
 }

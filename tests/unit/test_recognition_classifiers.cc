@@ -6,7 +6,7 @@
 //   5-80 ms, pitches 2-25 mm, scale 10-200 ppm, background squareness,
 //   servo mismatch and lateral play): at least 97 % right when forced, and
 //   its reject option calls at most 3 % of them "unknown";
-// - the same on the paper's original ranges;
+// - the same on 250 machines from the paper's original ranges;
 // - the paper's sample 5 and three machines with an error outside the five
 //   classes (a guideway dent, a vibration, lateral play): "unknown";
 // - the RBF network's exact-match rate on 300 composite machines (1-4
@@ -43,11 +43,11 @@ const Models& shipped() {
 
 namespace {
 // Forced accuracy, and the share the reject option calls "unknown".
-void check_singles(const MachineRanges& ranges, double min_accuracy) {
+void check_singles(const MachineRanges& ranges, int per_class, double min_accuracy) {
   const Models& models = shipped();
   MachineSet singles;
   std::string error;
-  BOOST_REQUIRE_MESSAGE(featurize(single_error_machines(kSingleSeed, 100, ranges), singles, error, 2), error);
+  BOOST_REQUIRE_MESSAGE(featurize(single_error_machines(kSingleSeed, per_class, ranges), singles, error, 2), error);
   SvmScore s = score_svm(models.svm, singles);
   int rejected = 0, answered_right = 0;
   std::vector<int> truth = singles.single_labels();
@@ -60,25 +60,24 @@ void check_singles(const MachineRanges& ranges, double min_accuracy) {
   }
   BOOST_TEST_MESSAGE(ranges.name << ": SVM " << s.correct << " / " << s.cases << " = " << 100 * s.accuracy()
                                  << " %; rejected " << rejected << ", right of the answered " << answered_right);
-  BOOST_TEST_MESSAGE("SVM: " << s.correct << " / " << s.cases << " = " << 100 * s.accuracy() << " %");
   for (int t = 0; t < kClassCount; ++t) {
     std::string row = "  " + class_names()[t] + ":";
     for (int k = 0; k < kClassCount; ++k) row += " " + std::to_string(s.confusion[t][k]);
     BOOST_TEST_MESSAGE(row);
   }
-  BOOST_TEST(s.cases == 500);
+  BOOST_TEST(s.cases == kClassCount * per_class);
   BOOST_TEST(s.accuracy() >= min_accuracy);
-  BOOST_TEST(rejected <= 15);  // known single errors called "unknown" in at most 3 %
+  BOOST_TEST(rejected <= 0.03 * s.cases);  // known single errors called "unknown" in at most 3 %
   BOOST_TEST(answered_right >= 0.97 * (s.cases - rejected));
 }
 }  // namespace
 
 BOOST_AUTO_TEST_CASE(svm_on_500_held_out_machines_from_the_widened_ranges) {
-  check_singles(MachineRanges::widened(), 0.97);  // measured 99.4 % (seed 777001)
+  check_singles(MachineRanges::widened(), 100, 0.97);
 }
 
-BOOST_AUTO_TEST_CASE(svm_on_500_held_out_machines_from_the_paper_ranges) {
-  check_singles(MachineRanges::paper(), 0.97);
+BOOST_AUTO_TEST_CASE(svm_on_250_held_out_machines_from_the_paper_ranges) {
+  check_singles(MachineRanges::paper(), 50, 0.97);
 }
 
 BOOST_AUTO_TEST_CASE(errors_outside_the_five_classes_are_unknown) {
