@@ -185,6 +185,23 @@ def main():
           "recognition %r" % snap["recognition"])
     shot("stored")
 
+    # 1a. an error outside the recognition's five classes (lateral play, issue 19): the real
+    # analyser says "unknown" and the panel shows it with the nearest class and the confidence
+    lp_csv, lp_json = os.path.join(work, "lateral-play.csv"), os.path.join(work, "lateral-play.json")
+    subprocess.run([a.circdiag, "simulate", "--radius", "150", "--feed", "3000", "--inject",
+                    "lateral_play_x=8,lateral_play_y=8", "-o", lp_csv], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([a.circdiag, "analyze", lp_csv, "--json", lp_json], check=True, stdout=subprocess.DEVNULL)
+    with open(lp_json) as f:
+        lp_rec = json.load(f)["recognition"]
+    check(lp_rec["svm"]["class"] == "unknown" and lp_rec["detected"] == []
+          and 0 < lp_rec["svm"]["confidence"] < lp_rec["reject_below"],
+          "analyze: lateral play is unknown (confidence %s)" % lp_rec["svm"].get("confidence"))
+    panel._show_recognition(lp_rec)
+    text = panel.snapshot()["recognition"]
+    check(text.startswith("SVM class: unknown") and lp_rec["svm"]["nearest"] in text and "RBF detects" not in text,
+          "panel shows unknown: %r" % text)
+    panel._show_recognition(stored.get("recognition"))
+
     # 1b. compensate: the dry run's proposal is shown and asked about (panel.ask, answered here);
     # "No" writes nothing, "Yes" a new INI beside this one, BACKLASH from the result, the original untouched
     with open(ini_path) as f:
