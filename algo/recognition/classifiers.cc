@@ -194,9 +194,11 @@ Eigen::VectorXd novelty_vector(const RunFeatures& f) {
   return v;
 }
 
-SvmAnswer SvmModel::answer(const RunFeatures& f) const {
+namespace {
+// The vote, the margin and its p-value; the distance is the caller's.
+SvmAnswer vote(const SvmModel& m, const FeatureVector& cw) {
   SvmAnswer a;
-  const auto d = decisions(f.cw);
+  const auto d = m.decisions(cw);
   std::array<int, kClassCount> votes{};
   for (int i = 0; i < kClassCount; ++i)
     for (int j = i + 1; j < kClassCount; ++j) ++votes[d[i][j] > 0 ? i : j];
@@ -204,13 +206,24 @@ SvmAnswer SvmModel::answer(const RunFeatures& f) const {
   a.margin = std::numeric_limits<double>::max();
   for (int j = 0; j < kClassCount; ++j)
     if (j != a.best) a.margin = std::min(a.margin, d[a.best][j]);
-  a.distance = novelty.centres.rows() ? novelty.distance(novelty_vector(f), a.best) : 0;
-  a.p_margin = RejectCalibration::p_low(calibration.svm_margin, a.margin);
-  a.p_distance = RejectCalibration::p_high(calibration.svm_distance, a.distance);
-  a.confidence = std::min(a.p_margin, a.p_distance);
-  a.answer = a.confidence < calibration.alpha ? -1 : a.best;
+  a.p_margin = RejectCalibration::p_low(m.calibration.svm_margin, a.margin);
   return a;
 }
+SvmAnswer decide(const SvmModel& m, SvmAnswer a) {
+  a.confidence = std::min(a.p_margin, a.p_distance);
+  a.answer = a.confidence < m.calibration.alpha ? -1 : a.best;
+  return a;
+}
+}  // namespace
+
+SvmAnswer SvmModel::answer(const RunFeatures& f) const {
+  SvmAnswer a = vote(*this, f.cw);
+  a.distance = novelty.centres.rows() ? novelty.distance(novelty_vector(f), a.best) : 0;
+  a.p_distance = RejectCalibration::p_high(calibration.svm_distance, a.distance);
+  return decide(*this, a);
+}
+
+SvmAnswer SvmModel::answer_one_run(const FeatureVector& cw) const { return decide(*this, vote(*this, cw)); }
 
 double RejectCalibration::p_low(const std::vector<double>& sorted, double v) {
   if (sorted.empty()) return 1;

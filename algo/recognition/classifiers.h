@@ -86,6 +86,8 @@ struct SvmModel {
   // Pairwise decision values d[i][j] (i < j; > 0 votes for i), as OpenCV's.
   std::array<std::array<double, kClassCount>, kClassCount> decisions(const FeatureVector& f) const;
   SvmAnswer answer(const RunFeatures& f) const;  // the cw run, with the reject option (both runs)
+  // One run only (a picture): the margin's p-value alone, no distance (p_distance 1).
+  SvmAnswer answer_one_run(const FeatureVector& cw) const;
 };
 
 // Grid search over (C, gamma) by k-fold cross-validation (folds stratified

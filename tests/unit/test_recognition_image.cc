@@ -47,11 +47,17 @@ int run(const std::string& cmd, std::string& stdout_text) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+// The class the SVM line names ("backlash", or "unknown"), without its confidence.
 std::string svm_line(const std::string& text) {
   std::istringstream in(text);
   std::string line;
   while (std::getline(in, line))
-    if (line.rfind("SVM", 0) == 0) return line;
+    if (line.rfind("SVM", 0) == 0) {
+      std::istringstream words(line.substr(line.find(':') + 1));
+      std::string cls;
+      words >> cls;
+      return cls;
+    }
   return "";
 }
 }  // namespace
@@ -132,7 +138,7 @@ BOOST_AUTO_TEST_CASE(cli_image_on_drawing_and_trajectory) {
   std::string text;
   BOOST_TEST(run(bin + " image " + csv + " --render " + png + models, text) == 0);
   std::string from_samples = svm_line(text);
-  BOOST_TEST(!from_samples.empty());
+  BOOST_TEST(from_samples == "backlash");
   RenderedCircle rc;
   BOOST_REQUIRE(render_error_circle(test, rc, error));
   char args[256];
