@@ -543,9 +543,11 @@ std::string to_json(const AnalysisResult& r) {
     for (int k = 0; k < 32; ++k) o << (k ? ", " : "") << num(rec.features_ccw[k]);
     o << "], \"cw\": [";
     for (int k = 0; k < 32; ++k) o << (k ? ", " : "") << num(rec.features_cw[k]);
-    o << "]}, \"svm\": {\"class\": " << quote(rec.svm_class) << ", \"confidence\": " << num(rec.svm_confidence)
+    o << "]}, \"svm\": {\"class\": " << quote(rec.svm_class)
+      << ", \"confidence\": " << num(rec.svm_confidence)
       << ", \"nearest\": " << quote(rec.svm_nearest) << ", \"margin\": " << num(rec.svm_margin)
-      << ", \"distance\": " << num(rec.svm_distance) << "}, \"rbf_confidence\": " << num(rec.rbf_confidence)
+      << ", \"distance\": " << num(rec.svm_distance)
+      << "}, \"rbf_confidence\": " << num(rec.rbf_confidence)
       << ", \"reject_below\": " << num(rec.reject_alpha) << ", \"rbf\": {";
     for (int k = 0; k < 5; ++k) o << (k ? ", " : "") << quote(kClasses[k]) << ": " << num(rec.rbf[k]);
     o << "}, \"detected\": [";
@@ -647,17 +649,21 @@ std::string to_text(const AnalysisResult& r) {
   if (r.recognition.present) {
     const RecognitionResult& rec = r.recognition;
     if (rec.svm_class == "unknown")
-      std::snprintf(line, sizeof line, "unknown (none of the five errors it knows; nearest %s, confidence %.3f < %.3f)",
-                    rec.svm_nearest.c_str(), rec.svm_confidence, rec.reject_alpha);
+      std::snprintf(
+          line, sizeof line,
+          "unknown (none of the five errors it knows; nearest %s, confidence %.3f < %.3f)",
+          rec.svm_nearest.c_str(), rec.svm_confidence, rec.reject_alpha);
     else
-      std::snprintf(line, sizeof line, "%s (confidence %.3f)", rec.svm_class.c_str(), rec.svm_confidence);
+      std::snprintf(line, sizeof line, "%s (confidence %.3f)", rec.svm_class.c_str(),
+                    rec.svm_confidence);
     o << "recognition (paper): SVM says " << line << "; RBF";
     for (int k = 0; k < 5; ++k) {
       std::snprintf(line, sizeof line, " %s %.2f", kClasses[k], r.recognition.rbf[k]);
       o << line;
     }
     if (rec.rbf_confidence < rec.reject_alpha) {
-      std::snprintf(line, sizeof line, "; RBF: unknown (far from its training data, confidence %.3f)",
+      std::snprintf(line, sizeof line,
+                    "; RBF: unknown (far from its training data, confidence %.3f)",
                     rec.rbf_confidence);
       o << line;
     }

@@ -176,8 +176,9 @@ bool parse_analyze(const std::vector<std::string>& args, AnalyzeCommand& cmd, st
 bool parse_train(const std::vector<std::string>& args, TrainCommand& cmd, std::string& error) {
   cmd = TrainCommand{};
   Args a;
-  if (!parse_args(args, {"--out", "--per-class", "--composites", "--threads", "--config", "--rbf-centres",
-                          "--rbf-spread", "--calibration"},
+  if (!parse_args(args,
+                  {"--out", "--per-class", "--composites", "--threads", "--config", "--rbf-centres",
+                   "--rbf-spread", "--calibration"},
                   {}, a, error))
     return false;
   if (!a.positional.empty()) {

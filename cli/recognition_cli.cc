@@ -84,8 +84,10 @@ RejectScore score_reject(const SvmModel& svm, const MachineSet& singles) {
     SvmAnswer a = svm.answer(singles.features[i]);
     ++r.cases;
     r.forced_right += svm.predict(singles.features[i].cw) == truth[i];
-    if (a.answer < 0) ++r.rejected;
-    else r.answered_right += a.answer == truth[i];
+    if (a.answer < 0)
+      ++r.rejected;
+    else
+      r.answered_right += a.answer == truth[i];
   }
   return r;
 }
@@ -141,7 +143,8 @@ bool corner_sweep(int threads, std::string& error) {
   std::vector<ClassSet> y = singles.truths(), yc = comp_train.truths();
   x.insert(x.end(), xc.begin(), xc.end());
   y.insert(y.end(), yc.begin(), yc.end());
-  out("\n  RBF network settings (same machines): exact match on the 200 held-out composites, training MSE\n");
+  out("\n  RBF network settings (same machines): exact match on the 200 held-out composites, "
+      "training MSE\n");
   out("  %8s %8s %10s %10s\n", "centres", "spread", "exact", "train MSE");
   const RbfTrainOptions shipped_rbf = TrainingSettings{}.rbf;
   for (int h : {15, 30, 60, 120, 240})
@@ -152,10 +155,12 @@ bool corner_sweep(int threads, std::string& error) {
       ro.hidden_units = h;
       ro.spread = spread;
       if (!train_rbf(x, y, ro, rbf, error)) return false;
-      out("  %8d %8.1f %9.1f%% %10.4f%s\n", h, spread, 100 * score_rbf(rbf, comp_test).exact_rate(), rbf.train_mse,
-          h == 15 && spread == 0.9                                        ? "   <- the paper's (--config paper)"
-          : h == shipped_rbf.hidden_units && spread == shipped_rbf.spread ? "   <- default (best held-out)"
-                                                                          : "");
+      out("  %8d %8.1f %9.1f%% %10.4f%s\n", h, spread, 100 * score_rbf(rbf, comp_test).exact_rate(),
+          rbf.train_mse,
+          h == 15 && spread == 0.9 ? "   <- the paper's (--config paper)"
+          : h == shipped_rbf.hidden_units && spread == shipped_rbf.spread
+              ? "   <- default (best held-out)"
+              : "");
     }
   return true;
 }
@@ -179,11 +184,14 @@ int cmd_train(const std::vector<std::string>& raw) {
     s.calibration_per_class = c.calibration;
     s.calibration_composites = 3 * c.calibration;
   }
-  s.novelty_centres_per_class = std::min(s.novelty_centres_per_class, std::max(1, s.svm_machines_per_class / 4));
+  s.novelty_centres_per_class =
+      std::min(s.novelty_centres_per_class, std::max(1, s.svm_machines_per_class / 4));
   const int rbf_samples = kClassCount * s.svm_machines_per_class + s.rbf_composite_machines;
   if (rbf_samples < s.rbf.hidden_units)
-    return bad(verb, std::to_string(s.rbf.hidden_units) + " RBF centres need at least as many training machines (" +
-                         std::to_string(rbf_samples) + " asked); raise --per-class/--composites or lower --rbf-centres");
+    return bad(verb, std::to_string(s.rbf.hidden_units) +
+                         " RBF centres need at least as many training machines (" +
+                         std::to_string(rbf_samples) +
+                         " asked); raise --per-class/--composites or lower --rbf-centres");
   const std::string dir = c.out_dir.empty() ? default_model_dir() : c.out_dir;
 
   out("circdiag train: SVM and RBF network on simulated machines\n");
@@ -197,8 +205,8 @@ int cmd_train(const std::vector<std::string>& raw) {
       s.svm.folds, models.svm.c, models.svm.gamma, 100 * models.svm.cv_accuracy,
       models.svm.svm->getSupportVectors().rows);
   out("  RBF: %d k-means centres, spread %g, training MSE %.4f (goal %g: %s)\n",
-      static_cast<int>(models.rbf.centres.rows()), s.rbf.spread, models.rbf.train_mse, s.rbf.goal_mse,
-      models.rbf.goal_reached ? "reached" : "not reached");
+      static_cast<int>(models.rbf.centres.rows()), s.rbf.spread, models.rbf.train_mse,
+      s.rbf.goal_mse, models.rbf.goal_reached ? "reached" : "not reached");
   if (!save_models(dir, models, error)) return bad(verb, error);
   out("  wrote %s/%s and %s/%s\n", dir.c_str(), kSvmFileName, dir.c_str(), kRbfFileName);
   out("  time: %.1f s for %d machines (simulation and features %.1f s, SVM grid search %.1f s, RBF %.2f s)\n",
@@ -280,7 +288,8 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
   // Held-out single-error machines.
   MachineSet singles;
   int per_class = std::max(1, cases / kClassCount);
-  if (!featurize(single_error_machines(kHeldOutSingleSeed, per_class, MachineRanges::widened()), singles, error, threads))
+  if (!featurize(single_error_machines(kHeldOutSingleSeed, per_class, MachineRanges::widened()),
+                 singles, error, threads))
     return internal(verb, error);
   SvmScore ss = score_svm(models.svm, singles);
   out("\n== SVM on %d held-out single-error machines (seed %u) ==\n", ss.cases, kHeldOutSingleSeed);
@@ -294,7 +303,8 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
 
   // Held-out composite machines.
   MachineSet composites;
-  if (!featurize(composite_machines(kHeldOutCompositeSeed, cases, MachineRanges::widened()), composites, error, threads))
+  if (!featurize(composite_machines(kHeldOutCompositeSeed, cases, MachineRanges::widened()),
+                 composites, error, threads))
     return internal(verb, error);
   out("\n== RBF network on %zu held-out composite machines (1-4 errors, seed %u), outputs >= %.1f ==\n",
       composites.machines.size(), kHeldOutCompositeSeed, kRbfThreshold);
@@ -308,15 +318,18 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
     ps.threads = threads;
     if (!train_models(ps, paper, report, error)) return internal(verb, error);
     MachineSet singles_paper;
-    if (!featurize(single_error_machines(kHeldOutSingleSeed, per_class, MachineRanges::paper()), singles_paper, error,
-                   threads))
+    if (!featurize(single_error_machines(kHeldOutSingleSeed, per_class, MachineRanges::paper()),
+                   singles_paper, error, threads))
       return internal(verb, error);
-    out("\n== The shipped models (widened ranges, RBF %d/%g) vs the paper's configuration (paper ranges, RBF 15/0.9; "
+    out("\n== The shipped models (widened ranges, RBF %d/%g) vs the paper's configuration (paper "
+        "ranges, RBF 15/0.9; "
         "trained here in %.0f s) ==\n",
         static_cast<int>(models.rbf.centres.rows()), TrainingSettings{}.rbf.spread, report.total_s);
-    out("  SVM on %d held-out single-error machines; reject option: confidence < %.3f is \"unknown\"\n", ss.cases,
-        models.svm.calibration.alpha);
-    out("  %-34s %10s %10s %13s\n", "models / held-out machines", "forced", "rejected", "answered ok");
+    out("  SVM on %d held-out single-error machines; reject option: confidence < %.3f is "
+        "\"unknown\"\n",
+        ss.cases, models.svm.calibration.alpha);
+    out("  %-34s %10s %10s %13s\n", "models / held-out machines", "forced", "rejected",
+        "answered ok");
     print_reject_row("shipped / widened ranges", score_reject(models.svm, singles));
     print_reject_row("paper's / widened ranges", score_reject(paper.svm, singles));
     print_reject_row("shipped / paper's ranges", score_reject(models.svm, singles_paper));
@@ -327,10 +340,11 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
       rej_s += models.rbf.confidence(f.cw) < models.rbf.calibration.alpha;
       rej_p += paper.rbf.confidence(f.cw) < paper.rbf.calibration.alpha;
     }
-    out("  RBF on the %d widened composites: exact match shipped %.1f %% (rejected %.1f %%), paper's %.1f %% "
+    out("  RBF on the %d widened composites: exact match shipped %.1f %% (rejected %.1f %%), "
+        "paper's %.1f %% "
         "(rejected %.1f %%)\n",
-        ms.cases, 100 * ms.exact_rate(), 100.0 * rej_s / std::max(ms.cases, 1), 100 * mp.exact_rate(),
-        100.0 * rej_p / std::max(mp.cases, 1));
+        ms.cases, 100 * ms.exact_rate(), 100.0 * rej_s / std::max(ms.cases, 1),
+        100 * mp.exact_rate(), 100.0 * rej_p / std::max(mp.cases, 1));
     // As analyze reports it: `detected` is empty when either classifier says "unknown".
     MultiLabelScore as_analyze;
     int svm_unknown = 0;
@@ -338,26 +352,33 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
       const RunFeatures& f = composites.features[i];
       const bool svm_rejects = models.svm.answer(f).answer < 0;
       svm_unknown += svm_rejects;
-      const bool known = !svm_rejects && models.rbf.confidence(f.cw) >= models.rbf.calibration.alpha;
-      as_analyze.add(composites.machines[i].truth, known ? rbf_detected(models.rbf.predict(f.cw)) : ClassSet{});
+      const bool known =
+          !svm_rejects && models.rbf.confidence(f.cw) >= models.rbf.calibration.alpha;
+      as_analyze.add(composites.machines[i].truth,
+                     known ? rbf_detected(models.rbf.predict(f.cw)) : ClassSet{});
     }
-    out("  the SVM says \"unknown\" on %.1f %% of these composites (they are not one of its single errors); "
+    out("  the SVM says \"unknown\" on %.1f %% of these composites (they are not one of its single "
+        "errors); "
         "exact match of analyze's `detected` (empty then) %.1f %%\n",
         100.0 * svm_unknown / std::max(ms.cases, 1), 100 * as_analyze.exact_rate());
   }
 
   // Machines with an error outside the five classes.
-  out("\n== \"unknown\": machines with an error outside the five classes (R 150 mm, F 3000 mm/min, noise 0.2 um) ==\n");
-  out("  %-38s %-15s %8s %9s %10s %9s  %s\n", "machine", "SVM nearest", "margin", "distance", "SVM conf",
-      "RBF conf", "answer");
+  out("\n== \"unknown\": machines with an error outside the five classes (R 150 mm, F 3000 mm/min, "
+      "noise 0.2 um) ==\n");
+  out("  %-38s %-15s %8s %9s %10s %9s  %s\n", "machine", "SVM nearest", "margin", "distance",
+      "SVM conf", "RBF conf", "answer");
   for (const NamedMachine& nm : unknown_machines()) {
     RunFeatures f;
     if (!machine_features(nm.machine, f, error)) return internal(verb, error);
     SvmAnswer a = models.svm.answer(f);
     double rc = models.rbf.confidence(f.cw);
-    out("  %-38s %-15s %8.3f %9.2f %10.4f %9.4f  %s\n", nm.name.c_str(), class_names()[a.best].c_str(), a.margin,
-        a.distance, a.confidence, rc,
-        a.answer < 0 ? "unknown" : (class_names()[a.answer] + (rc < models.rbf.calibration.alpha ? ", RBF unknown" : "")).c_str());
+    out("  %-38s %-15s %8.3f %9.2f %10.4f %9.4f  %s\n", nm.name.c_str(),
+        class_names()[a.best].c_str(), a.margin, a.distance, a.confidence, rc,
+        a.answer < 0
+            ? "unknown"
+            : (class_names()[a.answer] + (rc < models.rbf.calibration.alpha ? ", RBF unknown" : ""))
+                  .c_str());
   }
 
   // Table 4 like.

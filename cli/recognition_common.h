@@ -60,15 +60,17 @@ inline void print_feature_matrix(const char* title, const FeatureVector& f,
 
 // `both`: the features of both runs (a trajectory): the full reject option;
 // null (a picture, one run): the SVM's margin only.
-inline void print_recognition(const Models& models, const FeatureVector& cw, const RunFeatures* both = nullptr) {
+inline void print_recognition(const Models& models, const FeatureVector& cw,
+                              const RunFeatures* both = nullptr) {
   const SvmAnswer a = both ? models.svm.answer(*both) : models.svm.answer_one_run(cw);
   if (a.answer < 0)
-    out("SVM (one-vs-one, RBF kernel): unknown (none of the five errors it knows; nearest %s, confidence %.3f < %.3f%s)\n",
+    out("SVM (one-vs-one, RBF kernel): unknown (none of the five errors it knows; nearest %s, "
+        "confidence %.3f < %.3f%s)\n",
         class_names()[a.best].c_str(), a.confidence, models.svm.calibration.alpha,
         both ? "" : "; one run: margin only");
   else
-    out("SVM (one-vs-one, RBF kernel): %s (confidence %.3f%s)\n", class_names()[a.answer].c_str(), a.confidence,
-        both ? "" : "; one run: margin only");
+    out("SVM (one-vs-one, RBF kernel): %s (confidence %.3f%s)\n", class_names()[a.answer].c_str(),
+        a.confidence, both ? "" : "; one run: margin only");
   auto y = models.rbf.predict(cw);
   out("RBF network outputs (read against %.1f):\n", kRbfThreshold);
   std::string detected;

@@ -64,9 +64,11 @@ void kmeans(const Eigen::MatrixXd& X, int h, int iterations, std::mt19937& rng, 
   C.row(0) = X.row(std::uniform_int_distribution<int>(0, n - 1)(rng));
   Eigen::VectorXd nearest = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::max());
   for (int j = 1; j < h; ++j) {
-    for (int i = 0; i < n; ++i) nearest(i) = std::min(nearest(i), (X.row(i) - C.row(j - 1)).squaredNorm());
+    for (int i = 0; i < n; ++i)
+      nearest(i) = std::min(nearest(i), (X.row(i) - C.row(j - 1)).squaredNorm());
     std::discrete_distribution<int> pick(nearest.data(), nearest.data() + n);
-    C.row(j) = X.row(nearest.sum() > 0 ? pick(rng) : std::uniform_int_distribution<int>(0, n - 1)(rng));
+    C.row(j) =
+        X.row(nearest.sum() > 0 ? pick(rng) : std::uniform_int_distribution<int>(0, n - 1)(rng));
   }
   assign.assign(n, -1);
   for (int it = 0; it < iterations; ++it) {
@@ -113,7 +115,8 @@ void kmeans(const Eigen::MatrixXd& X, int h, int iterations, std::mt19937& rng, 
 
 // The RMS distance of cluster j's members to its centre (half the distance
 // to the nearest other centre for a cluster of one).
-double cluster_width(const Eigen::MatrixXd& X, const Eigen::MatrixXd& C, const std::vector<int>& assign, int j) {
+double cluster_width(const Eigen::MatrixXd& X, const Eigen::MatrixXd& C,
+                     const std::vector<int>& assign, int j) {
   double s = 0;
   int c = 0;
   for (int i = 0; i < X.rows(); ++i)
@@ -159,7 +162,8 @@ int SvmModel::predict(const FeatureVector& f) const {
   return static_cast<int>(std::lround(svm->predict(row)));
 }
 
-std::array<std::array<double, kClassCount>, kClassCount> SvmModel::decisions(const FeatureVector& f) const {
+std::array<std::array<double, kClassCount>, kClassCount> SvmModel::decisions(
+    const FeatureVector& f) const {
   std::array<std::array<double, kClassCount>, kClassCount> d{};
   const cv::Mat sv = svm->getSupportVectors();
   std::vector<double> kernel(static_cast<std::size_t>(sv.rows));
@@ -167,7 +171,8 @@ std::array<std::array<double, kClassCount>, kClassCount> SvmModel::decisions(con
   for (int s = 0; s < sv.rows; ++s) {
     double d2 = 0;
     for (int j = 0; j < kFeatureCount; ++j) {
-      double e = static_cast<double>(sv.at<float>(s, j)) - static_cast<double>(static_cast<float>(f[j]));
+      double e =
+          static_cast<double>(sv.at<float>(s, j)) - static_cast<double>(static_cast<float>(f[j]));
       d2 += e * e;
     }
     kernel[static_cast<std::size_t>(s)] = std::exp(-g * d2);
@@ -223,7 +228,9 @@ SvmAnswer SvmModel::answer(const RunFeatures& f) const {
   return decide(*this, a);
 }
 
-SvmAnswer SvmModel::answer_one_run(const FeatureVector& cw) const { return decide(*this, vote(*this, cw)); }
+SvmAnswer SvmModel::answer_one_run(const FeatureVector& cw) const {
+  return decide(*this, vote(*this, cw));
+}
 
 double RejectCalibration::p_low(const std::vector<double>& sorted, double v) {
   if (sorted.empty()) return 1;
@@ -240,7 +247,8 @@ double RejectCalibration::p_high(const std::vector<double>& sorted, double v) {
 double NoveltyModel::distance(const Eigen::VectorXd& x, int k) const {
   double best = std::numeric_limits<double>::max();
   for (Eigen::Index j = 0; j < centres.rows(); ++j)
-    if (class_of(j) == k) best = std::min(best, (centres.row(j) - x.transpose()).norm() / widths(j));
+    if (class_of(j) == k)
+      best = std::min(best, (centres.row(j) - x.transpose()).norm() / widths(j));
   return best;
 }
 
@@ -261,7 +269,8 @@ bool train_novelty(const std::vector<RunFeatures>& x, const std::vector<int>& la
       return false;
     }
     Eigen::MatrixXd X(static_cast<Eigen::Index>(xk.size()), kNoveltyDims), C;
-    for (std::size_t i = 0; i < xk.size(); ++i) X.row(static_cast<Eigen::Index>(i)) = xk[i].transpose();
+    for (std::size_t i = 0; i < xk.size(); ++i)
+      X.row(static_cast<Eigen::Index>(i)) = xk[i].transpose();
     std::vector<int> assign;
     kmeans(X, h, 100, rng, C, assign);
     for (int j = 0; j < h; ++j) {
@@ -282,8 +291,8 @@ bool train_novelty(const std::vector<RunFeatures>& x, const std::vector<int>& la
   return true;
 }
 
-void calibrate(const std::vector<RunFeatures>& singles, const std::vector<RunFeatures>& composites, double alpha,
-               SvmModel& svm, RbfNetwork& rbf) {
+void calibrate(const std::vector<RunFeatures>& singles, const std::vector<RunFeatures>& composites,
+               double alpha, SvmModel& svm, RbfNetwork& rbf) {
   RejectCalibration& c = svm.calibration;
   c = RejectCalibration{};
   c.alpha = alpha;
@@ -698,7 +707,8 @@ bool read_calibration(const cv::FileStorage& fs, RejectCalibration& c) {
     }
     return true;
   };
-  return read("calibration_svm_margin", c.svm_margin) && read("calibration_svm_distance", c.svm_distance) &&
+  return read("calibration_svm_margin", c.svm_margin) &&
+         read("calibration_svm_distance", c.svm_distance) &&
          read("calibration_rbf_activation", c.rbf_activation);
 }
 
@@ -711,7 +721,8 @@ bool save_models(const std::string& dir, const Models& models, std::string& erro
     error = "cannot create the model folder '" + dir + "': " + ec.message();
     return false;
   }
-  if (models.svm.svm.empty() || models.rbf.centres.rows() == 0 || models.svm.novelty.centres.rows() == 0) {
+  if (models.svm.svm.empty() || models.rbf.centres.rows() == 0 ||
+      models.svm.novelty.centres.rows() == 0) {
     error = "no trained models to save";
     return false;
   }
@@ -787,15 +798,18 @@ bool load_models_from_text(const std::string& svm_text, const std::string& svm_p
     fs["novelty_widths"] >> nw;
     fs["novelty_class"] >> nk;
     Eigen::MatrixXd enc, enw, enk;
-    bool nok = mat_to_eigen(nc, enc) && mat_to_eigen(nw, enw) && mat_to_eigen(nk, enk) && enc.rows() > 0 &&
-               enc.cols() == kNoveltyDims && enw.rows() == enc.rows() && enw.cols() == 1 &&
-               enk.rows() == enc.rows() && enk.cols() == 1 && (enw.array() > 0).all() &&
-               (enk.array() >= 0).all() && (enk.array() < kClassCount).all() &&
-               read_calibration(fs, svm.calibration) &&
+    bool nok = mat_to_eigen(nc, enc) && mat_to_eigen(nw, enw) && mat_to_eigen(nk, enk) &&
+               enc.rows() > 0 && enc.cols() == kNoveltyDims && enw.rows() == enc.rows() &&
+               enw.cols() == 1 && enk.rows() == enc.rows() && enk.cols() == 1 &&
+               (enw.array() > 0).all() && (enk.array() >= 0).all() &&
+               (enk.array() < kClassCount).all() && read_calibration(fs, svm.calibration) &&
                svm.calibration.svm_margin.size() == svm.calibration.svm_distance.size();
-    for (int k = 0; nok && k < kClassCount; ++k) nok = (enk.array() == k).any();  // every class has centres
+    for (int k = 0; nok && k < kClassCount; ++k)
+      nok = (enk.array() == k).any();  // every class has centres
     if (!nok) {
-      error = "model file '" + svm_path + "' holds no consistent reject option (novelty centres, calibration); run 'circdiag train'";
+      error = "model file '" + svm_path +
+              "' holds no consistent reject option (novelty centres, calibration); run 'circdiag "
+              "train'";
       return false;
     }
     svm.novelty.centres = enc;

@@ -59,20 +59,20 @@ struct RejectCalibration {
 constexpr int kNoveltyDims = 2 * kFeatureCount;
 Eigen::VectorXd novelty_vector(const RunFeatures& f);
 struct NoveltyModel {
-  Eigen::MatrixXd centres;  // rows: centres of all classes, kNoveltyDims columns
-  Eigen::VectorXd widths;   // RMS distance of the cluster's members
-  Eigen::VectorXi class_of; // class of each centre
+  Eigen::MatrixXd centres;   // rows: centres of all classes, kNoveltyDims columns
+  Eigen::VectorXd widths;    // RMS distance of the cluster's members
+  Eigen::VectorXi class_of;  // class of each centre
   // Smallest |x - c_j| / width_j over the centres of class k.
   double distance(const Eigen::VectorXd& x, int k) const;
 };
 
 struct SvmAnswer {
-  int best = -1;              // the class the SVM votes for
-  int answer = -1;            // best, or -1 when rejected ("unknown")
-  double margin = 0;          // winner's smallest pairwise decision value
-  double distance = 0;        // to the training data of class `best`
+  int best = -1;        // the class the SVM votes for
+  int answer = -1;      // best, or -1 when rejected ("unknown")
+  double margin = 0;    // winner's smallest pairwise decision value
+  double distance = 0;  // to the training data of class `best`
   double p_margin = 1, p_distance = 1;
-  double confidence = 1;      // min(p_margin, p_distance)
+  double confidence = 1;  // min(p_margin, p_distance)
 };
 
 struct SvmModel {
@@ -131,8 +131,9 @@ bool train_rbf(const std::vector<FeatureVector>& x, const std::vector<ClassSet>&
                const RbfTrainOptions& options, RbfNetwork& out, std::string& error);
 
 // Trains the per-class novelty model on the SVM's training data.
-bool train_novelty(const std::vector<RunFeatures>& x, const std::vector<int>& label, int centres_per_class,
-                   std::uint32_t seed, NoveltyModel& out, std::string& error);
+bool train_novelty(const std::vector<RunFeatures>& x, const std::vector<int>& label,
+                   int centres_per_class, std::uint32_t seed, NoveltyModel& out,
+                   std::string& error);
 // Fills both models' calibration from held-out machines: single-error ones
 // (SVM margin and distance, RBF activation) and composite ones (RBF).
 void calibrate(const std::vector<RunFeatures>& singles, const std::vector<RunFeatures>& composites,

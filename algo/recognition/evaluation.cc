@@ -50,7 +50,8 @@ MultiLabelScore score_rbf(const RbfNetwork& rbf, const MachineSet& machines) {
   return s;
 }
 
-Machine fixed_machine(double radius_mm, double feed, const std::string& inject, std::uint32_t seed) {
+Machine fixed_machine(double radius_mm, double feed, const std::string& inject,
+                      std::uint32_t seed) {
   Machine m;
   m.sim.radius_mm = radius_mm;
   m.sim.feed_mm_min = feed;
@@ -60,8 +61,10 @@ Machine fixed_machine(double radius_mm, double feed, const std::string& inject, 
   parse_effect_values(inject, m.effects, error);
   for (const auto& e : m.effects) {
     int k = class_of_effect(e.first);
-    if (k >= 0) m.truth[k] = true;
-    else m.extra_effects += (m.extra_effects.empty() ? "" : "+") + e.first;
+    if (k >= 0)
+      m.truth[k] = true;
+    else
+      m.extra_effects += (m.extra_effects.empty() ? "" : "+") + e.first;
   }
   return m;
 }
@@ -81,8 +84,10 @@ std::vector<NamedMachine> unknown_machines() {
     m.extra_effects = "guideway dent (6 um at X 60 mm)";
     v.push_back({"local guideway dent", m});
   }
-  v.push_back({"vibration 3 um at 5 Hz", fixed_machine(150, 3000, "vibration=3,vibration.hz=5", 62)});
-  v.push_back({"lateral play 8 um (X and Y)", fixed_machine(150, 3000, "lateral_play_x=8,lateral_play_y=8", 63)});
+  v.push_back(
+      {"vibration 3 um at 5 Hz", fixed_machine(150, 3000, "vibration=3,vibration.hz=5", 62)});
+  v.push_back({"lateral play 8 um (X and Y)",
+               fixed_machine(150, 3000, "lateral_play_x=8,lateral_play_y=8", 63)});
   return v;
 }
 

@@ -37,7 +37,8 @@ ClassSet rbf_detected(const std::array<double, kClassCount>& outputs);
 // A machine at the paper's set-up (R, F, noise 0.2 µm, no centre offset)
 // with the effects of `inject` ("backlash_x=8,cyclic_x.pitch_mm=10"); its
 // truth are the five classes among them, the rest are extra_effects.
-Machine fixed_machine(double radius_mm, double feed_mm_min, const std::string& inject, std::uint32_t seed);
+Machine fixed_machine(double radius_mm, double feed_mm_min, const std::string& inject,
+                      std::uint32_t seed);
 
 // Machines whose error is outside the five classes, at the paper's set-up
 // (R 150 mm, F 3000 mm/min, noise 0.2 µm): the paper's sample 5 (cyclic_x +

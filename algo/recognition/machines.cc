@@ -79,30 +79,36 @@ MachineRanges MachineRanges::widened() {
 }
 
 bool ranges_by_name(const std::string& name, MachineRanges& out) {
-  if (name == "paper") out = MachineRanges::paper();
-  else if (name == "widened") out = MachineRanges::widened();
-  else return false;
+  if (name == "paper")
+    out = MachineRanges::paper();
+  else if (name == "widened")
+    out = MachineRanges::widened();
+  else
+    return false;
   return true;
 }
 
 std::string MachineRanges::describe() const {
   std::ostringstream o;
   o << name << " ranges: radius " << radius_min_mm << "-" << radius_max_mm << " mm log-uniform"
-    << "; feed " << feed_min_mm_min << "-" << feed_max_mm_min << " mm/min (run <= " << max_run_s << " s)"
+    << "; feed " << feed_min_mm_min << "-" << feed_max_mm_min << " mm/min (run <= " << max_run_s
+    << " s)"
     << "; noise " << noise_min_um << "-" << noise_max_um << " um"
     << "; servo lag " << lag_min_ms << "-" << lag_max_ms << " ms"
     << "; backlash " << backlash_min_um << "-" << backlash_max_um << " um"
-    << "; spike " << spike_min_um << "-" << spike_max_um << " um, " << spike_tau_min_ms << "-" << spike_tau_max_ms
-    << " ms"
-    << "; cyclic " << cyclic_min_um << "-" << cyclic_max_um << " um, pitch " << pitch_min_mm << "-" << pitch_max_mm
-    << " mm";
-  if (scale_ppm_max > 0) o << "; scale mismatch " << scale_ppm_min << "-" << scale_ppm_max << " ppm log-uniform";
-  else o << "; scale mismatch " << scale_amp_min_um << "-" << scale_amp_max_um << " um radial";
+    << "; spike " << spike_min_um << "-" << spike_max_um << " um, " << spike_tau_min_ms << "-"
+    << spike_tau_max_ms << " ms"
+    << "; cyclic " << cyclic_min_um << "-" << cyclic_max_um << " um, pitch " << pitch_min_mm << "-"
+    << pitch_max_mm << " mm";
+  if (scale_ppm_max > 0)
+    o << "; scale mismatch " << scale_ppm_min << "-" << scale_ppm_max << " ppm log-uniform";
+  else
+    o << "; scale mismatch " << scale_amp_min_um << "-" << scale_amp_max_um << " um radial";
   if (min_signal_to_noise > 0) o << "; noise <= smallest error / " << min_signal_to_noise;
   if (min_bins_per_pitch > 0) o << "; pitch >= " << min_bins_per_pitch << " trace bins";
   if (background_probability > 0)
-    o << "; background squareness, servo_mismatch, lateral_play (each p=" << background_probability << ", up to "
-      << background_fraction << " x the smallest error)";
+    o << "; background squareness, servo_mismatch, lateral_play (each p=" << background_probability
+      << ", up to " << background_fraction << " x the smallest error)";
   return o.str();
 }
 
@@ -145,7 +151,8 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
   // when asked, enough trace bins per period to be drawn).
   double pitch_lo = g.pitch_min_mm;
   if (g.min_bins_per_pitch > 0)
-    pitch_lo = std::max(pitch_lo, g.min_bins_per_pitch * 2 * kPi * o.radius_mm / display_geometry().angle_bins);
+    pitch_lo = std::max(
+        pitch_lo, g.min_bins_per_pitch * 2 * kPi * o.radius_mm / display_geometry().angle_bins);
   double pitch_hi = std::max(pitch_lo + 1, std::min(g.pitch_max_mm, 2 * o.radius_mm / 3));
   if (present[2])
     m.effects["cyclic_x"] = {{"um", size(g.cyclic_min_um, g.cyclic_max_um)},
@@ -156,8 +163,10 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
   if (present[4]) {
     double sign = coin(rng, 0.5) ? 1 : -1;
     if (g.scale_ppm_max > 0) {
-      double u = correlated ? std::clamp(severity + uniform(rng, -0.2, 0.2), 0.0, 1.0) : uniform(rng, 0, 1);
-      double ppm = std::exp(std::log(g.scale_ppm_min) + u * (std::log(g.scale_ppm_max) - std::log(g.scale_ppm_min)));
+      double u = correlated ? std::clamp(severity + uniform(rng, -0.2, 0.2), 0.0, 1.0)
+                            : uniform(rng, 0, 1);
+      double ppm = std::exp(std::log(g.scale_ppm_min) +
+                            u * (std::log(g.scale_ppm_max) - std::log(g.scale_ppm_min)));
       smallest_um = std::min(smallest_um, ppm * o.radius_mm / 2000.0);
       m.effects["scale_mismatch"]["ppm"] = sign * ppm;
     } else {
@@ -172,7 +181,8 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
     auto amplitude = [&] { return uniform(rng, 0, g.background_fraction * smallest_um); };
     const double v_mm_s = o.feed_mm_min / 60.0;
     if (coin(rng, g.background_probability))
-      m.effects["squareness"]["urad"] = (coin(rng, 0.5) ? 1 : -1) * 2000.0 * amplitude() / o.radius_mm;
+      m.effects["squareness"]["urad"] =
+          (coin(rng, 0.5) ? 1 : -1) * 2000.0 * amplitude() / o.radius_mm;
     if (coin(rng, g.background_probability))
       m.effects["servo_mismatch"]["ms"] = (coin(rng, 0.5) ? 1 : -1) * 2.0 * amplitude() / v_mm_s;
     if (coin(rng, g.background_probability))

@@ -99,12 +99,12 @@ std::string TrainingSettings::describe() const {
   std::ostringstream o;
   o << "seed=" << seed << "; single-error machines=" << svm_machines_per_class << " per class"
     << "; composite machines=" << rbf_composite_machines << " (1-4 errors, shared severity)"
-    << "; " << ranges.describe()
-    << "; SVM C-SVC RBF, " << svm.folds << "-fold CV grid"
-    << "; reject: novelty " << novelty_centres_per_class << " k-means centres per class, calibrated on "
-    << calibration_per_class << " single-error machines per class + " << calibration_composites
-    << " composites (seeds +4, +5), alpha " << reject_alpha
-    << "; RBF " << rbf.hidden_units << " k-means centres, spread " << rbf.spread << ", goal " << rbf.goal_mse;
+    << "; " << ranges.describe() << "; SVM C-SVC RBF, " << svm.folds << "-fold CV grid"
+    << "; reject: novelty " << novelty_centres_per_class
+    << " k-means centres per class, calibrated on " << calibration_per_class
+    << " single-error machines per class + " << calibration_composites
+    << " composites (seeds +4, +5), alpha " << reject_alpha << "; RBF " << rbf.hidden_units
+    << " k-means centres, spread " << rbf.spread << ", goal " << rbf.goal_mse;
   return o.str();
 }
 
@@ -125,12 +125,15 @@ bool train_models(const TrainingSettings& s, Models& out, TrainingReport& report
   if (!featurize(composite_machines(s.seed + 1, s.rbf_composite_machines, s.ranges), composites, error, s.threads))
     return false;
   MachineSet cal_singles, cal_composites;
-  if (!featurize(single_error_machines(s.seed + 4, s.calibration_per_class, s.ranges), cal_singles, error, s.threads))
+  if (!featurize(single_error_machines(s.seed + 4, s.calibration_per_class, s.ranges), cal_singles,
+                 error, s.threads))
     return false;
-  if (!featurize(composite_machines(s.seed + 5, s.calibration_composites, s.ranges), cal_composites, error, s.threads))
+  if (!featurize(composite_machines(s.seed + 5, s.calibration_composites, s.ranges), cal_composites,
+                 error, s.threads))
     return false;
   report.machines = static_cast<int>(singles.machines.size() + composites.machines.size());
-  report.calibration_machines = static_cast<int>(cal_singles.machines.size() + cal_composites.machines.size());
+  report.calibration_machines =
+      static_cast<int>(cal_singles.machines.size() + cal_composites.machines.size());
   report.simulate_s = seconds_since(t0);
 
   auto t1 = std::chrono::steady_clock::now();
@@ -149,8 +152,8 @@ bool train_models(const TrainingSettings& s, Models& out, TrainingReport& report
   if (!train_rbf(x, y, ro, out.rbf, error)) return false;
   report.rbf_s = seconds_since(t2);
 
-  if (!train_novelty(singles.features, singles.single_labels(), s.novelty_centres_per_class, s.seed + 6, out.svm.novelty,
-                     error))
+  if (!train_novelty(singles.features, singles.single_labels(), s.novelty_centres_per_class,
+                     s.seed + 6, out.svm.novelty, error))
     return false;
   calibrate(cal_singles.features, cal_composites.features, s.reject_alpha, out.svm, out.rbf);
 

@@ -47,7 +47,8 @@ void check_singles(const MachineRanges& ranges, int per_class, double min_accura
   const Models& models = shipped();
   MachineSet singles;
   std::string error;
-  BOOST_REQUIRE_MESSAGE(featurize(single_error_machines(kSingleSeed, per_class, ranges), singles, error, 2), error);
+  BOOST_REQUIRE_MESSAGE(
+      featurize(single_error_machines(kSingleSeed, per_class, ranges), singles, error, 2), error);
   SvmScore s = score_svm(models.svm, singles);
   int rejected = 0, answered_right = 0;
   std::vector<int> truth = singles.single_labels();
@@ -55,11 +56,14 @@ void check_singles(const MachineRanges& ranges, int per_class, double min_accura
     SvmAnswer a = models.svm.answer(singles.features[i]);
     BOOST_TEST(a.confidence >= 0.0);
     BOOST_TEST(a.confidence <= 1.0);
-    if (a.answer < 0) ++rejected;
-    else answered_right += a.answer == truth[i];
+    if (a.answer < 0)
+      ++rejected;
+    else
+      answered_right += a.answer == truth[i];
   }
-  BOOST_TEST_MESSAGE(ranges.name << ": SVM " << s.correct << " / " << s.cases << " = " << 100 * s.accuracy()
-                                 << " %; rejected " << rejected << ", right of the answered " << answered_right);
+  BOOST_TEST_MESSAGE(ranges.name << ": SVM " << s.correct << " / " << s.cases << " = "
+                                 << 100 * s.accuracy() << " %; rejected " << rejected
+                                 << ", right of the answered " << answered_right);
   for (int t = 0; t < kClassCount; ++t) {
     std::string row = "  " + class_names()[t] + ":";
     for (int k = 0; k < kClassCount; ++k) row += " " + std::to_string(s.confusion[t][k]);
@@ -87,8 +91,8 @@ BOOST_AUTO_TEST_CASE(errors_outside_the_five_classes_are_unknown) {
     std::string error;
     BOOST_REQUIRE_MESSAGE(machine_features(nm.machine, f, error), error);
     SvmAnswer a = models.svm.answer(f);
-    BOOST_TEST_MESSAGE(nm.name << ": nearest " << class_names()[a.best] << ", margin " << a.margin << ", distance "
-                               << a.distance << ", confidence " << a.confidence);
+    BOOST_TEST_MESSAGE(nm.name << ": nearest " << class_names()[a.best] << ", margin " << a.margin
+                               << ", distance " << a.distance << ", confidence " << a.confidence);
     BOOST_TEST(a.answer == -1, nm.name << " named " << class_names()[a.best]);
     BOOST_TEST(a.confidence < models.svm.calibration.alpha, nm.name);
     // Through analyze's path: class "unknown", nothing detected.
@@ -96,7 +100,8 @@ BOOST_AUTO_TEST_CASE(errors_outside_the_five_classes_are_unknown) {
     CircleTest test;
     BOOST_REQUIRE(simulate_machine(nm.machine, traj, test, error));
     RecognitionResult r;
-    BOOST_REQUIRE_MESSAGE(recognize(traj, test, std::string(CIRCDIAG_SOURCE_DIR) + "/models", r, error), error);
+    BOOST_REQUIRE_MESSAGE(
+        recognize(traj, test, std::string(CIRCDIAG_SOURCE_DIR) + "/models", r, error), error);
     BOOST_TEST(r.svm_class == "unknown", nm.name);
     BOOST_TEST(r.svm_nearest == class_names()[a.best]);
     BOOST_TEST(r.svm_confidence == a.confidence, boost::test_tools::tolerance(1e-12));
@@ -108,7 +113,8 @@ BOOST_AUTO_TEST_CASE(rbf_exact_match_on_held_out_composite_machines) {
   const Models& models = shipped();
   MachineSet composites;
   std::string error;
-  BOOST_REQUIRE_MESSAGE(featurize(composite_machines(kCompositeSeed, 300, MachineRanges::widened()), composites, error, 2),
+  BOOST_REQUIRE_MESSAGE(featurize(composite_machines(kCompositeSeed, 300, MachineRanges::widened()),
+                                  composites, error, 2),
                         error);
   MultiLabelScore s = score_rbf(models.rbf, composites);
   BOOST_TEST_MESSAGE("RBF exact match: " << s.exact << " / " << s.cases << " = " << 100 * s.exact_rate()
@@ -117,7 +123,8 @@ BOOST_AUTO_TEST_CASE(rbf_exact_match_on_held_out_composite_machines) {
     BOOST_TEST_MESSAGE("  " << class_names()[k] << ": precision " << s.precision(k) << ", recall " << s.recall(k));
   BOOST_TEST(s.exact_rate() >= kRbfExactFloor);
   // What it does say, it mostly says right: precision of every output.
-  for (int k = 0; k < kClassCount; ++k) BOOST_TEST(s.precision(k) >= 0.85, class_names()[k]);  // measured 0.93 .. 1.0
+  for (int k = 0; k < kClassCount; ++k)
+    BOOST_TEST(s.precision(k) >= 0.85, class_names()[k]);  // measured 0.93 .. 1.0
 }
 
 BOOST_AUTO_TEST_CASE(recognize_fills_the_json_block) {

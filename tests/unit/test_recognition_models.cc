@@ -104,7 +104,8 @@ BOOST_AUTO_TEST_CASE(round_trip) {
     SvmAnswer la = loaded.svm.answer(f), ma = m.svm.answer(f);
     BOOST_TEST(la.answer == ma.answer);
     BOOST_TEST(la.confidence == ma.confidence, boost::test_tools::tolerance(1e-12));
-    BOOST_TEST(loaded.rbf.confidence(f.cw) == m.rbf.confidence(f.cw), boost::test_tools::tolerance(1e-12));
+    BOOST_TEST(loaded.rbf.confidence(f.cw) == m.rbf.confidence(f.cw),
+               boost::test_tools::tolerance(1e-12));
     auto a = loaded.rbf.predict(f.cw), b = m.rbf.predict(f.cw);
     for (int k = 0; k < kClassCount; ++k) BOOST_TEST(a[k] == b[k], boost::test_tools::tolerance(1e-12));
   }
@@ -211,14 +212,18 @@ BOOST_AUTO_TEST_CASE(cli_exit_2_with_one_line) {
   BOOST_TEST(lines(err) == 1, err);
   BOOST_TEST(run("train --config mine", err) == 2);
   BOOST_TEST(lines(err) == 1, err);
-  BOOST_TEST(run("train --per-class 6 --composites 10", err) == 2);  // fewer machines than RBF centres
+  BOOST_TEST(run("train --per-class 6 --composites 10", err) ==
+             2);  // fewer machines than RBF centres
   BOOST_TEST(lines(err) == 1, err);
 }
 
 BOOST_AUTO_TEST_CASE(cli_train_writes_loadable_models) {
   const std::string dir = temp_dir();
   std::string err;
-  BOOST_TEST(run("train --per-class 6 --composites 30 --rbf-centres 15 --calibration 4 --out " + dir, err) == 0, err);
+  BOOST_TEST(
+      run("train --per-class 6 --composites 30 --rbf-centres 15 --calibration 4 --out " + dir,
+          err) == 0,
+      err);
   Models m;
   std::string error;
   BOOST_TEST(load_models(dir, m, error), error);
