@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "recognition/recognize.h"
+#include "uncertainty.h"
 
 namespace circdiag {
 
@@ -382,6 +383,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     return false;
   }
   add_term_significance(ctx, out.fit);
+  add_uncertainties(ctx, out.fit);
   out.sectors = residual_by_sector(out.test, out.fit.residual_um);
   const double limit = threshold_unexplained(out.noise_floor_um);
   out.where = out.fit.residual_rms_um <= limit
@@ -491,6 +493,25 @@ std::string params_json(const std::string& effect, const std::map<std::string, d
   return o + "}";
 }
 
+// "8.0 ± 0.1 µm": the value to the decimal of its uncertainty's first
+// significant digit; "(given)" for a value given with --effects (u 0),
+// "± ?" where the fit cannot tell it (u NaN), two decimals when there is
+// no uncertainty (u < 0).
+std::string value_with_u(double v, double u, const std::string& unit) {
+  char b[96];
+  if (u < 0) {
+    std::snprintf(b, sizeof b, "%.2f %s", v, unit.c_str());
+  } else if (u == 0) {
+    std::snprintf(b, sizeof b, "%.2f %s (given)", v, unit.c_str());
+  } else if (!std::isfinite(u)) {
+    std::snprintf(b, sizeof b, "%.2f ± ? %s", v, unit.c_str());
+  } else {
+    const int decimals = std::clamp(static_cast<int>(-std::floor(std::log10(u))), 0, 6);
+    std::snprintf(b, sizeof b, "%.*f ± %.*f %s", decimals, v, decimals, u, unit.c_str());
+  }
+  return b;
+}
+
 const char* kClasses[5] = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch"};
 
 }  // namespace
@@ -511,8 +532,9 @@ std::string to_json(const AnalysisResult& r) {
   o << "  \"model\": {\"effects\": [";
   for (std::size_t i = 0; i < r.fit.effects.size(); ++i) {
     const FittedEffect& e = r.fit.effects[i];
-    o << (i ? ",\n      " : "\n      ") << "{\"name\": " << quote(e.name) << ", \"params\": " << params_json(e.name, e.params)
-      << ", \"contribution_um\": " << num(e.contribution_um) << ", \"explains_um\": " << num(e.significance)
+    o << (i ? ",\n      " : "\n      ") << "{\"name\": " << quote(e.name) << ", \"params\": " << params_json(e.name, e.params);
+    if (!e.params_u.empty()) o << ", \"params_u\": " << params_json(e.name, e.params_u);
+    o << ", \"contribution_um\": " << num(e.contribution_um) << ", \"explains_um\": " << num(e.significance)
       << ", \"residual_without_um\": " << num(e.residual_without_um) << "}";
   }
   o << "],\n    \"measured_rms_um\": " << num(r.measured_rms_um) << ", \"residual_rms_um\": " << num(r.fit.residual_rms_um)
@@ -582,18 +604,18 @@ std::string to_text(const AnalysisResult& r) {
                 r.iso.ccw.G_um, r.iso.cw.G_um, r.iso.G_bidirectional_um, r.iso.H_um, r.iso.ccw.F_max_um,
                 r.iso.ccw.F_min_um, r.iso.cw.F_max_um, r.iso.cw.F_min_um);
   o << line;
-  o << "model                 value                          contribution  residual without it\n";
+  o << "model                 value ± standard uncertainty                 contribution  residual without it\n";
   for (const FittedEffect& e : r.fit.effects) {
     std::string val;
     if (const Effect* ef = find_effect(e.name))
       for (const auto& spec : ef->params()) {
         auto it = e.params.find(spec.name);
         if (it == e.params.end()) continue;
-        char b[64];
-        std::snprintf(b, sizeof b, "%s%.2f %s", val.empty() ? "" : ", ", it->second, spec.unit.c_str());
-        val += b;
+        auto u = e.params_u.find(spec.name);
+        val += (val.empty() ? "" : ", ") +
+               value_with_u(it->second, u == e.params_u.end() ? -1.0 : u->second, spec.unit);
       }
-    std::snprintf(line, sizeof line, "  %-20s %-32s %6.2f µm    %6.2f µm\n", e.name.c_str(), val.c_str(),
+    std::snprintf(line, sizeof line, "  %-20s %-44s %6.2f µm    %6.2f µm\n", e.name.c_str(), val.c_str(),
                   e.contribution_um, e.residual_without_um);
     o << line;
   }

@@ -500,6 +500,7 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
     FittedEffect f;
     f.name = t.effect->name();
     f.nonlinear = t.nonlinear;
+    f.nonlinear_searched = t.searched;
     Eigen::VectorXd c = coef.segment(t.col0, t.ncols);
     f.params = t.effect->report(c, t.nonlinear);
     if (f.name == "center") {  // the deviation is taken about the measured centre: add its offset back

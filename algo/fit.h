@@ -28,6 +28,10 @@ struct FittedEffect {
   double nonlinear = 0;
   double residual_without_um = -1;       // residual RMS of the model without this effect (-1: not computed)
   double significance = 0;               // RMS explained by it alone given the rest (µm)
+  bool nonlinear_searched = false;       // the nonlinear parameter was fitted (not given with --effects)
+  // Standard uncertainty of each reported value (same keys and units as
+  // params; NaN where it cannot be told): algo/uncertainty.h.
+  std::map<std::string, double> params_u;
 };
 
 enum class FitStatus { ok, no_samples, unknown_effect, singular };

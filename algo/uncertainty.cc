@@ -1,0 +1,206 @@
+#include "uncertainty.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace circdiag {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// One fitted effect's coordinates in the linearised problem.
+struct Coordinates {
+  const Effect* effect = nullptr;
+  Eigen::Index col0 = 0;       // its linear coefficients in J and in the fit's coefficients
+  int ncols = 0;
+  Eigen::Index nonlinear = -1;  // the column of its searched nonlinear parameter, -1: none
+};
+
+// d/dθ of an effect's part of the model, A(θ) c, by central differences
+// (a step small enough that a phase over the whole capture moves by
+// about 1e-3 rad).
+void nonlinear_column(const FitContext& ctx, const Effect& e, double theta, const Eigen::VectorXd& c,
+                      Eigen::Ref<Eigen::VectorXd> out) {
+  const Eigen::Index n = out.size();
+  const double h = std::max(1e-6 * std::fabs(theta), 1e-9);
+  Eigen::MatrixXd plus(n, e.columns()), minus(n, e.columns());
+  e.design(ctx, theta + h, plus);
+  e.design(ctx, std::max(theta - h, 0.5 * theta), minus);
+  out = (plus - minus) * c / (theta + h - std::max(theta - h, 0.5 * theta));
+}
+
+// A deadband's column as the model sees it: c * shape(|c|) moves with c
+// through the shape too (the take-up after each reversal lasts longer).
+void add_deadband_slope(const FitContext& ctx, const Effect& e, double size, Eigen::Ref<Eigen::VectorXd> col) {
+  const double gap = std::fabs(size);
+  if (!(gap > 0.02)) return;  // no deadband to speak of: the step alone
+  const double h = 0.01 * gap;
+  const Eigen::Index n = col.size();
+  Eigen::MatrixXd plus(n, 1), minus(n, 1);
+  e.design(ctx, gap + h, plus);
+  e.design(ctx, gap - h, minus);
+  col += (plus.col(0) - minus.col(0)) * (size / (2 * h)) * (size < 0 ? -1.0 : 1.0);
+}
+
+// Inverse of a symmetric positive matrix after equilibration, with the
+// conditioning check of solve_least_squares (cond(J) < 1e6).
+bool equilibrated_inverse(const Eigen::MatrixXd& gram, Eigen::MatrixXd& out) {
+  const Eigen::Index q = gram.rows();
+  Eigen::VectorXd scale(q);
+  for (Eigen::Index a = 0; a < q; ++a) {
+    if (!(gram(a, a) > 0) || !std::isfinite(gram(a, a))) return false;
+    scale(a) = 1 / std::sqrt(gram(a, a));
+  }
+  const Eigen::MatrixXd eq = scale.asDiagonal() * gram * scale.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(eq, Eigen::EigenvaluesOnly);
+  if (eig.info() != Eigen::Success || eig.eigenvalues()(0) < 1e-12 * eig.eigenvalues()(q - 1)) return false;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(eq);
+  if (ldlt.info() != Eigen::Success) return false;
+  out = scale.asDiagonal() * ldlt.solve(Eigen::MatrixXd::Identity(q, q)) * scale.asDiagonal();
+  return out.allFinite();
+}
+
+// The reported values' standard uncertainties of one effect from the
+// covariance of its coordinates: the gradient of report() by central
+// differences (angles wrapped), then g^T C g for both covariances.
+std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinates& co, const Eigen::VectorXd& coef,
+                                         const FitCovariance& cov) {
+  const int k = co.ncols, m = k + (co.nonlinear >= 0 ? 1 : 0);
+  std::vector<Eigen::Index> at;
+  for (int j = 0; j < k; ++j) at.push_back(co.col0 + j);
+  if (co.nonlinear >= 0) at.push_back(co.nonlinear);
+  Eigen::VectorXd x(m);
+  x.head(k) = coef.segment(co.col0, k);
+  if (co.nonlinear >= 0) x(k) = f.nonlinear;
+  auto report = [&](const Eigen::VectorXd& v) { return co.effect->report(v.head(k), co.nonlinear >= 0 ? v(k) : f.nonlinear); };
+  const std::map<std::string, double> base = report(x);
+  std::map<std::string, Eigen::VectorXd> grad;
+  for (const auto& kv : base) grad[kv.first] = Eigen::VectorXd::Zero(m);
+  for (int j = 0; j < m; ++j) {
+    const double sd = std::sqrt(std::max(0.0, std::max(cov.white(at[j], at[j]), cov.sandwich(at[j], at[j]))));
+    double h = 1e-4 * (std::fabs(x(j)) + sd) + 1e-12;
+    if (j == k) h = std::min(h, 0.25 * std::fabs(x(j)));  // a nonlinear parameter stays positive
+    Eigen::VectorXd up = x, down = x;
+    up(j) += h;
+    down(j) -= h;
+    const auto pu = report(up), pd = report(down);
+    for (auto& [name, g] : grad) {
+      double d = pu.at(name) - pd.at(name);
+      if (name.size() > 4 && name.compare(name.size() - 4, 4, "_rad") == 0) d = std::remainder(d, 2 * kPi);
+      g(j) = d / (2 * h);
+    }
+  }
+  Eigen::MatrixXd white(m, m), sandwich(m, m);
+  for (int a = 0; a < m; ++a)
+    for (int b = 0; b < m; ++b) {
+      white(a, b) = cov.white(at[a], at[b]);
+      sandwich(a, b) = cov.sandwich(at[a], at[b]);
+    }
+  std::map<std::string, double> u;
+  for (const auto& [name, g] : grad) {
+    const double var = std::max(g.dot(white * g), g.dot(sandwich * g));
+    u[name] = std::isfinite(var) && var >= 0 ? std::sqrt(var) : kNaN;
+  }
+  // A nonlinear parameter given with --effects is no estimate; one that was
+  // searched but could not be resolved has no uncertainty to give.
+  if (const std::string nl = co.effect->nonlinear_param(); !nl.empty() && co.nonlinear < 0)
+    u[nl] = f.nonlinear_searched ? kNaN : 0.0;
+  return u;
+}
+
+}  // namespace
+
+FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const UncertaintyOptions& options) {
+  FitCovariance cov;
+  if (fit.status != FitStatus::ok) return cov;
+  const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
+  std::vector<Coordinates> coords;
+  Eigen::Index p = 0;
+  for (const FittedEffect& f : fit.effects) {
+    Coordinates c;
+    c.effect = find_effect(f.name);
+    if (!c.effect) return cov;
+    c.col0 = p;
+    c.ncols = c.effect->columns();
+    p += c.ncols;
+    coords.push_back(c);
+  }
+  if (fit.coef.size() != p || fit.residual_um.size() != n) return cov;
+  // The linear columns: the fit's own design, or built again.
+  Eigen::MatrixXd linear;
+  if (fit.design && fit.design->rows() == n && fit.design->cols() == p) {
+    linear = *fit.design;
+  } else {
+    linear.resize(n, p);
+    for (std::size_t i = 0; i < coords.size(); ++i)
+      coords[i].effect->design(ctx, fit.effects[i].nonlinear, linear.middleCols(coords[i].col0, coords[i].ncols));
+  }
+  for (std::size_t i = 0; i < coords.size(); ++i)
+    if (coords[i].effect->shape_depends_on_size())
+      add_deadband_slope(ctx, *coords[i].effect, fit.coef(coords[i].col0), linear.col(coords[i].col0));
+  // The searched nonlinear parameters, weakest effect last (dropped first
+  // if the linearised problem cannot be solved with it).
+  std::vector<std::size_t> searched;
+  for (std::size_t i = 0; i < coords.size(); ++i)
+    if (fit.effects[i].nonlinear_searched && !coords[i].effect->nonlinear_param().empty() &&
+        fit.effects[i].nonlinear > 0)
+      searched.push_back(i);
+  std::stable_sort(searched.begin(), searched.end(), [&](std::size_t a, std::size_t b) {
+    return fit.effects[a].significance > fit.effects[b].significance;
+  });
+  Eigen::MatrixXd extra(n, static_cast<Eigen::Index>(searched.size()));
+  for (std::size_t s = 0; s < searched.size(); ++s) {
+    const std::size_t i = searched[s];
+    nonlinear_column(ctx, *coords[i].effect, fit.effects[i].nonlinear,
+                     fit.coef.segment(coords[i].col0, coords[i].ncols), extra.col(static_cast<Eigen::Index>(s)));
+  }
+  Eigen::MatrixXd inverse;
+  Eigen::MatrixXd jac;
+  std::size_t kept = searched.size();
+  for (;; --kept) {
+    jac.resize(n, p + static_cast<Eigen::Index>(kept));
+    jac.leftCols(p) = linear;
+    jac.rightCols(static_cast<Eigen::Index>(kept)) = extra.leftCols(static_cast<Eigen::Index>(kept));
+    Eigen::MatrixXd gram = jac.transpose() * jac;
+    if (equilibrated_inverse(gram, inverse)) break;
+    if (kept == 0) return cov;
+  }
+  for (std::size_t s = 0; s < searched.size(); ++s) {
+    if (s < kept) coords[searched[s]].nonlinear = p + static_cast<Eigen::Index>(s);
+    else cov.nonlinear_dropped.push_back(fit.effects[searched[s]].name);
+  }
+  linear.resize(0, 0);
+  const Eigen::Index q = jac.cols();
+  cov.rows = n;
+  cov.coordinates = q;
+  const Eigen::VectorXd& e = fit.residual_um;
+  const double dof = static_cast<double>(std::max<Eigen::Index>(1, n - q));
+  const double s2 = e.squaredNorm() / dof;
+  cov.white = s2 * inverse;
+  // Block sandwich: every block's score is one draw of J^T e.
+  const int blocks = static_cast<int>(
+      std::clamp<Eigen::Index>(n / std::max(1, options.min_rows_per_block), 2, std::max(2, options.blocks)));
+  cov.blocks = blocks;
+  Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(q, q);
+  double block_mean_var = 0;
+  for (int b = 0; b < blocks; ++b) {
+    const Eigen::Index r0 = n * b / blocks, r1 = n * (b + 1) / blocks;
+    const Eigen::VectorXd score = jac.middleRows(r0, r1 - r0).transpose() * e.segment(r0, r1 - r0);
+    meat.noalias() += score * score.transpose();
+    const double sum = e.segment(r0, r1 - r0).sum();
+    block_mean_var += sum * sum / static_cast<double>(r1 - r0);
+  }
+  const double correction = blocks / (blocks - 1.0) * (static_cast<double>(n) - 1) / dof;
+  cov.sandwich = correction * inverse * meat * inverse;
+  block_mean_var /= blocks;
+  cov.effective_rows = block_mean_var > 0 ? static_cast<double>(n) * std::min(1.0, s2 / block_mean_var)
+                                          : static_cast<double>(n);
+  cov.ok = true;
+  for (std::size_t i = 0; i < coords.size(); ++i) fit.effects[i].params_u = reported_u(fit.effects[i], coords[i], fit.coef, cov);
+  return cov;
+}
+
+}  // namespace circdiag
