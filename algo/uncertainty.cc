@@ -99,9 +99,12 @@ std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinate
       white(a, b) = cov.white(at[a], at[b]);
       sandwich(a, b) = cov.sandwich(at[a], at[b]);
     }
+  Eigen::VectorXd step(m);
+  for (int a = 0; a < m; ++a) step(a) = cov.step(at[a]);
   std::map<std::string, double> u;
   for (const auto& [name, g] : grad) {
-    const double var = std::max(g.dot(white * g), g.dot(sandwich * g));
+    const double shortfall = g.dot(step);
+    const double var = std::max(g.dot(white * g), g.dot(sandwich * g)) + shortfall * shortfall;
     u[name] = std::isfinite(var) && var >= 0 ? std::sqrt(var) : kNaN;
   }
   // A nonlinear parameter given with --effects is no estimate; one that was
@@ -138,9 +141,17 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
     for (std::size_t i = 0; i < coords.size(); ++i)
       coords[i].effect->design(ctx, fit.effects[i].nonlinear, linear.middleCols(coords[i].col0, coords[i].ncols));
   }
+  // A deadband's size is found as a fixed point (its coefficient with the
+  // shape of its own size), not by least squares over the size: the
+  // estimating equations are K^T e = 0 with K the columns as the fit uses
+  // them, while the model moves with J = K plus the shapes' slope.
+  std::vector<std::pair<Eigen::Index, Eigen::VectorXd>> slopes;
   for (std::size_t i = 0; i < coords.size(); ++i)
-    if (coords[i].effect->shape_depends_on_size())
-      add_deadband_slope(ctx, *coords[i].effect, fit.coef(coords[i].col0), linear.col(coords[i].col0));
+    if (coords[i].effect->shape_depends_on_size()) {
+      Eigen::VectorXd slope = Eigen::VectorXd::Zero(n);
+      add_deadband_slope(ctx, *coords[i].effect, fit.coef(coords[i].col0), slope);
+      slopes.push_back({coords[i].col0, std::move(slope)});
+    }
   // The searched nonlinear parameters, weakest effect last (dropped first
   // if the linearised problem cannot be solved with it).
   std::vector<std::size_t> searched;
@@ -157,14 +168,13 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
     nonlinear_column(ctx, *coords[i].effect, fit.effects[i].nonlinear,
                      fit.coef.segment(coords[i].col0, coords[i].ncols), extra.col(static_cast<Eigen::Index>(s)));
   }
-  Eigen::MatrixXd inverse;
-  Eigen::MatrixXd jac;
+  Eigen::MatrixXd inverse, jac, gram;
   std::size_t kept = searched.size();
   for (;; --kept) {
     jac.resize(n, p + static_cast<Eigen::Index>(kept));
     jac.leftCols(p) = linear;
     jac.rightCols(static_cast<Eigen::Index>(kept)) = extra.leftCols(static_cast<Eigen::Index>(kept));
-    Eigen::MatrixXd gram = jac.transpose() * jac;
+    gram = jac.transpose() * jac;
     if (equilibrated_inverse(gram, inverse)) break;
     if (kept == 0) return cov;
   }
@@ -177,10 +187,17 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
   cov.rows = n;
   cov.coordinates = q;
   const Eigen::VectorXd& e = fit.residual_um;
+  // H = K^T J, the derivative of the estimating equations (jac holds K).
+  Eigen::MatrixXd h = gram;
+  for (const auto& [col, slope] : slopes) h.col(col) += jac.transpose() * slope;
+  Eigen::VectorXd scale = gram.diagonal().cwiseSqrt().cwiseInverse();
+  Eigen::FullPivLU<Eigen::MatrixXd> lu(scale.asDiagonal() * h * scale.asDiagonal());
+  if (!lu.isInvertible()) return cov;
+  const Eigen::MatrixXd h_inv = scale.asDiagonal() * lu.inverse() * scale.asDiagonal();
   const double dof = static_cast<double>(std::max<Eigen::Index>(1, n - q));
   const double s2 = e.squaredNorm() / dof;
-  cov.white = s2 * inverse;
-  // Block sandwich: every block's score is one draw of J^T e.
+  cov.white = s2 * h_inv * gram * h_inv.transpose();
+  // Block sandwich: every block's score is one draw of K^T e.
   const int blocks = static_cast<int>(
       std::clamp<Eigen::Index>(n / std::max(1, options.min_rows_per_block), 2, std::max(2, options.blocks)));
   cov.blocks = blocks;
@@ -194,10 +211,14 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
     block_mean_var += sum * sum / static_cast<double>(r1 - r0);
   }
   const double correction = blocks / (blocks - 1.0) * (static_cast<double>(n) - 1) / dof;
-  cov.sandwich = correction * inverse * meat * inverse;
+  cov.sandwich = correction * h_inv * meat * h_inv.transpose();
   block_mean_var /= blocks;
   cov.effective_rows = block_mean_var > 0 ? static_cast<double>(n) * std::min(1.0, s2 / block_mean_var)
                                           : static_cast<double>(n);
+  // The fit stops its searches short of the solution of its estimating
+  // equations; one Newton step from the fitted values, H^-1 K^T e, is how
+  // far it stopped from it.
+  cov.step = h_inv * (jac.transpose() * e);
   cov.ok = true;
   for (std::size_t i = 0; i < coords.size(); ++i) fit.effects[i].params_u = reported_u(fit.effects[i], coords[i], fit.coef, cov);
   return cov;

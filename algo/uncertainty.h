@@ -27,6 +27,9 @@ struct FitCovariance {
   bool ok = false;
   Eigen::MatrixXd white;     // s^2 (J^T J)^-1, s^2 = RSS / (n - q): independent rows
   Eigen::MatrixXd sandwich;  // (J^T J)^-1 (sum_b J_b^T e_b e_b^T J_b) (J^T J)^-1, small-sample corrected
+  // One Gauss-Newton step from the fitted values: how far the fit's own
+  // searches stopped from the least-squares optimum (added to u).
+  Eigen::VectorXd step;
   int blocks = 0;
   Eigen::Index rows = 0, coordinates = 0;
   // Effective number of independent rows the residual is worth, n times
