@@ -132,14 +132,29 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
     coords.push_back(c);
   }
   if (fit.coef.size() != p || fit.residual_um.size() != n) return cov;
-  // The linear columns: the fit's own design, or built again.
-  Eigen::MatrixXd linear;
+  // The searched nonlinear parameters, weakest effect last (dropped first
+  // if the linearised problem cannot be solved with it).
+  std::vector<std::size_t> searched;
+  for (std::size_t i = 0; i < coords.size(); ++i)
+    if (fit.effects[i].nonlinear_searched && !coords[i].effect->nonlinear_param().empty() &&
+        fit.effects[i].nonlinear > 0)
+      searched.push_back(i);
+  std::stable_sort(searched.begin(), searched.end(), [&](std::size_t a, std::size_t b) {
+    return fit.effects[a].significance > fit.effects[b].significance;
+  });
+  // K: the linear columns (the fit's own design, or built again), then
+  // the derivatives of the model along each searched nonlinear parameter.
+  Eigen::MatrixXd jac(n, p + static_cast<Eigen::Index>(searched.size()));
   if (fit.design && fit.design->rows() == n && fit.design->cols() == p) {
-    linear = *fit.design;
+    jac.leftCols(p) = *fit.design;
   } else {
-    linear.resize(n, p);
     for (std::size_t i = 0; i < coords.size(); ++i)
-      coords[i].effect->design(ctx, fit.effects[i].nonlinear, linear.middleCols(coords[i].col0, coords[i].ncols));
+      coords[i].effect->design(ctx, fit.effects[i].nonlinear, jac.middleCols(coords[i].col0, coords[i].ncols));
+  }
+  for (std::size_t s = 0; s < searched.size(); ++s) {
+    const std::size_t i = searched[s];
+    nonlinear_column(ctx, *coords[i].effect, fit.effects[i].nonlinear,
+                     fit.coef.segment(coords[i].col0, coords[i].ncols), jac.col(p + static_cast<Eigen::Index>(s)));
   }
   // A deadband's size is found as a fixed point (its coefficient with the
   // shape of its own size), not by least squares over the size: the
@@ -152,37 +167,18 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
       add_deadband_slope(ctx, *coords[i].effect, fit.coef(coords[i].col0), slope);
       slopes.push_back({coords[i].col0, std::move(slope)});
     }
-  // The searched nonlinear parameters, weakest effect last (dropped first
-  // if the linearised problem cannot be solved with it).
-  std::vector<std::size_t> searched;
-  for (std::size_t i = 0; i < coords.size(); ++i)
-    if (fit.effects[i].nonlinear_searched && !coords[i].effect->nonlinear_param().empty() &&
-        fit.effects[i].nonlinear > 0)
-      searched.push_back(i);
-  std::stable_sort(searched.begin(), searched.end(), [&](std::size_t a, std::size_t b) {
-    return fit.effects[a].significance > fit.effects[b].significance;
-  });
-  Eigen::MatrixXd extra(n, static_cast<Eigen::Index>(searched.size()));
-  for (std::size_t s = 0; s < searched.size(); ++s) {
-    const std::size_t i = searched[s];
-    nonlinear_column(ctx, *coords[i].effect, fit.effects[i].nonlinear,
-                     fit.coef.segment(coords[i].col0, coords[i].ncols), extra.col(static_cast<Eigen::Index>(s)));
-  }
-  Eigen::MatrixXd inverse, jac, gram;
+  Eigen::MatrixXd inverse, gram;
   std::size_t kept = searched.size();
   for (;; --kept) {
-    jac.resize(n, p + static_cast<Eigen::Index>(kept));
-    jac.leftCols(p) = linear;
-    jac.rightCols(static_cast<Eigen::Index>(kept)) = extra.leftCols(static_cast<Eigen::Index>(kept));
     gram = jac.transpose() * jac;
     if (equilibrated_inverse(gram, inverse)) break;
     if (kept == 0) return cov;
+    jac = jac.leftCols(jac.cols() - 1).eval();
   }
   for (std::size_t s = 0; s < searched.size(); ++s) {
     if (s < kept) coords[searched[s]].nonlinear = p + static_cast<Eigen::Index>(s);
     else cov.nonlinear_dropped.push_back(fit.effects[searched[s]].name);
   }
-  linear.resize(0, 0);
   const Eigen::Index q = jac.cols();
   cov.rows = n;
   cov.coordinates = q;

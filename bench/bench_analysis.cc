@@ -24,6 +24,7 @@
 #include "recognition/image.h"
 #include "recognition/recognize.h"
 #include "simulator.h"
+#include "uncertainty.h"
 
 using namespace circdiag;
 using Clock = std::chrono::steady_clock;
@@ -157,6 +158,12 @@ int main(int argc, char** argv) {
   parse_model_terms("default", def, all, err);
   FitResult fit;
   double t_fit = median_ms(reps, [&] { fit = fit_model(ctx, def); });
+  // The uncertainties of the default model's values (algo/uncertainty.h), on a copy of the fit.
+  add_term_significance(ctx, fit);
+  double t_uncertainty = median_ms(reps, [&] {
+    FitResult copy = fit;
+    sink += add_uncertainties(ctx, copy).ok ? 1 : 0;
+  });
   double t_noise = median_ms(reps, [&] { estimate_noise_floor_um(test); });
   AnalysisOptions opt_default;
   opt_default.suggestions = false;
@@ -227,6 +234,7 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.2f ms\n", "ISO 230-4", t_iso);
   std::printf("%-44s %10.2f ms\n", "noise floor", t_noise);
   std::printf("%-44s %10.2f ms   (target < 5 ms)\n", "fit, default model", t_fit);
+  std::printf("%-44s %10.2f ms   (in analyze, beside the fit)\n", "uncertainties (params_u), default model", t_uncertainty);
   std::printf("%-44s %10.2f ms\n", "analyze, default model, no suggestions", t_analyze_nosug);
   std::printf("%-44s %10.2f ms\n", "analyze, default model + suggestions", t_analyze);
   std::printf("%-44s %10.2f ms\n", "analyze, --effects all (guard, suggestions)", t_all);
