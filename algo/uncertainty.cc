@@ -14,7 +14,7 @@ const double kNaN = std::numeric_limits<double>::quiet_NaN();
 // One fitted effect's coordinates in the linearised problem.
 struct Coordinates {
   const Effect* effect = nullptr;
-  Eigen::Index col0 = 0;       // its linear coefficients in J and in the fit's coefficients
+  Eigen::Index col0 = 0;  // its linear coefficients in J and in the fit's coefficients
   int ncols = 0;
   Eigen::Index nonlinear = -1;  // the column of its searched nonlinear parameter, -1: none
 };
@@ -22,8 +22,8 @@ struct Coordinates {
 // d/dθ of an effect's part of the model, A(θ) c, by central differences
 // (a step small enough that a phase over the whole capture moves by
 // about 1e-3 rad).
-void nonlinear_column(const FitContext& ctx, const Effect& e, double theta, const Eigen::VectorXd& c,
-                      Eigen::Ref<Eigen::VectorXd> out) {
+void nonlinear_column(const FitContext& ctx, const Effect& e, double theta,
+                      const Eigen::VectorXd& c, Eigen::Ref<Eigen::VectorXd> out) {
   const Eigen::Index n = out.size();
   const double h = std::max(1e-6 * std::fabs(theta), 1e-9);
   Eigen::MatrixXd plus(n, e.columns()), minus(n, e.columns());
@@ -34,7 +34,8 @@ void nonlinear_column(const FitContext& ctx, const Effect& e, double theta, cons
 
 // A deadband's column as the model sees it: c * shape(|c|) moves with c
 // through the shape too (the take-up after each reversal lasts longer).
-void add_deadband_slope(const FitContext& ctx, const Effect& e, double size, Eigen::Ref<Eigen::VectorXd> col) {
+void add_deadband_slope(const FitContext& ctx, const Effect& e, double size,
+                        Eigen::Ref<Eigen::VectorXd> col) {
   const double gap = std::fabs(size);
   if (!(gap > 0.02)) return;  // no deadband to speak of: the step alone
   const double h = 0.01 * gap;
@@ -56,7 +57,8 @@ bool equilibrated_inverse(const Eigen::MatrixXd& gram, Eigen::MatrixXd& out) {
   }
   const Eigen::MatrixXd eq = scale.asDiagonal() * gram * scale.asDiagonal();
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(eq, Eigen::EigenvaluesOnly);
-  if (eig.info() != Eigen::Success || eig.eigenvalues()(0) < 1e-12 * eig.eigenvalues()(q - 1)) return false;
+  if (eig.info() != Eigen::Success || eig.eigenvalues()(0) < 1e-12 * eig.eigenvalues()(q - 1))
+    return false;
   Eigen::LDLT<Eigen::MatrixXd> ldlt(eq);
   if (ldlt.info() != Eigen::Success) return false;
   out = scale.asDiagonal() * ldlt.solve(Eigen::MatrixXd::Identity(q, q)) * scale.asDiagonal();
@@ -66,8 +68,8 @@ bool equilibrated_inverse(const Eigen::MatrixXd& gram, Eigen::MatrixXd& out) {
 // The reported values' standard uncertainties of one effect from the
 // covariance of its coordinates: the gradient of report() by central
 // differences (angles wrapped), then g^T C g for both covariances.
-std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinates& co, const Eigen::VectorXd& coef,
-                                         const FitCovariance& cov) {
+std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinates& co,
+                                         const Eigen::VectorXd& coef, const FitCovariance& cov) {
   const int k = co.ncols, m = k + (co.nonlinear >= 0 ? 1 : 0);
   std::vector<Eigen::Index> at;
   for (int j = 0; j < k; ++j) at.push_back(co.col0 + j);
@@ -75,12 +77,15 @@ std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinate
   Eigen::VectorXd x(m);
   x.head(k) = coef.segment(co.col0, k);
   if (co.nonlinear >= 0) x(k) = f.nonlinear;
-  auto report = [&](const Eigen::VectorXd& v) { return co.effect->report(v.head(k), co.nonlinear >= 0 ? v(k) : f.nonlinear); };
+  auto report = [&](const Eigen::VectorXd& v) {
+    return co.effect->report(v.head(k), co.nonlinear >= 0 ? v(k) : f.nonlinear);
+  };
   const std::map<std::string, double> base = report(x);
   std::map<std::string, Eigen::VectorXd> grad;
   for (const auto& kv : base) grad[kv.first] = Eigen::VectorXd::Zero(m);
   for (int j = 0; j < m; ++j) {
-    const double sd = std::sqrt(std::max(0.0, std::max(cov.white(at[j], at[j]), cov.sandwich(at[j], at[j]))));
+    const double sd =
+        std::sqrt(std::max(0.0, std::max(cov.white(at[j], at[j]), cov.sandwich(at[j], at[j]))));
     double h = 1e-4 * (std::fabs(x(j)) + sd) + 1e-12;
     if (j == k) h = std::min(h, 0.25 * std::fabs(x(j)));  // a nonlinear parameter stays positive
     Eigen::VectorXd up = x, down = x;
@@ -89,7 +94,8 @@ std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinate
     const auto pu = report(up), pd = report(down);
     for (auto& [name, g] : grad) {
       double d = pu.at(name) - pd.at(name);
-      if (name.size() > 4 && name.compare(name.size() - 4, 4, "_rad") == 0) d = std::remainder(d, 2 * kPi);
+      if (name.size() > 4 && name.compare(name.size() - 4, 4, "_rad") == 0)
+        d = std::remainder(d, 2 * kPi);
       g(j) = d / (2 * h);
     }
   }
@@ -116,7 +122,8 @@ std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinate
 
 }  // namespace
 
-FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const UncertaintyOptions& options) {
+FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit,
+                                const UncertaintyOptions& options) {
   FitCovariance cov;
   if (fit.status != FitStatus::ok) return cov;
   const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
@@ -149,12 +156,14 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
     jac.leftCols(p) = *fit.design;
   } else {
     for (std::size_t i = 0; i < coords.size(); ++i)
-      coords[i].effect->design(ctx, fit.effects[i].nonlinear, jac.middleCols(coords[i].col0, coords[i].ncols));
+      coords[i].effect->design(ctx, fit.effects[i].nonlinear,
+                               jac.middleCols(coords[i].col0, coords[i].ncols));
   }
   for (std::size_t s = 0; s < searched.size(); ++s) {
     const std::size_t i = searched[s];
     nonlinear_column(ctx, *coords[i].effect, fit.effects[i].nonlinear,
-                     fit.coef.segment(coords[i].col0, coords[i].ncols), jac.col(p + static_cast<Eigen::Index>(s)));
+                     fit.coef.segment(coords[i].col0, coords[i].ncols),
+                     jac.col(p + static_cast<Eigen::Index>(s)));
   }
   // A deadband's size is found as a fixed point (its coefficient with the
   // shape of its own size), not by least squares over the size: the
@@ -176,8 +185,10 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
     jac = jac.leftCols(jac.cols() - 1).eval();
   }
   for (std::size_t s = 0; s < searched.size(); ++s) {
-    if (s < kept) coords[searched[s]].nonlinear = p + static_cast<Eigen::Index>(s);
-    else cov.nonlinear_dropped.push_back(fit.effects[searched[s]].name);
+    if (s < kept)
+      coords[searched[s]].nonlinear = p + static_cast<Eigen::Index>(s);
+    else
+      cov.nonlinear_dropped.push_back(fit.effects[searched[s]].name);
   }
   const Eigen::Index q = jac.cols();
   cov.rows = n;
@@ -194,8 +205,8 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
   const double s2 = e.squaredNorm() / dof;
   cov.white = s2 * h_inv * gram * h_inv.transpose();
   // Block sandwich: every block's score is one draw of K^T e.
-  const int blocks = static_cast<int>(
-      std::clamp<Eigen::Index>(n / std::max(1, options.min_rows_per_block), 2, std::max(2, options.blocks)));
+  const int blocks = static_cast<int>(std::clamp<Eigen::Index>(
+      n / std::max(1, options.min_rows_per_block), 2, std::max(2, options.blocks)));
   cov.blocks = blocks;
   Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(q, q);
   double block_mean_var = 0;
@@ -209,14 +220,16 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const Unc
   const double correction = blocks / (blocks - 1.0) * (static_cast<double>(n) - 1) / dof;
   cov.sandwich = correction * h_inv * meat * h_inv.transpose();
   block_mean_var /= blocks;
-  cov.effective_rows = block_mean_var > 0 ? static_cast<double>(n) * std::min(1.0, s2 / block_mean_var)
-                                          : static_cast<double>(n);
+  cov.effective_rows = block_mean_var > 0
+                           ? static_cast<double>(n) * std::min(1.0, s2 / block_mean_var)
+                           : static_cast<double>(n);
   // The fit stops its searches short of the solution of its estimating
   // equations; one Newton step from the fitted values, H^-1 K^T e, is how
   // far it stopped from it.
   cov.step = h_inv * (jac.transpose() * e);
   cov.ok = true;
-  for (std::size_t i = 0; i < coords.size(); ++i) fit.effects[i].params_u = reported_u(fit.effects[i], coords[i], fit.coef, cov);
+  for (std::size_t i = 0; i < coords.size(); ++i)
+    fit.effects[i].params_u = reported_u(fit.effects[i], coords[i], fit.coef, cov);
   return cov;
 }
 

@@ -25,8 +25,9 @@ struct UncertaintyOptions {
 // searched), and how it was found. For tests and docs.
 struct FitCovariance {
   bool ok = false;
-  Eigen::MatrixXd white;     // s^2 (J^T J)^-1, s^2 = RSS / (n - q): independent rows
-  Eigen::MatrixXd sandwich;  // (J^T J)^-1 (sum_b J_b^T e_b e_b^T J_b) (J^T J)^-1, small-sample corrected
+  Eigen::MatrixXd white;  // s^2 (J^T J)^-1, s^2 = RSS / (n - q): independent rows
+  Eigen::MatrixXd
+      sandwich;  // (J^T J)^-1 (sum_b J_b^T e_b e_b^T J_b) (J^T J)^-1, small-sample corrected
   // One Gauss-Newton step from the fitted values: how far the fit's own
   // searches stopped from the least-squares optimum (added to u).
   Eigen::VectorXd step;
@@ -46,6 +47,7 @@ struct FitCovariance {
 // variance, through the gradient of the effect's report() (the delta
 // method). A nonlinear parameter given with --effects has u 0. Needs the
 // fit's design (FitResult::design) or rebuilds it.
-FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit, const UncertaintyOptions& options = {});
+FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit,
+                                const UncertaintyOptions& options = {});
 
 }  // namespace circdiag

@@ -19,9 +19,9 @@
 #include <random>
 
 #include "analysis.h"
-#include "uncertainty.h"
 #include "sim_machine.h"
 #include "simulator.h"
+#include "uncertainty.h"
 
 using namespace circdiag;
 
@@ -33,10 +33,9 @@ constexpr double kPi = 3.14159265358979323846;
 // realistic random size (DESIGN.md units) and, where they have one, their
 // nonlinear parameter.
 const std::vector<std::string>& extra_effects() {
-  static const std::vector<std::string> names = {"reversal_spike_x", "reversal_spike_y", "lateral_play_x",
-                                                 "lateral_play_y",   "cyclic_x",         "cyclic_y",
-                                                 "straightness_x",   "straightness_y",   "vibration",
-                                                 "drift"};
+  static const std::vector<std::string> names = {
+      "reversal_spike_x", "reversal_spike_y", "lateral_play_x", "lateral_play_y", "cyclic_x",
+      "cyclic_y",         "straightness_x",   "straightness_y", "vibration",      "drift"};
   return names;
 }
 
@@ -66,7 +65,9 @@ struct ColouredNoise {
 };
 
 Machine random_machine(std::mt19937& rng, bool with_extras, bool correlated) {
-  auto uniform = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  auto uniform = [&](double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(rng);
+  };
   Machine m;
   m.sim.radius_mm = uniform(15, 60);
   m.sim.feed_mm_min = uniform(1000, 4000);
@@ -86,18 +87,25 @@ Machine random_machine(std::mt19937& rng, bool with_extras, bool correlated) {
     std::shuffle(pool.begin(), pool.end(), rng);
     for (int i = 0; i < 3; ++i) {
       const std::string& e = pool[static_cast<std::size_t>(i)];
-      if (e.rfind("reversal_spike", 0) == 0) m.inject[e] = {{"um", uniform(4, 20)}, {"ms", uniform(8, 60)}};
-      else if (e.rfind("lateral_play", 0) == 0) m.inject[e] = {{"um", uniform(1, 8)}};
-      else if (e.rfind("cyclic", 0) == 0) m.inject[e] = {{"um", uniform(0.5, 4)}, {"pitch_mm", uniform(4, 12)}};
-      else if (e.rfind("straightness", 0) == 0) m.inject[e] = {{"um", uniform(-6, 6)}};
-      else if (e == "vibration") m.inject[e] = {{"um", uniform(0.3, 2)}, {"hz", uniform(8, 80)}};
-      else if (e == "drift") m.inject[e] = {{"x", uniform(-10, 10)}, {"y", uniform(-10, 10)}};
+      if (e.rfind("reversal_spike", 0) == 0)
+        m.inject[e] = {{"um", uniform(4, 20)}, {"ms", uniform(8, 60)}};
+      else if (e.rfind("lateral_play", 0) == 0)
+        m.inject[e] = {{"um", uniform(1, 8)}};
+      else if (e.rfind("cyclic", 0) == 0)
+        m.inject[e] = {{"um", uniform(0.5, 4)}, {"pitch_mm", uniform(4, 12)}};
+      else if (e.rfind("straightness", 0) == 0)
+        m.inject[e] = {{"um", uniform(-6, 6)}};
+      else if (e == "vibration")
+        m.inject[e] = {{"um", uniform(0.3, 2)}, {"hz", uniform(8, 80)}};
+      else if (e == "drift")
+        m.inject[e] = {{"x", uniform(-10, 10)}, {"y", uniform(-10, 10)}};
       m.model += "," + e;
     }
   }
   m.correlated_noise = correlated;
   if (correlated)
-    m.sim.extra = ColouredNoise{uniform(0.1, 0.5), uniform(0.005, 0.05), std::mt19937(rng()), {}, 0, 0, -1};
+    m.sim.extra =
+        ColouredNoise{uniform(0.1, 0.5), uniform(0.005, 0.05), std::mt19937(rng()), {}, 0, 0, -1};
   return m;
 }
 
@@ -115,15 +123,18 @@ double sampled_lag_radius_loss_um(const SimOptions& sim, double lag_ms) {
 // reports it: the radius includes the servo lag's shrinking of the circle,
 // the centre is the centre at the middle of the test (drift moves it), the
 // phase of a cyclic error is the simulator's.
-std::map<std::string, std::map<std::string, double>> truth(const Machine& m, const AnalysisResult& r,
+std::map<std::string, std::map<std::string, double>> truth(const Machine& m,
+                                                           const AnalysisResult& r,
                                                            const Trajectory& traj) {
   std::map<std::string, std::map<std::string, double>> t;
   for (const auto& [effect, params] : m.inject) t[effect] = params;
   const double mismatch_ms = m.inject.at("servo_mismatch").at("ms");
-  t["radius"]["dr"] += 0.5 * (sampled_lag_radius_loss_um(m.sim, m.sim.base_lag_ms + mismatch_ms / 2) +
-                              sampled_lag_radius_loss_um(m.sim, m.sim.base_lag_ms - mismatch_ms / 2));
+  t["radius"]["dr"] +=
+      0.5 * (sampled_lag_radius_loss_um(m.sim, m.sim.base_lag_ms + mismatch_ms / 2) +
+             sampled_lag_radius_loss_um(m.sim, m.sim.base_lag_ms - mismatch_ms / 2));
   if (m.inject.count("drift")) {
-    const double t_mid_min = 0.5 * (traj.t_s[r.test.index.front()] + traj.t_s[r.test.index.back()]) / 60;
+    const double t_mid_min =
+        0.5 * (traj.t_s[r.test.index.front()] + traj.t_s[r.test.index.back()]) / 60;
     t["center"]["x"] += m.inject.at("drift").at("x") * t_mid_min;
     t["center"]["y"] += m.inject.at("drift").at("y") * t_mid_min;
   }
@@ -150,8 +161,8 @@ void print_table(const std::map<std::string, Tally>& tally) {
   BOOST_TEST_MESSAGE("|---|---:|---:|---:|");
   for (const auto& [name, t] : tally) {
     char line[160];
-    std::snprintf(line, sizeof line, "| %s | %d | %.1f %% | %.2f |", name.c_str(), t.cases, 100.0 * t.within / t.cases,
-                  t.sum_z2 / t.cases);
+    std::snprintf(line, sizeof line, "| %s | %d | %.1f %% | %.2f |", name.c_str(), t.cases,
+                  100.0 * t.within / t.cases, t.sum_z2 / t.cases);
     BOOST_TEST_MESSAGE(line);
   }
 }
@@ -177,7 +188,8 @@ std::map<std::string, Tally> simulator_calibration(int machines, std::uint32_t s
       for (const auto& [param, value] : f.params) {
         auto te = truths.find(f.name);
         if (te == truths.end() || !te->second.count(param)) continue;
-        count(tally[f.name + "." + param], param, value, te->second.at(param), f.params_u.at(param));
+        count(tally[f.name + "." + param], param, value, te->second.at(param),
+              f.params_u.at(param));
       }
   }
   return tally;
@@ -190,7 +202,6 @@ int machines_to_calibrate() {
 }
 
 }  // namespace
-
 
 namespace {
 
@@ -240,8 +251,10 @@ void build_signature_machine(const Machine& m, std::mt19937& rng, double sigma_u
       c << size;
     }
     double nonlinear = 0;
-    if (e->shape_depends_on_size()) nonlinear = std::fabs(size);
-    else if (!e->nonlinear_param().empty()) nonlinear = given.at(e->nonlinear_param());
+    if (e->shape_depends_on_size())
+      nonlinear = std::fabs(size);
+    else if (!e->nonlinear_param().empty())
+      nonlinear = given.at(e->nonlinear_param());
     Eigen::MatrixXd cols(n, e->columns());
     e->design(ctx, nonlinear, cols);
     y += cols * c;
@@ -271,18 +284,21 @@ std::map<std::string, Tally> signature_calibration(int machines, std::uint32_t s
   for (int i = 0; i < machines; ++i) {
     const Machine m = random_machine(rng, true, false);
     const double sigma_um = std::uniform_real_distribution<double>(0.05, 0.5)(rng);
-    const double tau_s = i % 2 == 1 ? std::uniform_real_distribution<double>(0.005, 0.05)(rng) : 0.0;
+    const double tau_s =
+        i % 2 == 1 ? std::uniform_real_distribution<double>(0.005, 0.05)(rng) : 0.0;
     SignatureMachine s;
     build_signature_machine(m, rng, sigma_um, tau_s, s);
     const FitResult fit = fit_with_uncertainty(s);
     for (const FittedEffect& f : fit.effects)
       for (const auto& [param, value] : f.params) {
         if (std::getenv("CIRCDIAG_CALIBRATION_VERBOSE"))
-          BOOST_TEST_MESSAGE("machine " << i << " tau " << tau_s << " sigma " << sigma_um << " R " << m.sim.radius_mm
-                                        << " F " << m.sim.feed_mm_min << " " << m.model << " " << f.name << "."
-                                        << param << " error " << value - s.truth.at(f.name).at(param) << " u "
+          BOOST_TEST_MESSAGE("machine " << i << " tau " << tau_s << " sigma " << sigma_um << " R "
+                                        << m.sim.radius_mm << " F " << m.sim.feed_mm_min << " "
+                                        << m.model << " " << f.name << "." << param << " error "
+                                        << value - s.truth.at(f.name).at(param) << " u "
                                         << f.params_u.at(param));
-        count(tally[f.name + "." + param], param, value, s.truth.at(f.name).at(param), f.params_u.at(param));
+        count(tally[f.name + "." + param], param, value, s.truth.at(f.name).at(param),
+              f.params_u.at(param));
       }
   }
   return tally;
@@ -300,14 +316,17 @@ std::map<std::string, Tally> signature_calibration(int machines, std::uint32_t s
 BOOST_AUTO_TEST_CASE(calibration, *boost::unit_test::expected_failures(7)) {
   const int machines = machines_to_calibrate();
   const auto tally = signature_calibration(machines, 20261215);
-  BOOST_TEST_MESSAGE(machines << " machines, the model's own signatures, half with correlated noise:");
+  BOOST_TEST_MESSAGE(
+      machines << " machines, the model's own signatures, half with correlated noise:");
   print_table(tally);
   BOOST_TEST(tally.size() >= 25u, "every effect's every parameter is counted");
   for (const auto& [name, t] : tally) {
     BOOST_TEST(t.cases >= 40, name << ": " << t.cases << " cases");
     const double share = static_cast<double>(t.within) / t.cases;
-    BOOST_TEST(share >= 0.90, name << ": truth within ±2u in " << 100 * share << " % of " << t.cases);
-    BOOST_TEST(share <= 0.98, name << ": truth within ±2u in " << 100 * share << " % of " << t.cases);
+    BOOST_TEST(share >= 0.90,
+               name << ": truth within ±2u in " << 100 * share << " % of " << t.cases);
+    BOOST_TEST(share <= 0.98,
+               name << ": truth within ±2u in " << 100 * share << " % of " << t.cases);
   }
 }
 
@@ -327,8 +346,8 @@ BOOST_AUTO_TEST_CASE(correlated_noise_widens) {
   for (std::size_t i = 0; i < fw.effects.size(); ++i)
     for (const auto& [param, u_white] : fw.effects[i].params_u) {
       const double u_coloured = fc.effects[i].params_u.at(param);
-      BOOST_TEST_MESSAGE(fw.effects[i].name << "." << param << ": u " << u_white << " white, " << u_coloured
-                                            << " correlated");
+      BOOST_TEST_MESSAGE(fw.effects[i].name << "." << param << ": u " << u_white << " white, "
+                                            << u_coloured << " correlated");
       BOOST_TEST(u_coloured > 3 * u_white, fw.effects[i].name << "." << param);
     }
 }
@@ -359,8 +378,8 @@ BOOST_AUTO_TEST_CASE(missing_effect_widens) {
       if (h.name == f.name) g = &h;
     BOOST_REQUIRE(g);
     for (const auto& [param, u] : f.params_u) {
-      BOOST_TEST_MESSAGE(f.name << "." << param << ": u " << g->params_u.at(param) << " with cyclic_x in the model, "
-                                << u << " without");
+      BOOST_TEST_MESSAGE(f.name << "." << param << ": u " << g->params_u.at(param)
+                                << " with cyclic_x in the model, " << u << " without");
       BOOST_TEST(u > 2 * g->params_u.at(param), f.name << "." << param);
     }
   }
