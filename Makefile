@@ -4,7 +4,7 @@ PREFIX ?= /usr/local
 DESTDIR ?=
 JOBS   ?= 2
 
-.PHONY: all deps build test test-asan fuzz demo bench install clean check-contract
+.PHONY: all deps build test test-asan fuzz demo bench install deb clean check-contract
 
 all: build
 
@@ -73,6 +73,13 @@ check-contract: build
 install: $(BUILD)/CMakeCache.txt
 	@cmake --build $(BUILD) -j$(JOBS) || { echo "make install: the build failed; 'make deps' installs the Debian packages it needs (as root)" >&2; exit 1; }
 	DESTDIR=$(DESTDIR) cmake --install $(BUILD) --prefix $(PREFIX)
+
+# The Debian package circdiag_<version>_amd64.deb in $(BUILD) (CPack's DEB
+# generator; packaging/CMakeLists.txt), then lintian on it when installed.
+# Install with `sudo apt install ./$(BUILD)/circdiag_*_amd64.deb`.
+deb: build
+	cd $(BUILD) && cpack -G DEB
+	@if command -v lintian >/dev/null; then lintian $(BUILD)/circdiag_*_amd64.deb; fi
 
 clean:
 	rm -rf $(BUILD)
