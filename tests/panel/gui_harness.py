@@ -1,0 +1,320 @@
+"""One way to run a real LinuxCNC GUI with circdiag's tab on the simulated machine.
+
+Used by the GUI tests (test_qtdragon_tab.py, test_gmoccapy_tab.py) and by
+hal/sim/run-circle-test --ui qtdragon|gmoccapy:
+
+  start   prepares the simulated machine of hal/sim through
+          run-circle-test's own functions (realtime modules, HAL user, run
+          folder with the injected errors), puts the GUI and the tab into
+          its INI the way the GUI's snippet in ui-panel/<gui>/ says, takes
+          /tmp/circdiag-hal.lock, starts a private Xvfb, LinuxCNC and the
+          driver (gui_driver.py, as the HAL user, on that display);
+  wait    for the driver: it switches the machine on and homes it like an
+          operator, waits for the tab, raises it, presses "run test" through
+          the tab's pin, answers the question with the tab's real button,
+          waits for the new result in the tab, reads the tab's widgets
+          ($CIRCDIAG_PANEL_SNAPSHOT), takes a screenshot (ImageMagick
+          `import -window root`) and writes driver.json;
+  stop    ends the GUI by its process id (SIGTERM, which qtvcp and gmoccapy
+          handle as a quit), then LinuxCNC shuts down by itself; anything
+          left of this run is killed by pid; halrun -U if HAL is still up.
+
+The values a test checks come back in a Run: the driver's JSON, the
+analyser's latest.json, the screenshot's path, the log.
+"""
+import argparse
+import fcntl
+import importlib.machinery
+import importlib.util
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(os.path.dirname(HERE))
+RUNNER = os.path.join(REPO, "hal", "sim", "run-circle-test")
+POSTGUI = os.path.join(REPO, "ui-panel", "axis", "circdiag_postgui.hal")
+
+# What each GUI puts into [DISPLAY]: the [DISPLAY] lines of its snippet,
+# ui-panel/<gui>/<gui>.ini-snippet, with the source tree for @CIRCDIAG_SHARE@
+# (the tree an install copies to share/circdiag). The rest of the INI is
+# hal/sim's AXIS machine, its DISPLAY line replaced.
+GUIS = {
+    # QtDragon (qtvcp): the panel's qtvcp window embedded by the window id it
+    # pushes (ui-panel/qtdragon/circdiag_embed), on the USER button
+    "qtdragon": {"display": "qtvcp qtdragon", "gui_comm": "qtvcp", "screen": "1600x1000x24"},
+    # gmoccapy: a Gtk.Socket; {XID} like AXIS, in its user tabs notebook
+    "gmoccapy": {"display": "gmoccapy", "gui_comm": "gmoccapy", "screen": "1600x1000x24"},
+}
+
+
+def snippet_display_lines(gui):
+    path = os.path.join(REPO, "ui-panel", gui, "%s.ini-snippet" % gui)
+    out, section = [], None
+    with open(path) as f:
+        for ln in f:
+            t = ln.strip()
+            if t.startswith("[") and t.endswith("]"):
+                section = t[1:-1]
+            elif section == "DISPLAY" and t and not t.startswith("#"):
+                out.append(t.replace("@CIRCDIAG_SHARE@", REPO))
+    return out
+
+
+class Run:
+    def __init__(self):
+        self.driver = {}
+        self.result = None
+        self.shot = None
+        self.log = ""
+        self.results = None
+        self.run = None
+        self.elapsed_s = 0.0
+
+
+def load_runner():
+    loader = importlib.machinery.SourceFileLoader("run_circle_test", RUNNER)
+    spec = importlib.util.spec_from_loader("run_circle_test", loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
+
+
+def free_display():
+    for n in range(117, 160):
+        if not os.path.exists("/tmp/.X11-unix/X%d" % n) and not os.path.exists("/tmp/.X%d-lock" % n):
+            return n
+    raise RuntimeError("no free X display number")
+
+
+def kill_leftovers(markers):
+    """SIGKILL, by pid, every process whose command line names one of our unique run folders."""
+    killed = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as f:
+                cmd = f.read().replace(b"\0", b" ").decode("utf-8", "replace")
+        except OSError:
+            continue
+        if any(m in cmd for m in markers):
+            try:
+                os.kill(int(pid), signal.SIGKILL)
+                killed.append("%s %s" % (pid, cmd[:80]))
+            except OSError:
+                pass
+    return killed
+
+
+def descendants(root_pid):
+    """{pid: comm} of every process below root_pid."""
+    children = {}
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open("/proc/%s/stat" % pid) as f:
+                st = f.read()
+        except OSError:
+            continue
+        comm = st[st.index("(") + 1:st.rindex(")")]
+        ppid = int(st[st.rindex(")") + 2:].split()[1])
+        children.setdefault(ppid, []).append((int(pid), comm))
+    out, todo = {}, [root_pid]
+    while todo:
+        p = todo.pop()
+        for c, comm in children.get(p, []):
+            out[c] = comm
+            todo.append(c)
+    return out
+
+
+def patch_ini(path, gui, run):
+    spec = GUIS[gui]
+    with open(path) as f:
+        lines = f.read().splitlines()
+    out = []
+    for ln in lines:
+        if ln.strip().startswith("DISPLAY = "):
+            out.append("DISPLAY = " + spec["display"])
+            out += snippet_display_lines(gui)
+            continue
+        out.append(ln)
+        if ln.strip() == "[HAL]":
+            out.append("POSTGUI_HALFILE = %s" % os.path.join(run, "circdiag_postgui.hal"))
+    with open(path, "w") as f:
+        f.write("\n".join(out) + "\n")
+
+
+def take_lock(mod, wait_s):
+    lockf = open(mod.LOCK_PATH, "a")
+    try:
+        os.chmod(mod.LOCK_PATH, 0o666)
+    except OSError:
+        pass
+
+    def lock_timeout(_signum, _frame):
+        raise TimeoutError()
+    old = signal.signal(signal.SIGALRM, lock_timeout)
+    signal.alarm(int(wait_s))
+    try:
+        fcntl.flock(lockf, fcntl.LOCK_EX)
+    except TimeoutError:
+        lockf.close()
+        return None
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    return lockf
+
+
+def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3000.0, timeout=240.0,
+            lock_wait=200.0, keep=False, log=print):
+    """Start GUI on the sim machine, let the driver run the test from the tab, stop. Returns a Run."""
+    t0 = time.time()
+    r = Run()
+    mod = load_runner()
+    build = os.path.abspath(build) if build else None
+    mod.ensure_modules(build)
+    user = mod.hal_user()
+    held = os.environ.get("CIRCDIAG_HAL_LOCK_HELD")
+    lockf = None
+    if not held:
+        log("waiting for %s ..." % mod.LOCK_PATH)
+        lockf = take_lock(mod, lock_wait)
+        if lockf is None:
+            raise RuntimeError("another HAL test held %s for %.0f s" % (mod.LOCK_PATH, lock_wait))
+    xvfb = lc = drv = None
+    logf = None
+    try:
+        for _ in range(60):
+            if not mod.hal_running():
+                break
+            time.sleep(1)
+        else:
+            raise RuntimeError("another HAL/LinuxCNC instance keeps running (rtapi_app or /tmp/linuxcnc.lock)")
+        r.results = tempfile.mkdtemp(prefix="circdiag-%s-results-" % gui)
+        os.chmod(r.results, 0o755)
+        ns = argparse.Namespace(
+            inject=inject, radius=radius, feed=feed, cx=0.0, cy=0.0, ui="axis", circularity_um=None,
+            max_age_s=None, effects=None, effect_max=None, depth=None, measured_by="linear-scale", source="load",
+            lag_ms=10.0, noise=0.2, seed=1, build=build,
+            ini_set=["TEST_RADIUS_MM=%g" % radius, "TEST_FEED_MM_MIN=%g" % feed])
+        ns.effects_injected = mod.parse_inject(inject)
+        if user is not None:
+            os.chown(r.results, user.pw_uid, user.pw_gid)
+        run = r.run = mod.prepare_run_dir(ns, build, user, r.results)
+        ini = os.path.join(run, "circdiag_sim.ini")
+        patch_ini(ini, gui, run)
+        shutil.copy(POSTGUI, run)
+        shutil.copy(os.path.join(HERE, "gui_driver.py"), run)
+        home = os.path.join(run, "home")
+        os.makedirs(home, exist_ok=True)
+        snapshot = os.path.join(run, "snapshot.json")
+        r.shot = os.path.join(run, "%s-tab.png" % gui)
+        driver_out = os.path.join(run, "driver.json")
+        if user is not None:
+            for root, dirs, files in os.walk(run):
+                for n in dirs + files:
+                    os.chown(os.path.join(root, n), user.pw_uid, user.pw_gid)
+        disp = free_display()
+        env = {"DISPLAY": ":%d" % disp, "HOME": home, "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
+               "CIRCDIAG_PANEL_SNAPSHOT": snapshot, "CIRCDIAG_SHOT": r.shot, "CIRCDIAG_DRIVER_OUT": driver_out,
+               "QT_QPA_PLATFORM": "xcb", "XDG_RUNTIME_DIR": home, "CIRCDIAG_GUI": gui,
+               "CIRCDIAG_PANEL_TEST_CONTROL": os.path.join(run, "control.txt"), "CIRCDIAG_INI": ini}
+        log_path = os.path.join(run, "linuxcnc.log")
+        logf = open(log_path, "w")
+        xvfb = subprocess.Popen(["Xvfb", ":%d" % disp, "-screen", "0", GUIS[gui]["screen"], "-nolisten", "tcp"],
+                                stdout=logf, stderr=logf, start_new_session=True)
+        for _ in range(50):  # the X socket appears when Xvfb is ready
+            if os.path.exists("/tmp/.X11-unix/X%d" % disp):
+                break
+            time.sleep(0.1)
+        full_env = dict(os.environ, **env)
+        launch = ["linuxcnc", ini]
+        if shutil.which("script"):  # a terminal keeps LinuxCNC's log (docs: linuxcnc-here)
+            launch = ["script", "-qec", " ".join(launch), "/dev/null"]
+        lc = subprocess.Popen(mod.as_user(launch, user, env), cwd=run, stdout=logf,
+                              stderr=subprocess.STDOUT, env=full_env, start_new_session=True)
+        drv = subprocess.Popen(mod.as_user(["/usr/bin/python3", os.path.join(run, "gui_driver.py")], user, env),
+                               cwd=run, stdout=logf, stderr=logf, env=full_env, start_new_session=True)
+        deadline = t0 + timeout
+        while time.time() < deadline and drv.poll() is None and lc.poll() is None:
+            time.sleep(0.5)
+        if drv.poll() is None:
+            log("the driver did not finish (LinuxCNC %s)" % ("ended" if lc.poll() is not None else "still up"))
+        # stop the GUI by its pid; LinuxCNC then shuts down by itself
+        for pid, comm in descendants(lc.pid).items():
+            if comm == GUIS[gui]["gui_comm"] or comm.startswith(GUIS[gui]["gui_comm"][:15]):
+                try:
+                    os.kill(pid, signal.SIGTERM)
+                except OSError:
+                    pass
+        try:
+            lc.wait(timeout=max(30.0, deadline - time.time()))
+        except subprocess.TimeoutExpired:
+            log("LinuxCNC did not end after the GUI was asked to quit")
+            os.killpg(lc.pid, signal.SIGTERM)
+            try:
+                lc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(lc.pid, signal.SIGKILL)
+                lc.wait()
+    finally:
+        for proc in (drv, lc):
+            if proc is not None and proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGTERM)
+                    proc.wait(timeout=15)
+                except (OSError, subprocess.TimeoutExpired):
+                    pass
+        if r.run:
+            left = kill_leftovers([r.run, r.results])
+            if left:
+                log("killed leftovers of this run: %s" % "; ".join(left))
+        if mod.hal_running():
+            mod.cleanup_hal(user, logf or subprocess.DEVNULL)
+        if xvfb is not None:
+            os.killpg(xvfb.pid, signal.SIGTERM)
+            xvfb.wait()
+        if logf:
+            logf.close()
+        if lockf:
+            lockf.close()
+    try:
+        with open(os.path.join(r.run, "driver.json")) as f:
+            r.driver = json.load(f)
+    except (OSError, ValueError):
+        r.driver = {}
+    try:
+        with open(os.path.join(r.results, "latest.json")) as f:
+            r.result = json.load(f)
+    except (OSError, ValueError):
+        r.result = None
+    with open(os.path.join(r.run, "linuxcnc.log"), errors="replace") as f:
+        r.log = f.read()
+    r.elapsed_s = time.time() - t0
+    return r
+
+
+def cleanup(r):
+    for d in (r.run, r.results):
+        if d:
+            shutil.rmtree(d, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser()
+    ap.add_argument("gui", choices=sorted(GUIS))
+    ap.add_argument("--build", default=os.path.join(REPO, "build"))
+    a = ap.parse_args()
+    res = run_gui(a.gui, a.build, keep=True)
+    print(json.dumps(res.driver, indent=1)[:3000])
+    print("run:", res.run, "results:", res.results, "shot:", res.shot, "%.0f s" % res.elapsed_s)
+    sys.exit(0)
