@@ -93,6 +93,27 @@ def windows():
 
 # QtDragon 2.9's USER button (main button bar, right of UTILS) in its 1280x768 window
 QTDRAGON_USER_BUTTON = (821, 24)
+# gmoccapy 3.4.1's user tabs button (right column, the last above the exit button) and its exit
+# button (bottom right) in its 980x750 window
+GMOCCAPY_USER_TABS_BUTTON = (930, 568)
+GMOCCAPY_EXIT_BUTTON = (930, 719)
+
+
+def quit_gui():
+    """gmoccapy ends on its exit button, which it enables in E-stop (SIGTERM does not end it)."""
+    if GUI != "gmoccapy":
+        return  # qtvcp ends on SIGTERM (the harness sends it)
+    c = linuxcnc.command()
+    c.state(linuxcnc.STATE_ESTOP)
+    c.wait_complete(5)
+    time.sleep(1.0)
+    main = next((g for n, g in windows().items() if "gmoccapy" in n.lower()), (0, 0, 980, 750))
+    click(main, GMOCCAPY_EXIT_BUTTON)
+
+
+def click(window, at):
+    xdo("mousemove", str(window[0] + at[0]), str(window[1] + at[1]),
+        "sleep", "0.3", "mousedown", "1", "sleep", "0.1", "mouseup", "1")
 
 
 def raise_tab():
@@ -103,14 +124,18 @@ def raise_tab():
         # the USER button of QtDragon's main button bar shows the embedded tab: a real click
         main = next((g for n, g in wins.items() if "qtdragon" in n.lower()), (0, 0, 1280, 768))
         for _ in range(3):
-            xdo("mousemove", str(main[0] + QTDRAGON_USER_BUTTON[0]), str(main[1] + QTDRAGON_USER_BUTTON[1]),
-                "sleep", "0.3", "mousedown", "1", "sleep", "0.1", "mouseup", "1")
-            out["tree"] = subprocess.run(["xwininfo", "-root", "-tree"], capture_output=True, text=True).stdout[-6000:]
+            click(main, QTDRAGON_USER_BUTTON)
             if wait(panel_viewable, "tab shown after USER", 5):
                 return True
         return False
     if GUI == "gmoccapy":
-        return wait(panel_viewable, "tab viewable", 5)
+        # the user tabs button shows gmoccapy's ntb_user_tabs page: a real click
+        main = next((g for n, g in wins.items() if "gmoccapy" in n.lower()), (0, 0, 980, 750))
+        for _ in range(3):
+            click(main, GMOCCAPY_USER_TABS_BUTTON)
+            if wait(panel_viewable, "tab shown after user tabs", 5):
+                return True
+        return False
     return wait(panel_viewable, "tab viewable", 5)
 
 
@@ -132,9 +157,18 @@ def main():
     c = linuxcnc.command()
     h = hal.component("circdiag-gui-test")
     h.ready()
-    c.state(linuxcnc.STATE_ESTOP_RESET)
-    c.state(linuxcnc.STATE_ON)
-    c.wait_complete(5)
+    # the GUI's own HAL component ready = the GUI has finished its start (gmoccapy sets E-stop while it starts)
+    gui_comp = {"gmoccapy": "gmoccapy", "qtdragon": "qtdragon"}.get(GUI)
+    if gui_comp:
+        ok = wait(lambda: hal.component_exists(gui_comp) and hal.component_is_ready(gui_comp), "GUI's HAL component", 60)
+        note("GUI's HAL component ready", ok)
+    for _ in range(5):
+        c.state(linuxcnc.STATE_ESTOP_RESET)
+        c.state(linuxcnc.STATE_ON)
+        c.wait_complete(5)
+        if wait(lambda: (s.poll(), s.task_state == linuxcnc.STATE_ON)[1], "machine on", 3):
+            break
+    note("machine on", s.task_state == linuxcnc.STATE_ON)
     c.mode(linuxcnc.MODE_MANUAL)
     c.wait_complete(5)
     c.home(-1)
@@ -192,3 +226,7 @@ if __name__ == "__main__":
     finally:
         with open(os.environ["CIRCDIAG_DRIVER_OUT"], "w") as f:
             json.dump(out, f, indent=1)
+        try:
+            quit_gui()
+        except Exception as ex:
+            print("driver: quit:", ex, file=sys.stderr)

@@ -53,8 +53,12 @@ GUIS = {
 }
 
 
+def snippet_path(gui):
+    return os.path.join(REPO, "ui-panel", gui, "%s.ini-snippet" % gui)
+
+
 def snippet_display_lines(gui):
-    path = os.path.join(REPO, "ui-panel", gui, "%s.ini-snippet" % gui)
+    path = snippet_path(gui)
     out, section = [], None
     with open(path) as f:
         for ln in f:
@@ -103,7 +107,12 @@ def kill_leftovers(markers):
                 cmd = f.read().replace(b"\0", b" ").decode("utf-8", "replace")
         except OSError:
             continue
-        if any(m in cmd for m in markers):
+        try:
+            cwd = os.readlink("/proc/%s/cwd" % pid)
+        except OSError:
+            cwd = ""
+        # the command line names the run, or it runs in it (rtapi_app, setuid, started by halcmd there)
+        if any(m in cmd or cwd == m or cwd.startswith(m + "/") for m in markers):
             try:
                 os.kill(int(pid), signal.SIGKILL)
                 killed.append("%s %s" % (pid, cmd[:80]))
@@ -135,6 +144,33 @@ def descendants(root_pid):
     return out
 
 
+def cmdline(pid):
+    try:
+        with open("/proc/%d/cmdline" % pid, "rb") as f:
+            return f.read().replace(b"\0", b" ").decode("utf-8", "replace")
+    except OSError:
+        return ""
+
+
+def stop_gui(lc_pid, gui):
+    procs = descendants(lc_pid)
+    tab = [p for p in procs if "circdiag-panel" in cmdline(p) and procs[p] in ("qtvcp", "python3", "circdiag_embed")]
+    main = [p for p, comm in procs.items() if p not in tab and comm == GUIS[gui]["gui_comm"]]
+    said = "tab %s, GUI %s (%s)" % (tab, main, ", ".join("%d %s" % (p, c) for p, c in sorted(procs.items())))
+    for group in (tab, main):
+        for pid in group:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except OSError:
+                pass
+        t0 = time.time()
+        while time.time() - t0 < 10 and any(os.path.exists("/proc/%d" % p) and
+                                            not open("/proc/%d/stat" % p).read().split(") ")[1].startswith("Z")
+                                            for p in group if os.path.exists("/proc/%d/stat" % p)):
+            time.sleep(0.2)
+    return said
+
+
 def patch_ini(path, gui, run):
     spec = GUIS[gui]
     with open(path) as f:
@@ -147,7 +183,8 @@ def patch_ini(path, gui, run):
             continue
         out.append(ln)
         if ln.strip() == "[HAL]":
-            out.append("POSTGUI_HALFILE = %s" % os.path.join(run, "circdiag_postgui.hal"))
+            if "POSTGUI_HALFILE" in open(snippet_path(gui)).read().split("[HAL]", 1)[-1].split("[", 1)[0]:
+                out.append("POSTGUI_HALFILE = %s" % os.path.join(run, "circdiag_postgui.hal"))
     with open(path, "w") as f:
         f.write("\n".join(out) + "\n")
 
@@ -190,6 +227,8 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
         lockf = take_lock(mod, lock_wait)
         if lockf is None:
             raise RuntimeError("another HAL test held %s for %.0f s" % (mod.LOCK_PATH, lock_wait))
+        log("got the lock after %.0f s" % (time.time() - t0))
+    t_locked = time.time()
     xvfb = lc = drv = None
     logf = None
     try:
@@ -244,20 +283,18 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
                               stderr=subprocess.STDOUT, env=full_env, start_new_session=True)
         drv = subprocess.Popen(mod.as_user(["/usr/bin/python3", os.path.join(run, "gui_driver.py")], user, env),
                                cwd=run, stdout=logf, stderr=logf, env=full_env, start_new_session=True)
-        deadline = t0 + timeout
+        deadline = t_locked + timeout
         while time.time() < deadline and drv.poll() is None and lc.poll() is None:
             time.sleep(0.5)
         if drv.poll() is None:
             log("the driver did not finish (LinuxCNC %s)" % ("ended" if lc.poll() is not None else "still up"))
-        # stop the GUI by its pid; LinuxCNC then shuts down by itself
-        for pid, comm in descendants(lc.pid).items():
-            if comm == GUIS[gui]["gui_comm"] or comm.startswith(GUIS[gui]["gui_comm"][:15]):
-                try:
-                    os.kill(pid, signal.SIGTERM)
-                except OSError:
-                    pass
+        # stop the tab, then the GUI, by their pids; LinuxCNC then shuts down by itself
+        # (a GUI that dies leaves its embedded tab running, and HAL cannot unload)
+        t_stop = time.time()
+        log("stopping %s: %s" % (gui, stop_gui(lc.pid, gui)))
         try:
             lc.wait(timeout=max(30.0, deadline - time.time()))
+            log("LinuxCNC ended %.1f s after the GUI was asked to quit" % (time.time() - t_stop))
         except subprocess.TimeoutExpired:
             log("LinuxCNC did not end after the GUI was asked to quit")
             os.killpg(lc.pid, signal.SIGTERM)
@@ -280,6 +317,10 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
                 log("killed leftovers of this run: %s" % "; ".join(left))
         if mod.hal_running():
             mod.cleanup_hal(user, logf or subprocess.DEVNULL)
+            if r.run:
+                left = kill_leftovers([r.run])
+                if left:
+                    log("killed what halrun -U left of this run: %s" % "; ".join(left))
         if xvfb is not None:
             os.killpg(xvfb.pid, signal.SIGTERM)
             xvfb.wait()
@@ -299,7 +340,7 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
         r.result = None
     with open(os.path.join(r.run, "linuxcnc.log"), errors="replace") as f:
         r.log = f.read()
-    r.elapsed_s = time.time() - t0
+    r.elapsed_s = time.time() - t_locked  # the GUI run itself, without the wait for the lock
     return r
 
 

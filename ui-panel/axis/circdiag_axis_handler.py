@@ -80,11 +80,20 @@ class HandlerClass:
             self.size_timer.stop()   # no Xlib or the tab is gone: keep the .ui size
 
     def read_pins(self):
-        """The pins, or None while circdiag-panel.ok is not netted (then the files decide)."""
+        """The pins; while circdiag-panel.ok is not netted, the analyser's circle-diag.* pins
+        themselves; None without either (then the files decide).
+
+        gmoccapy starts an embedded tab without waiting for it and loads its
+        POSTGUI_HALFILE at once, before the tab's pins exist: there the nets of
+        circdiag_postgui.hal cannot be made, and the tab reads the analyser's pins."""
         try:
-            if not hal.pin_has_writer("%s.ok" % self.prefix):
+            if hal.pin_has_writer("%s.ok" % self.prefix):
+                return {name: pin.get() for name, pin in self.pins.items()}
+            if not hal.component_exists("circle-diag"):
                 return None
-            return {name: pin.get() for name, pin in self.pins.items()}
+            vals = {name: hal.get_value("circle-diag." + name) for name in PIN_TYPES if name != "run-test"}
+            vals["run-test"] = self.pins["run-test"].get()
+            return vals
         except Exception:
             return None
 
