@@ -38,7 +38,7 @@ if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test
 endif()
 
 # The real QtDragon and gmoccapy (LinuxCNC 2.9) with the tab, under Xvfb, on the
-# simulated machine (tests/panel/gui_harness.py; about 45 s each).
+# simulated machine (hal/sim/gui_harness.py; about 30 s each once the HAL lock is taken).
 if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test)
   foreach(gui qtdragon gmoccapy)
     if(EXISTS ${CMAKE_SOURCE_DIR}/ui-panel/${gui}/${gui}.ini-snippet)

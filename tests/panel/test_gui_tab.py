@@ -4,7 +4,7 @@
   test_gui_tab.py qtdragon|gmoccapy --build BUILD [--artifacts DIR] [--keep]
 
 The GUI (QtDragon or gmoccapy of Debian's LinuxCNC 2.9) gets the tab the
-way its snippet in ui-panel/<gui>/ says; tests/panel/gui_harness.py starts
+way its snippet in ui-panel/<gui>/ says; hal/sim/gui_harness.py starts
 it with the sim machine, the driver switches on, homes, raises the tab like
 an operator (QtDragon: a click on its USER button), presses "run test" on
 the tab's pin and answers Yes with the question's real button. Then, from
@@ -25,7 +25,7 @@ import shutil
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(HERE)), "hal", "sim"))
 import gui_harness  # noqa: E402
 
 FAILS = []

@@ -1,7 +1,8 @@
 """One way to run a real LinuxCNC GUI with circdiag's tab on the simulated machine.
 
-Used by the GUI tests (test_qtdragon_tab.py, test_gmoccapy_tab.py) and by
-hal/sim/run-circle-test --ui qtdragon|gmoccapy:
+Used by the GUI tests (tests/panel/test_gui_tab.py: panel_qtdragon_tab,
+panel_gmoccapy_tab) and by hal/sim/run-circle-test --ui qtdragon|gmoccapy
+(installed with it: /usr/share/circdiag/hal/sim/):
 
   start   prepares the simulated machine of hal/sim through
           run-circle-test's own functions (realtime modules, HAL user, run
@@ -37,7 +38,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
-RUNNER = os.path.join(REPO, "hal", "sim", "run-circle-test")
+RUNNER = os.path.join(HERE, "run-circle-test")
 POSTGUI = os.path.join(REPO, "ui-panel", "axis", "circdiag_postgui.hal")
 
 # What each GUI puts into [DISPLAY]: the [DISPLAY] lines of its snippet,
@@ -212,7 +213,7 @@ def take_lock(mod, wait_s):
 
 
 def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3000.0, timeout=240.0,
-            lock_wait=200.0, keep=False, log=print):
+            lock_wait=200.0, results=None, log=print):
     """Start GUI on the sim machine, let the driver run the test from the tab, stop. Returns a Run."""
     t0 = time.time()
     r = Run()
@@ -238,8 +239,9 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
             time.sleep(1)
         else:
             raise RuntimeError("another HAL/LinuxCNC instance keeps running (rtapi_app or /tmp/linuxcnc.lock)")
-        r.results = tempfile.mkdtemp(prefix="circdiag-%s-results-" % gui)
-        os.chmod(r.results, 0o755)
+        r.results = results or tempfile.mkdtemp(prefix="circdiag-%s-results-" % gui)
+        if not results:
+            os.chmod(r.results, 0o755)
         ns = argparse.Namespace(
             inject=inject, radius=radius, feed=feed, cx=0.0, cy=0.0, ui="axis", circularity_um=None,
             max_age_s=None, effects=None, effect_max=None, depth=None, measured_by="linear-scale", source="load",
@@ -293,7 +295,7 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
         t_stop = time.time()
         log("stopping %s: %s" % (gui, stop_gui(lc.pid, gui)))
         try:
-            lc.wait(timeout=max(30.0, deadline - time.time()))
+            lc.wait(timeout=30.0)
             log("LinuxCNC ended %.1f s after the GUI was asked to quit" % (time.time() - t_stop))
         except subprocess.TimeoutExpired:
             log("LinuxCNC did not end after the GUI was asked to quit")
@@ -355,7 +357,7 @@ if __name__ == "__main__":
     ap.add_argument("gui", choices=sorted(GUIS))
     ap.add_argument("--build", default=os.path.join(REPO, "build"))
     a = ap.parse_args()
-    res = run_gui(a.gui, a.build, keep=True)
+    res = run_gui(a.gui, a.build)
     print(json.dumps(res.driver, indent=1)[:3000])
     print("run:", res.run, "results:", res.results, "shot:", res.shot, "%.0f s" % res.elapsed_s)
     sys.exit(0)

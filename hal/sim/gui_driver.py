@@ -106,9 +106,15 @@ def quit_gui():
     c = linuxcnc.command()
     c.state(linuxcnc.STATE_ESTOP)
     c.wait_complete(5)
-    time.sleep(1.0)
-    main = next((g for n, g in windows().items() if "gmoccapy" in n.lower()), (0, 0, 980, 750))
-    click(main, GMOCCAPY_EXIT_BUTTON)
+    s = linuxcnc.stat()
+    wait(lambda: (s.poll(), s.task_state == linuxcnc.STATE_ESTOP)[1], "E-stop", 5)
+    for _ in range(5):
+        wins = {n: g for n, g in windows().items() if "gmoccapy" in n.lower()}
+        if not wins:
+            return
+        click(next(iter(wins.values())), GMOCCAPY_EXIT_BUTTON)
+        if wait(lambda: not any("gmoccapy" in n.lower() for n in windows()), "gmoccapy closed", 3):
+            return
 
 
 def click(window, at):
