@@ -98,6 +98,11 @@ def check_contents(deb):
               "/usr/share/circdiag/nc/circle_test.ngc", "/usr/share/circdiag/hal/sim/run-circle-test",
               "/usr/share/circdiag/models/recognition-svm.yml", "/usr/share/circdiag/ui-panel/axis/circdiag_axis.ui",
               "/usr/share/circdiag/ui-panel/circdiag_panel/panel.py",
+              "/usr/share/circdiag/ui-panel/qtdragon/qtdragon.ini-snippet",
+              "/usr/share/circdiag/ui-panel/qtdragon/circdiag_embed",
+              "/usr/share/circdiag/ui-panel/gmoccapy/gmoccapy.ini-snippet",
+              "/usr/share/circdiag/ui-panel/probe_basic/circdiag/circdiag.py",
+              "/usr/share/circdiag/hal/sim/gui_harness.py", "/usr/share/circdiag/hal/sim/gui_driver.py",
               "/usr/share/doc/circdiag/copyright", "/usr/share/doc/circdiag/changelog.gz",
               "/usr/share/doc/circdiag/panel.md"):
         check(f in files, "the package holds %s" % f)
@@ -130,6 +135,12 @@ def check_installed(files, scratch):
           "the installed snippet names /usr/share/circdiag (no placeholder left)")
     ini = linuxcnc.ini(snippet)
     check(ini.find("CIRCDIAG", "ANALYSER") == "circle_diag", "LinuxCNC's INI parser reads the installed snippet")
+    for gui in ("axis", "qtdragon", "gmoccapy"):
+        cmd = linuxcnc.ini("/usr/share/circdiag/ui-panel/%s/%s.ini-snippet" % (gui, gui)).find("DISPLAY", "EMBED_TAB_COMMAND")
+        named = [t for t in (cmd or "").split() if t.startswith("/")]
+        check(bool(named) and all(t.startswith("/usr/share/circdiag/") and os.path.exists(t) for t in named),
+              "the %s snippet's EMBED_TAB_COMMAND names installed files (%s)" % (gui, ", ".join(named)))
+    check(os.access("/usr/share/circdiag/ui-panel/qtdragon/circdiag_embed", os.X_OK), "circdiag_embed is executable")
 
     results = os.path.join(scratch, "results")
     os.makedirs(results)
