@@ -26,8 +26,6 @@ Uses /tmp/circdiag-hal.lock and refuses to start while another HAL runs.
 """
 import argparse
 import fcntl
-import importlib.machinery
-import importlib.util
 import json
 import os
 import shutil
@@ -39,7 +37,8 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
-RUNNER = os.path.join(REPO, "hal", "sim", "run-circle-test")
+sys.path.insert(0, os.path.join(REPO, "hal", "sim"))
+from gui_harness import free_display, kill_leftovers, load_runner  # noqa: E402  (the GUI tests' shared harness)
 FAILS = []
 TEST_CX, TEST_CY = 10.0, -5.0   # the INI's test centre ([CIRCDIAG]TEST_CENTRE_X_MM/Y_MM), work coordinates
 
@@ -223,24 +222,6 @@ root_window.after(1500, _circdiag_raise)
 '''
 
 
-def kill_leftovers(markers):
-    """SIGKILL, by pid, every process whose command line names one of our unique run folders."""
-    killed = []
-    for pid in os.listdir("/proc"):
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            with open("/proc/%s/cmdline" % pid, "rb") as f:
-                cmd = f.read().replace(b"\0", b" ").decode("utf-8", "replace")
-        except OSError:
-            continue
-        if any(m in cmd for m in markers):
-            try:
-                os.kill(int(pid), signal.SIGKILL)
-                killed.append("%s %s" % (pid, cmd[:80]))
-            except OSError:
-                pass
-    return killed
 
 
 def check(cond, what):
@@ -250,19 +231,8 @@ def check(cond, what):
     return cond
 
 
-def load_runner():
-    loader = importlib.machinery.SourceFileLoader("run_circle_test", RUNNER)
-    spec = importlib.util.spec_from_loader("run_circle_test", loader)
-    mod = importlib.util.module_from_spec(spec)
-    loader.exec_module(mod)
-    return mod
 
 
-def free_display():
-    for n in range(117, 160):
-        if not os.path.exists("/tmp/.X11-unix/X%d" % n) and not os.path.exists("/tmp/.X%d-lock" % n):
-            return n
-    raise RuntimeError("no free X display number")
 
 
 def patch_ini(path, run):
