@@ -4,7 +4,7 @@ PREFIX ?= /usr/local
 DESTDIR ?=
 JOBS   ?= 2
 
-.PHONY: all deps build test test-asan fuzz demo bench install clean check-contract docs-effects
+.PHONY: all deps build test test-asan fuzz demo bench install deb clean check-contract docs-effects
 
 all: build
 
@@ -32,9 +32,10 @@ SAN_LOGS = $(abspath $(ASAN_BUILD))/sanitizer-logs
 # many runs, which ASan's quarantine inflates; it runs in `make test`. So are
 # the machine kinds (label machines: inch, TWOPASS, stepper, gantry, about
 # 5.5 min) and the real AXIS (label gui, about 1 min), to keep .ci/run under
-# an hour; both run in `make test`, and `make test-asan ASAN_CTEST_ARGS=`
+# an hour, and the Debian package (label deb: it would package the sanitizer
+# build); all run in `make test`, and `make test-asan ASAN_CTEST_ARGS=`
 # runs everything.
-ASAN_CTEST_ARGS ?= -LE "soak|machines|gui"
+ASAN_CTEST_ARGS ?= -LE "soak|machines|gui|deb"
 
 $(ASAN_BUILD)/CMakeCache.txt:
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_INSTALL_PREFIX=$(PREFIX) \
@@ -77,6 +78,13 @@ check-contract: build
 install: $(BUILD)/CMakeCache.txt
 	@cmake --build $(BUILD) -j$(JOBS) || { echo "make install: the build failed; 'make deps' installs the Debian packages it needs (as root)" >&2; exit 1; }
 	DESTDIR=$(DESTDIR) cmake --install $(BUILD) --prefix $(PREFIX)
+
+# The Debian package circdiag_<version>_amd64.deb in $(BUILD) (CPack's DEB
+# generator; packaging/CMakeLists.txt), then lintian on it when installed.
+# Install with `sudo apt install ./$(BUILD)/circdiag_*_amd64.deb`.
+deb: build
+	cd $(BUILD) && cpack -G DEB
+	@if command -v lintian >/dev/null; then lintian $(BUILD)/circdiag_*_amd64.deb; fi
 
 clean:
 	rm -rf $(BUILD)
