@@ -15,6 +15,7 @@ find_package(Boost REQUIRED COMPONENTS unit_test_framework)
 
 enable_testing()
 add_subdirectory(algo)
+add_subdirectory(history)
 add_subdirectory(cli)
 
 find_path(HAL_INCLUDE_DIR hal.h PATHS /usr/include/linuxcnc)

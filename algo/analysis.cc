@@ -336,6 +336,8 @@ std::optional<double> fitted_value(const AnalysisResult& r, const std::string& e
 
 bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisResult& out, std::string& error) {
   out = AnalysisResult{};
+  out.machine = traj.machine;
+  out.time_utc = traj.time_utc;
   bool all = false;
   if (!parse_model_terms(options.effects, out.model_terms, all, error)) {
     out.failure = AnalysisFailure::bad_model;
@@ -502,7 +504,10 @@ std::string to_json(const AnalysisResult& r) {
     << ", \"center_mm\": [" << num(t.center_x_mm) << ", " << num(t.center_y_mm) << "], \"runs\": [";
   for (std::size_t i = 0; i < t.runs.size(); ++i) o << (i ? ", " : "") << quote(direction_name(t.runs[i].direction));
   o << "], \"samples\": " << t.samples() << ", \"servo_period_s\": " << num(t.servo_period_s)
-    << ", \"lag_ms\": " << num(t.lag_s * 1000) << "},\n";
+    << ", \"lag_ms\": " << num(t.lag_s * 1000);
+  if (!r.machine.empty()) o << ", \"machine\": " << quote(r.machine);
+  if (!r.time_utc.empty()) o << ", \"time\": " << quote(r.time_utc);
+  o << "},\n";
   auto iso_run = [&](const IsoRun& x) {
     return "{\"G_um\": " + num(x.G_um) + ", \"F_max_um\": " + num(x.F_max_um) + ", \"F_min_um\": " + num(x.F_min_um) + "}";
   };

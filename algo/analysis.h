@@ -80,6 +80,9 @@ enum class AnalysisFailure { none, bad_model, not_a_circle_test, incomplete_test
 
 struct AnalysisResult {
   CircleTest test;
+  // JSON test.machine / test.time: the capture's `# machine:` / `# time:`
+  // (circle_diag: [CIRCDIAG]MACHINE_NAME and its clock); "" leaves them out.
+  std::string machine, time_utc;
   Iso230 iso;
   std::vector<ModelTerm> model_terms;
   FitResult fit;

@@ -44,6 +44,8 @@ void Trajectory::clear() {
   y_cmd_mm.clear();
   x_fb_mm.clear();
   y_fb_mm.clear();
+  machine.clear();
+  time_utc.clear();
 }
 
 namespace {
@@ -214,6 +216,21 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
   return error.empty();
 }
 
+// `# machine: NAME` and `# time: ISO` before the column header (DESIGN.md
+// "Planes, arcs and traces"): kept as written (UTF-8), at most 200 bytes,
+// none a control byte.
+void capture_header_line(std::string_view line, Trajectory& out) {
+  const std::size_t colon = line.find(':');
+  if (colon == std::string_view::npos) return;
+  const std::string key = trim(std::string(line.substr(1, colon - 1)));
+  std::string value = trim(std::string(line.substr(colon + 1)));
+  if (value.size() > 200) return;
+  for (char ch : value)
+    if (static_cast<unsigned char>(ch) < 32 || ch == 127) return;
+  if (key == "machine") out.machine = value;
+  if (key == "time") out.time_utc = value;
+}
+
 }  // namespace
 
 bool parse_trajectory(const std::string& text, Trajectory& out, std::string& error) {
@@ -242,7 +259,10 @@ bool parse_trajectory(const std::string& text, Trajectory& out, std::string& err
       if (!error.empty()) return header_fault(error);
       break;
     }
-    if (line.empty() || line[0] == '#') continue;
+    if (line.empty() || line[0] == '#') {
+      capture_header_line(line, out);
+      continue;
+    }
     have_format = true;
     if (binary_bytes(line)) return header_fault(kBinary);
     // The separator: ';' where the line has one (a spreadsheet's CSV, maybe
@@ -431,6 +451,8 @@ bool write_file_atomic(const std::string& path, const std::string& content, std:
 bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::string& error) {
   std::string s;
   s.reserve(traj.size() * 64 + 32);
+  if (!traj.machine.empty()) s += "# machine: " + traj.machine + "\n";
+  if (!traj.time_utc.empty()) s += "# time: " + traj.time_utc + "\n";
   s += "t,x_cmd,y_cmd,x_fb,y_fb\n";
   // std::to_chars prints exactly what printf's %.6f / %.7f would, several
   // times faster (no locale, no format parsing): 43 000 rows in a few ms.

@@ -13,6 +13,8 @@ struct Trajectory {
   std::vector<double> t_s;
   std::vector<double> x_cmd_mm, y_cmd_mm;
   std::vector<double> x_fb_mm, y_fb_mm;
+  // The capture's `# machine:` and `# time:` header lines (DESIGN.md), "" when absent.
+  std::string machine, time_utc;
 
   std::size_t size() const { return t_s.size(); }
   void reserve(std::size_t n);

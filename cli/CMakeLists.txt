@@ -1,7 +1,7 @@
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 list(REMOVE_ITEM CLI_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/image_cli.cc)  # the image plug-in, below
 add_executable(circdiag ${CLI_SOURCES})
-target_link_libraries(circdiag PRIVATE circdiag_algo circdiag_recognition ${CMAKE_DL_LIBS})
+target_link_libraries(circdiag PRIVATE circdiag_algo circdiag_recognition circdiag_history ${CMAKE_DL_LIBS})
 install(TARGETS circdiag RUNTIME DESTINATION bin)
 
 # `circdiag image` (cli/image_plugin.h): the only part of the command line

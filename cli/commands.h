@@ -13,5 +13,6 @@ int cmd_evaluate(const std::vector<std::string>& args);  // cli/recognition_cli.
 int cmd_image(const std::vector<std::string>& args);     // cli/recognition_cli.cc
 int cmd_compensate(const std::vector<std::string>& args);  // cli/compensate_cli.cc
 int cmd_compare(const std::vector<std::string>& args);     // cli/compensate_cli.cc
+int cmd_history(const std::vector<std::string>& args);     // cli/history_cli.cc
 
 }  // namespace circdiag::cli

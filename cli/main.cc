@@ -83,7 +83,8 @@ static void usage() {
                "       circdiag evaluate [--cases N]\n"
                "       circdiag image    screenshot.png --radius R --scale UM_PER_PX\n"
                "       circdiag compensate RESULT.json --ini machine.ini [--write] [--out NEW.ini]\n"
-               "       circdiag compare  BEFORE.json AFTER.json [--plot overlay.png]\n";
+               "       circdiag compare  BEFORE.json AFTER.json [--plot overlay.png]\n"
+               "       circdiag history  ingest DIR... | list | trend --machine M --effect E | fleet  [--db URL]\n";
 }
 
 int main(int argc, char** argv) {
@@ -104,11 +105,12 @@ int main(int argc, char** argv) {
     if (verb == "image") return cmd_image(args);
     if (verb == "compensate") return cmd_compensate(args);
     if (verb == "compare") return cmd_compare(args);
+    if (verb == "history") return cmd_history(args);
     if (verb == "--help" || verb == "-h" || verb == "help") {
       usage();
       return 0;
     }
-    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: simulate, analyze, fit, train, evaluate, image, compensate, compare)\n";
+    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: simulate, analyze, fit, train, evaluate, image, compensate, compare, history)\n";
     return 2;
   } catch (const std::bad_alloc&) {
     std::cerr << "circdiag: out of memory (CIRCDIAG_MAX_SAMPLES and CIRCDIAG_MAX_PIXELS bound the "

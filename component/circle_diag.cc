@@ -124,6 +124,7 @@ struct Config {
   AnalysisOptions analysis;
   // The test the configuration expects (0: not checked).
   double test_radius_mm = 0, test_feed_mm_min = 0;
+  std::string machine_name;  // MACHINE_NAME: JSON test.machine (the fleet history's key)
   std::string models;  // MODELS: folder of the recognition models ("" = the default place)
   // For messages: how the capture is wired (circdiag.hal).
   std::string x_joint = "?", y_joint = "?", x_meas_signal = "?", y_meas_signal = "?";
@@ -258,6 +259,7 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
       if (dst == "?") dst = kv[k];
     }
   if (c.models.empty() && kv.count("MODELS")) c.models = kv["MODELS"];
+  if (c.machine_name.empty() && kv.count("MACHINE_NAME")) c.machine_name = kv["MACHINE_NAME"];
   double max_samples = static_cast<double>(c.max_samples), key = c.key;
   if (!num("MAX_SAMPLES", max_samples) || !num("STREAM_KEY", key) || !num("STREAM_WAIT_S", c.stream_wait_s))
     return false;
@@ -734,6 +736,8 @@ class Analyser {
       } else {
         fill_pins(r, o.pins);
         o.pins.samples = static_cast<int>(traj.size());
+        if (!cfg_.machine_name.empty()) r.machine = cfg_.machine_name;
+        if (r.time_utc.empty()) r.time_utc = iso_now();
         std::string json = to_json(r);
         std::size_t brace = json.find('{');
         std::vector<std::string> sees, blind;

@@ -1,0 +1,54 @@
+// The queries of the history (history/schema.h) over any SQL engine: a
+// backend only runs one statement with bound parameters and hands back rows.
+#pragma once
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "store.h"
+
+namespace circdiag::history {
+
+struct SqlValue {
+  enum class Kind { text, real, integer } kind = Kind::text;
+  std::string text;
+  double real = 0;
+  long long integer = 0;
+  static SqlValue of(const std::string& s) { return {Kind::text, s, 0, 0}; }
+  static SqlValue of(double d) { return {Kind::real, {}, d, 0}; }
+  static SqlValue of_int(long long i) { return {Kind::integer, {}, 0, i}; }
+};
+
+class SqlRow {
+ public:
+  virtual ~SqlRow() = default;
+  virtual std::string text(int column) const = 0;
+  virtual double real(int column) const = 0;
+  virtual long long integer(int column) const = 0;
+};
+
+using RowHandler = std::function<void(const SqlRow&)>;
+
+class SqlStore : public Store {
+ public:
+  bool insert(const std::vector<ResultRecord>& records, std::size_t& added, std::string& error) override;
+  bool list(const ListFilter& filter, std::vector<ResultRecord>& out, std::string& error) override;
+  bool series(const std::string& machine, const std::string& effect, std::string& param,
+              std::vector<SeriesValue>& out, std::string& error) override;
+  bool latest_per_machine(std::vector<ResultRecord>& out, std::string& error) override;
+  bool first_params(const std::vector<std::string>& effects, std::vector<SeriesValue>& out,
+                    std::string& error) override;
+  bool json_of(const std::string& id, std::string& json, std::string& error) override;
+
+  // Creates the tables and indexes when missing; refuses a newer schema.
+  bool create_schema(std::string& error);
+
+ protected:
+  // Runs one statement (`?` placeholders) with `params`; `row` for each row.
+  // `changed` (may be null): rows inserted or changed.
+  virtual bool exec(const char* sql, const std::vector<SqlValue>& params, const RowHandler& row,
+                    long long* changed, std::string& error) = 0;
+  bool exec(const char* sql, std::string& error) { return exec(sql, {}, nullptr, nullptr, error); }
+};
+
+}  // namespace circdiag::history
