@@ -159,7 +159,7 @@ bool write_fleet_plot(const std::vector<FleetBar>& bars, const std::string& png_
   }
   const std::size_t shown = std::min<std::size_t>(bars.size(), 40);
   const int row = 24, top = 50, left = 190, bar_width = 420;
-  const int height = top + static_cast<int>(shown) * row + 40, width = 1100;
+  const int height = top + static_cast<int>(shown) * row + 40, width = 1280;
   cv::Mat img(height, width, CV_8UC3, kWhite);
   text(img, "fleet: worst effect against its limit (most urgent first)", cv::Point(10, 30), 0.6);
   double max_ratio = 1.2;
@@ -172,7 +172,7 @@ bool write_fleet_plot(const std::vector<FleetBar>& bars, const std::string& png_
     const int w = static_cast<int>(bar_width * std::min(b.ratio, max_ratio) / max_ratio);
     const cv::Scalar colour = !b.verdict_ok || b.ratio >= 1 ? kLimit : b.ratio >= 0.8 ? kOutlier : kLine;
     cv::rectangle(img, cv::Rect(left, y + 4, std::max(w, 1), row - 8), colour, cv::FILLED);
-    text(img, b.label.substr(0, 60), cv::Point(left + bar_width + 12, y + 16), 0.42);
+    text(img, b.label.substr(0, 80), cv::Point(left + bar_width + 12, y + 16), 0.42);
   }
   cv::line(img, cv::Point(limit_x, top - 4), cv::Point(limit_x, top + static_cast<int>(shown) * row), kLimit, 1);
   text(img, "limit", cv::Point(limit_x - 18, top - 8), 0.4, kLimit);
