@@ -1,12 +1,34 @@
 # The fleet history (issue 17, docs/fleet.md): label `fleet`.
 find_package(SQLite3 REQUIRED)  # the tests count rows themselves
+find_package(PostgreSQL)        # libpq: test_history_postgresql makes its databases
+find_program(PG_INITDB initdb PATHS /usr/lib/postgresql/15/bin /usr/lib/postgresql/16/bin NO_DEFAULT_PATH)
 file(GLOB FLEET_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cc)
 foreach(src ${FLEET_TESTS})
   get_filename_component(name ${src} NAME_WE)
+  if(name MATCHES "postgresql" AND NOT (PostgreSQL_FOUND AND PG_INITDB))
+    message(STATUS "PostgreSQL server or libpq not found: ${name} is not built")
+    continue()
+  endif()
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE circdiag_history circdiag_algo SQLite::SQLite3 Boost::unit_test_framework)
   target_compile_definitions(${name} PRIVATE BOOST_TEST_DYN_LINK CIRCDIAG_BINARY="$<TARGET_FILE:circdiag>")
   add_dependencies(${name} circdiag)
   add_test(NAME ${name} COMMAND ${name} --log_level=message)
   set_tests_properties(${name} PROPERTIES LABELS fleet)
+  if(name MATCHES "postgresql")
+    target_link_libraries(${name} PRIVATE PostgreSQL::PostgreSQL)
+    set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED postgresql
+                         ENVIRONMENT "CIRCDIAG_PG_STATE=${CMAKE_CURRENT_BINARY_DIR}/postgresql.env")
+  endif()
 endforeach()
+
+# A real PostgreSQL cluster (tests/fleet/pg_fixture.py): initdb and pg_ctl as
+# an unprivileged user in a folder under /tmp, a free loopback port,
+# password authentication; stopped and removed after the tests that need it.
+if(PostgreSQL_FOUND AND PG_INITDB)
+  set(PG_STATE ${CMAKE_CURRENT_BINARY_DIR}/postgresql.env)
+  add_test(NAME fleet_postgresql_start COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pg_fixture.py start ${PG_STATE})
+  add_test(NAME fleet_postgresql_stop COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pg_fixture.py stop ${PG_STATE})
+  set_tests_properties(fleet_postgresql_start PROPERTIES FIXTURES_SETUP postgresql LABELS fleet)
+  set_tests_properties(fleet_postgresql_stop PROPERTIES FIXTURES_CLEANUP postgresql LABELS fleet)
+endif()

@@ -113,4 +113,7 @@ inline std::vector<SimulatedTest> machine_history(std::uint32_t seed, double slo
 
 constexpr double kStart_s = 1767225600;  // 2026-01-01T00:00:00Z
 
+// Day `d` after kStart_s, ISO 8601.
+inline std::string day_iso(double d) { return circdiag::history::format_iso_time(kStart_s + d * 86400); }
+
 }  // namespace fleet_test

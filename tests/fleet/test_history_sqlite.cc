@@ -17,8 +17,6 @@ namespace tt = boost::test_tools;
 
 namespace {
 
-std::string day(double d) { return history::format_iso_time(kStart_s + d * 86400); }
-
 long long count_rows(const std::string& db_path, const std::string& table) {
   sqlite3* db = nullptr;
   BOOST_REQUIRE(sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK);
@@ -78,9 +76,9 @@ BOOST_AUTO_TEST_CASE(ingest_stores_each_result_once_and_list_filters) {
   const std::string dir = fresh_dir("history_ingest");
   BOOST_REQUIRE(std::system(("mkdir -p " + dir + "/mill-1 " + dir + "/lathe-2").c_str()) == 0);
   for (int i = 0; i < 4; ++i)
-    write_text(dir + "/mill-1/r" + std::to_string(i) + ".json", simulated_result(5 + i, 10 + i, "mill-1", day(i * 10)));
+    write_text(dir + "/mill-1/r" + std::to_string(i) + ".json", simulated_result(5 + i, 10 + i, "mill-1", day_iso(i * 10)));
   for (int i = 0; i < 3; ++i)
-    write_text(dir + "/lathe-2/r" + std::to_string(i) + ".json", simulated_result(2, 20 + i, "lathe-2", day(5 + i * 10)));
+    write_text(dir + "/lathe-2/r" + std::to_string(i) + ".json", simulated_result(2, 20 + i, "lathe-2", day_iso(5 + i * 10)));
   // What a results folder holds besides results: skipped, not stored.
   write_text(dir + "/mill-1/status.json", "{\"ok\": true, \"fault\": 0}");
   write_text(dir + "/mill-1/x.fault.json", "{\"test_seq\": 3, \"fault_code\": 5}");
@@ -129,9 +127,9 @@ BOOST_AUTO_TEST_CASE(ingest_stores_each_result_once_and_list_filters) {
 BOOST_AUTO_TEST_CASE(a_hostile_machine_name_is_stored_as_data) {
   const std::string dir = fresh_dir("history_injection");
   const std::string name = "x'); DROP TABLE results;--";
-  write_text(dir + "/a.json", simulated_result(4, 1, name, day(0)));
-  write_text(dir + "/b.json", simulated_result(6, 2, name, day(30)));
-  write_text(dir + "/c.json", simulated_result(3, 3, "mill-9", day(10)));
+  write_text(dir + "/a.json", simulated_result(4, 1, name, day_iso(0)));
+  write_text(dir + "/b.json", simulated_result(6, 2, name, day_iso(30)));
+  write_text(dir + "/c.json", simulated_result(3, 3, "mill-9", day_iso(10)));
   const std::string db = dir + "/history.db";
   BOOST_REQUIRE(run_circdiag("history ingest " + dir, dir).exit_code == 0);
   BOOST_TEST(count_rows(db, "results") == 3);
@@ -151,10 +149,10 @@ BOOST_AUTO_TEST_CASE(fleet_puts_the_most_urgent_machine_first) {
   // steady: 3 µm all along; growing: 4 -> 9 µm over 50 days (crosses 12 at
   // day ~80); failed: its last result is out of tolerance.
   for (int d = 0; d <= 50; d += 5) {
-    write_text(dir + "/s" + std::to_string(d) + ".json", simulated_result(3, 100 + d, "steady", day(d)));
-    write_text(dir + "/g" + std::to_string(d) + ".json", simulated_result(4 + 0.1 * d, 200 + d, "growing", day(d)));
+    write_text(dir + "/s" + std::to_string(d) + ".json", simulated_result(3, 100 + d, "steady", day_iso(d)));
+    write_text(dir + "/g" + std::to_string(d) + ".json", simulated_result(4 + 0.1 * d, 200 + d, "growing", day_iso(d)));
   }
-  std::string failed = simulated_result(5, 300, "failed", day(50));
+  std::string failed = simulated_result(5, 300, "failed", day_iso(50));
   const std::size_t ok = failed.find("\"ok\": true");
   BOOST_REQUIRE(ok != std::string::npos);
   failed.replace(ok, 10, "\"ok\": false");
@@ -183,7 +181,7 @@ BOOST_AUTO_TEST_CASE(fleet_puts_the_most_urgent_machine_first) {
 
 BOOST_AUTO_TEST_CASE(bad_input_is_one_line_and_exit_2) {
   const std::string dir = fresh_dir("history_bad");
-  write_text(dir + "/good.json", simulated_result(4, 1, "m", day(0)));
+  write_text(dir + "/good.json", simulated_result(4, 1, "m", day_iso(0)));
   write_text(dir + "/broken.json", "{\"test\": {\"radius_mm\": 5");
   write_text(dir + "/not-a-db.db", "hello, I am not SQLite\n");
   const std::string db = dir + "/history.db";
