@@ -1,6 +1,7 @@
 // circdiag history ingest|list|trend|fleet (docs/fleet.md): the results of
 // every machine in one database, their trends and the fleet's urgency.
 #include <dirent.h>
+#include <unistd.h>
 #include <sys/stat.h>
 
 #include <cmath>
@@ -12,6 +13,7 @@
 #include "commands.h"
 #include "effect.h"
 #include "file_safety.h"
+#include "mqtt.h"
 #include "queries.h"
 #include "trajectory.h"
 #include "trend_plot.h"
@@ -336,6 +338,71 @@ int history_fleet(const std::vector<std::string>& args) {
   return 0;
 }
 
+// ----------------------------------------------------------------- collect
+int history_collect(const std::vector<std::string>& args) {
+  Args a;
+  std::string err, url, credentials, text;
+  if (!parse_args(args, {"--mqtt", "--db", "--credentials", "--client-id", "--max-messages", "--idle-exit"}, {}, a,
+                  err))
+    return bad("collect", err);
+  if (!a.positional.empty()) return bad("collect", "unexpected argument '" + a.positional[0] + "'");
+  CollectOptions o;
+  if (!a.get("--mqtt", url) || !a.get("--db", o.db_url))
+    return bad("collect", "give --mqtt tcp://broker:1883 and --db postgresql://... (or sqlite:///path)");
+  a.get("--credentials", credentials);
+  if (!mqtt_settings(url, credentials, o.mqtt, err)) return bad("collect", err);
+  a.get("--client-id", o.mqtt.client_id);
+  double v = 0;
+  if (a.get("--max-messages", text)) {
+    if (!parse_number_arg(text, v) || v < 1 || v > 1e12 || v != std::floor(v))
+      return bad("collect", "--max-messages must be a whole number >= 1");
+    o.max_messages = static_cast<std::size_t>(v);
+  }
+  if (a.get("--idle-exit", text)) {
+    if (!parse_number_arg(text, v) || !(v > 0)) return bad("collect", "--idle-exit must be seconds > 0");
+    o.idle_exit_s = v;
+  }
+  // The database must be reachable once at the start (a wrong URL is bad input);
+  // later faults are retried.
+  if (!open_store(o.db_url, false, err)) return bad("collect", err);
+  return collect(o, std::cerr);
+}
+
+// ----------------------------------------------------------------- publish
+int history_publish(const std::vector<std::string>& args) {
+  Args a;
+  std::string err, url, queue, credentials, text;
+  if (!parse_args(args, {"--mqtt", "--queue", "--credentials", "--wait"}, {}, a, err)) return bad("publish", err);
+  if (!a.get("--mqtt", url) || !a.get("--queue", queue) || a.positional.empty())
+    return bad("publish", "give RESULT.json... --mqtt tcp://broker:1883 --queue DIR");
+  a.get("--credentials", credentials);
+  double wait_s = 10;
+  if (a.get("--wait", text) && (!parse_number_arg(text, wait_s) || wait_s < 0 || wait_s > 86400))
+    return bad("publish", "--wait must be seconds between 0 and 86400");
+  MqttSettings settings;
+  if (!mqtt_settings(url, credentials, settings, err)) return bad("publish", err);
+  std::vector<std::string> texts;
+  for (const std::string& path : a.positional) {
+    std::string json;
+    ResultRecord rec;
+    bool not_a_result = false;
+    if (!read_file_text(path, json, err) || !parse_result(json, "", 0, rec, not_a_result, err))
+      return bad("publish", path + ": " + err);
+    texts.push_back(json);
+  }
+  Publisher publisher(queue, settings);
+  for (const std::string& json : texts)
+    if (!publisher.enqueue(json, err)) return bad("publish", err);
+  // Queued on disk: sent now if the broker answers within --wait, else by the next publisher.
+  const ResultQueue view(queue);
+  for (double t = 0; t < wait_s && !view.pending().empty(); t += 0.05) ::usleep(50000);
+  const std::size_t left = view.pending().size();
+  std::cout << publisher.sent() << " results sent to " << settings.url << ", " << left << " queued in " << queue
+            << "\n";
+  if (left) return bad("publish", std::to_string(left) + " results still queued: " + publisher.last_error());
+  return 0;
+}
+
 }  // namespace
 
 int cmd_history(const std::vector<std::string>& args) {
@@ -345,7 +412,9 @@ int cmd_history(const std::vector<std::string>& args) {
   if (verb == "list") return history_list(rest);
   if (verb == "trend") return history_trend(rest);
   if (verb == "fleet") return history_fleet(rest);
-  std::cerr << "circdiag: history: give a verb: ingest, list, trend, fleet (docs/fleet.md)\n";
+  if (verb == "collect") return history_collect(rest);
+  if (verb == "publish") return history_publish(rest);
+  std::cerr << "circdiag: history: give a verb: ingest, list, trend, fleet, collect, publish (docs/fleet.md)\n";
   return 2;
 }
 

@@ -11,7 +11,7 @@ add_executable(circle_diag circle_diag.cc hal_adapter.cc)
 target_include_directories(circle_diag PRIVATE ${HAL_INCLUDE_DIR})
 target_compile_definitions(circle_diag PRIVATE ULAPI)
 find_package(Threads REQUIRED)
-target_link_libraries(circle_diag PRIVATE circdiag_algo circdiag_recognition ${HAL_LIBRARY} Threads::Threads)
+target_link_libraries(circle_diag PRIVATE circdiag_algo circdiag_recognition circdiag_history ${HAL_LIBRARY} Threads::Threads)
 install(TARGETS circle_diag RUNTIME DESTINATION bin)
 
 set(CIRCDIAG_RTLIB_DIR /usr/lib/linuxcnc/modules CACHE PATH "LinuxCNC realtime module folder")

@@ -41,6 +41,7 @@
 #include "analysis.h"
 #include "effect.h"
 #include "hal_adapter.h"
+#include "mqtt.h"
 #include "plot.h"
 #include "recognition/classifiers.h"
 #include "recognition/recognize.h"
@@ -125,6 +126,7 @@ struct Config {
   // The test the configuration expects (0: not checked).
   double test_radius_mm = 0, test_feed_mm_min = 0;
   std::string machine_name;  // MACHINE_NAME: JSON test.machine (the fleet history's key)
+  std::string mqtt_url, mqtt_credentials;  // MQTT_URL, MQTT_CREDENTIALS (docs/fleet.md)
   std::string models;  // MODELS: folder of the recognition models ("" = the default place)
   // For messages: how the capture is wired (circdiag.hal).
   std::string x_joint = "?", y_joint = "?", x_meas_signal = "?", y_meas_signal = "?";
@@ -260,6 +262,8 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
     }
   if (c.models.empty() && kv.count("MODELS")) c.models = kv["MODELS"];
   if (c.machine_name.empty() && kv.count("MACHINE_NAME")) c.machine_name = kv["MACHINE_NAME"];
+  for (auto [key, dst] : {std::pair{"MQTT_URL", &c.mqtt_url}, std::pair{"MQTT_CREDENTIALS", &c.mqtt_credentials}})
+    if (dst->empty() && kv.count(key)) *dst = kv[key];
   double max_samples = static_cast<double>(c.max_samples), key = c.key;
   if (!num("MAX_SAMPLES", max_samples) || !num("STREAM_KEY", key) || !num("STREAM_WAIT_S", c.stream_wait_s))
     return false;
@@ -754,6 +758,9 @@ class Analyser {
             !link_atomic(cfg_.results, "latest.csv", o.stem + ".csv", err) ||
             !link_atomic(cfg_.results, "latest.json", o.stem + ".json", err))
           return write_failed(o, err);
+        // The fleet (docs/fleet.md): queued on disk, sent by its own thread; the gate never waits.
+        if (!history::publish_result(cfg_.results, cfg_.mqtt_url, cfg_.mqtt_credentials, json, err))
+          std::fprintf(stderr, "circle_diag: MQTT: %s\n", err.c_str());
         o.have_result = true;
         o.fault = r.verdict.ok ? kFaultNone : kFaultOutOfTolerance;
         for (std::size_t i = 0; i < r.verdict.reasons.size(); ++i)
