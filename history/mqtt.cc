@@ -152,7 +152,7 @@ Publisher::Publisher(std::string queue_dir, MqttSettings settings)
 }
 
 Publisher::~Publisher() {
-  stop_ = true;
+  draining_ = true;
   wake();
   if (thread_.joinable()) thread_.join();
 }
@@ -177,6 +177,7 @@ std::string Publisher::last_error() const {
 }
 
 void Publisher::run() {
+  std::chrono::steady_clock::time_point drain_end{};
   MQTTClient client = nullptr;
   bool connected = false;
   double backoff_s = 0.2;
@@ -192,6 +193,7 @@ void Publisher::run() {
     }
     if (connected) MQTTClient_disconnect(client, 100);
     connected = false;
+    if (draining_) stop_ = true;  // leaving, the broker away: the queue waits on disk
     // A new result wakes the wait, but the broker is retried on the backoff.
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(backoff_s);
     while (!stop_ && std::chrono::steady_clock::now() < until)
@@ -199,8 +201,12 @@ void Publisher::run() {
     backoff_s = std::min(backoff_s * 2, 5.0);
   };
   while (!stop_) {
+    if (draining_ && drain_end == std::chrono::steady_clock::time_point{})
+      drain_end = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+    if (draining_ && std::chrono::steady_clock::now() > drain_end) break;
     const std::vector<std::string> files = queue_.pending();
     if (files.empty()) {
+      if (draining_) break;
       pause(1.0);
       continue;
     }
@@ -260,6 +266,18 @@ void Publisher::run() {
 bool publish_result(const std::string& results_dir, const std::string& url, const std::string& credentials_file,
                     const std::string& json, std::string& error) {
   if (url.empty()) return true;
+  // OpenSSL and Paho set up first: their exit handlers then run after the
+  // publisher's destructor has stopped its thread (reverse order of
+  // registration), never while it still hashes or connects.
+  static const bool libraries_ready = [] {
+    content_hash("");
+    MQTTClient c = nullptr;
+    if (MQTTClient_create(&c, "tcp://127.0.0.1:1", "circdiag-init", MQTTCLIENT_PERSISTENCE_NONE, nullptr) ==
+        MQTTCLIENT_SUCCESS)
+      MQTTClient_destroy(&c);
+    return true;
+  }();
+  (void)libraries_ready;
   static std::mutex mutex;
   static std::unique_ptr<Publisher> publisher;
   std::lock_guard<std::mutex> lock(mutex);

@@ -53,7 +53,9 @@ class ResultQueue {
 class Publisher {
  public:
   Publisher(std::string queue_dir, MqttSettings settings);
-  ~Publisher();  // stops the thread (what is left stays queued on disk)
+  // Stops the thread: what is queued is sent for up to 3 s while the
+  // broker answers; what is left stays on disk for the next publisher.
+  ~Publisher();
   bool enqueue(const std::string& json, std::string& error);  // a local file write; never the network
   void wake();
   std::size_t sent() const { return sent_; }
@@ -63,7 +65,7 @@ class Publisher {
   void run();
   ResultQueue queue_;
   MqttSettings settings_;
-  std::atomic<bool> stop_{false};
+  std::atomic<bool> stop_{false}, draining_{false};
   std::atomic<std::size_t> sent_{0};
   mutable std::mutex mutex_;
   std::condition_variable cv_;

@@ -2,11 +2,18 @@
 find_package(SQLite3 REQUIRED)  # the tests count rows themselves
 find_package(PostgreSQL)        # libpq: test_history_postgresql makes its databases
 find_program(PG_INITDB initdb PATHS /usr/lib/postgresql/15/bin /usr/lib/postgresql/16/bin NO_DEFAULT_PATH)
+find_program(MOSQUITTO mosquitto PATHS /usr/sbin)
+set(PG_STATE ${CMAKE_CURRENT_BINARY_DIR}/postgresql.env)
+set(MQTT_STATE ${CMAKE_CURRENT_BINARY_DIR}/mosquitto.env)
 file(GLOB FLEET_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cc)
 foreach(src ${FLEET_TESTS})
   get_filename_component(name ${src} NAME_WE)
   if(name MATCHES "postgresql" AND NOT (PostgreSQL_FOUND AND PG_INITDB))
     message(STATUS "PostgreSQL server or libpq not found: ${name} is not built")
+    continue()
+  endif()
+  if(name MATCHES "mqtt" AND NOT (MOSQUITTO AND TARGET circle_diag))
+    message(STATUS "mosquitto or circle_diag (LinuxCNC headers) not found: ${name} is not built")
     continue()
   endif()
   add_executable(${name} ${src})
@@ -16,9 +23,17 @@ foreach(src ${FLEET_TESTS})
   add_test(NAME ${name} COMMAND ${name} --log_level=message)
   set_tests_properties(${name} PROPERTIES LABELS fleet)
   if(name MATCHES "postgresql")
+    # One server for both tests; the MQTT test stops and starts it.
     target_link_libraries(${name} PRIVATE PostgreSQL::PostgreSQL)
-    set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED postgresql
-                         ENVIRONMENT "CIRCDIAG_PG_STATE=${CMAKE_CURRENT_BINARY_DIR}/postgresql.env")
+    set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED postgresql RESOURCE_LOCK fleet_postgresql
+                         ENVIRONMENT "CIRCDIAG_PG_STATE=${PG_STATE}")
+  endif()
+  if(name MATCHES "mqtt")
+    target_compile_definitions(${name} PRIVATE CIRCLE_DIAG_BINARY="$<TARGET_FILE:circle_diag>"
+      MQTT_FIXTURE="${CMAKE_CURRENT_SOURCE_DIR}/mqtt_fixture.py" PG_FIXTURE="${CMAKE_CURRENT_SOURCE_DIR}/pg_fixture.py")
+    add_dependencies(${name} circle_diag)
+    set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED "postgresql;mosquitto"
+                         ENVIRONMENT "CIRCDIAG_PG_STATE=${PG_STATE};CIRCDIAG_MQTT_STATE=${MQTT_STATE}")
   endif()
 endforeach()
 
@@ -26,9 +41,17 @@ endforeach()
 # an unprivileged user in a folder under /tmp, a free loopback port,
 # password authentication; stopped and removed after the tests that need it.
 if(PostgreSQL_FOUND AND PG_INITDB)
-  set(PG_STATE ${CMAKE_CURRENT_BINARY_DIR}/postgresql.env)
   add_test(NAME fleet_postgresql_start COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pg_fixture.py start ${PG_STATE})
   add_test(NAME fleet_postgresql_stop COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pg_fixture.py stop ${PG_STATE})
   set_tests_properties(fleet_postgresql_start PROPERTIES FIXTURES_SETUP postgresql LABELS fleet)
   set_tests_properties(fleet_postgresql_stop PROPERTIES FIXTURES_CLEANUP postgresql LABELS fleet)
+endif()
+
+# A real mosquitto broker (tests/fleet/mqtt_fixture.py): a free loopback
+# port, username and password required, persistence in a folder under /tmp.
+if(MOSQUITTO)
+  add_test(NAME fleet_mosquitto_start COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/mqtt_fixture.py start ${MQTT_STATE})
+  add_test(NAME fleet_mosquitto_stop COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/mqtt_fixture.py stop ${MQTT_STATE})
+  set_tests_properties(fleet_mosquitto_start PROPERTIES FIXTURES_SETUP mosquitto LABELS fleet)
+  set_tests_properties(fleet_mosquitto_stop PROPERTIES FIXTURES_CLEANUP mosquitto LABELS fleet)
 endif()

@@ -2,6 +2,8 @@
 """A real PostgreSQL cluster for the fleet tests (CTest fixture `postgresql`).
 
     pg_fixture.py start STATE_FILE   # initdb + pg_ctl start on a free loopback port
+    pg_fixture.py pause STATE_FILE   # pg_ctl stop (the data stays)
+    pg_fixture.py resume STATE_FILE  # pg_ctl start again on the same port
     pg_fixture.py stop STATE_FILE    # pg_ctl stop, the folder removed
 
 The cluster lives in a fresh folder under /tmp, owned by an unprivileged
@@ -86,7 +88,7 @@ def start(state_file):
                    check=True, env=dict(env, PGPASSFILE=pgpass))
     with open(state_file, "w") as f:
         f.write("URL=postgresql://circdiag@127.0.0.1:%d/circdiag\n" % port)
-        f.write("PGPASSFILE=%s\nDIR=%s\nPORT=%d\nOWNER=%s\n" % (pgpass, top, port, owner.pw_name))
+        f.write("PGPASSFILE=%s\nDIR=%s\nPORT=%d\nOWNER=%s\nOPTS=%s\n" % (pgpass, top, port, owner.pw_name, opts))
     print("PostgreSQL on 127.0.0.1:%d in %s (as %s)" % (port, top, owner.pw_name))
 
 
@@ -104,7 +106,21 @@ def stop(state_file):
     print("PostgreSQL stopped")
 
 
+def pause_or_resume(state_file, resume):
+    state = read_state(state_file)
+    top = state["DIR"]
+    owner = pwd.getpwnam(state["OWNER"])
+    data = os.path.join(top, "data")
+    argv = [pg_bin("pg_ctl"), "-D", data, "-l", os.path.join(top, "log"), "-o", state["OPTS"], "-w", "-t", "60",
+            "start"] if resume else [pg_bin("pg_ctl"), "-D", data, "-m", "fast", "-w", "stop"]
+    as_owner(owner, argv, cwd=top)
+
+
 if __name__ == "__main__":
-    if len(sys.argv) != 3 or sys.argv[1] not in ("start", "stop"):
+    if len(sys.argv) != 3 or sys.argv[1] not in ("start", "pause", "resume", "stop"):
         sys.exit(__doc__)
-    (start if sys.argv[1] == "start" else stop)(sys.argv[2])
+    cmd, path = sys.argv[1], sys.argv[2]
+    if cmd in ("pause", "resume"):
+        pause_or_resume(path, cmd == "resume")
+    else:
+        (start if cmd == "start" else stop)(path)

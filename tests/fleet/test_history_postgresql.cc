@@ -3,12 +3,11 @@
 // SQLite, ingest is idempotent, a hostile machine name is data, and the
 // password comes from a file, never the command line.
 #define BOOST_TEST_MODULE history_postgresql
-#include <libpq-fe.h>
-
 #include <cmath>
 #include <map>
 
 #include "fleet_helpers.h"
+#include "pg_helpers.h"
 #include "store.h"
 
 using namespace circdiag;
@@ -16,32 +15,6 @@ using namespace fleet_test;
 namespace tt = boost::test_tools;
 
 namespace {
-
-std::map<std::string, std::string> pg_state() {
-  const char* path = std::getenv("CIRCDIAG_PG_STATE");
-  BOOST_REQUIRE_MESSAGE(path, "CIRCDIAG_PG_STATE is not set (run through ctest: the fixture starts PostgreSQL)");
-  std::map<std::string, std::string> state;
-  std::istringstream lines(slurp(path));
-  for (std::string line; std::getline(lines, line);)
-    if (line.find('=') != std::string::npos) state[line.substr(0, line.find('='))] = line.substr(line.find('=') + 1);
-  BOOST_REQUIRE(state.count("URL") && state.count("PGPASSFILE") && state.count("PORT"));
-  ::setenv("PGPASSFILE", state["PGPASSFILE"].c_str(), 1);  // circdiag inherits it
-  return state;
-}
-
-// A new empty database on the fixture's server; its URL.
-std::string fresh_database(const std::string& name) {
-  auto state = pg_state();
-  PGconn* c = PQconnectdb(state["URL"].c_str());
-  BOOST_REQUIRE_MESSAGE(PQstatus(c) == CONNECTION_OK, PQerrorMessage(c));
-  for (const std::string& sql : {"DROP DATABASE IF EXISTS " + name, "CREATE DATABASE " + name}) {
-    PGresult* r = PQexec(c, sql.c_str());
-    BOOST_REQUIRE_MESSAGE(PQresultStatus(r) == PGRES_COMMAND_OK, PQresultErrorMessage(r));
-    PQclear(r);
-  }
-  PQfinish(c);
-  return "postgresql://circdiag@127.0.0.1:" + state["PORT"] + "/" + name;
-}
 
 std::string results_folder(const std::string& dir) {
   fresh_dir(dir);
