@@ -75,7 +75,7 @@ Trend fit_trend(const std::vector<TrendPoint>& points, double limit) {
   const double s_floor = 1e-12 * (1 + y_scale);
   // Huber's M-estimate, the scale fixed from the previous pass's MAD.
   double s = s_floor;
-  for (int iter = 0; iter < 100; ++iter) {
+  for (int iter = 0; iter < 50; ++iter) {
     for (std::size_t i = 0; i < n; ++i) {
       r[i] = y[i] - (a + b * x[i]);
       absr[i] = std::fabs(r[i]);
@@ -87,7 +87,8 @@ Trend fit_trend(const std::vector<TrendPoint>& points, double limit) {
     }
     double a2 = a, b2 = b;
     if (!line_fit(x, y, w, a2, b2)) break;
-    const bool done = std::fabs(a2 - a) <= 1e-12 * (1 + std::fabs(a)) && std::fabs(b2 - b) <= 1e-12 * (1 + std::fabs(b));
+    // Converged to far below any measurement's resolution (values in µm, µrad, ...).
+    const bool done = std::fabs(a2 - a) <= 1e-9 * (1 + std::fabs(a)) && std::fabs(b2 - b) <= 1e-9 * (1 + std::fabs(b));
     a = a2;
     b = b2;
     if (done) break;

@@ -3,3 +3,7 @@ target_link_libraries(circdiag_bench PRIVATE circdiag_algo circdiag_image)
 # The whole `circdiag analyze` process is timed too (issue 14 §4).
 target_compile_definitions(circdiag_bench PRIVATE CIRCDIAG_BINARY="$<TARGET_FILE:circdiag>")
 add_dependencies(circdiag_bench circdiag)
+
+# The fleet history at plant scale (scripts/bench starts a PostgreSQL for it).
+add_executable(circdiag_bench_history bench_history.cc)
+target_link_libraries(circdiag_bench_history PRIVATE circdiag_history)

@@ -29,7 +29,8 @@ constexpr const char* kSchema[] = {
     " param_rank INTEGER NOT NULL,"         // 0: the effect's first parameter
     " value DOUBLE PRECISION NOT NULL,"
     " PRIMARY KEY (result_id, effect, param))",
-    "CREATE INDEX IF NOT EXISTS effect_values_series ON effect_values (effect, param_rank, machine, time_s)",
+    // Covering (value included): the fleet query reads the index alone.
+    "CREATE INDEX IF NOT EXISTS effect_values_series ON effect_values (effect, param_rank, machine, time_s, value)",
     "CREATE INDEX IF NOT EXISTS effect_values_by_param ON effect_values (machine, effect, param, time_s)",
     "CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)",
 };
@@ -62,7 +63,7 @@ constexpr const char* kLatestPerMachine =
 
 // The first parameter of one effect for every machine.
 constexpr const char* kFirstParams =
-    "SELECT machine, effect, param, time_s, value FROM effect_values WHERE effect = ? AND param_rank = 0"
+    "SELECT machine, time_s, value FROM effect_values WHERE effect = ? AND param_rank = 0"
     " ORDER BY machine, time_s";
 
 constexpr const char* kJsonOf = "SELECT json FROM results WHERE id = ?";

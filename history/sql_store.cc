@@ -104,11 +104,15 @@ bool SqlStore::latest_per_machine(std::vector<ResultRecord>& out, std::string& e
 bool SqlStore::first_params(const std::vector<std::string>& effects, std::vector<SeriesValue>& out,
                             std::string& error) {
   out.clear();
-  for (const std::string& effect : effects)
+  for (const std::string& effect : effects) {
+    std::string machine;  // rows come grouped by machine: one string per machine
     if (!exec(sql::kFirstParams, {SqlValue::of(effect)}, [&](const SqlRow& r) {
-          out.push_back({r.text(0), r.text(1), r.text(2), r.real(3), r.real(4)});
+          std::string m = r.text(0);
+          if (m != machine) machine = std::move(m);
+          out.push_back({machine, effect, "", r.real(1), r.real(2)});
         }, nullptr, error))
       return false;
+  }
   return true;
 }
 

@@ -37,7 +37,7 @@ class Store {
   // The latest result of every machine (without json and values).
   virtual bool latest_per_machine(std::vector<ResultRecord>& out, std::string& error) = 0;
   // The first parameter of each of `effects` for every machine, ordered by
-  // machine, effect, time.
+  // effect, machine, time (param left empty).
   virtual bool first_params(const std::vector<std::string>& effects, std::vector<SeriesValue>& out,
                             std::string& error) = 0;
   // The id's JSON, "" when absent.

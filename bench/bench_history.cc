@@ -1,0 +1,102 @@
+// make bench: the fleet history at plant scale (issue 17): 200 machines x
+// 500 results stored (results/s), then `history fleet` and `history
+// trend` over those 100 000 results (ms; target < 100 ms each), on SQLite
+// and, given a URL, PostgreSQL.
+//   circdiag_bench_history OUT_DIR [postgresql://...]
+#include <chrono>
+#include <cstdio>
+#include <random>
+#include <string>
+
+#include "queries.h"
+#include "record.h"
+#include "store.h"
+
+using namespace circdiag::history;
+
+namespace {
+
+constexpr int kMachines = 200, kResults = 500;
+constexpr double kStart_s = 1767225600;  // 2026-01-01
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// A result as circdiag writes it, reduced to what the history reads.
+std::string result_json(int machine, int k, std::mt19937& rng) {
+  std::normal_distribution<double> noise(0, 0.3);
+  const double backlash = 3 + 0.01 * machine * k / kResults + noise(rng), g = 8 + noise(rng);
+  char buf[600];
+  std::snprintf(buf, sizeof buf,
+                "{\"test\": {\"radius_mm\": 50, \"feed_mm_min\": 1000, \"machine\": \"machine-%03d\", \"time\": \"%s\"},"
+                " \"iso230_4\": {\"G_bidirectional_um\": %.4f}, \"model\": {\"effects\": ["
+                "{\"name\": \"center\", \"params\": {\"x\": %.4f, \"y\": %.4f}},"
+                "{\"name\": \"backlash_x\", \"params\": {\"um\": %.4f}},"
+                "{\"name\": \"squareness\", \"params\": {\"urad\": %.4f}}]},"
+                " \"verdict\": {\"ok\": %s, \"reasons\": []}}",
+                machine, format_iso_time(kStart_s + k * 86400.0 * 365 / kResults + machine).c_str(), g, noise(rng),
+                noise(rng), backlash, 10 + noise(rng), backlash < 12 ? "true" : "false");
+  return buf;
+}
+
+int run(const std::string& label, const std::string& url) {
+  std::string err;
+  auto store = open_store(url, false, err);
+  if (!store) {
+    std::fprintf(stderr, "bench_history: %s\n", err.c_str());
+    return 1;
+  }
+  std::mt19937 rng(7);
+  std::size_t added_total = 0;
+  double insert_ms = 0;
+  std::vector<ResultRecord> batch;
+  for (int k = 0; k < kResults; ++k) {
+    batch.clear();
+    for (int m = 0; m < kMachines; ++m) {
+      ResultRecord r;
+      bool not_a_result = false;
+      if (!parse_result(result_json(m, k, rng), "", 0, r, not_a_result, err)) return 1;
+      batch.push_back(std::move(r));
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    std::size_t added = 0;
+    if (!store->insert(batch, added, err)) {
+      std::fprintf(stderr, "bench_history: %s\n", err.c_str());
+      return 1;
+    }
+    insert_ms += ms_since(t0);
+    added_total += added;
+  }
+  std::printf("%-44s %10.0f results/s  (%zu results, %d machines, batches of %d)\n",
+              (label + ": ingest").c_str(), added_total / (insert_ms / 1000), added_total, kMachines, kMachines);
+  Limits limits{{"backlash_x", 12.0}, {"circularity", 20.0}};
+  double fleet_ms = 1e9, trend_ms = 1e9;
+  std::vector<MachineStatus> fleet;
+  EffectTrend trend;
+  for (int rep = 0; rep < 5; ++rep) {
+    auto t0 = std::chrono::steady_clock::now();
+    if (!fleet_status(*store, limits, fleet, err)) return 1;
+    fleet_ms = std::min(fleet_ms, ms_since(t0));
+    t0 = std::chrono::steady_clock::now();
+    if (!effect_trend(*store, "machine-150", "backlash_x", 12, limits, trend, err)) return 1;
+    trend_ms = std::min(trend_ms, ms_since(t0));
+  }
+  std::printf("%-44s %10.1f ms   (%zu machines, 2 limited effects, best of 5; target < 100 ms)\n",
+              (label + ": history fleet").c_str(), fleet_ms, fleet.size());
+  std::printf("%-44s %10.1f ms   (%zu points of one machine, best of 5; target < 100 ms)\n",
+              (label + ": history trend").c_str(), trend_ms, trend.points.size());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: circdiag_bench_history OUT_DIR [postgresql://...]\n");
+    return 2;
+  }
+  int rc = run("history SQLite", std::string("sqlite://") + argv[1] + "/bench-history.db");
+  if (argc > 2 && rc == 0) rc = run("history PostgreSQL", argv[2]);
+  return rc;
+}
