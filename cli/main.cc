@@ -84,7 +84,7 @@ static void usage() {
                "       circdiag image    screenshot.png --radius R --scale UM_PER_PX\n"
                "       circdiag compensate RESULT.json --ini machine.ini [--write] [--out NEW.ini]\n"
                "       circdiag compare  BEFORE.json AFTER.json [--plot overlay.png]\n"
-               "       circdiag history  ingest DIR... | list | trend --machine M --effect E | fleet  [--db URL]\n";
+               "       circdiag history  ingest DIR... | list | trend --machine M --effect E | fleet | collect --mqtt URL | publish  [--db URL]\n";
 }
 
 int main(int argc, char** argv) {
