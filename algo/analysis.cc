@@ -344,6 +344,8 @@ std::optional<double> fitted_value(const AnalysisResult& r, const std::string& e
 
 bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisResult& out, std::string& error) {
   out = AnalysisResult{};
+  out.machine = traj.header.machine;
+  out.time_utc = traj.header.time;
   bool all = false;
   if (!parse_model_terms(options.effects, out.model_terms, all, error)) {
     out.failure = AnalysisFailure::bad_model;
@@ -540,7 +542,10 @@ std::string to_json(const AnalysisResult& r) {
     << ", \"lag_ms\": " << num(t.lag_s * 1000) << ", \"plane\": " << quote(t.plane) << ", \"axes\": ["
     << quote(std::string(1, t.axes[0])) << ", " << quote(std::string(1, t.axes[1])) << "], \"start_deg\": "
     << num(t.arc.start_deg) << ", \"arc_deg\": " << num(t.arc.arc_deg)
-    << ", \"partial\": " << (t.arc.partial ? "true" : "false") << ", \"note\": " << quote(t.arc.note) << "},\n";
+    << ", \"partial\": " << (t.arc.partial ? "true" : "false") << ", \"note\": " << quote(t.arc.note);
+  if (!r.machine.empty()) o << ", \"machine\": " << quote(r.machine);
+  if (!r.time_utc.empty()) o << ", \"time\": " << quote(r.time_utc);
+  o << "},\n";
   auto iso_run = [&](const IsoRun& x) {
     return "{\"G_um\": " + num(x.G_um) + ", \"F_max_um\": " + num(x.F_max_um) + ", \"F_min_um\": " + num(x.F_min_um) + "}";
   };

@@ -222,6 +222,10 @@ bool parse_rows(std::string_view body, std::size_t first_line_no, const RowForma
   return error.empty();
 }
 
+// `# machine: NAME` and `# time: ISO` before the column header (DESIGN.md
+// "Planes, arcs and traces"): kept as written (UTF-8), at most 200 bytes,
+// none a control byte.
+
 }  // namespace
 
 bool parse_trajectory(const std::string& text, Trajectory& out, std::string& error) {
@@ -452,6 +456,8 @@ bool write_file_atomic(const std::string& path, const std::string& content, std:
 bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::string& error) {
   std::string s;
   s.reserve(traj.size() * 64 + 32);
+  if (!traj.header.machine.empty()) s += "# machine: " + traj.header.machine + "\n";
+  if (!traj.header.time.empty()) s += "# time: " + traj.header.time + "\n";
   s += "t,x_cmd,y_cmd,x_fb,y_fb\n";
   // std::to_chars prints exactly what printf's %.6f / %.7f would, several
   // times faster (no locale, no format parsing): 43 000 rows in a few ms.

@@ -16,7 +16,7 @@
 find_package(Threads REQUIRED)
 add_library(circle_diag_core STATIC diag_config.cc collector.cc test_pipeline.cc results_store.cc)
 target_include_directories(circle_diag_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(circle_diag_core PUBLIC circdiag_algo circdiag_recognition Threads::Threads)
+target_link_libraries(circle_diag_core PUBLIC circdiag_algo circdiag_recognition circdiag_history Threads::Threads)
 
 add_executable(circle_diag circle_diag.cc hal_adapter.cc)
 target_include_directories(circle_diag PRIVATE ${HAL_INCLUDE_DIR})

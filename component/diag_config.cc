@@ -89,6 +89,9 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
                         Name{"Y_MEAS_SIGNAL", c.expect.y_meas_signal}})
     if (!kv(n.key).empty() && n.dst == "?") n.dst = kv(n.key);
   if (c.models.empty()) c.models = kv("MODELS");
+  if (c.machine_name.empty()) c.machine_name = kv("MACHINE_NAME");
+  if (c.mqtt_url.empty()) c.mqtt_url = kv("MQTT_URL");
+  if (c.mqtt_credentials.empty()) c.mqtt_credentials = kv("MQTT_CREDENTIALS");
   double max_samples = static_cast<double>(c.max_samples);
   int key = c.key;
   if (!num("MAX_SAMPLES", max_samples)) return false;

@@ -32,6 +32,8 @@ struct Config {
   // The wiring names (for messages) and the test the configuration expects.
   CaptureExpectations expect;
   std::string models;  // MODELS: folder of the recognition models ("" = the default place)
+  std::string machine_name;  // MACHINE_NAME: JSON test.machine (the fleet history's key)
+  std::string mqtt_url, mqtt_credentials;  // MQTT_URL, MQTT_CREDENTIALS (docs/fleet.md)
   // A configuration fault (bad-tolerance, bad-model): the analyser runs, ok stays false.
   Fault config_fault = Fault::none;
   std::string config_message;

@@ -1,5 +1,7 @@
 #include "test_pipeline.h"
 
+#include "mqtt.h"
+
 #include <cctype>
 #include <thread>
 
@@ -161,6 +163,8 @@ Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, const CaptureFla
     } else {
       fill_pins(r, o.pins);
       o.pins.samples = static_cast<int>(traj.size());
+      if (!cfg_.machine_name.empty()) r.machine = cfg_.machine_name;
+      if (r.time_utc.empty()) r.time_utc = iso_now();
       std::string json = to_json(r);
       std::size_t brace = json.find('{');
       std::vector<std::string> sees, blind;
@@ -174,6 +178,9 @@ Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, const CaptureFla
       if (!csv.wait(err)) return write_failed(o, err);
       if (!write_plots(r, store_.path(o.stem, ".png"), err)) return write_failed(o, "plot: " + err);
       if (!store_.write_result(o.stem, json, err)) return write_failed(o, err);
+      // The fleet (docs/fleet.md): queued on disk, sent by its own thread; the gate never waits.
+      if (!history::publish_result(cfg_.results, cfg_.mqtt_url, cfg_.mqtt_credentials, json, err))
+        std::fprintf(stderr, "circle_diag: MQTT: %s\n", err.c_str());
       o.have_result = true;
       o.fault = verdict_fault(r.verdict.ok);
       for (std::size_t i = 0; i < r.verdict.reasons.size(); ++i)

@@ -30,7 +30,7 @@ import subprocess
 import sys
 
 FAILS = []
-COPIED = ("CMakeLists.txt", "algo", "cli", "component", "models")
+COPIED = ("CMakeLists.txt", "algo", "history", "cli", "component", "models")
 NEW_FILE = os.path.join("algo", "effects", "wobble.cc")
 DEF = os.path.join("algo", "effects", "all_effects.def")
 LINE = "CIRCDIAG_AXIS_EFFECT(wobble, x)\n"

@@ -87,6 +87,8 @@ def main():
             commented = re.findall(r"^#\s*\w+ = (/\S+)", text, re.M)
             for token in commented:
                 path = token.split(":")[-1]
+                if path.startswith("/etc/"):  # the integrator's own file (MQTT credentials), not installed
+                    continue
                 check(path.startswith(PREFIX + "/") and os.path.exists(dest + path),
                       "%s: commented example path %s installed under the prefix" % (rel, path))
     r = subprocess.run(["make", "-n", "-C", a.source, "install", "BUILD=" + a.build],
