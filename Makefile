@@ -32,10 +32,11 @@ SAN_LOGS = $(abspath $(ASAN_BUILD))/sanitizer-logs
 # many runs, which ASan's quarantine inflates; it runs in `make test`. So are
 # the machine kinds (label machines: inch, TWOPASS, stepper, gantry, about
 # 5.5 min) and the real AXIS (label gui, about 1 min), to keep .ci/run under
-# an hour, and the Debian package (label deb: it would package the sanitizer
-# build); all run in `make test`, and `make test-asan ASAN_CTEST_ARGS=`
+# an hour, the Debian package (label deb: it would package the sanitizer
+# build) and the effect drill (label drill: it builds a scratch tree of its
+# own, without the sanitizers); all run in `make test`, and `make test-asan ASAN_CTEST_ARGS=`
 # runs everything.
-ASAN_CTEST_ARGS ?= -LE "soak|machines|gui|deb"
+ASAN_CTEST_ARGS ?= -LE "soak|machines|gui|deb|drill"
 
 $(ASAN_BUILD)/CMakeCache.txt:
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_INSTALL_PREFIX=$(PREFIX) \

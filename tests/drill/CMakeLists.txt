@@ -7,11 +7,11 @@ set(DRILL_WORK ${CMAKE_CURRENT_BINARY_DIR}/work)
 add_test(NAME catalogue_drill
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_effect_drill.py --source ${CMAKE_SOURCE_DIR}
           --work ${DRILL_WORK} build)
-set_tests_properties(catalogue_drill PROPERTIES TIMEOUT 900 FIXTURES_SETUP drill_tree)
+set_tests_properties(catalogue_drill PROPERTIES TIMEOUT 900 FIXTURES_SETUP drill_tree LABELS drill)
 if(TARGET circle_diag)
   add_test(NAME catalogue_drill_hal
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_effect_drill.py --source ${CMAKE_SOURCE_DIR}
             --work ${DRILL_WORK} hal)
   set_tests_properties(catalogue_drill_hal PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED drill_tree
-                       RESOURCE_LOCK hal LABELS linuxcnc)
+                       RESOURCE_LOCK hal LABELS "linuxcnc;drill")
 endif()
