@@ -84,6 +84,17 @@ double span_rad(const std::vector<double>& theta, std::size_t b, std::size_t e) 
   return span;
 }
 
+// The run of samples [b, e), turning `dir` (+1 CCW, -1 CW).
+Run run_over(int dir, const std::vector<double>& theta, std::size_t b, std::size_t e) {
+  Run run;
+  run.direction = dir > 0 ? Direction::ccw : Direction::cw;
+  run.begin = b;
+  run.end = e;
+  run.start_angle_rad = theta[b];
+  run.span_deg = span_rad(theta, b, e) * 180 / kPi;
+  return run;
+}
+
 // Following lag of each axis: its error against its commanded velocity,
 // least squares over the samples of `ranges` (e = -lag * v).
 template <class Ranges>
@@ -218,13 +229,7 @@ bool choose_arc_runs(const Trajectory& tr, const std::vector<Segment>& segments,
       error = "no samples on the shared arc";
       return false;
     }
-    Run run;
-    run.direction = s->dir > 0 ? Direction::ccw : Direction::cw;
-    run.begin = b;
-    run.end = e;
-    run.start_angle_rad = theta[b];
-    run.span_deg = span_rad(theta, b, e) * 180 / kPi;
-    out.runs.push_back(run);
+    out.runs.push_back(run_over(s->dir, theta, b, e));
   }
   TestArc& arc = out.arc;
   arc.arc_deg = best_common;
@@ -263,13 +268,7 @@ bool full_runs(const std::vector<double>& theta, const Segment* ccw, const Segme
       }
       e = k + 1;
     }
-    Run run;
-    run.direction = s->dir > 0 ? Direction::ccw : Direction::cw;
-    run.begin = b;
-    run.end = e;
-    run.start_angle_rad = theta[b];
-    run.span_deg = span_rad(theta, b, e) * 180 / kPi;
-    out.runs.push_back(run);
+    out.runs.push_back(run_over(s->dir, theta, b, e));
   }
   const Run& first_ccw = out.runs[0].direction == Direction::ccw ? out.runs[0] : out.runs[1];
   out.arc = TestArc{};
