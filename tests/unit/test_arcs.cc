@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "analysis.h"
+#include "analysis_values.h"
 #include "json_read.h"
 #include "sim_machine.h"
 #include "simulator.h"
@@ -45,18 +46,6 @@ AnalysisResult analysed(const Trajectory& traj, const std::string& effects = "de
   std::string err;
   BOOST_REQUIRE_MESSAGE(analyze(traj, options, r, err), err);
   return r;
-}
-
-double value(const AnalysisResult& r, const std::string& effect) {
-  std::optional<double> v = fitted_value(r, effect);
-  BOOST_REQUIRE_MESSAGE(v.has_value(), effect << " is not in the model");
-  return *v;
-}
-
-bool listed(const AnalysisResult& r, const std::string& effect) {
-  for (const NotIdentifiable& n : r.not_identifiable)
-    if (n.effect == effect) return !n.reason.empty();
-  return false;
 }
 
 bool in_model(const AnalysisResult& r, const std::string& effect) { return fitted_value(r, effect).has_value(); }

@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "analysis.h"
+#include "analysis_values.h"
 #include "sim_machine.h"
 #include "simulator.h"
 #include "trajectory.h"
@@ -68,18 +69,6 @@ AnalysisResult analysed_text(const std::string& text) {
   AnalysisResult r;
   BOOST_REQUIRE_MESSAGE(analyze(traj, AnalysisOptions{}, r, err), err);
   return r;
-}
-
-double value(const AnalysisResult& r, const std::string& effect) {
-  std::optional<double> v = fitted_value(r, effect);
-  BOOST_REQUIRE_MESSAGE(v.has_value(), effect << " is not in the model");
-  return *v;
-}
-
-bool listed(const AnalysisResult& r, const std::string& effect) {
-  for (const NotIdentifiable& n : r.not_identifiable)
-    if (n.effect == effect) return !n.reason.empty();
-  return false;
 }
 
 void write(const std::string& name, const std::string& content) { std::ofstream(kDir + "/" + name) << content; }
