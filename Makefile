@@ -34,9 +34,11 @@ SAN_LOGS = $(abspath $(ASAN_BUILD))/sanitizer-logs
 # 5.5 min) and the real AXIS (label gui, about 1 min), to keep .ci/run under
 # an hour, the Debian package (label deb: it would package the sanitizer
 # build) and the effect drill (label drill: it builds a scratch tree of its
-# own, without the sanitizers); all run in `make test`, and `make test-asan ASAN_CTEST_ARGS=`
-# runs everything.
-ASAN_CTEST_ARGS ?= -LE "soak|machines|gui|deb|drill"
+# own, without the sanitizers), and the long e2e repeats of a path another
+# case covers (label long: five compensation cases and bad_config_hal,
+# about 4.5 min; tests/e2e/CMakeLists.txt); all run in `make test`, and
+# `make test-asan ASAN_CTEST_ARGS=` runs everything.
+ASAN_CTEST_ARGS ?= -LE "soak|machines|gui|deb|drill|long"
 
 $(ASAN_BUILD)/CMakeCache.txt:
 	cmake -S . -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_INSTALL_PREFIX=$(PREFIX) \

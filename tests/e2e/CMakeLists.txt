@@ -32,6 +32,16 @@ foreach(case machine_inch machine_twopass machine_stepper machine_gantry joint_b
   set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600
     LABELS "e2e;linuxcnc;machines")
 endforeach()
+# Long repeats of a path another case covers (label "long", left out of the
+# sanitizer pass; `make test` runs them): the compensation cases beside
+# comp_backlash_x (the same analyse-then-compensate path; compensate itself is
+# unit-tested under the sanitizers), and the five LinuxCNC starts of
+# bad_config_hal (each fault of diag_config is reached without HAL by
+# test_collector).
+set(E2E_LONG comp_backlash_partial comp_backlash_y comp_scale comp_cyclic comp_servo bad_config_hal)
+foreach(case ${E2E_LONG})
+  set_tests_properties(e2e_${case} PROPERTIES LABELS "e2e;linuxcnc;long")
+endforeach()
 # bad_input, replay, kill_loop and bad_config start no HAL
 set_tests_properties(e2e_bad_input e2e_replay e2e_kill_loop e2e_bad_config PROPERTIES RESOURCE_LOCK "" RUN_SERIAL FALSE TIMEOUT 120)
 # gcode_interp runs nc/circle_test.ngc through LinuxCNC's rs274 interpreter only (no HAL)
