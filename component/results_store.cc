@@ -13,15 +13,19 @@
 namespace circdiag {
 namespace {
 
-// Local time now in a strftime format.
-std::string local_time(const char* format) {
+// Now in a strftime format: local time, or UTC.
+std::string time_now(const char* format, bool utc) {
   std::time_t t = std::time(nullptr);
   std::tm tm{};
-  localtime_r(&t, &tm);
+  if (utc)
+    gmtime_r(&t, &tm);
+  else
+    localtime_r(&t, &tm);
   char b[40];
   std::strftime(b, sizeof b, format, &tm);
   return b;
 }
+std::string local_time(const char* format) { return time_now(format, false); }
 
 bool ensure_dir(const std::string& dir, std::string& error) {
   struct stat st {};
@@ -62,6 +66,7 @@ void remove_temp_files(const std::string& dir) {
 }  // namespace
 
 std::string iso_now() { return local_time("%Y-%m-%dT%H:%M:%S%z"); }
+std::string utc_now() { return time_now("%Y-%m-%dT%H:%M:%SZ", true); }
 
 std::string json_list(const std::vector<std::string>& v) {
   std::string s = "[";

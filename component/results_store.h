@@ -27,6 +27,8 @@ std::string json_escape(const std::string& s);
 std::string json_list(const std::vector<std::string>& v);
 // Local time now, ISO 8601 with the offset ("2026-12-12T18:02:55+0000").
 std::string iso_now();
+// UTC now, ISO 8601 with Z ("2026-12-12T18:02:55Z"): the result's test.time (DESIGN.md).
+std::string utc_now();
 
 class ResultsStore {
  public:

@@ -164,7 +164,7 @@ Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, const CaptureFla
       fill_pins(r, o.pins);
       o.pins.samples = static_cast<int>(traj.size());
       if (!cfg_.machine_name.empty()) r.machine = cfg_.machine_name;
-      if (r.time_utc.empty()) r.time_utc = iso_now();
+      if (r.time_utc.empty()) r.time_utc = utc_now();  // DESIGN.md: ISO 8601, UTC
       std::string json = to_json(r);
       std::size_t brace = json.find('{');
       std::vector<std::string> sees, blind;

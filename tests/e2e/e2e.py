@@ -11,6 +11,7 @@ nothing half-written is left. Prints one line per check and exits 1 on
 the first failure.
 """
 import argparse
+import calendar
 import glob
 import json
 import os
@@ -163,6 +164,14 @@ def case_good_machine(args):
     check(st["ok"] is True and st["result"] and os.path.exists(os.path.join(results, st["result"])),
           "status.json says ok and names an existing result")
     check(os.path.getsize(os.path.join(results, "latest.png")) > 1000, "latest.png is a plot")
+    # test.time is the result's time in UTC (DESIGN.md), whatever the controller's time zone
+    with open(os.path.join(results, st["result"])) as f:
+        stamp = json.load(f)["test"].get("time", "")
+    try:
+        age_s = time.time() - calendar.timegm(time.strptime(stamp, "%Y-%m-%dT%H:%M:%SZ"))
+    except ValueError:
+        age_s = None
+    check(age_s is not None and -5 <= age_s < 900, "test.time %r is UTC and of this run (%s s old)" % (stamp, age_s))
     nothing_half_written(results)
 
 
