@@ -74,7 +74,10 @@ def panel_pid():
 
 
 def panel_viewable():
-    """A window of the tab's process is viewable on the screen (its page is the one shown)."""
+    """A window of the tab's process is viewable on the screen (its page is the one shown).
+    Probe Basic's tab lives in Probe Basic's own window: the panel says whether it is shown."""
+    if GUI == "probe_basic":
+        return bool((snap() or {}).get("on_screen"))
     pid = panel_pid()
     if pid is None:
         return False
@@ -100,7 +103,20 @@ GMOCCAPY_EXIT_BUTTON = (930, 719)
 
 
 def quit_gui():
-    """gmoccapy ends on its exit button, which it enables in E-stop (SIGTERM does not end it)."""
+    """gmoccapy ends on its exit button, which it enables in E-stop (SIGTERM does not end it);
+    Probe Basic on File > Exit (ctrl+q; SIGTERM does not end it either)."""
+    if GUI == "probe_basic":
+        for _ in range(5):
+            wid = xdo("search", "--onlyvisible", "--name", "Probe Basic").stdout.split()
+            if not wid:
+                return
+            xdo("windowactivate", "--sync", wid[0])
+            xdo("windowfocus", "--sync", wid[0])
+            xdo("key", "ctrl+q")
+            if wait(lambda: not xdo("search", "--onlyvisible", "--name", "Probe Basic").stdout.split(),
+                    "Probe Basic closed", 8):
+                return
+        return
     if GUI != "gmoccapy":
         return  # qtvcp ends on SIGTERM (the harness sends it)
     c = linuxcnc.command()
@@ -142,7 +158,38 @@ def raise_tab():
             if wait(panel_viewable, "tab shown after user tabs", 5):
                 return True
         return False
+    if GUI == "probe_basic":
+        # the "circle test" tab of Probe Basic's main tab bar (after STATUS): a real click on it
+        for _ in range(3):
+            at = (snap() or {}).get("host_tab") or {}
+            out["host_tab"] = at
+            if "x" not in at:
+                wait(lambda: "x" in ((snap() or {}).get("host_tab") or {}), "tab position", 3)
+                continue
+            click((0, 0), (at["x"], at["y"]))
+            if wait(panel_viewable, "tab shown after a click on its title", 5):
+                return True
+        return False
     return wait(panel_viewable, "tab viewable", 5)
+
+
+def refit_in_model_tab():
+    """The Model tab, "add" on the best suggestion: the panel refits the new result (circdiag fit)."""
+    ctl("tab Model")
+    wait(lambda: (snap() or {}).get("side_tab") == "Model", "Model tab shown", 5)
+    sugg = (snap() or {}).get("suggestions") or []
+    out["suggestions"] = sugg
+    if not sugg:
+        note("no suggestion to add")
+        return
+    ctl("click add_%s" % sugg[0][0])
+    ok = wait(lambda: "→" in ((snap() or {}).get("before_after") or "") and
+              sugg[0][0] in ((snap() or {}).get("selected_effects") or []), "refit done", 60)
+    note("refit with", sugg[0][0], ok)
+    # the panel's event loop has drawn the refit once it answers one more control line
+    t = os.path.getmtime(SNAP)
+    ctl("tab Model")
+    wait(lambda: os.path.getmtime(SNAP) > t, "panel answered after the refit", 5)
 
 
 def main():
@@ -160,11 +207,14 @@ def main():
             time.sleep(0.2)
     if s is None:
         raise RuntimeError("linuxcnc.stat(): %s" % err)
+    if GUI == "probe_basic":  # the tab with the pins read once: what it says about the stored result
+        wait(lambda: (snap() or {}).get("pins") is not None, "the tab read the pins", 10)
+        out["first"] = snap()
     c = linuxcnc.command()
     h = hal.component("circdiag-gui-test")
     h.ready()
     # the GUI's own HAL component ready = the GUI has finished its start (gmoccapy sets E-stop while it starts)
-    gui_comp = {"gmoccapy": "gmoccapy", "qtdragon": "qtdragon"}.get(GUI)
+    gui_comp = {"gmoccapy": "gmoccapy", "qtdragon": "qtdragon", "probe_basic": "qtpyvcp"}.get(GUI)
     if gui_comp:
         ok = wait(lambda: hal.component_exists(gui_comp) and hal.component_is_ready(gui_comp), "GUI's HAL component", 60)
         note("GUI's HAL component ready", ok)
@@ -180,17 +230,23 @@ def main():
     c.home(-1)
     ok = wait(lambda: (s.poll(), all(s.homed[:s.joints]))[1], "homed", 60)
     note("homed", ok)
-    ok = wait(lambda: hal.component_exists("circdiag-panel") and hal.component_is_ready("circdiag-panel"),
-              "tab's HAL component ready", 30)
-    note("tab ready", ok)
+    if GUI != "probe_basic":  # Probe Basic's tab has no HAL component of its own (it reads circle-diag.*)
+        ok = wait(lambda: hal.component_exists("circdiag-panel") and hal.component_is_ready("circdiag-panel"),
+                  "tab's HAL component ready", 30)
+        note("tab ready", ok)
     out["tab_shown"] = raise_tab()
     note("tab raised", out["tab_shown"])
     before = snap() or {}
     out["before"] = before
     n0 = len(before.get("dialogs") or [])
-    subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "1"])
-    ok = wait(lambda: ((snap() or {}).get("dialog_open") or {}).get("visible"), "run question shown", 20)
-    subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "0"])
+    if GUI == "probe_basic":  # no pin: the tab's real "Run circle test" button
+        ctl("tab Run test")
+        ctl("click run_test_button")
+        ok = wait(lambda: ((snap() or {}).get("dialog_open") or {}).get("visible"), "run question shown", 20)
+    else:
+        subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "1"])
+        ok = wait(lambda: ((snap() or {}).get("dialog_open") or {}).get("visible"), "run question shown", 20)
+        subprocess.run(["halcmd", "setp", "circdiag-panel.run-test", "0"])
     out["question"] = (snap() or {}).get("dialog_open")
     subprocess.run(["import", "-window", "root", os.environ["CIRCDIAG_SHOT"].replace(".png", "-question.png")],
                    capture_output=True)
@@ -215,6 +271,8 @@ def main():
     if not panel_viewable():
         out["tab_raised_again"] = raise_tab()
         time.sleep(1.0)
+    if GUI == "probe_basic":
+        refit_in_model_tab()
     out["pins"] = {n: hal.get_value("circle-diag." + n) for n in ("ok", "fault-code", "circularity-um", "tests")}
     out["after"] = snap()
     out["tab_shown_at_shot"] = panel_viewable()

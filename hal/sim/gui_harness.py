@@ -39,6 +39,8 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 RUNNER = os.path.join(HERE, "run-circle-test")
+sys.path.insert(0, HERE)
+import probe_basic_tree  # noqa: E402
 POSTGUI = os.path.join(REPO, "ui-panel", "axis", "circdiag_postgui.hal")
 
 # What each GUI puts into [DISPLAY]: the [DISPLAY] lines of its snippet,
@@ -51,14 +53,23 @@ GUIS = {
     "qtdragon": {"display": "qtvcp qtdragon", "gui_comm": "qtvcp", "screen": "1600x1000x24"},
     # gmoccapy: a Gtk.Socket; {XID} like AXIS, in its user tabs notebook
     "gmoccapy": {"display": "gmoccapy", "gui_comm": "gmoccapy", "screen": "1600x1000x24"},
+    # Probe Basic 0.6.8 (QtPyVCP), from the vendored source (probe_basic_tree.py): a user tab in
+    # USER_TABS_PATH, copied there as a user copies it; its window is 1939x1137
+    "probe_basic": {"display": "probe_basic", "gui_comm": "probe_basic", "screen": probe_basic_tree.SCREEN},
 }
+
+# Probe Basic's own [DISPLAY] keys (its configs/probe_basic/pb_required_ini_settings.ini, for XYZ in mm)
+PROBE_BASIC_DISPLAY = ["CONFIG_FILE = custom_config.yml", "CONFIRM_EXIT = False", "DRO_DISPLAY = XYZ",
+                       "GEOMETRY = XYZ", "OFFSET_COLUMNS = XYZR", "TOOL_TABLE_COLUMNS = TZDR",
+                       "KEYBOARD_JOG = true", "KEYBOARD_JOG_SAFETY_OFF = true", "ATC_TAB_DISPLAY = 0",
+                       "LOG_FILE = probe_basic.log", "PREFERENCE_FILE = probe_basic.pref"]
 
 
 def snippet_path(gui):
     return os.path.join(REPO, "ui-panel", gui, "%s.ini-snippet" % gui)
 
 
-def snippet_display_lines(gui):
+def snippet_lines(gui, want="DISPLAY"):
     path = snippet_path(gui)
     out, section = [], None
     with open(path) as f:
@@ -66,9 +77,13 @@ def snippet_display_lines(gui):
             t = ln.strip()
             if t.startswith("[") and t.endswith("]"):
                 section = t[1:-1]
-            elif section == "DISPLAY" and t and not t.startswith("#"):
+            elif section == want and t and not t.startswith("#"):
                 out.append(t.replace("@CIRCDIAG_SHARE@", REPO))
     return out
+
+
+def snippet_display_lines(gui):
+    return snippet_lines(gui, "DISPLAY")
 
 
 class Run:
@@ -177,17 +192,48 @@ def patch_ini(path, gui, run):
     with open(path) as f:
         lines = f.read().splitlines()
     out = []
+    # Probe Basic: the snippet's [CIRCDIAG] keys that concern the GUI replace the sim machine's
+    circdiag_keys = [x for x in snippet_lines(gui, "CIRCDIAG") if x.split()[0] in ("PANEL_PATH", "PROGRAM_IDLE_SIGNAL")] \
+        if gui == "probe_basic" else []
+    replaced = {x.split()[0] for x in circdiag_keys}
+    lines = [x for x in lines if not (x.split() and x.split()[0] in replaced)]
     for ln in lines:
         if ln.strip().startswith("DISPLAY = "):
             out.append("DISPLAY = " + spec["display"])
             out += snippet_display_lines(gui)
+            if gui == "probe_basic":
+                out += PROBE_BASIC_DISPLAY
             continue
         out.append(ln)
         if ln.strip() == "[HAL]":
             if "POSTGUI_HALFILE" in open(snippet_path(gui)).read().split("[HAL]", 1)[-1].split("[", 1)[0]:
                 out.append("POSTGUI_HALFILE = %s" % os.path.join(run, "circdiag_postgui.hal"))
+            if gui == "probe_basic":  # TWOPASS as the snippet says; Probe Basic's post-GUI file
+                out += snippet_lines(gui, "HAL")
+                out.append("POSTGUI_HALFILE = probe_basic_postgui.hal")
+        if ln.strip() == "[CIRCDIAG]":
+            out += circdiag_keys
     with open(path, "w") as f:
         f.write("\n".join(out) + "\n")
+
+
+def prepare_probe_basic(run, log):
+    """Probe Basic's files in the run folder: its config's custom_config.yml and post-GUI HAL file,
+    and circdiag's tab COPIED into user_tabs/ (a copy, as users install it: it must find its package
+    through [CIRCDIAG]PANEL_PATH). Returns the folders to put first on PATH (the launcher's)."""
+    tree = probe_basic_tree.prepare(REPO, log)
+    cfg = probe_basic_tree.config_dir(tree)
+    shutil.copy(os.path.join(cfg, "custom_config.yml"), run)
+    with open(os.path.join(cfg, "hallib", "probe_basic_postgui.hal")) as f:
+        postgui = f.read()
+    # the file's own instruction ("Set line below for actual spindle readout from your hal file"):
+    # LinuxCNC's sim_spindle_encoder.hal writes spindle-rpm-filtered itself (no scale_to_rpm here)
+    postgui = postgui.replace("net spindle-rpm-filtered scale_to_rpm.out  =>", "net spindle-rpm-filtered =>")
+    with open(os.path.join(run, "probe_basic_postgui.hal"), "w") as f:
+        f.write(postgui)
+    shutil.copytree(os.path.join(REPO, "ui-panel", "probe_basic", "circdiag"), os.path.join(run, "user_tabs", "circdiag"),
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    return [os.path.dirname(probe_basic_tree.launcher(tree))]
 
 
 def take_lock(mod, wait_s):
@@ -255,6 +301,9 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
         patch_ini(ini, gui, run)
         shutil.copy(POSTGUI, run)
         shutil.copy(os.path.join(HERE, "gui_driver.py"), run)
+        extra_path = []
+        if gui == "probe_basic":
+            extra_path = prepare_probe_basic(run, log)
         home = os.path.join(run, "home")
         os.makedirs(home, exist_ok=True)
         snapshot = os.path.join(run, "snapshot.json")
@@ -265,7 +314,8 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
                 for n in dirs + files:
                     os.chown(os.path.join(root, n), user.pw_uid, user.pw_gid)
         disp = free_display()
-        env = {"DISPLAY": ":%d" % disp, "HOME": home, "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
+        env = {"DISPLAY": ":%d" % disp, "HOME": home,
+               "PATH": ":".join(extra_path + [os.environ.get("PATH", "/usr/bin:/bin")]),
                "CIRCDIAG_PANEL_SNAPSHOT": snapshot, "CIRCDIAG_SHOT": r.shot, "CIRCDIAG_DRIVER_OUT": driver_out,
                "QT_QPA_PLATFORM": "xcb", "XDG_RUNTIME_DIR": home, "CIRCDIAG_GUI": gui,
                "CIRCDIAG_PANEL_TEST_CONTROL": os.path.join(run, "control.txt"), "CIRCDIAG_INI": ini}

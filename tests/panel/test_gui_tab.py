@@ -22,11 +22,14 @@ import argparse
 import os
 import re
 import shutil
+import subprocess
 import sys
+import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(HERE)), "hal", "sim"))
 import gui_harness  # noqa: E402
+import probe_basic_tree  # noqa: E402
 
 FAILS = []
 
@@ -44,6 +47,91 @@ def number(text):
     return float(m.group(0)) if m else None
 
 
+def stored_result(build):
+    """A results folder holding one analysed test from before LinuxCNC starts (the stored result the
+    tab must not call NEW while circle_diag's pins say no-result): a simulated capture replayed
+    through the real analyser."""
+    folder = tempfile.mkdtemp(prefix="circdiag-probe_basic-results-")
+    os.chmod(folder, 0o755)
+    csv = os.path.join(folder, "..", os.path.basename(folder) + "-capture.csv")
+    subprocess.run([os.path.join(build, "cli", "circdiag"), "simulate", "--radius", "30", "--feed", "3000",
+                    "--inject", "backlash_x=6,cyclic_y=3", "--seed", "3", "-o", csv], check=True,
+                   stdout=subprocess.DEVNULL)
+    subprocess.run([os.path.join(build, "component", "circle_diag"), "--replay", csv, "--results", folder],
+                   check=True, stdout=subprocess.DEVNULL)
+    os.unlink(csv)
+    return folder
+
+
+def luminance(rgb):
+    def lin(c):
+        c /= 255.0
+        return c / 12.92 if c <= 0.03928 else ((c + 0.055) / 1.055) ** 2.4
+    r, g, b = (lin(float(v)) for v in rgb)
+    return 0.2126 * r + 0.7152 * g + 0.0722 * b
+
+
+def title_contrast(img, t):
+    """WCAG contrast ratio of a group-box title in the screenshot: the background is the commonest
+    colour of its rectangle, the text the pixel farthest from it in luminance."""
+    from collections import Counter
+    px = [img.pixel(x, y) for x in range(t["x"], t["x"] + t["w"]) for y in range(t["y"], t["y"] + t["h"])
+          if 0 <= x < img.width() and 0 <= y < img.height()]
+    if not px:
+        return None
+    rgb = [((p >> 16) & 255, (p >> 8) & 255, p & 255) for p in px]
+    bg = Counter(rgb).most_common(1)[0][0]
+    lb = luminance(bg)
+    lt = max((luminance(c) for c in rgb), key=lambda v: abs(v - lb))
+    hi, lo = max(lb, lt), min(lb, lt)
+    return (hi + 0.05) / (lo + 0.05)
+
+
+def probe_basic_checks(r, d):
+    """What the real Probe Basic showed wrong (issue 18), measured in the real Probe Basic."""
+    first = d.get("first") or {}
+    fp = first.get("pins") or {}
+    check(fp.get("fault-code") == 1 and not fp.get("ok"), "before any test the pins say no-result (%s)" % fp)
+    check(first.get("result_file") and not (first.get("freshness") or "").startswith("NEW"),
+          "the stored result is not called NEW beside the pins' no-result (%r, verdict %r)" % (
+              first.get("freshness"), first.get("verdict")))
+    check(first.get("circularity") not in (None, "", "—"), "the stored result's figures are shown (G %s)"
+          % first.get("circularity"))
+    after = d.get("after") or {}
+    check((after.get("panel_file") or "").startswith(os.path.join(gui_harness.REPO, "ui-panel") + os.sep),
+          "the COPIED tab found its package through [CIRCDIAG]PANEL_PATH (%s)" % after.get("panel_file"))
+    ht = after.get("host_tab") or {}
+    check(ht.get("title") == "circle test" and ht.get("current"), "the tab is Probe Basic's user tab %r" % ht)
+    pg = (d.get("pins") or {}).get("circularity-um")
+    m = re.search(r"circularity-um (-?\d+(\.\d+)?)", after.get("pins_shown") or "")
+    check(m is not None and pg is not None and abs(float(m.group(1)) - pg) <= 0.005,
+          "circle-diag.circularity-um shown in the tab (%r, pin %s)" % (after.get("pins_shown"), pg))
+    sugg = d.get("suggestions") or []
+    ba = [number(x) for x in (after.get("before_after") or "").split("→")]
+    check(bool(sugg) and sugg[0][0] in (after.get("selected_effects") or []) and len(ba) == 2
+          and None not in ba and ba[1] < ba[0], "add %s refitted: residual %s" % (
+              sugg[0][0] if sugg else "-", after.get("before_after")))
+    for name, b in (after.get("buttons") or {}).items():
+        if name in ("refit_button", "reset_model_button"):
+            check(b["size"][0] >= b["hint"][0] and b["size"][1] >= b["hint"][1],
+                  "%s not cramped under Probe Basic's stylesheet: %s >= sizeHint %s" % (name, b["size"], b["hint"]))
+    from PyQt5.QtGui import QImage
+    img = QImage(r.shot)
+    titles = after.get("group_titles") or []
+    check(not img.isNull() and len(titles) >= 1, "group-box titles on screen: %s" % [t["title"] for t in titles])
+    w, h = probe_basic_tree.WINDOW_SIZE
+    check(img.width() >= w and img.height() >= h, "screenshot %dx%d holds Probe Basic's %dx%d window"
+          % (img.width(), img.height(), w, h))
+    for t in titles:
+        c = title_contrast(img, t)
+        check(c is not None and c >= 4.5, "title %r readable: contrast %.1f:1 (>= 4.5:1) in the screenshot"
+              % (t["title"], c or 0))
+    for k in ("after", "first"):
+        print("  %s: freshness %r verdict %r pins %r" % (k, (d.get(k) or {}).get("freshness"),
+                                                         (d.get(k) or {}).get("verdict"),
+                                                         (d.get(k) or {}).get("pins_shown")))
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("gui", choices=sorted(gui_harness.GUIS))
@@ -52,9 +140,16 @@ def main():
     p.add_argument("--keep", action="store_true")
     a = p.parse_args()
     inject_backlash_um = 8.0
+    results = None
+    if a.gui == "probe_basic":
+        if probe_basic_tree.vendor_dir(gui_harness.REPO) is None and not os.path.exists(
+                os.path.join(probe_basic_tree.CACHE, "ready")):
+            print("SKIP: Probe Basic's source (the vendor folder, $CIRCDIAG_VENDOR) is not on this machine")
+            return 77
+        results = stored_result(a.build)
     try:
         r = gui_harness.run_gui(a.gui, a.build, inject="backlash_x=%g,squareness=20" % inject_backlash_um,
-                                log=lambda m: print(m, flush=True))
+                                results=results, log=lambda m: print(m, flush=True))
     except Exception as ex:
         print("FAIL: %s" % ex)
         return 1
@@ -90,6 +185,8 @@ def main():
         check(bool(bx) and bx[0] is not None and abs(bx[0] - inject_backlash_um) <= 1.5,
               "backlash_x in the tab %s um, %g um injected" % (bx[0] if bx else None, inject_backlash_um))
     check(d.get("tab_shown_at_shot") is True, "the tab was on screen for the screenshot")
+    if a.gui == "probe_basic":
+        probe_basic_checks(r, d)
     artifacts = a.artifacts or os.path.join(a.build, "tests", "panel", "artifacts")
     os.makedirs(artifacts, exist_ok=True)
     for n in ("%s-tab.png" % a.gui, "%s-tab-question.png" % a.gui):

@@ -19,7 +19,8 @@ from PyQt5.QtCore import QFileSystemWatcher, QProcess, Qt, QTimer, pyqtSignal
 from PyQt5.QtGui import QFont, QPixmap
 from PyQt5.QtWidgets import (QAbstractItemView, QCheckBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
                              QHBoxLayout, QHeaderView, QLabel, QMessageBox, QPlainTextEdit, QPushButton, QScrollArea, QSizePolicy, QSplitter,
-                             QTableWidget, QTableWidgetItem, QTabWidget, QVBoxLayout, QWidget)
+                             QStyle, QStyleOptionGroupBox, QTableWidget, QTableWidgetItem, QTabWidget, QVBoxLayout,
+                             QWidget)
 
 from . import effects as E
 from . import results as R
@@ -33,6 +34,7 @@ FAULT_NAMES = {0: "none", 1: "no-result", 2: "out-of-tolerance", 3: "stale", 4: 
                11: "partial-test", 12: "too-long", 13: "analysis-failed", 14: "write-failed", 15: "lost-test",
                16: "busy"}
 FRESHNESS_TEXT = {"new": "NEW RESULT", "stale": "STALE RESULT", "superseded": "PREVIOUS RESULT",
+                  "stored": "STORED RESULT",
                   "missing": "NO RESULT", "corrupt": "CORRUPT RESULT"}
 DASH = "—"
 
@@ -81,6 +83,12 @@ class CircDiagPanel(QWidget):
         self.tmpdir = tempfile.mkdtemp(prefix="circdiag-panel-")
         self.effects_problem = E.load(self.config.circdiag_bin)  # the effect list of the model tab
         self._build()
+        # GUIs that style the whole application (Probe Basic's probe_basic.qss: white group-box titles,
+        # 15 pt buttons) must leave the panel readable: dark titles on the panel's light background,
+        # and no button squeezed below the size its text needs
+        self.setStyleSheet("QGroupBox::title { color: #202020; }")
+        for b in self.findChildren(QPushButton):
+            b.setSizePolicy(QSizePolicy.Minimum, QSizePolicy.Minimum)
         self.watcher = QFileSystemWatcher(self)
         self.watcher.directoryChanged.connect(lambda _p: self.refresh())
         self.watcher.fileChanged.connect(lambda _p: self.refresh())
@@ -142,6 +150,8 @@ class CircDiagPanel(QWidget):
             figs.addWidget(QLabel(b), 2 + i, 2)
             figs.addWidget(wb, 2 + i, 3)
         figs.addWidget(self.blind_to_label, 6, 0, 1, 4)
+        self.pins_label = self._label("pins_label", "")
+        figs.addWidget(self.pins_label, 7, 0, 1, 4)
         header.addLayout(figs, 1)
         top.addLayout(header)
 
@@ -413,9 +423,7 @@ class CircDiagPanel(QWidget):
     def _show_result(self):
         lr = self.latest
         self._cancel_refit()
-        self.freshness_label.setText(FRESHNESS_TEXT.get(lr.freshness, lr.freshness.upper()))
-        colour = {"new": "#1e6e2e", "stale": "#b35900", "superseded": "#b35900"}.get(lr.freshness, "#c62828")
-        self.freshness_label.setStyleSheet("color: %s" % colour)
+        self._show_freshness()
         age = (" (%s ago)" % R.format_age(lr.age_s)) if lr.age_s is not None else ""
         self.message_label.setText(lr.message + (age if lr.usable else ""))
         res = lr.result
@@ -470,16 +478,38 @@ class CircDiagPanel(QWidget):
         v = R.number(v)
         return DASH if v is None else "%g" % v
 
+    def freshness(self):
+        """How far the figures shown can be trusted: the files' freshness, corrected by the live pins."""
+        return R.freshness_with_pins(self.latest.freshness, self.last_pins)
+
+    def _show_freshness(self):
+        fr = self.freshness()
+        text = FRESHNESS_TEXT.get(fr, fr.upper())
+        if fr == "stored":
+            text += " (from before the analyser started: run a test)"
+        self.freshness_label.setText(text)
+        colour = {"new": "#1e6e2e", "stale": "#b35900", "superseded": "#b35900", "stored": "#b35900"}.get(fr, "#c62828")
+        self.freshness_label.setStyleSheet("color: %s" % colour)
+        pins = self.last_pins
+        if pins:
+            g = R.number(pins.get("circularity-um"))
+            self.pins_label.setText("circle-diag pins: ok %s, fault %s (%s), circularity-um %s" % (
+                "true" if pins.get("ok") else "false", pins.get("fault-code"),
+                FAULT_NAMES.get(pins.get("fault-code"), "?"), fmt_um(g) if g is not None else DASH))
+        else:
+            self.pins_label.setText("circle-diag pins: not read (no HAL)")
+
     def _show_verdict(self):
         lr = self.latest
         pins = self.last_pins
+        self._show_freshness()
         reasons = lr.verdict_reasons()
         status_msg = (lr.status or {}).get("message") if isinstance((lr.status or {}).get("message"), str) else ""
         if pins is not None and "ok" in pins:
             code = pins.get("fault-code")
             fault = FAULT_NAMES.get(code, "fault %s" % code)
             if pins["ok"]:
-                note = "" if lr.freshness == "new" else ("pin circle-diag.ok is true, but the panel shows: %s"
+                note = "" if self.freshness() == "new" else ("pin circle-diag.ok is true, but the panel shows: %s"
                                                          % lr.message)
                 self.verdict.set_state("ok", "OK", note or "circle-diag.ok")
             elif code == 4:
@@ -821,6 +851,7 @@ class CircDiagPanel(QWidget):
                 b = self.findChild(QPushButton, parts[2])
                 if b is not None:
                     QTimer.singleShot(0, b.click)
+            QTimer.singleShot(200, self._write_snapshot)  # what the test asked for, once drawn
 
     # ------------------------------------------------------------ compensation
     def compensate(self):
@@ -992,6 +1023,7 @@ class CircDiagPanel(QWidget):
         return {
             "verdict": self.verdict.word_label.text(), "verdict_reason": self.verdict.reason_label.text(),
             "freshness": self.freshness_label.text(), "message": self.message_label.text(),
+            "pins_shown": self.pins_label.text(), "pins": self.last_pins,
             "circularity": self.circularity_label.text(), "hysteresis": self.hysteresis_label.text(),
             "g_ccw": self.g_ccw_label.text(), "g_cw": self.g_cw_label.text(), "test": self.test_label.text(),
             "effects": table(self.effects_table), "suggestions": table(self.suggestions_table),
@@ -1009,7 +1041,42 @@ class CircDiagPanel(QWidget):
             "run_state": self.run_state, "compensate_state": self.compensate_state,
             "compensate_text": self.compensate_text.toPlainText(),
             "dialog_open": self.dialog_open, "dialogs": self.dialogs,
+            "on_screen": self.isVisible(), "host_tab": self._host_tab(),
+            "side_tab": self.side_tabs.tabText(self.side_tabs.currentIndex()),
+            "group_titles": self._group_titles(), "panel_file": os.path.abspath(__file__),
+            "buttons": {b.objectName(): {"size": [b.width(), b.height()], "hint": [b.sizeHint().width(),
+                                                                                  b.sizeHint().height()],
+                                         "visible": b.isVisible()}
+                        for b in (self.refit_button, self.reset_model_button, self.run_test_button)},
         }
+
+    def _group_titles(self):
+        """The visible group boxes' titles and where they are on the screen (the tests measure their
+        contrast in a screenshot)."""
+        out = []
+        for g in self.findChildren(QGroupBox):
+            if not g.isVisible() or not g.title():
+                continue
+            opt = QStyleOptionGroupBox()
+            g.initStyleOption(opt)
+            r = g.style().subControlRect(QStyle.CC_GroupBox, opt, QStyle.SC_GroupBoxLabel, g)
+            p = g.mapToGlobal(r.topLeft())
+            out.append({"title": g.title(), "x": p.x(), "y": p.y(), "w": r.width(), "h": r.height()})
+        return out
+
+    def _host_tab(self):
+        """Where the GUI shows this panel as a tab (Probe Basic's user tabs): the tab's title and its
+        button's centre on the screen, so that a test clicks it as an operator does; None elsewhere."""
+        w = self
+        while w is not None and w.parentWidget() is not None:
+            host = w.parentWidget()
+            tabs = host.parentWidget() if host.parentWidget() is not None else None
+            if isinstance(tabs, QTabWidget) and tabs.indexOf(w) >= 0:
+                i = tabs.indexOf(w)
+                c = tabs.tabBar().mapToGlobal(tabs.tabBar().tabRect(i).center())
+                return {"title": tabs.tabText(i), "x": c.x(), "y": c.y(), "current": tabs.currentIndex() == i}
+            w = host
+        return None
 
     def _write_snapshot(self):
         if not self.snapshot_path:

@@ -331,3 +331,16 @@ def main_effects(entries, count=3, exclude=("center",)):
             n[name] = n.get(name, 0) + 1
     ranked = sorted(total, key=lambda k: -total[k] / max(1, len(entries)))
     return ranked[:count]
+
+
+FAULT_NO_RESULT = 1  # circle-diag.fault-code: no test since the analyser started (docs/hal-reference.md)
+
+
+def freshness_with_pins(freshness, pins):
+    """The one staleness decision when the analyser's pins are live: a result the files call "new"
+    is only "stored" (from before this analyser started) while circle-diag.fault-code says
+    no-result; the header then never says NEW RESULT beside the pins' NOT OK — no-result."""
+    if freshness == "new" and pins and "ok" in pins and not pins["ok"] \
+            and pins.get("fault-code") == FAULT_NO_RESULT:
+        return "stored"
+    return freshness
