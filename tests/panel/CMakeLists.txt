@@ -1,8 +1,8 @@
 # Panel tests (issue 5): Debian's Python with PyQt5 and numpy, offscreen Qt.
 #  - panel_results_reader: the results-folder reader on broken folders (no Qt).
 #  - panel_run_logic: the Run test checks and the rs274 path preview without GUI or LinuxCNC.
-#  - panel_probe_basic_tab: the Probe Basic user tab loaded as Probe Basic loads it,
-#    a stored result, refit on "add", new/corrupt/stale/missing results.
+#  - panel_probe_basic_loader: the Probe Basic tab's failure paths, offscreen.
+#  - panel_probe_basic_tab: the real Probe Basic with the tab (test_gui_tab.py, below).
 #    Screenshots go to tests/panel/artifacts/ in the build folder.
 #  - panel_axis_tab: the real AXIS with the tab under Xvfb on the simulated machine
 #    (only when hal/sim/run-circle-test and the HAL components are there; RESOURCE_LOCK hal).
@@ -22,11 +22,11 @@ add_test(NAME panel_run_logic
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_run_logic.py)
 set_tests_properties(panel_run_logic PROPERTIES TIMEOUT 60)
 
-add_test(NAME panel_probe_basic_tab
-  COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_probe_basic_tab.py --circdiag $<TARGET_FILE:circdiag>
-          ${PANEL_CIRCLE_DIAG} --artifacts ${PANEL_ARTIFACTS})
-set_tests_properties(panel_probe_basic_tab PROPERTIES TIMEOUT 180
-  ENVIRONMENT "QT_QPA_PLATFORM=offscreen;CIRCDIAG_PANEL_NO_HAL=1")
+# the Probe Basic tab's failure paths (a copied tab without its package, an exception in UserTab()),
+# offscreen; the tab itself is tested in the real Probe Basic below (panel_probe_basic_tab)
+add_test(NAME panel_probe_basic_loader
+  COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_probe_basic_loader.py)
+set_tests_properties(panel_probe_basic_loader PROPERTIES TIMEOUT 60)
 
 if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test
    AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_axis_tab.py)
@@ -40,12 +40,15 @@ endif()
 # The real QtDragon and gmoccapy (LinuxCNC 2.9) with the tab, under Xvfb, on the
 # simulated machine (hal/sim/gui_harness.py; about 30 s each once the HAL lock is taken).
 if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test)
-  foreach(gui qtdragon gmoccapy)
+  # probe_basic: the real Probe Basic 0.6.8 from the vendored source (hal/sim/probe_basic_tree.py);
+  # skipped (77) where that source is not on the machine
+  foreach(gui qtdragon gmoccapy probe_basic)
     if(EXISTS ${CMAKE_SOURCE_DIR}/ui-panel/${gui}/${gui}.ini-snippet)
       add_test(NAME panel_${gui}_tab
         COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_gui_tab.py ${gui} --build ${CMAKE_BINARY_DIR}
                 --artifacts ${PANEL_ARTIFACTS})
-      set_tests_properties(panel_${gui}_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal LABELS "gui;linuxcnc")
+      set_tests_properties(panel_${gui}_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal LABELS "gui;linuxcnc"
+                           SKIP_RETURN_CODE 77)
     endif()
   endforeach()
 endif()

@@ -1064,6 +1064,14 @@ class CircDiagPanel(QWidget):
             out.append({"title": g.title(), "x": p.x(), "y": p.y(), "w": r.width(), "h": r.height()})
         return out
 
+    def showEvent(self, ev):
+        super().showEvent(ev)
+        QTimer.singleShot(0, self._write_snapshot)  # on_screen: a test sees the GUI show this tab
+
+    def hideEvent(self, ev):
+        super().hideEvent(ev)
+        QTimer.singleShot(0, self._write_snapshot)
+
     def _host_tab(self):
         """Where the GUI shows this panel as a tab (Probe Basic's user tabs): the tab's title and its
         button's centre on the screen, so that a test clicks it as an operator does; None elsewhere."""
