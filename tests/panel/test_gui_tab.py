@@ -123,8 +123,11 @@ def probe_basic_checks(r, d):
               sugg[0][0] if sugg else "-", after.get("before_after")))
     for name, b in (after.get("buttons") or {}).items():
         if name in ("refit_button", "reset_model_button"):
-            check(b["size"][0] >= b["hint"][0] and b["size"][1] >= b["hint"][1],
-                  "%s not cramped under Probe Basic's stylesheet: %s >= sizeHint %s" % (name, b["size"], b["hint"]))
+            # at least its sizeHint, and room around its text: 8 px each side, 3 px above and below
+            check(b["size"][0] >= b["hint"][0] and b["size"][1] >= b["hint"][1]
+                  and b["size"][0] - b["text"][0] >= 16 and b["size"][1] - b["text"][1] >= 6,
+                  "%s not cramped under Probe Basic's stylesheet: %s >= sizeHint %s, text %s" % (
+                      name, b["size"], b["hint"], b["text"]))
     from PyQt5.QtGui import QImage
     img = QImage(r.shot)
     titles = after.get("group_titles") or []

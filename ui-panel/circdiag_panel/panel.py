@@ -17,7 +17,7 @@ import tempfile
 
 from PyQt5.QtCore import QFileSystemWatcher, QProcess, Qt, QTimer, pyqtSignal
 from PyQt5.QtGui import QFont, QPixmap
-from PyQt5.QtWidgets import (QAbstractItemView, QCheckBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
+from PyQt5.QtWidgets import (QAbstractItemView, QApplication, QCheckBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
                              QHBoxLayout, QHeaderView, QLabel, QMessageBox, QPlainTextEdit, QPushButton, QScrollArea, QSizePolicy, QSplitter,
                              QStyle, QStyleOptionGroupBox, QTableWidget, QTableWidgetItem, QTabWidget, QVBoxLayout,
                              QWidget)
@@ -84,9 +84,12 @@ class CircDiagPanel(QWidget):
         self.effects_problem = E.load(self.config.circdiag_bin)  # the effect list of the model tab
         self._build()
         # GUIs that style the whole application (Probe Basic's probe_basic.qss: white group-box titles,
-        # 15 pt buttons) must leave the panel readable: dark titles on the panel's light background,
-        # and no button squeezed below the size its text needs
-        self.setStyleSheet("QGroupBox::title { color: #202020; }")
+        # 15 pt buttons without padding) must leave the panel readable: dark titles on the panel's
+        # light background, room around the buttons' text, and no button squeezed below its sizeHint
+        app = QApplication.instance()
+        styled = bool(app is not None and app.styleSheet())
+        self.setStyleSheet("QGroupBox::title { color: #202020; }" +
+                           (" QPushButton { padding: 4px 12px; }" if styled else ""))
         for b in self.findChildren(QPushButton):
             b.setSizePolicy(QSizePolicy.Minimum, QSizePolicy.Minimum)
         self.watcher = QFileSystemWatcher(self)
@@ -1046,6 +1049,8 @@ class CircDiagPanel(QWidget):
             "group_titles": self._group_titles(), "panel_file": os.path.abspath(__file__),
             "buttons": {b.objectName(): {"size": [b.width(), b.height()], "hint": [b.sizeHint().width(),
                                                                                   b.sizeHint().height()],
+                                         "text": [b.fontMetrics().horizontalAdvance(b.text()),
+                                                  b.fontMetrics().height()],
                                          "visible": b.isVisible()}
                         for b in (self.refit_button, self.reset_model_button, self.run_test_button)},
         }
