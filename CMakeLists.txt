@@ -44,7 +44,7 @@ install(DIRECTORY ${CMAKE_SOURCE_DIR}/ui-panel/ DESTINATION share/circdiag/ui-pa
 # The INI snippets name the folders the install really uses: written at
 # install time, so `cmake --install --prefix P` (make install PREFIX=P) gets P.
 set(CIRCDIAG_SNIPPETS hal/circdiag.ini-snippet ui-panel/axis/axis.ini-snippet ui-panel/qtdragon/qtdragon.ini-snippet
-    ui-panel/gmoccapy/gmoccapy.ini-snippet)
+    ui-panel/gmoccapy/gmoccapy.ini-snippet ui-panel/probe_basic/probe_basic.ini-snippet)
 foreach(snippet ${CIRCDIAG_SNIPPETS})
   get_filename_component(snippet_dir ${snippet} DIRECTORY)
   install(CODE "
