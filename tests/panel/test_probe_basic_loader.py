@@ -6,7 +6,8 @@ panel_probe_basic_tab, which shows the tab working in the real GUI):
     $CIRCDIAG_PANEL_PATH, no [CIRCDIAG]PANEL_PATH, no ANALYSER, not a symlink):
     UserTab() returns, the tab says where it looked, and it does not import a
     circdiag_panel from elsewhere (e.g. an old copy in /usr/local);
- 2. an exception while the panel is built (a circdiag_panel whose panel.py
+ 2. a symlinked tab finds the tree it points into;
+ 3. an exception while the panel is built (a circdiag_panel whose panel.py
     raises): UserTab() returns and shows the traceback inside the tab, instead
     of bringing Probe Basic down (Probe Basic 0.6.8 catches nothing a user
     tab raises, probe_basic.py load_user_tabs).
@@ -68,6 +69,18 @@ def main():
         check("PANEL_PATH" in text and cfg in text, "it names where it looked and the INI key to set")
         check(not (set(m for m in sys.modules if m.startswith("circdiag_panel")) - before),
               "no circdiag_panel imported from anywhere else")
+
+        # a SYMLINKED tab (e.g. to the installed /usr/share/circdiag/ui-panel/probe_basic/circdiag)
+        # finds the tree it points into, with no INI key
+        linked = os.path.join(work, "linked", "user_tabs")
+        os.makedirs(linked)
+        os.symlink(TAB, os.path.join(linked, "circdiag"))
+        tab = load_tab(linked, 3)
+        want = os.path.join(os.path.dirname(os.path.dirname(TAB)), "circdiag_panel") + os.sep
+        got = os.path.abspath(sys.modules["circdiag_panel.panel"].__file__) if tab.panel is not None else ""
+        check(got.startswith(want), "a symlinked tab uses the package of the tree it points into (%s)" % got)
+        for m in [m for m in sys.modules if m.startswith("circdiag_panel")]:
+            del sys.modules[m]
 
         broken = os.path.join(work, "broken", "circdiag_panel")
         os.makedirs(broken)

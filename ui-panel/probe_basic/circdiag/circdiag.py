@@ -72,8 +72,9 @@ def _find_panel_package():
     for c, why in panel_candidates():
         c = os.path.abspath(c)
         if os.path.isfile(os.path.join(c, "circdiag_panel", "panel.py")):
-            if c not in sys.path:
-                sys.path.insert(0, c)
+            if c in sys.path:  # first, so that no other circdiag_panel on sys.path is imported instead
+                sys.path.remove(c)
+            sys.path.insert(0, c)
             return c, why, tried
         tried.append("%s (%s)" % (c, why))
     return None, None, tried
