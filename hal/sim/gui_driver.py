@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The operator, for the GUI tests (tests/panel/gui_harness.py starts it as the HAL user).
+"""The operator, for the GUI tests (hal/sim/gui_harness.py starts it as the HAL user).
 
 On $DISPLAY, inside the LinuxCNC session of $CIRCDIAG_INI: waits for the
 tab's first snapshot ($CIRCDIAG_PANEL_SNAPSHOT: the GUI and the tab are up),
@@ -9,6 +9,13 @@ circdiag-panel.run-test, answers the question with the tab's real Yes
 button ($CIRCDIAG_PANEL_TEST_CONTROL), waits for the program's end and the
 new result in the tab, reads the pins and the tab's widgets, takes a
 screenshot ($CIRCDIAG_SHOT) and writes everything to $CIRCDIAG_DRIVER_OUT.
+
+Probe Basic (the tab lives in Probe Basic's own process, no HAL component of
+its own): the tab's first reading of the pins is kept ("first"), the tab is
+raised by a real click on its title in Probe Basic's tab bar (where the panel
+says it is), "run test" is the tab's own button, and after the result the
+Model tab's "add" on the best suggestion refits before the screenshot;
+Probe Basic is ended with File > Exit (ctrl+q), as it ignores SIGTERM.
 """
 import json
 import os

@@ -1,8 +1,9 @@
 """One way to run a real LinuxCNC GUI with circdiag's tab on the simulated machine.
 
 Used by the GUI tests (tests/panel/test_gui_tab.py: panel_qtdragon_tab,
-panel_gmoccapy_tab) and by hal/sim/run-circle-test --ui qtdragon|gmoccapy
-(installed with it: /usr/share/circdiag/hal/sim/):
+panel_gmoccapy_tab, panel_probe_basic_tab) and by hal/sim/run-circle-test
+--ui qtdragon|gmoccapy|probe_basic (Probe Basic from its vendored source,
+probe_basic_tree.py), installed with it: /usr/share/circdiag/hal/sim/:
 
   start   prepares the simulated machine of hal/sim through
           run-circle-test's own functions (realtime modules, HAL user, run
@@ -16,8 +17,10 @@ panel_gmoccapy_tab) and by hal/sim/run-circle-test --ui qtdragon|gmoccapy
           waits for the new result in the tab, reads the tab's widgets
           ($CIRCDIAG_PANEL_SNAPSHOT), takes a screenshot (ImageMagick
           `import -window root`) and writes driver.json;
-  stop    ends the GUI by its process id (SIGTERM, which qtvcp and gmoccapy
-          handle as a quit), then LinuxCNC shuts down by itself; anything
+  stop    ends the GUI by its process id (SIGTERM, which qtvcp handles as a
+          quit; gmoccapy and Probe Basic ignore it: the driver ends them with
+          their exit button / ctrl+q, or LinuxCNC's process group is ended after
+          30 s), then LinuxCNC shuts down by itself; anything
           left of this run is killed by pid; halrun -U if HAL is still up.
 
 The values a test checks come back in a Run: the driver's JSON, the
