@@ -102,6 +102,15 @@ def main():
         check(T.traces_from_csv(csv, [0, 0], 40)[0] is None, "broken CSV: no traces, no exception")
     h = R.read_history(d)
     check(len(h) == 1 and h[0].problem is None, "history of one test")
+    # the one staleness decision with the pins live (issue 18): a young stored result beside the
+    # analyser's no-result is STORED, never NEW; the pins of a finished test leave it NEW
+    no_result = {"ok": False, "fault-code": 1, "result-ready": False, "circularity-um": 0.0}
+    check(R.freshness_with_pins("new", no_result) == "stored", "new + pins no-result -> stored")
+    check(R.freshness_with_pins("new", {"ok": True, "fault-code": 0}) == "new", "new + pins ok -> new")
+    check(R.freshness_with_pins("new", {"ok": False, "fault-code": 2}) == "new",
+          "new + out-of-tolerance -> new (the result is this analyser's)")
+    check(R.freshness_with_pins("new", None) == "new", "no pins: the files decide")
+    check(R.freshness_with_pins("stale", no_result) == "stale", "stale stays stale")
     shutil.rmtree(work, ignore_errors=True)
     print("all checks passed" if not FAILS else "%d checks failed" % len(FAILS))
     return 1 if FAILS else 0
