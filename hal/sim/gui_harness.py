@@ -268,7 +268,7 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
     r = Run()
     mod = load_runner()
     build = os.path.abspath(build) if build else None
-    mod.ensure_modules(build)
+    mod.ensure_modules(build, check_only=True)  # can it be done (root, a build)? Installed under the lock
     user = mod.hal_user()
     held = os.environ.get("CIRCDIAG_HAL_LOCK_HELD")
     lockf = None
@@ -278,10 +278,14 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
         if lockf is None:
             raise RuntimeError("another HAL test held %s for %.0f s" % (mod.LOCK_PATH, lock_wait))
         log("got the lock after %.0f s" % (time.time() - t0))
+    # this build's realtime modules, installed while the lock is held (as
+    # run-circle-test's run_once does): another checkout's runner waiting for
+    # the lock cannot put its own build in between
     t_locked = time.time()
     xvfb = lc = drv = None
     logf = None
     try:
+        mod.ensure_modules(build)
         for _ in range(60):
             if not mod.hal_running():
                 break

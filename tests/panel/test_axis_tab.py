@@ -25,7 +25,6 @@ effects include the injected backlash, the polar plot has the traces.
 Uses /tmp/circdiag-hal.lock and refuses to start while another HAL runs.
 """
 import argparse
-import fcntl
 import json
 import os
 import shutil
@@ -38,7 +37,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(REPO, "hal", "sim"))
-from gui_harness import free_display, kill_leftovers, load_runner  # noqa: E402  (the GUI tests' shared harness)
+from gui_harness import free_display, kill_leftovers, load_runner, take_lock  # noqa: E402  (the GUI tests' shared harness)
 FAILS = []
 TEST_CX, TEST_CY = 10.0, -5.0   # the INI's test centre ([CIRCDIAG]TEST_CENTRE_X_MM/Y_MM), work coordinates
 
@@ -344,35 +343,28 @@ def main():
     mod = load_runner()
     build = os.path.abspath(a.build)
     try:
-        mod.ensure_modules(build)
+        mod.ensure_modules(build, check_only=True)  # can it be done? Installed below, under the lock
     except mod.BadInput as ex:
         print("FAIL: %s" % ex)
         return 1
     user = mod.hal_user()
 
-    lockf = open(mod.LOCK_PATH, "a")
-    try:
-        os.chmod(mod.LOCK_PATH, 0o666)
-    except OSError:
-        pass
     print("waiting for %s ..." % mod.LOCK_PATH, flush=True)
     t_lock = time.time()
-
-    def lock_timeout(_signum, _frame):
-        raise TimeoutError()
-    # a blocking wait (woken like the other waiters), bounded by an alarm: CTest's TIMEOUT
-    # (600 s) kills with no clean-up, so stay well inside it
-    old_handler = signal.signal(signal.SIGALRM, lock_timeout)
-    signal.alarm(int(a.lock_wait))
-    try:
-        fcntl.flock(lockf, fcntl.LOCK_EX)
-    except TimeoutError:
+    # a blocking wait bounded by an alarm: CTest's TIMEOUT (600 s) kills with no clean-up
+    lockf = take_lock(mod, a.lock_wait)
+    if lockf is None:
         print("FAIL: another HAL test held %s for %.0f s" % (mod.LOCK_PATH, a.lock_wait))
         return 1
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old_handler)
     print("got the lock after %.0f s" % (time.time() - t_lock), flush=True)
+    # this build's realtime modules, installed while the lock is held: another
+    # checkout's runner waiting for the lock cannot put its own build in between
+    try:
+        mod.ensure_modules(build)
+    except mod.BadInput as ex:
+        print("FAIL: %s" % ex)
+        lockf.close()
+        return 1
     for _ in range(60):
         busy = subprocess.run(["pgrep", "-x", "rtapi_app"], stdout=subprocess.DEVNULL).returncode == 0
         if not busy and not mod.hal_running():
