@@ -1,6 +1,7 @@
 #include "analysis.h"
 
 #include <algorithm>
+#include <cctype>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -254,7 +255,9 @@ std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vecto
   for (const auto& e : effect_library()) {
     if (std::any_of(model_terms.begin(), model_terms.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
       continue;
-    if (e->name() != "center" && !hidden_effect(hidden, e->name())) candidates.push_back(e.get());
+    if (e->name() != "center" && !hidden_effect(hidden, e->name()) &&
+        effect_in_plane(*e, {{ctx.test.axes[0], ctx.test.axes[1]}}))
+      candidates.push_back(e.get());
   }
   // Longest first (so the threads finish together): by the time each effect
   // took in the last ranking of this process, else searched effects with more
@@ -347,7 +350,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   out.machine = traj.header.machine;
   out.time_utc = traj.header.time;
   bool all = false;
-  if (!parse_model_terms(options.effects, out.model_terms, all, error)) {
+  if (!parse_model_terms(options.effects, out.model_terms, all, error, &traj.axes)) {
     out.failure = AnalysisFailure::bad_model;
     return false;
   }
@@ -374,8 +377,10 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   auto independent = [&] {
     iso = iso230_4(out.test);
     std::string rec_error;  // the recognition is optional: no models, no result
-    // The paper's features need every one of its 16 sectors of 22.5°.
-    if (out.test.arc.arc_deg >= 360.0 - 360.0 / kSectors)
+    // The paper's features need every one of its 16 sectors of 22.5°, and
+    // its classes (cyclic_x, cyclic_y, ...) are those of an XY test: its
+    // models were trained on XY machines and no Z effect is in a class.
+    if (out.test.arc.arc_deg >= 360.0 - 360.0 / kSectors && out.test.plane == "XY")
       recognition.present = recognize(traj, out.test, "", recognition, rec_error);
   };
   std::future<void> independent_done;
@@ -442,6 +447,12 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   if (independent_done.valid()) independent_done.get();
   out.iso = iso;
   out.recognition = std::move(recognition);
+  if (out.test.plane != "XY" && out.test.arc.arc_deg >= 360.0 - 360.0 / kSectors)
+    out.recognition_skipped = "the paper's recognition classes (backlash, reversal_spike, cyclic_x, cyclic_y, "
+                              "scale_mismatch) are those of an XY test and its models were trained on XY "
+                              "machines: not applied to a test in " +
+                              out.test.plane + "; the model's effects (" + std::string(1, out.test.axes[0]) +
+                              " and " + std::string(1, out.test.axes[1]) + " axes) say what is there";
 
   // Verdict against the tolerances.
   Verdict& v = out.verdict;
@@ -607,6 +618,7 @@ std::string to_json(const AnalysisResult& r) {
     for (std::size_t i = 0; i < rec.detected.size(); ++i) o << (i ? ", " : "") << quote(rec.detected[i]);
     o << "]},\n";
   }
+  if (!r.recognition_skipped.empty()) o << "  \"recognition_skipped\": " << quote(r.recognition_skipped) << ",\n";
   if (r.fit.residual_um.size() == static_cast<Eigen::Index>(t.samples()) && t.samples() > 0) {
     // Per-degree means for panels that draw the polar plot themselves.
     Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(t.radial_dev_um.data(), static_cast<Eigen::Index>(t.samples()));
@@ -634,8 +646,10 @@ std::string to_text(const AnalysisResult& r) {
   std::ostringstream o;
   char line[256];
   const CircleTest& t = r.test;
-  std::snprintf(line, sizeof line, "circle test: R %.3f mm, F %.0f mm/min, centre (%.3f, %.3f) mm, %zu samples, lag %.1f ms\n",
-                t.radius_mm, t.feed_mm_min, t.center_x_mm, t.center_y_mm, t.samples(), t.lag_s * 1000);
+  std::snprintf(line, sizeof line,
+                "circle test: R %.3f mm, F %.0f mm/min, centre (%c %.3f, %c %.3f) mm, %zu samples, lag %.1f ms\n",
+                t.radius_mm, t.feed_mm_min, std::toupper(static_cast<unsigned char>(t.axes[0])), t.center_x_mm,
+                std::toupper(static_cast<unsigned char>(t.axes[1])), t.center_y_mm, t.samples(), t.lag_s * 1000);
   o << line;
   if (t.arc.partial) {
     std::snprintf(line, sizeof line, "arc: %.0f° from %.0f° in %s (partial: the ISO 230-4 figures are over the arc)\n",
@@ -679,7 +693,8 @@ std::string to_text(const AnalysisResult& r) {
                 r.measured_rms_um, r.fit.residual_rms_um, r.noise_floor_um);
   o << line;
   o << "residual: " << (r.where.rfind("nowhere", 0) == 0 ? "" : "model fails ") << r.where << "\n";
-  o << "residual RMS by sector (µm), CCW from +X, 22.5° each:\n   deg ";
+  o << "residual RMS by sector (µm), CCW from +" << static_cast<char>(std::toupper(static_cast<unsigned char>(t.axes[0])))
+    << " towards +" << static_cast<char>(std::toupper(static_cast<unsigned char>(t.axes[1]))) << ", 22.5° each:\n   deg ";
   for (int k = 0; k < kSectors; ++k) {
     std::snprintf(line, sizeof line, "%5.0f", k * 22.5);
     o << line;
@@ -733,6 +748,7 @@ std::string to_text(const AnalysisResult& r) {
     for (std::size_t i = 0; i < rec.detected.size(); ++i) o << (i ? "+" : "") << rec.detected[i];
     o << (rec.detected.empty() ? "none" : "") << "\n";
   }
+  if (!r.recognition_skipped.empty()) o << "recognition (paper): not applied: " << r.recognition_skipped << "\n";
   o << "verdict: " << (r.verdict.ok ? "OK" : "NOT OK");
   for (const auto& s : r.verdict.reasons) o << "; " << s;
   o << "\n";

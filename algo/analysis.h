@@ -100,6 +100,9 @@ struct AnalysisResult {
   std::vector<Suggestion> suggestions;
   Unexplained unexplained;
   RecognitionResult recognition;
+  // Why there is no recognition block although the arc is a full circle
+  // (JSON recognition_skipped): the paper's classes are of an XY test.
+  std::string recognition_skipped;
   Verdict verdict;
   std::vector<std::string> dropped;  // with `all`: effects left out as not significant
   std::vector<NotIdentifiable> not_identifiable;  // what the test's arc cannot see (left out of the model)

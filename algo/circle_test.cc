@@ -316,12 +316,6 @@ bool find_circle_test(const Trajectory& tr, CircleTest& out, std::string& error)
   out.kind = tr.kind;
   out.axes[0] = tr.axes[0];
   out.axes[1] = tr.axes[1];
-  if (tr.plane != "XY") {
-    out.problem = TestProblem::no_circle;
-    error = "a test in " + tr.plane + " is not analysed yet (the per-axis effects of " + std::string(1, tr.axes[0]) +
-            " and " + std::string(1, tr.axes[1]) + " come with the effect catalogue): only XY";
-    return false;
-  }
   if (n < 100) {
     out.problem = TestProblem::too_few_samples;
     error = "too few samples for a circle test (" + std::to_string(n) + ", need at least 100)";

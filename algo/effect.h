@@ -9,6 +9,7 @@
 // (docs/adding-an-effect.md).
 #pragma once
 #include <Eigen/Dense>
+#include <array>
 #include <map>
 #include <memory>
 #include <string>
@@ -113,6 +114,7 @@ class Effect {
 
   // ---- The catalogue (`circdiag effects`): what the rest of the system reads.
   // The axis of an axis effect (0 X, 1 Y, 2 Z), -1 for an effect of the plane.
+  // design() sees it at its slot in the test's plane (effect_util.h slot_of).
   virtual int axis() const { return -1; }
   // The measurement sources that see it (Source bits).
   virtual unsigned seen_by() const = 0;
@@ -155,10 +157,28 @@ bool parse_effect_values(const std::string& text, EffectValues& out, std::string
 // most `max_chars` characters (then "...").
 std::string printable_message(const std::string& message, std::size_t max_chars = 300);
 
-// The names of the effects in the model `default`, in report order.
-std::vector<std::string> default_model_names();
-// The effects a source (MEASURED_BY) sees and is blind to, in report order.
-void effects_seen_by(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind);
+// The axes of a test's plane, first and second (DESIGN.md "Planes, arcs and
+// traces"): {'x','y'} XY, {'z','x'} ZX, {'y','z'} YZ.
+using PlaneAxes = std::array<char, 2>;
+constexpr PlaneAxes kPlaneXY{{'x', 'y'}};
+
+// An effect of a test in the plane with these axes: an effect of the plane
+// (scale_mismatch, squareness, ... between its first and second axis), or
+// an axis effect whose axis is one of them. Any other effect is no
+// candidate at all in that plane (not in `default`, `all`, the suggestions,
+// sees/blind_to; naming it is refused).
+bool effect_in_plane(const Effect& effect, const PlaneAxes& axes);
+// The library's effects of that plane, in report order.
+std::vector<std::string> effect_names_in_plane(const PlaneAxes& axes);
+// The one-line refusal of an effect not of that plane.
+std::string not_in_plane_message(const std::string& effect, const PlaneAxes& axes);
+
+// The names of the effects in the model `default` (of a test in `axes`'s plane), in report order.
+std::vector<std::string> default_model_names(const PlaneAxes& axes = kPlaneXY);
+// The effects a source (MEASURED_BY) sees and is blind to, in report order
+// (of a test in `axes`'s plane).
+void effects_seen_by(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind,
+                     const PlaneAxes& axes = kPlaneXY);
 
 // The catalogue as `circdiag effects` prints it: a table for people, JSON
 // for programs (the panel, the sim runner), Markdown for docs/.

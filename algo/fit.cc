@@ -13,7 +13,7 @@ const char* fit_status_message(FitStatus s) {
   switch (s) {
     case FitStatus::ok: return "ok";
     case FitStatus::no_samples: return "no samples to fit";
-    case FitStatus::unknown_effect: return "unknown effect in the model";
+    case FitStatus::unknown_effect: return "unknown effect in the model (or one of an axis not in the test's plane)";
     case FitStatus::singular: return "the model's effects cannot be told apart on this test";
   }
   return "?";
@@ -21,8 +21,10 @@ const char* fit_status_message(FitStatus s) {
 
 std::vector<std::string> default_model() { return default_model_names(); }
 
-bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, bool& all, std::string& error) {
+bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, bool& all, std::string& error,
+                       const PlaneAxes* plane) {
   out.clear();
+  const PlaneAxes axes = plane ? *plane : kPlaneXY;
   all = false;
   auto add = [&](const std::string& name) {
     for (const auto& t : out)
@@ -36,12 +38,12 @@ bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, boo
     if (b == std::string::npos) continue;
     item = item.substr(b, e - b + 1);
     if (item == "default") {
-      for (const auto& n : default_model()) add(n);
+      for (const auto& n : default_model_names(axes)) add(n);
       continue;
     }
     if (item == "all") {
       all = true;
-      for (const auto& n : effect_names()) add(n);
+      for (const auto& n : effect_names_in_plane(axes)) add(n);
       continue;
     }
     std::size_t eq = item.find('=');
@@ -50,6 +52,10 @@ bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, boo
     if (!ef) {
       error = "unknown effect '" + printable_message(name, 60) + "' (known: ";
       for (const auto& n : effect_names()) error += n + (n == effect_names().back() ? ")" : ", ");
+      return false;
+    }
+    if (plane && !effect_in_plane(*ef, *plane)) {
+      error = not_in_plane_message(name, *plane);
       return false;
     }
     add(name);
@@ -430,7 +436,7 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
   std::vector<Term> all;
   for (const ModelTerm& m : wanted) {
     const Effect* e = find_effect(m.name);
-    if (!e) {
+    if (!e || !effect_in_plane(*e, {{ctx.test.axes[0], ctx.test.axes[1]}})) {  // no column of another plane's axis
       result.status = FitStatus::unknown_effect;
       return result;
     }

@@ -140,9 +140,14 @@ double estimate_noise_floor_um(const CircleTest& test);
 
 // Parses an --effects list: names, `default`, `all`, and `name.param=value`
 // to fix a nonlinear parameter. Returns false with a message on an unknown name.
-bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, bool& all, std::string& error);
+// With `plane` (the test's axes): `default` and `all` are that plane's
+// effects, and an effect of another plane (backlash_y in ZX) is refused;
+// without it any effect of the library is accepted and `default` / `all`
+// stand for XY's (a configuration checked before the test's plane is known).
+bool parse_model_terms(const std::string& text, std::vector<ModelTerm>& out, bool& all, std::string& error,
+                       const PlaneAxes* plane = nullptr);
 
-// The starting model `default` stands for.
+// The starting model `default` stands for (in XY).
 std::vector<std::string> default_model();
 
 }  // namespace circdiag

@@ -1,5 +1,7 @@
 #include "plot.h"
 
+#include <cctype>
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -26,6 +28,11 @@ double nice(double target) {
   return 10 * p;
 }
 
+// "+Z": the plane's first (slot 0) or second (slot 1) axis, as the plot's axes are labelled.
+std::string axis_label(const CircleTest& t, int slot) {
+  return std::string("+") + static_cast<char>(std::toupper(static_cast<unsigned char>(t.axes[slot])));
+}
+
 void text(cv::Mat& img, const std::string& s, cv::Point at, double scale = 0.5, cv::Scalar c = kDark,
           int thick = 1) {
   cv::putText(img, s, at, cv::FONT_HERSHEY_SIMPLEX, scale, c, thick, cv::LINE_AA);
@@ -45,8 +52,8 @@ void polar_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r, const Eig
                cv::LINE_AA);
   cv::line(img, c + cv::Point2d(-nominal_px - 20, 0), c + cv::Point2d(nominal_px + 20, 0), cv::Scalar(225, 225, 225));
   cv::line(img, c + cv::Point2d(0, -nominal_px - 20), c + cv::Point2d(0, nominal_px + 20), cv::Scalar(225, 225, 225));
-  text(img, "+X", c + cv::Point2d(nominal_px + 22, 5), 0.45);
-  text(img, "+Y", c + cv::Point2d(-10, -nominal_px - 24), 0.45);
+  text(img, axis_label(t, 0), c + cv::Point2d(nominal_px + 22, 5), 0.45);
+  text(img, axis_label(t, 1), c + cv::Point2d(-10, -nominal_px - 24), 0.45);
   // A run is drawn through at most ~2 x 1200 points: the lowest and the
   // highest deviation of each bucket of samples, in their order, so a spike
   // a sample wide still shows while the line costs a fraction to draw.
@@ -135,7 +142,7 @@ void sector_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r) {
       text(img, buf, cv::Point(x0, bottom + 16), 0.36);
     }
   }
-  text(img, "sector start, deg CCW from +X;  um on the left", cv::Point(left, bottom + 36), 0.4);
+  text(img, "sector start, deg CCW from " + axis_label(r.test, 0) + ";  um on the left", cv::Point(left, bottom + 36), 0.4);
   text(img, "CCW", cv::Point(area.x + 10, area.y + 44), 0.45, kCcw, 2);
   text(img, "CW", cv::Point(area.x + 60, area.y + 44), 0.45, kCw, 2);
   std::string where = (r.where.rfind("nowhere", 0) == 0 ? "" : "model fails ") + r.where;
@@ -237,8 +244,8 @@ bool write_polar_overlay(const CircleTest& first, const CircleTest& second, cons
     cv::circle(img, c, static_cast<int>(nominal_px + ring * bar_um * px_per_um), cv::Scalar(225, 225, 225), 1, cv::LINE_AA);
   cv::line(img, c + cv::Point2d(-nominal_px - 30, 0), c + cv::Point2d(nominal_px + 30, 0), cv::Scalar(225, 225, 225));
   cv::line(img, c + cv::Point2d(0, -nominal_px - 30), c + cv::Point2d(0, nominal_px + 30), cv::Scalar(225, 225, 225));
-  text(img, "+X", c + cv::Point2d(nominal_px + 32, 5), 0.45);
-  text(img, "+Y", c + cv::Point2d(-10, -nominal_px - 34), 0.45);
+  text(img, axis_label(first, 0), c + cv::Point2d(nominal_px + 32, 5), 0.45);
+  text(img, axis_label(first, 1), c + cv::Point2d(-10, -nominal_px - 34), 0.45);
   // before: light red (CCW) / light orange (CW); after: blue (CCW) / green (CW)
   const cv::Scalar colours[2][2] = {{cv::Scalar(120, 120, 240), cv::Scalar(80, 170, 250)},
                                     {cv::Scalar(200, 90, 20), cv::Scalar(40, 150, 40)}};

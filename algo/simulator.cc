@@ -1,5 +1,6 @@
 #include "simulator.h"
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -81,6 +82,9 @@ struct AxisModel {
   }
 };
 
+// The phase of an axis's screw error: fixed per machine axis, so that the errors of two axes differ.
+double cyclic_phase(char axis) { return axis == 'x' ? 0.7 : (axis == 'y' ? 1.3 : 1.9); }
+
 }  // namespace
 
 double lag_radius_loss_um(double radius_mm, double feed_mm_min, double lag_ms) {
@@ -99,15 +103,28 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
     error = "simulate: the arc's length must be 0 to 360 deg and its start -360 to 360 deg";
     return false;
   }
-  for (const auto& kv : inject)
-    if (!find_effect(kv.first)) {
+  std::array<char, 2> axes;
+  if (!plane_axes(o.plane, axes)) {
+    error = "simulate: the plane is XY, ZX or YZ";
+    return false;
+  }
+  for (const auto& kv : inject) {
+    const Effect* e = find_effect(kv.first);
+    if (!e) {
       error = "simulate: unknown effect '" + kv.first + "'";
       return false;
     }
-  auto val = [&](const char* e, const char* p) {
+    if (!effect_in_plane(*e, axes)) {
+      error = "simulate: " + not_in_plane_message(kv.first, axes);
+      return false;
+    }
+  }
+  // Axis effects by the letter of the plane's first (x_ below) and second (y_) axis.
+  const std::string first(1, axes[0]), second(1, axes[1]);
+  auto val = [&](const std::string& e, const char* p) {
     return inject.count(e) ? effect_value(inject, e, p) : 0.0;
   };
-  auto val_or_default = [&](const char* e, const char* p) { return effect_value(inject, e, p); };
+  auto val_or_default = [&](const std::string& e, const char* p) { return effect_value(inject, e, p); };
 
   const double R = o.radius_mm, cx = o.center_x_mm, cy = o.center_y_mm;
   const double v = o.feed_mm_min / 60.0, dt = 1.0 / o.servo_hz;
@@ -117,12 +134,12 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
   double mismatch_s = val("servo_mismatch", "ms") * 1e-3;
   ax.lag_s = std::max(0.0, lag_s + mismatch_s / 2);
   ay.lag_s = std::max(0.0, lag_s - mismatch_s / 2);
-  ax.backlash_mm = std::fabs(val("backlash_x", "um")) * 1e-3;
-  ay.backlash_mm = std::fabs(val("backlash_y", "um")) * 1e-3;
-  ax.spike_um = val("reversal_spike_x", "um");
-  ax.spike_tau_s = val_or_default("reversal_spike_x", "ms") * 1e-3;
-  ay.spike_um = val("reversal_spike_y", "um");
-  ay.spike_tau_s = val_or_default("reversal_spike_y", "ms") * 1e-3;
+  ax.backlash_mm = std::fabs(val("backlash_" + first, "um")) * 1e-3;
+  ay.backlash_mm = std::fabs(val("backlash_" + second, "um")) * 1e-3;
+  ax.spike_um = val("reversal_spike_" + first, "um");
+  ax.spike_tau_s = val_or_default("reversal_spike_" + first, "ms") * 1e-3;
+  ay.spike_um = val("reversal_spike_" + second, "um");
+  ay.spike_tau_s = val_or_default("reversal_spike_" + second, "ms") * 1e-3;
   ax.vib_um = ay.vib_um = val("vibration", "um");
   ax.vib_hz = ay.vib_hz = val_or_default("vibration", "hz");
   ax.vib_phase = 0.4;
@@ -131,11 +148,11 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
   const double square_rad = 1e-6 * val("squareness", "urad");
   const double radius_gain = 1e-3 * val("radius", "dr") / R;
   const double center_x = 1e-3 * val("center", "x"), center_y = 1e-3 * val("center", "y");
-  const double cyc_x = 1e-3 * val("cyclic_x", "um"), pitch_x = val_or_default("cyclic_x", "pitch_mm");
-  const double cyc_y = 1e-3 * val("cyclic_y", "um"), pitch_y = val_or_default("cyclic_y", "pitch_mm");
-  const double straight_x = 1e-3 * val("straightness_x", "um");
-  const double straight_y = 1e-3 * val("straightness_y", "um");
-  const double play_x = 1e-3 * val("lateral_play_x", "um"), play_y = 1e-3 * val("lateral_play_y", "um");
+  const double cyc_x = 1e-3 * val("cyclic_" + first, "um"), pitch_x = val_or_default("cyclic_" + first, "pitch_mm");
+  const double cyc_y = 1e-3 * val("cyclic_" + second, "um"), pitch_y = val_or_default("cyclic_" + second, "pitch_mm");
+  const double straight_x = 1e-3 * val("straightness_" + first, "um");
+  const double straight_y = 1e-3 * val("straightness_" + second, "um");
+  const double play_x = 1e-3 * val("lateral_play_" + first, "um"), play_y = 1e-3 * val("lateral_play_" + second, "um");
   const double drift_x = 1e-3 * val("drift", "x") / 60.0, drift_y = 1e-3 * val("drift", "y") / 60.0;
   if (!(pitch_x > 0) || !(pitch_y > 0) || !(ax.spike_tau_s > 0) || !(ay.spike_tau_s > 0)) {
     error = "simulate: pitch and spike time constant must be positive";
@@ -197,10 +214,10 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
     if (ay.motor_dir != 0) lateral_dir_x = ay.motor_dir;
     if (ax.motor_dir != 0) lateral_dir_y = ax.motor_dir;
     double xd = ax.drive, yd = ay.drive;  // load side of the deadbands
-    double xl = xd + scale_x * xd + square_rad * yd + cyc_x * std::sin(2 * kPi * xd / pitch_x + 0.7) +
+    double xl = xd + scale_x * xd + square_rad * yd + cyc_x * std::sin(2 * kPi * xd / pitch_x + cyclic_phase(axes[0])) +
                 straight_y * std::pow((yd - cy) / R, 2) - 0.5 * play_x * lateral_dir_x +
                 radius_gain * (xd - cx) + center_x + drift_x * t;
-    double yl = yd + scale_y * yd + cyc_y * std::sin(2 * kPi * yd / pitch_y + 1.3) +
+    double yl = yd + scale_y * yd + cyc_y * std::sin(2 * kPi * yd / pitch_y + cyclic_phase(axes[1])) +
                 straight_x * std::pow((xd - cx) / R, 2) - 0.5 * play_y * lateral_dir_y +
                 radius_gain * (yd - cy) + center_y + drift_y * t;
     if (o.extra) {
@@ -235,6 +252,8 @@ bool simulate(const SimOptions& o, const EffectValues& inject, Trajectory& out, 
     double t_end = t + m.dwell_after_s;
     while (t < t_end) emit(xc, yc);
   }
+  out.plane = o.plane;
+  out.axes = axes;
   return true;
 }
 

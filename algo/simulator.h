@@ -27,6 +27,11 @@ struct SimOptions {
   // arc_length_deg, dwell, CW back, with the ramps on the arc and no lead
   // arcs. 0 (the default): a full circle with overtravel past 360°.
   double arc_start_deg = 0, arc_length_deg = 0;
+  // The test's plane (--plane): XY, ZX or YZ. The simulated axes are its
+  // first and second (center_x_mm / center_y_mm and the trajectory's x_* /
+  // y_* are theirs, CCW is G3: the angle from the first towards the
+  // second); an axis effect of another axis is refused.
+  std::string plane = "XY";
   // Extra load error not in the library (tests use it for an unknown effect):
   // called each sample with time and load position, adds to dx_um, dy_um.
   std::function<void(double t_s, double x_mm, double y_mm, double& dx_um, double& dy_um)> extra;

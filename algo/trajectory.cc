@@ -458,7 +458,9 @@ bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::
   s.reserve(traj.size() * 64 + 32);
   if (!traj.header.machine.empty()) s += "# machine: " + traj.header.machine + "\n";
   if (!traj.header.time.empty()) s += "# time: " + traj.header.time + "\n";
-  s += "t,x_cmd,y_cmd,x_fb,y_fb\n";
+  // The columns are named by the plane's axes (DESIGN.md): t,x_cmd,y_cmd,x_fb,y_fb in XY, t,z_cmd,x_cmd,z_fb,x_fb in ZX.
+  const std::string a(1, traj.axes[0]), b(1, traj.axes[1]);
+  s += "t," + a + "_cmd," + b + "_cmd," + a + "_fb," + b + "_fb\n";
   // std::to_chars prints exactly what printf's %.6f / %.7f would, several
   // times faster (no locale, no format parsing): 43 000 rows in a few ms.
   // The largest double in fixed notation is ~320 characters: five always fit.

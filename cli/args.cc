@@ -81,7 +81,7 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd,
   Args a;
   if (!parse_args(args,
                   {"--radius", "--feed", "--inject", "--noise", "--seed", "-o", "--center",
-                   "--servo-hz", "--accel", "--lag-ms", "--arc"},
+                   "--servo-hz", "--accel", "--lag-ms", "--arc", "--plane"},
                   {}, a, error))
     return false;
   if (!a.positional.empty()) {
@@ -107,7 +107,7 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd,
     const std::size_t comma = v.find(',');
     if (comma == std::string::npos || !parse_number_arg(v.substr(0, comma), o.center_x_mm) ||
         !parse_number_arg(v.substr(comma + 1), o.center_y_mm)) {
-      error = "--center wants X,Y in mm";
+      error = "--center wants A,B in mm (the plane's first and second axis)";
       return false;
     }
   }
@@ -119,6 +119,14 @@ bool parse_simulate(const std::vector<std::string>& args, SimulateCommand& cmd,
       error = "--arc wants START_DEG:LENGTH_DEG, the start -360 to 360, the length over 0 up to 360";
       return false;
     }
+  }
+  if (a.get("--plane", v)) {
+    std::array<char, 2> axes;
+    if (!plane_axes(v, axes)) {
+      error = "--plane '" + printable_message(v, 20) + "': the plane is XY (G17), ZX (G18) or YZ (G19)";
+      return false;
+    }
+    o.plane = v;
   }
   if (!(seed >= 0 && seed <= 4294967295.0)) {
     error = "--seed takes a whole number from 0 to 4294967295";

@@ -110,7 +110,7 @@ int cmd_analyze(const std::vector<std::string>& args, bool fit_verb) {
 
 static void usage() {
   std::cerr << "usage: circdiag effects [--json|--markdown]\n"
-               "       circdiag simulate --radius R --feed F --inject 'backlash_x=8,...' [--noise 0.2] [--seed N] [--arc START:LENGTH] -o run.csv\n"
+               "       circdiag simulate --radius R --feed F --inject 'backlash_x=8,...' [--noise 0.2] [--seed N] [--plane XY|ZX|YZ] [--arc START:LENGTH] -o run.csv\n"
                "       circdiag analyze  run.csv [--effects LIST|default|all] [--json out.json] [--plot out.png]\n"
                "                         [--ini machine.ini] [--test-radius-mm R] [--test-feed-mm-min F]\n"
                "       circdiag fit      run.csv --effects center,backlash_x,... [--json out.json] [--plot out.png]\n"

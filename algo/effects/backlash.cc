@@ -1,4 +1,4 @@
-// backlash_<axis> (all_effects.def: backlash_x, backlash_y): total lost motion at the axis's reversal (µm).
+// backlash_<axis> (all_effects.def: backlash_x, _y, _z): total lost motion at the axis's reversal (µm).
 // The load sits behind the motor in a real deadband: after a reversal it
 // stands still until the motor has taken up the gap, then follows at -gap/2.
 // The shape depends on the gap itself, so the fit iterates on it.
@@ -39,9 +39,10 @@ class Backlash : public Effect {
     const CircleTest& t = ctx.test;
     const double gap_mm = std::fabs(gap_um) * 1e-3, half_mm = gap_mm / 2;
     const bool deadband = gap_mm > 1e-7;
-    const double* motor = axis_ == 0 ? t.x_motor_mm.data() : t.y_motor_mm.data();
-    const double* velocity = axis_ == 0 ? t.vx_motor_mm_s.data() : t.vy_motor_mm_s.data();
-    const double* projection = axis_ == 0 ? t.cos_theta.data() : t.sin_theta.data();
+    const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
+    const double* motor = effects::motor_of_slot(t, slot).data();
+    const double* velocity = effects::motor_velocity_of_slot(t, slot).data();
+    const double* projection = effects::radial_of_slot(t, slot).data();
     const std::size_t n = t.x_motor_mm.size();
     std::size_t k = 0;  // the next trajectory sample to walk over
     if (!deadband) {    // no size yet: a step at each reversal

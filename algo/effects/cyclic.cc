@@ -47,13 +47,14 @@ class Cyclic : public Effect {
   // neighbourhood; the exact fit then decides between them.
   std::vector<double> candidates(const FitContext& ctx, const Eigen::VectorXd& residual) const override {
     const CircleTest& t = ctx.test;
-    const double lo = (axis_ == 0 ? t.center_x_mm : t.center_y_mm) - 1.05 * t.radius_mm;
+    const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
+    const double lo = effects::centre_of_slot(t, slot) - 1.05 * t.radius_mm;
     const double bin_mm = 0.05;
     const int bins = static_cast<int>(2.1 * t.radius_mm / bin_mm) + 1;
     std::vector<double> weight(static_cast<std::size_t>(bins), 0.0);
     for (Eigen::Index r = 0; r < residual.size(); ++r) {
-      int b = static_cast<int>((effects::motor_pos(t, axis_, t.index[r]) - lo) / bin_mm);
-      if (b >= 0 && b < bins) weight[static_cast<std::size_t>(b)] += residual(r) * effects::radial_of_axis(t, axis_, r);
+      int b = static_cast<int>((effects::motor_of_slot(t, slot)[t.index[r]] - lo) / bin_mm);
+      if (b >= 0 && b < bins) weight[static_cast<std::size_t>(b)] += residual(r) * effects::radial_of_slot(t, slot, r);
     }
     // The power on a grid of wave numbers at most a quarter of the
     // resolution 2π/(2R) apart: one FFT of the bins, zero-padded to 8R.
@@ -86,11 +87,13 @@ class Cyclic : public Effect {
   void design(const FitContext& ctx, double pitch_mm, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const double k_rad_mm = 2 * effects::kPi / std::max(pitch_mm, 1e-3);
+    const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
+    const std::vector<double>& motor = effects::motor_of_slot(t, slot);
     effects::PhaseSeries phase;
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {
       double s, c;
-      phase.next(k_rad_mm * effects::motor_pos(t, axis_, t.index[r]), s, c);
-      double proj = effects::radial_of_axis(t, axis_, r);
+      phase.next(k_rad_mm * motor[t.index[r]], s, c);
+      double proj = effects::radial_of_slot(t, slot, r);
       cols(r, 0) = s * proj;
       cols(r, 1) = c * proj;
     }

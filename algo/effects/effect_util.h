@@ -11,13 +11,36 @@ namespace circdiag::effects {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// The radial projection of a displacement along axis 0 (X) or 1 (Y), per row.
-inline double radial_of_axis(const CircleTest& test, int axis, Eigen::Index row) {
-  return axis == 0 ? test.cos_theta[row] : test.sin_theta[row];
+inline char axis_letter(int axis) { return static_cast<char>('x' + axis); }
+// The axis index of an axis letter of all_effects.def: x 0, y 1, z 2.
+inline int axis_index(char letter) { return letter - 'x'; }
+
+// The slot of a machine axis (0 X, 1 Y, 2 Z) in the test's plane: 0 its
+// first axis, 1 its second (CircleTest's x_* / y_* hold them), -1 when the
+// plane has no such axis (the effect is then no candidate: effect_in_plane).
+inline int slot_of(const CircleTest& test, int axis) {
+  const char letter = axis_letter(axis);
+  return test.axes[0] == letter ? 0 : (test.axes[1] == letter ? 1 : -1);
 }
 
-inline double motor_pos(const CircleTest& test, int axis, std::size_t k) {
-  return axis == 0 ? test.x_motor_mm[k] : test.y_motor_mm[k];
+// The radial projection of a displacement along the plane's first (slot 0)
+// or second (slot 1) axis, per row.
+inline double radial_of_slot(const CircleTest& test, int slot, Eigen::Index row) {
+  return slot == 0 ? test.cos_theta[row] : test.sin_theta[row];
+}
+inline const std::vector<double>& radial_of_slot(const CircleTest& test, int slot) {
+  return slot == 0 ? test.cos_theta : test.sin_theta;
+}
+// The estimated motor position and velocity of a slot's axis, per trajectory sample.
+inline const std::vector<double>& motor_of_slot(const CircleTest& test, int slot) {
+  return slot == 0 ? test.x_motor_mm : test.y_motor_mm;
+}
+inline const std::vector<double>& motor_velocity_of_slot(const CircleTest& test, int slot) {
+  return slot == 0 ? test.vx_motor_mm_s : test.vy_motor_mm_s;
+}
+// The nominal centre's coordinate along a slot's axis.
+inline double centre_of_slot(const CircleTest& test, int slot) {
+  return slot == 0 ? test.center_x_mm : test.center_y_mm;
 }
 
 // sin and cos of a phase that changes steadily from one row to the next (a
@@ -74,10 +97,7 @@ class PhaseSeries {
   int rows_since_exact_ = 32;
 };
 
-inline char axis_letter(int axis) { return static_cast<char>('x' + axis); }
-// The axis index of an axis letter of all_effects.def: x 0, y 1, z 2.
-inline int axis_index(char letter) { return letter - 'x'; }
-// The simulated machine's instance for an axis (hal/sim: aes-x, aes-y).
+// The simulated machine's instance for an axis (hal/sim: aes-x, aes-y, aes-z).
 inline std::string sim_instance(int axis) { return std::string("aes-") + axis_letter(axis) + "."; }
 
 // Log-spaced grid from lo to hi, `per_decade` points per decade.

@@ -27,14 +27,15 @@ class LateralPlay : public Effect {
   }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
-    const std::vector<double>& v = axis_ == 0 ? t.vy_motor_mm_s : t.vx_motor_mm_s;  // the other axis
+    const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
+    const std::vector<double>& v = effects::motor_velocity_of_slot(t, 1 - slot);  // the plane's other axis
     int last_sign = 0;
     Eigen::Index row = 0;
     for (std::size_t k = 0; k < v.size() && row < cols.rows(); ++k) {
       if (v[k] > 1e-6) last_sign = 1;
       if (v[k] < -1e-6) last_sign = -1;
       while (row < cols.rows() && t.index[row] == k) {
-        cols(row, 0) = -0.5 * last_sign * effects::radial_of_axis(t, axis_, row);
+        cols(row, 0) = -0.5 * last_sign * effects::radial_of_slot(t, slot, row);
         ++row;
       }
     }

@@ -1,3 +1,4 @@
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -34,17 +35,38 @@ const std::vector<std::string>& source_names() {
   return names;
 }
 
-std::vector<std::string> default_model_names() {
+bool effect_in_plane(const Effect& effect, const PlaneAxes& axes) {
+  const int axis = effect.axis();
+  if (axis < 0) return true;
+  const char letter = static_cast<char>('x' + axis);
+  return letter == axes[0] || letter == axes[1];
+}
+
+std::vector<std::string> effect_names_in_plane(const PlaneAxes& axes) {
   std::vector<std::string> names;
   for (const auto& e : effect_library())
-    if (e->in_default_model()) names.push_back(e->name());
+    if (effect_in_plane(*e, axes)) names.push_back(e->name());
+  return names;
+}
+
+std::string not_in_plane_message(const std::string& effect, const PlaneAxes& axes) {
+  std::string plane = {static_cast<char>(std::toupper(axes[0])), static_cast<char>(std::toupper(axes[1]))};
+  return "effect '" + effect + "' is not one of a test in " + plane + " (its axes are " + axes[0] + " and " +
+         axes[1] + ")";
+}
+
+std::vector<std::string> default_model_names(const PlaneAxes& axes) {
+  std::vector<std::string> names;
+  for (const auto& e : effect_library())
+    if (e->in_default_model() && effect_in_plane(*e, axes)) names.push_back(e->name());
   return names;
 }
 
 // Servo effects first (seen by every source), then those of the drive train,
 // then the geometry; report order within each. The set-up (always in the
 // model) is not a machine error and in neither list.
-void effects_seen_by(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind) {
+void effects_seen_by(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind,
+                     const PlaneAxes& axes) {
   sees.clear();
   blind.clear();
   unsigned bit = 0;
@@ -54,7 +76,7 @@ void effects_seen_by(const std::string& source, std::vector<std::string>& sees, 
   for (int sources = 3; sources >= 1; --sources)
     for (const auto& e : effect_library()) {
       const unsigned s = e->seen_by();
-      if (e->always_in_model() || __builtin_popcount(s) != sources) continue;
+      if (e->always_in_model() || __builtin_popcount(s) != sources || !effect_in_plane(*e, axes)) continue;
       (s & bit ? sees : blind).push_back(e->name());
     }
 }

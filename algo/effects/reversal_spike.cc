@@ -38,7 +38,8 @@ class ReversalSpike : public Effect {
   double coarsest_row_spacing_s(const FitContext&, double tau_ms) const override { return tau_ms * 1e-3 / 4; }
   void design(const FitContext& ctx, double tau_ms, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
-    const std::vector<double>& v = axis_ == 0 ? t.vx_motor_mm_s : t.vy_motor_mm_s;
+    const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
+    const std::vector<double>& v = effects::motor_velocity_of_slot(t, slot);
     const double tau_s = std::max(tau_ms, 1e-3) * 1e-3;
     int last_sign = 0;
     double t_reversal = -1e30;
@@ -69,7 +70,7 @@ class ReversalSpike : public Effect {
           t_decay = now;
         }
         const double shown = decay > 1e-12 ? decay : 0.0;
-        cols(row, 0) = -last_sign * shown * effects::radial_of_axis(t, axis_, row);
+        cols(row, 0) = -last_sign * shown * effects::radial_of_slot(t, slot, row);
         ++row;
       }
     }

@@ -1,4 +1,5 @@
-// straightness_<axis> (straightness_x, straightness_y): bow of the axis's travel seen across it
+// straightness_<axis> (straightness_x, _y, _z): bow of the axis's travel seen across it
+// (on the other axis of the test's plane)
 // (µm at ±R from the middle of the test). straightness_x moves Y by
 // um * ((x - xc)/R)^2: mostly a 3θ lobe once the centre is fitted.
 #include "effect_util.h"
@@ -17,9 +18,12 @@ class Straightness : public Effect {
   unsigned seen_by() const override { return kGeometrySources; }
   std::string signature() const override { return "mostly three lobes (3θ) once the centre is fitted"; }
   // The bow is seen across the axis: on the other axis's instance (its
-  // mid and span are the run's centre and radius).
+  // mid and span are the run's centre and radius). X's and Y's on each
+  // other (the XY mill); Z's on both X and Y (a ZX test sees the one on X,
+  // a YZ test the one on Y).
   std::vector<SimPin> sim_pins() const override {
-    return {{effects::sim_instance(1 - axis_) + "straightness-um", "um"}};
+    if (axis_ < 2) return {{effects::sim_instance(1 - axis_) + "straightness-um", "um"}};
+    return {{effects::sim_instance(0) + "straightness-um", "um"}, {effects::sim_instance(1) + "straightness-um", "um"}};
   }
   void remedy(RemedyContext& ctx) const override {
     const char ax = remedy::axis_name(axis_), other = remedy::axis_name(1 - axis_);
@@ -30,10 +34,12 @@ class Straightness : public Effect {
   }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
-    const double mid = axis_ == 0 ? t.center_x_mm : t.center_y_mm;
+    const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
+    const double mid = effects::centre_of_slot(t, slot);
+    const std::vector<double>& motor = effects::motor_of_slot(t, slot);
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {
-      double u = (effects::motor_pos(t, axis_, t.index[r]) - mid) / t.radius_mm;
-      cols(r, 0) = u * u * effects::radial_of_axis(t, 1 - axis_, r);
+      double u = (motor[t.index[r]] - mid) / t.radius_mm;
+      cols(r, 0) = u * u * effects::radial_of_slot(t, 1 - slot, r);  // seen on the plane's other axis
     }
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {

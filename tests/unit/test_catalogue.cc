@@ -84,14 +84,60 @@ BOOST_AUTO_TEST_CASE(axis_effects_once_per_letter) {
        {"backlash_", "reversal_spike_", "lateral_play_", "cyclic_", "straightness_"}) {
     const Effect* x = find_effect(base + "x");
     const Effect* y = find_effect(base + "y");
-    BOOST_TEST_REQUIRE((x && y), base);
+    const Effect* z = find_effect(base + "z");
+    BOOST_TEST_REQUIRE((x && y && z), base);
     BOOST_TEST(x->axis() == 0);
     BOOST_TEST(y->axis() == 1);
-    BOOST_TEST(x->seen_by() == y->seen_by());
-    BOOST_TEST(x->in_default_model() == y->in_default_model());
-    BOOST_TEST(x->sim_pins().size() == y->sim_pins().size());
+    BOOST_TEST(z->axis() == 2);
+    for (const Effect* e : {y, z}) {
+      BOOST_TEST(x->seen_by() == e->seen_by());
+      BOOST_TEST(x->in_default_model() == e->in_default_model());
+      BOOST_TEST(!e->sim_pins().empty());
+    }
+    for (const SimPin& p : z->sim_pins())  // on the sim mill's instances
+      BOOST_TEST((p.pin.rfind("aes-", 0) == 0 && p.pin.size() > 6), p.pin);
   }
-  BOOST_TEST(!find_effect("backlash_z"));  // Z waits for the planes issue
+}
+
+// An axis effect belongs to a test in a plane that has its axis; an effect
+// of the plane to every plane. The others are no candidates there: not in
+// `default`, `all`, sees/blind_to, and naming one is refused.
+BOOST_AUTO_TEST_CASE(effects_of_a_plane) {
+  const PlaneAxes zx{{'z', 'x'}}, yz{{'y', 'z'}};
+  auto has = [](const std::vector<std::string>& v, const std::string& n) {
+    return std::find(v.begin(), v.end(), n) != v.end();
+  };
+  const std::vector<std::string> xy_default = default_model_names(), zx_default = default_model_names(zx);
+  BOOST_TEST(has(xy_default, "backlash_x"));
+  BOOST_TEST(has(xy_default, "backlash_y"));
+  BOOST_TEST(!has(xy_default, "backlash_z"));
+  BOOST_TEST(has(zx_default, "backlash_z"));
+  BOOST_TEST(has(zx_default, "backlash_x"));
+  BOOST_TEST(!has(zx_default, "backlash_y"));
+  BOOST_TEST(has(zx_default, "squareness"));
+  BOOST_TEST(has(zx_default, "servo_mismatch"));
+  const std::vector<std::string> yz_all = effect_names_in_plane(yz);
+  for (const std::string n : {"cyclic_y", "cyclic_z", "straightness_z", "lateral_play_y", "scale_mismatch", "drift"})
+    BOOST_TEST(has(yz_all, n), n);
+  for (const std::string n : {"cyclic_x", "backlash_x", "reversal_spike_x", "straightness_x"}) BOOST_TEST(!has(yz_all, n), n);
+  std::vector<std::string> sees, blind;
+  effects_seen_by("linear-scale", sees, blind, zx);
+  BOOST_TEST(has(sees, "backlash_z"));
+  BOOST_TEST(has(blind, "straightness_z"));
+  BOOST_TEST(!has(sees, "backlash_y"));
+  BOOST_TEST(!has(blind, "straightness_y"));
+  effects_seen_by("linear-scale", sees, blind);  // XY as before
+  BOOST_TEST(!has(sees, "backlash_z"));
+  BOOST_TEST(!has(blind, "straightness_z"));
+  std::vector<ModelTerm> terms;
+  bool all = false;
+  std::string err;
+  BOOST_TEST(!parse_model_terms("default,backlash_y", terms, all, err, &zx));
+  BOOST_TEST(err.find("backlash_y") != std::string::npos);
+  BOOST_TEST(err.find('\n') == std::string::npos);
+  BOOST_TEST_REQUIRE(parse_model_terms("all", terms, all, err, &zx));
+  for (const ModelTerm& t : terms) BOOST_TEST(effect_in_plane(*find_effect(t.name), zx), t.name);
+  BOOST_TEST(parse_model_terms("default,backlash_z", terms, all, err));  // no plane yet: any effect
 }
 
 BOOST_AUTO_TEST_CASE(injection_of_the_sim) {
