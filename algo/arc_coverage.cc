@@ -56,12 +56,22 @@ std::vector<NotIdentifiable> not_identifiable(const CircleTest& test) {
       pmax = std::max(pmax, p);
     }
     const double travel_mm = test.radius_mm * (pmax - pmin);
-    const std::string cyclic = std::string("cyclic_") + a;
-    if (find_effect(cyclic) && travel_mm < 0.999 * 2 * test.radius_mm) {
+    const std::string cyclic = std::string("cyclic_") + a, straightness = std::string("straightness_") + a;
+    const bool whole_travel = travel_mm >= 0.999 * 2 * test.radius_mm;
+    if (find_effect(cyclic) && !whole_travel) {
       std::snprintf(reason, sizeof reason,
                     "a pitch longer than the %c axis's travel in the arc (%.1f mm) is no period on it", a,
                     travel_mm);
       out.push_back({cyclic, reason, travel_mm});
+    }
+    // The bow is a parabola over the axis's whole travel (-R to +R about
+    // the centre): over part of it, it cannot be told from the centre, the
+    // radius and the squareness.
+    if (find_effect(straightness) && !whole_travel) {
+      std::snprintf(reason, sizeof reason,
+                    "the bow of the %c axis needs its whole travel (%.1f mm) and the arc covers %.1f mm of it", a,
+                    2 * test.radius_mm, travel_mm);
+      out.push_back({straightness, reason, 0});
     }
   }
   // In the library's order.

@@ -1,7 +1,8 @@
 // What a circle test's arc can and cannot identify: an axis that does not
 // reverse inside the arc hides its backlash, its reversal spike and the
 // other axis's lateral play; a cyclic error's pitch longer than the axis's
-// travel in the arc is no period on it; a trace without the command cannot
+// travel in the arc is no period on it; a bow of an axis (straightness)
+// needs the axis's whole travel; a trace without the command cannot
 // time the servo. A full circle with its command sees everything.
 // No HAL, no GUI.
 #pragma once

@@ -1,6 +1,7 @@
 #include "capture_checks.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -37,8 +38,9 @@ CheckOutcome echoes_command(const Trajectory& traj, const CaptureExpectations& c
                 "over the whole test - they are the command itself (a stepper's stepgen "
                 "position-fb, or a loopback): "
                 "measure with a linear scale or an instrument",
-                c.from_ini ? c.x_meas_signal.c_str() : "column x_fb",
-                c.from_ini ? c.y_meas_signal.c_str() : "column y_fb", worst * 1000);
+                c.from_ini ? c.x_meas_signal.c_str() : ("column " + std::string(1, traj.axes[0]) + "_fb").c_str(),
+                c.from_ini ? c.y_meas_signal.c_str() : ("column " + std::string(1, traj.axes[1]) + "_fb").c_str(),
+                worst * 1000);
   return refused(Fault::cannot_judge, b);
 }
 
@@ -55,6 +57,11 @@ CheckOutcome wiring_fault(const Trajectory& traj, const CaptureExpectations& c) 
   const double larger = std::max(sx, sy);
   if (larger < 0.1) return {};  // nothing moved: not a circle test, said by the analysis
   char b[400];
+  // The plane's first and second axis (x_* and y_* of the trajectory), as names and column stems.
+  const char up[2] = {static_cast<char>(std::toupper(static_cast<unsigned char>(traj.axes[0]))),
+                      static_cast<char>(std::toupper(static_cast<unsigned char>(traj.axes[1])))};
+  const std::string name[2] = {std::string(1, up[0]), std::string(1, up[1])};
+  const std::string cmd_col[2] = {std::string(1, traj.axes[0]) + "_cmd", std::string(1, traj.axes[1]) + "_cmd"};
   if (n >= 1000 && std::min(sx, sy) < 0.02 * larger) {
     const bool x_still = sx < sy;
     if (!c.from_ini) {
@@ -62,57 +69,58 @@ CheckOutcome wiring_fault(const Trajectory& traj, const CaptureExpectations& c) 
                     "the commanded %s (column %s) hardly moves during the test (%.3f mm rms, %s "
                     "%.3f mm): the "
                     "column holds another joint",
-                    x_still ? "X" : "Y", x_still ? "x_cmd" : "y_cmd", std::min(sx, sy),
-                    x_still ? "Y" : "X", larger);
+                    name[x_still ? 0 : 1].c_str(), cmd_col[x_still ? 0 : 1].c_str(), std::min(sx, sy),
+                    name[x_still ? 1 : 0].c_str(), larger);
       return refused(Fault::wrong_wiring, b);
     }
     std::snprintf(b, sizeof b,
                   "the commanded %s (joint.%s.pos-cmd) hardly moves during the test (%.3f mm rms, "
                   "%s %.3f mm): "
                   "[CIRCDIAG]%s_JOINT names the wrong joint",
-                  x_still ? "X" : "Y", (x_still ? c.x_joint : c.y_joint).c_str(), std::min(sx, sy),
-                  x_still ? "Y" : "X", larger, x_still ? "X" : "Y");
+                  name[x_still ? 0 : 1].c_str(), (x_still ? c.x_joint : c.y_joint).c_str(), std::min(sx, sy),
+                  name[x_still ? 1 : 0].c_str(), larger, name[x_still ? 0 : 1].c_str());
     return refused(Fault::wrong_wiring, b);
   }
   std::vector<double> d(n);
   for (std::size_t i = 0; i < n; ++i) d[i] = traj.x_cmd_mm[i] - traj.y_cmd_mm[i];
   if (n >= 1000 && stddev(d) < 1e-3 * larger) {
-    if (!c.from_ini)
-      return refused(Fault::wrong_wiring,
-                     "the commanded X and Y are the same motion: columns x_cmd and "
-                     "y_cmd hold the same joint");
+    if (!c.from_ini) {
+      std::snprintf(b, sizeof b, "the commanded %c and %c are the same motion: columns %s and %s hold the same joint",
+                    up[0], up[1], cmd_col[0].c_str(), cmd_col[1].c_str());
+      return refused(Fault::wrong_wiring, b);
+    }
     std::snprintf(
         b, sizeof b,
-        "the commanded X and Y are the same motion: [CIRCDIAG]X_JOINT (%s) and Y_JOINT (%s) "
+        "the commanded %c and %c are the same motion: [CIRCDIAG]%c_JOINT (%s) and %c_JOINT (%s) "
         "name the same joint",
-        c.x_joint.c_str(), c.y_joint.c_str());
+        up[0], up[1], up[0], c.x_joint.c_str(), up[1], c.y_joint.c_str());
     return refused(Fault::wrong_wiring, b);
   }
   struct Axis {
-    const char* name;
+    char name;
     const std::vector<double>& cmd;
     const std::vector<double>& meas;
     const std::string& signal;
     double cmd_rms;
   };
-  for (const Axis& a : {Axis{"X", traj.x_cmd_mm, traj.x_fb_mm, c.x_meas_signal, sx},
-                        Axis{"Y", traj.y_cmd_mm, traj.y_fb_mm, c.y_meas_signal, sy}}) {
+  for (const Axis& a : {Axis{up[0], traj.x_cmd_mm, traj.x_fb_mm, c.x_meas_signal, sx},
+                        Axis{up[1], traj.y_cmd_mm, traj.y_fb_mm, c.y_meas_signal, sy}}) {
     if (a.cmd_rms < 0.1) continue;
     for (std::size_t i = 0; i < n; ++i) d[i] = a.meas[i] - a.cmd[i];
     const double off = stddev(d) / a.cmd_rms;
     if (off > 0.3 && !c.from_ini) {
       std::snprintf(b, sizeof b,
-                    "the measured %s does not follow the commanded %s (difference %.0f %% of the "
+                    "the measured %c does not follow the commanded %c (difference %.0f %% of the "
                     "motion): column "
-                    "%s_fb carries another axis, a fixed value or other units",
-                    a.name, a.name, 100 * off, a.name[0] == 'X' ? "x" : "y");
+                    "%c_fb carries another axis, a fixed value or other units",
+                    a.name, a.name, 100 * off, static_cast<char>(std::tolower(static_cast<unsigned char>(a.name))));
       return refused(Fault::wrong_wiring, b);
     }
     if (off > 0.3) {
       std::snprintf(
           b, sizeof b,
-          "the measured %s does not follow the commanded %s (difference %.0f %% of the motion): "
-          "[CIRCDIAG]%s_MEAS_SIGNAL (%s) carries another axis, a fixed value or other units",
+          "the measured %c does not follow the commanded %c (difference %.0f %% of the motion): "
+          "[CIRCDIAG]%c_MEAS_SIGNAL (%s) carries another axis, a fixed value or other units",
           a.name, a.name, 100 * off, a.name, a.signal.c_str());
       return refused(Fault::wrong_wiring, b);
     }

@@ -29,7 +29,8 @@ BOOST_AUTO_TEST_CASE(every_entry_names_its_own_parameters) {
       BOOST_TEST(e->seen_by() != 0u);
       BOOST_TEST((e->seen_by() & ~(kJointFeedback | kLinearScale | kInstrument)) == 0u);
       for (const SimPin& p : e->sim_pins()) {
-        BOOST_TEST((p.pin.rfind("aes-x.", 0) == 0 || p.pin.rfind("aes-y.", 0) == 0), p.pin);
+        BOOST_TEST((p.pin.rfind("aes-x.", 0) == 0 || p.pin.rfind("aes-y.", 0) == 0 || p.pin.rfind("aes-z.", 0) == 0),
+                   p.pin);
         BOOST_TEST((p.param.empty() || has_param(*e, p.param)), p.pin << " <- " << p.param);
       }
       // a limit is on a reported parameter (cyclic's phase_rad is reported, not a parameter)
