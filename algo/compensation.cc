@@ -1,4 +1,5 @@
 #include "compensation.h"
+#include "trace_format.h"
 
 
 #include <sys/stat.h>
@@ -373,6 +374,7 @@ bool model_circularity(const CompensationPlan& plan, const std::vector<Diagnosed
   o.feed_mm_min = plan.feed_mm_min;
   o.center_x_mm = plan.center_x_mm;
   o.center_y_mm = plan.center_y_mm;
+  o.plane = plan.plane;
   o.base_lag_ms = lag_ms;
   o.servo_hz = servo_hz;
   o.accel_mm_s2 = 1000;
@@ -605,6 +607,16 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     plan.center_x_mm = c->items[0].number;
     plan.center_y_mm = c->items[1].number;
   }
+  // The test's plane (DESIGN.md "Planes, arcs and traces"): XY when the result predates planes.
+  if (const JsonValue* pl = test->find("plane")) {
+    std::array<char, 2> axes;
+    if (!pl->is_string() || !plane_axes(pl->text, axes)) {
+      error = qtext(result_path) + ": test.plane = " + json_text(*pl) + ": not XY, ZX or YZ";
+      return false;
+    }
+    plan.plane = pl->text;
+    plan.axes = axes;
+  }
   double lag_ms = 10, period_s = 0.001, noise_um = 0.2;
   if (!jr.number(*test, "lag_ms", "test", 0, lim::kMaxLagMs, false, lag_ms) ||
       !jr.number(*test, "servo_period_s", "test", 1e-5, 0.1, false, period_s) ||
@@ -661,13 +673,20 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
   }
   std::string letters;
   if (!joint_letters(ini, ini_path, letters, error)) return false;
-  std::optional<int> xj, yj;
-  if (!ir.integer("CIRCDIAG", "X_JOINT", 0, lim::kMaxJoints - 1, xj) ||
-      !ir.integer("CIRCDIAG", "Y_JOINT", 0, lim::kMaxJoints - 1, yj))
-    return false;
-  const int joint_of[2] = {xj.value_or(0), yj.value_or(1)};
+  // [CIRCDIAG] X_JOINT, Y_JOINT, Z_JOINT of the plane's two axes. Absent:
+  // X 0 and Y 1 as before; Z the first Z joint by the coordinates (else 2).
+  const char up[2] = {plan.axis_name(0), plan.axis_name(1)};
+  const std::string key[2] = {std::string(1, up[0]) + "_JOINT", std::string(1, up[1]) + "_JOINT"};
+  int joint_of[2];
+  for (int a = 0; a < 2; ++a) {
+    std::optional<int> j;
+    if (!ir.integer("CIRCDIAG", key[a].c_str(), 0, lim::kMaxJoints - 1, j)) return false;
+    const std::size_t z = letters.find('Z');
+    const int fallback = up[a] == 'X' ? 0 : up[a] == 'Y' ? 1 : (z != std::string::npos ? static_cast<int>(z) : 2);
+    joint_of[a] = j.value_or(fallback);
+  }
   if (joint_of[0] == joint_of[1]) {
-    error = qtext(ini_path) + ": [CIRCDIAG] X_JOINT and Y_JOINT are the same joint (" +
+    error = qtext(ini_path) + ": [CIRCDIAG] " + key[0] + " and " + key[1] + " are the same joint (" +
             std::to_string(joint_of[0]) + ")";
     return false;
   }
@@ -679,11 +698,11 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
   std::vector<Want> wanted = {{joint_of[0], 0, false}, {joint_of[1], 1, false}};
   for (int a = 0; a < 2; ++a) {
     if (letters.empty()) break;
-    const char want_letter = a == 0 ? 'X' : 'Y';
+    const char want_letter = up[a];
     const int j = joint_of[a];
     if (j >= static_cast<int>(letters.size()) ||
         letters[static_cast<std::size_t>(j)] != want_letter) {
-      error = qtext(ini_path) + ": [CIRCDIAG] " + (a == 0 ? "X_JOINT" : "Y_JOINT") + " = " +
+      error = qtext(ini_path) + ": [CIRCDIAG] " + key[a] + " = " +
               std::to_string(j) + " is not a " + std::string(1, want_letter) +
               " joint by the kinematics' coordinates (" + letters + ")";
       return false;
@@ -698,15 +717,13 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     j.joint = w.joint;
     j.axis_index = w.axis_index;
     j.follower = w.follower;
-    j.axis = w.axis_index == 0 ? 'x' : 'y';
+    j.axis = plan.axes[static_cast<std::size_t>(w.axis_index)];
     j.section = "JOINT_" + std::to_string(j.joint);
     if (!ini.has_section(j.section)) {
       error = qtext(ini_path) + " has no [" + j.section + "] section (" +
-              (w.follower ? std::string("the second ") + (w.axis_index == 0 ? "X" : "Y") +
-                                " joint by the coordinates"
-                          : std::string("the ") + (w.axis_index == 0 ? "X" : "Y") +
-                                " joint of the test; [CIRCDIAG] " +
-                                (w.axis_index == 0 ? "X_JOINT" : "Y_JOINT")) +
+              (w.follower ? std::string("the second ") + up[w.axis_index] + " joint by the coordinates"
+                          : std::string("the ") + up[w.axis_index] + " joint of the test; [CIRCDIAG] " +
+                                key[w.axis_index]) +
               ")";
       return false;
     }
@@ -762,7 +779,7 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     if (j.has_limits && test->find("center_mm") &&
         (j.cyclic_from_mm < j.min_limit_mm - 1.0 || j.cyclic_to_mm > j.max_limit_mm + 1.0)) {
       error = qtext(result_path) + ": the test circle (" +
-              std::string(1, w.axis_index == 0 ? 'X' : 'Y') + " " + fmt("%.3f", j.cyclic_from_mm) +
+              std::string(1, up[w.axis_index]) + " " + fmt("%.3f", j.cyclic_from_mm) +
               ".." + fmt("%.3f", j.cyclic_to_mm) + " mm) lies outside [" + j.section +
               "]'s travel " + fmt("%.3f", j.min_limit_mm) + ".." + fmt("%.3f", j.max_limit_mm) +
               " mm: not a test of this machine, or other units ([TRAJ] LINEAR_UNITS = " + u + ")";
@@ -788,6 +805,10 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     if (!ef) {
       error = qtext(result_path) + ": " + where +
               ".name = " + (nm ? json_text(*nm) : std::string("missing")) + ": not a known effect";
+      return false;
+    }
+    if (!effect_in_plane(*ef, plan.axes)) {
+      error = qtext(result_path) + ": " + where + ": " + not_in_plane_message(d.name, plan.axes);
       return false;
     }
     if (!seen.insert(d.name).second) {
@@ -845,7 +866,7 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     p.value = d.params.at(p0.name);
     p.unit = p0.unit;
     RemedyContext ctx{plan, p, d.params, d.explains_um >= significant_um, significant_um, d.explains_um,
-                      lag_ms, std::max(ef->axis(), 0)};
+                      lag_ms, ef->axis() < 0 ? 0 : (static_cast<char>('x' + ef->axis()) == plan.axes[0] ? 0 : 1)};
     ef->remedy(ctx);
     if (blind_load && !p.compensated && p.reason.empty())
       p.reason = "the measurement (joint feedback) cannot see it";

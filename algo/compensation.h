@@ -28,6 +28,7 @@
 // get the same correction.
 #pragma once
 #include <algorithm>
+#include <array>
 #include <optional>
 #include <string>
 #include <vector>
@@ -79,7 +80,7 @@ double comp_trim_at(const std::vector<CompPoint>& table, double x_mm, bool forwa
 struct JointCompensation {
   int joint = -1;
   char axis = 'x';
-  int axis_index = 0;          // 0 the test's X, 1 its Y
+  int axis_index = 0;          // 0 the test's first axis, 1 its second (X, Y in XY)
   bool follower = false;       // the second joint of a gantry axis
   std::string section;         // JOINT_n
   double backlash_mm = 0;      // BACKLASH now (ignored by LinuxCNC when a table exists)
@@ -138,7 +139,13 @@ struct CompensationPlan {
   LinearUnits units;
   std::string pid_model;  // [CIRCDIAG] PID_MODEL ("" not stated: gains are advice)
   std::string ini_path;
-  // joints[0] is the test's X joint, joints[1] its Y joint; a gantry's
+  // The test's plane (JSON test.plane, XY when absent) and its axes, first
+  // and second: joints[0] and joints[1] are theirs.
+  std::string plane = "XY";
+  std::array<char, 2> axes{{'x', 'y'}};
+  // The name of the plane's first (slot 0) or second (slot 1) axis: 'X', 'Z', ...
+  char axis_name(int slot) const { return static_cast<char>(axes[static_cast<std::size_t>(slot)] - 'a' + 'A'); }
+  // joints[0] is the test's first axis's joint ([CIRCDIAG] X_JOINT in XY, Z_JOINT in ZX), joints[1] its second's; a gantry's
   // second joint of an axis follows (axis_index, follower), with the same
   // correction as its axis's first joint.
   std::vector<JointCompensation> joints;

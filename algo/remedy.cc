@@ -28,6 +28,7 @@ std::string joint_key(const JointCompensation& j, const std::string& key) {
 }
 
 char axis_name(int axis_index) { return static_cast<char>('X' + axis_index); }
+char other_axis_name(const RemedyContext& ctx) { return ctx.plan.axis_name(1 - ctx.axis); }
 
 void backlash(RemedyContext& ctx) {
   if (!ctx.significant) return ctx.not_significant();
@@ -65,10 +66,10 @@ void scale_difference(RemedyContext& ctx) {
   ctx.joint(0).scale_ppm = 0.5 * p.value;
   ctx.joint(1).scale_ppm = -0.5 * p.value;
   p.change = "COMP_FILE tables: " + joint_key(ctx.joint(0), "") + "trim " +
-             fmt("%+.2f", -0.5 * p.value) + " um/m x, " + joint_key(ctx.joint(1), "") + "trim " +
-             fmt("%+.2f", 0.5 * p.value) +
-             " um/m y (a circle test sees only X minus Y: half on each; the absolute scale "
-             "needs a laser)";
+             fmt("%+.2f", -0.5 * p.value) + " um/m " + ctx.plan.axes[0] + ", " + joint_key(ctx.joint(1), "") +
+             "trim " + fmt("%+.2f", 0.5 * p.value) + " um/m " + ctx.plan.axes[1] + " (a circle test sees only " +
+             ctx.plan.axis_name(0) + " minus " + ctx.plan.axis_name(1) +
+             ": half on each; the absolute scale needs a laser)";
 }
 
 void cyclic_table(RemedyContext& ctx) {
@@ -96,7 +97,7 @@ void position_loop_gain(RemedyContext& ctx) {
   const double m_s = std::fabs(p.value) * 1e-3;
   const int slow = p.value > 0 ? 0 : 1, fast = 1 - slow;
   JointCompensation &js = ctx.joint(slow), &jf = ctx.joint(fast);
-  const std::string slow_axis(1, axis_name(slow)), fast_axis(1, axis_name(fast));
+  const std::string slow_axis(1, plan.axis_name(slow)), fast_axis(1, plan.axis_name(fast));
   // every joint of an axis changes alike (a gantry's two sides), so every one needs its P
   auto all_have_p = [&](int ax) {
     for (const auto& jj : plan.joints)

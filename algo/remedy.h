@@ -17,9 +17,9 @@ struct RemedyContext {
   bool significant;                             // it explains at least significant_um
   double significant_um, explains_um;
   double lag_ms;  // the test's mean servo lag
-  int axis;       // the effect's axis (Effect::axis(), 0 for an effect of the plane)
+  int axis;       // the effect's axis's slot in the test's plane (0 first, 1 second; 0 for an effect of the plane)
 
-  // The first joint of the test's axis `axis_index` (0 X, 1 Y).
+  // The first joint of the test's axis in slot `axis_index` (0 first, 1 second: X, Y in XY).
   JointCompensation& joint(int axis_index) {
     return plan.joints[static_cast<std::size_t>(axis_index)];
   }
@@ -36,7 +36,9 @@ namespace remedy {
 
 std::string fmt(const char* format, double v);
 std::string joint_key(const JointCompensation& j, const std::string& key);
-char axis_name(int axis_index);  // 'X', 'Y', 'Z'
+char axis_name(int axis_index);  // 'X', 'Y', 'Z' (a machine axis: Effect::axis())
+// The name of the test's other axis than the effect's own (lateral play, straightness).
+char other_axis_name(const RemedyContext& ctx);
 
 // Lost motion on the effect's axis: BACKLASH, or forward/reverse trims of
 // the joint's COMP_FILE when it needs a table (written once the plan's

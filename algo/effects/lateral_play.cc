@@ -20,7 +20,7 @@ class LateralPlay : public Effect {
   }
   std::vector<SimPin> sim_pins() const override { return {{effects::sim_instance(axis_) + "lateral-play-um", "um"}}; }
   void remedy(RemedyContext& ctx) const override {
-    const char ax = remedy::axis_name(axis_), other = remedy::axis_name(1 - axis_);
+    const char ax = remedy::axis_name(axis_), other = remedy::other_axis_name(ctx);
     ctx.proposal.reason = std::string("mechanical: ") + ax + " shifts " +
                           remedy::fmt("%.2f", std::fabs(ctx.proposal.value)) + " um sideways when " + other +
                           " reverses; adjust the gibs / guideway preload";

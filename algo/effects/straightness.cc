@@ -26,7 +26,7 @@ class Straightness : public Effect {
     return {{effects::sim_instance(0) + "straightness-um", "um"}, {effects::sim_instance(1) + "straightness-um", "um"}};
   }
   void remedy(RemedyContext& ctx) const override {
-    const char ax = remedy::axis_name(axis_), other = remedy::axis_name(1 - axis_);
+    const char ax = remedy::axis_name(axis_), other = remedy::other_axis_name(ctx);
     ctx.proposal.reason = std::string("mechanical: ") + ax + "'s travel bows " +
                           remedy::fmt("%+.2f", ctx.proposal.value) + " um along " + other + " at +-" +
                           remedy::fmt("%.0f", ctx.plan.radius_mm) + " mm from the middle; scrape or shim the " +
