@@ -18,6 +18,7 @@
 
 #include "analysis.h"
 #include "analysis_values.h"
+#include "compensation.h"
 #include "json_read.h"
 #include "simulator.h"
 #include "trajectory.h"
@@ -279,4 +280,60 @@ BOOST_AUTO_TEST_CASE(simulate_plane_on_the_command_line) {
   const Outcome bad = run("simulate --plane ZX --inject backlash_y=3 -o " + kDir + "/never.csv");
   BOOST_TEST(bad.exit_code == 2);
   BOOST_TEST(!std::filesystem::exists(kDir + "/never.csv"));
+}
+
+// circdiag compensate on a ZX test: Z's joint from the coordinates (no
+// [CIRCDIAG] Z_JOINT), Z's BACKLASH and COMP_FILE, X's BACKLASH; the
+// squareness between Z and X is advice. A lathe's INI (coordinates XZ) has
+// Z on joint 1.
+BOOST_AUTO_TEST_CASE(zx_compensation_uses_the_z_joint) {
+  std::filesystem::create_directories(kDir);
+  const AnalysisResult r =
+      analysed(simulated("ZX", "backlash_z=10,backlash_x=6,squareness=20,cyclic_z=3", 19), "default,cyclic_z");
+  JsonValue doc;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(parse_json(to_json(r), doc, err), err);
+  auto joint = [](int n, double backlash_mm) {
+    return "[JOINT_" + std::to_string(n) + "]\nTYPE = LINEAR\nBACKLASH = " + std::to_string(backlash_mm) +
+           "\nMIN_LIMIT = -254\nMAX_LIMIT = 254\nP = 100\nFF1 = 0\n\n";
+  };
+  auto plan_of = [&](const std::string& ini_text, const std::string& name, CompensationPlan& plan) {
+    const std::string path = kDir + "/" + name;
+    std::ofstream(path) << ini_text;
+    IniText ini;
+    BOOST_REQUIRE_MESSAGE(ini.load(path, err), err);
+    return plan_compensation(doc, kDir + "/zx.json", ini, path, plan, err);
+  };
+  const std::string mill = "[KINS]\nKINEMATICS = trivkins coordinates=XYZ\nJOINTS = 3\n\n[CIRCDIAG]\nX_JOINT = 0\n\n" +
+                           joint(0, 0) + joint(1, 0) + joint(2, 0.002);
+  CompensationPlan plan;
+  BOOST_REQUIRE_MESSAGE(plan_of(mill, "mill.ini", plan), err);
+  BOOST_TEST(plan.plane == "ZX");
+  BOOST_REQUIRE(plan.joints.size() >= 2u);
+  BOOST_TEST(plan.joints[0].joint == 2);  // Z, from the coordinates
+  BOOST_TEST(plan.joints[0].axis == 'z');
+  BOOST_TEST(plan.joints[1].joint == 0);  // X
+  // Z had 2 µm; the 10 µm still seen come on top (in its table: Z needs one for cyclic_z).
+  BOOST_TEST(plan.joints[0].new_backlash_mm() == 0.012, tt::tolerance(0.1));
+  BOOST_TEST(plan.joints[0].needs_table());
+  BOOST_TEST(plan.joints[0].cyclic_um == 3.0, tt::tolerance(0.15));
+  BOOST_TEST(plan.joints[1].new_backlash_mm() == 0.006, tt::tolerance(0.15));
+  BOOST_TEST(!plan.joints[1].needs_table());
+  for (const Proposal& p : plan.proposals)
+    if (p.effect == "squareness") {
+      BOOST_TEST(!p.compensated);
+      BOOST_TEST(!p.reason.empty());
+    }
+  // A lathe: X and Z only, Z on joint 1.
+  const std::string lathe = "[KINS]\nKINEMATICS = trivkins coordinates=XZ\nJOINTS = 2\n\n[CIRCDIAG]\n\n" +
+                            joint(0, 0) + joint(1, 0);
+  BOOST_REQUIRE_MESSAGE(plan_of(lathe, "lathe.ini", plan), err);
+  BOOST_TEST(plan.joints[0].joint == 1);
+  BOOST_TEST(plan.joints[1].joint == 0);
+  // Z_JOINT naming a Y joint is refused with one line.
+  const std::string wrong = "[KINS]\nKINEMATICS = trivkins coordinates=XYZ\nJOINTS = 3\n\n[CIRCDIAG]\nZ_JOINT = 1\n\n" +
+                            joint(0, 0) + joint(1, 0) + joint(2, 0);
+  BOOST_TEST(!plan_of(wrong, "wrong.ini", plan));
+  BOOST_TEST(err.find("Z_JOINT") != std::string::npos, err);
+  BOOST_TEST(err.find('\n') == std::string::npos);
 }
