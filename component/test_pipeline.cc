@@ -168,7 +168,7 @@ Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, const CaptureFla
       std::string json = to_json(r);
       std::size_t brace = json.find('{');
       std::vector<std::string> sees, blind;
-      visibility(cfg_.measured_by, sees, blind);
+      visibility(cfg_.measured_by, sees, blind, {{r.test.axes[0], r.test.axes[1]}});
       std::string extra = "\n  \"circdiag\": {\"test_seq\": " + std::to_string(seq) +
                           ", \"captured_at\": \"" + iso_now() + "\", \"capture_csv\": \"" + o.stem +
                           ".csv\", \"plot\": \"" + o.stem + ".png\", \"measured_by\": \"" +
