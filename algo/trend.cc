@@ -55,6 +55,21 @@ double student_t99(double dof) {
          (3 * z7 + 19 * z5 + 17 * z3 - 15 * z) / (384 * n * n * n);
 }
 
+void predict_crossing(Trend& tr, double limit, double last_time_s) {
+  tr.has_crossing = false;
+  tr.crossing_s = tr.crossing_u_days = 0;
+  if (!tr.fitted || !(limit > 0) || !tr.significant) return;
+  const double a = tr.level, b = tr.slope_per_day, x_last = (last_time_s - tr.t0_s) / kDay_s;
+  const double v_last = a + b * x_last;
+  const double sign = v_last >= 0 ? 1.0 : -1.0;
+  if (b * sign <= 0) return;  // |value| moves away from the limit
+  const double xc = (sign * limit - a) / b;
+  const double var = (tr.level_u * tr.level_u + xc * xc * tr.slope_u * tr.slope_u + 2 * xc * tr.cov_level_slope) / (b * b);
+  tr.has_crossing = true;
+  tr.crossing_s = tr.t0_s + xc * kDay_s;
+  tr.crossing_u_days = std::sqrt(std::max(var, 0.0));
+}
+
 Trend fit_trend(const std::vector<TrendPoint>& points, double limit) {
   Trend tr;
   const std::size_t n = points.size();
@@ -128,17 +143,9 @@ Trend fit_trend(const std::vector<TrendPoint>& points, double limit) {
   tr.scatter = s == s_floor ? 0 : s;
   tr.t_value = tr.slope_u > 0 ? b / tr.slope_u : (b == 0 ? 0 : HUGE_VAL);
   tr.significant = std::fabs(tr.t_value) > student_t99(nd - p);
-  if (!(limit > 0) || !tr.significant) return tr;
-  double x_last = x[0];
-  for (double v : x) x_last = std::max(x_last, v);
-  const double v_last = a + b * x_last;
-  const double sign = v_last >= 0 ? 1.0 : -1.0;
-  if (b * sign <= 0) return tr;  // |value| moves away from the limit
-  const double xc = (sign * limit - a) / b;
-  const double var = (tr.level_u * tr.level_u + xc * xc * tr.slope_u * tr.slope_u + 2 * xc * tr.cov_level_slope) / (b * b);
-  tr.has_crossing = true;
-  tr.crossing_s = tr.t0_s + xc * kDay_s;
-  tr.crossing_u_days = std::sqrt(std::max(var, 0.0));
+  double t_last_s = points[0].time_s;
+  for (const TrendPoint& pt : points) t_last_s = std::max(t_last_s, pt.time_s);
+  predict_crossing(tr, limit, t_last_s);
   return tr;
 }
 

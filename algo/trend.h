@@ -36,6 +36,11 @@ struct Trend {
 // Two-sided critical value of Student's t at 99 % for `dof` degrees of freedom.
 double student_t99(double dof);
 
+// Sets the crossing of `limit` from a fitted line (level, slope, their
+// covariance, significance) whose latest point is at `last_time_s`: what
+// fit_trend does last, for a line fitted before (the history's summaries).
+void predict_crossing(Trend& trend, double limit, double last_time_s);
+
 // Fits the trend of `points` (any order). limit <= 0: no crossing.
 Trend fit_trend(const std::vector<TrendPoint>& points, double limit);
 

@@ -70,12 +70,21 @@ int run(const std::string& label, const std::string& url) {
   }
   std::printf("%-44s %10.0f results/s  (%zu results, %d machines, batches of %d)\n",
               (label + ": ingest").c_str(), added_total / (insert_ms / 1000), added_total, kMachines, kMachines);
+  // The fleet's summaries: one fit per changed series, as ingest does at its end.
+  auto t0 = std::chrono::steady_clock::now();
+  std::size_t refitted = 0;
+  if (!store->refresh_summaries(refitted, err)) {
+    std::fprintf(stderr, "bench_history: %s\n", err.c_str());
+    return 1;
+  }
+  std::printf("%-44s %10.1f ms   (%zu series refitted once at the end of the ingest)\n",
+              (label + ": summaries refit").c_str(), ms_since(t0), refitted);
   Limits limits{{"backlash_x", 12.0}, {"circularity", 20.0}};
   double fleet_ms = 1e9, trend_ms = 1e9;
   std::vector<MachineStatus> fleet;
   EffectTrend trend;
   for (int rep = 0; rep < 5; ++rep) {
-    auto t0 = std::chrono::steady_clock::now();
+    t0 = std::chrono::steady_clock::now();
     if (!fleet_status(*store, limits, fleet, err)) return 1;
     fleet_ms = std::min(fleet_ms, ms_since(t0));
     t0 = std::chrono::steady_clock::now();

@@ -163,6 +163,8 @@ int history_ingest(const std::vector<std::string>& args) {
   for (const std::string& p : a.positional)
     if (!ingest_path(*store, p, 0, s, err)) return bad("ingest", err);
   if (!s.batch.empty() && !flush(*store, s, err)) return bad("ingest", err);
+  std::size_t refitted = 0;  // the fleet's summaries, once per changed series
+  if (!store->refresh_summaries(refitted, err)) return bad("ingest", err);
   std::cout << "history " << url << ": " << s.added << " new results, " << s.known << " already stored, "
             << s.skipped << " files not results" << (s.faulty ? ", " + std::to_string(s.faulty) + " unreadable" : "")
             << "\n";

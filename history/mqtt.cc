@@ -314,6 +314,8 @@ int collect(const CollectOptions& o, std::ostream& log) {
   bool connected = false;
   double backoff_s = 0.2, idle_s = 0;
   std::size_t stored = 0;
+  bool unfitted = false;
+  auto last_refit = std::chrono::steady_clock::now();
   while (!g_collect_stop) {
     if (!connected) {
       ConnectOptions options(mqtt, false);
@@ -340,6 +342,9 @@ int collect(const CollectOptions& o, std::ostream& log) {
       continue;
     }
     if (!msg) {
+      // Idle: the fleet's summaries refitted for what came in (the fleet query would otherwise).
+      std::size_t refitted = 0;
+      if (unfitted && store && store->refresh_summaries(refitted, error)) unfitted = false;
       idle_s += 0.5;
       if (o.idle_exit_s > 0 && idle_s >= o.idle_exit_s) break;
       continue;
@@ -369,8 +374,17 @@ int collect(const CollectOptions& o, std::ostream& log) {
     }
     if (g_collect_stop) break;
     ++stored;
+    unfitted = true;
+    // A steady stream has no idle time: refit every 5 s as well.
+    if (std::chrono::steady_clock::now() - last_refit > std::chrono::seconds(5)) {
+      std::size_t refitted = 0;
+      if (store->refresh_summaries(refitted, error)) unfitted = false;
+      last_refit = std::chrono::steady_clock::now();
+    }
     if (o.max_messages && stored >= o.max_messages) break;
   }
+  std::size_t refitted = 0;
+  if (unfitted && store) store->refresh_summaries(refitted, error);
   if (connected) MQTTClient_disconnect(client, 500);
   MQTTClient_destroy(&client);
   log << "circdiag: history collect: " << stored << " results stored\n";

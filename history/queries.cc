@@ -28,15 +28,14 @@ bool effect_trend(Store& store, const std::string& machine, const std::string& e
 
 bool fleet_status(Store& store, const Limits& limits, std::vector<MachineStatus>& out, std::string& error) {
   out.clear();
+  // What an ingest left unfitted (normally nothing: ingest and collect refit).
+  std::size_t refitted = 0;
+  if (!store.refresh_summaries(refitted, error)) return false;
   std::vector<ResultRecord> latest;
-  if (!store.latest_per_machine(latest, error)) return false;
-  std::vector<std::string> effects;
-  for (const auto& kv : limits) effects.push_back(kv.first);
-  std::vector<SeriesValue> values;
-  if (!store.first_params(effects, values, error)) return false;
-  // The series of each (machine, effect), in time order.
-  std::map<std::pair<std::string, std::string>, std::vector<TrendPoint>> series;
-  for (const SeriesValue& v : values) series[{v.machine, v.effect}].push_back({v.time_s, v.value});
+  std::vector<SeriesSummary> series;
+  if (!store.summaries(latest, series, error)) return false;
+  std::map<std::pair<std::string, std::string>, const SeriesSummary*> by_key;
+  for (const SeriesSummary& s : series) by_key[{s.machine, s.effect}] = &s;
   for (const ResultRecord& r : latest) {
     MachineStatus m;
     m.machine = r.machine;
@@ -45,16 +44,18 @@ bool fleet_status(Store& store, const Limits& limits, std::vector<MachineStatus>
     m.verdict_ok = r.verdict_ok;
     m.reasons = r.reasons;
     for (const auto& [effect, limit] : limits) {
-      const auto it = series.find({r.machine, effect});
-      if (it == series.end() || it->second.empty()) continue;
-      const double last = it->second.back().value, ratio = std::fabs(last) / limit;
+      const auto it = by_key.find({r.machine, effect});
+      if (it == by_key.end() || it->second->points == 0) continue;
+      const SeriesSummary& s = *it->second;
+      const double ratio = std::fabs(s.last_value) / limit;
       if (ratio > m.worst_ratio) {
         m.worst_ratio = ratio;
         m.worst_effect = effect;
-        m.worst_value = last;
+        m.worst_value = s.last_value;
         m.worst_limit = limit;
       }
-      const Trend t = fit_trend(it->second, limit);
+      Trend t = s.fit;
+      predict_crossing(t, limit, s.fit_last_s);
       if (t.has_crossing && (!m.has_crossing || t.crossing_s < m.crossing_s)) {
         m.has_crossing = true;
         m.crossing_effect = effect;

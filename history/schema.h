@@ -5,7 +5,7 @@
 
 namespace circdiag::history::sql {
 
-constexpr int kSchemaVersion = 1;
+constexpr int kSchemaVersion = 2;  // 2: the machines and series summaries
 
 // One statement per entry (PostgreSQL's prepared statements take one).
 constexpr const char* kSchema[] = {
@@ -32,8 +32,55 @@ constexpr const char* kSchema[] = {
     // Covering (value included): the fleet query reads the index alone.
     "CREATE INDEX IF NOT EXISTS effect_values_series ON effect_values (effect, param_rank, machine, time_s, value)",
     "CREATE INDEX IF NOT EXISTS effect_values_by_param ON effect_values (machine, effect, param, time_s)",
+    // The fleet's summaries, kept up to date at ingest (kUpsert*), so that
+    // `history fleet` reads one row per machine and per series instead of
+    // every result. machines: each machine's latest result.
+    "CREATE TABLE IF NOT EXISTS machines ("
+    " machine TEXT PRIMARY KEY,"
+    " result_id TEXT NOT NULL,"
+    " time_utc TEXT NOT NULL,"
+    " time_s DOUBLE PRECISION NOT NULL,"
+    " plane TEXT NOT NULL,"
+    " source TEXT NOT NULL,"
+    " verdict_ok INTEGER NOT NULL,"
+    " reasons TEXT NOT NULL)",
+    // series: each machine's effect (its first parameter, the one EFFECT_MAX
+    // limits): point count, latest value, and the robust line fitted over
+    // fit_points of them (fit_points <> points: to be refitted).
+    "CREATE TABLE IF NOT EXISTS series ("
+    " machine TEXT NOT NULL,"
+    " effect TEXT NOT NULL,"
+    " points INTEGER NOT NULL,"
+    " last_time_s DOUBLE PRECISION NOT NULL,"
+    " last_value DOUBLE PRECISION NOT NULL,"
+    " fit_points INTEGER NOT NULL DEFAULT 0,"
+    " fitted INTEGER NOT NULL DEFAULT 0,"
+    " significant INTEGER NOT NULL DEFAULT 0,"
+    " t0_s DOUBLE PRECISION NOT NULL DEFAULT 0,"
+    " level DOUBLE PRECISION NOT NULL DEFAULT 0,"
+    " level_u DOUBLE PRECISION NOT NULL DEFAULT 0,"
+    " slope_per_day DOUBLE PRECISION NOT NULL DEFAULT 0,"
+    " slope_u DOUBLE PRECISION NOT NULL DEFAULT 0,"
+    " cov_level_slope DOUBLE PRECISION NOT NULL DEFAULT 0,"
+    " fit_last_s DOUBLE PRECISION NOT NULL DEFAULT 0,"
+    " PRIMARY KEY (machine, effect))",
     "CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)",
 };
+
+// Version 1 had no summaries: filled once from the results (create_schema).
+constexpr const char* kMigrateTo2[] = {
+    "INSERT INTO machines (machine, result_id, time_utc, time_s, plane, source, verdict_ok, reasons)"
+    " SELECT machine, id, time_utc, time_s, plane, source, verdict_ok, reasons FROM results r"
+    " WHERE NOT EXISTS (SELECT 1 FROM results n WHERE n.machine = r.machine"
+    " AND (n.time_s > r.time_s OR (n.time_s = r.time_s AND n.id < r.id)))",
+    "INSERT INTO series (machine, effect, points, last_time_s, last_value)"
+    " SELECT machine, effect, COUNT(*), MAX(time_s), 0 FROM effect_values WHERE param_rank = 0"
+    " GROUP BY machine, effect",
+    "UPDATE series SET last_value = (SELECT v.value FROM effect_values v WHERE v.machine = series.machine"
+    " AND v.effect = series.effect AND v.param_rank = 0 ORDER BY v.time_s DESC, v.value DESC LIMIT 1)",
+};
+// First in the migration's transaction: no row changed, another process migrated.
+constexpr const char* kClaimMigrationTo2 = "UPDATE schema_version SET version = 2 WHERE version = 1";
 
 constexpr const char* kSchemaVersionGet = "SELECT version FROM schema_version";
 constexpr const char* kSchemaVersionSet = "INSERT INTO schema_version (version) VALUES (?)";
@@ -45,6 +92,37 @@ constexpr const char* kInsertValue =
     "INSERT INTO effect_values (result_id, machine, time_s, effect, param, param_rank, value)"
     " VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT (result_id, effect, param) DO NOTHING";
 
+// The latest result of a machine: a later one (ties: the smaller id) replaces it.
+constexpr const char* kUpsertMachine =
+    "INSERT INTO machines (machine, result_id, time_utc, time_s, plane, source, verdict_ok, reasons)"
+    " VALUES (?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (machine) DO UPDATE SET"
+    " result_id = excluded.result_id, time_utc = excluded.time_utc, time_s = excluded.time_s,"
+    " plane = excluded.plane, source = excluded.source, verdict_ok = excluded.verdict_ok, reasons = excluded.reasons"
+    " WHERE excluded.time_s > machines.time_s"
+    " OR (excluded.time_s = machines.time_s AND excluded.result_id < machines.result_id)";
+// One more point of a series (machine, effect, time_s, value); the latest
+// value kept (ties in time: the larger value, as the series' order has it).
+constexpr const char* kUpsertSeries =
+    "INSERT INTO series (machine, effect, points, last_time_s, last_value) VALUES (?, ?, 1, ?, ?)"
+    " ON CONFLICT (machine, effect) DO UPDATE SET points = series.points + 1,"
+    " last_value = CASE WHEN excluded.last_time_s > series.last_time_s OR (excluded.last_time_s = series.last_time_s"
+    " AND excluded.last_value > series.last_value) THEN excluded.last_value ELSE series.last_value END,"
+    " last_time_s = CASE WHEN excluded.last_time_s > series.last_time_s THEN excluded.last_time_s"
+    " ELSE series.last_time_s END";
+constexpr const char* kStaleSeries = "SELECT machine, effect FROM series WHERE fit_points <> points";
+// The first parameter of one effect of one machine, in the series' order.
+constexpr const char* kFirstParamSeries =
+    "SELECT time_s, value FROM effect_values WHERE machine = ? AND effect = ? AND param_rank = 0"
+    " ORDER BY time_s, value";
+constexpr const char* kStoreFit =
+    "UPDATE series SET fit_points = ?, fitted = ?, significant = ?, t0_s = ?, level = ?, level_u = ?,"
+    " slope_per_day = ?, slope_u = ?, cov_level_slope = ?, fit_last_s = ? WHERE machine = ? AND effect = ?";
+constexpr const char* kMachines =
+    "SELECT result_id, machine, time_utc, time_s, plane, source, verdict_ok, reasons FROM machines ORDER BY machine";
+constexpr const char* kSeriesSummaries =
+    "SELECT machine, effect, points, last_time_s, last_value, fit_points, fitted, significant, t0_s, level, level_u,"
+    " slope_per_day, slope_u, cov_level_slope, fit_last_s FROM series ORDER BY machine, effect";
+
 // list: machine ("" = all), since, limit (-1 = all)
 constexpr const char* kList =
     "SELECT id, machine, time_utc, time_s, plane, source, verdict_ok, reasons FROM results"
@@ -54,17 +132,7 @@ constexpr const char* kList =
 constexpr const char* kFirstParam =
     "SELECT param FROM effect_values WHERE machine = ? AND effect = ? AND param_rank = 0 LIMIT 1";
 constexpr const char* kSeries =
-    "SELECT time_s, value FROM effect_values WHERE machine = ? AND effect = ? AND param = ? ORDER BY time_s";
-
-constexpr const char* kLatestPerMachine =
-    "SELECT r.id, r.machine, r.time_utc, r.time_s, r.plane, r.source, r.verdict_ok, r.reasons FROM results r"
-    " JOIN (SELECT machine, MAX(time_s) AS t FROM results GROUP BY machine) m"
-    " ON r.machine = m.machine AND r.time_s = m.t ORDER BY r.machine, r.id";
-
-// The first parameter of one effect for every machine.
-constexpr const char* kFirstParams =
-    "SELECT machine, time_s, value FROM effect_values WHERE effect = ? AND param_rank = 0"
-    " ORDER BY machine, time_s";
+    "SELECT time_s, value FROM effect_values WHERE machine = ? AND effect = ? AND param = ? ORDER BY time_s, value";
 
 constexpr const char* kJsonOf = "SELECT json FROM results WHERE id = ?";
 

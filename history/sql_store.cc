@@ -31,6 +31,20 @@ bool SqlStore::create_schema(std::string& error) {
     return false;
   if (version < 0)
     return exec(sql::kSchemaVersionSet, {SqlValue::of_int(sql::kSchemaVersion)}, nullptr, nullptr, error);
+  if (version == 1) {  // the summaries from the results, in one transaction
+    auto rollback = [&] {
+      std::string ignored;
+      exec("ROLLBACK", ignored);
+      return false;
+    };
+    long long claimed = 0;
+    if (!exec("BEGIN", error)) return false;
+    if (!exec(sql::kClaimMigrationTo2, {}, nullptr, &claimed, error)) return rollback();
+    for (const char* statement : sql::kMigrateTo2)
+      if (claimed && !exec(statement, error)) return rollback();
+    if (!exec("COMMIT", error)) return false;
+    version = 2;
+  }
   if (version > sql::kSchemaVersion) {
     error = "the history database has schema version " + std::to_string(version) + ", newer than this circdiag's " +
             std::to_string(sql::kSchemaVersion);
@@ -60,12 +74,25 @@ bool SqlStore::insert(const std::vector<ResultRecord>& records, std::size_t& add
       return fail(e);
     if (changed == 0) continue;  // stored before
     ++added;
-    for (const EffectValue& v : r.values)
+    if (!exec(sql::kUpsertMachine,
+              {SqlValue::of(r.machine), SqlValue::of(r.id), SqlValue::of(r.time_utc), SqlValue::of(r.time_s),
+               SqlValue::of(r.plane), SqlValue::of(r.source), SqlValue::of_int(r.verdict_ok ? 1 : 0),
+               SqlValue::of(r.reasons)},
+              nullptr, nullptr, e))
+      return fail(e);
+    for (const EffectValue& v : r.values) {
+      long long value_added = 0;
       if (!exec(sql::kInsertValue,
                 {SqlValue::of(r.id), SqlValue::of(r.machine), SqlValue::of(r.time_s), SqlValue::of(v.effect),
                  SqlValue::of(v.param), SqlValue::of_int(v.rank), SqlValue::of(v.value)},
+                nullptr, &value_added, e))
+        return fail(e);
+      if (v.rank == 0 && value_added > 0 &&
+          !exec(sql::kUpsertSeries,
+                {SqlValue::of(r.machine), SqlValue::of(v.effect), SqlValue::of(r.time_s), SqlValue::of(v.value)},
                 nullptr, nullptr, e))
         return fail(e);
+    }
   }
   if (!exec("COMMIT", error)) return fail(error);
   return true;
@@ -93,27 +120,59 @@ bool SqlStore::series(const std::string& machine, const std::string& effect, std
               error);
 }
 
-bool SqlStore::latest_per_machine(std::vector<ResultRecord>& out, std::string& error) {
-  out.clear();
-  return exec(sql::kLatestPerMachine, {}, [&](const SqlRow& r) {
-    ResultRecord rec = summary_of(r);
-    if (out.empty() || out.back().machine != rec.machine) out.push_back(std::move(rec));  // ties: one
-  }, nullptr, error);
-}
-
-bool SqlStore::first_params(const std::vector<std::string>& effects, std::vector<SeriesValue>& out,
-                            std::string& error) {
-  out.clear();
-  for (const std::string& effect : effects) {
-    std::string machine;  // rows come grouped by machine: one string per machine
-    if (!exec(sql::kFirstParams, {SqlValue::of(effect)}, [&](const SqlRow& r) {
-          std::string m = r.text(0);
-          if (m != machine) machine = std::move(m);
-          out.push_back({machine, effect, "", r.real(1), r.real(2)});
-        }, nullptr, error))
+bool SqlStore::refresh_summaries(std::size_t& refitted, std::string& error) {
+  refitted = 0;
+  std::vector<std::pair<std::string, std::string>> stale;
+  if (!exec(sql::kStaleSeries, {}, [&](const SqlRow& r) { stale.emplace_back(r.text(0), r.text(1)); }, nullptr,
+            error))
+    return false;
+  std::vector<TrendPoint> points;
+  for (const auto& [machine, effect] : stale) {
+    points.clear();
+    if (!exec(sql::kFirstParamSeries, {SqlValue::of(machine), SqlValue::of(effect)},
+              [&](const SqlRow& r) { points.push_back({r.real(0), r.real(1)}); }, nullptr, error))
       return false;
+    const Trend t = fit_trend(points, 0);
+    double last_s = points.empty() ? 0 : points.back().time_s;  // ordered by time
+    // fit_points: the points read; a collector adding one meanwhile leaves the series stale.
+    if (!exec(sql::kStoreFit,
+              {SqlValue::of_int(static_cast<long long>(points.size())), SqlValue::of_int(t.fitted ? 1 : 0),
+               SqlValue::of_int(t.significant ? 1 : 0), SqlValue::of(t.t0_s), SqlValue::of(t.level),
+               SqlValue::of(t.level_u), SqlValue::of(t.slope_per_day), SqlValue::of(t.slope_u),
+               SqlValue::of(t.cov_level_slope), SqlValue::of(last_s), SqlValue::of(machine), SqlValue::of(effect)},
+              nullptr, nullptr, error))
+      return false;
+    ++refitted;
   }
   return true;
+}
+
+bool SqlStore::summaries(std::vector<ResultRecord>& machines, std::vector<SeriesSummary>& series,
+                         std::string& error) {
+  machines.clear();
+  series.clear();
+  if (!exec(sql::kMachines, {}, [&](const SqlRow& r) { machines.push_back(summary_of(r)); }, nullptr, error))
+    return false;
+  return exec(sql::kSeriesSummaries, {}, [&](const SqlRow& r) {
+    SeriesSummary s;
+    s.machine = r.text(0);
+    s.effect = r.text(1);
+    s.points = r.integer(2);
+    s.last_time_s = r.real(3);
+    s.last_value = r.real(4);
+    s.fit_points = r.integer(5);
+    s.fit.points = static_cast<std::size_t>(s.fit_points);
+    s.fit.fitted = r.integer(6) != 0;
+    s.fit.significant = r.integer(7) != 0;
+    s.fit.t0_s = r.real(8);
+    s.fit.level = r.real(9);
+    s.fit.level_u = r.real(10);
+    s.fit.slope_per_day = r.real(11);
+    s.fit.slope_u = r.real(12);
+    s.fit.cov_level_slope = r.real(13);
+    s.fit_last_s = r.real(14);
+    series.push_back(std::move(s));
+  }, nullptr, error);
 }
 
 bool SqlStore::json_of(const std::string& id, std::string& json, std::string& error) {

@@ -35,9 +35,9 @@ class SqlStore : public Store {
   bool list(const ListFilter& filter, std::vector<ResultRecord>& out, std::string& error) override;
   bool series(const std::string& machine, const std::string& effect, std::string& param,
               std::vector<SeriesValue>& out, std::string& error) override;
-  bool latest_per_machine(std::vector<ResultRecord>& out, std::string& error) override;
-  bool first_params(const std::vector<std::string>& effects, std::vector<SeriesValue>& out,
-                    std::string& error) override;
+  bool refresh_summaries(std::size_t& refitted, std::string& error) override;
+  bool summaries(std::vector<ResultRecord>& machines, std::vector<SeriesSummary>& series,
+                 std::string& error) override;
   bool json_of(const std::string& id, std::string& json, std::string& error) override;
 
   // Creates the tables and indexes when missing; refuses a newer schema.

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "record.h"
+#include "trend.h"
 
 namespace circdiag::history {
 
@@ -22,6 +23,16 @@ struct SeriesValue {
   double time_s = 0, value = 0;
 };
 
+// A machine's effect (its first parameter) as the fleet reads it: point
+// count, latest value, and the robust line fitted over fit_points of them
+// (its last point at fit_last_s; crossing left for the caller's limit).
+struct SeriesSummary {
+  std::string machine, effect;
+  long long points = 0, fit_points = 0;
+  double last_time_s = 0, last_value = 0, fit_last_s = 0;
+  Trend fit;
+};
+
 class Store {
  public:
   virtual ~Store() = default;
@@ -34,12 +45,13 @@ class Store {
   // is the effect's first parameter; `param` then names it.
   virtual bool series(const std::string& machine, const std::string& effect, std::string& param,
                       std::vector<SeriesValue>& out, std::string& error) = 0;
-  // The latest result of every machine (without json and values).
-  virtual bool latest_per_machine(std::vector<ResultRecord>& out, std::string& error) = 0;
-  // The first parameter of each of `effects` for every machine, ordered by
-  // effect, machine, time (param left empty).
-  virtual bool first_params(const std::vector<std::string>& effects, std::vector<SeriesValue>& out,
-                            std::string& error) = 0;
+  // Refits the series that got points since their last fit (after an
+  // ingest; the fleet query does it for what is left). `refitted` counts them.
+  virtual bool refresh_summaries(std::size_t& refitted, std::string& error) = 0;
+  // The latest result of every machine (without json and values) and every
+  // series' summary, both ordered by machine: one row each, no result read.
+  virtual bool summaries(std::vector<ResultRecord>& machines, std::vector<SeriesSummary>& series,
+                         std::string& error) = 0;
   // The id's JSON, "" when absent.
   virtual bool json_of(const std::string& id, std::string& json, std::string& error) = 0;
 };

@@ -1,13 +1,18 @@
 // The history on a real PostgreSQL server (the CTest fixture `postgresql`,
 // tests/fleet/pg_fixture.py): the same results give the same answers as on
-// SQLite, ingest is idempotent, a hostile machine name is data, and the
+// SQLite (the fleet table from the summaries too), ingest is idempotent, a hostile machine name is data, and the
 // password comes from a file, never the command line.
 #define BOOST_TEST_MODULE history_postgresql
+#include <sqlite3.h>
+
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include "fleet_helpers.h"
 #include "pg_helpers.h"
+#include "queries.h"
 #include "store.h"
 
 using namespace circdiag;
@@ -104,4 +109,158 @@ BOOST_AUTO_TEST_CASE(the_password_comes_from_a_file_never_the_command_line) {
   ::setenv("PGPASSFILE", state["PGPASSFILE"].c_str(), 1);
   Outcome ok = run_circdiag("history list --db " + state["URL"], dir);
   BOOST_TEST(ok.exit_code == 0, ok.err);
+}
+
+namespace {
+
+// A result as circdiag writes it, reduced to what the history reads.
+history::ResultRecord record(const std::string& machine, double day, double backlash_um, double g_um, bool ok) {
+  char buf[700];
+  std::snprintf(buf, sizeof buf,
+                "{\"test\": {\"radius_mm\": 50, \"machine\": \"%s\", \"time\": \"%s\"},"
+                " \"iso230_4\": {\"G_bidirectional_um\": %.6f}, \"model\": {\"effects\": ["
+                "{\"name\": \"center\", \"params\": {\"x\": 0.1, \"y\": -0.2}},"
+                "{\"name\": \"backlash_x\", \"params\": {\"um\": %.6f}}]},"
+                " \"verdict\": {\"ok\": %s, \"reasons\": [%s]}}",
+                machine.c_str(), day_iso(day).c_str(), g_um, backlash_um, ok ? "true" : "false",
+                ok ? "" : "\"backlash_x over its limit\"");
+  history::ResultRecord r;
+  bool not_a_result = false;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(history::parse_result(buf, "", 0, r, not_a_result, err), err);
+  return r;
+}
+
+// Eight machines: growing, steady, shrinking, failed, one test only; with
+// noise, a tie in time, a late-arriving old result and a repeated one.
+std::vector<std::vector<history::ResultRecord>> fleet_batches() {
+  std::mt19937 rng(17);
+  std::normal_distribution<double> noise(0, 0.3);
+  std::vector<std::vector<history::ResultRecord>> batches(3);
+  for (int m = 0; m < 8; ++m) {
+    const std::string name = "mill-" + std::to_string(m);
+    const double slope = m % 3 == 0 ? 0.06 : m % 3 == 1 ? 0 : -0.02;
+    const int tests = m == 7 ? 1 : 30;
+    for (int k = 0; k < tests; ++k) {
+      const double day = 4.0 * k + 0.1 * m;
+      const double b = 5 + slope * day + noise(rng), g = 9 + 0.5 * slope * day + noise(rng);
+      batches[k < 20 ? 0 : 1].push_back(record(name, day, b, g, !(m == 4 && k == tests - 1)));
+    }
+    batches[1].push_back(record(name, 4.0 * (tests - 1) + 0.1 * m, 30, 9, true));  // tie with the last test
+  }
+  batches[2].push_back(record("mill-2", 1.5, 40, 9, true));  // an old result arriving late
+  batches[2].push_back(batches[0][3]);                        // stored before
+  return batches;
+}
+
+// The fleet table from each machine's full series (effect_trend, list): what
+// `history fleet` answered before the summaries.
+std::vector<history::MachineStatus> fleet_from_series(history::Store& store, const history::Limits& limits) {
+  std::vector<history::ResultRecord> all;
+  std::string err;
+  BOOST_REQUIRE(store.list({}, all, err));
+  std::map<std::string, history::ResultRecord> latest;
+  for (const auto& r : all) {
+    auto it = latest.find(r.machine);
+    if (it == latest.end() || r.time_s > it->second.time_s || (r.time_s == it->second.time_s && r.id < it->second.id))
+      latest[r.machine] = r;
+  }
+  std::vector<history::MachineStatus> out;
+  for (const auto& [machine, r] : latest) {
+    history::MachineStatus m;
+    m.machine = machine;
+    m.verdict_ok = r.verdict_ok;
+    m.time_s = r.time_s;
+    for (const auto& [effect, limit] : limits) {
+      history::EffectTrend t;
+      BOOST_REQUIRE(history::effect_trend(store, machine, effect, limit, limits, t, err));
+      if (t.points.empty()) continue;
+      const double ratio = std::fabs(t.points.back().value) / limit;
+      if (ratio > m.worst_ratio) {
+        m.worst_ratio = ratio;
+        m.worst_effect = effect;
+        m.worst_value = t.points.back().value;
+      }
+      if (t.trend.has_crossing && (!m.has_crossing || t.trend.crossing_s < m.crossing_s)) {
+        m.has_crossing = true;
+        m.crossing_effect = effect;
+        m.crossing_s = t.trend.crossing_s;
+        m.crossing_u_days = t.trend.crossing_u_days;
+      }
+    }
+    out.push_back(m);
+  }
+  return out;
+}
+
+void same_fleet(const std::vector<history::MachineStatus>& got, std::vector<history::MachineStatus> want,
+                const std::string& label) {
+  BOOST_TEST_CONTEXT(label) {
+    BOOST_REQUIRE_EQUAL(got.size(), want.size());
+    for (const history::MachineStatus& g : got) {
+      const auto w = std::find_if(want.begin(), want.end(), [&](const auto& m) { return m.machine == g.machine; });
+      BOOST_REQUIRE(w != want.end());
+      BOOST_TEST_CONTEXT(g.machine) {
+        BOOST_TEST(g.verdict_ok == w->verdict_ok);
+        BOOST_TEST(g.time_s == w->time_s, tt::tolerance(1e-12));
+        BOOST_TEST(g.worst_effect == w->worst_effect);
+        BOOST_TEST(g.worst_value == w->worst_value, tt::tolerance(1e-12));
+        BOOST_TEST(g.worst_ratio == w->worst_ratio, tt::tolerance(1e-12));
+        BOOST_TEST(g.has_crossing == w->has_crossing);
+        if (g.has_crossing && w->has_crossing) {
+          BOOST_TEST(g.crossing_effect == w->crossing_effect);
+          BOOST_TEST(std::fabs(g.crossing_s - w->crossing_s) < 1.0);  // seconds
+          BOOST_TEST(g.crossing_u_days == w->crossing_u_days, tt::tolerance(1e-9));
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
+// The fleet's summaries (kept at ingest) give the table the full series
+// give, on both engines, through batches, a late old result and a repeat,
+// and on a version-1 SQLite file (no summaries) after its migration.
+BOOST_AUTO_TEST_CASE(the_fleet_table_from_the_summaries_is_the_series_table_on_both_engines) {
+  const std::string dir = fresh_dir("pg_fleet_summaries");
+  const history::Limits limits{{"backlash_x", 12.0}, {"circularity", 14.0}};
+  std::string err;
+  auto pg = history::open_store(fresh_database("fleet_summaries"), false, err);
+  BOOST_REQUIRE_MESSAGE(pg, err);
+  const std::string lite_path = dir + "/history.db";
+  auto lite = history::open_store("sqlite://" + lite_path, false, err);
+  BOOST_REQUIRE_MESSAGE(lite, err);
+  std::vector<history::MachineStatus> pg_fleet, lite_fleet;
+  for (const auto& batch : fleet_batches()) {
+    for (history::Store* store : {pg.get(), lite.get()}) {
+      std::size_t added = 0;
+      BOOST_REQUIRE_MESSAGE(store->insert(batch, added, err), err);
+    }
+    BOOST_REQUIRE_MESSAGE(history::fleet_status(*pg, limits, pg_fleet, err), err);
+    BOOST_REQUIRE_MESSAGE(history::fleet_status(*lite, limits, lite_fleet, err), err);
+    same_fleet(pg_fleet, fleet_from_series(*pg, limits), "PostgreSQL");
+    same_fleet(lite_fleet, fleet_from_series(*lite, limits), "SQLite");
+    same_fleet(pg_fleet, lite_fleet, "PostgreSQL = SQLite");
+    for (std::size_t i = 0; i < pg_fleet.size(); ++i)  // and the same order
+      BOOST_TEST(pg_fleet[i].machine == lite_fleet[i].machine);
+  }
+  // What must show: 8 machines, the failed one first, growing ones crossing.
+  BOOST_REQUIRE_EQUAL(lite_fleet.size(), 8u);
+  BOOST_TEST(lite_fleet[0].machine == "mill-4");
+  BOOST_TEST(!lite_fleet[0].verdict_ok);
+  for (const auto& m : lite_fleet)
+    if (m.machine == "mill-0" || m.machine == "mill-3" || m.machine == "mill-6") BOOST_TEST(m.has_crossing, m.machine);
+  // A version-1 file: no summaries; opening it builds them from the results.
+  lite.reset();
+  sqlite3* db = nullptr;
+  BOOST_REQUIRE(sqlite3_open(lite_path.c_str(), &db) == SQLITE_OK);
+  BOOST_REQUIRE(sqlite3_exec(db, "DROP TABLE machines; DROP TABLE series; UPDATE schema_version SET version = 1",
+                             nullptr, nullptr, nullptr) == SQLITE_OK);
+  sqlite3_close(db);
+  lite = history::open_store("sqlite://" + lite_path, true, err);
+  BOOST_REQUIRE_MESSAGE(lite, err);
+  std::vector<history::MachineStatus> migrated;
+  BOOST_REQUIRE_MESSAGE(history::fleet_status(*lite, limits, migrated, err), err);
+  same_fleet(migrated, lite_fleet, "SQLite version 1, migrated");
 }
