@@ -63,7 +63,18 @@ struct ConnectOptions {
   }
 };
 
+// The broker's refusals (MQTT 3.1.1 CONNACK codes 1-5, Paho's positive
+// return codes): the credentials one tells what to fix.
+constexpr int kBadCredentials = 4, kNotAuthorized = 5;
+
 std::string paho_error(const char* what, int rc) {
+  static const char* const refused[] = {"", "refused: protocol version", "refused: client id",
+                                        "refused: server unavailable",
+                                        "refused: bad username or password (the credentials file or "
+                                        "CIRCDIAG_MQTT_USERNAME/PASSWORD)",
+                                        "refused: not authorized (the credentials file or "
+                                        "CIRCDIAG_MQTT_USERNAME/PASSWORD)"};
+  if (rc >= 1 && rc <= kNotAuthorized) return std::string(what) + ": " + refused[rc];
   return std::string(what) + ": " + MQTTClient_strerror(rc) + " (" + std::to_string(rc) + ")";
 }
 
@@ -321,6 +332,11 @@ int collect(const CollectOptions& o, std::ostream& log) {
       ConnectOptions options(mqtt, false);
       int rc = MQTTClient_connect(client, &options.conn);
       if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_subscribe(client, "circdiag/+/result", 1);
+      if (rc == kBadCredentials || rc == kNotAuthorized) {  // no retry fixes these
+        log << "circdiag: history collect: " << paho_error(("MQTT connect " + mqtt.url).c_str(), rc) << "\n";
+        MQTTClient_destroy(&client);
+        return 2;
+      }
       if (rc != MQTTCLIENT_SUCCESS) {
         note(paho_error(("MQTT connect " + mqtt.url).c_str(), rc));
         nap(backoff_s);
