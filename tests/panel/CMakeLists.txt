@@ -1,5 +1,6 @@
 # Panel tests (issue 5): Debian's Python with PyQt5 and numpy, offscreen Qt.
 #  - panel_results_reader: the results-folder reader on broken folders (no Qt).
+#  - panel_history_trend: the History tab's database trend (values, line, limit, crossing) without a GUI loop.
 #  - panel_run_logic: the Run test checks and the rs274 path preview without GUI or LinuxCNC.
 #  - panel_probe_basic_tab: the Probe Basic user tab loaded as Probe Basic loads it,
 #    a stored result, refit on "add", new/corrupt/stale/missing results.
@@ -17,6 +18,11 @@ endif()
 add_test(NAME panel_results_reader
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_results_reader.py --circdiag $<TARGET_FILE:circdiag>)
 set_tests_properties(panel_results_reader PROPERTIES TIMEOUT 60)
+
+# The History tab's trend from the history database: real circdiag, offscreen Qt, no GUI loop.
+add_test(NAME panel_history_trend
+  COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_history_trend.py --circdiag $<TARGET_FILE:circdiag>)
+set_tests_properties(panel_history_trend PROPERTIES TIMEOUT 60 ENVIRONMENT "QT_QPA_PLATFORM=offscreen")
 
 add_test(NAME panel_run_logic
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_run_logic.py)

@@ -502,6 +502,8 @@ def main():
         check({"ccw_measured_um", "cw_measured_um", "ccw_model_um"} <= set(after.get("polar_series") or []),
               "polar plot series %s" % after.get("polar_series"))
         check(len(after.get("history", [])) >= 1, "history lists the test")
+        check((after.get("history_trend") or {}).get("points", 0) >= 1,
+              "history tab's database trend: %s" % (after.get("history_trend") or {}).get("text"))
     check_safety(d, run, ini, ini_text_before, pins, artifacts)
     if FAILS:
         try:

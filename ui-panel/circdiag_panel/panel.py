@@ -25,6 +25,7 @@ from . import effects as E
 from . import results as R
 from . import trace as T
 from .config import PanelConfig
+from .history_trend import HistoryTrend
 from . import machine as M
 from .machine import CircleTestRunner
 from .widgets import PathPreview, PolarPlot, TrendPlot, VerdictIndicator
@@ -350,6 +351,8 @@ class CircDiagPanel(QWidget):
         v.addWidget(self.trend, 1)
         self.history_table = self._table("history_table", ["time", "test", "OK", "circularity", "main effects"])
         v.addWidget(self.history_table, 1)
+        self.history_trend = HistoryTrend(self.config)  # one effect from the history database
+        v.addWidget(self.history_trend, 1)
         self._add_side_tab(page, "History")
 
     # ------------------------------------------------------------ watching
@@ -657,6 +660,7 @@ class CircDiagPanel(QWidget):
         labels = (good[0].captured_at.strftime("%m-%d %H:%M"), good[-1].captured_at.strftime("%m-%d %H:%M")) \
             if good else ("", "")
         self.trend.set_series(series if good else [], labels)
+        self.history_trend.refresh()
 
     # ------------------------------------------------------------ model workflow
     def selected_effects(self):
@@ -999,7 +1003,8 @@ class CircDiagPanel(QWidget):
             "before_after": self.before_after_label.text(), "unexplained": self.unexplained_label.text(),
             "model_source": self.model_source_label.text(), "fit_status": self.fit_status_label.text(),
             "recognition": self.recognition_label.text(), "rbf": table(self.rbf_table),
-            "history": table(self.history_table), "run_message": self.run_message_label.text(),
+            "history": table(self.history_table), "history_trend": self.history_trend.snapshot(),
+            "run_message": self.run_message_label.text(),
             "polar_series": self.polar.drawn_keys(), "polar_magnification": self.polar.magnification,
             "polar_ring_um": self.polar.ring_um, "selected_effects": self.selected_effects(),
             "result_file": self.latest.json_path,
