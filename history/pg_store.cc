@@ -1,6 +1,7 @@
 // The history in PostgreSQL through libpq: the same schema and statements
-// as SQLite (history/schema.h), `?` numbered $1, $2, ... and every value
-// bound with its type (PQexecParams), never written into the SQL. The
+// as SQLite (history/schema.h), `?` numbered $1, $2, ..., each statement
+// prepared once per connection (PQprepare) and every value bound with its
+// type (PQexecPrepared), never written into the SQL. The
 // password comes from PGPASSWORD, PGPASSFILE or ~/.pgpass (libpq's own
 // rules); a URL that carries one is refused: a command line is visible to
 // every user of the machine (ps).
@@ -75,8 +76,19 @@ class PgStore : public SqlStore {
       }
       pointers[i] = values[i].c_str();
     }
-    PGresult* r = PQexecParams(conn_, text.c_str(), static_cast<int>(params.size()), types.data(), pointers.data(),
-                               nullptr, nullptr, 0);
+    // Each statement parsed and planned once per connection (its name: its number).
+    auto prepared = names_.find(sql);
+    if (prepared == names_.end()) {
+      const std::string name = "circdiag_" + std::to_string(names_.size());
+      PGresult* p = PQprepare(conn_, name.c_str(), text.c_str(), static_cast<int>(params.size()), types.data());
+      const bool ok = PQresultStatus(p) == PGRES_COMMAND_OK;
+      if (!ok) error = std::string("PostgreSQL: ") + first_line(PQresultErrorMessage(p));
+      PQclear(p);
+      if (!ok) return false;
+      prepared = names_.emplace(sql, name).first;
+    }
+    PGresult* r = PQexecPrepared(conn_, prepared->second.c_str(), static_cast<int>(params.size()), pointers.data(),
+                                 nullptr, nullptr, 0);
     const ExecStatusType status = PQresultStatus(r);
     if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK) {
       error = std::string("PostgreSQL: ") + first_line(PQresultErrorMessage(r));
@@ -98,6 +110,7 @@ class PgStore : public SqlStore {
   }
   PGconn* conn_;
   std::map<const char*, std::string> statements_;
+  std::map<const char*, std::string> names_;  // prepared statements
 };
 
 }  // namespace
