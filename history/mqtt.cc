@@ -246,10 +246,11 @@ void Publisher::run() {
         std::rename(path.c_str(), (path + ".rejected").c_str());  // kept for a person, never sent
         continue;
       }
-      MQTTClient_deliveryToken token = 0;
+      // Both messages out, then both acknowledgements awaited: Paho's synchronous
+      // wait polls in 100 ms rounds, one round for the two instead of two.
+      MQTTClient_deliveryToken result_token = 0, verdict_token = 0;
       int rc = MQTTClient_publish(client, result_topic(rec.machine).c_str(), static_cast<int>(json.size()),
-                                  json.data(), 1, 0, &token);
-      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_waitForCompletion(client, token, 5000);
+                                  json.data(), 1, 0, &result_token);
       if (rc != MQTTCLIENT_SUCCESS) {
         failed(paho_error("MQTT publish", rc));
         break;
@@ -257,10 +258,11 @@ void Publisher::run() {
       const std::string verdict = "{\"machine\": \"" + topic_part(rec.machine) + "\", \"time\": \"" + rec.time_utc +
                                   "\", \"ok\": " + (rec.verdict_ok ? "true" : "false") + ", \"id\": \"" + rec.id + "\"}";
       rc = MQTTClient_publish(client, verdict_topic(rec.machine).c_str(), static_cast<int>(verdict.size()),
-                              verdict.data(), 1, 1, &token);
-      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_waitForCompletion(client, token, 5000);
+                              verdict.data(), 1, 1, &verdict_token);
+      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_waitForCompletion(client, result_token, 5000);
+      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_waitForCompletion(client, verdict_token, 5000);
       if (rc != MQTTCLIENT_SUCCESS) {
-        failed(paho_error("MQTT publish verdict", rc));
+        failed(paho_error("MQTT publish", rc));
         break;  // the result goes again: the collector stores it once (its hash)
       }
       ::unlink(path.c_str());
