@@ -78,6 +78,7 @@ int run(const std::string& label, const std::string& url) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each figure as it is measured
   if (argc < 2) {
     std::fprintf(stderr, "usage: circdiag_bench_history OUT_DIR [postgresql://...]\n");
     return 2;
