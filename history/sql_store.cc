@@ -126,25 +126,46 @@ bool SqlStore::refresh_summaries(std::size_t& refitted, std::string& error) {
   if (!exec(sql::kStaleSeries, {}, [&](const SqlRow& r) { stale.emplace_back(r.text(0), r.text(1)); }, nullptr,
             error))
     return false;
+  if (stale.empty()) return true;
+  // Read and fit first, then write every fit in one transaction that starts
+  // with a write (SQLite then waits for a concurrent writer instead of
+  // failing to upgrade a read).
+  struct Fit {
+    long long points = 0;
+    Trend trend;
+    double last_s = 0;
+  };
+  std::vector<Fit> fits(stale.size());
   std::vector<TrendPoint> points;
-  for (const auto& [machine, effect] : stale) {
+  for (std::size_t i = 0; i < stale.size(); ++i) {
     points.clear();
-    if (!exec(sql::kFirstParamSeries, {SqlValue::of(machine), SqlValue::of(effect)},
+    if (!exec(sql::kFirstParamSeries, {SqlValue::of(stale[i].first), SqlValue::of(stale[i].second)},
               [&](const SqlRow& r) { points.push_back({r.real(0), r.real(1)}); }, nullptr, error))
       return false;
-    const Trend t = fit_trend(points, 0);
-    double last_s = points.empty() ? 0 : points.back().time_s;  // ordered by time
     // fit_points: the points read; a collector adding one meanwhile leaves the series stale.
+    fits[i] = {static_cast<long long>(points.size()), fit_trend(points, 0), points.empty() ? 0 : points.back().time_s};
+    fits[i].trend.residual.clear();  // not stored
+  }
+  auto fail = [&] {
+    std::string ignored;
+    exec("ROLLBACK", ignored);
+    refitted = 0;
+    return false;
+  };
+  if (!exec("BEGIN", error)) return false;
+  for (std::size_t i = 0; i < stale.size(); ++i) {
+    const Trend& t = fits[i].trend;
     if (!exec(sql::kStoreFit,
-              {SqlValue::of_int(static_cast<long long>(points.size())), SqlValue::of_int(t.fitted ? 1 : 0),
+              {SqlValue::of_int(fits[i].points), SqlValue::of_int(t.fitted ? 1 : 0),
                SqlValue::of_int(t.significant ? 1 : 0), SqlValue::of(t.t0_s), SqlValue::of(t.level),
                SqlValue::of(t.level_u), SqlValue::of(t.slope_per_day), SqlValue::of(t.slope_u),
-               SqlValue::of(t.cov_level_slope), SqlValue::of(last_s), SqlValue::of(machine), SqlValue::of(effect)},
+               SqlValue::of(t.cov_level_slope), SqlValue::of(fits[i].last_s), SqlValue::of(stale[i].first),
+               SqlValue::of(stale[i].second)},
               nullptr, nullptr, error))
-      return false;
+      return fail();
     ++refitted;
   }
-  return true;
+  return exec("COMMIT", error) || fail();
 }
 
 bool SqlStore::summaries(std::vector<ResultRecord>& machines, std::vector<SeriesSummary>& series,
