@@ -5,40 +5,17 @@
 //   circdiag_bench_history OUT_DIR [postgresql://...]
 #include <chrono>
 #include <cstdio>
-#include <random>
 #include <string>
 
+#include "bench_results.h"
 #include "queries.h"
 #include "record.h"
 #include "store.h"
 
 using namespace circdiag::history;
+using namespace bench;
 
 namespace {
-
-constexpr int kMachines = 200, kResults = 500;
-constexpr double kStart_s = 1767225600;  // 2026-01-01
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// A result as circdiag writes it, reduced to what the history reads.
-std::string result_json(int machine, int k, std::mt19937& rng) {
-  std::normal_distribution<double> noise(0, 0.3);
-  const double backlash = 3 + 0.01 * machine * k / kResults + noise(rng), g = 8 + noise(rng);
-  char buf[600];
-  std::snprintf(buf, sizeof buf,
-                "{\"test\": {\"radius_mm\": 50, \"feed_mm_min\": 1000, \"machine\": \"machine-%03d\", \"time\": \"%s\"},"
-                " \"iso230_4\": {\"G_bidirectional_um\": %.4f}, \"model\": {\"effects\": ["
-                "{\"name\": \"center\", \"params\": {\"x\": %.4f, \"y\": %.4f}},"
-                "{\"name\": \"backlash_x\", \"params\": {\"um\": %.4f}},"
-                "{\"name\": \"squareness\", \"params\": {\"urad\": %.4f}}]},"
-                " \"verdict\": {\"ok\": %s, \"reasons\": []}}",
-                machine, format_iso_time(kStart_s + k * 86400.0 * 365 / kResults + machine).c_str(), g, noise(rng),
-                noise(rng), backlash, 10 + noise(rng), backlash < 12 ? "true" : "false");
-  return buf;
-}
 
 int run(const std::string& label, const std::string& url) {
   std::string err;
@@ -70,12 +47,21 @@ int run(const std::string& label, const std::string& url) {
   }
   std::printf("%-44s %10.0f results/s  (%zu results, %d machines, batches of %d)\n",
               (label + ": ingest").c_str(), added_total / (insert_ms / 1000), added_total, kMachines, kMachines);
+  // The fleet's summaries: one fit per changed series, as ingest does at its end.
+  auto t0 = std::chrono::steady_clock::now();
+  std::size_t refitted = 0;
+  if (!store->refresh_summaries(refitted, err)) {
+    std::fprintf(stderr, "bench_history: %s\n", err.c_str());
+    return 1;
+  }
+  std::printf("%-44s %10.1f ms   (%zu series refitted once at the end of the ingest)\n",
+              (label + ": summaries refit").c_str(), ms_since(t0), refitted);
   Limits limits{{"backlash_x", 12.0}, {"circularity", 20.0}};
   double fleet_ms = 1e9, trend_ms = 1e9;
   std::vector<MachineStatus> fleet;
   EffectTrend trend;
   for (int rep = 0; rep < 5; ++rep) {
-    auto t0 = std::chrono::steady_clock::now();
+    t0 = std::chrono::steady_clock::now();
     if (!fleet_status(*store, limits, fleet, err)) return 1;
     fleet_ms = std::min(fleet_ms, ms_since(t0));
     t0 = std::chrono::steady_clock::now();
@@ -92,6 +78,7 @@ int run(const std::string& label, const std::string& url) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);  // each figure as it is measured
   if (argc < 2) {
     std::fprintf(stderr, "usage: circdiag_bench_history OUT_DIR [postgresql://...]\n");
     return 2;

@@ -63,7 +63,18 @@ struct ConnectOptions {
   }
 };
 
+// The broker's refusals (MQTT 3.1.1 CONNACK codes 1-5, Paho's positive
+// return codes): the credentials one tells what to fix.
+constexpr int kBadCredentials = 4, kNotAuthorized = 5;
+
 std::string paho_error(const char* what, int rc) {
+  static const char* const refused[] = {"", "refused: protocol version", "refused: client id",
+                                        "refused: server unavailable",
+                                        "refused: bad username or password (the credentials file or "
+                                        "CIRCDIAG_MQTT_USERNAME/PASSWORD)",
+                                        "refused: not authorized (the credentials file or "
+                                        "CIRCDIAG_MQTT_USERNAME/PASSWORD)"};
+  if (rc >= 1 && rc <= kNotAuthorized) return std::string(what) + ": " + refused[rc];
   return std::string(what) + ": " + MQTTClient_strerror(rc) + " (" + std::to_string(rc) + ")";
 }
 
@@ -235,10 +246,11 @@ void Publisher::run() {
         std::rename(path.c_str(), (path + ".rejected").c_str());  // kept for a person, never sent
         continue;
       }
-      MQTTClient_deliveryToken token = 0;
+      // Both messages out, then both acknowledgements awaited: Paho's synchronous
+      // wait polls in 100 ms rounds, one round for the two instead of two.
+      MQTTClient_deliveryToken result_token = 0, verdict_token = 0;
       int rc = MQTTClient_publish(client, result_topic(rec.machine).c_str(), static_cast<int>(json.size()),
-                                  json.data(), 1, 0, &token);
-      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_waitForCompletion(client, token, 5000);
+                                  json.data(), 1, 0, &result_token);
       if (rc != MQTTCLIENT_SUCCESS) {
         failed(paho_error("MQTT publish", rc));
         break;
@@ -246,10 +258,11 @@ void Publisher::run() {
       const std::string verdict = "{\"machine\": \"" + topic_part(rec.machine) + "\", \"time\": \"" + rec.time_utc +
                                   "\", \"ok\": " + (rec.verdict_ok ? "true" : "false") + ", \"id\": \"" + rec.id + "\"}";
       rc = MQTTClient_publish(client, verdict_topic(rec.machine).c_str(), static_cast<int>(verdict.size()),
-                              verdict.data(), 1, 1, &token);
-      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_waitForCompletion(client, token, 5000);
+                              verdict.data(), 1, 1, &verdict_token);
+      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_waitForCompletion(client, result_token, 5000);
+      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_waitForCompletion(client, verdict_token, 5000);
       if (rc != MQTTCLIENT_SUCCESS) {
-        failed(paho_error("MQTT publish verdict", rc));
+        failed(paho_error("MQTT publish", rc));
         break;  // the result goes again: the collector stores it once (its hash)
       }
       ::unlink(path.c_str());
@@ -314,11 +327,18 @@ int collect(const CollectOptions& o, std::ostream& log) {
   bool connected = false;
   double backoff_s = 0.2, idle_s = 0;
   std::size_t stored = 0;
+  bool unfitted = false;
+  auto last_refit = std::chrono::steady_clock::now();
   while (!g_collect_stop) {
     if (!connected) {
       ConnectOptions options(mqtt, false);
       int rc = MQTTClient_connect(client, &options.conn);
       if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_subscribe(client, "circdiag/+/result", 1);
+      if (rc == kBadCredentials || rc == kNotAuthorized) {  // no retry fixes these
+        log << "circdiag: history collect: " << paho_error(("MQTT connect " + mqtt.url).c_str(), rc) << "\n";
+        MQTTClient_destroy(&client);
+        return 2;
+      }
       if (rc != MQTTCLIENT_SUCCESS) {
         note(paho_error(("MQTT connect " + mqtt.url).c_str(), rc));
         nap(backoff_s);
@@ -340,6 +360,9 @@ int collect(const CollectOptions& o, std::ostream& log) {
       continue;
     }
     if (!msg) {
+      // Idle: the fleet's summaries refitted for what came in (the fleet query would otherwise).
+      std::size_t refitted = 0;
+      if (unfitted && store && store->refresh_summaries(refitted, error)) unfitted = false;
       idle_s += 0.5;
       if (o.idle_exit_s > 0 && idle_s >= o.idle_exit_s) break;
       continue;
@@ -369,8 +392,17 @@ int collect(const CollectOptions& o, std::ostream& log) {
     }
     if (g_collect_stop) break;
     ++stored;
+    unfitted = true;
+    // A steady stream has no idle time: refit every 5 s as well.
+    if (std::chrono::steady_clock::now() - last_refit > std::chrono::seconds(5)) {
+      std::size_t refitted = 0;
+      if (store->refresh_summaries(refitted, error)) unfitted = false;
+      last_refit = std::chrono::steady_clock::now();
+    }
     if (o.max_messages && stored >= o.max_messages) break;
   }
+  std::size_t refitted = 0;
+  if (unfitted && store) store->refresh_summaries(refitted, error);
   if (connected) MQTTClient_disconnect(client, 500);
   MQTTClient_destroy(&client);
   log << "circdiag: history collect: " << stored << " results stored\n";
