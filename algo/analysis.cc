@@ -532,6 +532,13 @@ const char* kClasses[5] = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y",
 
 }  // namespace
 
+std::string json_number(double v) { return num(v); }
+std::string json_string(const std::string& s) { return quote(s); }
+std::string json_params(const std::string& effect, const std::map<std::string, double>& params) {
+  return params_json(effect, params);
+}
+std::string text_value_with_u(double v, double u, const std::string& unit) { return value_with_u(v, u, unit); }
+
 std::string to_json(const AnalysisResult& r) {
   std::ostringstream o;
   const CircleTest& t = r.test;

@@ -121,4 +121,12 @@ std::string to_text(const AnalysisResult& r);
 // The model's value (µm) of the first parameter of `effect`, if fitted.
 std::optional<double> fitted_value(const AnalysisResult& r, const std::string& effect);
 
+// The pieces of to_json / to_text that other writers of results use
+// (algo/series.cc): a number (null when not finite), a quoted string, an
+// effect's parameters in DESIGN.md order, and "8.0 ± 0.1 µm".
+std::string json_number(double v);
+std::string json_string(const std::string& s);
+std::string json_params(const std::string& effect, const std::map<std::string, double>& params);
+std::string text_value_with_u(double v, double u, const std::string& unit);
+
 }  // namespace circdiag

@@ -66,26 +66,49 @@ bool equilibrated_inverse(const Eigen::MatrixXd& gram, Eigen::MatrixXd& out) {
 }
 
 // The reported values' standard uncertainties of one effect from the
-// covariance of its coordinates: the gradient of report() by central
-// differences (angles wrapped), then g^T C g for both covariances.
+// covariance of its coordinates (reported_uncertainty, below).
 std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinates& co,
                                          const Eigen::VectorXd& coef, const FitCovariance& cov) {
   const int k = co.ncols, m = k + (co.nonlinear >= 0 ? 1 : 0);
   std::vector<Eigen::Index> at;
   for (int j = 0; j < k; ++j) at.push_back(co.col0 + j);
   if (co.nonlinear >= 0) at.push_back(co.nonlinear);
-  Eigen::VectorXd x(m);
+  Eigen::VectorXd x(m), step(m);
   x.head(k) = coef.segment(co.col0, k);
   if (co.nonlinear >= 0) x(k) = f.nonlinear;
+  Eigen::MatrixXd white(m, m), sandwich(m, m);
+  for (int a = 0; a < m; ++a) {
+    step(a) = cov.step(at[a]);
+    for (int b = 0; b < m; ++b) {
+      white(a, b) = cov.white(at[a], at[b]);
+      sandwich(a, b) = cov.sandwich(at[a], at[b]);
+    }
+  }
+  std::map<std::string, double> u =
+      reported_uncertainty(*co.effect, x, co.nonlinear >= 0, f.nonlinear, white, sandwich, &step);
+  // A nonlinear parameter given with --effects is no estimate; one that was
+  // searched but could not be resolved has no uncertainty to give.
+  if (const std::string nl = co.effect->nonlinear_param(); !nl.empty() && co.nonlinear < 0)
+    u[nl] = f.nonlinear_searched ? kNaN : 0.0;
+  return u;
+}
+
+}  // namespace
+
+std::map<std::string, double> reported_uncertainty(const Effect& effect, const Eigen::VectorXd& x,
+                                                   bool with_nonlinear, double nonlinear,
+                                                   const Eigen::MatrixXd& white,
+                                                   const Eigen::MatrixXd& sandwich,
+                                                   const Eigen::VectorXd* step) {
+  const int m = static_cast<int>(x.size()), k = m - (with_nonlinear ? 1 : 0);
   auto report = [&](const Eigen::VectorXd& v) {
-    return co.effect->report(v.head(k), co.nonlinear >= 0 ? v(k) : f.nonlinear);
+    return effect.report(v.head(k), with_nonlinear ? v(k) : nonlinear);
   };
   const std::map<std::string, double> base = report(x);
   std::map<std::string, Eigen::VectorXd> grad;
   for (const auto& kv : base) grad[kv.first] = Eigen::VectorXd::Zero(m);
   for (int j = 0; j < m; ++j) {
-    const double sd =
-        std::sqrt(std::max(0.0, std::max(cov.white(at[j], at[j]), cov.sandwich(at[j], at[j]))));
+    const double sd = std::sqrt(std::max(0.0, std::max(white(j, j), sandwich(j, j))));
     double h = 1e-4 * (std::fabs(x(j)) + sd) + 1e-12;
     if (j == k) h = std::min(h, 0.25 * std::fabs(x(j)));  // a nonlinear parameter stays positive
     Eigen::VectorXd up = x, down = x;
@@ -99,28 +122,36 @@ std::map<std::string, double> reported_u(const FittedEffect& f, const Coordinate
       g(j) = d / (2 * h);
     }
   }
-  Eigen::MatrixXd white(m, m), sandwich(m, m);
-  for (int a = 0; a < m; ++a)
-    for (int b = 0; b < m; ++b) {
-      white(a, b) = cov.white(at[a], at[b]);
-      sandwich(a, b) = cov.sandwich(at[a], at[b]);
-    }
-  Eigen::VectorXd step(m);
-  for (int a = 0; a < m; ++a) step(a) = cov.step(at[a]);
   std::map<std::string, double> u;
   for (const auto& [name, g] : grad) {
-    const double shortfall = g.dot(step);
+    const double shortfall = step ? g.dot(*step) : 0.0;
     const double var = std::max(g.dot(white * g), g.dot(sandwich * g)) + shortfall * shortfall;
     u[name] = std::isfinite(var) && var >= 0 ? std::sqrt(var) : kNaN;
   }
-  // A nonlinear parameter given with --effects is no estimate; one that was
-  // searched but could not be resolved has no uncertainty to give.
-  if (const std::string nl = co.effect->nonlinear_param(); !nl.empty() && co.nonlinear < 0)
-    u[nl] = f.nonlinear_searched ? kNaN : 0.0;
   return u;
 }
 
-}  // namespace
+int sandwich_blocks(Eigen::Index rows, const UncertaintyOptions& options) {
+  return static_cast<int>(std::clamp<Eigen::Index>(rows / std::max(1, options.min_rows_per_block), 2,
+                                                   std::max(2, options.blocks)));
+}
+
+Eigen::MatrixXd block_score_meat(const Eigen::Ref<const Eigen::MatrixXd>& jac,
+                                 const Eigen::Ref<const Eigen::VectorXd>& e, int blocks,
+                                 double* block_mean_var) {
+  const Eigen::Index n = jac.rows(), q = jac.cols();
+  Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(q, q);
+  double mean_var = 0;
+  for (int b = 0; b < blocks; ++b) {
+    const Eigen::Index r0 = n * b / blocks, r1 = n * (b + 1) / blocks;
+    const Eigen::VectorXd score = jac.middleRows(r0, r1 - r0).transpose() * e.segment(r0, r1 - r0);
+    meat.noalias() += score * score.transpose();
+    const double sum = e.segment(r0, r1 - r0).sum();
+    mean_var += sum * sum / static_cast<double>(std::max<Eigen::Index>(1, r1 - r0));
+  }
+  if (block_mean_var) *block_mean_var = mean_var / blocks;
+  return meat;
+}
 
 FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit,
                                 const UncertaintyOptions& options) {
@@ -205,21 +236,12 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit,
   const double s2 = e.squaredNorm() / dof;
   cov.white = s2 * h_inv * gram * h_inv.transpose();
   // Block sandwich: every block's score is one draw of K^T e.
-  const int blocks = static_cast<int>(std::clamp<Eigen::Index>(
-      n / std::max(1, options.min_rows_per_block), 2, std::max(2, options.blocks)));
+  const int blocks = sandwich_blocks(n, options);
   cov.blocks = blocks;
-  Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(q, q);
   double block_mean_var = 0;
-  for (int b = 0; b < blocks; ++b) {
-    const Eigen::Index r0 = n * b / blocks, r1 = n * (b + 1) / blocks;
-    const Eigen::VectorXd score = jac.middleRows(r0, r1 - r0).transpose() * e.segment(r0, r1 - r0);
-    meat.noalias() += score * score.transpose();
-    const double sum = e.segment(r0, r1 - r0).sum();
-    block_mean_var += sum * sum / static_cast<double>(r1 - r0);
-  }
+  const Eigen::MatrixXd meat = block_score_meat(jac, e, blocks, &block_mean_var);
   const double correction = blocks / (blocks - 1.0) * (static_cast<double>(n) - 1) / dof;
   cov.sandwich = correction * h_inv * meat * h_inv.transpose();
-  block_mean_var /= blocks;
   cov.effective_rows = block_mean_var > 0
                            ? static_cast<double>(n) * std::min(1.0, s2 / block_mean_var)
                            : static_cast<double>(n);

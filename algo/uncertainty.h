@@ -6,6 +6,8 @@
 // independent. docs/uncertainty.md says how, and shows the calibration.
 #pragma once
 #include <Eigen/Dense>
+#include <map>
+#include <string>
 
 #include "fit.h"
 
@@ -49,5 +51,28 @@ struct FitCovariance {
 // fit's design (FitResult::design) or rebuilds it.
 FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit,
                                 const UncertaintyOptions& options = {});
+
+// The pieces of add_uncertainties that a joint fit of several tests
+// (algo/series.cc) uses on its own stacked problem:
+//
+// The standard uncertainty of each value `effect.report()` gives, from the
+// covariance of its coordinates x (its linear coefficients, then its
+// nonlinear parameter when with_nonlinear): the delta method through the
+// gradient of report() (central differences, angles wrapped), the larger
+// of the white and the sandwich variance, plus the projection of `step`
+// (where the fit stopped short) when given.
+std::map<std::string, double> reported_uncertainty(const Effect& effect, const Eigen::VectorXd& x,
+                                                   bool with_nonlinear, double nonlinear,
+                                                   const Eigen::MatrixXd& white,
+                                                   const Eigen::MatrixXd& sandwich,
+                                                   const Eigen::VectorXd* step = nullptr);
+// How many contiguous blocks the sandwich cuts `rows` rows into.
+int sandwich_blocks(Eigen::Index rows, const UncertaintyOptions& options);
+// The block sandwich's meat: the sum over `blocks` contiguous blocks of rows
+// of (K_b^T e_b)(K_b^T e_b)^T (uncorrected), and the mean over blocks of
+// (sum e_b)^2 / rows_b when asked.
+Eigen::MatrixXd block_score_meat(const Eigen::Ref<const Eigen::MatrixXd>& jac,
+                                 const Eigen::Ref<const Eigen::VectorXd>& e, int blocks,
+                                 double* block_mean_var = nullptr);
 
 }  // namespace circdiag

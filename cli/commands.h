@@ -15,5 +15,6 @@ int cmd_image(const std::vector<std::string>& args);     // cli/recognition_cli.
 int cmd_compensate(const std::vector<std::string>& args);  // cli/compensate_cli.cc
 int cmd_compare(const std::vector<std::string>& args);     // cli/compensate_cli.cc
 int cmd_history(const std::vector<std::string>& args);     // cli/history_cli.cc
+int cmd_series(const std::vector<std::string>& args);      // cli/series_cli.cc
 
 }  // namespace circdiag::cli

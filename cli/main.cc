@@ -117,6 +117,7 @@ static void usage() {
                "       circdiag train    [--out DIR]\n"
                "       circdiag evaluate [--cases N]\n"
                "       circdiag image    screenshot.png --radius R --scale UM_PER_PX\n"
+               "       circdiag series   a.csv b.csv ... [--effects LIST|default|all] [--json out.json] [--plot out.png]\n"
                "       circdiag compensate RESULT.json --ini machine.ini [--write] [--out NEW.ini]\n"
                "       circdiag compare  BEFORE.json AFTER.json [--plot overlay.png]\n"
                "       circdiag history  ingest DIR... | list | trend --machine M --effect E | fleet | collect --mqtt URL | publish  [--db URL]\n";
@@ -142,11 +143,12 @@ int main(int argc, char** argv) {
     if (verb == "compensate") return cmd_compensate(args);
     if (verb == "compare") return cmd_compare(args);
     if (verb == "history") return cmd_history(args);
+    if (verb == "series") return cmd_series(args);
     if (verb == "--help" || verb == "-h" || verb == "help") {
       usage();
       return 0;
     }
-    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: effects, simulate, analyze, fit, train, evaluate, image, compensate, compare, history)\n";
+    std::cerr << "circdiag: unknown verb '" << verb << "' (verbs: effects, simulate, analyze, fit, train, evaluate, image, compensate, compare, history, series)\n";
     return 2;
   } catch (const std::bad_alloc&) {
     std::cerr << "circdiag: out of memory (CIRCDIAG_MAX_SAMPLES and CIRCDIAG_MAX_PIXELS bound the "

@@ -1,0 +1,641 @@
+#include "series.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "circle_test.h"
+#include "effect.h"
+#include "fit.h"
+#include "uncertainty.h"
+
+namespace circdiag {
+
+namespace {
+
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+std::string base_name(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+std::string fixed(double v, int decimals) {
+  char b[48];
+  std::snprintf(b, sizeof b, "%.*f", decimals, v);
+  return b;
+}
+
+// One effect of one test in the joint design: its columns go, each times a
+// weight, into joint columns.
+struct Block {
+  int test = 0;
+  const Effect* effect = nullptr;
+  double nonlinear = 0;
+  int joint = -1;     // index into the joint effects, or -1: per test
+  int per_test = -1;  // index into the test's per-test effects
+  std::vector<std::vector<std::pair<Eigen::Index, double>>> to;  // per effect column
+};
+
+// The columns of a joint effect (or of one test's per-test effect) in the
+// stacked problem, and for servo_mismatch the weights of the axes' lags.
+struct ColumnSet {
+  std::vector<Eigen::Index> cols;
+  Eigen::VectorXd weights;  // empty: the effect's own coefficients, one column each
+};
+
+struct Problem {
+  std::vector<Eigen::Index> row0, rows;  // per test
+  std::vector<double> weight;            // per test: 1 / its own residual RMS
+  Eigen::MatrixXd design;                // weighted rows
+  Eigen::VectorXd measured;              // weighted
+  std::vector<Block> blocks;
+  std::map<std::string, Eigen::Index> column_of;
+
+  Eigen::Index column(const std::string& key) {
+    auto it = column_of.find(key);
+    if (it != column_of.end()) return it->second;
+    const Eigen::Index c = static_cast<Eigen::Index>(column_of.size());
+    column_of[key] = c;
+    return c;
+  }
+
+  // Adds (or with `sign` -1 removes) a block's columns at its nonlinear value.
+  void add(const SeriesTest& t, const Block& b, double sign) {
+    const Eigen::Index n = rows[static_cast<std::size_t>(b.test)];
+    Eigen::MatrixXd cols(n, b.effect->columns());
+    const FitContext ctx{t.traj, t.own.test};
+    b.effect->design(ctx, b.nonlinear, cols);
+    const double w = sign * weight[static_cast<std::size_t>(b.test)];
+    for (std::size_t j = 0; j < b.to.size(); ++j)
+      for (const auto& [col, k] : b.to[j])
+        design.block(row0[static_cast<std::size_t>(b.test)], col, n, 1) += (w * k) * cols.col(static_cast<Eigen::Index>(j));
+  }
+};
+
+// The covariance of the joint coefficients: white (each test's own
+// residual variance) and block sandwich (each test's rows cut into blocks),
+// as algo/uncertainty does for one test.
+void joint_covariance(const Problem& p, const Eigen::VectorXd& residual_w, const Eigen::MatrixXd& inverse,
+                      Eigen::MatrixXd& white, Eigen::MatrixXd& sandwich) {
+  const Eigen::Index q = p.design.cols();
+  Eigen::MatrixXd white_meat = Eigen::MatrixXd::Zero(q, q), sandwich_meat = Eigen::MatrixXd::Zero(q, q);
+  for (std::size_t t = 0; t < p.rows.size(); ++t) {
+    const auto a = p.design.middleRows(p.row0[t], p.rows[t]);
+    const auto e = residual_w.segment(p.row0[t], p.rows[t]);
+    const Eigen::Index used = (a.colwise().squaredNorm().array() > 0).count();
+    const double n = static_cast<double>(p.rows[t]);
+    const double dof = std::max(1.0, n - static_cast<double>(used));
+    white_meat.noalias() += (e.squaredNorm() / dof) * (a.transpose() * a);
+    const int blocks = sandwich_blocks(p.rows[t], UncertaintyOptions{});
+    sandwich_meat.noalias() += (blocks / (blocks - 1.0) * (n - 1) / dof) * block_score_meat(a, e, blocks);
+  }
+  white = inverse * white_meat * inverse;
+  sandwich = inverse * sandwich_meat * inverse;
+}
+
+FittedEffect report_effect(const Effect& e, const ColumnSet& set, double nonlinear, const Eigen::VectorXd& coef,
+                           const Eigen::MatrixXd& white, const Eigen::MatrixXd& sandwich) {
+  const Eigen::Index k = static_cast<Eigen::Index>(set.cols.size());
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(k, set.weights.size() ? 1 : k);
+  if (set.weights.size())
+    g.col(0) = set.weights;
+  else
+    g.setIdentity();
+  Eigen::VectorXd sub(k);
+  Eigen::MatrixXd w(k, k), s(k, k);
+  for (Eigen::Index a = 0; a < k; ++a) {
+    sub(a) = coef(set.cols[static_cast<std::size_t>(a)]);
+    for (Eigen::Index b = 0; b < k; ++b) {
+      w(a, b) = white(set.cols[static_cast<std::size_t>(a)], set.cols[static_cast<std::size_t>(b)]);
+      s(a, b) = sandwich(set.cols[static_cast<std::size_t>(a)], set.cols[static_cast<std::size_t>(b)]);
+    }
+  }
+  const Eigen::VectorXd x = g.transpose() * sub;
+  FittedEffect f;
+  f.name = e.name();
+  f.nonlinear = nonlinear;
+  f.params = e.report(x, nonlinear);
+  const Eigen::MatrixXd wx = g.transpose() * w * g, sx = g.transpose() * s * g;
+  f.params_u = reported_uncertainty(e, x, false, nonlinear, wx, sx);
+  // The nonlinear parameter is held at a test's own value: its u is that test's.
+  if (const std::string nl = e.nonlinear_param(); !nl.empty()) f.params_u[nl] = kNaN;
+  return f;
+}
+
+const FittedEffect* own_effect(const SeriesTest& t, const std::string& name) {
+  for (const FittedEffect& f : t.own.fit.effects)
+    if (f.name == name) return &f;
+  return nullptr;
+}
+
+std::string test_label(const CircleTest& t) {
+  std::ostringstream o;
+  o << t.plane << " R" << t.radius_mm << " F" << t.feed_mm_min;
+  if (t.arc.partial) o << " arc " << fixed(t.arc.arc_deg, 0) << "°";
+  return o.str();
+}
+
+// What a shared value that differs between tests suggests.
+std::string suggestion(const JointEffect& je, const std::vector<const SeriesTest*>& tests) {
+  bool feeds = false, places = false;
+  for (const SeriesTest* t : tests) {
+    const CircleTest& a = tests[0]->own.test;
+    const CircleTest& b = t->own.test;
+    feeds = feeds || std::fabs(a.feed_mm_min - b.feed_mm_min) > 1e-3 * a.feed_mm_min;
+    places = places || a.plane != b.plane || std::fabs(a.center_x_mm - b.center_x_mm) > 1e-3 ||
+             std::fabs(a.center_y_mm - b.center_y_mm) > 1e-3 || std::fabs(a.radius_mm - b.radius_mm) > 1e-3;
+  }
+  const Effect* e = find_effect(je.effect);
+  const std::string axis = e && e->axis() >= 0 ? std::string(1, static_cast<char>('X' + e->axis())) : "";
+  const std::string where = places ? " where the tests run (plane, height, stretch of travel)" : "";
+  const std::string& n = je.effect;
+  if (n.rfind("backlash_", 0) == 0)
+    return places ? "the " + axis + " axis behaves differently" + where +
+                        ": a worn stretch of screw or a gib set unevenly"
+                  : "the " + axis + " axis's lost motion changes with the feed: friction at the reversal "
+                                    "(a reversal spike, a tight gib) rather than a gap, which does not";
+  if (n.rfind("reversal_spike_", 0) == 0)
+    return "the friction at the " + axis + " axis's reversal changes" + (feeds ? std::string(" with the feed") : where) +
+           ": lubrication, a tight gib or seal";
+  if (n.rfind("cyclic_", 0) == 0) return "the " + axis + " screw's cyclic error differs along the travel: a bent screw, a worn nut";
+  if (n.rfind("lateral_play_", 0) == 0) return "the " + axis + " axis's play depends on where: a gib set unevenly";
+  if (n.rfind("straightness_", 0) == 0) return "the " + axis + " guide is not straight the same way over the stretches the tests cover";
+  if (n == "scale_mismatch")
+    return "the axes' scale difference changed: thermal growth between the tests, or a pitch error that varies "
+           "along the travel (the tests cover different stretches)";
+  if (n == "squareness")
+    return "the angle between the axes changed: the machine moved between the tests (temperature, levelling), "
+           "or the guides are not straight (the angle depends on where)";
+  if (n == "servo_mismatch")
+    return "the lag difference depends on the feed or radius: a drive near its limit, friction, or a loop that "
+           "is not first order (tune at the feed you use)";
+  return "the tests disagree beyond their uncertainties: the machine changed between them, or the model lacks an "
+         "effect";
+}
+
+void find_inconsistencies(SeriesResult& r, double sigma) {
+  for (const JointEffect& je : r.effects) {
+    if (je.sharing == Sharing::per_test || je.tests.size() < 2) continue;
+    const Effect* e = find_effect(je.effect);
+    if (!e) continue;
+    const std::string param = e->params()[0].name;
+    std::vector<InconsistentValue> values;
+    std::vector<const SeriesTest*> tests;
+    for (int t : je.tests) {
+      const FittedEffect* f = own_effect(r.tests[static_cast<std::size_t>(t)], je.effect);
+      if (!f || !f->params.count(param) || !f->params_u.count(param)) continue;
+      const double u = f->params_u.at(param);
+      if (!std::isfinite(u) || !(u > 0)) continue;
+      values.push_back({t, f->params.at(param), u});
+      tests.push_back(&r.tests[static_cast<std::size_t>(t)]);
+    }
+    double worst = 0;
+    for (std::size_t a = 0; a < values.size(); ++a)
+      for (std::size_t b = a + 1; b < values.size(); ++b)
+        worst = std::max(worst, std::fabs(values[a].value - values[b].value) /
+                                    std::hypot(values[a].u, values[b].u));
+    if (!(worst > sigma)) continue;
+    Inconsistency inc;
+    inc.effect = je.fitted.name;
+    inc.param = param;
+    inc.joint = je.fitted.params.count(param) ? je.fitted.params.at(param) : kNaN;
+    inc.joint_u = je.fitted.params_u.count(param) ? je.fitted.params_u.at(param) : kNaN;
+    inc.values = values;
+    std::string unit = e->params()[0].unit;
+    std::string text = inc.effect + " ";
+    for (std::size_t i = 0; i < values.size(); ++i)
+      text += (i ? ", " : "") + text_value_with_u(values[i].value, values[i].u, unit) + " in " +
+              r.tests[static_cast<std::size_t>(values[i].test)].label;
+    inc.note = text + ": " + suggestion(je, tests);
+    r.inconsistencies.push_back(inc);
+  }
+}
+
+void split_radius(SeriesResult& r) {
+  RadiusSplit& s = r.radius_split;
+  // dr_t = R_t ε + (-R_t ω_t² / 2) τ²: µm per ppm, µm per ms².
+  std::vector<std::array<double, 3>> rows;  // a, b, dr
+  std::vector<double> u;
+  double omega_lo = 1e300, omega_hi = 0, lag = 0;
+  for (const SeriesTest& t : r.tests) {
+    lag += t.own.test.lag_s * 1e3 / static_cast<double>(r.tests.size());
+    for (const FittedEffect& f : t.per_test)
+      if (f.name == "radius" && f.params_u.count("dr") && std::isfinite(f.params_u.at("dr"))) {
+        const double R = t.own.test.radius_mm, omega = t.own.test.feed_mm_min / 60.0 / R;
+        rows.push_back({R * 1e-3, -R * omega * omega * 5e-4, f.params.at("dr")});
+        u.push_back(std::max(f.params_u.at("dr"), 1e-6));
+        omega_lo = std::min(omega_lo, omega);
+        omega_hi = std::max(omega_hi, omega);
+      }
+  }
+  s.measured_lag_ms = lag;
+  if (rows.size() < 2 || !(omega_hi > 1.1 * omega_lo)) {
+    s.note = "the tests run at one angular rate F/R: the servo lag's shrinking (R (ωτ)²/2) cannot be told from a "
+             "length error; two feeds (or two radii at one feed) tell them apart";
+    return;
+  }
+  Eigen::Matrix2d n = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d rhs = Eigen::Vector2d::Zero();
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const Eigen::Vector2d x(rows[i][0], rows[i][1]);
+    const double w = 1 / (u[i] * u[i]);
+    n += w * x * x.transpose();
+    rhs += w * x * rows[i][2];
+  }
+  const Eigen::Matrix2d cov = n.inverse();
+  const Eigen::Vector2d sol = cov * rhs;
+  double chi2 = 0;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const double e = rows[i][2] - rows[i][0] * sol(0) - rows[i][1] * sol(1);
+    chi2 += e * e / (u[i] * u[i]);
+  }
+  const double inflate = rows.size() > 2 ? std::max(1.0, chi2 / static_cast<double>(rows.size() - 2)) : 1.0;
+  s.separable = true;
+  s.length_ppm = sol(0);
+  s.length_ppm_u = std::sqrt(cov(0, 0) * inflate);
+  const double tau2 = sol(1), tau2_u = std::sqrt(cov(1, 1) * inflate);
+  s.lag_ms = tau2 > 0 ? std::sqrt(tau2) : 0;
+  s.lag_ms_u = tau2 > 0 ? tau2_u / (2 * s.lag_ms) : std::sqrt(tau2_u);
+  s.note = "radius errors split by the tests' angular rates: a length error scales with R, the lag's shrinking "
+           "with R ω²";
+}
+
+}  // namespace
+
+Sharing effect_sharing(const std::string& effect) {
+  if (effect == "center" || effect == "radius" || effect == "drift" || effect == "vibration") return Sharing::per_test;
+  if (effect == "servo_mismatch") return Sharing::axis_lag;
+  const Effect* e = find_effect(effect);
+  return e && e->axis() >= 0 ? Sharing::axis : Sharing::plane;
+}
+
+std::string joined_effect_name(const std::string& effect, const CircleTest& t) {
+  const Sharing s = effect_sharing(effect);
+  return s == Sharing::plane || s == Sharing::axis_lag ? effect + "_" + lower(t.plane) : effect;
+}
+
+bool analyze_series(const std::vector<std::string>& files, const SeriesOptions& options, SeriesResult& out,
+                    std::string& error) {
+  if (files.size() < 2) {
+    error = "a series needs at least 2 test files (got " + std::to_string(files.size()) + ")";
+    return false;
+  }
+  std::vector<Trajectory> trajs(files.size());
+  for (std::size_t i = 0; i < files.size(); ++i)
+    if (!load_trajectory(files[i], trajs[i], error)) return false;
+  return analyze_series(std::move(trajs), files, options, out, error);
+}
+
+bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string>& labels,
+                    const SeriesOptions& options, SeriesResult& out, std::string& error) {
+  out = SeriesResult{};
+  if (trajs.size() < 2 || labels.size() != trajs.size()) {
+    error = "a series needs at least 2 test files (got " + std::to_string(trajs.size()) + ")";
+    return false;
+  }
+  for (std::size_t i = 0; i < trajs.size(); ++i) {
+    SeriesTest t;
+    t.file = labels[i];
+    t.traj = std::move(trajs[i]);
+    if (!analyze(t.traj, options.analysis, t.own, error)) {
+      error = labels[i] + ": " + error;
+      return false;
+    }
+    out.tests.push_back(std::move(t));
+  }
+  // One machine, one kind of measurement, one unit.
+  const TraceHeader& h0 = out.tests[0].traj.header;
+  for (const SeriesTest& t : out.tests) {
+    const TraceHeader& h = t.traj.header;
+    if (!h.machine.empty() && !h0.machine.empty() && h.machine != h0.machine) {
+      error = t.file + ": machine '" + h.machine + "', but " + out.tests[0].file + " is of '" + h0.machine +
+              "': a series is of one machine";
+      return false;
+    }
+    if (h.source != h0.source) {
+      error = t.file + ": measured by '" + (h.source.empty() ? "unknown" : h.source) + "', " + out.tests[0].file +
+              " by '" + (h0.source.empty() ? "unknown" : h0.source) + "': a series needs one kind of measurement";
+      return false;
+    }
+    if (h.diameter_mode != h0.diameter_mode) {
+      error = t.file + ": mismatched units: " + (h.diameter_mode ? "" : "not ") + "in diameters, " +
+              out.tests[0].file + (h0.diameter_mode ? "" : " not") + " in diameters";
+      return false;
+    }
+  }
+  {
+    std::map<std::string, int> seen;
+    for (SeriesTest& t : out.tests) ++seen[test_label(t.own.test)];
+    for (SeriesTest& t : out.tests) {
+      t.label = test_label(t.own.test);
+      if (seen[t.label] > 1) t.label += " (" + base_name(t.file) + ")";
+    }
+  }
+
+  // The joint model: every test's own fitted effects, their parameters
+  // shared by joined name.
+  Problem p;
+  std::map<std::string, int> joint_of;
+  std::set<char> lag_axes;
+  for (const SeriesTest& t : out.tests)
+    for (const FittedEffect& f : t.own.fit.effects)
+      if (f.name == "servo_mismatch") {
+        lag_axes.insert(t.own.test.axes[0]);
+        lag_axes.insert(t.own.test.axes[1]);
+      }
+  const char lag_reference = lag_axes.empty() ? 0 : *lag_axes.begin();  // its lag is the zero of the others
+  // Joint effects in the library's order.
+  for (const auto& lib : effect_library())
+    for (std::size_t ti = 0; ti < out.tests.size(); ++ti) {
+      const SeriesTest& t = out.tests[ti];
+      const FittedEffect* f = own_effect(t, lib->name());
+      if (!f) continue;
+      Block b;
+      b.test = static_cast<int>(ti);
+      b.effect = lib.get();
+      b.nonlinear = f->nonlinear;
+      b.to.resize(static_cast<std::size_t>(lib->columns()));
+      const Sharing sharing = effect_sharing(lib->name());
+      const std::string joined = joined_effect_name(lib->name(), t.own.test);
+      if (sharing == Sharing::per_test) {
+        b.per_test = static_cast<int>(out.tests[ti].per_test.size());
+        out.tests[ti].per_test.push_back(FittedEffect{});
+        for (int j = 0; j < lib->columns(); ++j)
+          b.to[static_cast<std::size_t>(j)].push_back(
+              {p.column(joined + "#" + std::to_string(ti) + "." + std::to_string(j)), 1.0});
+      } else {
+        auto it = joint_of.find(joined);
+        if (it == joint_of.end()) {
+          it = joint_of.emplace(joined, static_cast<int>(out.effects.size())).first;
+          JointEffect je;
+          je.fitted.name = joined;
+          je.effect = lib->name();
+          je.sharing = sharing;
+          out.effects.push_back(je);
+        }
+        b.joint = it->second;
+        out.effects[static_cast<std::size_t>(b.joint)].tests.push_back(b.test);
+        if (sharing == Sharing::axis_lag) {  // the plane's first axis's lag minus its second's
+          for (int a = 0; a < 2; ++a) {
+            const char axis = t.own.test.axes[a];
+            if (axis != lag_reference) b.to[0].push_back({p.column(std::string("lag_") + axis), a == 0 ? 1.0 : -1.0});
+          }
+        } else {
+          for (int j = 0; j < lib->columns(); ++j)
+            b.to[static_cast<std::size_t>(j)].push_back({p.column(joined + "." + std::to_string(j)), 1.0});
+        }
+      }
+      p.blocks.push_back(b);
+    }
+  // A shared nonlinear parameter: the value of the test that sees the effect best.
+  for (std::size_t j = 0; j < out.effects.size(); ++j) {
+    const Effect* e = find_effect(out.effects[j].effect);
+    if (e->nonlinear_param().empty() || e->shape_depends_on_size()) continue;
+    double best = -1, value = 0;
+    for (const Block& b : p.blocks)
+      if (b.joint == static_cast<int>(j)) {
+        const FittedEffect* f = own_effect(out.tests[static_cast<std::size_t>(b.test)], e->name());
+        if (f->significance > best) {
+          best = f->significance;
+          value = f->nonlinear;
+        }
+      }
+    for (Block& b : p.blocks)
+      if (b.joint == static_cast<int>(j)) b.nonlinear = value;
+  }
+
+  // The stacked rows, each test's weighted by 1 / its own residual RMS.
+  Eigen::Index total = 0;
+  for (const SeriesTest& t : out.tests) {
+    p.row0.push_back(total);
+    p.rows.push_back(static_cast<Eigen::Index>(t.own.test.samples()));
+    p.weight.push_back(1 / std::max(t.own.fit.residual_rms_um, 1e-3));
+    total += p.rows.back();
+  }
+  const Eigen::Index q = static_cast<Eigen::Index>(p.column_of.size());
+  p.design.setZero(total, q);
+  p.measured.resize(total);
+  for (std::size_t t = 0; t < out.tests.size(); ++t)
+    p.measured.segment(p.row0[t], p.rows[t]) =
+        p.weight[t] * Eigen::Map<const Eigen::VectorXd>(out.tests[t].own.test.radial_dev_um.data(), p.rows[t]);
+  for (const Block& b : p.blocks) p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+  out.rows = static_cast<std::size_t>(total);
+  out.columns = static_cast<std::size_t>(q);
+
+  Eigen::VectorXd coef;
+  Eigen::MatrixXd inverse;
+  auto solve = [&]() {
+    if (!solve_least_squares(p.design, p.measured, coef, &inverse)) {
+      error = "the series' model cannot be told apart on these tests (give fewer effects)";
+      return false;
+    }
+    return true;
+  };
+  if (!solve()) return false;
+  // A deadband's shape depends on its size: iterate with the joint size.
+  for (int it = 0; it < 4; ++it) {
+    bool changed = false;
+    for (Block& b : p.blocks) {
+      if (!b.effect->shape_depends_on_size() || b.joint < 0) continue;
+      const double size = std::fabs(coef(b.to[0][0].first));
+      if (std::fabs(size - b.nonlinear) <= 0.002 * size + 1e-3) continue;
+      p.add(out.tests[static_cast<std::size_t>(b.test)], b, -1);
+      b.nonlinear = size;
+      p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+      changed = true;
+    }
+    if (!changed || !solve()) break;
+  }
+  if (!coef.allFinite()) return false;
+  const Eigen::VectorXd residual_w = p.measured - p.design * coef;
+  Eigen::MatrixXd white, sandwich;
+  joint_covariance(p, residual_w, inverse, white, sandwich);
+
+  // Reported values: the joint effects, then each test's own set-up.
+  std::vector<double> part_ss(out.effects.size(), 0.0);
+  std::vector<Eigen::Index> part_rows(out.effects.size(), 0);
+  for (const Block& b : p.blocks) {
+    const std::size_t t = static_cast<std::size_t>(b.test);
+    ColumnSet set;
+    for (const auto& to : b.to)
+      for (const auto& [col, w] : to)
+        if (std::find(set.cols.begin(), set.cols.end(), col) == set.cols.end()) set.cols.push_back(col);
+    if (b.effect->name() == "servo_mismatch") {
+      set.weights = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(set.cols.size()));
+      for (const auto& [col, w] : b.to[0])
+        set.weights(std::find(set.cols.begin(), set.cols.end(), col) - set.cols.begin()) = w;
+    }
+    if (set.cols.empty()) {  // a servo mismatch of the reference axis against itself cannot be
+      continue;
+    }
+    Eigen::VectorXd part = Eigen::VectorXd::Zero(p.rows[t]);
+    for (Eigen::Index col : set.cols) part += p.design.block(p.row0[t], col, p.rows[t], 1) * coef(col);
+    part /= p.weight[t];
+    FittedEffect f = report_effect(*b.effect, set, b.nonlinear, coef, white, sandwich);
+    if (b.joint >= 0) {
+      JointEffect& je = out.effects[static_cast<std::size_t>(b.joint)];
+      part_ss[static_cast<std::size_t>(b.joint)] += part.squaredNorm();
+      part_rows[static_cast<std::size_t>(b.joint)] += p.rows[t];
+      f.name = je.fitted.name;
+      je.fitted.params = f.params;
+      je.fitted.params_u = f.params_u;
+      je.fitted.nonlinear = f.nonlinear;
+    } else {
+      if (f.name == "center") {  // the deviation is taken about the measured centre: add its offset back
+        f.params["x"] += out.tests[t].own.test.measured_center_offset_x_um;
+        f.params["y"] += out.tests[t].own.test.measured_center_offset_y_um;
+      }
+      f.contribution_um = std::sqrt(part.squaredNorm() / static_cast<double>(p.rows[t]));
+      out.tests[t].per_test[static_cast<std::size_t>(b.per_test)] = f;
+    }
+  }
+  for (std::size_t j = 0; j < out.effects.size(); ++j)
+    out.effects[j].fitted.contribution_um =
+        std::sqrt(part_ss[j] / static_cast<double>(std::max<Eigen::Index>(1, part_rows[j])));
+  double rss = 0;
+  for (std::size_t t = 0; t < out.tests.size(); ++t) {
+    const Eigen::VectorXd e = residual_w.segment(p.row0[t], p.rows[t]) / p.weight[t];
+    out.tests[t].residual_rms_um = std::sqrt(e.squaredNorm() / static_cast<double>(p.rows[t]));
+    out.tests[t].noise_um = 1 / p.weight[t];
+    rss += e.squaredNorm();
+  }
+  out.residual_rms_um = std::sqrt(rss / static_cast<double>(total));
+  find_inconsistencies(out, options.inconsistency_sigma);
+  split_radius(out);
+  return true;
+}
+
+const JointEffect* find_joint(const SeriesResult& r, const std::string& joined_name) {
+  for (const JointEffect& e : r.effects)
+    if (e.fitted.name == joined_name) return &e;
+  return nullptr;
+}
+
+namespace {
+
+const char* sharing_name(Sharing s) {
+  switch (s) {
+    case Sharing::axis: return "axis";
+    case Sharing::plane: return "plane";
+    case Sharing::axis_lag: return "axis_lag";
+    case Sharing::per_test: return "per_test";
+  }
+  return "?";
+}
+
+std::string effect_json(const std::string& library_name, const FittedEffect& f) {
+  return "{\"name\": " + json_string(f.name) + ", \"params\": " + json_params(library_name, f.params) +
+         ", \"params_u\": " + json_params(library_name, f.params_u) +
+         ", \"contribution_um\": " + json_number(f.contribution_um);
+}
+
+std::string effect_text(const std::string& library_name, const FittedEffect& f) {
+  const Effect* e = find_effect(library_name);
+  std::string o;
+  if (!e) return o;
+  for (const ParamSpec& spec : e->params()) {
+    auto it = f.params.find(spec.name);
+    if (it == f.params.end()) continue;
+    auto u = f.params_u.find(spec.name);
+    o += (o.empty() ? "" : ", ") + text_value_with_u(it->second, u == f.params_u.end() ? -1.0 : u->second, spec.unit);
+  }
+  return o;
+}
+
+}  // namespace
+
+std::string series_json(const SeriesResult& r) {
+  std::ostringstream o;
+  o << "{\n  \"series\": {\"tests\": " << r.tests.size() << ", \"rows\": " << r.rows
+    << ", \"columns\": " << r.columns << ", \"residual_rms_um\": " << json_number(r.residual_rms_um) << "},\n";
+  o << "  \"model\": {\"effects\": [";
+  for (std::size_t i = 0; i < r.effects.size(); ++i) {
+    const JointEffect& e = r.effects[i];
+    o << (i ? ",\n      " : "\n      ") << effect_json(e.effect, e.fitted) << ", \"effect\": " << json_string(e.effect)
+      << ", \"sharing\": " << json_string(sharing_name(e.sharing)) << ", \"tests\": [";
+    for (std::size_t k = 0; k < e.tests.size(); ++k) o << (k ? ", " : "") << e.tests[k];
+    o << "]}";
+  }
+  const RadiusSplit& s = r.radius_split;
+  o << "],\n    \"residual_rms_um\": " << json_number(r.residual_rms_um) << ",\n    \"radius_split\": {\"separable\": "
+    << (s.separable ? "true" : "false");
+  if (s.separable)
+    o << ", \"length_ppm\": " << json_number(s.length_ppm) << ", \"length_ppm_u\": " << json_number(s.length_ppm_u)
+      << ", \"lag_ms\": " << json_number(s.lag_ms) << ", \"lag_ms_u\": " << json_number(s.lag_ms_u);
+  o << ", \"measured_lag_ms\": " << json_number(s.measured_lag_ms) << ", \"note\": " << json_string(s.note) << "}},\n";
+  o << "  \"joint_tests\": [";
+  for (std::size_t i = 0; i < r.tests.size(); ++i) {
+    const SeriesTest& t = r.tests[i];
+    o << (i ? ",\n    " : "\n    ") << "{\"file\": " << json_string(t.file) << ", \"label\": " << json_string(t.label)
+      << ", \"plane\": " << json_string(t.own.test.plane) << ", \"radius_mm\": " << json_number(t.own.test.radius_mm)
+      << ", \"feed_mm_min\": " << json_number(t.own.test.feed_mm_min)
+      << ", \"residual_rms_um\": " << json_number(t.residual_rms_um)
+      << ", \"own_residual_rms_um\": " << json_number(t.own.fit.residual_rms_um)
+      << ", \"noise_um\": " << json_number(t.noise_um) << ", \"effects\": [";
+    for (std::size_t k = 0; k < t.per_test.size(); ++k)
+      o << (k ? ", " : "") << effect_json(t.per_test[k].name, t.per_test[k]) << "}";
+    o << "]}";
+  }
+  o << "],\n  \"inconsistencies\": [";
+  for (std::size_t i = 0; i < r.inconsistencies.size(); ++i) {
+    const Inconsistency& c = r.inconsistencies[i];
+    o << (i ? ",\n    " : "\n    ") << "{\"effect\": " << json_string(c.effect) << ", \"param\": " << json_string(c.param)
+      << ", \"joint\": " << json_number(c.joint) << ", \"joint_u\": " << json_number(c.joint_u) << ", \"values\": [";
+    for (std::size_t k = 0; k < c.values.size(); ++k)
+      o << (k ? ", " : "") << "{\"test\": " << c.values[k].test << ", \"value\": " << json_number(c.values[k].value)
+        << ", \"u\": " << json_number(c.values[k].u) << "}";
+    o << "], \"note\": " << json_string(c.note) << "}";
+  }
+  o << "],\n  \"tests\": [";
+  for (std::size_t i = 0; i < r.tests.size(); ++i) o << (i ? ",\n" : "\n") << to_json(r.tests[i].own);
+  o << "]\n}\n";
+  return o.str();
+}
+
+std::string series_text(const SeriesResult& r) {
+  std::ostringstream o;
+  o << "series of " << r.tests.size() << " tests, " << r.rows << " rows fitted jointly\n";
+  for (std::size_t i = 0; i < r.tests.size(); ++i) {
+    const SeriesTest& t = r.tests[i];
+    o << "  [" << i << "] " << t.label << "  " << t.file << ": residual " << fixed(t.residual_rms_um, 2)
+      << " µm jointly, " << fixed(t.own.fit.residual_rms_um, 2) << " µm alone\n";
+  }
+  o << "\njoint model                value ± standard uncertainty          seen by tests\n";
+  for (const JointEffect& e : r.effects) {
+    std::string seen;
+    for (int t : e.tests) seen += (seen.empty() ? "" : ",") + std::to_string(t);
+    char line[64];
+    std::snprintf(line, sizeof line, "  %-22s ", e.fitted.name.c_str());
+    std::string value = effect_text(e.effect, e.fitted);
+    o << line << value << std::string(value.size() < 36 ? 36 - value.size() : 1, ' ') << " " << seen << "\n";
+  }
+  o << "\nper test (centre, radius, drift, ...):\n";
+  for (std::size_t i = 0; i < r.tests.size(); ++i)
+    for (const FittedEffect& f : r.tests[i].per_test)
+      o << "  [" << i << "] " << f.name << " " << effect_text(f.name, f) << "\n";
+  const RadiusSplit& s = r.radius_split;
+  o << "\nradius split: ";
+  if (s.separable)
+    o << "length error " << text_value_with_u(s.length_ppm, s.length_ppm_u, "µm/m") << ", lag "
+      << text_value_with_u(s.lag_ms, s.lag_ms_u, "ms") << " (measured following lag " << fixed(s.measured_lag_ms, 1)
+      << " ms)\n";
+  else
+    o << s.note << "\n";
+  o << "\ninconsistencies: " << (r.inconsistencies.empty() ? "none" : "") << "\n";
+  for (const Inconsistency& c : r.inconsistencies) o << "  " << c.note << "\n";
+  o << "joint residual RMS " << fixed(r.residual_rms_um, 2) << " µm\n";
+  return o.str();
+}
+
+}  // namespace circdiag
