@@ -86,12 +86,12 @@ struct Problem {
 // The covariance of the joint coefficients: white (each test's own
 // residual variance) and block sandwich (each test's rows cut into blocks),
 // as algo/uncertainty does for one test.
-void joint_covariance(const Problem& p, const Eigen::VectorXd& residual_w, const Eigen::MatrixXd& inverse,
-                      Eigen::MatrixXd& white, Eigen::MatrixXd& sandwich) {
-  const Eigen::Index q = p.design.cols();
+void joint_covariance(const Problem& p, const Eigen::MatrixXd& design, const Eigen::VectorXd& residual_w,
+                      const Eigen::MatrixXd& inverse, Eigen::MatrixXd& white, Eigen::MatrixXd& sandwich) {
+  const Eigen::Index q = design.cols();
   Eigen::MatrixXd white_meat = Eigen::MatrixXd::Zero(q, q), sandwich_meat = Eigen::MatrixXd::Zero(q, q);
   for (std::size_t t = 0; t < p.rows.size(); ++t) {
-    const auto a = p.design.middleRows(p.row0[t], p.rows[t]);
+    const auto a = design.middleRows(p.row0[t], p.rows[t]);
     const auto e = residual_w.segment(p.row0[t], p.rows[t]);
     const Eigen::Index used = (a.colwise().squaredNorm().array() > 0).count();
     const double n = static_cast<double>(p.rows[t]);
@@ -102,6 +102,21 @@ void joint_covariance(const Problem& p, const Eigen::VectorXd& residual_w, const
   }
   white = inverse * white_meat * inverse;
   sandwich = inverse * sandwich_meat * inverse;
+}
+
+// The joint columns a block's coefficients are made of (for servo_mismatch
+// with the weights of the axes' lags).
+ColumnSet column_set(const Block& b) {
+  ColumnSet set;
+  for (const auto& to : b.to)
+    for (const auto& [col, w] : to)
+      if (std::find(set.cols.begin(), set.cols.end(), col) == set.cols.end()) set.cols.push_back(col);
+  if (b.effect->name() == "servo_mismatch") {
+    set.weights = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(set.cols.size()));
+    for (const auto& [col, w] : b.to[0])
+      set.weights(std::find(set.cols.begin(), set.cols.end(), col) - set.cols.begin()) = w;
+  }
+  return set;
 }
 
 FittedEffect report_effect(const Effect& e, const ColumnSet& set, double nonlinear, const Eigen::VectorXd& coef,
@@ -160,6 +175,9 @@ std::string suggestion(const JointEffect& je, const std::vector<const SeriesTest
   const std::string axis = e && e->axis() >= 0 ? std::string(1, static_cast<char>('X' + e->axis())) : "";
   const std::string where = places ? " where the tests run (plane, height, stretch of travel)" : "";
   const std::string& n = je.effect;
+  if (!feeds && !places)
+    return "the tests ran at the same feed over the same circle: the machine changed between them (temperature, "
+           "a clamp or a gib that moved, a crash)";
   if (n.rfind("backlash_", 0) == 0)
     return places ? "the " + axis + " axis behaves differently" + where +
                         ": a worn stretch of screw or a gib set unevenly"
@@ -184,40 +202,111 @@ std::string suggestion(const JointEffect& je, const std::vector<const SeriesTest
          "effect";
 }
 
-void find_inconsistencies(SeriesResult& r, double sigma) {
-  for (const JointEffect& je : r.effects) {
-    if (je.sharing == Sharing::per_test || je.tests.size() < 2) continue;
-    const Effect* e = find_effect(je.effect);
-    if (!e) continue;
-    const std::string param = e->params()[0].name;
-    std::vector<InconsistentValue> values;
-    std::vector<const SeriesTest*> tests;
-    for (int t : je.tests) {
-      const FittedEffect* f = own_effect(r.tests[static_cast<std::size_t>(t)], je.effect);
-      if (!f || !f->params.count(param) || !f->params_u.count(param)) continue;
-      const double u = f->params_u.at(param);
-      if (!std::isfinite(u) || !(u > 0)) continue;
-      values.push_back({t, f->params.at(param), u});
-      tests.push_back(&r.tests[static_cast<std::size_t>(t)]);
+// Each test's value of joint effect j with everything else as in `base`:
+// the same problem with j's columns split into one copy per test (the
+// split design is left in `design`).
+std::vector<std::pair<int, FittedEffect>> split_values(const Problem& p, const Eigen::MatrixXd& base, int j,
+                                                       Eigen::MatrixXd& d) {
+  std::vector<std::pair<int, FittedEffect>> out;
+  d = base;
+  std::vector<std::pair<const Block*, ColumnSet>> sets;
+  bool first = true;
+  for (const Block& b : p.blocks) {
+    if (b.joint != j) continue;
+    ColumnSet set = column_set(b);
+    if (!first)
+      for (Eigen::Index& col : set.cols) {
+        const std::size_t t = static_cast<std::size_t>(b.test);
+        d.conservativeResize(Eigen::NoChange, d.cols() + 1);
+        d.col(d.cols() - 1).setZero();
+        d.block(p.row0[t], d.cols() - 1, p.rows[t], 1) = d.block(p.row0[t], col, p.rows[t], 1);
+        d.block(p.row0[t], col, p.rows[t], 1).setZero();
+        col = d.cols() - 1;
+      }
+    first = false;
+    sets.push_back({&b, set});
+  }
+  Eigen::VectorXd coef;
+  Eigen::MatrixXd inverse, white, sandwich;
+  if (sets.size() < 2 || !solve_least_squares(d, p.measured, coef, &inverse)) return out;
+  joint_covariance(p, d, p.measured - d * coef, inverse, white, sandwich);
+  for (const auto& [b, set] : sets) {
+    FittedEffect f = report_effect(*b->effect, set, b->nonlinear, coef, white, sandwich);
+    // The radial deviation (RMS, µm) one unit of its first coefficient makes in this test.
+    const std::size_t t = static_cast<std::size_t>(b->test);
+    const Eigen::Index col = set.cols[0];
+    const double g = set.weights.size() ? std::fabs(set.weights(0)) : 1.0;
+    f.contribution_um = g * d.block(p.row0[t], col, p.rows[t], 1).norm() / p.weight[t] /
+                        std::sqrt(static_cast<double>(p.rows[t]));
+    out.push_back({b->test, f});
+  }
+  return out;
+}
+
+// Below this radial size (RMS) a difference between two tests' values is
+// no finding, whatever its uncertainties say: the model's own
+// approximations are of that order.
+constexpr double kMinDifferenceUm = 0.05;
+
+// The most inconsistent shared effect first (the largest difference of two
+// tests' values in combined uncertainties); then, with that one free per
+// test (so that it drags no other value with it), the next, while one is
+// above `sigma`.
+void find_inconsistencies(const Problem& p, SeriesResult& r, double sigma) {
+  Eigen::MatrixXd base = p.design, split, best_split;
+  std::set<std::size_t> flagged;
+  for (;;) {
+    double worst_z = 0;
+    std::size_t worst_j = 0;
+    std::vector<InconsistentValue> worst_values;
+    std::vector<const SeriesTest*> worst_tests;
+    for (std::size_t j = 0; j < r.effects.size(); ++j) {
+      const JointEffect& je = r.effects[j];
+      if (je.sharing == Sharing::per_test || je.tests.size() < 2 || flagged.count(j)) continue;
+      const Effect* e = find_effect(je.effect);
+      const std::string param = e->params()[0].name;
+      std::vector<InconsistentValue> values;
+      std::vector<const SeriesTest*> tests;
+      std::vector<double> unit_um;
+      for (const auto& [t, f] : split_values(p, base, static_cast<int>(j), split)) {
+        if (!f.params.count(param) || !f.params_u.count(param)) continue;
+        const double u = f.params_u.at(param);
+        if (!std::isfinite(u) || !(u > 0)) continue;
+        values.push_back({t, f.params.at(param), u});
+        tests.push_back(&r.tests[static_cast<std::size_t>(t)]);
+        unit_um.push_back(f.contribution_um);
+      }
+      double worst = 0;
+      for (std::size_t a = 0; a < values.size(); ++a)
+        for (std::size_t b = a + 1; b < values.size(); ++b) {
+          const double diff = std::fabs(values[a].value - values[b].value);
+          if (diff * 0.5 * (unit_um[a] + unit_um[b]) < kMinDifferenceUm) continue;
+          worst = std::max(worst, diff / std::hypot(values[a].u, values[b].u));
+        }
+      if (worst > worst_z) {
+        worst_z = worst;
+        worst_j = j;
+        worst_values = values;
+        worst_tests = tests;
+        best_split.swap(split);
+      }
     }
-    double worst = 0;
-    for (std::size_t a = 0; a < values.size(); ++a)
-      for (std::size_t b = a + 1; b < values.size(); ++b)
-        worst = std::max(worst, std::fabs(values[a].value - values[b].value) /
-                                    std::hypot(values[a].u, values[b].u));
-    if (!(worst > sigma)) continue;
+    if (!(worst_z > sigma)) return;
+    flagged.insert(worst_j);
+    base.swap(best_split);
+    const JointEffect& je = r.effects[worst_j];
+    const ParamSpec spec = find_effect(je.effect)->params()[0];
     Inconsistency inc;
     inc.effect = je.fitted.name;
-    inc.param = param;
-    inc.joint = je.fitted.params.count(param) ? je.fitted.params.at(param) : kNaN;
-    inc.joint_u = je.fitted.params_u.count(param) ? je.fitted.params_u.at(param) : kNaN;
-    inc.values = values;
-    std::string unit = e->params()[0].unit;
+    inc.param = spec.name;
+    inc.joint = je.fitted.params.count(spec.name) ? je.fitted.params.at(spec.name) : kNaN;
+    inc.joint_u = je.fitted.params_u.count(spec.name) ? je.fitted.params_u.at(spec.name) : kNaN;
+    inc.values = worst_values;
     std::string text = inc.effect + " ";
-    for (std::size_t i = 0; i < values.size(); ++i)
-      text += (i ? ", " : "") + text_value_with_u(values[i].value, values[i].u, unit) + " in " +
-              r.tests[static_cast<std::size_t>(values[i].test)].label;
-    inc.note = text + ": " + suggestion(je, tests);
+    for (std::size_t i = 0; i < worst_values.size(); ++i)
+      text += (i ? ", " : "") + text_value_with_u(worst_values[i].value, worst_values[i].u, spec.unit) + " in " +
+              r.tests[static_cast<std::size_t>(worst_values[i].test)].label;
+    inc.note = text + ": " + suggestion(je, worst_tests);
     r.inconsistencies.push_back(inc);
   }
 }
@@ -423,15 +512,48 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
     p.weight.push_back(1 / std::max(t.own.fit.residual_rms_um, 1e-3));
     total += p.rows.back();
   }
-  const Eigen::Index q = static_cast<Eigen::Index>(p.column_of.size());
+  Eigen::Index q = static_cast<Eigen::Index>(p.column_of.size());
   p.design.setZero(total, q);
   p.measured.resize(total);
   for (std::size_t t = 0; t < out.tests.size(); ++t)
     p.measured.segment(p.row0[t], p.rows[t]) =
         p.weight[t] * Eigen::Map<const Eigen::VectorXd>(out.tests[t].own.test.radial_dev_um.data(), p.rows[t]);
   for (const Block& b : p.blocks) p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+  // The high-feed term learned: a servo mismatch's ellipse along the axes
+  // (-k v²/R τ̄ Δτ cos 2θ) is in its own columns with the first-order
+  // model's k; where the tests' angular rates differ, one more column per
+  // plane, v²/R cos 2θ, takes what that k misses, which one test would
+  // read as scale mismatch (R/2 cos 2θ: no v).
+  std::map<std::string, std::vector<std::size_t>> servo_tests;
+  for (const Block& b : p.blocks)
+    if (b.effect->name() == "servo_mismatch")
+      servo_tests[out.tests[static_cast<std::size_t>(b.test)].own.test.plane].push_back(
+          static_cast<std::size_t>(b.test));
+  for (const auto& [plane, tests] : servo_tests) {
+    double lo = 1e300, hi = 0;
+    for (std::size_t t : tests) {
+      const CircleTest& c = out.tests[t].own.test;
+      lo = std::min(lo, c.feed_mm_min / c.radius_mm);
+      hi = std::max(hi, c.feed_mm_min / c.radius_mm);
+    }
+    if (!(hi > 1.1 * lo)) continue;
+    const Eigen::Index col = static_cast<Eigen::Index>(p.column_of.size());
+    p.column_of["ellipse_" + plane] = col;
+    p.design.conservativeResize(Eigen::NoChange, col + 1);
+    p.design.col(col).setZero();
+    for (std::size_t t : tests) {
+      const CircleTest& c = out.tests[t].own.test;
+      for (Eigen::Index r = 0; r < p.rows[t]; ++r) {
+        const std::size_t k = c.index[static_cast<std::size_t>(r)];
+        const double v2 = c.vx_cmd_mm_s[k] * c.vx_cmd_mm_s[k] + c.vy_cmd_mm_s[k] * c.vy_cmd_mm_s[k];
+        const double cs = c.cos_theta[static_cast<std::size_t>(r)], sn = c.sin_theta[static_cast<std::size_t>(r)];
+        p.design(p.row0[t] + r, col) = p.weight[t] * -0.5e-3 * v2 / c.radius_mm * (cs * cs - sn * sn);  // µm per ms²
+      }
+    }
+    out.learned.push_back({plane, col, 0, 0});
+  }
+  out.columns = static_cast<std::size_t>(p.design.cols());
   out.rows = static_cast<std::size_t>(total);
-  out.columns = static_cast<std::size_t>(q);
 
   Eigen::VectorXd coef;
   Eigen::MatrixXd inverse;
@@ -460,25 +582,15 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
   if (!coef.allFinite()) return false;
   const Eigen::VectorXd residual_w = p.measured - p.design * coef;
   Eigen::MatrixXd white, sandwich;
-  joint_covariance(p, residual_w, inverse, white, sandwich);
+  joint_covariance(p, p.design, residual_w, inverse, white, sandwich);
 
   // Reported values: the joint effects, then each test's own set-up.
   std::vector<double> part_ss(out.effects.size(), 0.0);
   std::vector<Eigen::Index> part_rows(out.effects.size(), 0);
   for (const Block& b : p.blocks) {
     const std::size_t t = static_cast<std::size_t>(b.test);
-    ColumnSet set;
-    for (const auto& to : b.to)
-      for (const auto& [col, w] : to)
-        if (std::find(set.cols.begin(), set.cols.end(), col) == set.cols.end()) set.cols.push_back(col);
-    if (b.effect->name() == "servo_mismatch") {
-      set.weights = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(set.cols.size()));
-      for (const auto& [col, w] : b.to[0])
-        set.weights(std::find(set.cols.begin(), set.cols.end(), col) - set.cols.begin()) = w;
-    }
-    if (set.cols.empty()) {  // a servo mismatch of the reference axis against itself cannot be
-      continue;
-    }
+    const ColumnSet set = column_set(b);
+    if (set.cols.empty()) continue;
     Eigen::VectorXd part = Eigen::VectorXd::Zero(p.rows[t]);
     for (Eigen::Index col : set.cols) part += p.design.block(p.row0[t], col, p.rows[t], 1) * coef(col);
     part /= p.weight[t];
@@ -511,7 +623,11 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
     rss += e.squaredNorm();
   }
   out.residual_rms_um = std::sqrt(rss / static_cast<double>(total));
-  find_inconsistencies(out, options.inconsistency_sigma);
+  for (LearnedEllipse& l : out.learned) {
+    l.ms2 = coef(l.column);
+    l.ms2_u = std::sqrt(std::max(white(l.column, l.column), sandwich(l.column, l.column)));
+  }
+  find_inconsistencies(p, out, options.inconsistency_sigma);
   split_radius(out);
   return true;
 }
@@ -573,7 +689,12 @@ std::string series_json(const SeriesResult& r) {
   if (s.separable)
     o << ", \"length_ppm\": " << json_number(s.length_ppm) << ", \"length_ppm_u\": " << json_number(s.length_ppm_u)
       << ", \"lag_ms\": " << json_number(s.lag_ms) << ", \"lag_ms_u\": " << json_number(s.lag_ms_u);
-  o << ", \"measured_lag_ms\": " << json_number(s.measured_lag_ms) << ", \"note\": " << json_string(s.note) << "}},\n";
+  o << ", \"measured_lag_ms\": " << json_number(s.measured_lag_ms) << ", \"note\": " << json_string(s.note) << "}";
+  o << ",\n    \"high_feed_ellipse\": [";
+  for (std::size_t i = 0; i < r.learned.size(); ++i)
+    o << (i ? ", " : "") << "{\"plane\": " << json_string(r.learned[i].plane) << ", \"ms2\": " << json_number(r.learned[i].ms2)
+      << ", \"u\": " << json_number(r.learned[i].ms2_u) << "}";
+  o << "]},\n";
   o << "  \"joint_tests\": [";
   for (std::size_t i = 0; i < r.tests.size(); ++i) {
     const SeriesTest& t = r.tests[i];
@@ -632,6 +753,9 @@ std::string series_text(const SeriesResult& r) {
       << " ms)\n";
   else
     o << s.note << "\n";
+  for (const LearnedEllipse& l : r.learned)
+    o << "high-feed ellipse learned in " << l.plane << ": " << text_value_with_u(l.ms2, l.ms2_u, "ms²")
+      << " of τ̄Δτ beyond the servo mismatch's own (-v²/(2R) τ̄Δτ cos 2θ)\n";
   o << "\ninconsistencies: " << (r.inconsistencies.empty() ? "none" : "") << "\n";
   for (const Inconsistency& c : r.inconsistencies) o << "  " << c.note << "\n";
   o << "joint residual RMS " << fixed(r.residual_rms_um, 2) << " µm\n";

@@ -72,11 +72,20 @@ struct RadiusSplit {
   std::string note;
 };
 
+// The servo mismatch's ellipse along the axes beyond its own columns'
+// first-order k (docs/series.md): -v²/(2R) X cos 2θ, X in ms² (τ̄Δτ).
+struct LearnedEllipse {
+  std::string plane;
+  Eigen::Index column = 0;
+  double ms2 = 0, ms2_u = 0;
+};
+
 struct SeriesResult {
   std::vector<SeriesTest> tests;
   std::vector<JointEffect> effects;  // in the library's report order, then by plane
   std::vector<Inconsistency> inconsistencies;
   RadiusSplit radius_split;
+  std::vector<LearnedEllipse> learned;  // where the tests' angular rates differ
   double residual_rms_um = 0;
   std::size_t rows = 0, columns = 0;
 };

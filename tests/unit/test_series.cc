@@ -1,0 +1,160 @@
+// circdiag series (algo/series.h) on circdiag's own simulator, fixed seeds:
+// - separation: what one test gets wrong, a two-feed series gets right
+//   within ±10 % (a length error against the servo lag's shrinking, the
+//   scale mismatch against the servo mismatch's high-feed ellipse);
+// - consistency: backlash_x injected differently in two tests is flagged,
+//   the same backlash is not (several seeds);
+// - bad input is refused with a message.
+#define BOOST_TEST_MODULE series
+#include <boost/test/unit_test.hpp>
+#include <cmath>
+
+#include "series.h"
+#include "simulator.h"
+
+using namespace circdiag;
+
+namespace {
+
+struct TestSpec {
+  double radius_mm, feed_mm_min;
+  EffectValues inject;
+  std::uint32_t seed;
+  double length_ppm = 0;  // a length calibration error of both axes (not in the library)
+  double center_x_mm = 0;
+};
+
+Trajectory run(const TestSpec& s) {
+  SimOptions o;
+  o.radius_mm = s.radius_mm;
+  o.feed_mm_min = s.feed_mm_min;
+  o.seed = s.seed;
+  o.center_x_mm = s.center_x_mm;
+  if (s.length_ppm != 0) {
+    const double cx = s.center_x_mm, ppm = s.length_ppm;
+    // About the test's centre: the circle grows by R ppm (µm per m).
+    o.extra = [cx, ppm](double, double x_mm, double y_mm, double& dx_um, double& dy_um) {
+      dx_um += ppm * 1e-3 * (x_mm - cx);
+      dy_um += ppm * 1e-3 * y_mm;
+    };
+  }
+  Trajectory t;
+  std::string error;
+  BOOST_REQUIRE_MESSAGE(simulate(o, s.inject, t, error), error);
+  return t;
+}
+
+SeriesResult series(const std::vector<TestSpec>& specs) {
+  std::vector<Trajectory> trajs;
+  std::vector<std::string> labels;
+  for (const TestSpec& s : specs) {
+    trajs.push_back(run(s));
+    labels.push_back("seed" + std::to_string(s.seed) + ".csv");
+  }
+  SeriesOptions options;
+  options.analysis.suggestions = false;
+  SeriesResult r;
+  std::string error;
+  BOOST_REQUIRE_MESSAGE(analyze_series(std::move(trajs), labels, options, r, error), error);
+  return r;
+}
+
+double joint(const SeriesResult& r, const std::string& name, const std::string& param) {
+  const JointEffect* e = find_joint(r, name);
+  BOOST_REQUIRE_MESSAGE(e, name + " not in the joint model");
+  return e->fitted.params.at(param);
+}
+
+double own(const SeriesResult& r, std::size_t test, const std::string& name, const std::string& param) {
+  for (const FittedEffect& f : r.tests.at(test).own.fit.effects)
+    if (f.name == name) return f.params.at(param);
+  BOOST_FAIL(name + " not in the test's own model");
+  return 0;
+}
+
+}  // namespace
+
+// The servo lag (20 ms) shrinks the circle by R (ωτ)²/2; a length error of
+// 30 µm/m grows it by R 30e-6. One test sees only their sum; two feeds at
+// one radius tell them apart.
+BOOST_AUTO_TEST_CASE(radius_error_against_lag) {
+  const SeriesResult r = series({{25, 2500, {}, 11, 30}, {25, 600, {}, 12, 30}});
+  const double length_um = 25 * 30e-3;  // what the length error does to the radius
+  // Alone, the fast test's radius error is the lag's: nothing like the length error.
+  BOOST_TEST(std::fabs(own(r, 0, "radius", "dr") - length_um) > 10.0);
+  BOOST_REQUIRE(r.radius_split.separable);
+  BOOST_TEST(r.radius_split.length_ppm == 30.0, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(r.radius_split.lag_ms == 20.0, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(r.radius_split.length_ppm_u > 0.0);
+}
+
+// A 0.6 ms servo mismatch at R 25 / F 2500: its ellipse along the axes,
+// which the model's first-order term does not quite give, reads as scale
+// mismatch in that test alone; with a slow test the series learns it.
+BOOST_AUTO_TEST_CASE(scale_against_high_feed_servo) {
+  const EffectValues machine = {{"servo_mismatch", {{"ms", 0.6}}},
+                                {"scale_mismatch", {{"ppm", 40}}},
+                                {"backlash_x", {{"um", 8}}},
+                                {"squareness", {{"urad", 20}}}};
+  const SeriesResult r = series({{25, 2500, machine, 3}, {25, 500, machine, 4}});
+  BOOST_TEST(std::fabs(own(r, 0, "scale_mismatch", "ppm") - 40) > 4.0);  // the fast test alone: > 10 % off
+  BOOST_TEST(joint(r, "scale_mismatch_xy", "ppm") == 40.0, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(joint(r, "servo_mismatch_xy", "ms") == 0.6, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(joint(r, "backlash_x", "um") == 8.0, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(joint(r, "squareness_xy", "urad") == 20.0, boost::test_tools::tolerance(0.10));
+  BOOST_REQUIRE_EQUAL(r.learned.size(), 1u);
+  // Both tests saw every shared effect; the per-test set-up is per test.
+  BOOST_TEST(find_joint(r, "backlash_x")->tests.size() == 2u);
+  BOOST_TEST(!find_joint(r, "center"));
+  BOOST_TEST(r.tests[0].per_test.size() >= 2u);
+  BOOST_TEST(r.inconsistencies.empty());
+}
+
+// backlash_x 8 µm in one test, 12 µm in the other (another stretch of the
+// screw): flagged, with both values; backlash_y (5 µm in both) is not.
+BOOST_AUTO_TEST_CASE(different_backlash_is_flagged) {
+  const SeriesResult r = series({{40, 1000, {{"backlash_x", {{"um", 8}}}, {"backlash_y", {{"um", 5}}}}, 21},
+                                 {40, 1000, {{"backlash_x", {{"um", 12}}}, {"backlash_y", {{"um", 5}}}}, 22, 0, 150}});
+  BOOST_REQUIRE_EQUAL(r.inconsistencies.size(), 1u);
+  const Inconsistency& c = r.inconsistencies[0];
+  BOOST_TEST(c.effect == "backlash_x");
+  BOOST_REQUIRE_EQUAL(c.values.size(), 2u);
+  BOOST_TEST(c.values[0].value == 8.0, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(c.values[1].value == 12.0, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(c.values[0].u > 0.0);
+  BOOST_TEST(c.joint > 8.0);
+  BOOST_TEST(c.joint < 12.0);
+  BOOST_TEST(!c.note.empty());
+}
+
+// The same machine at two feeds, over several seeds: nothing is flagged.
+BOOST_AUTO_TEST_CASE(same_backlash_is_not_flagged) {
+  const EffectValues machine = {{"backlash_x", {{"um", 8}}},
+                                {"backlash_y", {{"um", 4}}},
+                                {"scale_mismatch", {{"ppm", 20}}},
+                                {"servo_mismatch", {{"ms", 0.3}}}};
+  for (std::uint32_t seed = 31; seed < 36; ++seed) {
+    const SeriesResult r = series({{40, 1000, machine, seed}, {40, 2000, machine, seed + 100}});
+    BOOST_TEST(r.inconsistencies.empty(), "seed " << seed << ": " << (r.inconsistencies.empty() ? "" : r.inconsistencies[0].note));
+    BOOST_TEST(joint(r, "backlash_x", "um") == 8.0, boost::test_tools::tolerance(0.10));
+  }
+}
+
+BOOST_AUTO_TEST_CASE(bad_input_is_refused) {
+  SeriesOptions options;
+  options.analysis.suggestions = false;
+  SeriesResult r;
+  std::string error;
+  BOOST_TEST(!analyze_series({run({50, 1000, {}, 1})}, {"one.csv"}, options, r, error));
+  BOOST_TEST(error.find("at least 2") != std::string::npos);
+  Trajectory line;  // a straight move: no circle test
+  for (int i = 0; i < 2000; ++i) line.push_back(i * 1e-3, i * 0.01, 0, i * 0.01, 0);
+  error.clear();
+  BOOST_TEST(!analyze_series({run({50, 1000, {}, 1}), line}, {"a.csv", "line.csv"}, options, r, error));
+  BOOST_TEST(error.find("line.csv") == 0u);
+  Trajectory lathe = run({50, 1000, {}, 2});
+  lathe.header.diameter_mode = true;
+  error.clear();
+  BOOST_TEST(!analyze_series({run({50, 1000, {}, 1}), lathe}, {"a.csv", "lathe.csv"}, options, r, error));
+  BOOST_TEST(error.find("units") != std::string::npos);
+}
