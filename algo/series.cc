@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <map>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "circle_test.h"
 #include "effect.h"
@@ -83,25 +85,89 @@ struct Problem {
   }
 };
 
-// The covariance of the joint coefficients: white (each test's own
-// residual variance) and block sandwich (each test's rows cut into blocks),
-// as algo/uncertainty does for one test.
-void joint_covariance(const Problem& p, const Eigen::MatrixXd& design, const Eigen::VectorXd& residual_w,
-                      const Eigen::MatrixXd& inverse, Eigen::MatrixXd& white, Eigen::MatrixXd& sandwich) {
-  const Eigen::Index q = design.cols();
-  Eigen::MatrixXd white_meat = Eigen::MatrixXd::Zero(q, q), sandwich_meat = Eigen::MatrixXd::Zero(q, q);
+// The stacked problem in blocks of rows: each test's rows cut into the
+// sandwich's blocks, and of each block its normal matrix, A^T y and y^T y.
+// Every fit of the same columns differently shared (a column split into one
+// copy per test) is then a p x p problem: no second pass over the rows.
+struct RowBlock {
+  std::size_t test = 0;
+  Eigen::MatrixXd gram;
+  Eigen::VectorXd rhs;
+  double yy = 0;
+};
+
+std::vector<RowBlock> row_blocks(const Problem& p) {
+  std::vector<RowBlock> out;
   for (std::size_t t = 0; t < p.rows.size(); ++t) {
-    const auto a = design.middleRows(p.row0[t], p.rows[t]);
-    const auto e = residual_w.segment(p.row0[t], p.rows[t]);
-    const Eigen::Index used = (a.colwise().squaredNorm().array() > 0).count();
-    const double n = static_cast<double>(p.rows[t]);
-    const double dof = std::max(1.0, n - static_cast<double>(used));
-    white_meat.noalias() += (e.squaredNorm() / dof) * (a.transpose() * a);
     const int blocks = sandwich_blocks(p.rows[t], UncertaintyOptions{});
-    sandwich_meat.noalias() += (blocks / (blocks - 1.0) * (n - 1) / dof) * block_score_meat(a, e, blocks);
+    for (int b = 0; b < blocks; ++b) {
+      const Eigen::Index r0 = p.row0[t] + p.rows[t] * b / blocks, r1 = p.row0[t] + p.rows[t] * (b + 1) / blocks;
+      const auto a = p.design.middleRows(r0, r1 - r0);
+      const auto y = p.measured.segment(r0, r1 - r0);
+      RowBlock rb;
+      rb.test = t;
+      rb.gram = a.transpose() * a;
+      rb.rhs = a.transpose() * y;
+      rb.yy = y.squaredNorm();
+      out.push_back(std::move(rb));
+    }
+  }
+  return out;
+}
+
+// The fit with the stacked problem's columns mapped, per test, to `q`
+// columns (map[t][c]: where column c of test t's rows goes), and the
+// covariance of its coefficients: white (each test's own residual
+// variance) and block sandwich (each test's blocks), as algo/uncertainty
+// does for one test.
+bool solve_mapped(const Problem& p, const std::vector<RowBlock>& blocks,
+                  const std::vector<std::vector<Eigen::Index>>& map, Eigen::Index q, Eigen::VectorXd& coef,
+                  Eigen::MatrixXd& white, Eigen::MatrixXd& sandwich) {
+  const Eigen::Index p0 = p.design.cols();
+  const std::size_t tests = p.rows.size();
+  auto scatter = [&](const Eigen::MatrixXd& m, std::size_t t, Eigen::MatrixXd& into, double k) {
+    for (Eigen::Index a = 0; a < p0; ++a)
+      for (Eigen::Index b = 0; b < p0; ++b) into(map[t][a], map[t][b]) += k * m(a, b);
+  };
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(q, q), inverse;
+  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(q);
+  std::vector<Eigen::MatrixXd> test_gram(tests, Eigen::MatrixXd::Zero(p0, p0));
+  for (const RowBlock& rb : blocks) {
+    scatter(rb.gram, rb.test, g, 1);
+    for (Eigen::Index a = 0; a < p0; ++a) rhs(map[rb.test][a]) += rb.rhs(a);
+    test_gram[rb.test] += rb.gram;
+  }
+  if (!equilibrated_inverse(g, inverse)) return false;
+  coef = inverse * rhs;
+  std::vector<Eigen::VectorXd> c(tests, Eigen::VectorXd(p0));  // each test's coefficients of its columns
+  for (std::size_t t = 0; t < tests; ++t)
+    for (Eigen::Index a = 0; a < p0; ++a) c[t](a) = coef(map[t][a]);
+  std::vector<double> rss(tests, 0.0);
+  std::vector<Eigen::MatrixXd> meat(tests, Eigen::MatrixXd::Zero(p0, p0));
+  std::vector<int> count(tests, 0);
+  for (const RowBlock& rb : blocks) {
+    const Eigen::VectorXd& ct = c[rb.test];
+    rss[rb.test] += rb.yy - 2 * ct.dot(rb.rhs) + ct.dot(rb.gram * ct);
+    const Eigen::VectorXd score = rb.rhs - rb.gram * ct;  // A_b^T e_b
+    meat[rb.test].noalias() += score * score.transpose();
+    ++count[rb.test];
+  }
+  Eigen::MatrixXd white_meat = Eigen::MatrixXd::Zero(q, q), sandwich_meat = Eigen::MatrixXd::Zero(q, q);
+  for (std::size_t t = 0; t < tests; ++t) {
+    const Eigen::Index used = (test_gram[t].diagonal().array() > 0).count();
+    const double n = static_cast<double>(p.rows[t]), dof = std::max(1.0, n - static_cast<double>(used));
+    scatter(test_gram[t], t, white_meat, std::max(0.0, rss[t]) / dof);
+    scatter(meat[t], t, sandwich_meat, count[t] / (count[t] - 1.0) * (n - 1) / dof);
   }
   white = inverse * white_meat * inverse;
   sandwich = inverse * sandwich_meat * inverse;
+  return coef.allFinite();
+}
+
+std::vector<std::vector<Eigen::Index>> identity_map(const Problem& p) {
+  std::vector<Eigen::Index> cols(static_cast<std::size_t>(p.design.cols()));
+  for (std::size_t a = 0; a < cols.size(); ++a) cols[a] = static_cast<Eigen::Index>(a);
+  return std::vector<std::vector<Eigen::Index>>(p.rows.size(), cols);
 }
 
 // The joint columns a block's coefficients are made of (for servo_mismatch
@@ -202,42 +268,44 @@ std::string suggestion(const JointEffect& je, const std::vector<const SeriesTest
          "effect";
 }
 
-// Each test's value of joint effect j with everything else as in `base`:
-// the same problem with j's columns split into one copy per test (the
-// split design is left in `design`).
-std::vector<std::pair<int, FittedEffect>> split_values(const Problem& p, const Eigen::MatrixXd& base, int j,
-                                                       Eigen::MatrixXd& d) {
+// Each test's value of joint effect j with everything else as in `base`
+// (a column map): j's columns split into one copy per test (the split map
+// is left in `split`, its width in `q`).
+std::vector<std::pair<int, FittedEffect>> split_values(const Problem& p, const std::vector<RowBlock>& blocks,
+                                                       const std::vector<std::vector<Eigen::Index>>& base,
+                                                       Eigen::Index base_q, int j,
+                                                       std::vector<std::vector<Eigen::Index>>& split, Eigen::Index& q) {
   std::vector<std::pair<int, FittedEffect>> out;
-  d = base;
+  split = base;
+  q = base_q;
   std::vector<std::pair<const Block*, ColumnSet>> sets;
   bool first = true;
   for (const Block& b : p.blocks) {
     if (b.joint != j) continue;
     ColumnSet set = column_set(b);
-    if (!first)
-      for (Eigen::Index& col : set.cols) {
-        const std::size_t t = static_cast<std::size_t>(b.test);
-        d.conservativeResize(Eigen::NoChange, d.cols() + 1);
-        d.col(d.cols() - 1).setZero();
-        d.block(p.row0[t], d.cols() - 1, p.rows[t], 1) = d.block(p.row0[t], col, p.rows[t], 1);
-        d.block(p.row0[t], col, p.rows[t], 1).setZero();
-        col = d.cols() - 1;
-      }
+    const std::size_t t = static_cast<std::size_t>(b.test);
+    for (Eigen::Index& col : set.cols) {
+      const Eigen::Index stacked = col;
+      if (!first) split[t][static_cast<std::size_t>(stacked)] = q++;
+      col = split[t][static_cast<std::size_t>(stacked)];
+    }
     first = false;
     sets.push_back({&b, set});
   }
   Eigen::VectorXd coef;
-  Eigen::MatrixXd inverse, white, sandwich;
-  if (sets.size() < 2 || !solve_least_squares(d, p.measured, coef, &inverse)) return out;
-  joint_covariance(p, d, p.measured - d * coef, inverse, white, sandwich);
+  Eigen::MatrixXd white, sandwich;
+  if (sets.size() < 2 || !solve_mapped(p, blocks, split, q, coef, white, sandwich)) return out;
   for (const auto& [b, set] : sets) {
     FittedEffect f = report_effect(*b->effect, set, b->nonlinear, coef, white, sandwich);
     // The radial deviation (RMS, µm) one unit of its first coefficient makes in this test.
     const std::size_t t = static_cast<std::size_t>(b->test);
-    const Eigen::Index col = set.cols[0];
+    Eigen::Index stacked = 0;
+    while (split[t][static_cast<std::size_t>(stacked)] != set.cols[0]) ++stacked;
+    double ss = 0;
+    for (const RowBlock& rb : blocks)
+      if (rb.test == t) ss += rb.gram(stacked, stacked);
     const double g = set.weights.size() ? std::fabs(set.weights(0)) : 1.0;
-    f.contribution_um = g * d.block(p.row0[t], col, p.rows[t], 1).norm() / p.weight[t] /
-                        std::sqrt(static_cast<double>(p.rows[t]));
+    f.contribution_um = g * std::sqrt(ss / static_cast<double>(p.rows[t])) / p.weight[t];
     out.push_back({b->test, f});
   }
   return out;
@@ -252,8 +320,9 @@ constexpr double kMinDifferenceUm = 0.05;
 // tests' values in combined uncertainties); then, with that one free per
 // test (so that it drags no other value with it), the next, while one is
 // above `sigma`.
-void find_inconsistencies(const Problem& p, SeriesResult& r, double sigma) {
-  Eigen::MatrixXd base = p.design, split, best_split;
+void find_inconsistencies(const Problem& p, const std::vector<RowBlock>& blocks, SeriesResult& r, double sigma) {
+  std::vector<std::vector<Eigen::Index>> base = identity_map(p), split, best_split;
+  Eigen::Index base_q = p.design.cols(), q = 0, best_q = 0;
   std::set<std::size_t> flagged;
   for (;;) {
     double worst_z = 0;
@@ -268,7 +337,7 @@ void find_inconsistencies(const Problem& p, SeriesResult& r, double sigma) {
       std::vector<InconsistentValue> values;
       std::vector<const SeriesTest*> tests;
       std::vector<double> unit_um;
-      for (const auto& [t, f] : split_values(p, base, static_cast<int>(j), split)) {
+      for (const auto& [t, f] : split_values(p, blocks, base, base_q, static_cast<int>(j), split, q)) {
         if (!f.params.count(param) || !f.params_u.count(param)) continue;
         const double u = f.params_u.at(param);
         if (!std::isfinite(u) || !(u > 0)) continue;
@@ -289,11 +358,13 @@ void find_inconsistencies(const Problem& p, SeriesResult& r, double sigma) {
         worst_values = values;
         worst_tests = tests;
         best_split.swap(split);
+        best_q = q;
       }
     }
     if (!(worst_z > sigma)) return;
     flagged.insert(worst_j);
     base.swap(best_split);
+    base_q = best_q;
     const JointEffect& je = r.effects[worst_j];
     const ParamSpec spec = find_effect(je.effect)->params()[0];
     Inconsistency inc;
@@ -393,16 +464,31 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
     error = "a series needs at least 2 test files (got " + std::to_string(trajs.size()) + ")";
     return false;
   }
-  for (std::size_t i = 0; i < trajs.size(); ++i) {
-    SeriesTest t;
-    t.file = labels[i];
-    t.traj = std::move(trajs[i]);
-    if (!analyze(t.traj, options.analysis, t.own, error)) {
-      error = labels[i] + ": " + error;
+  // Each test alone, on up to `threads` threads (each its own slot).
+  out.tests.resize(trajs.size());
+  std::vector<std::string> errors(trajs.size());
+  std::vector<char> ok(trajs.size(), 0);
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t i; (i = next++) < trajs.size();) {
+      SeriesTest& t = out.tests[i];
+      t.file = labels[i];
+      t.traj = std::move(trajs[i]);
+      ok[i] = analyze(t.traj, options.analysis, t.own, errors[i]);
+    }
+  };
+  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+  const std::size_t threads = std::min<std::size_t>(
+      trajs.size(), options.analysis.threads > 0 ? static_cast<std::size_t>(options.analysis.threads) : std::min(cores, 4u));
+  std::vector<std::thread> helpers;
+  for (std::size_t k = 1; k < threads; ++k) helpers.emplace_back(work);
+  work();
+  for (std::thread& h : helpers) h.join();
+  for (std::size_t i = 0; i < ok.size(); ++i)
+    if (!ok[i]) {
+      error = labels[i] + ": " + errors[i];
       return false;
     }
-    out.tests.push_back(std::move(t));
-  }
   // One machine, one kind of measurement, one unit.
   const TraceHeader& h0 = out.tests[0].traj.header;
   for (const SeriesTest& t : out.tests) {
@@ -581,8 +667,12 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
   }
   if (!coef.allFinite()) return false;
   const Eigen::VectorXd residual_w = p.measured - p.design * coef;
+  const std::vector<RowBlock> row_stats = row_blocks(p);
   Eigen::MatrixXd white, sandwich;
-  joint_covariance(p, p.design, residual_w, inverse, white, sandwich);
+  if (!solve_mapped(p, row_stats, identity_map(p), p.design.cols(), coef, white, sandwich)) {
+    error = "the series' model cannot be told apart on these tests (give fewer effects)";
+    return false;
+  }
 
   // Reported values: the joint effects, then each test's own set-up.
   std::vector<double> part_ss(out.effects.size(), 0.0);
@@ -627,7 +717,7 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
     l.ms2 = coef(l.column);
     l.ms2_u = std::sqrt(std::max(white(l.column, l.column), sandwich(l.column, l.column)));
   }
-  find_inconsistencies(p, out, options.inconsistency_sigma);
+  find_inconsistencies(p, row_stats, out, options.inconsistency_sigma);
   split_radius(out);
   return true;
 }

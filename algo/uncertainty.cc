@@ -46,8 +46,8 @@ void add_deadband_slope(const FitContext& ctx, const Effect& e, double size,
   col += (plus.col(0) - minus.col(0)) * (size / (2 * h)) * (size < 0 ? -1.0 : 1.0);
 }
 
-// Inverse of a symmetric positive matrix after equilibration, with the
-// conditioning check of solve_least_squares (cond(J) < 1e6).
+}  // namespace
+
 bool equilibrated_inverse(const Eigen::MatrixXd& gram, Eigen::MatrixXd& out) {
   const Eigen::Index q = gram.rows();
   Eigen::VectorXd scale(q);
@@ -64,6 +64,8 @@ bool equilibrated_inverse(const Eigen::MatrixXd& gram, Eigen::MatrixXd& out) {
   out = scale.asDiagonal() * ldlt.solve(Eigen::MatrixXd::Identity(q, q)) * scale.asDiagonal();
   return out.allFinite();
 }
+
+namespace {
 
 // The reported values' standard uncertainties of one effect from the
 // covariance of its coordinates (reported_uncertainty, below).

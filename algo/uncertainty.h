@@ -66,6 +66,10 @@ std::map<std::string, double> reported_uncertainty(const Effect& effect, const E
                                                    const Eigen::MatrixXd& white,
                                                    const Eigen::MatrixXd& sandwich,
                                                    const Eigen::VectorXd* step = nullptr);
+// Inverse of a symmetric positive matrix (a normal matrix J^T J) after
+// equilibration, with the conditioning check of solve_least_squares
+// (cond(J) < 1e6). False when it cannot be inverted.
+bool equilibrated_inverse(const Eigen::MatrixXd& gram, Eigen::MatrixXd& out);
 // How many contiguous blocks the sandwich cuts `rows` rows into.
 int sandwich_blocks(Eigen::Index rows, const UncertaintyOptions& options);
 // The block sandwich's meat: the sum over `blocks` contiguous blocks of rows

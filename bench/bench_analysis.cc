@@ -23,6 +23,7 @@
 #include "recognition/classifiers.h"
 #include "recognition/image.h"
 #include "recognition/recognize.h"
+#include "series.h"
 #include "simulator.h"
 #include "uncertainty.h"
 
@@ -175,6 +176,27 @@ int main(int argc, char** argv) {
   opt_all.effects = "all";
   AnalysisResult ra;
   double t_all = median_ms(3, [&] { analyze(loaded, opt_all, ra, err); });
+  // A series of three standard tests (R 50 mm, F 1000, 2000 and 1000 at R 25 mm; the
+  // default model), simulated once, analysed alone and jointly (algo/series.h).
+  std::vector<Trajectory> series_trajs(3);
+  {
+    const double radius[3] = {50, 50, 25}, feed[3] = {1000, 2000, 1000};
+    const EffectValues machine = {{"backlash_x", {{"um", 8}}}, {"backlash_y", {{"um", 5}}},
+                                  {"squareness", {{"urad", 20}}}, {"servo_mismatch", {{"ms", 0.4}}}};
+    for (int i = 0; i < 3; ++i) {
+      SimOptions so;
+      so.radius_mm = radius[i];
+      so.feed_mm_min = feed[i];
+      so.seed = 40 + static_cast<std::uint32_t>(i);
+      simulate(so, machine, series_trajs[static_cast<std::size_t>(i)], err);
+    }
+  }
+  SeriesOptions series_options;
+  series_options.analysis.suggestions = false;
+  SeriesResult series_result;
+  double t_series = median_ms(5, [&] {
+    analyze_series(series_trajs, {"a", "b", "c"}, series_options, series_result, err);
+  });
   RecognitionResult rec;
   double t_rec = median_ms(reps, [&] { recognize(loaded, test, "", rec, err); });
   recognition::RenderedCircle rendered;
@@ -238,6 +260,8 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.2f ms\n", "analyze, default model, no suggestions", t_analyze_nosug);
   std::printf("%-44s %10.2f ms\n", "analyze, default model + suggestions", t_analyze);
   std::printf("%-44s %10.2f ms\n", "analyze, --effects all (guard, suggestions)", t_all);
+  std::printf("%-44s %10.2f ms   (target <= 150 ms; %zu rows)\n", "series of 3 tests (analyze each + joint fit)",
+              t_series, series_result.rows);
   std::printf("%-44s %10.2f ms   %s\n", "recognition in analyze (sample features, SVM, RBF)", t_rec,
               rec.present ? "" : ("(not available: " + err + ")").c_str());
   std::printf("%-44s %10.2f ms\n", "  image render (error circle)", t_render);
