@@ -314,7 +314,7 @@ std::vector<std::pair<int, FittedEffect>> split_values(const Problem& p, const s
 // Below this radial size (RMS) a difference between two tests' values is
 // no finding, whatever its uncertainties say: the model's own
 // approximations are of that order.
-constexpr double kMinDifferenceUm = 0.05;
+constexpr double kMinDifferenceUm = 0.1;
 
 // The most inconsistent shared effect first (the largest difference of two
 // tests' values in combined uncertainties); then, with that one free per
