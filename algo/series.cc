@@ -320,10 +320,16 @@ constexpr double kMinDifferenceUm = 0.1;
 // tests' values in combined uncertainties); then, with that one free per
 // test (so that it drags no other value with it), the next, while one is
 // above `sigma`.
-void find_inconsistencies(const Problem& p, const std::vector<RowBlock>& blocks, SeriesResult& r, double sigma) {
-  std::vector<std::vector<Eigen::Index>> base = identity_map(p), split, best_split;
-  Eigen::Index base_q = p.design.cols(), q = 0, best_q = 0;
-  std::set<std::size_t> flagged;
+// Leaves in `base` / `base_q` the column map with every flagged effect
+// free per test, and their indices in `flagged`.
+void find_inconsistencies(const Problem& p, const std::vector<RowBlock>& blocks, SeriesResult& r, double sigma,
+                          std::vector<std::vector<Eigen::Index>>& base, Eigen::Index& base_q,
+                          std::set<std::size_t>& flagged) {
+  std::vector<std::vector<Eigen::Index>> split, best_split;
+  base = identity_map(p);
+  base_q = p.design.cols();
+  Eigen::Index q = 0, best_q = 0;
+  flagged.clear();
   for (;;) {
     double worst_z = 0;
     std::size_t worst_j = 0;
@@ -666,58 +672,74 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
     if (!changed || !solve()) break;
   }
   if (!coef.allFinite()) return false;
-  const Eigen::VectorXd residual_w = p.measured - p.design * coef;
   const std::vector<RowBlock> row_stats = row_blocks(p);
+  std::vector<std::vector<Eigen::Index>> map = identity_map(p);
+  Eigen::Index mapped_q = p.design.cols();
   Eigen::MatrixXd white, sandwich;
-  if (!solve_mapped(p, row_stats, identity_map(p), p.design.cols(), coef, white, sandwich)) {
+  if (!solve_mapped(p, row_stats, map, mapped_q, coef, white, sandwich)) {
     error = "the series' model cannot be told apart on these tests (give fewer effects)";
     return false;
   }
 
-  // Reported values: the joint effects, then each test's own set-up.
-  std::vector<double> part_ss(out.effects.size(), 0.0);
-  std::vector<Eigen::Index> part_rows(out.effects.size(), 0);
-  for (const Block& b : p.blocks) {
-    const std::size_t t = static_cast<std::size_t>(b.test);
-    const ColumnSet set = column_set(b);
-    if (set.cols.empty()) continue;
-    Eigen::VectorXd part = Eigen::VectorXd::Zero(p.rows[t]);
-    for (Eigen::Index col : set.cols) part += p.design.block(p.row0[t], col, p.rows[t], 1) * coef(col);
-    part /= p.weight[t];
-    FittedEffect f = report_effect(*b.effect, set, b.nonlinear, coef, white, sandwich);
-    if (b.joint >= 0) {
-      JointEffect& je = out.effects[static_cast<std::size_t>(b.joint)];
-      part_ss[static_cast<std::size_t>(b.joint)] += part.squaredNorm();
-      part_rows[static_cast<std::size_t>(b.joint)] += p.rows[t];
-      f.name = je.fitted.name;
-      je.fitted.params = f.params;
-      je.fitted.params_u = f.params_u;
-      je.fitted.nonlinear = f.nonlinear;
-    } else {
-      if (f.name == "center") {  // the deviation is taken about the measured centre: add its offset back
-        f.params["x"] += out.tests[t].own.test.measured_center_offset_x_um;
-        f.params["y"] += out.tests[t].own.test.measured_center_offset_y_um;
+  // Reported values: the joint effects, then each test's own set-up; the
+  // residual. First with everything shared; when some shared effect is
+  // inconsistent, again with it free per test (so that it drags no other
+  // value), its own value left as the shared fit gives it.
+  auto report_all = [&](const std::set<std::size_t>& skip) {
+    std::vector<double> part_ss(out.effects.size(), 0.0);
+    std::vector<Eigen::Index> part_rows(out.effects.size(), 0);
+    for (const Block& b : p.blocks) {
+      if (b.joint >= 0 && skip.count(static_cast<std::size_t>(b.joint))) continue;
+      const std::size_t t = static_cast<std::size_t>(b.test);
+      const ColumnSet stacked = column_set(b);
+      if (stacked.cols.empty()) continue;
+      ColumnSet set = stacked;
+      for (Eigen::Index& col : set.cols) col = map[t][static_cast<std::size_t>(col)];
+      Eigen::VectorXd part = Eigen::VectorXd::Zero(p.rows[t]);
+      for (std::size_t k = 0; k < stacked.cols.size(); ++k)
+        part += p.design.block(p.row0[t], stacked.cols[k], p.rows[t], 1) * coef(set.cols[k]);
+      part /= p.weight[t];
+      FittedEffect f = report_effect(*b.effect, set, b.nonlinear, coef, white, sandwich);
+      if (b.joint >= 0) {
+        JointEffect& je = out.effects[static_cast<std::size_t>(b.joint)];
+        part_ss[static_cast<std::size_t>(b.joint)] += part.squaredNorm();
+        part_rows[static_cast<std::size_t>(b.joint)] += p.rows[t];
+        je.fitted.params = f.params;
+        je.fitted.params_u = f.params_u;
+        je.fitted.nonlinear = f.nonlinear;
+      } else {
+        if (f.name == "center") {  // the deviation is taken about the measured centre: add its offset back
+          f.params["x"] += out.tests[t].own.test.measured_center_offset_x_um;
+          f.params["y"] += out.tests[t].own.test.measured_center_offset_y_um;
+        }
+        f.contribution_um = std::sqrt(part.squaredNorm() / static_cast<double>(p.rows[t]));
+        out.tests[t].per_test[static_cast<std::size_t>(b.per_test)] = f;
       }
-      f.contribution_um = std::sqrt(part.squaredNorm() / static_cast<double>(p.rows[t]));
-      out.tests[t].per_test[static_cast<std::size_t>(b.per_test)] = f;
     }
-  }
-  for (std::size_t j = 0; j < out.effects.size(); ++j)
-    out.effects[j].fitted.contribution_um =
-        std::sqrt(part_ss[j] / static_cast<double>(std::max<Eigen::Index>(1, part_rows[j])));
-  double rss = 0;
-  for (std::size_t t = 0; t < out.tests.size(); ++t) {
-    const Eigen::VectorXd e = residual_w.segment(p.row0[t], p.rows[t]) / p.weight[t];
-    out.tests[t].residual_rms_um = std::sqrt(e.squaredNorm() / static_cast<double>(p.rows[t]));
-    out.tests[t].noise_um = 1 / p.weight[t];
-    rss += e.squaredNorm();
-  }
-  out.residual_rms_um = std::sqrt(rss / static_cast<double>(total));
-  for (LearnedEllipse& l : out.learned) {
-    l.ms2 = coef(l.column);
-    l.ms2_u = std::sqrt(std::max(white(l.column, l.column), sandwich(l.column, l.column)));
-  }
-  find_inconsistencies(p, row_stats, out, options.inconsistency_sigma);
+    for (std::size_t j = 0; j < out.effects.size(); ++j)
+      if (!skip.count(j))
+        out.effects[j].fitted.contribution_um =
+            std::sqrt(part_ss[j] / static_cast<double>(std::max<Eigen::Index>(1, part_rows[j])));
+    double rss = 0;
+    for (std::size_t t = 0; t < out.tests.size(); ++t) {
+      Eigen::VectorXd c(p.design.cols());
+      for (Eigen::Index a = 0; a < c.size(); ++a) c(a) = coef(map[t][static_cast<std::size_t>(a)]);
+      const Eigen::VectorXd e =
+          (p.measured.segment(p.row0[t], p.rows[t]) - p.design.middleRows(p.row0[t], p.rows[t]) * c) / p.weight[t];
+      out.tests[t].residual_rms_um = std::sqrt(e.squaredNorm() / static_cast<double>(p.rows[t]));
+      out.tests[t].noise_um = 1 / p.weight[t];
+      rss += e.squaredNorm();
+    }
+    out.residual_rms_um = std::sqrt(rss / static_cast<double>(total));
+    for (LearnedEllipse& l : out.learned) {
+      l.ms2 = coef(l.column);
+      l.ms2_u = std::sqrt(std::max(white(l.column, l.column), sandwich(l.column, l.column)));
+    }
+  };
+  report_all({});
+  std::set<std::size_t> flagged;
+  find_inconsistencies(p, row_stats, out, options.inconsistency_sigma, map, mapped_q, flagged);
+  if (!flagged.empty() && solve_mapped(p, row_stats, map, mapped_q, coef, white, sandwich)) report_all(flagged);
   split_radius(out);
   return true;
 }
