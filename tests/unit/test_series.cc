@@ -4,10 +4,20 @@
 //   scale mismatch against the servo mismatch's high-feed ellipse);
 // - consistency: backlash_x injected differently in two tests is flagged,
 //   the same backlash is not (several seeds);
-// - bad input is refused with a message.
+// - bad input is refused with a message; the command line writes the JSON
+//   of docs/series.md and refuses bad input with exit 2 and one line.
 #define BOOST_TEST_MODULE series
+#include <sys/wait.h>
+
 #include <boost/test/unit_test.hpp>
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "json_read.h"
 
 #include "series.h"
 #include "simulator.h"
@@ -157,4 +167,68 @@ BOOST_AUTO_TEST_CASE(bad_input_is_refused) {
   error.clear();
   BOOST_TEST(!analyze_series({run({50, 1000, {}, 1}), lathe}, {"a.csv", "lathe.csv"}, options, r, error));
   BOOST_TEST(error.find("units") != std::string::npos);
+}
+
+namespace {
+
+struct Outcome {
+  int exit_code;
+  std::string err;
+};
+
+Outcome run_cli(const std::string& args) {
+  const std::string cmd = std::string(CIRCDIAG_BINARY) + " " + args + " > series_cli/stdout.txt 2> series_cli/stderr.txt";
+  const int status = std::system(cmd.c_str());
+  std::ifstream in("series_cli/stderr.txt");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), ss.str()};
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(command_line) {
+  std::filesystem::create_directories("series_cli");
+  const EffectValues machine = {{"backlash_x", {{"um", 6}}}, {"squareness", {{"urad", 30}}}};
+  std::string error;
+  BOOST_REQUIRE(write_trajectory_csv("series_cli/a.csv", run({40, 1000, machine, 51}), error));
+  BOOST_REQUIRE(write_trajectory_csv("series_cli/b.csv", run({40, 2000, machine, 52}), error));
+  std::filesystem::remove("series_cli/out.json");
+  Outcome ok = run_cli("series series_cli/a.csv series_cli/b.csv --json series_cli/out.json");
+  BOOST_TEST_REQUIRE(ok.exit_code == 0, ok.err);
+  JsonValue json;
+  BOOST_REQUIRE_MESSAGE(parse_json(slurp("series_cli/out.json"), json, error), error);
+  const JsonValue* effects = json.find("model") ? json.find("model")->find("effects") : nullptr;
+  BOOST_REQUIRE(effects && effects->is_array());
+  std::map<std::string, double> value;
+  for (const JsonValue& e : effects->items) {
+    const JsonValue* params = e.find("params");
+    BOOST_REQUIRE(params && !params->members.empty());
+    value[e.string_or("name", "")] = params->members[0].second.number;
+    BOOST_TEST(e.find("params_u") != nullptr);
+    BOOST_TEST(e.find("tests")->items.size() == 2u);
+  }
+  BOOST_TEST(value["backlash_x"] == 6.0, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(value["squareness_xy"] == 30.0, boost::test_tools::tolerance(0.10));
+  BOOST_TEST(json.find("tests")->items.size() == 2u);
+  BOOST_TEST(json.find("tests")->items[0].find("iso230_4") != nullptr);  // each test's own result
+  BOOST_TEST(json.find("inconsistencies")->items.empty());
+
+  const std::string a_before = slurp("series_cli/a.csv");
+  for (const std::string& bad : {std::string("series series_cli/a.csv"),
+                                 std::string("series series_cli/a.csv series_cli/stdout.txt"),
+                                 std::string("series series_cli/a.csv series_cli/b.csv --effects nonsense"),
+                                 std::string("series series_cli/a.csv series_cli/b.csv --json series_cli/a.csv")}) {
+    const Outcome o = run_cli(bad);
+    BOOST_TEST(o.exit_code == 2, bad);
+    BOOST_TEST(std::count(o.err.begin(), o.err.end(), '\n') == 1, bad << ": " << o.err);
+  }
+  BOOST_TEST(slurp("series_cli/a.csv") == a_before);  // no output replaced an input
 }
