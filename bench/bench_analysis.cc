@@ -176,19 +176,26 @@ int main(int argc, char** argv) {
   opt_all.effects = "all";
   AnalysisResult ra;
   double t_all = median_ms(3, [&] { analyze(loaded, opt_all, ra, err); });
-  // A series of three standard tests (R 50 mm, F 1000, 2000 and 1000 at R 25 mm; the
-  // default model), simulated once, analysed alone and jointly (algo/series.h).
+  // A 3-plane series of standard tests (R 50 mm, F 1000 mm/min: XY a full
+  // circle, ZX and YZ 220° arcs from -20°; the default model), simulated
+  // once, analysed alone and jointly (algo/series.h).
   std::vector<Trajectory> series_trajs(3);
   {
-    const double radius[3] = {50, 50, 25}, feed[3] = {1000, 2000, 1000};
-    const EffectValues machine = {{"backlash_x", {{"um", 8}}}, {"backlash_y", {{"um", 5}}},
-                                  {"squareness", {{"urad", 20}}}, {"servo_mismatch", {{"ms", 0.4}}}};
+    const char* planes[3] = {"XY", "ZX", "YZ"};
+    const EffectValues machine[3] = {
+        {{"backlash_x", {{"um", 8}}}, {"backlash_y", {{"um", 5}}}, {"squareness", {{"urad", 20}}}},
+        {{"backlash_z", {{"um", 10}}}, {"backlash_x", {{"um", 8}}}, {"squareness", {{"urad", -30}}}},
+        {{"backlash_y", {{"um", 5}}}, {"backlash_z", {{"um", 10}}}, {"squareness", {{"urad", 40}}}}};
     for (int i = 0; i < 3; ++i) {
       SimOptions so;
-      so.radius_mm = radius[i];
-      so.feed_mm_min = feed[i];
+      so.plane = planes[i];
+      if (i > 0) {
+        so.arc_start_deg = -20;
+        so.arc_length_deg = 220;
+      }
       so.seed = 40 + static_cast<std::uint32_t>(i);
-      simulate(so, machine, series_trajs[static_cast<std::size_t>(i)], err);
+      if (!simulate(so, machine[i], series_trajs[static_cast<std::size_t>(i)], err))
+        std::fprintf(stderr, "series bench: %s\n", err.c_str());
     }
   }
   SeriesOptions series_options;
@@ -260,7 +267,7 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.2f ms\n", "analyze, default model, no suggestions", t_analyze_nosug);
   std::printf("%-44s %10.2f ms\n", "analyze, default model + suggestions", t_analyze);
   std::printf("%-44s %10.2f ms\n", "analyze, --effects all (guard, suggestions)", t_all);
-  std::printf("%-44s %10.2f ms   (target <= 150 ms; %zu rows)\n", "series of 3 tests (analyze each + joint fit)",
+  std::printf("%-44s %10.2f ms   (target <= 150 ms; %zu rows)\n", "series XY, ZX/YZ arcs (each + joint fit)",
               t_series, series_result.rows);
   std::printf("%-44s %10.2f ms   %s\n", "recognition in analyze (sample features, SVM, RBF)", t_rec,
               rec.present ? "" : ("(not available: " + err + ")").c_str());

@@ -32,6 +32,8 @@ struct TestSpec {
   std::uint32_t seed;
   double length_ppm = 0;  // a length calibration error of both axes (not in the library)
   double center_x_mm = 0;
+  std::string plane = "XY";
+  double arc_start_deg = 0, arc_length_deg = 0;  // 0: a full circle
 };
 
 Trajectory run(const TestSpec& s) {
@@ -40,6 +42,9 @@ Trajectory run(const TestSpec& s) {
   o.feed_mm_min = s.feed_mm_min;
   o.seed = s.seed;
   o.center_x_mm = s.center_x_mm;
+  o.plane = s.plane;
+  o.arc_start_deg = s.arc_start_deg;
+  o.arc_length_deg = s.arc_length_deg;
   if (s.length_ppm != 0) {
     const double cx = s.center_x_mm, ppm = s.length_ppm;
     // About the test's centre: the circle grows by R ppm (µm per m).
@@ -148,6 +153,35 @@ BOOST_AUTO_TEST_CASE(same_backlash_is_not_flagged) {
     BOOST_TEST(r.inconsistencies.empty(), "seed " << seed << ": " << (r.inconsistencies.empty() ? "" : r.inconsistencies[0].note));
     BOOST_TEST(joint(r, "backlash_x", "um") == 8.0, boost::test_tools::tolerance(0.10));
   }
+}
+
+// XY a full circle, ZX and YZ 220° arcs from -20° (the ballbar's vertical
+// tests): each axis's backlash is seen in two planes and is one value; each
+// plane's squareness is its own.
+BOOST_AUTO_TEST_CASE(three_planes) {
+  const double bx = 8, by = 5, bz = 10, sxy = 20, szx = -30, syz = 40;
+  auto inject = [](const char* a, double ba, const char* b, double bb, double sq) {
+    return EffectValues{{a, {{"um", ba}}}, {b, {{"um", bb}}}, {"squareness", {{"urad", sq}}}};
+  };
+  TestSpec xy{50, 1000, inject("backlash_x", bx, "backlash_y", by, sxy), 61};
+  TestSpec zx{50, 1000, inject("backlash_z", bz, "backlash_x", bx, szx), 62};
+  zx.plane = "ZX";
+  zx.arc_start_deg = -20;
+  zx.arc_length_deg = 220;
+  TestSpec yz{50, 1000, inject("backlash_y", by, "backlash_z", bz, syz), 63};
+  yz.plane = "YZ";
+  yz.arc_start_deg = -20;
+  yz.arc_length_deg = 220;
+  const SeriesResult r = series({xy, zx, yz});
+  const auto within = boost::test_tools::tolerance(0.15);
+  BOOST_TEST(joint(r, "squareness_xy", "urad") == sxy, within);
+  BOOST_TEST(joint(r, "squareness_zx", "urad") == szx, within);
+  BOOST_TEST(joint(r, "squareness_yz", "urad") == syz, within);
+  BOOST_TEST(joint(r, "backlash_x", "um") == bx, within);
+  BOOST_TEST(joint(r, "backlash_y", "um") == by, within);
+  BOOST_TEST(joint(r, "backlash_z", "um") == bz, within);
+  BOOST_TEST(find_joint(r, "backlash_z")->tests.size() == 2u);  // ZX and YZ
+  BOOST_TEST(r.inconsistencies.empty());
 }
 
 BOOST_AUTO_TEST_CASE(bad_input_is_refused) {
