@@ -254,6 +254,10 @@ BOOST_AUTO_TEST_CASE(command_line) {
   BOOST_TEST(json.find("tests")->items.size() == 2u);
   BOOST_TEST(json.find("tests")->items[0].find("iso230_4") != nullptr);  // each test's own result
   BOOST_TEST(json.find("inconsistencies")->items.empty());
+  // compensate reads a series as its XY test with the joint values.
+  const std::string ini = std::string(CIRCDIAG_SOURCE_DIR) + "/hal/sim/circdiag_sim.ini";
+  const Outcome comp = run_cli("compensate series_cli/out.json --ini " + ini);
+  BOOST_TEST(comp.exit_code == 0, comp.err);
 
   const std::string a_before = slurp("series_cli/a.csv");
   for (const std::string& bad : {std::string("series series_cli/a.csv"),
