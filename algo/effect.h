@@ -120,6 +120,11 @@ class Effect {
   virtual bool in_default_model() const { return false; }
   // In every model (the fit adds it; the set-up, not a machine error).
   virtual bool always_in_model() const { return false; }
+  // The error class of the paper's recognition (algo/recognition/) it is
+  // one of: "backlash", "reversal_spike", "cyclic_x", "cyclic_y",
+  // "scale_mismatch"; "" for none. The classes' training machines get the
+  // effects of their class (algo/recognition/machines.cc).
+  virtual std::string recognition_class() const { return ""; }
   // One line for the docs: how it shapes the polar plot.
   virtual std::string signature() const = 0;
   // The simulated machine's pins for it; empty: the simulator cannot inject

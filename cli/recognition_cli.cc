@@ -236,9 +236,8 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
 
   // Tables 1 and 2.
   out("\n== Tables 1 and 2: feature matrices (R 150 mm, F 3000 mm/min as the paper's test) ==");
-  if (!table_for("Table 1 like: backlash", fixed_machine(150, 3000, "backlash_x=8,backlash_y=8", 11), error) ||
-      !table_for("Table 2 like: reversal spike",
-                 fixed_machine(150, 3000, "reversal_spike_x=10,reversal_spike_y=10", 12), error))
+  if (!table_for("Table 1 like: backlash", sample_machine("table1"), error) ||
+      !table_for("Table 2 like: reversal spike", sample_machine("table2"), error))
     return internal(verb, error);
 
   if (!c.no_sweep && !corner_sweep(threads, error)) return internal(verb, error);
@@ -383,20 +382,14 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
 
   // Table 4 like.
   out("\n== Table 4 like: six mixed machines (R 150 mm, F 3000 mm/min, noise 0.2 um) ==\n");
-  const std::vector<std::pair<std::string, std::string>> six = {
-      {"s1", "reversal_spike_x=8,reversal_spike_y=8,cyclic_x=4,cyclic_x.pitch_mm=10,backlash_x=6,backlash_y=6"},
-      {"s2", "backlash_x=10,backlash_y=10,cyclic_x=3,cyclic_x.pitch_mm=10"},
-      {"s3", "cyclic_x=4,cyclic_x.pitch_mm=10"},
-      {"s4", "cyclic_y=4,cyclic_y.pitch_mm=10"},
-      {"s5", "cyclic_x=4,cyclic_x.pitch_mm=10,straightness_x=8"},
-      {"s6", "reversal_spike_x=10,reversal_spike_y=10,cyclic_y=4,cyclic_y.pitch_mm=10"}};
+  const std::vector<std::string> six = {"s1", "s2", "s3", "s4", "s5", "s6"};
   std::vector<Machine> six_m;
   std::vector<std::array<double, kClassCount>> six_y;
   std::vector<int> six_svm;
   std::vector<PhysicalAnswer> six_phys(six.size());
   std::vector<bool> six_phys_ok(six.size(), false);
   for (std::size_t i = 0; i < six.size(); ++i) {
-    Machine m = fixed_machine(150, 3000, six[i].second, 41 + static_cast<std::uint32_t>(i));
+    Machine m = sample_machine(six[i]);
     RunFeatures f;
     if (!machine_features(m, f, error)) return internal(verb, error);
     six_y.push_back(models.rbf.predict(f.cw));
@@ -406,7 +399,7 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
     six_m.push_back(m);
   }
   out("  %-15s", "output");
-  for (const auto& s : six) out(" %8s", s.first.c_str());
+  for (const auto& s : six) out(" %8s", s.c_str());
   out("\n");
   for (int k = 0; k < kClassCount; ++k) {
     out("  %-15s", class_names()[k].c_str());
@@ -418,7 +411,7 @@ int cmd_evaluate(const std::vector<std::string>& raw) {
     if (!six_m[i].extra_effects.empty()) truth += " + " + six_m[i].extra_effects + " (never trained on)";
     ClassSet det = rbf_detected(six_y[i]);
     bool right = det == six_m[i].truth && six_m[i].extra_effects.empty();
-    out("  %s: truth %s\n      RBF detected %s%s; SVM %s\n", six[i].first.c_str(), truth.c_str(),
+    out("  %s: truth %s\n      RBF detected %s%s; SVM %s\n", six[i].c_str(), truth.c_str(),
         class_list(det).c_str(), right ? " (right)" : " (wrong)",
         six_svm[i] >= 0 ? class_names()[six_svm[i]].c_str() : "unknown");
     if (six_phys_ok[i])

@@ -17,6 +17,8 @@ class Backlash : public Effect {
   int columns() const override { return 1; }
   bool shape_depends_on_size() const override { return true; }
   int axis() const override { return axis_; }
+  // The paper's classes are of the plane XY: a Z axis joins none.
+  std::string recognition_class() const override { return axis_ < 2 ? "backlash" : ""; }
   unsigned seen_by() const override { return kAxisSources; }
   bool in_default_model() const override { return true; }
   std::string signature() const override {

@@ -81,6 +81,8 @@ std::string catalogue_json() {
     o << ", \"seen_by\": " << json_list(seen)
       << ", \"default_model\": " << (e->in_default_model() ? "true" : "false")
       << ", \"always_in_model\": " << (e->always_in_model() ? "true" : "false")
+      << ", \"recognition_class\": "
+      << (e->recognition_class().empty() ? "null" : quote(e->recognition_class()))
       << ",\n   \"sim\": {\"pins\": [";
     const std::vector<SimPin> pins = e->sim_pins();
     for (std::size_t i = 0; i < pins.size(); ++i)
@@ -105,8 +107,9 @@ std::string catalogue_text() {
       << ": " << e->meaning() << "\n  params:";
     for (const ParamSpec& p : e->params())
       o << " " << p.name << " [" << p.unit << ", default " << number(p.default_value) << "]";
-    o << "\n  signature: " << e->signature() << "\n  seen by: " << sources_of(e->seen_by(), ", ")
-      << "\n  simulated: ";
+    o << "\n  signature: " << e->signature() << "\n  seen by: " << sources_of(e->seen_by(), ", ");
+    if (!e->recognition_class().empty()) o << "\n  recognition class: " << e->recognition_class();
+    o << "\n  simulated: ";
     const std::vector<SimPin> pins = e->sim_pins();
     if (pins.empty()) o << "no" << (e->sim_note().empty() ? "" : " (" + e->sim_note() + ")");
     for (std::size_t i = 0; i < pins.size(); ++i) o << (i ? "; " : "") << pin_text(pins[i]);

@@ -18,6 +18,10 @@ class Cyclic : public Effect {
   int columns() const override { return 2; }
   std::string nonlinear_param() const override { return "pitch_mm"; }
   int axis() const override { return axis_; }
+  // One class per axis (the paper tells X from Y); a Z axis joins none.
+  std::string recognition_class() const override {
+    return axis_ < 2 ? std::string("cyclic_") + effects::axis_letter(axis_) : "";
+  }
   unsigned seen_by() const override { return kAxisSources; }
   std::string signature() const override {
     return "ripples along the axis, one per pitch of travel, the same in CCW and CW";

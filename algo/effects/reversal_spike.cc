@@ -17,6 +17,7 @@ class ReversalSpike : public Effect {
   int columns() const override { return 1; }
   std::string nonlinear_param() const override { return "ms"; }
   int axis() const override { return axis_; }
+  std::string recognition_class() const override { return axis_ < 2 ? "reversal_spike" : ""; }
   unsigned seen_by() const override { return kServoSources; }
   std::string signature() const override {
     return "a spike just after the axis reverses, decaying in time, opposite in CCW and CW";

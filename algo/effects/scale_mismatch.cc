@@ -9,6 +9,7 @@ namespace {
 class ScaleMismatch : public Effect {
  public:
   std::string name() const override { return "scale_mismatch"; }
+  std::string recognition_class() const override { return "scale_mismatch"; }
   std::vector<ParamSpec> params() const override { return {{"ppm", "µm/m", 0}}; }
   std::string meaning() const override { return "X scale error minus Y scale error"; }
   int columns() const override { return 1; }

@@ -69,10 +69,31 @@ Machine fixed_machine(double radius_mm, double feed, const std::string& inject,
   return m;
 }
 
+const std::vector<SampleMachine>& sample_machines() {
+  static const std::vector<SampleMachine> samples = {
+      {"table1", "backlash_x=8,backlash_y=8", 11},
+      {"table2", "reversal_spike_x=10,reversal_spike_y=10", 12},
+      {"s1", "reversal_spike_x=8,reversal_spike_y=8,cyclic_x=4,cyclic_x.pitch_mm=10,backlash_x=6,backlash_y=6", 41},
+      {"s2", "backlash_x=10,backlash_y=10,cyclic_x=3,cyclic_x.pitch_mm=10", 42},
+      {"s3", "cyclic_x=4,cyclic_x.pitch_mm=10", 43},
+      {"s4", "cyclic_y=4,cyclic_y.pitch_mm=10", 44},
+      {"s5", "cyclic_x=4,cyclic_x.pitch_mm=10,straightness_x=8", 45},
+      {"s6", "reversal_spike_x=10,reversal_spike_y=10,cyclic_y=4,cyclic_y.pitch_mm=10", 46},
+      {"vibration", "vibration=3,vibration.hz=5", 62},
+      {"lateral_play", "lateral_play_x=8,lateral_play_y=8", 63},
+  };
+  return samples;
+}
+
+Machine sample_machine(const std::string& name) {
+  for (const SampleMachine& s : sample_machines())
+    if (s.name == name) return fixed_machine(150, 3000, s.inject, s.seed);
+  return fixed_machine(150, 3000, "", 0);
+}
+
 std::vector<NamedMachine> unknown_machines() {
   std::vector<NamedMachine> v;
-  v.push_back({"sample 5: cyclic_x + straightness_x",
-               fixed_machine(150, 3000, "cyclic_x=4,cyclic_x.pitch_mm=10,straightness_x=8", 45)});
+  v.push_back({"sample 5: cyclic_x + straightness_x", sample_machine("s5")});
   {
     // A dent in the X guideway at X = +60 mm, 8 mm wide: the table moves
     // 6 µm sideways (-Y) while the carriage passes it.
@@ -84,20 +105,14 @@ std::vector<NamedMachine> unknown_machines() {
     m.extra_effects = "guideway dent (6 um at X 60 mm)";
     v.push_back({"local guideway dent", m});
   }
-  v.push_back(
-      {"vibration 3 um at 5 Hz", fixed_machine(150, 3000, "vibration=3,vibration.hz=5", 62)});
-  v.push_back({"lateral play 8 um (X and Y)",
-               fixed_machine(150, 3000, "lateral_play_x=8,lateral_play_y=8", 63)});
+  v.push_back({"vibration 3 um at 5 Hz", sample_machine("vibration")});
+  v.push_back({"lateral play 8 um (X and Y)", sample_machine("lateral_play")});
   return v;
 }
 
 int class_of_effect(const std::string& e) {
-  if (e == "backlash_x" || e == "backlash_y") return 0;
-  if (e == "reversal_spike_x" || e == "reversal_spike_y") return 1;
-  if (e == "cyclic_x") return 2;
-  if (e == "cyclic_y") return 3;
-  if (e == "scale_mismatch") return 4;
-  return -1;
+  const Effect* effect = find_effect(e);
+  return effect ? class_index(effect->recognition_class()) : -1;
 }
 
 bool physical_answer(const Machine& m, PhysicalAnswer& out, std::string& error) {

@@ -40,6 +40,19 @@ ClassSet rbf_detected(const std::array<double, kClassCount>& outputs);
 Machine fixed_machine(double radius_mm, double feed_mm_min, const std::string& inject,
                       std::uint32_t seed);
 
+// The paper's sample machines, as data: each at the paper's set-up
+// (fixed_machine(150, 3000, inject, seed)). "table1" and "table2" (Tables 1
+// and 2: backlash, reversal spike), "s1".."s6" (Table 4's mixed machines;
+// s5 the paper's sample 5), and "vibration", "lateral_play" (outside the
+// five classes).
+struct SampleMachine {
+  std::string name, inject;
+  std::uint32_t seed;
+};
+const std::vector<SampleMachine>& sample_machines();
+// The sample of that name as a machine (an empty machine for another name).
+Machine sample_machine(const std::string& name);
+
 // Machines whose error is outside the five classes, at the paper's set-up
 // (R 150 mm, F 3000 mm/min, noise 0.2 µm): the paper's sample 5 (cyclic_x +
 // straightness_x), a local dent in the X guideway, a vibration, lateral

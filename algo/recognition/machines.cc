@@ -17,11 +17,15 @@ double log_uniform(std::mt19937& rng, double lo, double hi) {
 }
 bool coin(std::mt19937& rng, double p) { return uniform(rng, 0, 1) < p; }
 
-// Which axes carry an axis-wise error: X only, Y only or both.
-void pick_axes(std::mt19937& rng, bool& x, bool& y) {
+// Which of a class's effects carry its error: the one, or of an X and a Y
+// effect X only, Y only or both (one draw).
+std::vector<std::string> pick_effects(std::mt19937& rng, const std::vector<std::string>& effects) {
+  if (effects.size() < 2) return effects;
   double u = uniform(rng, 0, 1);
-  x = u < 0.75;
-  y = u >= 0.25;
+  std::vector<std::string> v;
+  if (u < 0.75) v.push_back(effects[0]);
+  if (u >= 0.25) v.push_back(effects[1]);
+  return v;
 }
 }  // namespace
 
@@ -29,6 +33,18 @@ const std::array<std::string, kClassCount>& class_names() {
   static const std::array<std::string, kClassCount> names{"backlash", "reversal_spike", "cyclic_x",
                                                           "cyclic_y", "scale_mismatch"};
   return names;
+}
+
+const std::vector<std::string>& class_effects(int k) {
+  static const std::array<std::vector<std::string>, kClassCount> effects = [] {
+    std::array<std::vector<std::string>, kClassCount> v;
+    for (const auto& e : effect_library()) {
+      const int c = class_index(e->recognition_class());
+      if (c >= 0) v[c].push_back(e->name());
+    }
+    return v;
+  }();
+  return effects[k];
 }
 
 int class_index(const std::string& name) {
@@ -134,18 +150,13 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
     smallest_um = std::min(smallest_um, v);
     return v;
   };
-  if (present[0]) {
-    bool x, y;
-    pick_axes(rng, x, y);
-    if (x) m.effects["backlash_x"]["um"] = size(g.backlash_min_um, g.backlash_max_um);
-    if (y) m.effects["backlash_y"]["um"] = size(g.backlash_min_um, g.backlash_max_um);
-  }
+  if (present[0])
+    for (const std::string& e : pick_effects(rng, class_effects(0)))
+      m.effects[e]["um"] = size(g.backlash_min_um, g.backlash_max_um);
   if (present[1]) {
-    bool x, y;
-    pick_axes(rng, x, y);
+    const std::vector<std::string> effects = pick_effects(rng, class_effects(1));
     double tau = uniform(rng, g.spike_tau_min_ms, g.spike_tau_max_ms);
-    if (x) m.effects["reversal_spike_x"] = {{"um", size(g.spike_min_um, g.spike_max_um)}, {"ms", tau}};
-    if (y) m.effects["reversal_spike_y"] = {{"um", size(g.spike_min_um, g.spike_max_um)}, {"ms", tau}};
+    for (const std::string& e : effects) m.effects[e] = {{"um", size(g.spike_min_um, g.spike_max_um)}, {"ms", tau}};
   }
   // A cyclic error shows at least three periods across the diameter (and,
   // when asked, enough trace bins per period to be drawn).
@@ -154,12 +165,10 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
     pitch_lo = std::max(
         pitch_lo, g.min_bins_per_pitch * 2 * kPi * o.radius_mm / display_geometry().angle_bins);
   double pitch_hi = std::max(pitch_lo + 1, std::min(g.pitch_max_mm, 2 * o.radius_mm / 3));
-  if (present[2])
-    m.effects["cyclic_x"] = {{"um", size(g.cyclic_min_um, g.cyclic_max_um)},
-                             {"pitch_mm", uniform(rng, pitch_lo, pitch_hi)}};
-  if (present[3])
-    m.effects["cyclic_y"] = {{"um", size(g.cyclic_min_um, g.cyclic_max_um)},
-                             {"pitch_mm", uniform(rng, pitch_lo, pitch_hi)}};
+  for (int k : {2, 3})
+    if (present[k])
+      for (const std::string& e : class_effects(k))
+        m.effects[e] = {{"um", size(g.cyclic_min_um, g.cyclic_max_um)}, {"pitch_mm", uniform(rng, pitch_lo, pitch_hi)}};
   if (present[4]) {
     double sign = coin(rng, 0.5) ? 1 : -1;
     if (g.scale_ppm_max > 0) {
@@ -168,10 +177,10 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
       double ppm = std::exp(std::log(g.scale_ppm_min) +
                             u * (std::log(g.scale_ppm_max) - std::log(g.scale_ppm_min)));
       smallest_um = std::min(smallest_um, ppm * o.radius_mm / 2000.0);
-      m.effects["scale_mismatch"]["ppm"] = sign * ppm;
+      for (const std::string& e : class_effects(4)) m.effects[e]["ppm"] = sign * ppm;
     } else {
       double amp = size(g.scale_amp_min_um, g.scale_amp_max_um) * sign;
-      m.effects["scale_mismatch"]["ppm"] = 2000.0 * amp / o.radius_mm;
+      for (const std::string& e : class_effects(4)) m.effects[e]["ppm"] = 2000.0 * amp / o.radius_mm;
     }
   }
   if (g.min_signal_to_noise > 0 && smallest_um < 1e9)

@@ -18,6 +18,9 @@ constexpr int kClassCount = 5;
 // The paper's five errors, in Table 3's code order.
 const std::array<std::string, kClassCount>& class_names();
 int class_index(const std::string& name);  // -1 when unknown
+// The library effects of class k (Effect::recognition_class), in report
+// order: backlash_x, backlash_y for "backlash"; cyclic_x for "cyclic_x".
+const std::vector<std::string>& class_effects(int k);
 using ClassSet = std::array<bool, kClassCount>;
 std::string class_code(const ClassSet& set);  // "10100"
 std::string class_list(const ClassSet& set);  // "backlash+cyclic_x"

@@ -1,0 +1,75 @@
+// The paper's error classes come from the effect catalogue
+// (Effect::recognition_class): which effects a class's training machines
+// get, which class an injected effect is, and what the paper's sample
+// machines are.
+#define BOOST_TEST_MODULE recognition_classes
+#include <boost/test/unit_test.hpp>
+#include <random>
+#include <set>
+
+#include "effect.h"
+#include "recognition/evaluation.h"
+#include "recognition/machines.h"
+
+using namespace circdiag;
+using namespace circdiag::recognition;
+
+BOOST_AUTO_TEST_CASE(each_class_has_its_effects_of_the_plane) {
+  const std::vector<std::vector<std::string>> expected = {{"backlash_x", "backlash_y"},
+                                                          {"reversal_spike_x", "reversal_spike_y"},
+                                                          {"cyclic_x"},
+                                                          {"cyclic_y"},
+                                                          {"scale_mismatch"}};
+  for (int k = 0; k < kClassCount; ++k)
+    BOOST_TEST(class_effects(k) == expected[k], class_names()[k]);
+  for (const auto& e : effect_library()) {
+    const std::string c = e->recognition_class();
+    BOOST_TEST((c.empty() || class_index(c) >= 0), e->name() << " has an unknown class " << c);
+    // The paper's classes are of the plane XY: a Z effect joins none.
+    if (e->axis() == 2) BOOST_TEST(c.empty(), e->name() << " joins class " << c);
+    BOOST_TEST(class_of_effect(e->name()) == class_index(c), e->name());
+  }
+  BOOST_TEST(class_of_effect("no_such_effect") == -1);
+}
+
+// A machine drawn for one class carries only that class's effects (besides
+// the set-up's centre offset), and over many draws each of them.
+BOOST_AUTO_TEST_CASE(training_machines_get_their_class_effects) {
+  std::mt19937 rng(20261215);
+  for (int k = 0; k < kClassCount; ++k) {
+    ClassSet present{};
+    present[k] = true;
+    std::set<std::string> seen;
+    for (int i = 0; i < 40; ++i) {
+      const Machine m = random_machine(rng, present, false);
+      BOOST_TEST(m.truth == present);
+      for (const auto& e : m.effects) {
+        if (e.first == "center") continue;
+        BOOST_TEST(class_of_effect(e.first) == k, class_names()[k] << " machine has " << e.first);
+        seen.insert(e.first);
+      }
+    }
+    const std::set<std::string> want(class_effects(k).begin(), class_effects(k).end());
+    BOOST_CHECK_MESSAGE(seen == want,
+                        class_names()[k] << " machines do not get all of its effects");
+  }
+}
+
+BOOST_AUTO_TEST_CASE(sample_machines_name_their_classes) {
+  BOOST_TEST(sample_machines().size() == 10u);
+  for (const SampleMachine& s : sample_machines()) {
+    EffectValues values;
+    std::string error;
+    BOOST_TEST(parse_effect_values(s.inject, values, error), s.name << ": " << error);
+  }
+  const Machine s5 = sample_machine("s5");  // the paper's sample 5: cyclic_x + straightness_x
+  ClassSet cyclic_x{};
+  cyclic_x[class_index("cyclic_x")] = true;
+  BOOST_TEST(s5.truth == cyclic_x);
+  BOOST_TEST(s5.extra_effects == "straightness_x");
+  BOOST_TEST(s5.sim.radius_mm == 150.0);
+  BOOST_TEST(s5.effects.at("cyclic_x").at("pitch_mm") == 10.0);
+  const Machine s1 = sample_machine("s1");
+  BOOST_TEST(class_list(s1.truth) == "backlash+reversal_spike+cyclic_x");
+  BOOST_TEST(s1.extra_effects.empty());
+}
