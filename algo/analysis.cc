@@ -376,7 +376,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     std::string rec_error;  // the recognition is optional: no models, no result
     // The paper's features need every one of its 16 sectors of 22.5°.
     if (out.test.arc.arc_deg >= 360.0 - 360.0 / kSectors)
-      recognition.present = recognize(traj, out.test, "", recognition, rec_error);
+      recognition.present = recognize(traj, out.test, options.models_dir, recognition, rec_error);
   };
   std::future<void> independent_done;
   if (threads > 1)

@@ -10,6 +10,7 @@
 #include "arc_coverage.h"
 #include "circle_test.h"
 #include "fit.h"
+#include "recognition/result.h"
 #include "trajectory.h"
 
 namespace circdiag {
@@ -61,25 +62,14 @@ struct AnalysisOptions {
   bool suggestions = true;
   int threads = 0;  // for the suggestions; 0: the machine's cores, at most 4
   Tolerances tolerances;
+  // The recognition models' folder ([CIRCDIAG]MODELS); "": default_model_dir()
+  // (algo/recognition/recognize.h).
+  std::string models_dir;
 };
 
 struct Verdict {
   bool ok = true;
   std::vector<std::string> reasons;
-};
-
-// The recognition block is filled by algo/recognition when present.
-struct RecognitionResult {
-  bool present = false;
-  std::array<double, 32> features_ccw{}, features_cw{};
-  std::string svm_class;      // one of the five, or "unknown" (the reject option)
-  std::string svm_nearest;    // the class the SVM votes for, also when it says "unknown"
-  double svm_confidence = 1;  // calibrated p-value: min(margin's, distance's)
-  double svm_margin = 0, svm_distance = 0;
-  double rbf_confidence = 1;    // calibrated p-value of the largest hidden activation
-  double reject_alpha = 0;      // an answer below this confidence is "unknown"
-  std::array<double, 5> rbf{};  // backlash, reversal_spike, cyclic_x, cyclic_y, scale_mismatch
-  std::vector<std::string> detected;  // empty when the SVM or the RBF network says "unknown"
 };
 
 // Why an analysis failed (for fault codes; the message says it for people).
@@ -99,7 +89,7 @@ struct AnalysisResult {
   std::string where;            // where the residual of the model lives
   std::vector<Suggestion> suggestions;
   Unexplained unexplained;
-  RecognitionResult recognition;
+  RecognitionResult recognition;  // filled by algo/recognition when present
   Verdict verdict;
   std::vector<std::string> dropped;  // with `all`: effects left out as not significant
   std::vector<NotIdentifiable> not_identifiable;  // what the test's arc cannot see (left out of the model)

@@ -119,7 +119,6 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
 // model file for other features (or a corrupt one) is a configuration
 // fault, not a silent absence of the recognition block.
 void check_recognition_models(Config& c) {
-  if (!c.models.empty()) ::setenv("CIRCDIAG_MODELS", c.models.c_str(), 1);  // recognize() reads it
   const std::string dir = c.models.empty() ? default_model_dir() : c.models;
   struct stat st {};
   bool present = ::stat((dir + "/" + recognition::kSvmFileName).c_str(), &st) == 0 ||
@@ -209,6 +208,7 @@ bool configure(int argc, char** argv, Config& c, bool& help, std::string& error)
   std::string model_error;
   if (!parse_model_terms(c.analysis.effects, terms, all, model_error))
     c.fault(Fault::bad_model, "[CIRCDIAG]EFFECTS = '" + c.analysis.effects + "': " + model_error);
+  c.analysis.models_dir = c.models;  // analyze() hands it to recognize()
   check_recognition_models(c);
   if (c.measured_by != "joint-feedback" && c.measured_by != "linear-scale" &&
       c.measured_by != "instrument") {

@@ -4,7 +4,9 @@
 #pragma once
 #include <string>
 
-#include "../analysis.h"
+#include "../circle_test.h"
+#include "../trajectory.h"
+#include "result.h"
 
 namespace circdiag {
 

@@ -514,8 +514,7 @@ BOOST_AUTO_TEST_CASE(configure_reads_the_ini_with_linuxcnc_iniFile) {
 }
 
 BOOST_AUTO_TEST_CASE(bad_tolerance_and_bad_model_stay_through_tests) {
-  BOOST_TEST_REQUIRE(
-      !std::getenv("CIRCDIAG_MODELS"));  // MODELS sets it (recognize() reads it): unset below
+  BOOST_TEST_REQUIRE(!std::getenv("CIRCDIAG_MODELS"));
   struct Case {
     const char* section;
     Fault fault;
@@ -542,8 +541,11 @@ BOOST_AUTO_TEST_CASE(bad_tolerance_and_bad_model_stay_through_tests) {
         expect_fault(r, k.fault);  // and after a good test
         expect_fault_file(r, k.fault, k.words);
       }
+      // MODELS reaches the analysis in its options, not through the environment.
+      BOOST_TEST(!std::getenv("CIRCDIAG_MODELS"));
+      if (std::string(k.section).find("MODELS") != std::string::npos)
+        BOOST_TEST(c.analysis.models_dir == "/nonexistent/models");
       std::system(("rm -rf '" + dir + "'").c_str());
-      ::unsetenv("CIRCDIAG_MODELS");
     }
   }
 }

@@ -4,10 +4,16 @@
 // machines are.
 #define BOOST_TEST_MODULE recognition_classes
 #include <boost/test/unit_test.hpp>
+#include <unistd.h>
+
+#include <cstdlib>
 #include <random>
 #include <set>
 
+#include "analysis.h"
 #include "effect.h"
+#include "recognition/recognize.h"
+#include "simulator.h"
 #include "recognition/evaluation.h"
 #include "recognition/machines.h"
 
@@ -72,4 +78,30 @@ BOOST_AUTO_TEST_CASE(sample_machines_name_their_classes) {
   const Machine s1 = sample_machine("s1");
   BOOST_TEST(class_list(s1.truth) == "backlash+reversal_spike+cyclic_x");
   BOOST_TEST(s1.extra_effects.empty());
+}
+
+// The recognition models' folder reaches the analysis in its options
+// ([CIRCDIAG]MODELS), not through the environment: a folder without models
+// gives no recognition block, the shipped models one that names the class.
+BOOST_AUTO_TEST_CASE(models_folder_in_the_analysis_options) {
+  BOOST_TEST_REQUIRE(!std::getenv("CIRCDIAG_MODELS"));
+  const Machine m = sample_machine("table1");  // backlash X and Y
+  Trajectory traj;
+  std::string error;
+  BOOST_TEST_REQUIRE(simulate(m.sim, m.effects, traj, error), error);
+  char folder[] = "/tmp/circdiag-nomodels-XXXXXX";
+  BOOST_TEST_REQUIRE(::mkdtemp(folder) != nullptr);
+  AnalysisOptions options;
+  options.suggestions = false;
+  options.models_dir = folder;
+  AnalysisResult without;
+  BOOST_TEST_REQUIRE(analyze(traj, options, without, error), error);
+  BOOST_TEST(!without.recognition.present);
+  options.models_dir = default_model_dir();
+  AnalysisResult with;
+  BOOST_TEST_REQUIRE(analyze(traj, options, with, error), error);
+  BOOST_TEST_REQUIRE(with.recognition.present);
+  BOOST_TEST(with.recognition.svm_class == "backlash");
+  BOOST_TEST(with.recognition.rbf[class_index("backlash")] >= kRbfThreshold);
+  ::rmdir(folder);
 }
