@@ -9,8 +9,11 @@ find_package(ZLIB REQUIRED)  # the plots' PNG encoder (algo/png.cc)
 # png.h, the effects' DFT) and imgproc for the plots' drawing. imgcodecs and
 # ximgproc pull in ~125 more shared libraries (GDAL, DICOM, codecs) that
 # every process would load at start: only circdiag_image links them.
+# nlohmann-json reads JSON (algo/json_read.cc: result files for compensate
+# and the fleet history); header-only, so PRIVATE.
+find_package(nlohmann_json 3.2 REQUIRED)
 target_link_libraries(circdiag_algo PUBLIC Eigen3::Eigen opencv_core Threads::Threads
-                      PRIVATE opencv_imgproc ZLIB::ZLIB)
+                      PRIVATE opencv_imgproc ZLIB::ZLIB nlohmann_json::nlohmann_json)
 set_target_properties(circdiag_algo PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # circdiag compensate re-reads the INI it writes with LinuxCNC's own parser
 # (algo/compensation_ini_check.cc), and circle_diag and `analyze --ini` read

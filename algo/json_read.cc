@@ -1,6 +1,12 @@
+// JSON reading on nlohmann-json's parser (its SAX interface: strict RFC 8259,
+// so NaN, inf, hex, a leading '+' or '0' and a bare '.5' are refused), into
+// circdiag's JsonValue, with circdiag's own limit on nesting. The size is
+// bounded by the callers (a result file is read only up to 16 MB).
 #include "json_read.h"
 
-#include <cstdlib>
+#include <nlohmann/json.hpp>
+
+#include "effect.h"  // printable_message
 
 namespace circdiag {
 
@@ -23,187 +29,148 @@ std::string JsonValue::string_or(const std::string& key, const std::string& fall
 
 namespace {
 
-class Parser {
+constexpr std::size_t kMaxDepth = 64;  // a value nested deeper is refused
+
+// Builds the JsonValue tree from nlohmann's SAX events. `open_` holds the
+// containers being filled, outermost first (a container does not move while
+// it is open: only its own children are added to).
+class Builder {
  public:
-  explicit Parser(const std::string& s) : s_(s) {}
-  bool document(JsonValue& out, std::string& error) {
-    if (!value(out, 0) || (skip(), pos_ != s_.size())) {
-      if (error_.empty()) error_ = "unexpected text";
-      error = "not valid JSON at byte " + std::to_string(pos_) + ": " + error_;
-      return false;
-    }
+  using json = nlohmann::json;
+  explicit Builder(JsonValue& root) : root_(root) {}
+
+  bool null() { return scalar(JsonValue{}); }
+  bool boolean(bool b) {
+    JsonValue v;
+    v.kind = JsonValue::Kind::boolean;
+    v.boolean = b;
+    return scalar(std::move(v));
+  }
+  bool number_integer(json::number_integer_t n) { return number(static_cast<double>(n)); }
+  bool number_unsigned(json::number_unsigned_t n) { return number(static_cast<double>(n)); }
+  bool number_float(json::number_float_t x, const std::string&) { return number(x); }
+  bool string(std::string& s) {
+    JsonValue v;
+    v.kind = JsonValue::Kind::string;
+    v.text = std::move(s);
+    return scalar(std::move(v));
+  }
+  bool binary(json::binary_t&) { return fail("binary data"); }
+  bool start_object(std::size_t) { return open(JsonValue::Kind::object); }
+  bool key(std::string& k) {
+    open_.back()->members.emplace_back(std::move(k), JsonValue{});
     return true;
   }
+  bool end_object() { return close(); }
+  bool start_array(std::size_t) { return open(JsonValue::Kind::array); }
+  bool end_array() { return close(); }
+  bool parse_error(std::size_t position, const std::string&, const nlohmann::detail::exception& e) {
+    // "[json.exception.parse_error.101] parse error at line 1, column 7: syntax
+    // error while parsing value - invalid literal; last read: 'NaN'" or
+    // "[json.exception.out_of_range.406] number overflow parsing '1e999'": the why.
+    std::string why = e.what();
+    if (!why.empty() && why[0] == '[' && why.find("] ") != std::string::npos) why = why.substr(why.find("] ") + 2);
+    if (why.rfind("parse error", 0) == 0 && why.find(": ") != std::string::npos) why = why.substr(why.find(": ") + 2);
+    position_ = position;
+    return fail(why);
+  }
+
+  const std::string& error() const { return error_; }
+  std::size_t position() const { return position_; }
+  // Where the parser stopped, as a path: model.effects[backlash_x].params.um
+  // (an array item that is an object with a "name" is called by it).
+  const std::string& where() const { return where_; }
 
  private:
-  void skip() {
-    while (pos_ < s_.size() &&
-           (s_[pos_] == ' ' || s_[pos_] == '\n' || s_[pos_] == '\r' || s_[pos_] == '\t'))
-      ++pos_;
-  }
-  bool fail(const char* why) {
-    error_ = why;
-    return false;
-  }
-  bool literal(const char* word) {
-    std::size_t n = std::char_traits<char>::length(word);
-    if (s_.compare(pos_, n, word) != 0) return fail("unknown literal");
-    pos_ += n;
-    return true;
-  }
-  bool string(std::string& out) {
-    ++pos_;  // opening quote
-    while (pos_ < s_.size()) {
-      char c = s_[pos_++];
-      if (c == '"') return true;
-      if (c != '\\') {
-        out += c;
+  std::string path() const {
+    std::string o;
+    for (std::size_t i = 0; i < open_.size(); ++i) {
+      const JsonValue& c = *open_[i];
+      const bool innermost = i + 1 == open_.size();
+      if (c.kind == JsonValue::Kind::object) {
+        if (!c.members.empty()) o += (o.empty() ? "" : ".") + c.members.back().first;
         continue;
       }
-      if (pos_ >= s_.size()) break;
-      char e = s_[pos_++];
-      switch (e) {
-        case 'n':
-          out += '\n';
-          break;
-        case 't':
-          out += '\t';
-          break;
-        case 'r':
-          out += '\r';
-          break;
-        case 'b':
-          out += '\b';
-          break;
-        case 'f':
-          out += '\f';
-          break;
-        case 'u': {
-          if (pos_ + 4 > s_.size()) return fail("short \\u escape");
-          unsigned code =
-              static_cast<unsigned>(std::strtoul(s_.substr(pos_, 4).c_str(), nullptr, 16));
-          pos_ += 4;
-          if (code < 0x80) {
-            out += static_cast<char>(code);
-          } else if (code < 0x800) {
-            out += static_cast<char>(0xC0 | (code >> 6));
-            out += static_cast<char>(0x80 | (code & 0x3F));
-          } else {
-            out += static_cast<char>(0xE0 | (code >> 12));
-            out += static_cast<char>(0x80 | ((code >> 6) & 0x3F));
-            out += static_cast<char>(0x80 | (code & 0x3F));
-          }
-          break;
-        }
-        default:
-          out += e;
+      const std::size_t n = c.items.size();
+      if (innermost || n == 0) {
+        o += "[" + std::to_string(n) + "]";  // the item being read
+        continue;
       }
+      const std::string name = c.items.back().string_or("name", "");
+      o += "[" + (name.empty() ? std::to_string(n - 1) : name) + "]";
     }
-    return fail("unterminated string");
+    return o;
   }
-  bool value(JsonValue& v, int depth) {
-    if (depth > 64) return fail("nested too deeply");
-    skip();
-    if (pos_ >= s_.size()) return fail("unexpected end");
-    char c = s_[pos_];
-    if (c == '{') {
-      v.kind = JsonValue::Kind::object;
-      ++pos_;
-      skip();
-      if (pos_ < s_.size() && s_[pos_] == '}') return ++pos_, true;
-      while (true) {
-        skip();
-        if (pos_ >= s_.size() || s_[pos_] != '"') return fail("expected a member name");
-        std::string key;
-        if (!string(key)) return false;
-        skip();
-        if (pos_ >= s_.size() || s_[pos_] != ':') return fail("expected ':'");
-        ++pos_;
-        JsonValue member;
-        if (!value(member, depth + 1)) return false;
-        v.members.emplace_back(std::move(key), std::move(member));
-        skip();
-        if (pos_ < s_.size() && s_[pos_] == ',') {
-          ++pos_;
-          continue;
-        }
-        if (pos_ < s_.size() && s_[pos_] == '}') return ++pos_, true;
-        return fail("expected ',' or '}'");
-      }
+
+  bool fail(const std::string& why) {
+    if (error_.empty()) {
+      error_ = why;
+      if (where_.empty()) where_ = path();
     }
-    if (c == '[') {
-      v.kind = JsonValue::Kind::array;
-      ++pos_;
-      skip();
-      if (pos_ < s_.size() && s_[pos_] == ']') return ++pos_, true;
-      while (true) {
-        JsonValue item;
-        if (!value(item, depth + 1)) return false;
-        v.items.push_back(std::move(item));
-        skip();
-        if (pos_ < s_.size() && s_[pos_] == ',') {
-          ++pos_;
-          continue;
-        }
-        if (pos_ < s_.size() && s_[pos_] == ']') return ++pos_, true;
-        return fail("expected ',' or ']'");
-      }
+    return false;
+  }
+  // The place of the next value: the root, the next array item, or the
+  // member whose key came last.
+  JsonValue* slot() {
+    if (open_.empty()) return &root_;
+    JsonValue& parent = *open_.back();
+    if (parent.kind == JsonValue::Kind::array) {
+      parent.items.emplace_back();
+      return &parent.items.back();
     }
-    if (c == '"') {
-      v.kind = JsonValue::Kind::string;
-      return string(v.text);
-    }
-    if (c == 't' || c == 'f') {
-      v.kind = JsonValue::Kind::boolean;
-      v.boolean = c == 't';
-      return literal(c == 't' ? "true" : "false");
-    }
-    if (c == 'n') {
-      v.kind = JsonValue::Kind::null;
-      return literal("null");
-    }
-    // JSON's number grammar (RFC 8259): -?(0|[1-9][0-9]*)(.[0-9]+)?([eE][+-]?[0-9]+)?
-    // checked before strtod, which also takes NaN, inf, hex and a leading '+'.
-    std::size_t k = pos_;
-    auto digits = [&]() {
-      std::size_t from = k;
-      while (k < s_.size() && s_[k] >= '0' && s_[k] <= '9') ++k;
-      return k > from;
-    };
-    if (k < s_.size() && s_[k] == '-') ++k;
-    if (k < s_.size() && s_[k] == '0') {
-      ++k;
-    } else if (!digits()) {
-      return fail("expected a value");
-    }
-    if (k < s_.size() && s_[k] == '.') {
-      ++k;
-      if (!digits()) return fail("expected a digit after '.' in a number");
-    }
-    if (k < s_.size() && (s_[k] == 'e' || s_[k] == 'E')) {
-      ++k;
-      if (k < s_.size() && (s_[k] == '+' || s_[k] == '-')) ++k;
-      if (!digits()) return fail("expected a digit in a number's exponent");
-    }
-    const char* begin = s_.c_str() + pos_;
-    char* end = nullptr;
-    v.number = std::strtod(begin, &end);
-    if (end != s_.c_str() + k) return fail("expected a value");
+    return &parent.members.back().second;
+  }
+  bool scalar(JsonValue v) {
+    if (open_.size() > kMaxDepth) return fail("nested too deeply");
+    *slot() = std::move(v);
+    return true;
+  }
+  bool number(double x) {
+    JsonValue v;
     v.kind = JsonValue::Kind::number;
-    pos_ += static_cast<std::size_t>(end - begin);
+    v.number = x;
+    return scalar(std::move(v));
+  }
+  bool open(JsonValue::Kind kind) {
+    if (open_.size() > kMaxDepth) return fail("nested too deeply");
+    JsonValue* v = slot();
+    v->kind = kind;
+    open_.push_back(v);
+    return true;
+  }
+  bool close() {
+    open_.pop_back();
     return true;
   }
 
-  const std::string& s_;
-  std::size_t pos_ = 0;
+  JsonValue& root_;
+  std::vector<JsonValue*> open_;
   std::string error_;
+  std::size_t position_ = 0;
+  std::string where_;
 };
 
 }  // namespace
 
 bool parse_json(const std::string& text, JsonValue& out, std::string& error) {
   out = JsonValue{};
-  return Parser(text).document(out, error);
+  Builder builder(out);
+  bool ok = false;
+  try {
+    ok = nlohmann::json::sax_parse(text, &builder);
+  } catch (const std::exception& e) {  // nlohmann reports through parse_error; this is a safety net
+    ok = false;
+    if (builder.error().empty()) error = std::string("not valid JSON: ") + e.what();
+  }
+  if (!ok) {
+    if (!builder.error().empty())
+      error = "not valid JSON" +
+              (builder.position() ? " at byte " + std::to_string(builder.position()) : std::string()) +
+              (builder.where().empty() ? "" : " (" + builder.where() + ")") + ": " + builder.error();
+    error = printable_message(error);
+    out = JsonValue{};
+  }
+  return ok;
 }
 
 }  // namespace circdiag

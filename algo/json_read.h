@@ -1,7 +1,10 @@
-// A small JSON reader for circdiag's own result files (DESIGN.md "JSON
-// result"): objects, arrays, strings, numbers, true/false/null. Errors are
-// values: parse_json returns false with a one-line message (with the byte
-// offset) on malformed text. No HAL, no allocation limits beyond the text.
+// Reading JSON (circdiag's own result files, DESIGN.md "JSON result") into
+// a small tree: objects (members in file order), arrays, strings, numbers,
+// true/false/null. The parser is nlohmann-json's (strict RFC 8259: NaN,
+// inf, hex, '+1', '01', '.5' are not JSON); nesting deeper than 64 is
+// refused. Errors are values: parse_json returns false with a one-line
+// message ("not valid JSON at byte N: ...") on malformed text. The text's
+// size is bounded by the callers.
 #pragma once
 #include <map>
 #include <memory>
