@@ -109,17 +109,24 @@ def load_user_tabs_like_probe_basic(ini_path):
     return tabs, user_tabs
 
 
+# The machine's [CIRCDIAG] circularity tolerance, below the first test's G
+# (~14 um; the stored results are analysed without the INI, against
+# circdiag's default 20 um): a refit judged by the machine's policy is out
+# of tolerance.
+INI_CIRCULARITY_UM = 5.0
+
+
 def write_ini(path, results, max_age_s):
     with open(path, "w") as f:
         f.write("[EMC]\nMACHINE = probe-basic-test\n[DISPLAY]\nDISPLAY = probe_basic\nUSER_TABS_PATH = user_tabs/\n"
                 "[RS274NGC]\nSUBROUTINE_PATH = %s\n"
-                "[CIRCDIAG]\nRESULTS = %s\nMAX_AGE_S = %s\nCIRCULARITY_UM = 20\n"
+                "[CIRCDIAG]\nRESULTS = %s\nMAX_AGE_S = %s\nCIRCULARITY_UM = %g\n"
                 "[AXIS_X]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[AXIS_Y]\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[AXIS_Z]\nMIN_LIMIT = -100\nMAX_LIMIT = 100\n"
                 "[JOINT_0]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
                 "[JOINT_1]\nBACKLASH = 0.000\nMIN_LIMIT = -200\nMAX_LIMIT = 200\n"
-                % (os.path.join(REPO, "nc"), results, max_age_s))
+                % (os.path.join(REPO, "nc"), results, max_age_s, INI_CIRCULARITY_UM))
 
 
 def main():
@@ -291,6 +298,11 @@ def main():
           "residual %.2f -> %.2f um (noise %.2f); before/after label %r" % (before, after, noise,
                                                                           snap["before_after"]))
     check(snap["before_after"] == "%.2f µm → %.2f µm" % (before, after), "before/after shown")
+    # the refit is judged by the machine's [CIRCDIAG] policy (the panel passes --ini)
+    refit_g = panel.model["iso230_4"]["G_bidirectional_um"]
+    check(INI_CIRCULARITY_UM < refit_g < 20 and panel.model["verdict"]["ok"] is False,
+          "refit G %.2f um against the INI's CIRCULARITY_UM %g: verdict ok %r (reasons %r)"
+          % (refit_g, INI_CIRCULARITY_UM, panel.model["verdict"]["ok"], panel.model["verdict"]["reasons"]))
     cy = [r for r in snap["effects"] if r[0] == "cyclic_y"]
     check(cy and "3" in cy[0][1][:4], "cyclic_y fitted value %r" % (cy[0][1] if cy else None))
     shot("refit")

@@ -682,7 +682,7 @@ class CircDiagPanel(QWidget):
             self._write_snapshot()
 
     def refit(self):
-        """Run `circdiag fit <capture> --effects ... --json <tmp> --plot <tmp>` (argument list, no shell)."""
+        """Run `circdiag fit <capture> --effects ... --json <tmp> --plot <tmp> [--ini <INI>]` (argument list, no shell)."""
         if self.model is None or not self.latest.csv_path:
             self.fit_status_label.setText("refit not possible: no stored capture")
             return
@@ -698,6 +698,8 @@ class CircDiagPanel(QWidget):
         png_path = os.path.join(self.tmpdir, "refit-%d.png" % gen)
         args = ["fit", self.latest.csv_path, "--effects", ",".join(effects), "--json", json_path,
                 "--plot", png_path]
+        if self.config.ini_path:  # the machine's [CIRCDIAG] policy (tolerances, EFFECT_MAX) judges a refit too
+            args += ["--ini", self.config.ini_path]
         proc = QProcess(self)
         proc.setProcessChannelMode(QProcess.MergedChannels)
         proc.finished.connect(lambda code, status, p=proc, g=gen, j=json_path, png=png_path:
