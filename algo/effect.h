@@ -165,6 +165,12 @@ std::vector<std::string> default_model_names();
 // The effects a source (MEASURED_BY) sees and is blind to, in report order.
 void effects_seen_by(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind);
 
+// The name of circle_diag's HAL pin of one effect parameter, after the
+// instance's prefix: the names with '_' -> '-', and the unit added when
+// the parameter's name is not one (backlash_x.um -> backlash-x-um,
+// center.x -> center-x-um, drift.x -> drift-x-um-min).
+std::string param_pin_name(const std::string& effect, const ParamSpec& param);
+
 // The catalogue as `circdiag effects` prints it: a table for people, JSON
 // for programs (the panel, the sim runner), Markdown for docs/.
 std::string catalogue_text();

@@ -19,37 +19,6 @@ std::string hyphen(std::string s) {
   return s;
 }
 
-std::string unit_token(const std::string& unit) {
-  std::string o;
-  for (std::size_t i = 0; i < unit.size(); ++i) {
-    unsigned char ch = static_cast<unsigned char>(unit[i]);
-    if (ch == 0xC2 && i + 1 < unit.size() &&
-        static_cast<unsigned char>(unit[i + 1]) == 0xB5) {  // µ
-      o += 'u';
-      ++i;
-    } else if (ch == '/') {
-      o += '-';
-    } else {
-      o += static_cast<char>(std::tolower(ch));
-    }
-  }
-  return o;
-}
-
-// backlash_x.um -> backlash-x-um, center.x (µm) -> center-x-um, drift.x -> drift-x-um-min
-std::string effect_pin_name(const std::string& effect, const ParamSpec& p) {
-  static const char* units[] = {"um", "urad", "ms", "ppm", "hz", "mm", "s", "deg"};
-  std::string pn = hyphen(p.name);
-  bool is_unit = false;
-  for (const char* u : units) {
-    std::string us = u;
-    if (pn == us || (pn.size() > us.size() &&
-                     pn.compare(pn.size() - us.size() - 1, us.size() + 1, "-" + us) == 0))
-      is_unit = true;
-  }
-  return hyphen(effect) + "-" + pn + (is_unit ? "" : "-" + unit_token(p.unit));
-}
-
 // The fault of a failed analysis: an aborted, held or otherwise
 // incomplete circle is a partial test; anything else an analysis failure.
 Fault fault_of(AnalysisFailure failure) {
@@ -91,7 +60,7 @@ std::vector<EffectSlot> effect_slots() {
   std::vector<EffectSlot> v;
   for (const auto& e : effect_library())
     for (const ParamSpec& p : e->params())
-      v.push_back({e->name(), p.name, effect_pin_name(e->name(), p)});
+      v.push_back({e->name(), p.name, param_pin_name(e->name(), p)});
   return v;
 }
 

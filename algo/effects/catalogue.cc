@@ -2,6 +2,7 @@
 // people (text), for programs (JSON: the panel, hal/sim/run-circle-test,
 // tests) and for docs/ (Markdown, `make docs-effects`). Everything here is
 // read from the effects themselves (algo/effect.h).
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -53,7 +54,44 @@ std::string pin_text(const SimPin& p) {
   return p.pin + " = " + v + (p.positive ? " (> 0)" : "");
 }
 
+std::string hyphen(std::string s) {
+  for (char& ch : s)
+    if (ch == '_') ch = '-';
+  return s;
+}
+
+std::string unit_token(const std::string& unit) {
+  std::string o;
+  for (std::size_t i = 0; i < unit.size(); ++i) {
+    unsigned char ch = static_cast<unsigned char>(unit[i]);
+    if (ch == 0xC2 && i + 1 < unit.size() &&
+        static_cast<unsigned char>(unit[i + 1]) == 0xB5) {  // µ
+      o += 'u';
+      ++i;
+    } else if (ch == '/') {
+      o += '-';
+    } else {
+      o += static_cast<char>(std::tolower(ch));
+    }
+  }
+  return o;
+}
+
 }  // namespace
+
+// backlash_x.um -> backlash-x-um, center.x (µm) -> center-x-um, drift.x -> drift-x-um-min
+std::string param_pin_name(const std::string& effect, const ParamSpec& p) {
+  static const char* units[] = {"um", "urad", "ms", "ppm", "hz", "mm", "s", "deg"};
+  std::string pn = hyphen(p.name);
+  bool is_unit = false;
+  for (const char* u : units) {
+    std::string us = u;
+    if (pn == us || (pn.size() > us.size() &&
+                     pn.compare(pn.size() - us.size() - 1, us.size() + 1, "-" + us) == 0))
+      is_unit = true;
+  }
+  return hyphen(effect) + "-" + pn + (is_unit ? "" : "-" + unit_token(p.unit));
+}
 
 std::string catalogue_json() {
   std::ostringstream o;
@@ -69,7 +107,7 @@ std::string catalogue_json() {
     for (std::size_t i = 0; i < ps.size(); ++i)
       o << (i ? ", " : "") << "{\"name\": " << quote(ps[i].name)
         << ", \"unit\": " << quote(ps[i].unit) << ", \"default\": " << number(ps[i].default_value)
-        << "}";
+        << ", \"diag_pin\": " << quote(param_pin_name(e->name(), ps[i])) << "}";
     o << "],\n   \"axis\": ";
     if (e->axis() < 0)
       o << "null";

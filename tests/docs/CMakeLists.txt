@@ -1,4 +1,4 @@
-# docs_effects_table: the effect table checked into docs/hal-reference.md is
+# docs_effects_table: the effect table and the effect-pin paragraph checked into docs/hal-reference.md are
 # the one the built catalogue prints (scripts/effects-doc --check; fails
 # when an effect file changed and `make docs-effects` was not run).
 add_test(NAME docs_effects_table

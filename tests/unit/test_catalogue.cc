@@ -109,3 +109,29 @@ BOOST_AUTO_TEST_CASE(injection_of_the_sim) {
   BOOST_TEST_REQUIRE(st);
   BOOST_TEST(st->sim_pins().at(0).pin == "aes-y.straightness-um");
 }
+
+// circle_diag's effect pins (docs/hal-reference.md): the names with '-', the
+// unit added when the parameter's name is not one; all distinct.
+BOOST_AUTO_TEST_CASE(pin_names_of_the_parameters) {
+  auto pin = [](const std::string& effect, const std::string& param) {
+    const Effect* e = find_effect(effect);
+    BOOST_TEST_REQUIRE(e);
+    for (const ParamSpec& p : e->params())
+      if (p.name == param) return param_pin_name(effect, p);
+    return std::string("(no parameter ") + param + ")";
+  };
+  BOOST_TEST(pin("backlash_x", "um") == "backlash-x-um");
+  BOOST_TEST(pin("cyclic_y", "pitch_mm") == "cyclic-y-pitch-mm");
+  BOOST_TEST(pin("center", "x") == "center-x-um");
+  BOOST_TEST(pin("radius", "dr") == "radius-dr-um");
+  BOOST_TEST(pin("drift", "x") == "drift-x-um-min");
+  BOOST_TEST(pin("vibration", "hz") == "vibration-hz");
+  std::set<std::string> all;
+  std::size_t n = 0;
+  for (const auto& e : effect_library())
+    for (const ParamSpec& p : e->params()) {
+      all.insert(param_pin_name(e->name(), p));
+      ++n;
+    }
+  BOOST_TEST(all.size() == n);
+}
