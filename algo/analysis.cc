@@ -381,7 +381,7 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     // its classes (cyclic_x, cyclic_y, ...) are those of an XY test: its
     // models were trained on XY machines and no Z effect is in a class.
     if (out.test.arc.arc_deg >= 360.0 - 360.0 / kSectors && out.test.plane == "XY")
-      recognition.present = recognize(traj, out.test, "", recognition, rec_error);
+      recognition.present = recognize(traj, out.test, options.models_dir, recognition, rec_error);
   };
   std::future<void> independent_done;
   if (threads > 1)

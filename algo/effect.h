@@ -122,6 +122,11 @@ class Effect {
   virtual bool in_default_model() const { return false; }
   // In every model (the fit adds it; the set-up, not a machine error).
   virtual bool always_in_model() const { return false; }
+  // The error class of the paper's recognition (algo/recognition/) it is
+  // one of: "backlash", "reversal_spike", "cyclic_x", "cyclic_y",
+  // "scale_mismatch"; "" for none. The classes' training machines get the
+  // effects of their class (algo/recognition/machines.cc).
+  virtual std::string recognition_class() const { return ""; }
   // One line for the docs: how it shapes the polar plot.
   virtual std::string signature() const = 0;
   // The simulated machine's pins for it; empty: the simulator cannot inject
@@ -179,6 +184,12 @@ std::vector<std::string> default_model_names(const PlaneAxes& axes = kPlaneXY);
 // (of a test in `axes`'s plane).
 void effects_seen_by(const std::string& source, std::vector<std::string>& sees, std::vector<std::string>& blind,
                      const PlaneAxes& axes = kPlaneXY);
+
+// The name of circle_diag's HAL pin of one effect parameter, after the
+// instance's prefix: the names with '_' -> '-', and the unit added when
+// the parameter's name is not one (backlash_x.um -> backlash-x-um,
+// center.x -> center-x-um, drift.x -> drift-x-um-min).
+std::string param_pin_name(const std::string& effect, const ParamSpec& param);
 
 // The catalogue as `circdiag effects` prints it: a table for people, JSON
 // for programs (the panel, the sim runner), Markdown for docs/.
