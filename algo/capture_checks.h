@@ -16,6 +16,7 @@ namespace circdiag {
 // INI; docs/hal-reference.md). The names are only used in the messages.
 struct CaptureExpectations {
   std::string x_joint = "?", y_joint = "?", x_meas_signal = "?", y_meas_signal = "?";
+  std::string z_joint = "?", z_meas_signal = "?";  // [CIRCDIAG]Z_JOINT, Z_MEAS_SIGNAL (a ZX or YZ test)
   double test_radius_mm = 0, test_feed_mm_min = 0;  // 0: not checked
   // A source whose feedback never leaves the command by more than this is
   // the command itself (stepgen position-fb): "cannot judge" (mm).

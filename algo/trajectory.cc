@@ -458,7 +458,11 @@ bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::
   s.reserve(traj.size() * 64 + 32);
   if (!traj.header.machine.empty()) s += "# machine: " + traj.header.machine + "\n";
   if (!traj.header.time.empty()) s += "# time: " + traj.header.time + "\n";
-  s += "t,x_cmd,y_cmd,x_fb,y_fb\n";
+  // The plane's axes name the columns (DESIGN.md "Planes, arcs and traces");
+  // an XY capture is written as it always was.
+  if (traj.plane != "XY") s += "# plane: " + traj.plane + "\n";
+  const char a = traj.axes[0], b = traj.axes[1];
+  s += std::string("t,") + a + "_cmd," + b + "_cmd," + a + "_fb," + b + "_fb\n";
   // std::to_chars prints exactly what printf's %.6f / %.7f would, several
   // times faster (no locale, no format parsing): 43 000 rows in a few ms.
   // The largest double in fixed notation is ~320 characters: five always fit.

@@ -1,7 +1,7 @@
 component circle_capture "Realtime capture of a circle test into a hal_stream, read by circle_diag";
 
 description """
-Samples the X and Y commanded and measured positions once per call (one
+Samples the X, Y and Z commanded and measured positions once per call (one
 servo period) into a *hal_stream* while *enable* is true.  The userspace
 analyser *circle_diag* attaches to the stream with the same *key* and
 collects one test from enable's rising to its falling edge.
@@ -12,17 +12,20 @@ Load with
     addf circle-capture servo-thread      (after motion-controller and any
                                            component that produces x-meas/y-meas)
 
-Each stream sample holds 9 values (typestring "fffffffuu"):
+Each stream sample holds 12 values (typestring "ffffffffffuu"):
 
     t       float  seconds since the rising edge of enable (period count * period)
     x-cmd   float  the pins below, as read this period (mm)
     y-cmd   float
+    z-cmd   float
     x-meas  float  x-meas - x-meas-offset (mm)
     y-meas  float  y-meas - y-meas-offset
+    z-meas  float  z-meas - z-meas-offset
     x-comp  float  the x-comp pin: LinuxCNC's own compensation of X this
                    period (joint.N.backlash-filt: BACKLASH and COMP_FILE), the
                    part of the motor command that is not the path
     y-comp  float  likewise for Y
+    z-comp  float  likewise for Z
     flags   u32    bit 0 FIRST: first sample of a test that reached the stream
                    bit 1 LAST:  end marker (falling edge); its positions are
                                 the last period's, it is not a sample of the test
@@ -40,13 +43,17 @@ configuration needs no generic module (edge, flipflop, and2) of its own.
 The end marker is retried every period until the stream has room, so a
 reader that catches up always sees where the test ended.
 
-Wire x-meas/y-meas to what the machine measures: joint feedback
+The analyser finds the test's plane (XY, ZX, YZ) from the command: the
+two axes that move, the third standing still. A machine without Z (or a
+test that only ever runs in XY) may leave the z pins unlinked.
+
+Wire x-meas/y-meas/z-meas to what the machine measures: joint feedback
 (joint.N.motor-pos-fb, sees the servo only), a linear scale or an
 instrument (sees the mechanics too).  See docs/hal-reference.md.
 
 It is also the realtime end of the production gate: gate-ok is diag-ok
 (circle-diag.ok) while the analyser's heartbeat moves and the machine is
-ready (machine-on, all-homed, no following error on x-ferror/y-ferror), so
+ready (machine-on, all-homed, no following error on x-ferror/y-ferror/z-ferror), so
 an analyser that was killed or hangs, an E-stop, an un-homed machine or a
 following-error trip cannot leave a stale "ok" on motion.digital-in-NN.
 machine-lost counts the periods where the machine stopped being ready: the
@@ -69,14 +76,19 @@ pin in float x_cmd "commanded X position (mm), e.g. joint.0.pos-cmd";
 pin in float y_cmd "commanded Y position (mm), e.g. joint.1.pos-cmd";
 pin in float x_meas "measured X position (mm): joint.0.motor-pos-fb, a scale or an instrument";
 pin in float y_meas "measured Y position (mm)";
+pin in float z_cmd "commanded Z position (mm), e.g. joint.2.pos-cmd (unlinked: 0, an XY-only test)";
+pin in float z_meas "measured Z position (mm)";
 pin in float x_meas_offset "subtracted from x-meas: joint.0.motor-offset when x-meas is in motor coordinates (the homing offset)";
 pin in float y_meas_offset "subtracted from y-meas: joint.1.motor-offset likewise";
+pin in float z_meas_offset "subtracted from z-meas: joint.2.motor-offset likewise";
 pin in float x_comp "joint.0.backlash-filt: LinuxCNC's own compensation (BACKLASH, COMP_FILE), streamed with the sample";
 pin in float y_comp "joint.1.backlash-filt likewise";
+pin in float z_comp "joint.2.backlash-filt likewise";
 pin in bit machine_on "motion.motion-enabled: the gate is closed while false";
 pin in bit all_homed "motion.is-all-homed: the gate is closed while false";
 pin in bit x_ferror "joint.0.f-errored: the gate is closed while true";
 pin in bit y_ferror "joint.1.f-errored likewise";
+pin in bit z_ferror "joint.2.f-errored likewise";
 pin out bit machine_ready "machine-on and all-homed and no following error";
 pin out u32 machine_lost "counts the falling edges of machine-ready (wire to circle-diag.machine-lost)";
 pin in bit diag_ok "circle-diag.ok, the analyser's verdict";
@@ -127,7 +139,7 @@ EXTRA_SETUP() {
     (void)extra_arg;
     (void)__comp_inst;
     if (depth < 16) depth = 16;
-    r = hal_stream_create(&cc_stream, comp_id, key, depth, "fffffffuu");
+    r = hal_stream_create(&cc_stream, comp_id, key, depth, "ffffffffffuu");
     if (r < 0) {
         rtapi_print_msg(RTAPI_MSG_ERR,
                         "circle_capture: hal_stream_create(key=0x%x, depth=%d) failed: %d\n",
@@ -143,24 +155,27 @@ EXTRA_CLEANUP() {
     cc_stream_ok = 0;
 }
 
-static int cc_write(double t, double xc, double yc, double xm, double ym, double xk, double yk,
-                    unsigned flags, unsigned seq) {
-    union hal_stream_data d[9];
+/* one sample: t, the three commands, the three measurements, the three
+   compensations (read from the pins), flags, seq */
+static int cc_write(struct __comp_state *__comp_inst, double t, unsigned flags, unsigned seq) {
+    union hal_stream_data d[12];
     d[0].f = t;
-    d[1].f = xc;
-    d[2].f = yc;
-    d[3].f = xm;
-    d[4].f = ym;
-    d[5].f = xk;
-    d[6].f = yk;
-    d[7].u = flags;
-    d[8].u = seq;
+    d[1].f = x_cmd;
+    d[2].f = y_cmd;
+    d[3].f = z_cmd;
+    d[4].f = x_meas - x_meas_offset;
+    d[5].f = y_meas - y_meas_offset;
+    d[6].f = z_meas - z_meas_offset;
+    d[7].f = x_comp;
+    d[8].f = y_comp;
+    d[9].f = z_comp;
+    d[10].u = flags;
+    d[11].u = seq;
     return hal_stream_write(&cc_stream, d);
 }
 
 FUNCTION(_) {
     int req = capture_req ? 1 : 0, en, ready;
-    double xk = x_comp, yk = y_comp;
 
     /* arming: a rising edge of capture-req arms, an idle program disarms
        (idle wins, as flipflop's reset does) */
@@ -183,8 +198,7 @@ FUNCTION(_) {
 
     if (en) {
         unsigned flags = (sample_count == 0 ? CC_FIRST : 0u) | (lost ? CC_LOST : 0u);
-        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas - x_meas_offset, y_meas - y_meas_offset, xk, yk,
-                     flags, test_seq) < 0) {
+        if (cc_write(__comp_inst, ticks * fperiod, flags, test_seq) < 0) {
             lost = 1;
             overruns = overruns + 1;
             total_overruns = total_overruns + 1;
@@ -195,8 +209,7 @@ FUNCTION(_) {
         state = lost ? 2 : 1;
     } else if (end_pending) {
         unsigned flags = CC_LAST | (lost ? CC_LOST : 0u);
-        if (cc_write(ticks * fperiod, x_cmd, y_cmd, x_meas - x_meas_offset, y_meas - y_meas_offset, xk, yk,
-                     flags, test_seq) == 0) {
+        if (cc_write(__comp_inst, ticks * fperiod, flags, test_seq) == 0) {
             end_pending = 0;
             state = 0;
         } else {
@@ -216,7 +229,7 @@ FUNCTION(_) {
         beat_age_s += fperiod;
     }
     analyser_alive = beat_age_s * 1000.0 < heartbeat_timeout_ms;
-    ready = machine_on && all_homed && !x_ferror && !y_ferror;
+    ready = machine_on && all_homed && !x_ferror && !y_ferror && !z_ferror;
     if (prev_ready && !ready) machine_lost = machine_lost + 1;
     prev_ready = ready;
     machine_ready = ready;

@@ -58,6 +58,8 @@ Collector::Collector(const Config& c, ResultsStore& store, AnalysisWorker& worke
                      CollectorPort& port, std::size_t effect_pins, std::size_t class_pins)
     : cfg_(c), store_(store), worker_(worker), port_(port) {
   capture_.reserve(c.max_samples);
+  z_cmd_mm_.reserve(c.max_samples);
+  z_fb_mm_.reserve(c.max_samples);
   pins_.effects.assign(effect_pins, 0.0);
   pins_.classes.assign(class_pins, 0.0);
   pins_.fault_code = code(Fault::no_result);
@@ -134,8 +136,12 @@ void Collector::check_writers() {
     const std::string& key_value;
     const char* key;
   };
+  // Z only when the INI names its signal ([CIRCDIAG]Z_MEAS_SIGNAL).
+  const bool with_z = cfg_.expect.z_meas_signal != "?";
   for (const M& m : {M{"circle-capture.x-meas", cfg_.expect.x_meas_signal, "X_MEAS_SIGNAL"},
-                     M{"circle-capture.y-meas", cfg_.expect.y_meas_signal, "Y_MEAS_SIGNAL"}}) {
+                     M{"circle-capture.y-meas", cfg_.expect.y_meas_signal, "Y_MEAS_SIGNAL"},
+                     M{"circle-capture.z-meas", cfg_.expect.z_meas_signal, "Z_MEAS_SIGNAL"}}) {
+    if (m.key[0] == 'Z' && !with_z) break;
     std::string sig;
     std::vector<std::string> writer_pins;
     int w = port_.signal_writers(m.pin, sig, writer_pins);
@@ -163,6 +169,8 @@ void Collector::check_writers() {
 void Collector::start_test(unsigned s) {
   check_writers();
   capture_.clear();
+  z_cmd_mm_.clear();
+  z_fb_mm_.clear();
   collecting_ = true;
   lost_ = too_long_ = false;
   seq_ = s;
@@ -172,8 +180,34 @@ void Collector::start_test(unsigned s) {
   write_status(s);
 }
 
+void Collector::take_plane() {
+  double range[3];
+  for (int a = 0; a < 3; ++a) range[a] = cmd_max_mm_[a] - cmd_min_mm_[a];
+  // An integrator's pins are theirs: the plane comes from the path alone.
+  // Z still (or unlinked, or a tie): XY as before; else the stiller of X, Y.
+  if (range[2] <= range[0] && range[2] <= range[1]) {
+    capture_.plane = "XY";
+    capture_.axes = {{'x', 'y'}};
+  } else if (range[1] <= range[0]) {  // Y still: ZX, first Z, second X
+    std::swap(capture_.x_cmd_mm, capture_.y_cmd_mm);  // y <- X
+    std::swap(capture_.x_fb_mm, capture_.y_fb_mm);
+    std::swap(capture_.x_cmd_mm, z_cmd_mm_);  // x <- Z
+    std::swap(capture_.x_fb_mm, z_fb_mm_);
+    capture_.plane = "ZX";
+    capture_.axes = {{'z', 'x'}};
+  } else {  // X still: YZ, first Y, second Z
+    std::swap(capture_.x_cmd_mm, capture_.y_cmd_mm);  // x <- Y
+    std::swap(capture_.x_fb_mm, capture_.y_fb_mm);
+    std::swap(capture_.y_cmd_mm, z_cmd_mm_);  // y <- Z
+    std::swap(capture_.y_fb_mm, z_fb_mm_);
+    capture_.plane = "YZ";
+    capture_.axes = {{'y', 'z'}};
+  }
+}
+
 void Collector::end_test(double now_s) {
   collecting_ = false;
+  take_plane();
   test_end_time_s_ = now_s;
   if (analysing_) {
     // Dropped: once the previous one's outcome is in, the pins say busy
@@ -232,11 +266,19 @@ void Collector::feed(const StreamSample* samples, int n, double now_s) {
     // instrument sees the load, which the compensation really moved.
     const double k = cfg_.mm_per_unit;
     const bool joint = cfg_.measured_by == "joint-feedback";
-    if (capture_.size() < cfg_.max_samples)
-      capture_.push_back(s.t, k * s.x_cmd, k * s.y_cmd, k * (s.x_meas - (joint ? s.x_comp : 0.0)),
+    if (capture_.size() < cfg_.max_samples) {
+      const double cmd[3] = {k * s.x_cmd, k * s.y_cmd, k * s.z_cmd};
+      for (int a = 0; a < 3; ++a) {
+        if (capture_.size() == 0 || cmd[a] < cmd_min_mm_[a]) cmd_min_mm_[a] = cmd[a];
+        if (capture_.size() == 0 || cmd[a] > cmd_max_mm_[a]) cmd_max_mm_[a] = cmd[a];
+      }
+      capture_.push_back(s.t, cmd[0], cmd[1], k * (s.x_meas - (joint ? s.x_comp : 0.0)),
                          k * (s.y_meas - (joint ? s.y_comp : 0.0)));
-    else
+      z_cmd_mm_.push_back(cmd[2]);
+      z_fb_mm_.push_back(k * (s.z_meas - (joint ? s.z_comp : 0.0)));
+    } else {
       too_long_ = true;
+    }
   }
 }
 

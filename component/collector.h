@@ -99,6 +99,9 @@ class Collector {
 
  private:
   void check_writers();
+  // The test's plane from the command: the axis that stood still is the
+  // normal; the capture's columns become the plane's (first, second) axes.
+  void take_plane();
   void start_test(unsigned seq);
   void end_test(double now_s);
   bool take_finished();
@@ -109,7 +112,11 @@ class Collector {
   ResultsStore& store_;
   AnalysisWorker& worker_;
   CollectorPort& port_;
+  // The capture: X and Y in capture_'s x and y columns while collecting,
+  // Z beside them; take_plane() swaps the plane's axes into place.
   Trajectory capture_;
+  std::vector<double> z_cmd_mm_, z_fb_mm_;
+  double cmd_min_mm_[3] = {0, 0, 0}, cmd_max_mm_[3] = {0, 0, 0};
 
   PinValues pins_;
   bool have_result_ = false;

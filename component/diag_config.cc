@@ -86,7 +86,9 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
   };
   for (const Name& n : {Name{"X_JOINT", c.expect.x_joint}, Name{"Y_JOINT", c.expect.y_joint},
                         Name{"X_MEAS_SIGNAL", c.expect.x_meas_signal},
-                        Name{"Y_MEAS_SIGNAL", c.expect.y_meas_signal}})
+                        Name{"Y_MEAS_SIGNAL", c.expect.y_meas_signal},
+                        Name{"Z_JOINT", c.expect.z_joint},
+                        Name{"Z_MEAS_SIGNAL", c.expect.z_meas_signal}})
     if (!kv(n.key).empty() && n.dst == "?") n.dst = kv(n.key);
   if (c.models.empty()) c.models = kv("MODELS");
   if (c.machine_name.empty()) c.machine_name = kv("MACHINE_NAME");

@@ -120,7 +120,7 @@ bool HalAdapter::attach(int key, std::string& error) {
     error = msg;
     return false;
   }
-  int r = hal_stream_attach(&impl_->stream, impl_->comp_id, key, "fffffffuu");
+  int r = hal_stream_attach(&impl_->stream, impl_->comp_id, key, "ffffffffffuu");
   if (r < 0) {
     char msg[160];
     std::snprintf(msg, sizeof msg,
@@ -190,12 +190,15 @@ int HalAdapter::read(StreamSample* out, int max) {
     s.t = d[0].f;
     s.x_cmd = d[1].f;
     s.y_cmd = d[2].f;
-    s.x_meas = d[3].f;
-    s.y_meas = d[4].f;
-    s.x_comp = d[5].f;
-    s.y_comp = d[6].f;
-    s.flags = d[7].u;
-    s.seq = d[8].u;
+    s.z_cmd = d[3].f;
+    s.x_meas = d[4].f;
+    s.y_meas = d[5].f;
+    s.z_meas = d[6].f;
+    s.x_comp = d[7].f;
+    s.y_comp = d[8].f;
+    s.z_comp = d[9].f;
+    s.flags = d[10].u;
+    s.seq = d[11].u;
   }
   return n;
 }

@@ -10,8 +10,9 @@ namespace circdiag {
 
 // One sample of the circle_capture stream (see component/circle_capture.comp).
 struct StreamSample {
-  double t = 0, x_cmd = 0, y_cmd = 0, x_meas = 0, y_meas = 0;
-  double x_comp = 0, y_comp = 0;  // LinuxCNC's own compensation (joint.N.backlash-filt)
+  // circle_capture's sample: the three axes (an XY-only machine leaves Z at 0)
+  double t = 0, x_cmd = 0, y_cmd = 0, z_cmd = 0, x_meas = 0, y_meas = 0, z_meas = 0;
+  double x_comp = 0, y_comp = 0, z_comp = 0;  // LinuxCNC's own compensation (joint.N.backlash-filt)
   std::uint32_t flags = 0, seq = 0;
 };
 constexpr std::uint32_t kFlagFirst = 1, kFlagLast = 2, kFlagLost = 4;

@@ -713,3 +713,109 @@ BOOST_AUTO_TEST_CASE(thread_worker_analyses_beside_the_loop) {
   BOOST_TEST(Rig::json_file(c.results + "/status.json").number_or("tests", 0) == 2);
   std::system(("rm -rf '" + c.results + "'").c_str());
 }
+
+// ------------------------------------------------------------ planes (issue 15)
+namespace {
+
+// The stream of a test in `plane`: the simulated circle's first and second
+// axis on the plane's axes, the third axis standing still at `still_mm`
+// (commanded and measured), LinuxCNC's compensation `comp_mm` on every axis.
+std::vector<StreamSample> stream_in_plane(const Trajectory& t, const std::string& plane, double still_mm,
+                                          double comp_mm = 0) {
+  std::vector<StreamSample> v = stream_of(t, 1);
+  for (std::size_t i = 0; i < v.size(); ++i) {
+    StreamSample& s = v[i];
+    const double a_cmd = s.x_cmd, b_cmd = s.y_cmd, a_fb = s.x_meas, b_fb = s.y_meas;
+    if (plane == "ZX") {
+      s.z_cmd = a_cmd, s.x_cmd = b_cmd, s.z_meas = a_fb, s.x_meas = b_fb;
+      s.y_cmd = s.y_meas = still_mm;
+    } else if (plane == "YZ") {
+      s.y_cmd = a_cmd, s.z_cmd = b_cmd, s.y_meas = a_fb, s.z_meas = b_fb;
+      s.x_cmd = s.x_meas = still_mm;
+    } else {
+      s.z_cmd = s.z_meas = still_mm;
+    }
+    s.x_comp = s.y_comp = s.z_comp = comp_mm;
+  }
+  return v;
+}
+
+// The capture CSV of the (only) test in the results folder, read back with
+// circdiag's own reader; `columns` gets its column names.
+Trajectory capture_of(const Rig& r, std::vector<std::string>& columns) {
+  std::string name;
+  for (const std::string& w : r.written)
+    if (w.size() > 11 && w.compare(w.size() - 11, 11, ".fault.json") == 0)
+      name = Rig::json_file(w).string_or("capture_csv", "");
+  if (name.empty()) name = "latest.csv";
+  const std::string path = r.cfg.results + "/" + name;
+  Trajectory back;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(load_trajectory(path, back, err), path + ": " + err);
+  std::ifstream f(path);
+  std::string line;
+  while (std::getline(f, line) && (line.empty() || line[0] == '#')) {
+  }
+  columns.clear();
+  std::stringstream ss(line);
+  for (std::string c; std::getline(ss, c, ',');) columns.push_back(c);
+  return back;
+}
+
+// The test's plane is the two axes the command moves in: the capture's
+// columns are that plane's (first, second) axes, the values those fed, the
+// still axis left out, and the reader finds the plane again.
+void expect_capture_in_plane(const std::string& plane, const std::vector<std::string>& want_columns) {
+  Config c = Rig::base_config();
+  c.measured_by = "joint-feedback";
+  Rig r(c);
+  r.start_and_attach();
+  const Trajectory& t = machine("backlash_x=8");
+  const double comp_mm = 0.004;  // BACKLASH's share of the motor command: joint feedback loses it
+  r.feed(stream_in_plane(t, plane, 12.5, comp_mm));
+  BOOST_TEST(r.port.last.tests == 1);
+  std::vector<std::string> cols;
+  const Trajectory back = capture_of(r, cols);
+  BOOST_TEST(cols == want_columns, boost::test_tools::per_element());
+  BOOST_TEST(back.plane == plane);
+  BOOST_TEST_REQUIRE(back.size() == t.size());
+  double worst_mm = 0;
+  for (std::size_t i = 0; i < t.size(); ++i)
+    for (double d : {back.x_cmd_mm[i] - t.x_cmd_mm[i], back.y_cmd_mm[i] - t.y_cmd_mm[i],
+                     back.x_fb_mm[i] - (t.x_fb_mm[i] - comp_mm), back.y_fb_mm[i] - (t.y_fb_mm[i] - comp_mm)})
+      worst_mm = std::max(worst_mm, std::fabs(d));
+  BOOST_TEST(worst_mm < 1e-6);  // the CSV's 7 decimals
+  // The commanded path spans the 20 mm circle's diameter on both axes of the plane.
+  const auto span = [](const std::vector<double>& v) {
+    const auto mm = std::minmax_element(v.begin(), v.end());
+    return *mm.second - *mm.first;
+  };
+  BOOST_TEST(span(back.x_cmd_mm) == 40.0, boost::test_tools::tolerance(1e-3));
+  BOOST_TEST(span(back.y_cmd_mm) == 40.0, boost::test_tools::tolerance(1e-3));
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(a_zx_test_is_captured_as_zx) {
+  expect_capture_in_plane("ZX", {"t", "z_cmd", "x_cmd", "z_fb", "x_fb"});
+}
+
+BOOST_AUTO_TEST_CASE(a_yz_test_is_captured_as_yz) {
+  expect_capture_in_plane("YZ", {"t", "y_cmd", "z_cmd", "y_fb", "z_fb"});
+}
+
+// Z standing still (or its pins unlinked: 0) is the XY test of before: its
+// result and CSV as they were.
+BOOST_AUTO_TEST_CASE(an_xy_test_with_z_still_stays_xy) {
+  Rig r;
+  r.start_and_attach();
+  r.feed(stream_in_plane(machine("backlash_x=8"), "XY", -30.0));
+  expect_fault(r, Fault::none);
+  BOOST_TEST(std::fabs(r.port.last.effects[r.slot("backlash-x-um")] - 8.0) < 0.5);
+  std::vector<std::string> cols;
+  const Trajectory back = capture_of(r, cols);
+  BOOST_TEST(cols == (std::vector<std::string>{"t", "x_cmd", "y_cmd", "x_fb", "y_fb"}),
+             boost::test_tools::per_element());
+  BOOST_TEST(back.plane == "XY");
+  BOOST_TEST(back.header.plane.empty());  // no `# plane:` line in an XY capture
+}
