@@ -13,6 +13,7 @@ the first failure.
 import argparse
 import glob
 import json
+import math
 import os
 import random
 import shutil
@@ -1208,6 +1209,111 @@ def case_gcode_interp(args):
     check(kinds[5:] == ["ARC_FEED"] * 6 + ["ARC_FEED"] * 7 and all(abs(m[3] + 30) < 1e-6 for m in mv[3:]),
           "ballbar: the second call starts at S without any approach, all at Z-30 (%d moves after the first)" %
           (len(kinds) - 5))
+    gcode_planes(args)  # G18, G19 and partial arcs
+
+
+def canon_path(canon):
+    """Every move of a canonical command list as (kind, (x, y, z) end point, arc centre in the plane's
+    (first, second) axes or None, rotation +1 CCW / -1 CW / 0, plane "XY"|"ZX"|"YZ"). The interpreter's
+    ARC_FEED gives (first end, second end, first centre, second centre, rotation, axis end, ...) with
+    first/second Z, X in G18 and Y, Z in G19."""
+    plane, out = "XY", []
+    planes = {"CANON_PLANE_XY": "XY", "CANON_PLANE_XZ": "ZX", "CANON_PLANE_YZ": "YZ"}
+    for c in canon:
+        if c.startswith("SELECT_PLANE("):
+            plane = planes.get(c[len("SELECT_PLANE("):-1], plane)
+            continue
+        for kind in ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED", "ARC_FEED"):
+            if not c.startswith(kind + "("):
+                continue
+            v = [float(x) for x in c[len(kind) + 1:-1].split(",")]
+            if kind != "ARC_FEED":
+                out.append((kind, tuple(v[:3]), None, 0, plane))
+                continue
+            a, b, third = v[0], v[1], v[5]
+            xyz = {"XY": (a, b, third), "ZX": (b, third, a), "YZ": (third, a, b)}[plane]
+            out.append((kind, xyz, (v[2], v[3]), int(v[4]), plane))
+    return out
+
+
+def plane_coords(xyz, plane):
+    """(first, second, third) axis of a point in the plane's order."""
+    x, y, z = xyz
+    return {"XY": (x, y, z), "ZX": (z, x, y), "YZ": (y, z, x)}[plane]
+
+
+def gcode_planes(args):
+    """nc/circle_test.ngc in G18 and G19 and as a partial arc, through LinuxCNC's interpreter: the arcs
+    in the asked plane on the asked circle, CCW (G3) turning from the first axis to the second, the
+    third axis standing still, the arc from its start angle over its length, CCW then CW back over it,
+    the capture around the arcs, the soft limits of the plane's two axes checked over the path's real
+    extent, an arc under 180 deg refused; numbers compared with tolerances."""
+    ini = ("[TRAJ]\nLINEAR_UNITS = mm\n[AXIS_X]\nMIN_LIMIT = -254\nMAX_LIMIT = 254\n[AXIS_Y]\nMIN_LIMIT = -254\n"
+           "MAX_LIMIT = 254\n[AXIS_Z]\nMIN_LIMIT = -50.8\nMAX_LIMIT = 101.6\n")
+
+    def arcs_on_circle(path, plane, ca, cb, r, what):
+        arcs = [m for m in path if m[0] == "ARC_FEED"]
+        ok = arcs and all(m[4] == plane for m in arcs)
+        ends = [plane_coords(m[1], plane) for m in arcs]
+        centres_ok = all(abs(m[2][0] - ca) < 1e-3 and abs(m[2][1] - cb) < 1e-3 for m in arcs)
+        radii = [math.hypot(a - ca, b - cb) for a, b, _ in ends]
+        check(ok and centres_ok and max(abs(q - r) for q in radii) < 1e-3,
+              "%s: %d arcs in %s about (%g, %g), end points at radius %g: %s" %
+              (what, len(arcs), plane, ca, cb, r, ["%.4f" % q for q in radii[:3]]))
+        return arcs, ends
+
+    # G18, the ballbar's vertical test: 220 deg from -20 deg about Z-20 X10, R25
+    ca, cb, r = -20.0, 10.0, 25.0
+    canon, text = rs274(args, ini, ["G21 G90 G17", "G0 X3 Y7 Z60",
+                                    "o<circle_test> call [%g] [%g] [%g] [2000] [0] [18] [-20] [220]" % (ca, cb, r)])
+    path = canon_path(canon)
+    check("circle_test:" not in text, "G18 220 deg arc runs (%s)" % text.strip().splitlines()[-1:])
+    arcs, ends = arcs_on_circle(path, "ZX", ca, cb, r, "G18 arc")
+    angles = [math.degrees(math.atan2(b - cb, a - ca)) for a, b, _ in ends]
+    check(len(arcs) == 3 and [m[3] for m in arcs] == [1, -1, -1],
+          "G18 arc: CCW out, CW back, CW lead-out (rotations %s)" % [m[3] for m in arcs])
+    check(len(angles) == 3 and abs((angles[0] - 200 + 180) % 360 - 180) < 1e-3 and abs(angles[1] + 19.5) < 1e-3
+          and abs(angles[2] + 20) < 1e-3,
+          "G18 arc: out to -20 + 220 = 200 deg, back to -19.5 deg (capture end), lead-out to -20 deg (%s)" % angles)
+    check(all(abs(m[1][1] - 7) < 1e-6 for m in path[1:]), "G18: Y, the third axis, stays at 7 on every move")
+    moves = [m for m in path if m[0] != "ARC_FEED"]
+    s_z, s_x = ca + r * math.cos(math.radians(-20)), cb + r * math.sin(math.radians(-20))
+    check(len(moves) >= 4 and moves[1][0] == "STRAIGHT_TRAVERSE" and abs(moves[1][1][2] - 101.1) < 1e-3 and
+          moves[2][0] == "STRAIGHT_TRAVERSE" and abs(moves[2][1][0] - s_x) < 1e-3 and abs(moves[2][1][2] - 101.1) < 1e-3
+          and moves[3][0] == "STRAIGHT_FEED" and abs(moves[3][1][2] - s_z) < 1e-3,
+          "G18 approach: Z up to the clearance, X to S at the clearance, Z at feed down to S on the circle (%s)" %
+          [(m[0][:10], ["%.3f" % v for v in m[1]]) for m in moves[1:4]])
+    on, off = canon.index("SET_MOTION_OUTPUT_BIT(0)"), canon.index("CLEAR_MOTION_OUTPUT_BIT(0)")
+    arc_at = [i for i, c in enumerate(canon) if c.startswith("ARC_FEED")]
+    check(on < arc_at[0] and arc_at[1] < off < arc_at[2], "G18 arc: the capture is on over the out and back arcs")
+    # G19 full circle about Y5 Z-20: the seven arcs of the full test, X still
+    canon, text = rs274(args, ini, ["G21 G90", "G0 X-4 Y0 Z0", "o<circle_test> call [5] [-20] [25] [2000] [0] [19]"])
+    path = canon_path(canon)
+    arcs, ends = arcs_on_circle(path, "YZ", 5.0, -20.0, 25.0, "G19 full circle")
+    check(len(arcs) == 7 and [m[3] for m in arcs] == [1, 1, 1, -1, -1, -1, -1],
+          "G19: lead-in, circle, lead-out CCW, then four CW (%s)" % [m[3] for m in arcs])
+    check(all(abs(m[1][0] + 4) < 1e-6 for m in path[1:]), "G19: X, the third axis, stays at -4")
+    # the soft limits of the plane's axes over the path: the full ZX circle about Z90 reaches Z110 > 101.6;
+    # an arc from 90 to 270 deg (through 180) stays at or below Z 90 + 20 cos 90 = 90
+    canon, text = rs274(args, ini, ["G21 G90", "o<circle_test> call [90] [0] [20] [2000] [0] [18]"])
+    check("leaves the Z soft limits" in text and not canon_path(canon)[1:],
+          "G18 full circle about Z90 R20 (Z 110 > 101.6): refused, no move")
+    canon, text = rs274(args, ini, ["G21 G90", "o<circle_test> call [90] [0] [20] [2000] [0] [18] [90] [180]"])
+    path = canon_path(canon)
+    zs = [m[1][2] for m in path if m[0] == "ARC_FEED"]
+    check("circle_test:" not in text and zs and max(zs) < 90.001,
+          "G18 arc 90..270 deg about Z90: runs, highest arc end Z %.3f <= 90" % max(zs or [0]))
+    # G17 with a start angle: P at 30 deg, S at 30 - 60 = -30 deg
+    canon, text = rs274(args, ini, ["G21 G90", "o<circle_test> call [0] [0] [20] [2000] [0] [17] [30]"])
+    path = canon_path(canon)
+    arcs, ends = arcs_on_circle(path, "XY", 0.0, 0.0, 20.0, "G17 start 30 deg")
+    ang = [math.degrees(math.atan2(b, a)) for a, b, _ in ends]
+    check(len(ang) == 7 and abs(ang[0] - 30) < 1e-3 and abs(ang[-1] + 30) < 1e-3,
+          "G17 start 30 deg: P at 30 deg, back at S -30 deg (%s)" % ["%.2f" % q for q in ang])
+    for call, words in (("[0] [0] [20] [2000] [0] [18] [0] [170]", "180 deg or longer"),
+                        ("[0] [0] [20] [2000] [0] [20]", "plane must be")):
+        canon, text = rs274(args, ini, ["G21 G90", "o<circle_test> call " + call])
+        check(words in text and not canon_path(canon), "call %s: refused ('%s'), no move" % (call, words))
 
 
 CASES = {n[5:]: f for n, f in globals().items() if n.startswith("case_")}
