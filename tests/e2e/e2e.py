@@ -1310,6 +1310,19 @@ def gcode_planes(args):
     ang = [math.degrees(math.atan2(b, a)) for a, b, _ in ends]
     check(len(ang) == 7 and abs(ang[0] - 30) < 1e-3 and abs(ang[-1] + 30) < 1e-3,
           "G17 start 30 deg: P at 30 deg, back at S -30 deg (%s)" % ["%.2f" % q for q in ang])
+    # a lathe in G7 (diameter mode): the centre's X and the X words are diameters, the machine path is the
+    # one of G8 with the centre's X a radius (a factor of two in X would move it)
+    lathe = ini.replace("MIN_LIMIT = -50.8\nMAX_LIMIT = 101.6", "MIN_LIMIT = -100\nMAX_LIMIT = 100")
+    paths = {}
+    for mode, centre_x in (("G8", 40), ("G7", 80)):
+        canon, text = rs274(args, lathe, ["G21 G90 G18 " + mode,
+                                          "o<circle_test> call [-30] [%g] [20] [1000] [0] [18] [-20] [220]" % centre_x])
+        paths[mode] = [m[1] for m in canon_path(canon)]
+        check("circle_test:" not in text and len(paths[mode]) >= 6, "lathe %s arc runs (%d moves)" % (mode, len(paths[mode])))
+    same = len(paths["G7"]) == len(paths["G8"]) and all(
+        abs(p - q) < 1e-6 for a, b in zip(paths["G7"], paths["G8"]) for p, q in zip(a, b))
+    arcs_on_circle([m for m in canon_path(canon)], "ZX", -30.0, 40.0, 20.0, "lathe G7 arc (radius coordinates)")
+    check(same, "lathe: G7 with the centre at X diameter 80 moves exactly as G8 at X radius 40")
     for call, words in (("[0] [0] [20] [2000] [0] [18] [0] [170]", "180 deg or longer"),
                         ("[0] [0] [20] [2000] [0] [20]", "plane must be")):
         canon, text = rs274(args, ini, ["G21 G90", "o<circle_test> call " + call])
