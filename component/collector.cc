@@ -136,12 +136,14 @@ void Collector::check_writers() {
     const std::string& key_value;
     const char* key;
   };
-  // Z only when the INI names its signal ([CIRCDIAG]Z_MEAS_SIGNAL).
+  // Z only when the INI names its signal ([CIRCDIAG]Z_MEAS_SIGNAL); Y unless
+  // the INI names Z's and not Y's (a lathe: X and Z).
   const bool with_z = cfg_.expect.z_meas_signal != "?";
+  const bool with_y = cfg_.expect.y_meas_signal != "?" || !with_z;
   for (const M& m : {M{"circle-capture.x-meas", cfg_.expect.x_meas_signal, "X_MEAS_SIGNAL"},
                      M{"circle-capture.y-meas", cfg_.expect.y_meas_signal, "Y_MEAS_SIGNAL"},
                      M{"circle-capture.z-meas", cfg_.expect.z_meas_signal, "Z_MEAS_SIGNAL"}}) {
-    if (m.key[0] == 'Z' && !with_z) break;
+    if ((m.key[0] == 'Z' && !with_z) || (m.key[0] == 'Y' && !with_y)) continue;
     std::string sig;
     std::vector<std::string> writer_pins;
     int w = port_.signal_writers(m.pin, sig, writer_pins);
