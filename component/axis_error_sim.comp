@@ -16,7 +16,11 @@ simulated machine and models a semi-closed loop honestly:
   the bow of the OTHER axis's travel seen on this one (straightness-um,
   straightness-mid-mm, straightness-span-mm) and the sideways play of this
   axis when the other reverses (lateral-play-um); plus sensor noise
-  (noise-um) = load-pos, what a linear scale or a ballbar sees.
+  (noise-um) = load-pos, the tool centre: what an instrument (a ballbar, a
+  grid encoder) sees. scale-pos is what a linear scale on this axis reads: it
+  measures along its own way, so it has the load's own errors (backlash,
+  scale, cyclic, drift, offset, noise) but none of the cross-axis terms
+  (squareness, straightness, lateral play).
 
 Semantics follow circdiag's C++ simulator (algo/simulator.cc) and the
 effect table of DESIGN.md:
@@ -45,7 +49,8 @@ author "circdiag";
 
 pin in float motor_pos_cmd "motor position command from motion (joint.N.motor-pos-cmd), mm";
 pin out float motor_pos_fb "motor position as its encoder reads it (to joint.N.motor-pos-fb), mm";
-pin out float load_pos "load position as a linear scale sees it, mm";
+pin out float load_pos "the tool centre on this axis as an instrument sees it (every error), mm";
+pin out float scale_pos "what a linear scale along this axis reads: the load without the cross-axis terms (no squareness, straightness, lateral play), mm";
 pin out float drive_pos "load side of the deadband before the load's own errors (wire to the other instance's other-pos), mm";
 pin out s32 motor_dir "direction of the motor's last motion, +1/-1, 0 before any (wire to the other instance's other-dir)";
 pin in float other_pos "the other axis's drive-pos (for squareness and straightness), mm";
@@ -128,7 +133,7 @@ static double aes_gauss(unsigned *s) {
 
 FUNCTION(_) {
     double k = mm_per_unit > 0 ? mm_per_unit : 1.0;
-    double dt = fperiod, cmd = motor_pos_cmd * k, other = other_pos * k, v, motor_actual, half, load, u;
+    double dt = fperiod, cmd = motor_pos_cmd * k, other = other_pos * k, v, motor_actual, half, load, scale, u;
     int d;
 
     if (!started) {                       /* start at rest where motion is */
@@ -165,21 +170,23 @@ FUNCTION(_) {
     if (motor_actual - drive > half) drive = motor_actual - half;
     if (motor_actual - drive < -half) drive = motor_actual + half;
 
-    /* the load's own errors and the cross-axis terms */
-    load = drive + scale_ppm * 1e-6 * drive + squareness_urad * 1e-6 * other +
-           drift_um_min * 1e-3 * t / 60.0 + offset_um * 1e-3 - 0.5e-3 * lateral_play_um * other_dir;
+    /* the load's own errors along this axis's way (what its scale reads) */
+    scale = drive + scale_ppm * 1e-6 * drive + drift_um_min * 1e-3 * t / 60.0 + offset_um * 1e-3;
     if (cyclic_um != 0)
-        load += cyclic_um * 1e-3 * sin(2 * AES_PI * drive / (cyclic_pitch_mm > 0 ? cyclic_pitch_mm : 1) +
-                                       cyclic_phase_rad);
+        scale += cyclic_um * 1e-3 * sin(2 * AES_PI * drive / (cyclic_pitch_mm > 0 ? cyclic_pitch_mm : 1) +
+                                        cyclic_phase_rad);
+    if (noise_um > 0) scale += noise_um * 1e-3 * aes_gauss(&rng);
+    /* and the cross-axis terms the tool centre has on top */
+    load = scale + squareness_urad * 1e-6 * other - 0.5e-3 * lateral_play_um * other_dir;
     if (straightness_um != 0 && straightness_span_mm > 0) {
         u = (other - straightness_mid_mm) / straightness_span_mm;
         load += straightness_um * 1e-3 * u * u;
     }
-    if (noise_um > 0) load += noise_um * 1e-3 * aes_gauss(&rng);
 
     motor_pos_fb = motor_actual / k;
     drive_pos = drive / k;
     motor_dir = dir;
     load_pos = load / k;
+    scale_pos = scale / k;
     t += dt;
 }
