@@ -1087,6 +1087,57 @@ def case_motion_safe_path(args):
     check(max(rad) <= radius + tol, "no commanded point outside the circle: max radius %.4f mm <= R + %g" % (max(rad), tol))
 
 
+def case_machine_planes(args):
+    """Issue 15 on the LinuxCNC sim: the ballbar's vertical test, a ZX 220 deg arc from -20 deg (G18), on the
+    sim mill (measured by the instrument: squareness visible) and on the sim lathe (X and Z only) in G8 and in
+    G7 (diameter mode). Each: the capture in the ZX plane, JSON test.plane ZX, partial, the arc's start and
+    length; the injected backlash of both axes (and the mill's squareness) within 15 %; the lathe's radius
+    and scale the programmed ones (a factor of two slipped into X would be a huge scale_mismatch); G7 equal
+    to G8."""
+    arc = ["--plane", "ZX", "--arc=-20:220", "--feed", "2000", "--effects", "all", "--circularity-um", "200"]
+    runs = (("mill", ["--machine", "mill", "--source", "instrument", "--radius", "40", "--centre", "0,0",
+                      "--inject", "backlash_z=10,backlash_x=6,squareness=20"]),
+            ("lathe-G8", ["--machine", "lathe", "--radius", "30", "--centre", "0,40",
+                          "--inject", "backlash_z=10,backlash_x=6"]),
+            ("lathe-G7", ["--machine", "lathe", "--diameter-mode", "--radius", "30", "--centre", "0,40",
+                          "--inject", "backlash_z=10,backlash_x=6"]))
+    got = {}
+    for name, extra in runs:
+        results = os.path.join(args.work, "results-" + name)
+        r = Run(args, results, arc + extra)
+        t = r.tests()[0] if r.status else None
+        if not check(t is not None and t["captured"] and pin(t, "result-ready") is True,
+                     "%s: the arc was captured and analysed (fault-code %s)" % (name, t and pin(t, "fault-code"))):
+            continue
+        doc = load_latest(results)
+        test = doc["test"]
+        check(test.get("plane") == "ZX" and test.get("axes") == ["z", "x"] and test.get("partial") is True,
+              "%s: JSON test.plane %s, axes %s, partial %s" % (name, test.get("plane"), test.get("axes"),
+                                                               test.get("partial")))
+        near(test.get("arc_deg"), 220, "%s: test.arc_deg" % name, rel=0.05)
+        with open(os.path.join(results, "latest.csv")) as f:
+            lines = f.read().splitlines()
+        head = [ln for ln in lines if ln and not ln.startswith("#")][0].split(",")
+        check("# plane: ZX" in lines[:5] and head[:5] == ["t", "z_cmd", "x_cmd", "z_fb", "x_fb"],
+              "%s: the capture CSV is ZX (%s)" % (name, head))
+        got[name] = {n: effect_from_json(doc, n) for n in ("backlash_z", "backlash_x", "squareness", "scale_mismatch")}
+        got[name]["radius_mm"] = test.get("radius_mm")
+        near(got[name]["backlash_z"], 10, "%s: backlash_z" % name, rel=0.15)
+        near(got[name]["backlash_x"], 6, "%s: backlash_x" % name, rel=0.15)
+    if "mill" in got:
+        near(got["mill"]["squareness"], 20, "mill ZX (instrument): squareness", rel=0.15)
+    for name in ("lathe-G8", "lathe-G7"):
+        if name in got:
+            near(got[name]["radius_mm"], 30, "%s: radius (radius coordinates)" % name, rel=1e-3)
+            sm = got[name]["scale_mismatch"] or 0.0
+            check(abs(sm) < 50, "%s: scale_mismatch %.1f ppm (a factor of two in X would be ~1e6)" % (name, sm))
+    if "lathe-G8" in got and "lathe-G7" in got:
+        for k in ("backlash_z", "backlash_x", "radius_mm"):
+            a, b = got["lathe-G7"][k], got["lathe-G8"][k]
+            check(a is not None and b is not None and abs(a - b) <= max(0.3, 0.02 * abs(b)),
+                  "lathe G7 %s %s = G8 %s" % (k, a, b))
+
+
 def rs274(args, ini_text, program_lines):
     """Run a program through LinuxCNC's own interpreter (rs274, no HAL) with nc/ on the subroutine path:
     (canonical commands, operator messages)."""
