@@ -45,8 +45,9 @@ class TestPort : public CollectorPort {
     ++published;
   }
   unsigned machine_lost() override { return lost_count; }
-  int signal_writers(const std::string&, std::string& signal,
+  int signal_writers(const std::string& pin, std::string& signal,
                      std::vector<std::string>& writer_pins) override {
+    if (pin == unlinked_pin) return -1;  // e.g. a lathe's circle-capture.y-meas
     signal = "circdiag-x-meas";
     writer_pins.assign(static_cast<std::size_t>(std::max(writers, 0)), writer_pin);
     return writers;
@@ -56,6 +57,7 @@ class TestPort : public CollectorPort {
   unsigned lost_count = 0;
   int writers = 1;
   std::string writer_pin = "aes-x.load-pos";
+  std::string unlinked_pin;
 };
 
 // Runs the pipeline in the caller's thread; `hold` keeps the outcome back
@@ -818,4 +820,29 @@ BOOST_AUTO_TEST_CASE(an_xy_test_with_z_still_stays_xy) {
              boost::test_tools::per_element());
   BOOST_TEST(back.plane == "XY");
   BOOST_TEST(back.header.plane.empty());  // no `# plane:` line in an XY capture
+}
+
+// A lathe: X and Z named in the INI, no Y, circle-capture.y-meas linked to
+// nothing. Only X's and Z's writers are checked; the ZX test is captured as
+// ZX. The same unlinked pin on a mill (Y_MEAS_SIGNAL given) is no-writer.
+BOOST_AUTO_TEST_CASE(a_lathe_checks_the_writers_of_x_and_z_only) {
+  Config c = Rig::base_config();
+  c.expect.x_meas_signal = "circdiag-x-load";
+  c.expect.z_meas_signal = "circdiag-z-load";
+  Rig r(c);
+  r.port.unlinked_pin = "circle-capture.y-meas";
+  r.start_and_attach();
+  r.feed(stream_in_plane(machine("backlash_x=8"), "ZX", 0.0));
+  BOOST_TEST(r.port.last.tests == 1);
+  BOOST_TEST(r.port.last.fault_code != code(Fault::no_writer));
+  std::vector<std::string> cols;
+  BOOST_TEST(capture_of(r, cols).plane == "ZX");
+
+  Config mill = c;
+  mill.expect.y_meas_signal = "circdiag-y-load";
+  Rig m(mill);
+  m.port.unlinked_pin = "circle-capture.y-meas";
+  m.start_and_attach();
+  m.feed(stream_in_plane(machine("backlash_x=8"), "ZX", 0.0));
+  BOOST_TEST(m.port.last.fault_code == code(Fault::no_writer));
 }
