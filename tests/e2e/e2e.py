@@ -1123,7 +1123,11 @@ def case_machine_planes(args):
         check(test.get("plane") == "ZX" and test.get("axes") == ["z", "x"] and test.get("partial") is True,
               "%s: JSON test.plane %s, axes %s, partial %s" % (name, test.get("plane"), test.get("axes"),
                                                                test.get("partial")))
-        near(test.get("arc_deg"), 220, "%s: test.arc_deg" % name, rel=0.05)
+        # the analysed arc: the commanded 220 deg less the ramps at its ends (constant feed only)
+        arc_deg, start_deg = test.get("arc_deg") or 0, test.get("start_deg")
+        check(200 <= arc_deg <= 220.5 and start_deg is not None and -20.5 <= start_deg <= -10,
+              "%s: the analysed arc %.1f deg from %s deg lies in the commanded 220 deg from -20" %
+              (name, arc_deg, start_deg))
         with open(os.path.join(results, "latest.csv")) as f:
             lines = f.read().splitlines()
         head = [ln for ln in lines if ln and not ln.startswith("#")][0].split(",")
