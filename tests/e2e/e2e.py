@@ -841,10 +841,14 @@ def case_machine_inch(args):
         check(abs(new - want) <= 0.01 * abs(want) + 1e-7,
               "%s: [JOINT_0] BACKLASH %.7f in the INI's units, want %.7f (%.3f um / %.1f mm per unit)" % (
                   machine, new, want, fitted_um, mm_per_unit))
+    # circularity is the spread of the extremes of the radial deviation: with the sim's 0.2 um of noise
+    # its extremes move by about 0.1 um from one run to the next (the capture starts at another point of
+    # the noise), on either machine; 0.4 um is 4 of those and still 1/20 of what a unit slip (25.4x) does
     for k, v in got["mill"].items():
         w = got["mill-inch"][k]
-        check(v is not None and w is not None and abs(w - v) <= max(0.01 * abs(v), 0.05),
-              "%s: inch %.4f, metric %.4f (within 1 %%)" % (k, w, v))
+        tol = max(0.01 * abs(v), 0.4 if k == "circularity-um" else 0.05)
+        check(v is not None and w is not None and abs(w - v) <= tol,
+              "%s: inch %.4f, metric %.4f (within %.3g)" % (k, w, v, tol))
 
 
 def case_machine_twopass(args):
