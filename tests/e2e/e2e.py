@@ -464,7 +464,7 @@ def case_bad_config(args):
     replay_fault(args, "circularity-missing", csv, {"CIRCULARITY_UM": None}, 17, 2, ["CIRCULARITY_UM is missing"])
     replay_fault(args, "circularity-negative", csv, {"CIRCULARITY_UM": "-5"}, 17, 2, ["CIRCULARITY_UM", "positive"])
     replay_fault(args, "circularity-text", csv, {"CIRCULARITY_UM": "twenty"}, 17, 2, ["CIRCULARITY_UM", "'twenty'"])
-    replay_fault(args, "effect-max-unknown", csv, {"EFFECT_MAX": "backlash_z=3"}, 17, 2, ["EFFECT_MAX", "backlash_z"])
+    replay_fault(args, "effect-max-unknown", csv, {"EFFECT_MAX": "backlash_w=3"}, 17, 2, ["EFFECT_MAX", "backlash_w"])
     # a gate limit on what the source cannot see (joint feedback is blind to backlash and squareness): 17
     replay_fault(args, "effect-max-blind", csv, {"MEASURED_BY": "joint-feedback", "EFFECT_MAX": "backlash_x=10,squareness=50"},
                  17, 2, ["EFFECT_MAX", "backlash_x, squareness", "cannot see"])
@@ -519,7 +519,7 @@ def case_bad_config_hal(args):
 
 def case_bad_input(args):
     """One clear error line and exit code 2 on bad input; no HAL started."""
-    for extra, word in ((["--inject", "backlash_z=3"], "unknown effect"),
+    for extra, word in ((["--inject", "backlash_w=3"], "unknown effect"),
                         (["--inject", "backlash_x=abc"], "not a number"),
                         (["--radius", "-5"], "positive")):
         p = subprocess.run([RUNNER, "--build", args.build, "--results", os.path.join(args.work, "r")] + extra,

@@ -72,7 +72,9 @@ class FakeStat:
 def write_ini(folder, circdiag, xlim=(-254, 254), ylim=(-254, 254)):
     nc = os.path.join(folder, "nc")
     os.makedirs(nc, exist_ok=True)
-    shutil.copy(os.path.join(REPO, "nc", "circle_test.ngc"), nc)
+    for name in os.listdir(os.path.join(REPO, "nc")):  # the shipped O-subs (circle_test calls circle_test_arc)
+        if name.endswith(".ngc"):
+            shutil.copy(os.path.join(REPO, "nc", name), nc)
     var = os.path.join(folder, "machine.var")
     with open(var, "w") as f:
         f.write("5220\t1.000000\n")

@@ -257,9 +257,12 @@ BOOST_AUTO_TEST_CASE(simulate_plane_on_the_command_line) {
   const Outcome s = run("simulate --plane YZ --arc -20:220 --inject backlash_z=7 --seed 17 -o " + csv);
   BOOST_REQUIRE_MESSAGE(s.exit_code == 0, s.err);
   std::ifstream in(csv);
-  std::string header;
-  std::getline(in, header);
+  // `# key: value` lines may come first (DESIGN.md); the first other line names the columns
+  std::string header, plane_line;
+  while (std::getline(in, header) && header.rfind("#", 0) == 0)
+    if (header.rfind("# plane:", 0) == 0) plane_line = header;
   BOOST_TEST(header == "t,y_cmd,z_cmd,y_fb,z_fb");
+  BOOST_TEST((plane_line.empty() || plane_line.find("YZ") != std::string::npos), plane_line);
   const Outcome a = run("analyze " + csv + " --json " + json);
   BOOST_REQUIRE_MESSAGE(a.exit_code == 0, a.err);
   JsonValue j;
