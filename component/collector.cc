@@ -147,6 +147,10 @@ void Collector::check_writers() {
     std::string sig;
     std::vector<std::string> writer_pins;
     int w = port_.signal_writers(m.pin, sig, writer_pins);
+    // z-meas on no signal: circdiag_z.hal is not loaded (an XY configuration,
+    // perhaps from before the planes, whose INI may name Z's signal anyway):
+    // Z is not sampled and every test is XY
+    if (w < 0 && m.key[0] == 'Z') continue;
     for (const std::string& p : writer_pins)
       if (step_generator_pin_.empty() && is_step_generator_feedback(p)) {
         step_generator_pin_ = p;
