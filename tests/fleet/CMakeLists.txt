@@ -26,6 +26,11 @@ foreach(src ${FLEET_TESTS})
   add_dependencies(${name} circdiag)
   add_test(NAME ${name} COMMAND ${name} --log_level=message)
   set_tests_properties(${name} PROPERTIES LABELS fleet)
+  # the trend's statistics over 100 seeds (about 15 s, 93 s under the sanitizers): label long, left
+  # out of `make test-asan`; algo/trend's code runs there in the history tests' trend queries
+  if(name STREQUAL "test_trend_truth")
+    set_tests_properties(${name} PROPERTIES LABELS "fleet;long")
+  endif()
   if(name MATCHES "tls")  # its own broker (TLS and a password required), no fixture
     target_compile_definitions(${name} PRIVATE MQTT_FIXTURE="${CMAKE_CURRENT_SOURCE_DIR}/mqtt_fixture.py")
   endif()
