@@ -122,6 +122,12 @@ class Effect {
   virtual bool in_default_model() const { return false; }
   // In every model (the fit adds it; the set-up, not a machine error).
   virtual bool always_in_model() const { return false; }
+  // The circle's own terms (centre, radius): how the test circle lies, fitted
+  // with every model; not an error a recognition class or report names.
+  virtual bool circle_term() const { return false; }
+  // A term of one test that a series never shares between tests (the set-up,
+  // the test's own radius, drift, vibration), algo/series.cc.
+  virtual bool per_test() const { return false; }
   // The error class of the paper's recognition (algo/recognition/) it is
   // one of: "backlash", "reversal_spike", "cyclic_x", "cyclic_y",
   // "scale_mismatch"; "" for none. The classes' training machines get the

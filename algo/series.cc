@@ -440,9 +440,9 @@ void split_radius(SeriesResult& r) {
 }  // namespace
 
 Sharing effect_sharing(const std::string& effect) {
-  if (effect == "center" || effect == "radius" || effect == "drift" || effect == "vibration") return Sharing::per_test;
-  if (effect == "servo_mismatch") return Sharing::axis_lag;
   const Effect* e = find_effect(effect);
+  if (e && e->per_test()) return Sharing::per_test;
+  if (effect == "servo_mismatch") return Sharing::axis_lag;
   return e && e->axis() >= 0 ? Sharing::axis : Sharing::plane;
 }
 

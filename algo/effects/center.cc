@@ -14,6 +14,8 @@ class Center : public Effect {
   unsigned seen_by() const override { return kServoSources; }
   bool in_default_model() const override { return true; }
   bool always_in_model() const override { return true; }
+  bool circle_term() const override { return true; }
+  bool per_test() const override { return true; }
   std::string signature() const override { return "one lobe: the plot shifted along the offset"; }
   std::vector<SimPin> sim_pins() const override { return {{"aes-x.offset-um", "x"}, {"aes-y.offset-um", "y"}}; }
   bool in_machine_model() const override { return false; }

@@ -16,6 +16,7 @@ class Drift : public Effect {
     return {{"aes-x.drift-um-min", "x"}, {"aes-y.drift-um-min", "y"}};
   }
   bool in_machine_model() const override { return false; }
+  bool per_test() const override { return true; }
   void remedy(RemedyContext& ctx) const override {
     ctx.proposal.reason = "thermal drift during the test: warm the machine up; a static table cannot follow it";
   }

@@ -12,6 +12,8 @@ class Radius : public Effect {
   int columns() const override { return 1; }
   unsigned seen_by() const override { return kServoSources; }
   bool in_default_model() const override { return true; }
+  bool circle_term() const override { return true; }
+  bool per_test() const override { return true; }
   std::string signature() const override { return "a constant: the whole plot larger or smaller"; }
   std::string sim_note() const override { return "the radius error is the servo lag, --lag-ms"; }
   void remedy(RemedyContext& ctx) const override {

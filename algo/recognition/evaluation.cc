@@ -133,7 +133,7 @@ bool physical_answer(const Machine& m, PhysicalAnswer& out, std::string& error) 
         best = e.contribution_um;
         out.main_class = k;
       }
-    } else if (e.name != "center" && e.name != "radius") {
+    } else if (const Effect* fx = find_effect(e.name); !(fx && fx->circle_term())) {
       out.other_effects += (out.other_effects.empty() ? "" : "+") + e.name;
     }
   }
