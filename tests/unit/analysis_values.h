@@ -1,5 +1,6 @@
-// Shared by the arc and trace tests: a fitted effect's reported size, and
-// whether the analysis named an effect not identifiable (with a reason).
+// Shared by the arc, plane and trace tests: a fitted effect's reported size,
+// whether the analysis named an effect not identifiable (with a reason), and
+// an analysis that must succeed.
 #pragma once
 #include <boost/test/unit_test.hpp>
 #include <optional>
@@ -17,4 +18,17 @@ inline bool listed(const circdiag::AnalysisResult& r, const std::string& effect)
   for (const circdiag::NotIdentifiable& n : r.not_identifiable)
     if (n.effect == effect) return !n.reason.empty();
   return false;
+}
+
+inline circdiag::AnalysisResult analysed(const circdiag::Trajectory& traj, const std::string& effects = "default") {
+  circdiag::AnalysisOptions options;
+  options.effects = effects;
+  circdiag::AnalysisResult r;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(circdiag::analyze(traj, options, r, err), err);
+  return r;
+}
+
+inline bool in_model(const circdiag::AnalysisResult& r, const std::string& effect) {
+  return circdiag::fitted_value(r, effect).has_value();
 }

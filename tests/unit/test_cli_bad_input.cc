@@ -12,6 +12,7 @@
 #include "json_read.h"
 #include "simulator.h"
 #include "trajectory.h"
+#include "cli_run.h"
 
 using namespace circdiag;
 namespace bdata = boost::unit_test::data;
@@ -20,20 +21,7 @@ namespace {
 
 const std::string kDir = "cli_bad_input_files";
 
-struct Outcome {
-  int exit_code;
-  std::string err;
-};
-
-Outcome run(const std::string& args) {
-  std::string err_path = kDir + "/stderr.txt";
-  std::string cmd = std::string(CIRCDIAG_BINARY) + " " + args + " > /dev/null 2> " + err_path;
-  int status = std::system(cmd.c_str());
-  std::ifstream in(err_path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), ss.str()};
-}
+Outcome run(const std::string& args) { return run_cli(kDir, args); }
 
 void write(const std::string& name, const std::string& content) {
   std::ofstream(kDir + "/" + name, std::ios::binary) << content;

@@ -18,6 +18,7 @@
 
 #include "analysis.h"
 #include "analysis_values.h"
+#include "cli_run.h"
 #include "compensation.h"
 #include "json_read.h"
 #include "simulator.h"
@@ -46,31 +47,7 @@ Trajectory simulated(const std::string& plane, const std::string& inject, std::u
   return traj;
 }
 
-AnalysisResult analysed(const Trajectory& traj, const std::string& effects = "default") {
-  AnalysisOptions options;
-  options.effects = effects;
-  AnalysisResult r;
-  std::string err;
-  BOOST_REQUIRE_MESSAGE(analyze(traj, options, r, err), err);
-  return r;
-}
-
-bool in_model(const AnalysisResult& r, const std::string& effect) { return fitted_value(r, effect).has_value(); }
-
-struct Outcome {
-  int exit_code;
-  std::string err;
-};
-
-Outcome run(const std::string& args) {
-  const std::string err_path = kDir + "/stderr.txt";
-  const std::string cmd = std::string(CIRCDIAG_BINARY) + " " + args + " > /dev/null 2> " + err_path;
-  const int status = std::system(cmd.c_str());
-  std::ifstream in(err_path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), ss.str()};
-}
+Outcome run(const std::string& args) { return run_cli(kDir, args); }
 
 std::string text_of(const std::string& path) {
   std::ifstream in(path);
