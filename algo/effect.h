@@ -22,6 +22,11 @@ namespace circdiag {
 
 struct RemedyContext;  // algo/remedy.h
 
+// The axes of a test's plane, first and second (DESIGN.md "Planes, arcs and
+// traces"): {'x','y'} XY, {'z','x'} ZX, {'y','z'} YZ.
+using PlaneAxes = std::array<char, 2>;
+constexpr PlaneAxes kPlaneXY{{'x', 'y'}};
+
 // The measurement sources of DESIGN.md ("What is measured"), as bits.
 enum Source : unsigned {
   kJointFeedback = 1,  // the motor's encoder of a semi-closed loop: sees the servo only
@@ -35,7 +40,8 @@ constexpr unsigned kGeometrySources = kInstrument;
 const std::vector<std::string>& source_names();
 
 // How the simulated machine (component/axis_error_sim.comp, instances
-// aes-x and aes-y, set by hal/sim/run-circle-test) shows an effect: the pin
+// aes-x, aes-y and aes-z, set by hal/sim/run-circle-test) shows an effect in
+// a test in one plane (Effect::sim_pins): the pin
 // gets `scale * value` of the parameter added to the run's base value of
 // that pin (0, or --lag-ms for lag-ms); with no parameter it is set to
 // `scale` (a fixed phase).
@@ -135,9 +141,16 @@ class Effect {
   virtual std::string recognition_class() const { return ""; }
   // One line for the docs: how it shapes the polar plot.
   virtual std::string signature() const = 0;
-  // The simulated machine's pins for it; empty: the simulator cannot inject
-  // it (then `sim_note()` may say why).
-  virtual std::vector<SimPin> sim_pins() const { return {}; }
+  // The simulated machine's pins for it in a test in the plane with these
+  // axes: an effect of the plane on the instances of the plane's first and
+  // second axis (squareness in ZX on aes-z), an axis effect on its axis's
+  // (a bow across the axis on the plane's other axis). Empty in every plane:
+  // the simulator cannot inject it (then `sim_note()` may say why); empty in
+  // one plane only: the effect does not show in a test there (Z's bow in XY).
+  virtual std::vector<SimPin> sim_pins(const PlaneAxes& axes) const {
+    (void)axes;
+    return {};
+  }
   virtual std::string sim_note() const { return ""; }
   // In the ideal-machine model behind compensate's expected gain (the
   // set-up and the drift are not machine errors a compensation removes).
@@ -167,11 +180,6 @@ bool parse_effect_values(const std::string& text, EffectValues& out, std::string
 // characters (a newline, NUL, ...) shown as \n, \t, \r or \xNN, and at
 // most `max_chars` characters (then "...").
 std::string printable_message(const std::string& message, std::size_t max_chars = 300);
-
-// The axes of a test's plane, first and second (DESIGN.md "Planes, arcs and
-// traces"): {'x','y'} XY, {'z','x'} ZX, {'y','z'} YZ.
-using PlaneAxes = std::array<char, 2>;
-constexpr PlaneAxes kPlaneXY{{'x', 'y'}};
 
 // An effect of a test in the plane with these axes: an effect of the plane
 // (scale_mismatch, squareness, ... between its first and second axis), or

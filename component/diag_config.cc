@@ -140,6 +140,39 @@ void check_visible_limits(Config& c) {
   if (!blind.empty()) c.fault(Fault::bad_tolerance, blind);
 }
 
+// A gate limit on an effect no test of this machine has (backlash_y on a
+// lathe, backlash_z where Z is not sampled) would pass any machine: refused
+// (fault bad-tolerance). The machine's axes are those [CIRCDIAG] names a
+// joint for; its planes those of two of them. A test in one plane is judged
+// on that plane's effects only (analyze: a limit on another plane's effect
+// has no value in it), so a mill's XY and ZX limits live side by side.
+void check_limits_in_planes(Config& c) {
+  std::string axes;
+  for (const auto& [letter, joint] :
+       {std::pair<char, const std::string*>{'x', &c.expect.x_joint}, {'y', &c.expect.y_joint}, {'z', &c.expect.z_joint}})
+    if (*joint != "?") axes += letter;
+  std::vector<PlaneAxes> planes;
+  for (const PlaneAxes& p : {kPlaneXY, PlaneAxes{{'z', 'x'}}, PlaneAxes{{'y', 'z'}}})
+    if (axes.find(p[0]) != std::string::npos && axes.find(p[1]) != std::string::npos) planes.push_back(p);
+  if (planes.empty()) return;  // the INI names no two joints: nothing to check against
+  std::string names, plane_names;
+  for (const PlaneAxes& p : planes)
+    plane_names += (plane_names.empty() ? "" : ", ") + std::string{static_cast<char>(std::toupper(p[0])),
+                                                                    static_cast<char>(std::toupper(p[1]))};
+  for (const auto& limit : c.analysis.tolerances.effect_max) {
+    const Effect* e = find_effect(limit.first);
+    bool of_a_plane = false;
+    for (const PlaneAxes& p : planes) of_a_plane = of_a_plane || (e && effect_in_plane(*e, p));
+    if (!of_a_plane) names += (names.empty() ? "" : ", ") + limit.first;
+  }
+  if (names.empty()) return;
+  std::string joints;
+  for (char a : axes) joints += (joints.empty() ? "" : ", ") + std::string(1, static_cast<char>(std::toupper(a))) + "_JOINT";
+  c.fault(Fault::bad_tolerance, "[CIRCDIAG]EFFECT_MAX limits " + names + ", which no test on this machine has (its " +
+                                    "planes: " + plane_names + "; [CIRCDIAG] names " + joints +
+                                    "): the gate would pass any value; remove them");
+}
+
 }  // namespace
 
 bool configure(int argc, char** argv, Config& c, bool& help, std::string& error) {
@@ -219,6 +252,7 @@ bool configure(int argc, char** argv, Config& c, bool& help, std::string& error)
     return false;
   }
   check_visible_limits(c);
+  check_limits_in_planes(c);
   return true;
 }
 

@@ -24,7 +24,7 @@ class Backlash : public Effect {
   std::string signature() const override {
     return "a step where the axis reverses, outward on the new side, opposite in CCW and CW";
   }
-  std::vector<SimPin> sim_pins() const override {
+  std::vector<SimPin> sim_pins(const PlaneAxes&) const override {
     return {{effects::sim_instance(axis_) + "backlash-um", "um", 1, true}};
   }
   std::vector<ParamLimit> limits() const override {

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "../effect.h"
+#include "../trace_format.h"
 
 namespace circdiag {
 namespace {
@@ -52,6 +53,55 @@ std::string pin_text(const SimPin& p) {
   else
     v = number(p.scale) + " " + p.param;
   return p.pin + " = " + v + (p.positive ? " (> 0)" : "");
+}
+
+// The planes of a test (DESIGN.md "Planes, arcs and traces"), as the catalogue lists the sim's pins.
+const char* const kPlaneNames[] = {"XY", "ZX", "YZ"};
+
+PlaneAxes axes_of(const char* plane) {
+  PlaneAxes axes = kPlaneXY;
+  plane_axes(plane, axes);
+  return axes;
+}
+
+bool same_pins(const std::vector<SimPin>& a, const std::vector<SimPin>& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (a[i].pin != b[i].pin || a[i].param != b[i].param || a[i].scale != b[i].scale) return false;
+  return true;
+}
+
+// The sim's pins of an effect: in an XY test, then those of the planes where
+// they differ ("; in ZX: ..."); `tick` quotes each pin (Markdown's `).
+std::string pins_text(const Effect& e, const std::string& sep, const std::string& tick) {
+  auto join = [&](const std::vector<SimPin>& pins) {
+    std::string o;
+    for (std::size_t i = 0; i < pins.size(); ++i) o += (i ? sep : "") + tick + pin_text(pins[i]) + tick;
+    return o.empty() ? std::string("none") : o;
+  };
+  const std::vector<SimPin> xy = e.sim_pins(kPlaneXY);
+  std::string o = xy.empty() ? "" : join(xy);
+  for (const char* plane : kPlaneNames) {
+    const std::vector<SimPin> pins = e.sim_pins(axes_of(plane));
+    if (!same_pins(pins, xy)) o += (o.empty() ? "" : "; ") + std::string("in ") + plane + ": " + join(pins);
+  }
+  return o;
+}
+
+bool simulated(const Effect& e) {
+  for (const char* plane : kPlaneNames)
+    if (!e.sim_pins(axes_of(plane)).empty()) return true;
+  return false;
+}
+
+std::string pins_json(const std::vector<SimPin>& pins) {
+  std::string o = "[";
+  for (std::size_t i = 0; i < pins.size(); ++i)
+    o += (i ? ", " : "") + std::string("{\"pin\": ") + quote(pins[i].pin) +
+         ", \"param\": " + (pins[i].param.empty() ? "null" : quote(pins[i].param)) +
+         ", \"scale\": " + number(pins[i].scale) + ", \"magnitude\": " + (pins[i].magnitude ? "true" : "false") +
+         ", \"positive\": " + (pins[i].positive ? "true" : "false") + "}";
+  return o + "]";
 }
 
 std::string hyphen(std::string s) {
@@ -121,15 +171,10 @@ std::string catalogue_json() {
       << ", \"always_in_model\": " << (e->always_in_model() ? "true" : "false")
       << ", \"recognition_class\": "
       << (e->recognition_class().empty() ? "null" : quote(e->recognition_class()))
-      << ",\n   \"sim\": {\"pins\": [";
-    const std::vector<SimPin> pins = e->sim_pins();
-    for (std::size_t i = 0; i < pins.size(); ++i)
-      o << (i ? ", " : "") << "{\"pin\": " << quote(pins[i].pin)
-        << ", \"param\": " << (pins[i].param.empty() ? "null" : quote(pins[i].param))
-        << ", \"scale\": " << number(pins[i].scale)
-        << ", \"magnitude\": " << (pins[i].magnitude ? "true" : "false")
-        << ", \"positive\": " << (pins[i].positive ? "true" : "false") << "}";
-    o << "], \"note\": " << quote(e->sim_note()) << "}}";
+      << ",\n   \"sim\": {\"pins\": " << pins_json(e->sim_pins(kPlaneXY)) << ",\n    \"planes\": {";
+    for (const char* plane : kPlaneNames)
+      o << (plane == kPlaneNames[0] ? "" : ", ") << quote(plane) << ": " << pins_json(e->sim_pins(axes_of(plane)));
+    o << "}, \"note\": " << quote(e->sim_note()) << "}}";
   }
   o << "\n]}\n";
   return o.str();
@@ -148,9 +193,8 @@ std::string catalogue_text() {
     o << "\n  signature: " << e->signature() << "\n  seen by: " << sources_of(e->seen_by(), ", ");
     if (!e->recognition_class().empty()) o << "\n  recognition class: " << e->recognition_class();
     o << "\n  simulated: ";
-    const std::vector<SimPin> pins = e->sim_pins();
-    if (pins.empty()) o << "no" << (e->sim_note().empty() ? "" : " (" + e->sim_note() + ")");
-    for (std::size_t i = 0; i < pins.size(); ++i) o << (i ? "; " : "") << pin_text(pins[i]);
+    if (!simulated(*e)) o << "no" << (e->sim_note().empty() ? "" : " (" + e->sim_note() + ")");
+    else o << pins_text(*e, ", ", "");
     o << "\n";
   }
   return o.str();
@@ -168,10 +212,8 @@ std::string catalogue_markdown() {
     for (std::size_t i = 0; i < ps.size(); ++i)
       o << (i ? ", " : "") << "`" << ps[i].name << "` " << ps[i].unit;
     o << " | " << sources_of(e->seen_by(), ", ") << " | ";
-    const std::vector<SimPin> pins = e->sim_pins();
-    if (pins.empty()) o << "not simulated" << (e->sim_note().empty() ? "" : ": " + e->sim_note());
-    for (std::size_t i = 0; i < pins.size(); ++i)
-      o << (i ? ", " : "") << "`" << pin_text(pins[i]) << "`";
+    if (!simulated(*e)) o << "not simulated" << (e->sim_note().empty() ? "" : ": " + e->sim_note());
+    else o << pins_text(*e, ", ", "`");
     o << " | " << e->signature() << " |\n";
   }
   return o.str();

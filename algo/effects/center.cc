@@ -17,7 +17,9 @@ class Center : public Effect {
   bool circle_term() const override { return true; }
   bool per_test() const override { return true; }
   std::string signature() const override { return "one lobe: the plot shifted along the offset"; }
-  std::vector<SimPin> sim_pins() const override { return {{"aes-x.offset-um", "x"}, {"aes-y.offset-um", "y"}}; }
+  std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {
+    return {{effects::sim_instance(axes, 0) + "offset-um", "x"}, {effects::sim_instance(axes, 1) + "offset-um", "y"}};
+  }
   bool in_machine_model() const override { return false; }
   void remedy(RemedyContext& ctx) const override {
     ctx.proposal.reason = "the set-up offset of the test circle, not a machine error";

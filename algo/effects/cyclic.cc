@@ -27,7 +27,7 @@ class Cyclic : public Effect {
     return "ripples along the axis, one per pitch of travel, the same in CCW and CW";
   }
   // A fixed phase per axis, so that the X and Y errors differ.
-  std::vector<SimPin> sim_pins() const override {
+  std::vector<SimPin> sim_pins(const PlaneAxes&) const override {
     const std::string a = effects::sim_instance(axis_);
     const double phase_rad[] = {0.7, 1.3, 1.9};
     return {{a + "cyclic-um", "um"}, {a + "cyclic-pitch-mm", "pitch_mm", 1, false, true},

@@ -12,8 +12,8 @@ class Drift : public Effect {
   int columns() const override { return 2; }
   unsigned seen_by() const override { return kAxisSources; }
   std::string signature() const override { return "the two runs' centres apart, the start and end of each run apart"; }
-  std::vector<SimPin> sim_pins() const override {
-    return {{"aes-x.drift-um-min", "x"}, {"aes-y.drift-um-min", "y"}};
+  std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {
+    return {{effects::sim_instance(axes, 0) + "drift-um-min", "x"}, {effects::sim_instance(axes, 1) + "drift-um-min", "y"}};
   }
   bool in_machine_model() const override { return false; }
   bool per_test() const override { return true; }

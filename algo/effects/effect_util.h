@@ -99,6 +99,11 @@ class PhaseSeries {
 
 // The simulated machine's instance for an axis (hal/sim: aes-x, aes-y, aes-z).
 inline std::string sim_instance(int axis) { return std::string("aes-") + axis_letter(axis) + "."; }
+// The instance of a plane's first (slot 0) or second (slot 1) axis: where an
+// effect of the plane acts in a test in that plane (aes-z. for ZX's first).
+inline std::string sim_instance(const PlaneAxes& axes, int slot) {
+  return std::string("aes-") + axes[slot == 0 ? 0 : 1] + ".";
+}
 
 // Log-spaced grid from lo to hi, `per_decade` points per decade.
 inline std::vector<double> log_grid(double lo, double hi, int per_decade) {

@@ -18,7 +18,9 @@ class LateralPlay : public Effect {
   std::string signature() const override {
     return "a kink where the other axis reverses, opposite in CCW and CW";
   }
-  std::vector<SimPin> sim_pins() const override { return {{effects::sim_instance(axis_) + "lateral-play-um", "um"}}; }
+  std::vector<SimPin> sim_pins(const PlaneAxes&) const override {
+    return {{effects::sim_instance(axis_) + "lateral-play-um", "um"}};
+  }
   void remedy(RemedyContext& ctx) const override {
     const char ax = remedy::axis_name(axis_), other = remedy::other_axis_name(ctx);
     ctx.proposal.reason = std::string("mechanical: ") + ax + " shifts " +

@@ -22,7 +22,7 @@ class ReversalSpike : public Effect {
   std::string signature() const override {
     return "a spike just after the axis reverses, decaying in time, opposite in CCW and CW";
   }
-  std::vector<SimPin> sim_pins() const override {
+  std::vector<SimPin> sim_pins(const PlaneAxes&) const override {
     const std::string a = effects::sim_instance(axis_);
     return {{a + "spike-um", "um"}, {a + "spike-ms", "ms", 1, false, true}};
   }

@@ -17,8 +17,9 @@ class ScaleMismatch : public Effect {
   bool in_default_model() const override { return true; }
   std::string signature() const override { return "two lobes on the axes: an ellipse along X and Y (cos 2θ)"; }
   // Half on each axis, opposite signs.
-  std::vector<SimPin> sim_pins() const override {
-    return {{"aes-x.scale-ppm", "ppm", 0.5}, {"aes-y.scale-ppm", "ppm", -0.5}};
+  std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {
+    return {{effects::sim_instance(axes, 0) + "scale-ppm", "ppm", 0.5},
+            {effects::sim_instance(axes, 1) + "scale-ppm", "ppm", -0.5}};
   }
   std::vector<ParamLimit> limits() const override {
     return {{"ppm", -comp_limits::kMaxScalePpm, comp_limits::kMaxScalePpm, true, "um/m"}};

@@ -21,8 +21,8 @@ class ServoMismatch : public Effect {
     return "two lobes on the diagonals, tilted one way in CCW and the other in CW";
   }
   // The axes' lags about the base lag (the runner sets each from the INI's P and FF1).
-  std::vector<SimPin> sim_pins() const override {
-    return {{"aes-x.lag-ms", "ms", 0.5}, {"aes-y.lag-ms", "ms", -0.5}};
+  std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {
+    return {{effects::sim_instance(axes, 0) + "lag-ms", "ms", 0.5}, {effects::sim_instance(axes, 1) + "lag-ms", "ms", -0.5}};
   }
   // An axis cannot lag less than nothing.
   void bound_for_model(std::map<std::string, double>& params, double lag_ms) const override {

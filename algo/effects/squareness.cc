@@ -14,7 +14,10 @@ class Squareness : public Effect {
   unsigned seen_by() const override { return kGeometrySources; }
   bool in_default_model() const override { return true; }
   std::string signature() const override { return "two lobes on the diagonals: an ellipse at 45° (sin 2θ)"; }
-  std::vector<SimPin> sim_pins() const override { return {{"aes-x.squareness-urad", "urad"}}; }
+  // The first axis moves by the angle times the second's position.
+  std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {
+    return {{effects::sim_instance(axes, 0) + "squareness-urad", "urad"}};
+  }
   void remedy(RemedyContext& ctx) const override {
     // Between the plane's first and second axis (X-Y, Z-X, Y-Z).
     const double v = ctx.proposal.value;

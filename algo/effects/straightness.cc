@@ -17,13 +17,13 @@ class Straightness : public Effect {
   int axis() const override { return axis_; }
   unsigned seen_by() const override { return kGeometrySources; }
   std::string signature() const override { return "mostly three lobes (3θ) once the centre is fitted"; }
-  // The bow is seen across the axis: on the other axis's instance (its
-  // mid and span are the run's centre and radius). X's and Y's on each
-  // other (the XY mill); Z's on both X and Y (a ZX test sees the one on X,
-  // a YZ test the one on Y).
-  std::vector<SimPin> sim_pins() const override {
-    if (axis_ < 2) return {{effects::sim_instance(1 - axis_) + "straightness-um", "um"}};
-    return {{effects::sim_instance(0) + "straightness-um", "um"}, {effects::sim_instance(1) + "straightness-um", "um"}};
+  // The bow is seen across the axis: on the instance of the plane's other
+  // axis (its mid and span are the run's centre and radius): X's on Y in
+  // XY, on Z in ZX. In a plane without the axis it does not travel: no bow.
+  std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {
+    const char letter = effects::axis_letter(axis_);
+    if (letter != axes[0] && letter != axes[1]) return {};
+    return {{effects::sim_instance(axes, letter == axes[0] ? 1 : 0) + "straightness-um", "um"}};
   }
   void remedy(RemedyContext& ctx) const override {
     const char ax = remedy::axis_name(axis_), other = remedy::other_axis_name(ctx);

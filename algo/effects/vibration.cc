@@ -20,9 +20,10 @@ class Vibration : public Effect {
   bool per_test() const override { return true; }
   std::string signature() const override { return "waves in time along the whole circle, unrelated to position"; }
   // Both axes, at different phases.
-  std::vector<SimPin> sim_pins() const override {
-    return {{"aes-x.vibration-um", "um"}, {"aes-y.vibration-um", "um"},  {"aes-x.vibration-hz", "hz"},
-            {"aes-y.vibration-hz", "hz"}, {"aes-x.vibration-phase-rad", "", 0.4}, {"aes-y.vibration-phase-rad", "", 1.9}};
+  std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {
+    const std::string a = effects::sim_instance(axes, 0), b = effects::sim_instance(axes, 1);
+    return {{a + "vibration-um", "um"}, {b + "vibration-um", "um"},  {a + "vibration-hz", "hz"},
+            {b + "vibration-hz", "hz"}, {a + "vibration-phase-rad", "", 0.4}, {b + "vibration-phase-rad", "", 1.9}};
   }
   void remedy(RemedyContext& ctx) const override {
     ctx.proposal.reason = "vibration at " + remedy::fmt("%.1f", ctx.param_or("hz", 0)) +

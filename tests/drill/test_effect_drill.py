@@ -54,7 +54,7 @@ def wobble_from_straightness(text):
     text = re.sub(r'std::string meaning\(\) const override \{ return "[^"]*"; \}',
                   'std::string meaning() const override { return "cubic bow of the axis\'s travel (the drill)"; }', text)
     # A new physics: the simulated machine has no pins for it.
-    text = re.sub(r"  // The bow is seen across the axis.*?\n  std::vector<SimPin> sim_pins\(\) const override \{.*?\n  \}\n",
+    text = re.sub(r"  // The bow is seen across the axis.*?\n  std::vector<SimPin> sim_pins\([^)]*\) const override \{.*?\n  \}\n",
                   "", text, flags=re.S)
     return text
 

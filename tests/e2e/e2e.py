@@ -1101,48 +1101,59 @@ def case_motion_safe_path(args):
 
 
 def case_machine_planes(args):
-    """Issue 15 on the LinuxCNC sim: the ballbar's vertical test, a ZX 220 deg arc from -20 deg (G18), on the
-    sim mill (measured by the instrument: squareness visible) and on the sim lathe (X and Z only) in G8 and in
-    G7 (diameter mode). Each: the capture in the ZX plane, JSON test.plane ZX, partial, the arc's start and
-    length; the injected backlash of both axes (and the mill's squareness) within 15 %; the lathe's radius
-    and scale the programmed ones (a factor of two slipped into X would be a huge scale_mismatch); G7 equal
-    to G8."""
-    arc = ["--plane", "ZX", "--arc=-20:220", "--feed", "2000", "--effects", "all", "--circularity-um", "200"]
-    runs = (("mill", ["--machine", "mill", "--source", "instrument", "--radius", "40", "--centre", "0,0",
-                      "--inject", "backlash_z=10,backlash_x=6,squareness=20"]),
-            ("lathe-G8", ["--machine", "lathe", "--radius", "30", "--centre", "0,40",
-                          "--inject", "backlash_z=10,backlash_x=6"]),
-            ("lathe-G7", ["--machine", "lathe", "--diameter-mode", "--radius", "30", "--centre", "0,40",
-                          "--inject", "backlash_z=10,backlash_x=6"]))
+    """Issue 15 on the LinuxCNC sim, every plane's effects on that plane's axes: the ballbar's vertical test,
+    a ZX 220 deg arc from -20 deg (G18), on the sim mill (measured by the instrument: squareness visible) and
+    on the sim lathe (X and Z only) in G8 and in G7 (diameter mode); a YZ 220 deg arc (G19) with Y's and Z's
+    backlash and the Y-Z squareness; a full ZX circle with Z's reversal spike and screw (cyclic_z) and the
+    servo mismatch Z vs X. Each: the capture in its plane's columns, JSON test.plane, partial (the arcs) or
+    not (the circle); the injected effects within 15 %; the lathe's radius and scale the programmed ones (a
+    factor of two slipped into X would be a huge scale_mismatch); G7 equal to G8."""
+    arc = ["--arc=-20:220", "--feed", "2000", "--effects", "all", "--circularity-um", "200"]
+    mill = ["--machine", "mill", "--source", "instrument", "--radius", "40", "--centre", "0,0"]
+    lathe = ["--machine", "lathe", "--radius", "30", "--centre", "0,40", "--inject", "backlash_z=10,backlash_x=6"]
+    # name, plane, runner arguments, injected {effect: value} checked within 15 %
+    runs = (("mill", "ZX", arc + mill + ["--inject", "backlash_z=10,backlash_x=6,squareness=20"],
+             {"backlash_z": 10, "backlash_x": 6, "squareness": 20}),
+            ("lathe-G8", "ZX", arc + lathe, {"backlash_z": 10, "backlash_x": 6}),
+            ("lathe-G7", "ZX", arc + lathe + ["--diameter-mode"], {"backlash_z": 10, "backlash_x": 6}),
+            ("mill-YZ", "YZ", arc + mill + ["--inject", "backlash_z=9,backlash_y=5,squareness=-15"],
+             {"backlash_z": 9, "backlash_y": 5, "squareness": -15}),
+            ("mill-ZX-circle", "ZX", mill + ["--feed", "3000", "--circularity-um", "200",
+                                             "--effects", "default,reversal_spike_z,cyclic_z", "--inject",
+                                             "reversal_spike_z=8,servo_mismatch=0.8,cyclic_z=3,cyclic_z.pitch_mm=10"],
+             {"reversal_spike_z": 8, "servo_mismatch": 0.8, "cyclic_z": 3}))
     got = {}
-    for name, extra in runs:
+    for name, plane, extra, want in runs:
         results = os.path.join(args.work, "results-" + name)
-        r = Run(args, results, arc + extra)
+        r = Run(args, results, ["--plane", plane] + extra)
         t = r.tests()[0] if r.status else None
         if not check(t is not None and t["captured"] and pin(t, "result-ready") is True,
-                     "%s: the arc was captured and analysed (fault-code %s)" % (name, t and pin(t, "fault-code"))):
+                     "%s: the test was captured and analysed (fault-code %s)" % (name, t and pin(t, "fault-code"))):
             continue
         doc = load_latest(results)
         test = doc["test"]
-        check(test.get("plane") == "ZX" and test.get("axes") == ["z", "x"] and test.get("partial") is True,
+        partial = "--arc=-20:220" in extra
+        axes = {"ZX": ["z", "x"], "YZ": ["y", "z"]}[plane]
+        check(test.get("plane") == plane and test.get("axes") == axes and test.get("partial") is partial,
               "%s: JSON test.plane %s, axes %s, partial %s" % (name, test.get("plane"), test.get("axes"),
                                                                test.get("partial")))
-        # the analysed arc: the commanded 220 deg less the ramps at its ends (constant feed only)
         arc_deg, start_deg = test.get("arc_deg") or 0, test.get("start_deg")
-        check(200 <= arc_deg <= 220.5 and start_deg is not None and -20.5 <= start_deg <= -10,
-              "%s: the analysed arc %.1f deg from %s deg lies in the commanded 220 deg from -20" %
-              (name, arc_deg, start_deg))
+        if partial:  # the analysed arc: the commanded 220 deg less the ramps at its ends (constant feed only)
+            check(200 <= arc_deg <= 220.5 and start_deg is not None and -20.5 <= start_deg <= -10,
+                  "%s: the analysed arc %.1f deg from %s deg lies in the commanded 220 deg from -20" %
+                  (name, arc_deg, start_deg))
+        else:
+            check(arc_deg == 360, "%s: the full circle analysed over 360 deg (%.1f)" % (name, arc_deg))
         with open(os.path.join(results, "latest.csv")) as f:
             lines = f.read().splitlines()
         head = [ln for ln in lines if ln and not ln.startswith("#")][0].split(",")
-        check("# plane: ZX" in lines[:5] and head[:5] == ["t", "z_cmd", "x_cmd", "z_fb", "x_fb"],
-              "%s: the capture CSV is ZX (%s)" % (name, head))
+        cols = ["t"] + [c + "_cmd" for c in axes] + [c + "_fb" for c in axes]
+        check("# plane: %s" % plane in lines[:5] and head[:5] == cols,
+              "%s: the capture CSV is %s (%s)" % (name, plane, head))
         got[name] = {n: effect_from_json(doc, n) for n in ("backlash_z", "backlash_x", "squareness", "scale_mismatch")}
         got[name]["radius_mm"] = test.get("radius_mm")
-        near(got[name]["backlash_z"], 10, "%s: backlash_z" % name, rel=0.15)
-        near(got[name]["backlash_x"], 6, "%s: backlash_x" % name, rel=0.15)
-    if "mill" in got:
-        near(got["mill"]["squareness"], 20, "mill ZX (instrument): squareness", rel=0.15)
+        for effect, value in sorted(want.items()):
+            near(effect_from_json(doc, effect), value, "%s %s: %s" % (name, plane, effect), rel=0.15)
     for name in ("lathe-G8", "lathe-G7"):
         if name in got:
             near(got[name]["radius_mm"], 30, "%s: radius (radius coordinates)" % name, rel=1e-3)

@@ -9,6 +9,7 @@
 
 #include "effect.h"
 #include "fit.h"
+#include "json_read.h"
 #include "measurement_source.h"
 
 using namespace circdiag;
@@ -28,7 +29,7 @@ BOOST_AUTO_TEST_CASE(every_entry_names_its_own_parameters) {
       BOOST_TEST(!e->signature().empty());
       BOOST_TEST(e->seen_by() != 0u);
       BOOST_TEST((e->seen_by() & ~(kJointFeedback | kLinearScale | kInstrument)) == 0u);
-      for (const SimPin& p : e->sim_pins()) {
+      for (const SimPin& p : e->sim_pins(kPlaneXY)) {
         BOOST_TEST((p.pin.rfind("aes-x.", 0) == 0 || p.pin.rfind("aes-y.", 0) == 0 || p.pin.rfind("aes-z.", 0) == 0),
                    p.pin);
         BOOST_TEST((p.param.empty() || has_param(*e, p.param)), p.pin << " <- " << p.param);
@@ -40,8 +41,8 @@ BOOST_AUTO_TEST_CASE(every_entry_names_its_own_parameters) {
         BOOST_TEST(reported.count(l.param) == 1u, l.param);
         BOOST_TEST(l.lo < l.hi);
       }
-      if (e->sim_pins().empty())
-        BOOST_TEST(e->name() == "radius");  // the only one the LinuxCNC sim lacks
+      if (e->sim_pins(kPlaneXY).empty())  // the only one the LinuxCNC sim lacks, and Z's bow (Z stands still in XY)
+        BOOST_TEST((e->name() == "radius" || e->name() == "straightness_z"), e->name());
       if (e->axis() >= 0) BOOST_TEST(e->name().back() == static_cast<char>('x' + e->axis()));
     }
   }
@@ -93,9 +94,9 @@ BOOST_AUTO_TEST_CASE(axis_effects_once_per_letter) {
     for (const Effect* e : {y, z}) {
       BOOST_TEST(x->seen_by() == e->seen_by());
       BOOST_TEST(x->in_default_model() == e->in_default_model());
-      BOOST_TEST(!e->sim_pins().empty());
+      BOOST_TEST((!e->sim_pins(kPlaneXY).empty() || e == z));
     }
-    for (const SimPin& p : z->sim_pins())  // on the sim mill's instances
+    for (const SimPin& p : z->sim_pins(PlaneAxes{{'z', 'x'}}))  // on the sim mill's instances
       BOOST_TEST((p.pin.rfind("aes-", 0) == 0 && p.pin.size() > 6), p.pin);
   }
 }
@@ -144,17 +145,63 @@ BOOST_AUTO_TEST_CASE(effects_of_a_plane) {
 BOOST_AUTO_TEST_CASE(injection_of_the_sim) {
   const Effect* sm = find_effect("scale_mismatch");
   BOOST_TEST_REQUIRE(sm);
-  const std::vector<SimPin> pins = sm->sim_pins();
+  const std::vector<SimPin> pins = sm->sim_pins(kPlaneXY);
   BOOST_TEST_REQUIRE(pins.size() == 2u);
   BOOST_TEST(pins[0].scale + pins[1].scale == 0.0,
              boost::test_tools::tolerance(1e-12));  // half on each, opposite
   const Effect* bl = find_effect("backlash_y");
   BOOST_TEST_REQUIRE(bl);
-  BOOST_TEST(bl->sim_pins().at(0).pin == "aes-y.backlash-um");
-  BOOST_TEST(bl->sim_pins().at(0).magnitude);
+  BOOST_TEST(bl->sim_pins(kPlaneXY).at(0).pin == "aes-y.backlash-um");
+  BOOST_TEST(bl->sim_pins(kPlaneXY).at(0).magnitude);
   const Effect* st = find_effect("straightness_x");  // the bow of X is seen on Y
   BOOST_TEST_REQUIRE(st);
-  BOOST_TEST(st->sim_pins().at(0).pin == "aes-y.straightness-um");
+  BOOST_TEST(st->sim_pins(kPlaneXY).at(0).pin == "aes-y.straightness-um");
+}
+
+// The sim's pins follow the test's plane (DESIGN.md: a plane effect between
+// the plane's first and second axis), so hal/sim/run-circle-test needs no
+// table of its own: ZX's first axis is Z, YZ's second is Z.
+BOOST_AUTO_TEST_CASE(sim_pins_of_a_plane) {
+  const PlaneAxes zx{{'z', 'x'}}, yz{{'y', 'z'}};
+  auto pins_of = [](const std::string& name, const PlaneAxes& axes) {
+    std::vector<std::string> out;
+    for (const SimPin& p : find_effect(name)->sim_pins(axes)) out.push_back(p.pin);
+    return out;
+  };
+  using V = std::vector<std::string>;
+  BOOST_TEST(pins_of("squareness", zx) == V{"aes-z.squareness-urad"}, boost::test_tools::per_element());
+  BOOST_TEST(pins_of("squareness", yz) == V{"aes-y.squareness-urad"}, boost::test_tools::per_element());
+  BOOST_TEST(pins_of("servo_mismatch", zx) == (V{"aes-z.lag-ms", "aes-x.lag-ms"}), boost::test_tools::per_element());
+  BOOST_TEST(pins_of("scale_mismatch", yz) == (V{"aes-y.scale-ppm", "aes-z.scale-ppm"}),
+             boost::test_tools::per_element());
+  BOOST_TEST(find_effect("servo_mismatch")->sim_pins(zx).at(0).scale == 0.5);  // Z lags by + ms / 2
+  BOOST_TEST(pins_of("center", zx) == (V{"aes-z.offset-um", "aes-x.offset-um"}), boost::test_tools::per_element());
+  // axis effects stay on their axis in every plane; a bow shows on the plane's other axis
+  BOOST_TEST(pins_of("backlash_z", yz) == V{"aes-z.backlash-um"}, boost::test_tools::per_element());
+  BOOST_TEST(pins_of("backlash_y", zx) == V{"aes-y.backlash-um"}, boost::test_tools::per_element());
+  BOOST_TEST(pins_of("straightness_x", zx) == V{"aes-z.straightness-um"}, boost::test_tools::per_element());
+  BOOST_TEST(pins_of("straightness_z", yz) == V{"aes-y.straightness-um"}, boost::test_tools::per_element());
+  BOOST_TEST(pins_of("straightness_y", zx).empty());  // Y does not travel in a ZX test
+  // the JSON the runner reads: sim.planes per plane, sim.pins an XY test's (as before)
+  JsonValue doc;
+  std::string err;
+  BOOST_TEST_REQUIRE(parse_json(catalogue_json(), doc, err), err);
+  for (const JsonValue& e : doc.find("effects")->items) {
+    const JsonValue* sim = e.find("sim");
+    BOOST_TEST_REQUIRE((sim && sim->find("planes") && sim->find("pins")));
+    const std::string name = e.string_or("name", "");
+    for (const char* plane : {"XY", "ZX", "YZ"}) {
+      const JsonValue* pins = sim->find("planes")->find(plane);
+      BOOST_TEST_REQUIRE((pins && pins->is_array()), name << " " << plane);
+      const PlaneAxes axes = plane[0] == 'X' ? kPlaneXY : (plane[0] == 'Z' ? zx : yz);
+      BOOST_TEST(pins->items.size() == find_effect(name)->sim_pins(axes).size(), name << " " << plane);
+    }
+    BOOST_TEST(sim->find("pins")->items.size() == sim->find("planes")->find("XY")->items.size(), name);
+  }
+  for (const JsonValue& e : doc.find("effects")->items)
+    if (e.string_or("name", "") == "squareness")
+      BOOST_TEST(e.find("sim")->find("planes")->find("ZX")->items.at(0).string_or("pin", "") ==
+                 "aes-z.squareness-urad");
 }
 
 // circle_diag's effect pins (docs/hal-reference.md): the names with '-', the

@@ -515,6 +515,38 @@ BOOST_AUTO_TEST_CASE(configure_reads_the_ini_with_linuxcnc_iniFile) {
   std::system(("rm -rf '" + dir + "'").c_str());
 }
 
+// EFFECT_MAX against the planes the machine has (the joints [CIRCDIAG] names):
+// a lathe's limit on Y, or a limit on Z where no Z is sampled, is a fault
+// naming it; a mill's limits of its XY and ZX tests live side by side.
+BOOST_AUTO_TEST_CASE(effect_max_against_the_machines_planes) {
+  struct Case {
+    const char* joints;
+    const char* limits;
+    const char* refused;  // "" none
+  };
+  for (const Case& k : {Case{"X_JOINT = 0\nZ_JOINT = 1", "backlash_z=5, backlash_x=4, squareness=30", ""},
+                        Case{"X_JOINT = 0\nZ_JOINT = 1", "backlash_z=5, backlash_y=4, cyclic_y=2", "backlash_y, cyclic_y"},
+                        Case{"X_JOINT = 0\nY_JOINT = 1\nZ_JOINT = 2", "backlash_y=4, backlash_z=5", ""},
+                        Case{"X_JOINT = 0\nY_JOINT = 1", "backlash_y=4, backlash_z=5", "backlash_z"},
+                        Case{"", "backlash_z=5", ""}}) {  // no joints named: nothing to check against
+    BOOST_TEST_CONTEXT(k.joints << " / " << k.limits) {
+      std::string dir;
+      Config c = configured(std::string("CIRCULARITY_UM = 10\nMEASURED_BY = instrument\n") + k.joints +
+                                "\nEFFECT_MAX = " + k.limits,
+                            dir);
+      if (*k.refused) {
+        BOOST_TEST(code(c.config_fault) == code(Fault::bad_tolerance));
+        BOOST_TEST(c.config_message.find(std::string("limits ") + k.refused + ", which no test") != std::string::npos,
+                   c.config_message);
+        BOOST_TEST(c.config_message.find('\n') == std::string::npos);
+      } else {
+        BOOST_TEST(code(c.config_fault) == code(Fault::none), c.config_message);
+      }
+      std::system(("rm -rf '" + dir + "'").c_str());
+    }
+  }
+}
+
 BOOST_AUTO_TEST_CASE(bad_tolerance_and_bad_model_stay_through_tests) {
   BOOST_TEST_REQUIRE(!std::getenv("CIRCDIAG_MODELS"));
   struct Case {
