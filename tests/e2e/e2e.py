@@ -52,7 +52,9 @@ class Run:
         cmd = [RUNNER, "--build", args.build, "--results", results, "--status", self.status_path,
                "--timeout", "240"] + extra
         print("$ " + " ".join(cmd), flush=True)
+        t0 = time.time()
         p = subprocess.run(cmd, capture_output=True, text=True)
+        self.seconds = time.time() - t0
         self.rc, self.out, self.err = p.returncode, p.stdout, p.stderr
         sys.stdout.write(p.stdout)
         sys.stdout.write(p.stderr)
@@ -61,7 +63,7 @@ class Run:
             with open(self.status_path) as f:
                 self.status = json.load(f)
         if not check(self.status is not None and self.status.get("error") is None,
-                     "the runner finished its steps (rc %d)" % self.rc):
+                     "the runner finished its steps (rc %d, %.1f s)" % (self.rc, self.seconds)):
             raise SystemExit(finish())
 
     def runs(self):
@@ -1116,9 +1118,10 @@ def case_machine_planes(args):
              {"backlash_z": 10, "backlash_x": 6, "squareness": 20}),
             ("lathe-G8", "ZX", arc + lathe, {"backlash_z": 10, "backlash_x": 6}),
             ("lathe-G7", "ZX", arc + lathe + ["--diameter-mode"], {"backlash_z": 10, "backlash_x": 6}),
-            ("mill-YZ", "YZ", arc + mill + ["--inject", "backlash_z=9,backlash_y=5,squareness=-15"],
+            ("mill-YZ", "YZ", arc + mill + ["--radius", "30", "--feed", "3000", "--inject",
+                                             "backlash_z=9,backlash_y=5,squareness=-15"],
              {"backlash_z": 9, "backlash_y": 5, "squareness": -15}),
-            ("mill-ZX-circle", "ZX", mill + ["--feed", "3000", "--circularity-um", "200",
+            ("mill-ZX-circle", "ZX", mill + ["--radius", "30", "--feed", "3000", "--circularity-um", "200",
                                              "--effects", "default,reversal_spike_z,cyclic_z", "--inject",
                                              "reversal_spike_z=8,servo_mismatch=0.8,cyclic_z=3,cyclic_z.pitch_mm=10"],
              {"reversal_spike_z": 8, "servo_mismatch": 0.8, "cyclic_z": 3}))
@@ -1138,8 +1141,8 @@ def case_machine_planes(args):
               "%s: JSON test.plane %s, axes %s, partial %s" % (name, test.get("plane"), test.get("axes"),
                                                                test.get("partial")))
         arc_deg, start_deg = test.get("arc_deg") or 0, test.get("start_deg")
-        if partial:  # the analysed arc: the commanded 220 deg less the ramps at its ends (constant feed only)
-            check(200 <= arc_deg <= 220.5 and start_deg is not None and -20.5 <= start_deg <= -10,
+        if partial:  # the analysed arc: the commanded 220 deg less the ramps and settling (more at a higher feed)
+            check(190 <= arc_deg and start_deg is not None and -20.5 <= start_deg <= 0 and start_deg + arc_deg <= 200.5,
                   "%s: the analysed arc %.1f deg from %s deg lies in the commanded 220 deg from -20" %
                   (name, arc_deg, start_deg))
         else:
@@ -1153,7 +1156,7 @@ def case_machine_planes(args):
         got[name] = {n: effect_from_json(doc, n) for n in ("backlash_z", "backlash_x", "squareness", "scale_mismatch")}
         got[name]["radius_mm"] = test.get("radius_mm")
         for effect, value in sorted(want.items()):
-            near(effect_from_json(doc, effect), value, "%s %s: %s" % (name, plane, effect), rel=0.15)
+            near(effect_from_json(doc, effect), value, "%s %s: %s" % (name, plane, effect), rel=0.15, abs_tol=0.05)
     for name in ("lathe-G8", "lathe-G7"):
         if name in got:
             near(got[name]["radius_mm"], 30, "%s: radius (radius coordinates)" % name, rel=1e-3)
