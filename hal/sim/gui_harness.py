@@ -297,7 +297,7 @@ def run_gui(gui, build, inject="backlash_x=8,squareness=20", radius=30.0, feed=3
             os.chmod(r.results, 0o755)
         ns = argparse.Namespace(
             inject=inject, radius=radius, feed=feed, cx=0.0, cy=0.0, ui="axis", circularity_um=None,
-            max_age_s=None, effects=None, effect_max=None, depth=None, measured_by="linear-scale", source="load",
+            max_age_s=None, effects=None, effect_max=None, depth=None, measured_by=None, source="load",
             lag_ms=10.0, noise=0.2, seed=1, build=build,
             ini_set=["TEST_RADIUS_MM=%g" % radius, "TEST_FEED_MM_MIN=%g" % feed])
         ns.effects_injected = mod.parse_inject(inject)

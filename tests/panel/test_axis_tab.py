@@ -377,7 +377,7 @@ def main():
     results = tempfile.mkdtemp(prefix="circdiag-axis-results-")
     ns = argparse.Namespace(
         inject=a.inject, radius=a.radius, feed=a.feed, cx=0.0, cy=0.0, ui="axis", circularity_um=None,
-        max_age_s=None, effects=None, effect_max=None, depth=None, measured_by="linear-scale", source="load",
+        max_age_s=None, effects=None, effect_max=None, depth=None, measured_by=None, source="load",
         lag_ms=10.0, noise=0.2, seed=1, build=build,
         ini_set=["TEST_RADIUS_MM=%g" % a.radius, "TEST_FEED_MM_MIN=%g" % a.feed,
                  "TEST_CENTRE_X_MM=%g" % TEST_CX, "TEST_CENTRE_Y_MM=%g" % TEST_CY])
