@@ -77,7 +77,9 @@ long peak_rss_kb() {
   return u.ru_maxrss;
 }
 
-Trajectory standard_test(double radius, double feed, double servo_hz) {
+// The standard test's machine; arc_length_deg 0: the full circle with lead arcs.
+Trajectory standard_test(double radius, double feed, double servo_hz, double arc_start_deg = 0,
+                         double arc_length_deg = 0) {
   EffectValues v;
   std::string err;
   parse_effect_values("backlash_x=8,squareness=20,servo_mismatch=0.5,cyclic_y=2,cyclic_y.pitch_mm=10", v, err);
@@ -85,6 +87,8 @@ Trajectory standard_test(double radius, double feed, double servo_hz) {
   o.radius_mm = radius;
   o.feed_mm_min = feed;
   o.servo_hz = servo_hz;
+  o.arc_start_deg = arc_start_deg;
+  o.arc_length_deg = arc_length_deg;
   Trajectory t;
   simulate(o, v, t, err);
   return t;
@@ -142,8 +146,11 @@ int main(int argc, char** argv) {
     return 0;
   }
   double sink = 0;  // keeps the timed work from being optimised away
-  std::printf("circdiag bench: %ld cores (the suggestions use up to 4 threads), median of %d runs\n\n",
-              sysconf(_SC_NPROCESSORS_ONLN), reps);
+  double load[3] = {0, 0, 0};
+  getloadavg(load, 3);
+  std::printf("circdiag bench: %ld cores (the suggestions use up to 4 threads), median of %d runs; "
+              "load average %.2f at the start\n\n",
+              sysconf(_SC_NPROCESSORS_ONLN), reps, load[0]);
 
   Trajectory traj = standard_test(50, 1000, 1000);
   std::string csv = dir + "/bench_standard.csv", err;
@@ -204,6 +211,15 @@ int main(int argc, char** argv) {
   double t_series = median_ms(5, [&] {
     analyze_series(series_trajs, {"a", "b", "c"}, series_options, series_result, err);
   });
+  // The ballbar's partial arc (220° from -20°) on the standard test's machine:
+  // the same stages per sample as the full circle (issue 15: no slower per sample).
+  Trajectory arc_traj = standard_test(50, 1000, 1000, -20, 220);
+  CircleTest arc_test;
+  find_circle_test(arc_traj, arc_test, err);
+  FitContext arc_ctx{arc_traj, arc_test};
+  double t_arc_fit = median_ms(reps, [&] { fit_model(arc_ctx, def); });
+  AnalysisResult arc_result;
+  double t_arc_analyze = median_ms(reps, [&] { analyze(arc_traj, opt_sug, arc_result, err); });
   RecognitionResult rec;
   double t_rec = median_ms(reps, [&] { recognize(loaded, test, "", rec, err); });
   recognition::RenderedCircle rendered;
@@ -267,6 +283,16 @@ int main(int argc, char** argv) {
   std::printf("%-44s %10.2f ms\n", "analyze, default model, no suggestions", t_analyze_nosug);
   std::printf("%-44s %10.2f ms\n", "analyze, default model + suggestions", t_analyze);
   std::printf("%-44s %10.2f ms\n", "analyze, --effects all (guard, suggestions)", t_all);
+  {
+    const double full_rows = static_cast<double>(test.samples()), arc_rows = static_cast<double>(arc_test.samples());
+    std::printf("partial arc, 220 deg from -20 deg (the same machine): %zu rows (the circle %zu)\n",
+                arc_test.samples(), test.samples());
+    std::printf("%-44s %10.2f ms   (%.1f ns/row; the circle %.1f ns/row)\n", "  fit, default model", t_arc_fit,
+                1e6 * t_arc_fit / arc_rows, 1e6 * t_fit / full_rows);
+    std::printf("%-44s %10.2f ms   (%.1f ns/row; the circle %.1f ns/row; target: no more per row)\n",
+                "  analyze, default model + suggestions", t_arc_analyze, 1e6 * t_arc_analyze / arc_rows,
+                1e6 * t_analyze / full_rows);
+  }
   std::printf("%-44s %10.2f ms   (target <= 150 ms; %zu rows)\n", "series XY, ZX/YZ arcs (each + joint fit)",
               t_series, series_result.rows);
   std::printf("%-44s %10.2f ms   %s\n", "recognition in analyze (sample features, SVM, RBF)", t_rec,
