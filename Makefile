@@ -4,7 +4,7 @@ PREFIX ?= /usr/local
 DESTDIR ?=
 JOBS   ?= 2
 
-.PHONY: all deps build test test-asan fuzz demo bench install deb clean check-contract docs-effects
+.PHONY: all deps build test test-asan fuzz demo bench install deb clean check-contract docs-effects lathe-hal
 
 all: build
 
@@ -64,6 +64,9 @@ demo: build
 	scripts/demo $(BUILD)
 
 # The effect table of docs/hal-reference.md from the catalogue (algo/effects/).
+lathe-hal:
+	scripts/lathe-hal
+
 docs-effects: build
 	cmake --build $(BUILD) --target docs-effects
 

@@ -461,6 +461,8 @@ bool write_trajectory_csv(const std::string& path, const Trajectory& traj, std::
   // The plane's axes name the columns (DESIGN.md "Planes, arcs and traces");
   // an XY capture is written as it always was.
   if (traj.plane != "XY") s += "# plane: " + traj.plane + "\n";
+  // A lathe's test in G7: what the program used (the columns stay as they are).
+  if (traj.header.diameter_mode) s += "# diameter_mode: true\n";
   const char a = traj.axes[0], b = traj.axes[1];
   s += std::string("t,") + a + "_cmd," + b + "_cmd," + a + "_fb," + b + "_fb\n";
   // std::to_chars prints exactly what printf's %.6f / %.7f would, several

@@ -53,6 +53,7 @@ class HalPort : public CollectorPort {
   explicit HalPort(HalAdapter& hal) : hal_(hal) {}
   void publish(const PinValues& pins) override { hal_.publish(pins); }
   unsigned machine_lost() override { return hal_.machine_lost(); }
+  bool diameter_mode() override { return hal_.diameter_mode(); }
   int signal_writers(const std::string& pin, std::string& signal,
                      std::vector<std::string>& writer_pins) override {
     return HalAdapter::signal_writers(pin, signal, writer_pins);

@@ -214,6 +214,7 @@ void Collector::take_plane() {
 void Collector::end_test(double now_s) {
   collecting_ = false;
   take_plane();
+  capture_.header.diameter_mode = port_.diameter_mode();
   test_end_time_s_ = now_s;
   if (analysing_) {
     // Dropped: once the previous one's outcome is in, the pins say busy

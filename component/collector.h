@@ -29,6 +29,9 @@ class CollectorPort {
   virtual void publish(const PinValues& pins) = 0;
   // circle-diag.machine-lost: changes on E-stop, un-homing, following error.
   virtual unsigned machine_lost() = 0;
+  // circle-diag.diameter-mode: the test's program gave X in diameters (G7). The capture says so
+  // (`# diameter_mode: true`); its columns are joint positions, in radius either way.
+  virtual bool diameter_mode() { return false; }
   // HalAdapter::signal_writers: -1 no signal on `pin`, else its writers
   // (their pin names in `writer_pins`).
   virtual int signal_writers(const std::string& pin, std::string& signal,

@@ -36,6 +36,7 @@ struct HalAdapter::Impl {
     hal_float_t* radius_mm;
     hal_float_t* feed_mm_min;
     hal_u32_t* machine_lost;
+    hal_bit_t* diameter_mode;
   }* pins = nullptr;
   struct FloatPin {
     hal_float_t* p;
@@ -81,6 +82,7 @@ bool HalAdapter::init(const std::string& name, const std::vector<std::string>& e
   r |= hal_pin_float_newf(HAL_OUT, &P->radius_mm, comp, "%s.radius-mm", pfx);
   r |= hal_pin_float_newf(HAL_OUT, &P->feed_mm_min, comp, "%s.feed-mm-min", pfx);
   r |= hal_pin_u32_newf(HAL_IN, &P->machine_lost, comp, "%s.machine-lost", pfx);
+  r |= hal_pin_bit_newf(HAL_IN, &P->diameter_mode, comp, "%s.diameter-mode", pfx);
   if (r != 0) {
     error = "cannot create the " + name + ".* pins";
     return false;
@@ -139,6 +141,8 @@ bool HalAdapter::attached() const { return impl_ && impl_->attached; }
 unsigned HalAdapter::machine_lost() const {
   return impl_ && impl_->pins ? *impl_->pins->machine_lost : 0;
 }
+
+bool HalAdapter::diameter_mode() const { return impl_ && impl_->pins && *impl_->pins->diameter_mode; }
 
 namespace {
 std::string run_halcmd(const std::string& args) {

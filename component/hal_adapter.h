@@ -50,6 +50,9 @@ class HalAdapter {
   bool attached() const;
   // circle-diag.machine-lost (input, from circle-capture.machine-lost).
   unsigned machine_lost() const;
+  // circle-diag.diameter-mode (input, a lathe's: the O-sub's motion.digital-out-<DIAMETER_DOUT>,
+  // on while the last test ran in G7; hal/circdiag_lathe.hal).
+  bool diameter_mode() const;
   // The writers of the signal linked to pin `pin` (halcmd show pin/sig):
   // -1 when the pin is linked to no signal, else the number of writers;
   // `signal` gets the signal's name.

@@ -1153,6 +1153,11 @@ def case_machine_planes(args):
         cols = ["t"] + [c + "_cmd" for c in axes] + [c + "_fb" for c in axes]
         check("# plane: %s" % plane in lines[:5] and head[:5] == cols,
               "%s: the capture CSV is %s (%s)" % (name, plane, head))
+        if name.startswith("lathe"):  # what the program used, said by circle_diag through DIAMETER_DOUT
+            g7 = "--diameter-mode" in extra
+            check(("# diameter_mode: true" in lines[:5]) == g7,
+                  "%s: the capture's header %s '# diameter_mode: true' (the columns in radius either way)" %
+                  (name, "has" if g7 else "has no"))
         got[name] = {n: effect_from_json(doc, n) for n in ("backlash_z", "backlash_x", "squareness", "scale_mismatch")}
         got[name]["radius_mm"] = test.get("radius_mm")
         for effect, value in sorted(want.items()):
