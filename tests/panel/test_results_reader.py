@@ -25,6 +25,7 @@ def check(cond, what):
     print("%s: %s" % ("PASS" if cond else "FAIL", what), flush=True)
     if not cond:
         FAILS.append(what)
+    return cond
 
 
 def main():
@@ -63,6 +64,29 @@ def main():
         share = float(np.mean(diff < 0.05))
         check(share > 0.9 and np.nanmax(diff) < 2.0, "CSV traces agree with the JSON trace: %.0f%% of the bins "
               "within 0.05 um, max diff %.2f um" % (100 * share, np.nanmax(diff)))
+
+    # a ZX arc (t,z_cmd,x_cmd,z_fb,x_fb): the CSV fallback reads the plane's columns by name, the angle from +Z
+    # (the fallback bins by the commanded angle and keeps the settling the analyser leaves out: within the
+    # 0.2 um noise of the JSON trace; the axes swapped are 1.1 um off)
+    zcsv, zjs = os.path.join(work, "zx.csv"), os.path.join(work, "zx.json")
+    subprocess.run([a.circdiag, "simulate", "--plane", "ZX", "--arc", "-20:220", "--radius", "40", "--feed", "1500",
+                    "--inject", "backlash_z=6", "--seed", "2", "-o", zcsv], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([a.circdiag, "analyze", zcsv, "--json", zjs], check=True, stdout=subprocess.DEVNULL)
+    with open(zjs) as f:
+        zres = json.load(f)
+    import numpy as np
+    tj, _ = T.traces_from_json(zres)
+    nj = dict(zres)
+    nj.pop("trace")
+    tc, problem = T.traces_for(nj, zcsv)
+    if check(tc is not None and tj is not None, "ZX arc: traces from its CSV (%s)" % problem):
+        both = np.isfinite(tj.series["ccw_measured_um"]) & np.isfinite(tc.series["ccw_measured_um"])
+        diff = np.abs(tj.series["ccw_measured_um"] - tc.series["ccw_measured_um"])[both]
+        outside = [d_ for d_, v in zip(tc.deg, tc.series["ccw_measured_um"])
+                   if np.isfinite(v) and 2.0 < (d_ + 20.0) % 360.0 - 220.0 < 138.0]
+        check(both.sum() > 200 and float(np.median(diff)) < 0.3 and not outside,
+              "ZX arc: the CSV's (z, x) traces agree with the JSON trace (%d bins, median diff %.3f um) and "
+              "have no bin in the 140 deg the arc leaves out (%d)" % (both.sum(), float(np.median(diff)), len(outside)))
 
     cases = {
         "empty file": b"",

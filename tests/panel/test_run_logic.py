@@ -171,6 +171,26 @@ def main():
         with open(var) as f:
             check(f.read() == var_before, "the machine's parameter file is untouched by the preview")
 
+        # --- the plane and the arc reach the O-sub: a 220 deg ZX arc from -20 deg about Z20 X10
+        plan = runner.plan(20.0, 10.0, 30.0, 3000.0, stat=FakeStat(actual_position=(100.0, 50.0, 20.0)),
+                           plane="ZX", arc=(-20.0, 220.0))
+        check(plan.problem is None and "G18" in plan.program and "[18] [-20.0] [220.0]" in plan.program,
+              "ZX arc: the program calls o<circle_test> with plane 18, start -20, length 220 (problem %s)"
+              % plan.problem)
+        feeds = [p for k, pts in plan.segments if k == "feed" for p in pts]   # (z, x) in ZX
+        on = [p for p in feeds if abs(math.hypot(p[0] - 20.0, p[1] - 10.0) - 30.0) < 1e-3]
+        # the angle from +Z towards +X, counted from the arc's start: 0 .. 220 on the arc
+        angs = sorted((math.degrees(math.atan2(x - 10.0, z - 20.0)) + 20.0) % 360.0 for z, x in on)
+        check(len(on) > 20 and (angs[0] < 0.5 or angs[-1] > 359.5) and any(abs(a - 220.0) < 0.5 for a in angs),
+              "ZX arc: the feed moves on the circle in (Z, X) reach the start (-20 deg) and the end (200 deg)")
+        gap = [a for a in angs if 220.5 < a < 359.5]
+        check(not gap, "ZX arc: no feed point in the 140 deg the arc leaves out (%d points)" % len(gap))
+        zs_ = [z for z, _x in on]
+        check(abs(min(zs_) - (20.0 - 30.0)) < 1e-3 and abs(max(zs_) - 50.0) < 1e-3 and
+              plan.bbox_machine()[0] == min(z for z, _x in plan.machine_points()),
+              "ZX arc: the arcs span Z cz - r .. cz + r; the preview is in (Z, X) (%.3f .. %.3f)"
+              % (min(zs_), max(zs_)))
+
         # work offset: G55 at X230 moves the circle to X 210..270 in machine coordinates: refused
         st = FakeStat(g5x_index=2, g5x_offset=(230.0, 0.0, 0.0) + (0.0,) * 6, actual_position=(230.0, 0.0, 0.0))
         plan = runner.plan(10.0, -5.0, 30.0, 3000.0, stat=st)

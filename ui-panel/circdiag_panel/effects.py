@@ -6,6 +6,8 @@ import subprocess
 
 # name -> (((param, unit), ...), short meaning), in report order
 EFFECTS = {}
+# name -> the axis letter of an axis effect ("x", "y", "z"), None for a plane effect (catalogue's "axis")
+AXIS_OF = {}
 ALWAYS_IN_MODEL = ()
 DEFAULT_MODEL = ()
 _loaded_from = None
@@ -24,14 +26,29 @@ def load(circdiag_bin):
                              timeout=30, check=True).stdout
         cat = json.loads(out.decode("utf-8"))
         effects = {e["name"]: (tuple((p["name"], p["unit"]) for p in e["params"]), e["meaning"]) for e in cat["effects"]}
+        axis_of = {e["name"]: (e.get("axis") or None) for e in cat["effects"]}
         always = tuple(e["name"] for e in cat["effects"] if e.get("always_in_model"))
         default = tuple(cat["default_model"])
     except (OSError, subprocess.SubprocessError, ValueError, KeyError, TypeError) as ex:
         return "%s effects --json: %s" % (circdiag_bin, str(ex).splitlines()[0] if str(ex) else type(ex).__name__)
     EFFECTS.clear()
     EFFECTS.update(effects)
+    AXIS_OF.clear()
+    AXIS_OF.update(axis_of)
     ALWAYS_IN_MODEL, DEFAULT_MODEL, _loaded_from = always, default, circdiag_bin
     return ""
+
+
+def in_plane(name, axes):
+    """True when the catalogue's effect `name` is one of a test whose plane has the axes `axes`
+    (("z", "x") for ZX): a plane effect always, an axis effect when its axis is one of the plane's."""
+    axis = AXIS_OF.get(name)
+    return axis is None or axis in axes
+
+
+def effects_in_plane(axes):
+    """The catalogue's effects of a test in the plane with `axes`, in report order."""
+    return [n for n in EFFECTS if in_plane(n, axes)]
 
 
 RECOGNITION_CLASSES = ("backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch")

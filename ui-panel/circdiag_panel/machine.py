@@ -85,40 +85,66 @@ def test_mismatch(config, r, f):
     return out
 
 
-def caller_program(cx, cy, r, f):
-    """The program the panel runs (and previews): units, absolute, XY plane, then the shipped O-sub."""
-    return ("(circdiag panel: circle test R%g F%g about X%g Y%g)\nG21 G90 G17\n"
-            "o<circle_test> call [%r] [%r] [%r] [%r]\n(MSG, circdiag: circle test done)\nM2\n"
-            % (r, f, cx, cy, float(cx), float(cy), float(r), float(f)))
+# the test's plane (DESIGN.md "Planes, arcs and traces"): its G-code and its (first, second) axes
+PLANES = {"XY": (17, ("x", "y")), "ZX": (18, ("z", "x")), "YZ": (19, ("y", "z"))}
+XYZ = "xyz"
 
 
-_CANON = re.compile(r"^\s*\d+\s+N\S*\s+(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED)\((.*)\)\s*$")
+def plane_axes(plane):
+    """('x', 'y') for XY, ('z', 'x') for ZX, ('y', 'z') for YZ."""
+    return PLANES.get(plane, PLANES["XY"])[1]
 
 
-def parse_canon(text, start=(0.0, 0.0), arc_step_deg=2.0, zs=None, skip=0):
-    """rs274's canonical commands (XY plane) -> segments [(kind, [(x, y), ...])], kind rapid/feed.
+def caller_program(cx, cy, r, f, plane="XY", arc=None):
+    """The program the panel runs (and previews): units, absolute, the plane, then the shipped O-sub with
+    the centre on the plane's (first, second) axes, the plane, and the arc (start, length; None or a length
+    of 0 or 360: the full circle with lead arcs)."""
+    g, (a, b) = PLANES[plane]
+    start, length = arc if arc else (0.0, 0.0)
+    what = "arc %g deg from %g deg" % (length, start) if 0 < length < 360 else "circle"
+    return ("(circdiag panel: %s test in %s, R%g F%g about %s%g %s%g)\nG21 G90 G%d\n"
+            "o<circle_test> call [%r] [%r] [%r] [%r] [0] [%d] [%r] [%r]\n(MSG, circdiag: circle test done)\nM2\n"
+            % (what, plane, r, f, a.upper(), cx, b.upper(), cy, g, float(cx), float(cy), float(r), float(f), g,
+               float(start), float(length)))
 
-    ARC_FEED(end1, end2, centre1, centre2, turn, ...): turn > 0 CCW, < 0 CW, |turn| - 1 extra
-    full turns; start == end with |turn| = 1 is a full circle. `zs` (a list) gets the Z each
-    move ends at; the first `skip` moves are left out (the preview's seed move)."""
+
+_CANON = re.compile(r"^\s*\d+\s+N\S*\s+(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED|SELECT_PLANE)\((.*)\)\s*$")
+# canon's ARC_FEED(first_end, second_end, first_centre, second_centre, turn, third_end, ...) per plane:
+# indices into (x, y, z) of the first, second and third axis (G18's first axis is Z, G19's is Y)
+_CANON_PLANES = {"CANON_PLANE_XY": (0, 1, 2), "CANON_PLANE_XZ": (2, 0, 1), "CANON_PLANE_YZ": (1, 2, 0)}
+
+
+def parse_canon3(text, start=(0.0, 0.0, 0.0), arc_step_deg=2.0, skip=0):
+    """rs274's canonical commands -> segments [(kind, [(x, y, z), ...])], kind rapid/feed, in any plane
+    (SELECT_PLANE is followed).
+
+    ARC_FEED(end1, end2, centre1, centre2, turn, end3, ...) in the plane's first and second axis: turn > 0
+    CCW, < 0 CW, |turn| - 1 extra full turns; start == end with |turn| = 1 is a full circle. The first
+    `skip` moves are left out (the preview's seed move)."""
     segs = []
-    x, y = start
+    pos = list(start)
+    ia, ib, ic = _CANON_PLANES["CANON_PLANE_XY"]
     for line in text.splitlines():
         m = _CANON.match(line)
         if not m:
             continue
+        if m.group(1) == "SELECT_PLANE":
+            ia, ib, ic = _CANON_PLANES.get(m.group(2).strip(), (ia, ib, ic))
+            continue
         vals = [float(v) for v in m.group(2).split(",")]
         if skip > 0:
             skip -= 1
+            if m.group(1) != "ARC_FEED":
+                pos = vals[:3]
             continue
-        if zs is not None:
-            zs.append(vals[2] if m.group(1) != "ARC_FEED" else vals[5])
         if m.group(1) != "ARC_FEED":
-            nx, ny = vals[0], vals[1]
-            segs.append(("rapid" if m.group(1) == "STRAIGHT_TRAVERSE" else "feed", [(x, y), (nx, ny)]))
-            x, y = nx, ny
+            new = vals[:3]
+            segs.append(("rapid" if m.group(1) == "STRAIGHT_TRAVERSE" else "feed", [tuple(pos), tuple(new)]))
+            pos = new
             continue
+        x, y = pos[ia], pos[ib]
         ex, ey, ccx, ccy, turn = vals[0], vals[1], vals[2], vals[3], int(vals[4])
+        z0, ez = pos[ic], vals[5]
         a0 = math.atan2(y - ccy, x - ccx)
         a1 = math.atan2(ey - ccy, ex - ccx)
         rad = math.hypot(x - ccx, y - ccy)
@@ -134,15 +160,36 @@ def parse_canon(text, start=(0.0, 0.0), arc_step_deg=2.0, zs=None, skip=0):
             sweep -= 2 * math.pi * (-turn - 1)
         n = max(2, int(abs(math.degrees(sweep)) / arc_step_deg) + 1)
         ts = {sweep * i / n for i in range(n)}
-        # the arc's extremes along X and Y (multiples of 90 deg) exactly, for the soft-limit check
+        # the arc's extremes along its two axes (multiples of 90 deg) exactly, for the soft-limit check
         k0 = math.ceil(min(a0, a0 + sweep) / (math.pi / 2))
         k1 = math.floor(max(a0, a0 + sweep) / (math.pi / 2))
         ts |= {k * math.pi / 2 - a0 for k in range(k0, k1 + 1)}
         ts = sorted(ts, key=lambda t: t / sweep)
-        pts = [(ccx + rad * math.cos(a0 + t), ccy + rad * math.sin(a0 + t)) for t in ts] + [(ex, ey)]
-        segs.append(("feed", pts))
-        x, y = ex, ey
+        pts = []
+        for t in ts:
+            q = [0.0, 0.0, 0.0]
+            q[ia], q[ib], q[ic] = ccx + rad * math.cos(a0 + t), ccy + rad * math.sin(a0 + t), z0 + (ez - z0) * t / sweep
+            pts.append(tuple(q))
+        new = [0.0, 0.0, 0.0]
+        new[ia], new[ib], new[ic] = ex, ey, ez
+        segs.append(("feed", pts + [tuple(new)]))
+        pos = new
     return segs
+
+
+def project(segs3, plane="XY"):
+    """3D segments -> the plane's (first, second) coordinates."""
+    ia, ib = (XYZ.index(c) for c in plane_axes(plane))
+    return [(k, [(q[ia], q[ib]) for q in pts]) for k, pts in segs3]
+
+
+def parse_canon(text, start=(0.0, 0.0), arc_step_deg=2.0, zs=None, skip=0, plane="XY"):
+    """rs274's canonical commands -> segments [(kind, [(a, b), ...])] in the plane's (first, second)
+    coordinates (XY: (x, y)); `start` is (x, y) or (x, y, z). `zs` (a list) gets the Z each move ends at."""
+    segs3 = parse_canon3(text, start=tuple(start) + (0.0,) * (3 - len(start)), arc_step_deg=arc_step_deg, skip=skip)
+    if zs is not None:
+        zs.extend(pts[-1][2] for _k, pts in segs3)
+    return project(segs3, plane)
 
 
 def work_to_machine(offsets):
@@ -161,10 +208,22 @@ def work_to_machine(offsets):
     return f
 
 
-def limits_check(points, config):
-    """(problem or None, smallest margin to a soft limit in mm or None) for machine-coordinate points."""
+def work_to_machine3(offsets):
+    """(x, y, z) work -> machine: X and Y as work_to_machine, Z + the offsets' Z (G5x, G92, tool)."""
+    xy = work_to_machine(offsets)
+    dz = offsets.get("z", 0.0) or 0.0
+
+    def f(x, y, z):
+        mx, my = xy(x, y)
+        return mx, my, z + dz
+    return f
+
+
+def limits_check(points, config, axes="XY"):
+    """(problem or None, smallest margin to a soft limit in mm or None) for machine-coordinate points
+    in the coordinates of `axes` (the plane's first and second axis: "XY", "ZX", "YZ")."""
     margin, problem = None, None
-    for i, axis in enumerate("XY"):
+    for i, axis in enumerate(axes.upper()):
         lim = config.axis_limits_mm(axis)
         if not lim or not points:
             continue
@@ -181,10 +240,13 @@ def limits_check(points, config):
 class Plan:
     """What the test will do: the program text, the path (work and machine coordinates), why not."""
 
-    def __init__(self, cx, cy, r, f):
-        self.cx, self.cy, self.r, self.f = cx, cy, r, f
-        self.program = caller_program(cx, cy, r, f)
-        self.segments = []          # [(kind, [(x, y) work])]
+    def __init__(self, cx, cy, r, f, plane="XY", arc=None):
+        self.cx, self.cy, self.r, self.f = cx, cy, r, f   # the centre on the plane's first, second axis
+        self.plane = plane if plane in PLANES else "XY"
+        self.axes = plane_axes(self.plane)
+        self.arc = tuple(arc) if arc and 0 < arc[1] < 360 else None   # (start_deg, length_deg) or full
+        self.program = caller_program(cx, cy, r, f, self.plane, self.arc)
+        self.segments = []          # [(kind, [(a, b) work])], in the plane's (first, second) axes
         self.machine_segments = []  # the same in machine coordinates
         self.problem = None         # a refusal: an O-sub abort, the soft limits, no interpreter
         self.margin_mm = None
@@ -205,7 +267,8 @@ class Plan:
         return (min(p[0] for p in pts), min(p[1] for p in pts), max(p[0] for p in pts), max(p[1] for p in pts))
 
     def summary(self):
-        return {"cx": self.cx, "cy": self.cy, "r": self.r, "f": self.f, "problem": self.problem,
+        return {"cx": self.cx, "cy": self.cy, "r": self.r, "f": self.f, "plane": self.plane,
+                "axes": list(self.axes), "arc": list(self.arc) if self.arc else None, "problem": self.problem,
                 "margin_mm": self.margin_mm, "coordinates": self.coordinates, "source": self.source,
                 "bbox_machine": self.bbox_machine(), "segments": len(self.segments),
                 "feed_segments": sum(1 for k, _ in self.segments if k == "feed"),
@@ -361,9 +424,10 @@ class CircleTestRunner:
             fh.write("\n".join(out) + "\n")
         return path
 
-    def plan(self, cx, cy, r, f, stat=None):
-        """The path of this test as LinuxCNC's interpreter runs it, in work and machine coordinates."""
-        p = Plan(cx, cy, r, f)
+    def plan(self, cx, cy, r, f, stat=None, plane="XY", arc=None):
+        """The path of this test as LinuxCNC's interpreter runs it, in work and machine coordinates, drawn
+        in the plane's (first, second) axes; (cx, cy) is the centre on those axes."""
+        p = Plan(cx, cy, r, f, plane, arc)
         if stat is None:
             _lc, stat, _problem = self.stat()
         if stat is not None:
@@ -373,7 +437,7 @@ class CircleTestRunner:
             except (AttributeError, IndexError, TypeError, ValueError):
                 p.z_machine = None
         p.coordinates = G5X_NAMES.get(p.offsets.get("g5x_index", 1), "G54")
-        to_m = work_to_machine(p.offsets)
+        to_m = work_to_machine3(p.offsets)
         start = (0.0, 0.0)
         start_z = None
         if stat is not None:
@@ -431,12 +495,13 @@ class CircleTestRunner:
             p.problem = ("no preview: the interpreter did not take the work offset (%s, wanted %s X%.4f Y%.4f)"
                          % (m.group(0) if m else "none", p.coordinates, want[0], want[1]))
             return p
-        zs = []
-        p.segments = parse_canon(r_.stdout, start=start, zs=zs, skip=1 if seed else 0)
-        p.z_moves = [z + p.offsets.get("z", 0.0) for z in zs]
-        if p.segments and p.segments[0][1]:
-            p.segments[0][1][0] = start
-        p.machine_segments = [(k, [to_m(x, y) for x, y in pts]) for k, pts in p.segments]
+        start3 = (start[0], start[1], start_z if start_z is not None else 0.0)
+        segs3 = parse_canon3(r_.stdout, start=start3, skip=1 if seed else 0)
+        if segs3 and segs3[0][1]:
+            segs3[0][1][0] = start3
+        p.z_moves = [pts[-1][2] + p.offsets.get("z", 0.0) for _k, pts in segs3]
+        p.segments = project(segs3, p.plane)
+        p.machine_segments = project([(k, [to_m(*q) for q in pts]) for k, pts in segs3], p.plane)
         if r_.returncode != 0:
             msg = " ".join(ln.strip() for ln in r_.stderr.splitlines()
                            if ln.strip() and ln.strip() != "executing" and not ln.strip().startswith("("))
@@ -445,7 +510,7 @@ class CircleTestRunner:
         if not any(k == "feed" for k, _ in p.segments):
             p.problem = "the circle test program has no motion (rs274 printed no feed move)"
             return p
-        p.problem, p.margin_mm = limits_check(p.machine_points(), self.config)
+        p.problem, p.margin_mm = limits_check(p.machine_points(), self.config, "".join(p.axes))
         return p
 
     def run(self, plan, reload_file=None):
@@ -475,8 +540,10 @@ class CircleTestRunner:
             return False, "not started: LinuxCNC refused the program (%s)" % ex
         self.last_program = path
         self.reload = {"file": reload_file, "t0": time.time(), "seen_running": False} if reload_file else None
-        return True, "circle test started: R %g mm, F %g mm/min, centre X %g Y %g (%s)" % (
-            plan.r, plan.f, plan.cx, plan.cy, plan.coordinates)
+        a, b = (c.upper() for c in plan.axes)
+        return True, "circle test started: %s%s, R %g mm, F %g mm/min, centre %s %g %s %g (%s)" % (
+            plan.plane, " arc %g deg from %g deg" % (plan.arc[1], plan.arc[0]) if plan.arc else "",
+            plan.r, plan.f, a, plan.cx, b, plan.cy, plan.coordinates)
 
     def poll_reload(self):
         """After the test: open the operator's program again. Returns the file reopened, or None."""

@@ -15,9 +15,9 @@ import json
 import os
 import tempfile
 
-from PyQt5.QtCore import QFileSystemWatcher, QProcess, Qt, QTimer, pyqtSignal
+from PyQt5.QtCore import QFileSystemWatcher, QPoint, QProcess, Qt, QTimer, pyqtSignal
 from PyQt5.QtGui import QFont, QPixmap
-from PyQt5.QtWidgets import (QAbstractItemView, QApplication, QCheckBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
+from PyQt5.QtWidgets import (QAbstractItemView, QApplication, QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
                              QHBoxLayout, QHeaderView, QLabel, QMessageBox, QPlainTextEdit, QPushButton, QScrollArea, QSizePolicy, QSplitter,
                              QStyle, QStyleOptionGroupBox, QTableWidget, QTableWidgetItem, QTabWidget, QVBoxLayout,
                              QWidget)
@@ -38,6 +38,49 @@ FRESHNESS_TEXT = {"new": "NEW RESULT", "stale": "STALE RESULT", "superseded": "P
                   "stored": "STORED RESULT",
                   "missing": "NO RESULT", "corrupt": "CORRUPT RESULT"}
 DASH = "—"
+
+
+def result_axes(result):
+    """The (first, second) axis letters of a result's plane (test.axes, else test.plane; XY before the
+    planes)."""
+    t = result.get("test") if isinstance(result, dict) and isinstance(result.get("test"), dict) else {}
+    axes = t.get("axes")
+    if isinstance(axes, list) and len(axes) == 2 and all(a in ("x", "y", "z") for a in axes) and axes[0] != axes[1]:
+        return tuple(axes)
+    return M.plane_axes(t.get("plane") if isinstance(t.get("plane"), str) else "XY")
+
+
+def arc_text(test):
+    """'' for a full circle, else ', arc 216° from -18° (partial)' from test.start_deg/arc_deg/partial."""
+    if not isinstance(test, dict) or test.get("partial") is not True:
+        return ""
+    a, s = R.number(test.get("arc_deg")), R.number(test.get("start_deg"))
+    return ", arc %s° from %s° (partial)" % ("?" if a is None else "%.0f" % a, "?" if s is None else "%.0f" % s)
+
+
+def result_arc(test):
+    """(start_deg, arc_deg) of a partial test, None for a full circle."""
+    if not isinstance(test, dict) or test.get("partial") is not True:
+        return None
+    a, s = R.number(test.get("arc_deg")), R.number(test.get("start_deg"))
+    return (s, a) if a is not None and s is not None and 0 < a < 360 else None
+
+
+def arc_notes(result):
+    """What a partial arc cannot say: 'partial ...' and one line per model.not_identifiable entry."""
+    if not isinstance(result, dict):
+        return ""
+    out = []
+    if result_arc(result.get("test")):
+        iso = result.get("iso230_4") if isinstance(result.get("iso230_4"), dict) else {}
+        out.append("partial arc: the ISO 230-4 figures are over the arc%s" % (
+            "" if iso.get("partial") is True else " (iso230_4.partial not set)"))
+    model = result.get("model") if isinstance(result.get("model"), dict) else {}
+    ni = model.get("not_identifiable") if isinstance(model.get("not_identifiable"), list) else []
+    for e in ni:
+        if isinstance(e, dict) and isinstance(e.get("effect"), str):
+            out.append("not identifiable: %s: %s" % (e["effect"], e.get("reason") or "?"))
+    return "\n".join(out)
 
 
 def fmt_um(v, digits=2):
@@ -154,8 +197,13 @@ class CircDiagPanel(QWidget):
             figs.addWidget(QLabel(b), 2 + i, 2)
             figs.addWidget(wb, 2 + i, 3)
         figs.addWidget(self.blind_to_label, 6, 0, 1, 4)
+        self.arc_label = self._label("arc_label", "")
+        self.arc_label.setWordWrap(True)
+        self.arc_label.setFont(f_small)
+        self.arc_label.setStyleSheet("color: #8a4b00")
+        figs.addWidget(self.arc_label, 7, 0, 1, 4)
         self.pins_label = self._label("pins_label", "")
-        figs.addWidget(self.pins_label, 7, 0, 1, 4)
+        figs.addWidget(self.pins_label, 8, 0, 1, 4)
         header.addLayout(figs, 1)
         top.addLayout(header)
 
@@ -244,21 +292,23 @@ class CircDiagPanel(QWidget):
     def _build_model_tab(self):
         page = QWidget()
         v = QVBoxLayout(page)
-        grid_box = QGroupBox("Effects in the model (tick, then Refit)")
-        grid = QGridLayout(grid_box)
+        self.effects_box = QGroupBox("Effects in the model (tick, then Refit)")
+        self.effects_grid = QGridLayout(self.effects_box)
         self.effect_checks = {}
-        for i, name in enumerate(E.EFFECTS):
+        for name in E.EFFECTS:
             cb = QCheckBox(name)
             cb.setObjectName("effect_check_%s" % name)
             cb.setToolTip(E.EFFECTS[name][1])
             if name in E.ALWAYS_IN_MODEL:
                 cb.setChecked(True)
                 cb.setEnabled(False)
-            grid.addWidget(cb, i // 3, i % 3)
             self.effect_checks[name] = cb
+        self.check_axes = None
+        self._layout_effect_checks(("x", "y"))
         if self.effects_problem:
-            grid.addWidget(self._label("effects_problem", "effect list not known: " + self.effects_problem), 0, 0)
-        v.addWidget(grid_box)
+            self.effects_grid.addWidget(self._label("effects_problem", "effect list not known: " +
+                                                    self.effects_problem), 0, 0)
+        v.addWidget(self.effects_box)
         row = QHBoxLayout()
         self.refit_button = QPushButton("Refit")
         self.refit_button.setObjectName("refit_button")
@@ -294,6 +344,27 @@ class CircDiagPanel(QWidget):
         v.addWidget(self.suggestions_table, 1)
         self._add_side_tab(page, "Model")
 
+    def _layout_effect_checks(self, axes):
+        """Only the effects of a test in the plane with `axes` (the catalogue's axis of each effect), laid
+        out three a row; the others are hidden and unticked (a ZX test has no backlash_y)."""
+        axes = tuple(axes)
+        if axes == self.check_axes:
+            return
+        self.check_axes = axes
+        for cb in self.effect_checks.values():
+            self.effects_grid.removeWidget(cb)
+        shown = E.effects_in_plane(axes)
+        for name, cb in self.effect_checks.items():
+            if name not in shown:
+                cb.setVisible(False)
+                if name not in E.ALWAYS_IN_MODEL:
+                    cb.setChecked(False)
+        for i, name in enumerate(shown):
+            self.effects_grid.addWidget(self.effect_checks[name], i // 3, i % 3)
+            self.effect_checks[name].setVisible(True)
+        self.effects_box.setTitle("Effects in the model of a %s test (tick, then Refit)" %
+                                  "".join(axes).upper())
+
     def _spin(self, name, lo, hi, value, suffix, decimals=3):
         s = QDoubleSpinBox()
         s.setObjectName(name)
@@ -313,11 +384,33 @@ class CircDiagPanel(QWidget):
         self.feed_spin = self._spin("feed_spin", 1, 100000, test["feed_mm_min"], " mm/min", 0)
         self.centre_x_spin = self._spin("centre_x_spin", -10000, 10000, test["cx_mm"], " mm")
         self.centre_y_spin = self._spin("centre_y_spin", -10000, 10000, test["cy_mm"], " mm")
+        self.plane_combo = QComboBox()
+        self.plane_combo.setObjectName("plane_combo")
+        for name, (g, _axes) in M.PLANES.items():
+            self.plane_combo.addItem("%s (G%d)" % (name, g), name)
+        self.arc_check = QCheckBox("partial arc (ballbar's vertical test)")
+        self.arc_check.setObjectName("arc_check")
+        self.arc_start_spin = self._spin("arc_start_spin", -360, 360, -20.0, " °", 1)
+        self.arc_length_spin = self._spin("arc_length_spin", 180, 359.9, 220.0, " °", 1)
+        arc_row = QHBoxLayout()
+        arc_row.addWidget(self.arc_check)
+        arc_row.addWidget(QLabel("from"))
+        arc_row.addWidget(self.arc_start_spin)
+        arc_row.addWidget(QLabel("over"))
+        arc_row.addWidget(self.arc_length_spin)
+        form.addRow("plane", self.plane_combo)
+        form.addRow("arc", arc_row)
         form.addRow("radius", self.radius_spin)
         form.addRow("feed", self.feed_spin)
-        form.addRow("centre X (work coordinates)", self.centre_x_spin)
-        form.addRow("centre Y (work coordinates)", self.centre_y_spin)
+        self.centre_a_label, self.centre_b_label = QLabel(), QLabel()
+        self.centre_a_label.setObjectName("centre_a_label")
+        self.centre_b_label.setObjectName("centre_b_label")
+        form.addRow(self.centre_a_label, self.centre_x_spin)
+        form.addRow(self.centre_b_label, self.centre_y_spin)
         v.addLayout(form)
+        self.plane_combo.currentIndexChanged.connect(lambda _i: self._plane_changed())
+        self.arc_check.toggled.connect(lambda _on: self._plane_changed())
+        self._plane_changed(preview=False)
         self.ini_test_label = self._label("ini_test_label", "the INI's test: %s" % ", ".join(
             "%s = %g" % (M.INI_TEST_KEYS[k], test[k]) for k in ("radius_mm", "feed_mm_min", "cx_mm", "cy_mm")
             if given[k]) if any(given.values()) else
@@ -334,7 +427,8 @@ class CircDiagPanel(QWidget):
         self.preview_timer = QTimer(self)
         self.preview_timer.setSingleShot(True)
         self.preview_timer.timeout.connect(self.update_preview)
-        for sp in (self.radius_spin, self.feed_spin, self.centre_x_spin, self.centre_y_spin):
+        for sp in (self.radius_spin, self.feed_spin, self.centre_x_spin, self.centre_y_spin, self.arc_start_spin,
+                   self.arc_length_spin):
             sp.valueChanged.connect(lambda _v: self.preview_timer.start(400))
         self.run_test_button = QPushButton("Run circle test (CCW then CW)")
         self.run_test_button.setObjectName("run_test_button")
@@ -356,6 +450,23 @@ class CircDiagPanel(QWidget):
         self.compensate_text.setFont(QFont("monospace", 8))
         v.addWidget(self.compensate_text, 1)
         self._add_side_tab(page, "Run test")
+
+    def plane(self):
+        return self.plane_combo.currentData() or "XY"
+
+    def arc(self):
+        """(start_deg, length_deg) of a partial arc, or None for the full circle."""
+        return (self.arc_start_spin.value(), self.arc_length_spin.value()) if self.arc_check.isChecked() else None
+
+    def _plane_changed(self, preview=True):
+        """The centre's spin boxes are on the plane's first and second axis (work coordinates)."""
+        a, b = (c.upper() for c in M.plane_axes(self.plane()))
+        self.centre_a_label.setText("centre %s (work coordinates)" % a)
+        self.centre_b_label.setText("centre %s (work coordinates)" % b)
+        for w in (self.arc_start_spin, self.arc_length_spin):
+            w.setEnabled(self.arc_check.isChecked())
+        if preview:
+            self.preview_timer.start(100)
 
     def _build_history_tab(self):
         page = QWidget()
@@ -438,6 +549,7 @@ class CircDiagPanel(QWidget):
                       self.f_ccw_label, self.f_cw_label, self.test_label, self.measured_by_label):
                 w.setText(DASH)
             self.blind_to_label.setText("")
+            self.arc_label.setText("")
             self.model = None
             self.model_source = ""
             self.residual_before_um = None
@@ -459,14 +571,15 @@ class CircDiagPanel(QWidget):
             self.f_ccw_label.setText("%s / %s" % (fmt_um(ccw.get("F_max_um")), fmt_um(ccw.get("F_min_um"))))
             self.f_cw_label.setText("%s / %s" % (fmt_um(cw.get("F_max_um")), fmt_um(cw.get("F_min_um"))))
             t = res["test"]
-            self.test_label.setText("R %s mm, F %s mm/min, #%s" % (
-                self._g(t.get("radius_mm")), self._g(t.get("feed_mm_min")),
-                lr.test_seq if lr.test_seq is not None else "?"))
+            self.test_label.setText("%s R %s mm, F %s mm/min%s, #%s" % (
+                "".join(result_axes(res)).upper(), self._g(t.get("radius_mm")), self._g(t.get("feed_mm_min")),
+                arc_text(t), lr.test_seq if lr.test_seq is not None else "?"))
             meta = res.get("circdiag") if isinstance(res.get("circdiag"), dict) else {}
             blind = meta.get("blind_to") if isinstance(meta.get("blind_to"), list) else []
             self.measured_by_label.setText(str(meta.get("measured_by", "?")))
             self.blind_to_label.setText(("this measurement cannot see: %s" % ", ".join(map(str, blind)))
                                         if blind else "")
+            self.arc_label.setText(arc_notes(res))
             self.model = res
             self.model_source = "stored result"
             self.residual_before_um = None
@@ -549,15 +662,17 @@ class CircDiagPanel(QWidget):
     def _show_traces(self, model_json):
         tr, problem = T.traces_for(model_json, self.latest.csv_path)
         radius = R.number(self.latest.result["test"].get("radius_mm"), 0.0) if self.latest.result else 0.0
+        test = model_json.get("test") if isinstance(model_json, dict) else None
+        axes, arc = result_axes(model_json), result_arc(test)
         if tr is None:
-            self.polar.set_traces(None, radius, problem)
+            self.polar.set_traces(None, radius, problem, axes=axes, arc=arc)
             self.trace_source_label.setText(problem or "")
             return
         if not tr.has("ccw_model_um"):
             self.trace_source_label.setText("measured from the capture; model and residual: see 'circdiag plot'")
         else:
             self.trace_source_label.setText("")
-        self.polar.set_traces(tr, radius)
+        self.polar.set_traces(tr, radius, axes=axes, arc=arc)
 
     def _toggle_series(self, key, on):
         keys = {"model": ["ccw_model_um", "cw_model_um"], "residual": ["ccw_residual_um", "cw_residual_um"]}
@@ -565,6 +680,7 @@ class CircDiagPanel(QWidget):
             self.polar.set_visible_series(k, on)
 
     def _set_checks_from_model(self, model_json):
+        self._layout_effect_checks(result_axes(model_json))
         names = {e.get("name") for e in model_json["model"]["effects"] if isinstance(e, dict)}
         for name, cb in self.effect_checks.items():
             if name not in E.ALWAYS_IN_MODEL:
@@ -697,7 +813,7 @@ class CircDiagPanel(QWidget):
 
     # ------------------------------------------------------------ model workflow
     def selected_effects(self):
-        return [n for n, cb in self.effect_checks.items() if cb.isChecked()]
+        return [n for n, cb in self.effect_checks.items() if cb.isChecked() and not cb.isHidden()]
 
     def add_effect(self, name):
         cb = self.effect_checks.get(name)
@@ -945,10 +1061,14 @@ class CircDiagPanel(QWidget):
     def update_preview(self):
         cx, cy, r, f = self.test_values()
         problem = self.runner.check_parameters(cx, cy, r, f)
-        self.plan = None if problem else self.runner.plan(cx, cy, r, f)
-        self.preview.set_plan(self.plan, (self.config.axis_limits_mm("X"), self.config.axis_limits_mm("Y")))
+        self.plan = None if problem else self.runner.plan(cx, cy, r, f, plane=self.plane(), arc=self.arc())
+        self.preview.set_plan(self.plan, self._plane_limits())
         self._write_snapshot()
         return self.plan
+
+    def _plane_limits(self):
+        """The soft limits of the test plane's first and second axis ([AXIS_<a>] MIN_LIMIT/MAX_LIMIT)."""
+        return tuple(self.config.axis_limits_mm(c.upper()) for c in M.plane_axes(self.plane()))
 
     def _refuse(self, code, msg):
         self.run_state = {"started": False, "refused": code, "message": msg}
@@ -967,9 +1087,10 @@ class CircDiagPanel(QWidget):
             return self._refuse("subroutine", "circle_test.ngc is not on [RS274NGC]SUBROUTINE_PATH (%s)" %
                                 (":".join(self.config.subroutine_dirs()) or "not set"))
         _lc, stat, _no_lc = self.runner.stat()
-        plan = self.runner.plan(cx, cy, r, f, stat=stat)
+        plane, arc = self.plane(), self.arc()
+        plan = self.runner.plan(cx, cy, r, f, stat=stat, plane=plane, arc=arc)
         self.plan = plan
-        self.preview.set_plan(plan, (self.config.axis_limits_mm("X"), self.config.axis_limits_mm("Y")))
+        self.preview.set_plan(plan, self._plane_limits())
         if plan.problem:
             return self._refuse("path", plan.problem)
         ready, why = self.runner.machine_state()
@@ -978,6 +1099,7 @@ class CircDiagPanel(QWidget):
         loaded = self.runner.loaded_program()
         mismatch = M.test_mismatch(self.config, r, f)
         bb = plan.bbox_machine()
+        A, B = (c.upper() for c in plan.axes)
         zr = plan.summary()["z_range_machine"]
         if plan.z_moved():
             z = ("Z moves (machine Z %.3f now; the program goes to machine Z %.3f .. %.3f)."
@@ -988,9 +1110,11 @@ class CircDiagPanel(QWidget):
         else:
             z = "Z: the present height is unknown; make sure the XY path is clear."
         text = ["Run the circle test now?", "",
-                "R %g mm, F %g mm/min, centre X %g Y %g in the work coordinates %s (in machine coordinates the "
-                "path reaches X %.3f .. %.3f, Y %.3f .. %.3f; %s mm from the nearest soft limit)." % (
-                    r, f, cx, cy, plan.coordinates, bb[0], bb[2], bb[1], bb[3],
+                "%sR %g mm, F %g mm/min, centre %s %g %s %g in the work coordinates %s (in machine coordinates the "
+                "path reaches %s %.3f .. %.3f, %s %.3f .. %.3f; %s mm from the nearest soft limit)." % (
+                    "" if plane == "XY" and not arc else "%s plane (G%d)%s: " % (
+                        plane, M.PLANES[plane][0], ", arc of %g° from %g°" % (arc[1], arc[0]) if arc else ""),
+                    r, f, A, cx, B, cy, plan.coordinates, A, bb[0], bb[2], B, bb[1], bb[3],
                     "%.1f" % plan.margin_mm if plan.margin_mm is not None else "?"),
                 "The path, as LinuxCNC's interpreter runs the program from where the machine is, is drawn in "
                 "the preview (rapids dashed).", z]
@@ -1011,7 +1135,7 @@ class CircDiagPanel(QWidget):
         if not ready:
             return self._refuse("feed-override" if "feed override" in why else "machine", why)
         _lc, stat, _no_lc = self.runner.stat()     # and the machine may have been jogged: plan again
-        again = self.runner.plan(cx, cy, r, f, stat=stat)
+        again = self.runner.plan(cx, cy, r, f, stat=stat, plane=plane, arc=arc)
         if again.problem:
             return self._refuse("path", again.problem)
         ok, msg = self.runner.run(again, reload_file=loaded)
@@ -1043,10 +1167,13 @@ class CircDiagPanel(QWidget):
             "history": table(self.history_table), "history_trend": self.history_trend.snapshot(),
             "run_message": self.run_message_label.text(),
             "polar_series": self.polar.drawn_keys(), "polar_magnification": self.polar.magnification,
+            "polar_geometry": self._polar_geometry(self.polar), "arc_notes": self.arc_label.text(),
             "polar_ring_um": self.polar.ring_um, "selected_effects": self.selected_effects(),
             "result_file": self.latest.json_path,
             "spins": {"radius_mm": self.radius_spin.value(), "feed_mm_min": self.feed_spin.value(),
                       "cx_mm": self.centre_x_spin.value(), "cy_mm": self.centre_y_spin.value()},
+            "run_plane": self.plane(), "run_arc": self.arc(),
+            "effect_checks_shown": [n for n, cb in self.effect_checks.items() if not cb.isHidden()],
             "preview": self.plan.summary() if self.plan is not None else None,
             "run_state": self.run_state, "compensate_state": self.compensate_state,
             "compensate_text": self.compensate_text.toPlainText(),
@@ -1061,6 +1188,15 @@ class CircDiagPanel(QWidget):
                                          "visible": b.isVisible()}
                         for b in (self.refit_button, self.reset_model_button, self.run_test_button)},
         }
+
+    @staticmethod
+    def _polar_geometry(plot):
+        """Where the polar plot drew its circle, in screen pixels (a test measures the traces there)."""
+        g = plot.geometry
+        if not g or not plot.isVisible():
+            return g
+        c = plot.mapToGlobal(QPoint(0, 0))
+        return dict(g, centre_screen=[c.x() + g["centre_px"][0], c.y() + g["centre_px"][1]])
 
     def _group_titles(self):
         """The visible group boxes' titles and where they are on the screen (the tests measure their

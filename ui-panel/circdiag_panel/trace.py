@@ -47,7 +47,7 @@ def traces_from_json(result):
         return None, "the result's trace is not numbers (%s)" % ex
 
 
-def _read_capture(csv_path):
+def _read_capture(csv_path, axes=("x", "y")):
     size = os.path.getsize(csv_path)
     if size > MAX_CSV_BYTES:
         raise ValueError("capture CSV too large (%d bytes)" % size)
@@ -63,30 +63,33 @@ def _read_capture(csv_path):
         raise ValueError("the capture CSV is empty")
     names = [h.strip() for h in header.split(",")]
     skip = 1
-    if not all(n in names for n in ("x_cmd", "y_cmd", "x_fb", "y_fb")):
+    a, b = axes
+    want = ("%s_cmd" % a, "%s_cmd" % b, "%s_fb" % a, "%s_fb" % b)   # columns by name, in the plane's order
+    if not all(n in names for n in want):
         try:
             [float(x) for x in names]
-            names, skip = ["t", "x_cmd", "y_cmd", "x_fb", "y_fb"], 0
+            names, skip = ["t"] + list(want), 0
         except ValueError:
-            raise ValueError("the capture CSV has no t,x_cmd,y_cmd,x_fb,y_fb header")
+            raise ValueError("the capture CSV has no t,%s header" % ",".join(want))
     data = np.genfromtxt(csv_path, delimiter=",", comments="#", skip_header=skip, invalid_raise=False)
     if data.ndim != 2 or data.shape[0] < 100:
         raise ValueError("the capture CSV has too few rows")
     col = {n: i for i, n in enumerate(names)}
-    need = max(col["x_cmd"], col["y_cmd"], col["x_fb"], col["y_fb"])
+    need = max(col[n] for n in want)
     if data.shape[1] <= need:
         raise ValueError("the capture CSV has too few columns")
-    return (data[:, col["x_cmd"]], data[:, col["y_cmd"]], data[:, col["x_fb"]], data[:, col["y_fb"]])
+    return tuple(data[:, col[n]] for n in want)
 
 
-def traces_from_csv(csv_path, center_mm, radius_mm, bin_deg=1.0):
-    """Measured CCW/CW mean radial deviation per bin from the capture CSV."""
+def traces_from_csv(csv_path, center_mm, radius_mm, bin_deg=1.0, axes=("x", "y")):
+    """Measured CCW/CW mean radial deviation per bin from the capture CSV, in the plane of `axes`
+    (the angle from the first axis towards the second; the centre in that order)."""
     try:
         cx, cy = float(center_mm[0]), float(center_mm[1])
         r_nom = float(radius_mm)
         if not (r_nom > 0 and math.isfinite(cx) and math.isfinite(cy)):
             return None, "no nominal centre/radius in the result"
-        xc, yc, xf, yf = _read_capture(csv_path)
+        xc, yc, xf, yf = _read_capture(csv_path, axes)
     except (OSError, ValueError, TypeError, IndexError, KeyError) as ex:
         return None, "cannot read the capture: %s" % ex
     ok = np.isfinite(xc) & np.isfinite(yc) & np.isfinite(xf) & np.isfinite(yf)
@@ -134,4 +137,6 @@ def traces_for(result, csv_path):
         return None, "no capture CSV for this result"
     test = result.get("test") if isinstance(result, dict) else None
     test = test if isinstance(test, dict) else {}
-    return traces_from_csv(csv_path, test.get("center_mm") or [0.0, 0.0], test.get("radius_mm") or 0.0)
+    axes = test.get("axes") if isinstance(test.get("axes"), list) and len(test.get("axes")) == 2 else ["x", "y"]
+    return traces_from_csv(csv_path, test.get("center_mm") or [0.0, 0.0], test.get("radius_mm") or 0.0,
+                           axes=tuple(str(a) for a in axes))

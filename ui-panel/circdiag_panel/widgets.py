@@ -82,14 +82,37 @@ class PolarPlot(QWidget):
         self.magnification = None
         self.ring_um = None
         self.note = "no result"
+        self.axes = ("x", "y")     # the plane's first (to the right) and second (up) axis
+        self.arc = None            # (start_deg, length_deg) of a partial arc; None: the full circle
+        self.geometry = None       # where the last paint put things (read by tests, in widget pixels)
+        self.title = ""
         self.setMinimumSize(320, 320)
         self.setSizePolicy(QSizePolicy.Expanding, QSizePolicy.Expanding)
 
-    def set_traces(self, traces, radius_mm, note=""):
+    def set_traces(self, traces, radius_mm, note="", axes=("x", "y"), arc=None, title=""):
+        """arc: (start_deg, length_deg) of a partial test (test.start_deg, test.arc_deg); the traces,
+        the nominal circle and the rings are drawn over it only, the rest of the circle is left open."""
         self.traces = traces
         self.radius_mm = float(radius_mm or 0.0)
         self.note = note
+        self.axes = tuple(axes)
+        self.arc = tuple(arc) if arc and 0 < arc[1] < 360 else None
+        self.title = title
         self.update()
+
+    def on_arc(self, deg):
+        """True when the angle deg (from the first axis towards the second) lies on the test's arc."""
+        if self.arc is None:
+            return True
+        return (deg - self.arc[0]) % 360.0 <= self.arc[1] + 1e-9
+
+    def _ring(self, p, c, radius_px):
+        """A ring of the plot: the whole circle, or the test's arc only (Qt's angles: 1/16 deg, CCW)."""
+        if self.arc is None:
+            p.drawEllipse(c, radius_px, radius_px)
+        else:
+            p.drawArc(QRectF(c.x() - radius_px, c.y() - radius_px, 2 * radius_px, 2 * radius_px),
+                      int(round(self.arc[0] * 16)), int(round(self.arc[1] * 16)))
 
     def set_visible_series(self, key, on):
         (self.visible.add if on else self.visible.discard)(key)
@@ -109,8 +132,10 @@ class PolarPlot(QWidget):
         c = QPointF(w / 2.0, h / 2.0 + 6)
         keys = self.drawn_keys()
         p.setPen(QColor(60, 60, 60))
+        if self.title:
+            p.drawText(QPointF(8, 28), self.title)
         if not keys or not (self.radius_mm > 0):
-            self.magnification = self.ring_um = None
+            self.magnification = self.ring_um = self.geometry = None
             p.drawText(self.rect(), Qt.AlignCenter, self.note or "no trace to draw")
             return
         peak_um = max(float(np.nanmax(np.abs(self.traces.series[k]))) for k in keys)
@@ -123,17 +148,28 @@ class PolarPlot(QWidget):
         grid = QPen(QColor(200, 200, 200), 1)
         p.setPen(grid)
         for ring_px in (r0_px - self.ring_um * k_px_per_um, r0_px, r0_px + self.ring_um * k_px_per_um):
-            p.drawEllipse(c, ring_px, ring_px)
+            self._ring(p, c, ring_px)
         # the residual is drawn about an inner reference circle, on the same µm scale
         r_inner_px = 0.2 * half
         if any("residual" in k for k in keys):
             p.setPen(QPen(QColor(200, 200, 200), 1, Qt.DashLine))
-            p.drawEllipse(c, r_inner_px, r_inner_px)
+            self._ring(p, c, r_inner_px)
         p.drawLine(QPointF(c.x() - half, c.y()), QPointF(c.x() + half, c.y()))
         p.drawLine(QPointF(c.x(), c.y() - half), QPointF(c.x(), c.y() + half))
+        if self.arc is not None:   # the arc's two ends, radial ticks across the rings
+            p.setPen(QPen(QColor(120, 120, 120), 1, Qt.DashLine))
+            for end in (self.arc[0], self.arc[0] + self.arc[1]):
+                a = math.radians(end)
+                for r1, r2 in ((r_inner_px * 0.5, r0_px + 1.4 * self.ring_um * k_px_per_um),):
+                    p.drawLine(QPointF(c.x() + r1 * math.cos(a), c.y() - r1 * math.sin(a)),
+                               QPointF(c.x() + r2 * math.cos(a), c.y() - r2 * math.sin(a)))
         p.setPen(QColor(90, 90, 90))
-        p.drawText(QPointF(c.x() + half - 16, c.y() - 4), "+X")
-        p.drawText(QPointF(c.x() + 4, c.y() - half + 10), "+Y")
+        first, second = (a.upper() for a in self.axes)
+        p.drawText(QPointF(c.x() + half - 16, c.y() - 4), "+" + first)
+        p.drawText(QPointF(c.x() + 4, c.y() - half + 10), "+" + second)
+        self.geometry = {"centre_px": [c.x(), c.y()], "r0_px": r0_px, "r_inner_px": r_inner_px,
+                         "px_per_um": k_px_per_um, "arc": list(self.arc) if self.arc else None,
+                         "axes": list(self.axes)}
         deg = self.traces.deg
         for key in keys:
             vals = self.traces.series[key]
@@ -146,9 +182,14 @@ class PolarPlot(QWidget):
             path = QPainterPath()
             started = False
             order = np.argsort(deg)
-            for i in list(order) + [order[0]]:
+            if self.arc is not None:   # from the arc's start to its end, never closed over the rest
+                order = sorted(order, key=lambda i: (deg[i] - self.arc[0]) % 360.0)
+                ring = list(order)
+            else:
+                ring = list(order) + [order[0]]
+            for i in ring:
                 v = vals[i]
-                if not math.isfinite(v):
+                if not math.isfinite(v) or not self.on_arc(deg[i]):
                     started = False
                     continue
                 rr = max(0.0, (r_inner_px if "residual" in key else r0_px) + v * k_px_per_um)
@@ -167,7 +208,9 @@ class PolarPlot(QWidget):
         p.drawLine(QPointF(8, y), QPointF(8 + bar_px, y))
         p.setPen(QColor(0, 0, 0))
         p.drawText(QPointF(12 + bar_px, y + 4), "%g µm  (rings at nominal ± %g µm)" % (self.ring_um, self.ring_um))
-        p.drawText(QPointF(8, 14), "magnification ×%.0f   R %g mm" % (self.magnification, self.radius_mm))
+        p.drawText(QPointF(8, 14), "magnification ×%.0f   R %g mm   %s%s" % (
+            self.magnification, self.radius_mm, first + second,
+            "   arc %.0f° from %.0f° (partial)" % (self.arc[1], self.arc[0]) if self.arc else ""))
         x = 8
         names = {"ccw_measured_um": "CCW", "cw_measured_um": "CW", "ccw_model_um": "model",
                  "ccw_residual_um": "residual (inner circle)"}
