@@ -18,6 +18,7 @@ def main():
     p.add_argument("--max-age-s", type=float)
     p.add_argument("--screenshot", help="render into this PNG and exit")
     p.add_argument("--tab", default="Result", help="side tab to show (Result, Model, Run test, History)")
+    p.add_argument("--plot-tab", default="Polar plot", help="plot tab to show (Polar plot, circdiag plot, Series)")
     p.add_argument("--size", default="1280x820")
     a = p.parse_args()
     app = QApplication(sys.argv[:1])
@@ -34,6 +35,9 @@ def main():
     for i in range(w.side_tabs.count()):
         if w.side_tabs.tabText(i) == a.tab:
             w.side_tabs.setCurrentIndex(i)
+    for i in range(w.plot_tabs.count()):
+        if w.plot_tabs.tabText(i) == a.plot_tab:
+            w.plot_tabs.setCurrentIndex(i)
     w.show()
     if a.screenshot:
         def shoot():

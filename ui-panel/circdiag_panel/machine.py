@@ -30,6 +30,8 @@ import subprocess
 import tempfile
 import time
 
+from .results import PLANE_AXES
+
 PROGRAM_NAME = "circdiag_panel_test.ngc"
 # the analyser's tolerances for fault 20 test-mismatch (component/circle_diag.cc)
 RADIUS_TOL_REL, RADIUS_TOL_MIN_MM, FEED_TOL_REL = 0.005, 0.01, 0.02
@@ -86,7 +88,7 @@ def test_mismatch(config, r, f):
 
 
 # the test's plane (DESIGN.md "Planes, arcs and traces"): its G-code and its (first, second) axes
-PLANES = {"XY": (17, ("x", "y")), "ZX": (18, ("z", "x")), "YZ": (19, ("y", "z"))}
+PLANES = {name: (g, PLANE_AXES[name]) for name, g in (("XY", 17), ("ZX", 18), ("YZ", 19))}
 XYZ = "xyz"
 
 

@@ -29,6 +29,7 @@ from .config import PanelConfig
 from .history_trend import HistoryTrend
 from . import machine as M
 from .machine import CircleTestRunner
+from .series_view import SeriesView, fmt_effect_u, read_series, series_identity
 from .widgets import PathPreview, PolarPlot, TrendPlot, VerdictIndicator
 
 FAULT_NAMES = {0: "none", 1: "no-result", 2: "out-of-tolerance", 3: "stale", 4: "testing", 10: "overrun",
@@ -40,16 +41,6 @@ FRESHNESS_TEXT = {"new": "NEW RESULT", "stale": "STALE RESULT", "superseded": "P
 DASH = "—"
 
 
-def result_axes(result):
-    """The (first, second) axis letters of a result's plane (test.axes, else test.plane; XY before the
-    planes)."""
-    t = result.get("test") if isinstance(result, dict) and isinstance(result.get("test"), dict) else {}
-    axes = t.get("axes")
-    if isinstance(axes, list) and len(axes) == 2 and all(a in ("x", "y", "z") for a in axes) and axes[0] != axes[1]:
-        return tuple(axes)
-    return M.plane_axes(t.get("plane") if isinstance(t.get("plane"), str) else "XY")
-
-
 def arc_text(test):
     """'' for a full circle, else ', arc 216° from -18° (partial)' from test.start_deg/arc_deg/partial."""
     if not isinstance(test, dict) or test.get("partial") is not True:
@@ -58,20 +49,12 @@ def arc_text(test):
     return ", arc %s° from %s° (partial)" % ("?" if a is None else "%.0f" % a, "?" if s is None else "%.0f" % s)
 
 
-def result_arc(test):
-    """(start_deg, arc_deg) of a partial test, None for a full circle."""
-    if not isinstance(test, dict) or test.get("partial") is not True:
-        return None
-    a, s = R.number(test.get("arc_deg")), R.number(test.get("start_deg"))
-    return (s, a) if a is not None and s is not None and 0 < a < 360 else None
-
-
 def arc_notes(result):
     """What a partial arc cannot say: 'partial ...' and one line per model.not_identifiable entry."""
     if not isinstance(result, dict):
         return ""
     out = []
-    if result_arc(result.get("test")):
+    if R.result_arc(result.get("test")):
         iso = result.get("iso230_4") if isinstance(result.get("iso230_4"), dict) else {}
         out.append("partial arc: the ISO 230-4 figures are over the arc%s" % (
             "" if iso.get("partial") is True else " (iso230_4.partial not set)"))
@@ -240,6 +223,9 @@ class CircDiagPanel(QWidget):
         scroll.setWidget(self.plot_image)
         scroll.setWidgetResizable(True)
         self.plot_tabs.addTab(scroll, "circdiag plot")
+        self.series_view = SeriesView()   # latest-series.json: the tests of a series side by side
+        self.plot_tabs.addTab(self.series_view, "Series")
+        self.series_shown = None
         split.addWidget(self.plot_tabs)
         # right: result / model / run / history
         self.side_tabs = QTabWidget()
@@ -277,7 +263,7 @@ class CircDiagPanel(QWidget):
         v = QVBoxLayout(page)
         self.model_source_label = self._label("model_source_label", "")
         v.addWidget(self.model_source_label)
-        self.effects_table = self._table("effects_table", ["effect", "value", "contribution", "explains"])
+        self.effects_table = self._table("effects_table", ["effect", "value ± u", "contribution", "explains"])
         v.addWidget(self.effects_table, 2)
         box = QGroupBox("Recognition (graphic, paper's method)")
         bl = QVBoxLayout(box)
@@ -521,8 +507,19 @@ class CircDiagPanel(QWidget):
         if not self.watcher.directories():
             self._watch()
 
+    def refresh_series(self, force=False):
+        """The series view follows the results folder's latest-series.json."""
+        ident = series_identity(self.config.results)
+        if not force and ident == self.series_shown:
+            return
+        self.series_shown = ident
+        data, problem, _path = read_series(self.config.results)
+        self.series_view.set_series(data, problem)
+        QTimer.singleShot(300, self._write_snapshot)   # the plots' geometry, once painted
+
     def refresh(self, force=False):
         """Re-read the results folder; redraw only when something changed."""
+        self.refresh_series(force)
         latest = R.read_latest(self.config.results, self.config.max_age_s)
         changed = force or latest.identity != self.shown_identity or latest.freshness != self.latest.freshness
         if not changed:
@@ -572,7 +569,7 @@ class CircDiagPanel(QWidget):
             self.f_cw_label.setText("%s / %s" % (fmt_um(cw.get("F_max_um")), fmt_um(cw.get("F_min_um"))))
             t = res["test"]
             self.test_label.setText("%s R %s mm, F %s mm/min%s, #%s" % (
-                "".join(result_axes(res)).upper(), self._g(t.get("radius_mm")), self._g(t.get("feed_mm_min")),
+                "".join(R.result_axes(res)).upper(), self._g(t.get("radius_mm")), self._g(t.get("feed_mm_min")),
                 arc_text(t), lr.test_seq if lr.test_seq is not None else "?"))
             meta = res.get("circdiag") if isinstance(res.get("circdiag"), dict) else {}
             blind = meta.get("blind_to") if isinstance(meta.get("blind_to"), list) else []
@@ -591,6 +588,7 @@ class CircDiagPanel(QWidget):
         self._show_verdict()
         self._show_history()
         self._write_snapshot()
+        QTimer.singleShot(300, self._write_snapshot)   # the polar plot's geometry, once painted
 
     @staticmethod
     def _g(v):
@@ -663,7 +661,7 @@ class CircDiagPanel(QWidget):
         tr, problem = T.traces_for(model_json, self.latest.csv_path)
         radius = R.number(self.latest.result["test"].get("radius_mm"), 0.0) if self.latest.result else 0.0
         test = model_json.get("test") if isinstance(model_json, dict) else None
-        axes, arc = result_axes(model_json), result_arc(test)
+        axes, arc = R.result_axes(model_json), R.result_arc(test)
         if tr is None:
             self.polar.set_traces(None, radius, problem, axes=axes, arc=arc)
             self.trace_source_label.setText(problem or "")
@@ -680,7 +678,7 @@ class CircDiagPanel(QWidget):
             self.polar.set_visible_series(k, on)
 
     def _set_checks_from_model(self, model_json):
-        self._layout_effect_checks(result_axes(model_json))
+        self._layout_effect_checks(R.result_axes(model_json))
         names = {e.get("name") for e in model_json["model"]["effects"] if isinstance(e, dict)}
         for name, cb in self.effect_checks.items():
             if name not in E.ALWAYS_IN_MODEL:
@@ -712,7 +710,7 @@ class CircDiagPanel(QWidget):
         for e in effs:
             r = self.effects_table.rowCount()
             self.effects_table.insertRow(r)
-            cells = [e["name"], E.format_params(e["name"], e.get("params")),
+            cells = [e["name"], fmt_effect_u(e["name"], e.get("params"), e.get("params_u")),
                      fmt_um(e.get("contribution_um")), fmt_um(e.get("explains_um"))]
             for c, text in enumerate(cells):
                 it = QTableWidgetItem(text)
@@ -969,14 +967,33 @@ class CircDiagPanel(QWidget):
             if parts[1] == "answer":
                 self._test_answers.append(parts[2] == "yes")
             elif parts[1] == "tab":
-                for i in range(self.side_tabs.count()):
-                    if self.side_tabs.tabText(i) == " ".join(parts[2:]):
-                        self.side_tabs.setCurrentIndex(i)
+                for tabs in (self.side_tabs, self.plot_tabs):
+                    for i in range(tabs.count()):
+                        if tabs.tabText(i) == " ".join(parts[2:]):
+                            tabs.setCurrentIndex(i)
+            elif parts[1] == "set" and len(parts) >= 4:
+                self._set_widget(parts[2], parts[3])
             elif parts[1] == "click":
                 b = self.findChild(QPushButton, parts[2])
                 if b is not None:
                     QTimer.singleShot(0, b.click)
             QTimer.singleShot(200, self._write_snapshot)  # what the test asked for, once drawn
+
+    def _set_widget(self, name, value):
+        """Test hook `N set OBJECTNAME VALUE`: a spin box's value, a combo box's item (by its data), a
+        check box (1/0), as an operator sets them."""
+        w = self.findChild(QWidget, name)
+        try:
+            if isinstance(w, QDoubleSpinBox):
+                w.setValue(float(value))
+            elif isinstance(w, QComboBox):
+                i = w.findData(value)
+                if i >= 0:
+                    w.setCurrentIndex(i)
+            elif isinstance(w, QCheckBox):
+                w.setChecked(value.lower() in ("1", "true", "yes", "on"))
+        except ValueError:
+            pass
 
     # ------------------------------------------------------------ compensation
     def compensate(self):
@@ -1168,6 +1185,9 @@ class CircDiagPanel(QWidget):
             "run_message": self.run_message_label.text(),
             "polar_series": self.polar.drawn_keys(), "polar_magnification": self.polar.magnification,
             "polar_geometry": self._polar_geometry(self.polar), "arc_notes": self.arc_label.text(),
+            "series": dict(self.series_view.snapshot(), plots_screen=[self._polar_geometry(p)
+                                                                      for p in self.series_view.plots]),
+            "plot_tab": self.plot_tabs.tabText(self.plot_tabs.currentIndex()),
             "polar_ring_um": self.polar.ring_um, "selected_effects": self.selected_effects(),
             "result_file": self.latest.json_path,
             "spins": {"radius_mm": self.radius_spin.value(), "feed_mm_min": self.feed_spin.value(),

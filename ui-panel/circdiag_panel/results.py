@@ -31,6 +31,28 @@ MAX_JSON_BYTES = 5 * 1024 * 1024
 FAULT_KIND_NO_RESULT = "test"
 
 
+# a test's plane and its (first, second) axes (DESIGN.md "Planes, arcs and traces")
+PLANE_AXES = {"XY": ("x", "y"), "ZX": ("z", "x"), "YZ": ("y", "z")}
+
+
+def result_axes(result):
+    """The (first, second) axis letters of a result's plane (test.axes, else test.plane; XY before the
+    planes)."""
+    t = result.get("test") if isinstance(result, dict) and isinstance(result.get("test"), dict) else {}
+    axes = t.get("axes")
+    if isinstance(axes, list) and len(axes) == 2 and all(a in ("x", "y", "z") for a in axes) and axes[0] != axes[1]:
+        return tuple(axes)
+    return PLANE_AXES.get(t.get("plane") if isinstance(t.get("plane"), str) else "XY", PLANE_AXES["XY"])
+
+
+def result_arc(test):
+    """(start_deg, arc_deg) of a partial test, None for a full circle."""
+    if not isinstance(test, dict) or test.get("partial") is not True:
+        return None
+    a, s = number(test.get("arc_deg")), number(test.get("start_deg"))
+    return (s, a) if a is not None and s is not None and 0 < a < 360 else None
+
+
 def parse_iso_time(text):
     """'2026-12-12T18:02:55+0000' -> aware datetime, or None."""
     if not isinstance(text, str):

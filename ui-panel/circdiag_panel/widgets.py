@@ -132,8 +132,9 @@ class PolarPlot(QWidget):
         c = QPointF(w / 2.0, h / 2.0 + 6)
         keys = self.drawn_keys()
         p.setPen(QColor(60, 60, 60))
+        compact = w < 330   # a series' small plots: shorter texts, the title first
         if self.title:
-            p.drawText(QPointF(8, 28), self.title)
+            p.drawText(QPointF(8, 14), self.title)
         if not keys or not (self.radius_mm > 0):
             self.magnification = self.ring_um = self.geometry = None
             p.drawText(self.rect(), Qt.AlignCenter, self.note or "no trace to draw")
@@ -207,15 +208,21 @@ class PolarPlot(QWidget):
         y = h - 10
         p.drawLine(QPointF(8, y), QPointF(8 + bar_px, y))
         p.setPen(QColor(0, 0, 0))
-        p.drawText(QPointF(12 + bar_px, y + 4), "%g µm  (rings at nominal ± %g µm)" % (self.ring_um, self.ring_um))
-        p.drawText(QPointF(8, 14), "magnification ×%.0f   R %g mm   %s%s" % (
-            self.magnification, self.radius_mm, first + second,
-            "   arc %.0f° from %.0f° (partial)" % (self.arc[1], self.arc[0]) if self.arc else ""))
+        if compact:
+            p.drawText(QPointF(12 + bar_px, y + 4), "%g µm" % self.ring_um)
+            p.drawText(QPointF(8, 28), "×%.0f  %s%s" % (self.magnification, first + second,
+                                                        "  partial" if self.arc else ""))
+        else:
+            p.drawText(QPointF(12 + bar_px, y + 4), "%g µm  (rings at nominal ± %g µm)" % (self.ring_um,
+                                                                                          self.ring_um))
+            p.drawText(QPointF(8, 28 if self.title else 14), "magnification ×%.0f   R %g mm   %s%s" % (
+                self.magnification, self.radius_mm, first + second,
+                "   arc %.0f° from %.0f° (partial)" % (self.arc[1], self.arc[0]) if self.arc else ""))
         x = 8
         names = {"ccw_measured_um": "CCW", "cw_measured_um": "CW", "ccw_model_um": "model",
                  "ccw_residual_um": "residual (inner circle)"}
         for key in ("ccw_measured_um", "cw_measured_um", "ccw_model_um", "ccw_residual_um"):
-            if key not in keys:
+            if key not in keys or compact:
                 continue
             p.setPen(QPen(COLOURS[key], 3))
             p.drawLine(QPointF(x, h - 30), QPointF(x + 14, h - 30))
@@ -287,8 +294,9 @@ class TrendPlot(QWidget):
 
 
 class PathPreview(QWidget):
-    """The planned circle test in machine coordinates (machine.Plan): feeds solid, rapids dashed,
-    the present position, and the soft limits ([AXIS_X]/[AXIS_Y]) that lie in view, in red."""
+    """The planned circle test in machine coordinates (machine.Plan), in the test plane's first (right)
+    and second (up) axis: feeds solid, rapids dashed, the present position, and the soft limits of those
+    axes ([AXIS_<a>]/[AXIS_<b>]) that lie in view, in red."""
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -351,8 +359,10 @@ class PathPreview(QWidget):
             p.drawEllipse(to_px(*plan.machine_segments[0][1][0]), 3, 3)
         p.setPen(QColor("#333"))
         ok = plan.problem is None
-        p.drawText(6, 14, "R %g F %g about %s X%g Y%g — machine X %.1f..%.1f Y %.1f..%.1f" % (
-            plan.r, plan.f, plan.coordinates, plan.cx, plan.cy, bb[0], bb[2], bb[1], bb[3]))
+        a, b = (c.upper() for c in getattr(plan, "axes", ("x", "y")))
+        p.drawText(6, 14, "%s R %g F %g about %s %s%g %s%g — machine %s %.1f..%.1f %s %.1f..%.1f" % (
+            getattr(plan, "plane", "XY"), plan.r, plan.f, plan.coordinates, a, plan.cx, b, plan.cy,
+            a, bb[0], bb[2], b, bb[1], bb[3]))
         p.setPen(QColor("#1e6e2e") if ok else QColor("#c62828"))
         p.drawText(6, h - 6, ("inside the soft limits (margin %.1f mm)" % plan.margin_mm
                               if ok and plan.margin_mm is not None else
