@@ -1,6 +1,7 @@
 # Panel tests (issue 5): Debian's Python with PyQt5 and numpy, offscreen Qt.
 #  - panel_results_reader: the results-folder reader on broken folders (no Qt).
 #  - panel_history_trend: the History tab's database trend (values, line, limit, crossing) without a GUI loop.
+#  - panel_planes_series_view: a ZX arc and a series in the panel, offscreen.
 #  - panel_run_logic: the Run test checks and the rs274 path preview without GUI or LinuxCNC.
 #  - panel_probe_basic_loader: the Probe Basic tab's failure paths, offscreen.
 #  - panel_probe_basic_tab: the real Probe Basic with the tab (test_gui_tab.py, below).
@@ -23,6 +24,12 @@ set_tests_properties(panel_results_reader PROPERTIES TIMEOUT 60)
 add_test(NAME panel_history_trend
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_history_trend.py --circdiag $<TARGET_FILE:circdiag>)
 set_tests_properties(panel_history_trend PROPERTIES TIMEOUT 60 ENVIRONMENT "QT_QPA_PLATFORM=offscreen")
+
+# a ZX arc and a 3-plane series in the panel, offscreen (no HAL): check boxes per plane from the
+# catalogue, the arc drawn as an arc (pixels), the series view's joint values and inconsistencies
+add_test(NAME panel_planes_series_view
+  COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_planes_series_view.py --circdiag $<TARGET_FILE:circdiag>)
+set_tests_properties(panel_planes_series_view PROPERTIES TIMEOUT 60 ENVIRONMENT "QT_QPA_PLATFORM=offscreen")
 
 add_test(NAME panel_run_logic
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_run_logic.py)

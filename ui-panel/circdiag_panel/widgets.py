@@ -169,7 +169,7 @@ class PolarPlot(QWidget):
         p.drawText(QPointF(c.x() + half - 16, c.y() - 4), "+" + first)
         p.drawText(QPointF(c.x() + 4, c.y() - half + 10), "+" + second)
         self.geometry = {"centre_px": [c.x(), c.y()], "r0_px": r0_px, "r_inner_px": r_inner_px,
-                         "px_per_um": k_px_per_um, "arc": list(self.arc) if self.arc else None,
+                         "px_per_um": k_px_per_um, "ring_um": self.ring_um, "arc": list(self.arc) if self.arc else None,
                          "axes": list(self.axes)}
         deg = self.traces.deg
         for key in keys:

@@ -1,0 +1,42 @@
+"""Where a polar plot really drew its traces, measured in an image's pixels (the panel tests share it).
+
+`angular_coverage(image, centre, r0_px, half_width_px)` walks rays from the plot's centre every
+`step_deg` (the angle from the plane's first axis, to the right, towards its second, up) and says for
+each whether a trace pixel (a saturated colour: the CCW blue, the CW red, the model green; the rings,
+axes and arc-end marks are grey) lies within r0 ± half_width of the centre."""
+import math
+
+
+def is_trace_colour(rgb):
+    r, g, b = rgb
+    return max(r, g, b) - min(r, g, b) > 80
+
+
+def angular_coverage(image, centre, r0_px, half_width_px, step_deg=2.0):
+    """{angle_deg: True if a trace pixel is on that ray's stretch}; image is a QImage."""
+    cx, cy = centre
+    out = {}
+    n = int(round(360.0 / step_deg))
+    for i in range(n):
+        a = math.radians(i * step_deg)
+        hit = False
+        r = r0_px - half_width_px
+        while r <= r0_px + half_width_px and not hit:
+            x, y = int(round(cx + r * math.cos(a))), int(round(cy - r * math.sin(a)))
+            if 0 <= x < image.width() and 0 <= y < image.height():
+                c = image.pixelColor(x, y)
+                hit = is_trace_colour((c.red(), c.green(), c.blue()))
+            r += 0.5
+        out[i * step_deg] = hit
+    return out
+
+
+def arc_coverage(image, geometry, centre, arc, margin_deg=4.0):
+    """(share of the rays on the arc with a trace, rays off the arc with a trace) for a plot whose
+    geometry (the panel's polar_geometry) and screen/widget centre are given; arc (start, length) or None."""
+    half = 1.3 * geometry["ring_um"] * geometry["px_per_um"] if geometry.get("ring_um") else 0.3 * geometry["r0_px"]
+    cov = angular_coverage(image, centre, geometry["r0_px"], half)
+    start, length = arc if arc else (0.0, 360.0)
+    on = [hit for a, hit in cov.items() if margin_deg <= (a - start) % 360.0 <= length - margin_deg]
+    off = [a for a, hit in cov.items() if length + margin_deg <= (a - start) % 360.0 <= 360.0 - margin_deg and hit]
+    return (sum(on) / len(on) if on else 0.0), off
