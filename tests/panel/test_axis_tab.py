@@ -38,8 +38,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(REPO, "hal", "sim"))
 from gui_harness import free_display, kill_leftovers, load_runner, take_lock  # noqa: E402  (the GUI tests' shared harness)
+sys.path.insert(0, HERE)
+from panel_checks import arc_coverage, joint_table_mismatches  # noqa: E402
 FAILS = []
 TEST_CX, TEST_CY = 10.0, -5.0   # the INI's test centre ([CIRCDIAG]TEST_CENTRE_X_MM/Y_MM), work coordinates
+ZX_CENTRE, ZX_ARC = [20.0, 10.0], [-20.0, 220.0]   # the ZX arc set in the tab: centre Z, X; start, length (deg)
 
 DRIVER = r'''
 import json, os, subprocess, sys, time
@@ -200,6 +203,37 @@ try:
             time.sleep(3.0)
         out["comp_" + answer] = {"state": (snap() or {}).get("compensate_state"), "inis": inis()}
         note("compensate", answer, out["comp_" + answer]["inis"])
+    # 5. a ZX arc chosen in the tab (plane selector, arc), run from it: the ballbar's vertical test
+    ctl("tab Run test")
+    zx = json.loads(os.environ["CIRCDIAG_ZX"])
+    for cmd in ("set plane_combo ZX", "set arc_check 1", "set arc_start_spin %r" % zx["arc"][0],
+                "set arc_length_spin %r" % zx["arc"][1], "set centre_x_spin %r" % zx["centre"][0],
+                "set centre_y_spin %r" % zx["centre"][1]):
+        ctl(cmd)
+    wait(lambda: (snap() or {}).get("run_plane") == "ZX" and (snap() or {}).get("run_arc"), "ZX arc set", 10)
+    prev = (snap() or {}).get("result_file")
+    n0 = ndialogs()
+    pulse()
+    wait(dialog_visible, "ZX run question shown", 20)
+    out["zx_question"] = dialog_visible()
+    ctl("answer yes")
+    wait(lambda: ndialogs() > n0, "ZX question answered", 10)
+    ok = wait(lambda: (s.poll(), s.interp_state != linuxcnc.INTERP_IDLE)[1], "ZX program running", 10)
+    ok = wait(lambda: (s.poll(), s.interp_state == linuxcnc.INTERP_IDLE and s.queue == 0)[1], "ZX program end", 120)
+    note("ZX arc ended", ok, (snap() or {}).get("run_message"))
+    ctl("tab Result")
+    ok = wait(lambda: (snap() or {}).get("result_file") not in (None, prev) and
+              (snap() or {}).get("freshness") == "NEW RESULT", "the ZX result in the tab", 60)
+    time.sleep(2.0)   # painted, and the verdict follows the pins
+    out["zx_after"] = snap()
+    shoot("axis-arc-zx.png")
+    note("ZX result shown", ok)
+    # 6. the series view of the results folder's latest-series.json
+    ctl("tab Series")
+    wait(lambda: (snap() or {}).get("plot_tab") == "Series", "series view raised", 10)
+    time.sleep(1.5)
+    out["series_after"] = snap()
+    shoot("axis-series.png")
 except Exception as ex:
     import traceback; out["error"] = traceback.format_exc(); note("error", ex)
 finally:
@@ -326,6 +360,83 @@ def check_safety(d, run, ini, ini_text_before, pins, artifacts):
             shutil.copy(os.path.join(run, n), os.path.join(artifacts, n))
 
 
+def make_series(cli, results):
+    """The results folder's latest-series.json, as `circdiag series --json` writes it, of three simulated
+    tests (XY, a ZX arc, YZ) with the X axis's backlash 8 um in XY and 12 um in ZX (an inconsistency)."""
+    work = tempfile.mkdtemp(prefix="circdiag-axis-series-")
+    csvs = []
+    for i, (plane, arc, inj) in enumerate((("XY", None, "backlash_x=8,backlash_y=5,squareness=20"),
+                                           ("ZX", "-20:220", "backlash_x=12,backlash_z=6,squareness=-15"),
+                                           ("YZ", None, "backlash_y=5,backlash_z=6,squareness=10"))):
+        c = os.path.join(work, "%s.csv" % plane.lower())
+        subprocess.run([cli, "simulate", "--plane", plane, "--radius", "30", "--feed", "1500", "--inject", inj,
+                        "--seed", str(21 + i), "-o", c] + (["--arc", arc] if arc else []), check=True,
+                       stdout=subprocess.DEVNULL)
+        csvs.append(c)
+    path = os.path.join(results, "latest-series.json")
+    subprocess.run([cli, "series"] + csvs + ["--json", path], check=True, stdout=subprocess.DEVNULL)
+    shutil.rmtree(work, ignore_errors=True)
+    with open(path) as f:
+        return json.load(f)
+
+
+def check_zx_and_series(d, run, results, build, series, artifacts):
+    """Issues 15 and 16 in the real AXIS: the plane selector's ZX arc reached the O-sub (read back from
+    what ran: the capture and the analysed test), the arc is drawn as an arc (the screenshot's pixels),
+    the check boxes are the catalogue's ZX effects, the series view shows the series' joint values."""
+    from PyQt5.QtGui import QImage
+    za = d.get("zx_after") or {}
+    q = (d.get("zx_question") or {}).get("shown_text") or ""
+    check("ZX plane (G18)" in q and "arc of 220° from -20°" in q and "centre Z 20 X 10" in q,
+          "the ZX run question names the plane, the arc and the centre in Z, X: %r" % q[:200])
+    latest = os.path.join(results, "latest.json")
+    try:
+        with open(latest) as f:
+            res = json.load(f)
+        with open(os.path.realpath(os.path.join(results, "latest.csv"))) as f:
+            head = [next(f) for _ in range(30)]
+    except (OSError, ValueError, StopIteration) as ex:
+        check(False, "the ZX test's result and capture (%s)" % ex)
+        return
+    t = res.get("test") or {}
+    plane_lines = [ln.split(":", 1)[1].strip() for ln in head if ln.startswith("# plane:")]
+    header = next((ln.strip() for ln in head if not ln.startswith("#")), "")
+    check(za.get("result_file") == os.path.realpath(latest) and (plane_lines == ["ZX"] or
+                                                                  header.startswith("t,z_cmd,x_cmd")),
+          "the capture that ran is a ZX test (# plane: %s, header %s)" % (plane_lines, header[:40]))
+    check(t.get("plane") == "ZX" and t.get("partial") is True and abs((t.get("start_deg") or 99) - ZX_ARC[0]) < 5
+          and ZX_ARC[1] - 15 < (t.get("arc_deg") or 0) <= ZX_ARC[1],
+          "the analyser saw the tab's arc: plane %s, %s deg from %s deg (asked: %g from %g)" % (
+              t.get("plane"), t.get("arc_deg"), t.get("start_deg"), ZX_ARC[1], ZX_ARC[0]))
+    cat = json.loads(subprocess.run([os.path.join(build, "cli", "circdiag"), "effects", "--json"],
+                                    stdout=subprocess.PIPE, check=True).stdout)
+    want = [e["name"] for e in cat["effects"] if e.get("axis") in (None, "z", "x")]
+    check(za.get("effect_checks_shown") == want, "ZX result: the check boxes are the catalogue's ZX effects (%s)"
+          % ", ".join(za.get("effect_checks_shown") or []))
+    g = za.get("polar_geometry") or {}
+    shot = os.path.join(run, "axis-arc-zx.png")
+    img = QImage(shot)
+    if check(not img.isNull() and g.get("centre_screen") and g.get("arc"), "ZX screenshot and plot geometry"):
+        share, off = arc_coverage(img, g, g["centre_screen"], (t["start_deg"], t["arc_deg"]))
+        check(share > 0.9 and not off, "in AXIS's screenshot the ZX traces cover %.0f %% of the rays over the "
+              "%.0f deg arc and none of the rest (%s)" % (100 * share, t["arc_deg"], off[:5]))
+        shutil.copy(shot, os.path.join(artifacts, "axis-arc-zx.png"))
+    ni = [e.get("effect") for e in (res.get("model") or {}).get("not_identifiable") or []]
+    check(all("not identifiable: %s:" % n in (za.get("arc_notes") or "") for n in ni) and
+          (za.get("arc_notes") or "").startswith("partial arc"), "partial and not identifiable shown: %r"
+          % (za.get("arc_notes") or "")[:200])
+    sa = (d.get("series_after") or {}).get("series") or {}
+    bad = joint_table_mismatches(sa.get("joint") or [], series)
+    check(sa.get("joint") and not bad, "the series view in AXIS: the %d joint values ± u = latest-series.json's "
+          "(wrong %s)" % (len(sa.get("joint") or []), bad))
+    check([p.get("axes") for p in sa.get("plots") or []] == [["x", "y"], ["z", "x"], ["y", "z"]]
+          and "backlash_x:" in (sa.get("inconsistencies") or ""),
+          "one plot per test in its plane, the backlash_x inconsistency shown")
+    shot = os.path.join(run, "axis-series.png")
+    if os.path.exists(shot):
+        shutil.copy(shot, os.path.join(artifacts, "axis-series.png"))
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--build", required=True)
@@ -385,6 +496,10 @@ def main():
     if user is not None:
         os.chown(results, user.pw_uid, user.pw_gid)
     run = mod.prepare_run_dir(ns, build, user, results)
+    # a mill that tests in every plane samples Z too: circdiag_z.hal after circdiag.hal, as a user adds it
+    with open(os.path.join(REPO, "hal", "circdiag_z.hal")) as f, open(os.path.join(run, "circdiag.hal"), "a") as g:
+        g.write("\n" + f.read())
+    series = make_series(os.path.join(build, "cli", "circdiag"), results)
     ini = os.path.join(run, "circdiag_sim.ini")
     patch_ini(ini, run)
     shutil.copy(os.path.join(REPO, "ui-panel", "axis", "circdiag_postgui.hal"), run)
@@ -406,7 +521,8 @@ def main():
     env = {"DISPLAY": ":%d" % disp, "HOME": home, "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
            "CIRCDIAG_PANEL_SNAPSHOT": snapshot, "CIRCDIAG_SHOT": shot, "CIRCDIAG_DRIVER_OUT": driver_out,
            "QT_QPA_PLATFORM": "xcb", "XDG_RUNTIME_DIR": home,
-           "CIRCDIAG_PANEL_TEST_CONTROL": os.path.join(run, "control.txt"), "CIRCDIAG_INI": ini}
+           "CIRCDIAG_PANEL_TEST_CONTROL": os.path.join(run, "control.txt"), "CIRCDIAG_INI": ini,
+           "CIRCDIAG_ZX": json.dumps({"centre": ZX_CENTRE, "arc": ZX_ARC})}
     log_path = os.path.join(run, "linuxcnc.log")
     logf = open(log_path, "w")
     xvfb = lc = drv = None
@@ -497,6 +613,7 @@ def main():
         check((after.get("history_trend") or {}).get("points", 0) >= 1,
               "history tab's database trend: %s" % (after.get("history_trend") or {}).get("text"))
     check_safety(d, run, ini, ini_text_before, pins, artifacts)
+    check_zx_and_series(d, run, results, build, series, artifacts)
     if FAILS:
         try:
             with open(log_path, errors="replace") as f:

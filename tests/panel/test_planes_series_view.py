@@ -25,7 +25,7 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(HERE)), "ui-panel"))
 sys.path.insert(0, HERE)
-from polar_pixels import arc_coverage  # noqa: E402
+from panel_checks import NUM, arc_coverage, joint_table_mismatches, value_u  # noqa: E402
 
 FAILS = []
 
@@ -35,18 +35,6 @@ def check(cond, what):
     if not cond:
         FAILS.append(what)
     return cond
-
-
-NUM = r"-?\d+(?:\.\d+)?"
-
-
-def value_u(text):
-    """'8.00 ± 0.01 µm' -> (8.0, 0.01, decimals shown); the first parameter of a cell."""
-    m = re.search(r"(%s) ± (%s)" % (NUM, NUM), text or "")
-    if not m:
-        return None, None, 0
-    dec = len(m.group(1).split(".")[1]) if "." in m.group(1) else 0
-    return float(m.group(1)), float(m.group(2)), dec
 
 
 def make_results(cli, work):
@@ -142,18 +130,9 @@ def main():
         check(share > 0.9 and not off, "the series' ZX plot: %.0f %% of the arc's rays drawn, none off it %s"
               % (100 * share, off[:5]))
         shown = {r[0]: r for r in ss["joint"]}
-        bad = []
-        for e in series["model"]["effects"]:
-            row = shown.get(e["name"])
-            first = next(iter(e["params"]))
-            v, u, dec = value_u(row[1]) if row else (None, None, 0)
-            tol = 0.5 * 10 ** -dec + 1e-12
-            if v is None or abs(v - e["params"][first]) > tol or abs(u - e["params_u"][first]) > tol \
-                    or row[2] != ", ".join(str(x) for x in e["tests"]):
-                bad.append((e["name"], row and row[1], e["params"][first], e["params_u"][first]))
-        check(len(shown) == len(series["model"]["effects"]) and not bad,
-              "the joint table: every effect's value ± u and its tests = the JSON's (%d effects; wrong %s)" %
-              (len(shown), bad))
+        bad = joint_table_mismatches(ss["joint"], series)
+        check(not bad, "the joint table: every effect's value ± u and its tests = the JSON's (%d effects; wrong %s)"
+              % (len(shown), bad))
         check(any(n in shown for n in ("squareness_xy", "squareness_zx", "squareness_yz")),
               "the joint names per plane (squareness_xy, _zx, _yz)")
         inc = series["inconsistencies"]

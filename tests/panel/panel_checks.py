@@ -1,10 +1,15 @@
-"""Where a polar plot really drew its traces, measured in an image's pixels (the panel tests share it).
+"""What the panel tests check on the panel's widgets, shared by the offscreen and the real-GUI tests.
+
+Where a polar plot really drew its traces, measured in an image's pixels:
 
 `angular_coverage(image, centre, r0_px, half_width_px)` walks rays from the plot's centre every
 `step_deg` (the angle from the plane's first axis, to the right, towards its second, up) and says for
 each whether a trace pixel (a saturated colour: the CCW blue, the CW red, the model green; the rings,
 axes and arc-end marks are grey) lies within r0 ± half_width of the centre."""
 import math
+import re
+
+NUM = r"-?\d+(?:\.\d+)?"
 
 
 def is_trace_colour(rgb):
@@ -40,3 +45,30 @@ def arc_coverage(image, geometry, centre, arc, margin_deg=4.0):
     on = [hit for a, hit in cov.items() if margin_deg <= (a - start) % 360.0 <= length - margin_deg]
     off = [a for a, hit in cov.items() if length + margin_deg <= (a - start) % 360.0 <= 360.0 - margin_deg and hit]
     return (sum(on) / len(on) if on else 0.0), off
+
+
+def value_u(text):
+    """'8.00 ± 0.01 µm' -> (8.0, 0.01, decimals shown): the first parameter of a table cell."""
+    m = re.search(r"(%s) ± (%s)" % (NUM, NUM), text or "")
+    if not m:
+        return None, None, 0
+    dec = len(m.group(1).split(".")[1]) if "." in m.group(1) else 0
+    return float(m.group(1)), float(m.group(2)), dec
+
+
+def joint_table_mismatches(rows, series):
+    """The series JSON's joint effects whose shown value ± u (within the digits shown) or tests differ
+    from the series view's table rows ([effect, value ± u, tests, contribution])."""
+    shown = {r[0]: r for r in rows}
+    bad = []
+    for e in series["model"]["effects"]:
+        row = shown.get(e["name"])
+        first = next(iter(e["params"]))
+        v, u, dec = value_u(row[1]) if row else (None, None, 0)
+        tol = 0.5 * 10 ** -dec + 1e-12
+        if v is None or abs(v - e["params"][first]) > tol or abs(u - e["params_u"][first]) > tol \
+                or row[2] != ", ".join(str(x) for x in e["tests"]):
+            bad.append((e["name"], row and row[1], e["params"][first], e["params_u"][first]))
+    if len(shown) != len(series["model"]["effects"]):
+        bad.append(("rows", len(shown), len(series["model"]["effects"])))
+    return bad
