@@ -179,6 +179,7 @@ try:
     time.sleep(2.5)   # let the verdict follow the pins (polled every second)
     out["pins"] = {n: hal.get_value("circle-diag." + n) for n in ("ok", "fault-code", "circularity-um", "tests")}
     out["after"] = snap()
+    out["latest_xy"] = os.path.realpath(os.path.join(os.environ["CIRCDIAG_TEST_RESULTS"], "latest.json"))
     r = subprocess.run(["import", "-window", "root", os.environ["CIRCDIAG_SHOT"]], capture_output=True, text=True)
     note("screenshot rc", r.returncode, r.stderr.strip()[:200])
     wait(lambda: machine()["file"] == out["m0"]["file"], "the operator's program reopened", 15)
@@ -227,6 +228,11 @@ try:
     time.sleep(2.0)   # painted, and the verdict follows the pins
     out["zx_after"] = snap()
     shoot("axis-arc-zx.png")
+    def window_at(wid):   # the tab's window on the screen (the embedded window may not know it itself)
+        r = subprocess.run(["xwininfo", "-id", str(wid)], capture_output=True, text=True)
+        xy = [int(ln.split(":")[1]) for ln in r.stdout.splitlines() if ln.strip().startswith("Absolute upper-left")]
+        return xy if len(xy) == 2 else None
+    out["zx_window_at"] = window_at(((out["zx_after"] or {}).get("polar_geometry") or {}).get("window_id", 0))
     note("ZX result shown", ok)
     # 6. the series view of the results folder's latest-series.json
     ctl("tab Series")
@@ -404,10 +410,13 @@ def check_zx_and_series(d, run, results, build, series, artifacts):
     check(za.get("result_file") == os.path.realpath(latest) and (plane_lines == ["ZX"] or
                                                                   header.startswith("t,z_cmd,x_cmd")),
           "the capture that ran is a ZX test (# plane: %s, header %s)" % (plane_lines, header[:40]))
-    check(t.get("plane") == "ZX" and t.get("partial") is True and abs((t.get("start_deg") or 99) - ZX_ARC[0]) < 5
-          and ZX_ARC[1] - 15 < (t.get("arc_deg") or 0) <= ZX_ARC[1],
-          "the analyser saw the tab's arc: plane %s, %s deg from %s deg (asked: %g from %g)" % (
-              t.get("plane"), t.get("arc_deg"), t.get("start_deg"), ZX_ARC[1], ZX_ARC[0]))
+    # the analyser keeps the arc's constant-feed, settled part: at F 3000 on R 30 the ramps and five lags
+    # take about 25 deg of the 220
+    s0, n = t.get("start_deg"), t.get("arc_deg")
+    check(t.get("plane") == "ZX" and t.get("partial") is True and s0 is not None and n is not None
+          and ZX_ARC[0] - 0.5 <= s0 and s0 + n <= ZX_ARC[0] + ZX_ARC[1] + 0.5 and n >= ZX_ARC[1] - 30,
+          "the analyser saw the tab's arc: plane %s, %s deg from %s deg, inside the %g deg from %g asked" % (
+              t.get("plane"), n, s0, ZX_ARC[1], ZX_ARC[0]))
     cat = json.loads(subprocess.run([os.path.join(build, "cli", "circdiag"), "effects", "--json"],
                                     stdout=subprocess.PIPE, check=True).stdout)
     want = [e["name"] for e in cat["effects"] if e.get("axis") in (None, "z", "x")]
@@ -416,8 +425,11 @@ def check_zx_and_series(d, run, results, build, series, artifacts):
     g = za.get("polar_geometry") or {}
     shot = os.path.join(run, "axis-arc-zx.png")
     img = QImage(shot)
-    if check(not img.isNull() and g.get("centre_screen") and g.get("arc"), "ZX screenshot and plot geometry"):
-        share, off = arc_coverage(img, g, g["centre_screen"], (t["start_deg"], t["arc_deg"]))
+    at = d.get("zx_window_at")
+    if check(not img.isNull() and at and g.get("centre_window") and g.get("arc"),
+             "ZX screenshot and plot geometry (tab window at %s)" % at):
+        centre = [at[0] + g["centre_window"][0], at[1] + g["centre_window"][1]]
+        share, off = arc_coverage(img, g, centre, (t["start_deg"], t["arc_deg"]))
         check(share > 0.9 and not off, "in AXIS's screenshot the ZX traces cover %.0f %% of the rays over the "
               "%.0f deg arc and none of the rest (%s)" % (100 * share, t["arc_deg"], off[:5]))
         shutil.copy(shot, os.path.join(artifacts, "axis-arc-zx.png"))
@@ -522,7 +534,7 @@ def main():
            "CIRCDIAG_PANEL_SNAPSHOT": snapshot, "CIRCDIAG_SHOT": shot, "CIRCDIAG_DRIVER_OUT": driver_out,
            "QT_QPA_PLATFORM": "xcb", "XDG_RUNTIME_DIR": home,
            "CIRCDIAG_PANEL_TEST_CONTROL": os.path.join(run, "control.txt"), "CIRCDIAG_INI": ini,
-           "CIRCDIAG_ZX": json.dumps({"centre": ZX_CENTRE, "arc": ZX_ARC})}
+           "CIRCDIAG_ZX": json.dumps({"centre": ZX_CENTRE, "arc": ZX_ARC}), "CIRCDIAG_TEST_RESULTS": results}
     log_path = os.path.join(run, "linuxcnc.log")
     logf = open(log_path, "w")
     xvfb = lc = drv = None
@@ -579,7 +591,8 @@ def main():
         print("  driver:", s)
     after = d.get("after") or {}
     pins = d.get("pins") or {}
-    latest = os.path.join(results, "latest.json")
+    # the XY test's result: latest.json when the XY test had ended (the ZX arc's came after it)
+    latest = d.get("latest_xy") or os.path.join(results, "latest.json")
     try:
         with open(latest) as f:
             res = json.load(f)

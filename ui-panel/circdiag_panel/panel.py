@@ -1216,7 +1216,12 @@ class CircDiagPanel(QWidget):
         if not g or not plot.isVisible():
             return g
         c = plot.mapToGlobal(QPoint(0, 0))
-        return dict(g, centre_screen=[c.x() + g["centre_px"][0], c.y() + g["centre_px"][1]])
+        win = plot.window()
+        w = plot.mapTo(win, QPoint(0, 0))
+        # an embedded window (AXIS's tab: XEmbed) may not know where it is on the screen: the window's
+        # X id and the plot's place in it let a test find it (xwininfo -id)
+        return dict(g, centre_screen=[c.x() + g["centre_px"][0], c.y() + g["centre_px"][1]],
+                    centre_window=[w.x() + g["centre_px"][0], w.y() + g["centre_px"][1]], window_id=int(win.winId()))
 
     def _group_titles(self):
         """The visible group boxes' titles and where they are on the screen (the tests measure their

@@ -5,8 +5,8 @@ import math
 import os
 
 from PyQt5.QtCore import Qt
-from PyQt5.QtWidgets import (QAbstractItemView, QHBoxLayout, QHeaderView, QLabel, QTableWidget, QTableWidgetItem,
-                             QVBoxLayout, QWidget)
+from PyQt5.QtWidgets import (QAbstractItemView, QHBoxLayout, QHeaderView, QLabel, QScrollArea, QSplitter,
+                             QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
 
 from . import effects as E
 from . import results as R
@@ -88,16 +88,32 @@ class SeriesView(QWidget):
         self.summary_label.setObjectName("series_summary_label")
         self.summary_label.setWordWrap(True)
         v.addWidget(self.summary_label)
-        self.plots_row = QHBoxLayout()
-        v.addLayout(self.plots_row, 3)
+        # the plots above, the joint table and the inconsistencies below: a splitter the operator moves
+        split = QSplitter(Qt.Vertical)
+        split.setObjectName("series_splitter")
+        v.addWidget(split, 1)
+        plots = QWidget()
+        self.plots_row = QHBoxLayout(plots)
+        self.plots_row.setContentsMargins(0, 0, 0, 0)
+        split.addWidget(plots)
         self.plots = []
+        below = QWidget()
+        bl = QHBoxLayout(below)
+        bl.setContentsMargins(0, 0, 0, 0)
         self.joint_table = self._table("series_joint_table", ["effect", "value ± u", "seen by tests", "contribution"])
-        v.addWidget(self.joint_table, 2)
+        bl.addWidget(self.joint_table, 3)
         self.incons_label = QLabel("")
         self.incons_label.setObjectName("series_inconsistencies_label")
         self.incons_label.setWordWrap(True)
+        self.incons_label.setAlignment(Qt.AlignTop | Qt.AlignLeft)
         self.incons_label.setTextInteractionFlags(Qt.TextSelectableByMouse)
-        v.addWidget(self.incons_label)
+        scroll = QScrollArea()
+        scroll.setWidget(self.incons_label)
+        scroll.setWidgetResizable(True)
+        bl.addWidget(scroll, 2)
+        split.addWidget(below)
+        split.setStretchFactor(0, 1)
+        split.setStretchFactor(1, 1)
 
     @staticmethod
     def _table(name, headers):
@@ -139,7 +155,7 @@ class SeriesView(QWidget):
         for i, res in enumerate(data["tests"]):
             plot = PolarPlot()
             plot.setObjectName("series_polar_%d" % i)
-            plot.setMinimumSize(200, 200)
+            plot.setMinimumSize(160, 160)
             test = res.get("test") if isinstance(res.get("test"), dict) else {}
             tr, why = T.traces_from_json(res)
             j = joint[i] if i < len(joint) and isinstance(joint[i], dict) else {}

@@ -210,8 +210,7 @@ class PolarPlot(QWidget):
         p.setPen(QColor(0, 0, 0))
         if compact:
             p.drawText(QPointF(12 + bar_px, y + 4), "%g µm" % self.ring_um)
-            p.drawText(QPointF(8, 28), "×%.0f  %s%s" % (self.magnification, first + second,
-                                                        "  partial" if self.arc else ""))
+            p.drawText(QPointF(8, 28), "×%.0f  %s" % (self.magnification, first + second))
         else:
             p.drawText(QPointF(12 + bar_px, y + 4), "%g µm  (rings at nominal ± %g µm)" % (self.ring_um,
                                                                                           self.ring_um))
