@@ -394,6 +394,10 @@ class CircDiagPanel(QWidget):
         form.addRow(self.centre_a_label, self.centre_x_spin)
         form.addRow(self.centre_b_label, self.centre_y_spin)
         v.addLayout(form)
+        # each plane keeps its own centre: XY the INI's, ZX/YZ start with the INI's X/Y and Z 0
+        self.plane_centres = {"XY": (test["cx_mm"], test["cy_mm"]), "ZX": (0.0, test["cx_mm"]),
+                              "YZ": (test["cy_mm"], 0.0)}
+        self.centre_plane = "XY"
         self.plane_combo.currentIndexChanged.connect(lambda _i: self._plane_changed())
         self.arc_check.toggled.connect(lambda _on: self._plane_changed())
         self._plane_changed(preview=False)
@@ -446,6 +450,12 @@ class CircDiagPanel(QWidget):
 
     def _plane_changed(self, preview=True):
         """The centre's spin boxes are on the plane's first and second axis (work coordinates)."""
+        if self.plane() != self.centre_plane:   # the spin boxes' numbers never change their axis unseen
+            self.plane_centres[self.centre_plane] = (self.centre_x_spin.value(), self.centre_y_spin.value())
+            self.centre_plane = self.plane()
+            ca, cb = self.plane_centres[self.centre_plane]
+            self.centre_x_spin.setValue(ca)
+            self.centre_y_spin.setValue(cb)
         a, b = (c.upper() for c in M.plane_axes(self.plane()))
         self.centre_a_label.setText("centre %s (work coordinates)" % a)
         self.centre_b_label.setText("centre %s (work coordinates)" % b)
