@@ -17,8 +17,12 @@ $(BUILD)/CMakeCache.txt:
 build: deps $(BUILD)/CMakeCache.txt
 	cmake --build $(BUILD) -j$(JOBS)
 
+# CTEST_JOBS: the tests without LinuxCNC run beside one another; every test
+# that starts HAL or a GUI is RUN_SERIAL (one HAL per machine, and nothing
+# else beside it to disturb its thread), so it runs alone whatever -j says.
+CTEST_JOBS ?= 2
 test: build
-	cd $(BUILD) && ctest --output-on-failure --timeout 1500
+	cd $(BUILD) && ctest --output-on-failure --timeout 1500 -j$(CTEST_JOBS)
 
 # The whole suite (unit, fuzz regression, panel, end-to-end on LinuxCNC) built
 # with AddressSanitizer + UndefinedBehaviorSanitizer in its own folder; any
@@ -50,7 +54,7 @@ test-asan: deps $(ASAN_BUILD)/CMakeCache.txt
 	rm -rf $(SAN_LOGS) && mkdir -p $(SAN_LOGS) && chmod 1777 $(SAN_LOGS)
 	cd $(ASAN_BUILD) && ASAN_OPTIONS=log_path=$(SAN_LOGS)/asan:detect_leaks=1 \
 	  UBSAN_OPTIONS=log_path=$(SAN_LOGS)/ubsan:print_stacktrace=1:halt_on_error=1 \
-	  ctest --output-on-failure --timeout 1500 $(ASAN_CTEST_ARGS); rc=$$?; \
+	  ctest --output-on-failure --timeout 1500 -j$(CTEST_JOBS) $(ASAN_CTEST_ARGS); rc=$$?; \
 	  if [ -n "$$(ls $(SAN_LOGS))" ]; then echo "sanitizer reports:"; cat $(SAN_LOGS)/*; exit 1; fi; exit $$rc
 
 # libFuzzer targets (clang-14), each run FUZZ_SECONDS (FUZZ_TARGETS: some of

@@ -5,4 +5,4 @@
 # LinuxCNC: RESOURCE_LOCK hal. Needs root (skipped otherwise).
 add_test(NAME deb_package
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_deb.py --build ${CMAKE_BINARY_DIR})
-set_tests_properties(deb_package PROPERTIES TIMEOUT 900 RESOURCE_LOCK hal LABELS "deb;linuxcnc" SKIP_RETURN_CODE 77)
+set_tests_properties(deb_package PROPERTIES TIMEOUT 900 RESOURCE_LOCK hal RUN_SERIAL TRUE LABELS "deb;linuxcnc" SKIP_RETURN_CODE 77)

@@ -13,5 +13,5 @@ if(TARGET circle_diag)
     COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_effect_drill.py --source ${CMAKE_SOURCE_DIR}
             --work ${DRILL_WORK} hal)
   set_tests_properties(catalogue_drill_hal PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED drill_tree
-                       RESOURCE_LOCK hal LABELS "linuxcnc;drill")
+                       RESOURCE_LOCK hal RUN_SERIAL TRUE LABELS "linuxcnc;drill")
 endif()

@@ -40,7 +40,7 @@ if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test
     COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_axis_tab.py --build ${CMAKE_BINARY_DIR}
             --artifacts ${PANEL_ARTIFACTS})
     # budget: HAL lock wait <= 200 s, LinuxCNC run <= 240 s, clean-up; the run itself is about a minute
-  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal LABELS "gui;linuxcnc")
+  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal RUN_SERIAL TRUE LABELS "gui;linuxcnc")
 endif()
 
 # The real QtDragon and gmoccapy (LinuxCNC 2.9) with the tab, under Xvfb, on the
@@ -53,7 +53,7 @@ if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test)
       add_test(NAME panel_${gui}_tab
         COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_gui_tab.py ${gui} --build ${CMAKE_BINARY_DIR}
                 --artifacts ${PANEL_ARTIFACTS})
-      set_tests_properties(panel_${gui}_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal LABELS "gui;linuxcnc"
+      set_tests_properties(panel_${gui}_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal RUN_SERIAL TRUE LABELS "gui;linuxcnc"
                            SKIP_RETURN_CODE 77)
     endif()
   endforeach()
