@@ -720,7 +720,7 @@ class CircDiagPanel(QWidget):
         for e in effs:
             r = self.effects_table.rowCount()
             self.effects_table.insertRow(r)
-            cells = [e["name"], fmt_effect_u(e["name"], e.get("params"), e.get("params_u")),
+            cells = [e["name"], fmt_effect_u(e["name"], e.get("params"), e.get("params_u"), R.result_axes(m)),
                      fmt_um(e.get("contribution_um")), fmt_um(e.get("explains_um"))]
             for c, text in enumerate(cells):
                 it = QTableWidgetItem(text)

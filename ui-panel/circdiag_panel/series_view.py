@@ -62,15 +62,18 @@ def fmt_value_u(v, u, unit):
     return ("%.*f ± %.*f %s" % (decimals, v, decimals, u, unit)).strip()
 
 
-def fmt_effect_u(effect, params, params_u):
-    """All parameters of one effect with their uncertainties, units from the catalogue."""
+def fmt_effect_u(effect, params, params_u, axes=("x", "y")):
+    """All parameters of one effect with their uncertainties, units from the catalogue. A plane
+    effect's parameters `x` and `y` (the centre's) are the plane's first and second axes: they
+    are labelled with `axes`, the result's letters (z and x in ZX)."""
     if not isinstance(params, dict):
         return DASH
     pu = params_u if isinstance(params_u, dict) else {}
     parts = []
     known = [p for p, _ in E.EFFECTS.get(effect, ((),))[0]]
+    plane_letters = {"x": axes[0], "y": axes[1]} if set(params) == {"x", "y"} else {}
     for i, k in enumerate([k for k in known if k in params] + [k for k in params if k not in known]):
-        label = "" if i == 0 and k != "x" else "%s " % k.replace("_mm", "")
+        label = "" if i == 0 and k != "x" else "%s " % plane_letters.get(k, k).replace("_mm", "")
         parts.append(label + fmt_value_u(params.get(k), pu.get(k), E.unit_of(effect, k)))
     return ", ".join(parts)
 
