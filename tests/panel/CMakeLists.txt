@@ -1,6 +1,7 @@
 # Panel tests (issue 5): Debian's Python with PyQt5 and numpy, offscreen Qt.
 #  - panel_results_reader: the results-folder reader on broken folders (no Qt).
 #  - panel_history_trend: the History tab's database trend (values, line, limit, crossing) without a GUI loop.
+#  - panel_planes_series_view: a ZX arc and a series in the panel, offscreen.
 #  - panel_run_logic: the Run test checks and the rs274 path preview without GUI or LinuxCNC.
 #  - panel_probe_basic_loader: the Probe Basic tab's failure paths, offscreen.
 #  - panel_probe_basic_tab: the real Probe Basic with the tab (test_gui_tab.py, below).
@@ -24,6 +25,12 @@ add_test(NAME panel_history_trend
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_history_trend.py --circdiag $<TARGET_FILE:circdiag>)
 set_tests_properties(panel_history_trend PROPERTIES TIMEOUT 60 ENVIRONMENT "QT_QPA_PLATFORM=offscreen")
 
+# a ZX arc and a 3-plane series in the panel, offscreen (no HAL): check boxes per plane from the
+# catalogue, the arc drawn as an arc (pixels), the series view's joint values and inconsistencies
+add_test(NAME panel_planes_series_view
+  COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_planes_series_view.py --circdiag $<TARGET_FILE:circdiag>)
+set_tests_properties(panel_planes_series_view PROPERTIES TIMEOUT 60 ENVIRONMENT "QT_QPA_PLATFORM=offscreen")
+
 add_test(NAME panel_run_logic
   COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_run_logic.py)
 set_tests_properties(panel_run_logic PROPERTIES TIMEOUT 60)
@@ -40,7 +47,7 @@ if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test
     COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_axis_tab.py --build ${CMAKE_BINARY_DIR}
             --artifacts ${PANEL_ARTIFACTS})
     # budget: HAL lock wait <= 200 s, LinuxCNC run <= 240 s, clean-up; the run itself is about a minute
-  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal LABELS "gui;linuxcnc")
+  set_tests_properties(panel_axis_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal RUN_SERIAL TRUE LABELS "gui;linuxcnc")
 endif()
 
 # The real QtDragon and gmoccapy (LinuxCNC 2.9) with the tab, under Xvfb, on the
@@ -53,7 +60,7 @@ if(TARGET circle_diag AND EXISTS ${CMAKE_SOURCE_DIR}/hal/sim/run-circle-test)
       add_test(NAME panel_${gui}_tab
         COMMAND ${PANEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_gui_tab.py ${gui} --build ${CMAKE_BINARY_DIR}
                 --artifacts ${PANEL_ARTIFACTS})
-      set_tests_properties(panel_${gui}_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal LABELS "gui;linuxcnc"
+      set_tests_properties(panel_${gui}_tab PROPERTIES TIMEOUT 600 RESOURCE_LOCK hal RUN_SERIAL TRUE LABELS "gui;linuxcnc"
                            SKIP_RETURN_CODE 77)
     endif()
   endforeach()
