@@ -45,6 +45,7 @@ class TestPort : public CollectorPort {
     ++published;
   }
   unsigned machine_lost() override { return lost_count; }
+  bool diameter_mode() override { return g7; }
   int signal_writers(const std::string& pin, std::string& signal,
                      std::vector<std::string>& writer_pins) override {
     if (pin == unlinked_pin) return -1;  // e.g. a lathe's circle-capture.y-meas
@@ -55,6 +56,7 @@ class TestPort : public CollectorPort {
   PinValues last;
   int published = 0;
   unsigned lost_count = 0;
+  bool g7 = false;  // circle-diag.diameter-mode
   int writers = 1;
   std::string writer_pin = "aes-x.load-pos";
   std::string unlinked_pin;
@@ -838,6 +840,32 @@ BOOST_AUTO_TEST_CASE(a_zx_test_is_captured_as_zx) {
 
 BOOST_AUTO_TEST_CASE(a_yz_test_is_captured_as_yz) {
   expect_capture_in_plane("YZ", {"t", "y_cmd", "z_cmd", "y_fb", "z_fb"});
+}
+
+// A lathe's test in G7 (circle-diag.diameter-mode on): the capture says what
+// the program used, `# diameter_mode: true`, and its columns and values are
+// the joints' as in G8 (radius); a G8 test's capture has no such line.
+BOOST_AUTO_TEST_CASE(a_g7_test_says_so_in_its_capture) {
+  const Trajectory& t = machine("backlash_x=8");
+  std::vector<double> x_fb[2];
+  for (bool g7 : {false, true}) {
+    Config c = Rig::base_config();
+    Rig r(c);
+    r.port.g7 = g7;
+    r.start_and_attach();
+    r.feed(stream_in_plane(t, "ZX", 0.0));
+    BOOST_TEST(r.port.last.tests == 1);
+    std::vector<std::string> cols;
+    const Trajectory back = capture_of(r, cols);
+    BOOST_TEST(back.header.diameter_mode == g7);
+    BOOST_TEST(cols == (std::vector<std::string>{"t", "z_cmd", "x_cmd", "z_fb", "x_fb"}),
+               boost::test_tools::per_element());
+    x_fb[g7 ? 1 : 0] = back.y_fb_mm;  // X, the plane's second axis
+  }
+  BOOST_TEST_REQUIRE(x_fb[0].size() == x_fb[1].size());
+  double worst_mm = 0;
+  for (std::size_t i = 0; i < x_fb[0].size(); ++i) worst_mm = std::max(worst_mm, std::fabs(x_fb[0][i] - x_fb[1][i]));
+  BOOST_TEST(worst_mm < 1e-9);  // the same radius values in both modes
 }
 
 // Z standing still (or its pins unlinked: 0) is the XY test of before: its
