@@ -509,11 +509,9 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
               " by '" + (h0.source.empty() ? "unknown" : h0.source) + "': a series needs one kind of measurement";
       return false;
     }
-    if (h.diameter_mode != h0.diameter_mode) {
-      error = t.file + ": mismatched units: " + (h.diameter_mode ? "" : "not ") + "in diameters, " +
-              out.tests[0].file + (h0.diameter_mode ? "" : " not") + " in diameters";
-      return false;
-    }
+    // `diameter_mode` says what the program used (a lathe's G7); the columns
+    // are in radius either way (docs/planes-and-arcs.md), so G7 and G8 tests
+    // of one lathe belong to one series.
   }
   {
     std::map<std::string, int> seen;

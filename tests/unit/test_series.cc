@@ -196,11 +196,24 @@ BOOST_AUTO_TEST_CASE(bad_input_is_refused) {
   error.clear();
   BOOST_TEST(!analyze_series({run({50, 1000, {}, 1}), line}, {"a.csv", "line.csv"}, options, r, error));
   BOOST_TEST(error.find("line.csv") == 0u);
-  Trajectory lathe = run({50, 1000, {}, 2});
-  lathe.header.diameter_mode = true;
-  error.clear();
-  BOOST_TEST(!analyze_series({run({50, 1000, {}, 1}), lathe}, {"a.csv", "lathe.csv"}, options, r, error));
-  BOOST_TEST(error.find("units") != std::string::npos);
+}
+
+// A lathe's test in G7 (`# diameter_mode: true`: the program's X words were
+// diameters) has its columns in radius like a G8 test's: the two are one series.
+BOOST_AUTO_TEST_CASE(g7_and_g8_tests_are_one_series) {
+  SeriesOptions options;
+  options.analysis.suggestions = false;
+  Trajectory g7 = run({50, 1000, {}, 2});
+  g7.header.diameter_mode = true;
+  SeriesResult mixed, plain;
+  std::string error;
+  BOOST_TEST_REQUIRE(analyze_series({run({50, 1000, {}, 1}), g7}, {"g8.csv", "g7.csv"}, options, mixed, error));
+  BOOST_TEST_REQUIRE(analyze_series({run({50, 1000, {}, 1}), run({50, 1000, {}, 2})}, {"g8.csv", "g8b.csv"}, options,
+                                    plain, error));
+  BOOST_TEST_REQUIRE(mixed.effects.size() == plain.effects.size());
+  for (std::size_t i = 0; i < mixed.effects.size(); ++i)
+    for (const auto& [param, value] : mixed.effects[i].fitted.params)
+      BOOST_TEST(value == plain.effects[i].fitted.params.at(param), boost::test_tools::tolerance(1e-9));
 }
 
 namespace {
