@@ -36,6 +36,10 @@ const std::vector<FaultInfo>& all_faults() {
        "E-stop, un-homed or following error since the result"},
       {Fault::no_stream, "no-stream", K::state,
        "circle_capture's stream did not appear within STREAM_WAIT_S"},
+      {Fault::series_incomplete, "series-incomplete", K::test,
+       "the series' program ended before all SERIES_TESTS tests ran"},
+      {Fault::series_test_fault, "series-test-fault", K::test,
+       "a test of the series gave no result: no series result"},
   };
   return v;
 }

@@ -29,13 +29,15 @@ enum class Fault : int {
   cannot_judge = 22,     // the measured position is the command (stepgen feedback)
   machine_lost = 23,     // E-stop, un-homed or following error since the last result
   no_stream = 24,        // circle_capture's stream did not appear within STREAM_WAIT_S
+  series_incomplete = 25,  // a series' program ended before all SERIES_TESTS tests ran
+  series_test_fault = 26,  // a test of the series gave no result (its own fault in the message)
 };
 
 // What a fault says about the last result (the panel's question):
 //  verdict - a complete result exists and this is its verdict (none, out-of-tolerance);
 //  state   - the analyser's state, no statement on a test (no-result, testing, stale,
 //            machine-lost, no-stream);
-//  test    - the last test gave no result (overrun, partial-test, ... test-mismatch);
+//  test    - the last test (or series) gave no result (overrun, partial-test, ... series-test-fault);
 //  config  - the configuration or wiring is wrong; stays until it is fixed.
 enum class FaultKind { verdict, state, test, config };
 

@@ -155,6 +155,26 @@ void sector_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r) {
 }
 
 // Encodes on the machine's cores (at most 4) and writes atomically.
+// The measured deviation and the model without the set-up's centre offset:
+// the plot shows the shape, as a ballbar plot does.
+void without_centre(const AnalysisResult& r, Eigen::VectorXd& shown, Eigen::VectorXd& model) {
+  Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(r.test.radial_dev_um.data(),
+                                                                static_cast<Eigen::Index>(r.test.samples()));
+  Eigen::VectorXd centre = Eigen::VectorXd::Zero(measured.size());
+  for (const auto& e : r.fit.effects)
+    if (e.name == "center") {
+      const double x_um = e.params.at("x"), y_um = e.params.at("y");
+      for (Eigen::Index i = 0; i < measured.size(); ++i)
+        centre(i) = x_um * r.test.cos_theta_fb[i] + y_um * r.test.sin_theta_fb[i];
+    }
+  shown = measured - centre;
+  model = r.fit.model_um - centre;
+}
+
+bool plottable(const AnalysisResult& r) {
+  return r.test.samples() != 0 && r.fit.residual_um.size() == static_cast<Eigen::Index>(r.test.samples());
+}
+
 bool write_png(const cv::Mat& img, const std::string& path, std::string& error) {
   std::vector<unsigned char> png;
   const int threads = static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 4u));
@@ -165,23 +185,14 @@ bool write_png(const cv::Mat& img, const std::string& path, std::string& error) 
 }  // namespace
 
 bool write_plots(const AnalysisResult& r, const std::string& path, std::string& error) {
-  if (r.test.samples() == 0 || r.fit.residual_um.size() != static_cast<Eigen::Index>(r.test.samples())) {
+  if (!plottable(r)) {
     error = "nothing to plot";
     return false;
   }
   const int panel = 560;
   cv::Mat img(panel + 40, 3 * panel, CV_8UC3, kWhite);
-  Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(r.test.radial_dev_um.data(),
-                                                                static_cast<Eigen::Index>(r.test.samples()));
-  // Remove the centre offset so the plot shows the shape (as a ballbar plot does).
-  Eigen::VectorXd centre = Eigen::VectorXd::Zero(measured.size());
-  for (const auto& e : r.fit.effects)
-    if (e.name == "center") {
-      const double x_um = e.params.at("x"), y_um = e.params.at("y");
-      for (Eigen::Index i = 0; i < measured.size(); ++i)
-        centre(i) = x_um * r.test.cos_theta_fb[i] + y_um * r.test.sin_theta_fb[i];
-    }
-  Eigen::VectorXd shown = measured - centre, model = r.fit.model_um - centre;
+  Eigen::VectorXd shown, model;
+  without_centre(r, shown, model);
   double span = std::max(1e-3, shown.cwiseAbs().maxCoeff());
   double nominal_px = 0.36 * panel;
   double px_per_um = 0.25 * nominal_px / span;
@@ -221,6 +232,37 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
   std::snprintf(title, sizeof title, "circdiag  R %.1f mm  F %.0f mm/min  %s", r.test.radius_mm, r.test.feed_mm_min,
                 r.verdict.ok ? "OK" : "NOT OK");
   text(img, title, cv::Point(10, 28), 0.75, r.verdict.ok ? kModel : kCw, 2);
+  return write_png(img, path, error);
+}
+
+bool write_series_plot(const std::vector<const AnalysisResult*>& tests, const std::vector<std::string>& labels,
+                       const std::string& title, const std::string& path, std::string& error) {
+  for (const AnalysisResult* r : tests)
+    if (!r || !plottable(*r)) {
+      error = "nothing to plot";
+      return false;
+    }
+  if (tests.empty() || labels.size() != tests.size()) {
+    error = "nothing to plot";
+    return false;
+  }
+  const int panel = 480;
+  cv::Mat img(panel + 40, panel * static_cast<int>(tests.size()), CV_8UC3, kWhite);
+  try {
+    for (std::size_t k = 0; k < tests.size(); ++k) {
+      const AnalysisResult& r = *tests[k];
+      Eigen::VectorXd shown, model;
+      without_centre(r, shown, model);
+      const double span = std::max(1e-3, shown.cwiseAbs().maxCoeff());
+      cv::Mat view = img(cv::Rect(static_cast<int>(k) * panel, 40, panel, panel));
+      polar_panel(view, cv::Rect(0, 0, panel, panel), r, shown, &model, 0.25 * 0.36 * panel / span, labels[k],
+                  false);
+    }
+  } catch (const cv::Exception& e) {
+    error = "cannot draw the plot: " + e.err;
+    return false;
+  }
+  text(img, title, cv::Point(10, 28), 0.75, kDark, 2);
   return write_png(img, path, error);
 }
 

@@ -750,6 +750,41 @@ const JointEffect* find_joint(const SeriesResult& r, const std::string& joined_n
   return nullptr;
 }
 
+std::vector<std::string> series_joined_names(const std::string& effect) {
+  std::vector<std::string> names;
+  if (effect_sharing(effect) == Sharing::per_test) return names;
+  for (const char* plane : {"XY", "ZX", "YZ"}) {
+    CircleTest t;
+    t.plane = plane;
+    const std::string n = joined_effect_name(effect, t);
+    if (std::find(names.begin(), names.end(), n) == names.end()) names.push_back(n);
+  }
+  return names;
+}
+
+std::vector<std::string> series_pin_names(const std::string& effect, const ParamSpec& param) {
+  std::vector<std::string> pins;
+  for (const std::string& joined : series_joined_names(effect)) pins.push_back("series." + param_pin_name(joined, param));
+  return pins;
+}
+
+Verdict series_verdict(const SeriesResult& r, const Tolerances& tolerances) {
+  Verdict v;
+  for (const SeriesTest& t : r.tests)
+    for (const std::string& reason : t.own.verdict.reasons) v.reasons.push_back(t.label + ": " + reason);
+  for (const JointEffect& e : r.effects) {
+    auto limit = tolerances.effect_max.find(e.effect);
+    const Effect* lib = find_effect(e.effect);
+    if (limit == tolerances.effect_max.end() || !lib || lib->params().empty()) continue;
+    auto value = e.fitted.params.find(lib->params().front().name);
+    if (value != e.fitted.params.end() && std::fabs(value->second) > limit->second)
+      v.reasons.push_back("series " + e.fitted.name + " " + fixed(value->second, 2) + " exceeds " +
+                          fixed(limit->second, 2));
+  }
+  v.ok = v.reasons.empty();
+  return v;
+}
+
 namespace {
 
 const char* sharing_name(Sharing s) {

@@ -112,6 +112,22 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
 std::string series_json(const SeriesResult& r);
 std::string series_text(const SeriesResult& r);
 
+// Every joined name an effect of the library can have in a series: an axis
+// effect its own (backlash_z), a plane effect one per plane (squareness_xy,
+// squareness_zx, squareness_yz), a per-test effect none. The names of
+// circle_diag's series pins (docs/hal-reference.md).
+std::vector<std::string> series_joined_names(const std::string& effect);
+// circle_diag's series pins of one parameter, after the instance's prefix:
+// series.<joined>-<param> as param_pin_name() (series.squareness-xy-urad);
+// each has a standard uncertainty beside it, the same name + "-u".
+std::vector<std::string> series_pin_names(const std::string& effect, const ParamSpec& param);
+
+// The series' verdict against one machine's tolerances: every test's own
+// verdict (its reasons prefixed with its label), and each joint value whose
+// library effect has an EFFECT_MAX limit (squareness=30 limits
+// squareness_xy, _zx and _yz). Inconsistencies are findings, not reasons.
+Verdict series_verdict(const SeriesResult& r, const Tolerances& tolerances);
+
 // A joint value by joined name (first parameter), for tests.
 const JointEffect* find_joint(const SeriesResult& r, const std::string& joined_name);
 

@@ -53,6 +53,7 @@ class HalPort : public CollectorPort {
   explicit HalPort(HalAdapter& hal) : hal_(hal) {}
   void publish(const PinValues& pins) override { hal_.publish(pins); }
   unsigned machine_lost() override { return hal_.machine_lost(); }
+  bool program_armed() override { return hal_.program_armed(); }
   int signal_writers(const std::string& pin, std::string& signal,
                      std::vector<std::string>& writer_pins) override {
     return HalAdapter::signal_writers(pin, signal, writer_pins);
@@ -98,10 +99,11 @@ int run_hal(const Config& c, ResultsStore& store) {
   std::vector<std::string> effect_pins;
   for (const auto& s : pipeline.slots()) effect_pins.push_back(s.pin);
   const std::vector<std::string> class_pins = recognition_pins();
+  const std::vector<std::string> series_pins = series_pin_list(pipeline.series());
 
   HalAdapter hal;
   std::string err;
-  if (!hal.init(c.name, effect_pins, class_pins, err)) {
+  if (!hal.init(c.name, effect_pins, class_pins, series_pins, err)) {
     std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
     return 1;
   }

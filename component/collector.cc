@@ -1,5 +1,6 @@
 #include "collector.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <utility>
 
@@ -170,6 +171,20 @@ void Collector::check_writers() {
                  code(Fault::no_writer), fault_name(Fault::no_writer));
     break;
   }
+  // A series is the tests of one program run: circle-capture.armed says
+  // how long the run lasts (circdiag.hal links it).
+  std::string sig;
+  std::vector<std::string> writer_pins;
+  if (writer_fault_ == Fault::none && cfg_.series_tests > 0 &&
+      port_.signal_writers("circle-diag.program-armed", sig, writer_pins) <= 0) {
+    writer_fault_ = Fault::no_writer;
+    writer_message_ =
+        "circle-diag.program-armed is linked to no signal written by circle-capture.armed: "
+        "[CIRCDIAG]SERIES_TESTS groups the tests of one program run, which circdiag.hal's net "
+        "circdiag-program-armed tells (a circdiag.hal from before the series?)";
+    std::fprintf(stderr, "circle_diag: %s: ok stays false (fault %d %s)\n", writer_message_.c_str(),
+                 code(Fault::no_writer), fault_name(Fault::no_writer));
+  }
 }
 
 void Collector::start_test(unsigned s) {
@@ -182,8 +197,91 @@ void Collector::start_test(unsigned s) {
   seq_ = s;
   pins_.testing = true;
   message_ = "test " + std::to_string(s) + " running";
+  series_test_started(s);
   store_.set_marker(s);
   write_status(s);
+}
+
+// ------------------------------------------------------------ series
+void Collector::series_test_started(unsigned s) {
+  if (cfg_.series_tests <= 0) return;
+  if (!group_.open || group_.run_ended || group_.started >= cfg_.series_tests) {
+    group_ = SeriesGroup{};  // a new program run (or the run's next series)
+    group_.open = true;
+  }
+  ++group_.started;
+  group_.seqs.push_back(s);
+}
+
+void Collector::series_test_failed(unsigned s, Fault f, const std::string& message) {
+  if (!group_.open) return;
+  int k = 0;
+  for (unsigned q : group_.seqs) {
+    ++k;
+    if (q != s) continue;
+    ++group_.done;
+    if (group_.fault == Fault::none) {
+      group_.fault = Fault::series_test_fault;
+      group_.fault_message = "test " + std::to_string(k) + " of the series (test " + std::to_string(s) +
+                             ") gave no result (" + fault_name(f) + ": " + message +
+                             "): no series result; run the series again";
+    }
+    return;
+  }
+}
+
+// A test's outcome, for its series: its stem, or its fault; the series it
+// completed.
+void Collector::series_outcome(const Outcome& o) {
+  if (!group_.open) return;
+  if (std::find(group_.seqs.begin(), group_.seqs.end(), analysed_seq_) == group_.seqs.end()) return;
+  if (!o.have_result) {
+    series_test_failed(analysed_seq_, o.fault, o.message);
+    return;
+  }
+  ++group_.done;
+  group_.stems.push_back(o.stem);
+  if (!o.series.ran) return;
+  group_.open = false;  // resolved: the series' own outcome
+  const SeriesOutcome& so = o.series;
+  result_fault_ = so.fault;
+  message_ = so.message;
+  have_result_ = so.have_result;
+  series_latest_ = so.have_result;
+  if (so.have_result) {
+    stem_ = so.stem;
+    pins_.series = so.values;
+    pins_.series_tests = so.tests;
+    pins_.series_inconsistencies = so.inconsistencies;
+    pins_.series_residual_rms_um = so.residual_rms_um;
+  }
+}
+
+// A run that ended (or a series whose last test has come in without one)
+// with two tests or more and no series outcome: a series fault, never half
+// a series. One test alone: its own result, as without SERIES_TESTS.
+bool Collector::resolve_series() {
+  if (!group_.open || group_.done < group_.started || collecting_ || analysing_) return false;
+  if (!group_.run_ended && group_.started < cfg_.series_tests) return false;
+  if (group_.submitted && group_.fault == Fault::none) return false;  // its outcome resolves it
+  group_.open = false;
+  if (group_.started < 2) return true;
+  have_result_ = false;
+  series_latest_ = false;
+  if (group_.fault != Fault::none) {
+    result_fault_ = group_.fault;
+    message_ = group_.fault_message;
+  } else {
+    result_fault_ = Fault::series_incomplete;
+    message_ = "the series' program ended after " + std::to_string(group_.started) + " of " +
+               std::to_string(cfg_.series_tests) +
+               " tests ([CIRCDIAG]SERIES_TESTS): no series result; run the whole series again";
+  }
+  std::string err;
+  if (!store_.write_series_fault(store_.new_series_stem(group_.seqs.back()), result_fault_, message_,
+                                 group_.stems, err))
+    std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
+  return true;
 }
 
 void Collector::take_plane() {
@@ -224,6 +322,7 @@ void Collector::end_test(double now_s) {
     message_ = busy_message();
     ++pins_.tests;
     pins_.last_seq = static_cast<int>(seq_);
+    series_test_failed(seq_, Fault::busy, message_);
     return;
   }
   analysing_ = true;
@@ -233,6 +332,12 @@ void Collector::end_test(double now_s) {
   flags.too_long = too_long_;
   flags.step_generator_pin = step_generator_pin_;
   flags.step_generator_key = step_generator_key_;
+  // The series' last test carries the earlier ones, when all gave a result.
+  if (group_.open && group_.started == cfg_.series_tests && group_.fault == Fault::none &&
+      static_cast<int>(group_.stems.size()) == group_.started - 1) {
+    flags.series_stems = group_.stems;
+    group_.submitted = true;
+  }
   worker_.submit(capture_, seq_, flags);
 }
 
@@ -302,12 +407,19 @@ bool Collector::take_finished() {
     pins_.tests = keep.tests;
     pins_.last_seq = keep.last_seq;
     pins_.heartbeat = keep.heartbeat;
+    pins_.series = std::move(keep.series);  // the latest series' values stay
+    pins_.series_tests = keep.series_tests;
+    pins_.series_inconsistencies = keep.series_inconsistencies;
+    pins_.series_residual_rms_um = keep.series_residual_rms_um;
     have_result_ = true;
+    series_latest_ = false;
     stem_ = o.stem;
     result_time_s_ = -1;  // set by step(), which knows the time
   } else {
     have_result_ = false;
   }
+  series_outcome(o);  // may make the series the result
+  if (have_result_) result_time_s_ = -1;
   if (dropped_) {
     dropped_ = false;
     have_result_ = false;
@@ -327,6 +439,10 @@ std::string Collector::busy_message() const {
 void Collector::step(double now_s) {
   const bool finished = take_finished();
   if (finished && have_result_ && result_time_s_ < 0) result_time_s_ = now_s;
+  // The program run of a series ends when circle-capture.armed drops
+  // while nothing is captured (an unlinked pin: every test alone).
+  if (group_.open && !collecting_ && !port_.program_armed()) group_.run_ended = true;
+  const bool series_resolved = resolve_series();
 
   if (!writers_checked_ && now_s - attached_s_ > 3.0) check_writers();
   // E-stop, un-homing or a following error since the result: it no
@@ -349,7 +465,10 @@ void Collector::step(double now_s) {
   // What the pins say now.
   const double age = have_result_ ? now_s - result_time_s_ : 0;
   Fault fault = with_staleness(result_fault_, have_result_, age, cfg_.max_age_s);
-  const bool busy = collecting_ || analysing_;
+  // A series under way (its program runs on, or a test of it is analysed):
+  // testing, not the result of one of its tests.
+  const bool series_running = cfg_.series_tests > 0 && group_.open && group_.started > 0;
+  const bool busy = collecting_ || analysing_ || series_running;
   pins_.testing = busy;
   if (busy) fault = Fault::testing;
   if (writer_fault_ != Fault::none && !busy) {
@@ -363,10 +482,16 @@ void Collector::step(double now_s) {
   pins_.age_s = age;
   pins_.ok = fault == Fault::none;
   pins_.result_ready = have_result_ && !busy;
+  pins_.series_active = series_latest_ && have_result_ && !busy;
+  pins_.series_ok = pins_.series_active && pins_.ok;
   ++pins_.heartbeat;
   port_.publish(pins_);
   if (finished) result_latency_ms_ = (now_s - test_end_time_s_) * 1000.0;
-  if (finished || pins_.fault_code != previous) {
+  if (busy && series_running && !collecting_ && !analysing_ &&
+      (finished || pins_.fault_code != previous))
+    message_ = "series: " + std::to_string(group_.done) + " of " + std::to_string(cfg_.series_tests) +
+               " tests done, the program goes on";
+  if (finished || series_resolved || pins_.fault_code != previous) {
     if (fault == Fault::stale)
       message_ = "the last result is older than MAX_AGE_S: run the circle test again";
     write_status(collecting_ ? seq_ : analysed_seq_);

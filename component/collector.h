@@ -33,6 +33,9 @@ class CollectorPort {
   // (their pin names in `writer_pins`).
   virtual int signal_writers(const std::string& pin, std::string& signal,
                              std::vector<std::string>& writer_pins) = 0;
+  // circle-diag.program-armed (circle-capture.armed): a program that
+  // captured runs on. False when unlinked.
+  virtual bool program_armed() { return false; }
 };
 
 // Analyses one test at a time away from the collector's loop.
@@ -107,6 +110,11 @@ class Collector {
   bool take_finished();
   void write_status(unsigned seq) const;
   std::string busy_message() const;
+  // The series (SERIES_TESTS, docs/series.md "On the machine").
+  void series_test_started(unsigned seq);
+  void series_test_failed(unsigned seq, Fault fault, const std::string& message);
+  void series_outcome(const Outcome& o);
+  bool resolve_series();  // true: resolved now
 
   const Config& cfg_;
   ResultsStore& store_;
@@ -142,6 +150,22 @@ class Collector {
   unsigned analysed_seq_ = 0;
   bool dropped_ = false;  // a test ended while the previous one was analysed
   unsigned dropped_seq_ = 0;
+
+  // The tests of one program run, a series when SERIES_TESTS > 0 and the
+  // run has two tests or more: the stems of those with a result, the first
+  // fault of one without. Resolved (a series outcome, a series fault, or a
+  // test alone) when the run ends or the SERIES_TESTS-th test is analysed.
+  struct SeriesGroup {
+    bool open = false;       // has tests, not resolved
+    bool run_ended = false;  // the program went idle (program-armed false, nothing captured)
+    int started = 0, done = 0;
+    std::vector<unsigned> seqs;
+    std::vector<std::string> stems;
+    Fault fault = Fault::none;
+    std::string fault_message;
+    bool submitted = false;  // the last test carries the series to the pipeline
+  } group_;
+  bool series_latest_ = false;  // the latest result is a series'
 };
 
 }  // namespace circdiag

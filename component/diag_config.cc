@@ -1,5 +1,7 @@
 #include "diag_config.h"
 
+#include <cmath>
+
 #include <sys/stat.h>
 
 #include <cctype>
@@ -79,6 +81,15 @@ bool apply_ini(Config& c, const std::string& path, std::string& error) {
   read_tolerance(kv, "TEST_FEED_MM_MIN", false,
                  "the test's feed must be a number of mm/min (0: not checked)",
                  c.expect.test_feed_mm_min, fault);
+  double series_tests = 0;
+  const char* series_what = "the number of tests of a series must be 0 (no series) or 2 to 60";
+  if (read_tolerance(kv, "SERIES_TESTS", false, series_what, series_tests, fault)) {
+    if (series_tests == 0 ||
+        (series_tests == std::floor(series_tests) && series_tests >= 2 && series_tests <= 60))
+      c.series_tests = static_cast<int>(series_tests);
+    else if (fault.empty())
+      fault = "[CIRCDIAG]SERIES_TESTS = '" + kv("SERIES_TESTS") + "': " + series_what;
+  }
   if (!fault.empty()) c.fault(Fault::bad_tolerance, fault);
   struct Name {
     const char* key;

@@ -26,6 +26,10 @@ struct Config {
   // analysis, the CSV, the JSON and the pins are in mm (DESIGN.md).
   double mm_per_unit = 1.0;
   std::string linear_units = "mm";
+  // SERIES_TESTS: the tests of one program run (nc/circle_series.ngc) form
+  // a series of this many tests, analysed jointly (docs/series.md, "On the
+  // machine"). 0 (absent): every test alone, as before.
+  int series_tests = 0;
   // How long to wait for circle_capture's stream (TWOPASS loads circle_diag first).
   double stream_wait_s = 30;
   AnalysisOptions analysis;

@@ -36,17 +36,24 @@ struct HalAdapter::Impl {
     hal_float_t* radius_mm;
     hal_float_t* feed_mm_min;
     hal_u32_t* machine_lost;
+    hal_bit_t* program_armed;
+    hal_bit_t* series_active;
+    hal_bit_t* series_ok;
+    hal_s32_t* series_tests;
+    hal_s32_t* series_inconsistencies;
+    hal_float_t* series_residual_rms_um;
   }* pins = nullptr;
   struct FloatPin {
     hal_float_t* p;
   };
-  std::vector<FloatPin> effect_pins, class_pins;  // pointers into HAL shared memory
+  std::vector<FloatPin> effect_pins, class_pins, series_pins;  // pointers into HAL shared memory
 };
 
 HalAdapter::~HalAdapter() { shutdown(); }
 
 bool HalAdapter::init(const std::string& name, const std::vector<std::string>& effect_pins,
-                      const std::vector<std::string>& class_pins, std::string& error) {
+                      const std::vector<std::string>& class_pins,
+                      const std::vector<std::string>& series_pins, std::string& error) {
   impl_ = new Impl;
   impl_->comp_id = hal_init(name.c_str());
   if (impl_->comp_id < 0) {
@@ -81,6 +88,12 @@ bool HalAdapter::init(const std::string& name, const std::vector<std::string>& e
   r |= hal_pin_float_newf(HAL_OUT, &P->radius_mm, comp, "%s.radius-mm", pfx);
   r |= hal_pin_float_newf(HAL_OUT, &P->feed_mm_min, comp, "%s.feed-mm-min", pfx);
   r |= hal_pin_u32_newf(HAL_IN, &P->machine_lost, comp, "%s.machine-lost", pfx);
+  r |= hal_pin_bit_newf(HAL_IN, &P->program_armed, comp, "%s.program-armed", pfx);
+  r |= hal_pin_bit_newf(HAL_OUT, &P->series_active, comp, "%s.series.active", pfx);
+  r |= hal_pin_bit_newf(HAL_OUT, &P->series_ok, comp, "%s.series.ok", pfx);
+  r |= hal_pin_s32_newf(HAL_OUT, &P->series_tests, comp, "%s.series.tests", pfx);
+  r |= hal_pin_s32_newf(HAL_OUT, &P->series_inconsistencies, comp, "%s.series.inconsistencies", pfx);
+  r |= hal_pin_float_newf(HAL_OUT, &P->series_residual_rms_um, comp, "%s.series.residual-rms-um", pfx);
   if (r != 0) {
     error = "cannot create the " + name + ".* pins";
     return false;
@@ -98,6 +111,7 @@ bool HalAdapter::init(const std::string& name, const std::vector<std::string>& e
   };
   if (!make_floats(effect_pins, impl_->effect_pins)) return false;
   if (!make_floats(class_pins, impl_->class_pins)) return false;
+  if (!make_floats(series_pins, impl_->series_pins)) return false;
   *P->fault_code = 1;
   return true;
 }
@@ -138,6 +152,10 @@ bool HalAdapter::attached() const { return impl_ && impl_->attached; }
 
 unsigned HalAdapter::machine_lost() const {
   return impl_ && impl_->pins ? *impl_->pins->machine_lost : 0;
+}
+
+bool HalAdapter::program_armed() const {
+  return impl_ && impl_->pins && *impl_->pins->program_armed;
 }
 
 namespace {
@@ -226,6 +244,13 @@ void HalAdapter::publish(const PinValues& v) {
     *impl_->effect_pins[i].p = v.effects[i];
   for (std::size_t i = 0; i < impl_->class_pins.size() && i < v.classes.size(); ++i)
     *impl_->class_pins[i].p = v.classes[i];
+  *P->series_active = v.series_active;
+  *P->series_ok = v.series_ok;
+  *P->series_tests = v.series_tests;
+  *P->series_inconsistencies = v.series_inconsistencies;
+  *P->series_residual_rms_um = v.series_residual_rms_um;
+  for (std::size_t i = 0; i < impl_->series_pins.size() && i < v.series.size(); ++i)
+    *impl_->series_pins[i].p = v.series[i];
 }
 
 void HalAdapter::shutdown() {
@@ -234,6 +259,7 @@ void HalAdapter::shutdown() {
     if (impl_->pins) {
       *impl_->pins->ok = 0;  // never leave a stale "ok" behind
       *impl_->pins->result_ready = 0;
+      *impl_->pins->series_ok = 0;
     }
     if (impl_->attached) hal_stream_detach(&impl_->stream);
     hal_exit(impl_->comp_id);

@@ -30,6 +30,13 @@ struct PinValues {
   std::vector<double> effects;     // in the order of the names given to HalAdapter::init
   std::vector<double> classes;     // recognition outputs, same
   bool unexplained = false;
+  // The latest series (SERIES_TESTS; docs/series.md "On the machine"):
+  // circle-diag.series.*. `series_active`: a series is the latest result
+  // (ok and fault-code are then the series'); `series_ok`: and it is ok.
+  bool series_active = false, series_ok = false;
+  int series_tests = 0, series_inconsistencies = 0;
+  double series_residual_rms_um = 0;
+  std::vector<double> series;      // joint values and their u, in the order of the series pins
 };
 
 class HalAdapter {
@@ -40,9 +47,11 @@ class HalAdapter {
   HalAdapter& operator=(const HalAdapter&) = delete;
 
   // Creates the component `name` and its pins: the fixed ones and one float
-  // `name.<effect_pin>` / `name.<class_pin>` per entry. Allocates; call once.
+  // `name.<effect_pin>` / `name.<class_pin>` / `name.<series_pin>` per
+  // entry. Allocates; call once.
   bool init(const std::string& name, const std::vector<std::string>& effect_pins,
-            const std::vector<std::string>& class_pins, std::string& error);
+            const std::vector<std::string>& class_pins, const std::vector<std::string>& series_pins,
+            std::string& error);
   // Attaches to circle_capture's stream (typestring "fffffffuu"). false
   // while the stream does not exist yet (TWOPASS loads circle_diag before
   // circle_capture): try again.
@@ -50,6 +59,9 @@ class HalAdapter {
   bool attached() const;
   // circle-diag.machine-lost (input, from circle-capture.machine-lost).
   unsigned machine_lost() const;
+  // circle-diag.program-armed (input, from circle-capture.armed): true from
+  // a program's first capture until it is idle again (the series' program run).
+  bool program_armed() const;
   // The writers of the signal linked to pin `pin` (halcmd show pin/sig):
   // -1 when the pin is linked to no signal, else the number of writers;
   // `signal` gets the signal's name.

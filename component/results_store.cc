@@ -146,6 +146,31 @@ bool ResultsStore::write_fault(const std::string& stem, unsigned seq, Fault faul
   return true;
 }
 
+std::string ResultsStore::new_series_stem(unsigned seq) const {
+  return "series-" + local_time("%Y%m%d-%H%M%S") + "-" + std::to_string(seq);
+}
+
+bool ResultsStore::write_series_result(const std::string& stem, const std::string& json,
+                                       std::string& error) {
+  if (!write_file_atomic(path(stem, ".json"), json, error)) return false;
+  return link_atomic("latest-series.png", stem + ".png", error) &&
+         link_atomic("latest-series.json", stem + ".json", error);
+}
+
+bool ResultsStore::write_series_fault(const std::string& stem, Fault fault,
+                                      const std::string& message,
+                                      const std::vector<std::string>& test_stems,
+                                      std::string& error) {
+  std::vector<std::string> tests;
+  for (const std::string& t : test_stems) tests.push_back(t + ".csv");
+  const std::string fj = "{\"series_stem\": \"" + stem + "\", \"fault_code\": " +
+                         std::to_string(code(fault)) + ", \"fault\": \"" + fault_name(fault) +
+                         "\", \"fault_kind\": \"" + fault_kind_name(fault_kind(fault)) +
+                         "\", \"message\": \"" + json_escape(message) +
+                         "\", \"captures\": " + json_list(tests) + "}\n";
+  return write_file_atomic(path(stem, ".fault.json"), fj, error);
+}
+
 std::string ResultsStore::status_json(const StatusReport& s) const {
   std::ostringstream o;
   o << "{\"ok\": " << (s.ok ? "true" : "false") << ", \"fault_code\": " << code(s.fault)

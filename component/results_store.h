@@ -1,7 +1,8 @@
 // circle_diag's results folder (docs/hal-reference.md, "Results folder"):
 // per test `circdiag-<stamp>-<seq>.csv` always, `.png` + `.json` for a
 // complete analysis or `.fault.json`; `latest.*` links to the newest
-// complete analysis; `status.json`, the analyser's state; `.in-progress`
+// complete analysis; per series `series-<stamp>.json` + `.png` (or
+// `.fault.json`), `latest-series.*` links to the newest complete series; `status.json`, the analyser's state; `.in-progress`
 // while a test runs. Every file is written to a temporary name and renamed.
 #pragma once
 #include <functional>
@@ -51,6 +52,15 @@ class ResultsStore {
   // A test that gave no result: its .fault.json. Then on_written.
   bool write_fault(const std::string& stem, unsigned seq, Fault fault, const std::string& message,
                    std::size_t samples, std::string& error);
+
+  // A series (SERIES_TESTS): series-YYYYmmdd-HHMMSS-<seq of its last test>.
+  std::string new_series_stem(unsigned seq) const;
+  // A series' analysis whose .png is written: its .json, then
+  // latest-series.png and latest-series.json.
+  bool write_series_result(const std::string& stem, const std::string& json, std::string& error);
+  // A series that gave no result: its .fault.json (the tests' stems in it).
+  bool write_series_fault(const std::string& stem, Fault fault, const std::string& message,
+                          const std::vector<std::string>& test_stems, std::string& error);
 
   std::string status_json(const StatusReport& s) const;
   void write_status(const StatusReport& s) const;  // a failure is printed, never fatal

@@ -3,12 +3,14 @@
 #include "mqtt.h"
 
 #include <cctype>
+#include <cmath>
 #include <thread>
 
 #include "capture_checks.h"
 #include "effect.h"
 #include "measurement_source.h"
 #include "plot.h"
+#include "series.h"
 
 namespace circdiag {
 namespace {
@@ -64,6 +66,26 @@ std::vector<EffectSlot> effect_slots() {
   return v;
 }
 
+std::vector<SeriesSlot> series_slots() {
+  std::vector<SeriesSlot> v;
+  for (const auto& e : effect_library())
+    for (const ParamSpec& p : e->params()) {
+      const std::vector<std::string> joined = series_joined_names(e->name());
+      const std::vector<std::string> pins = series_pin_names(e->name(), p);
+      for (std::size_t i = 0; i < joined.size() && i < pins.size(); ++i) v.push_back({joined[i], p.name, pins[i]});
+    }
+  return v;
+}
+
+std::vector<std::string> series_pin_list(const std::vector<SeriesSlot>& slots) {
+  std::vector<std::string> v;
+  for (const SeriesSlot& s : slots) {
+    v.push_back(s.pin);
+    v.push_back(s.pin + "-u");
+  }
+  return v;
+}
+
 const std::vector<std::string>& recognition_classes() {
   static const std::vector<std::string> v = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y",
                                              "scale_mismatch"};
@@ -77,7 +99,7 @@ std::vector<std::string> recognition_pins() {
 }
 
 TestPipeline::TestPipeline(const Config& c, ResultsStore& store)
-    : cfg_(c), store_(store), slots_(effect_slots()) {}
+    : cfg_(c), store_(store), slots_(effect_slots()), series_slots_(series_slots()) {}
 
 // The faults found before the analysis: the configuration, the capture, the
 // wiring (Fault::none: go on).
@@ -160,7 +182,81 @@ Outcome TestPipeline::run(const Trajectory& traj, unsigned seq, const CaptureFla
   if (!csv.wait(err)) return write_failed(o, err);
   if (!o.have_result && !store_.write_fault(o.stem, seq, o.fault, o.message, traj.size(), err))
     return write_failed(o, err);
+  if (o.have_result && !flags.series_stems.empty()) {
+    std::vector<std::string> stems = flags.series_stems;
+    stems.push_back(o.stem);
+    o.series = run_series(stems, seq);
+  }
   return o;
+}
+
+SeriesOutcome TestPipeline::run_series(const std::vector<std::string>& stems, unsigned seq) {
+  SeriesOutcome so;
+  so.ran = true;
+  so.stem = store_.new_series_stem(seq);
+  std::vector<std::string> files;
+  for (const std::string& st : stems) files.push_back(store_.path(st, ".csv"));
+  SeriesOptions options;
+  options.analysis = cfg_.analysis;
+  options.analysis.suggestions = false;  // as `circdiag series`: each test's model, no tries on top
+  SeriesResult r;
+  std::string err;
+  if (!analyze_series(files, options, r, err)) {
+    so.fault = Fault::analysis_failed;
+    so.message = "series of " + std::to_string(stems.size()) + " tests: " + err;
+    if (!store_.write_series_fault(so.stem, so.fault, so.message, stems, err)) {
+      so.fault = Fault::write_failed;
+      so.message = "cannot write the results: " + err;
+    }
+    return so;
+  }
+  const Verdict v = series_verdict(r, cfg_.analysis.tolerances);
+  const Fault verdict = verdict_fault(v.ok);
+  std::vector<std::string> tests;
+  for (const std::string& st : stems) tests.push_back(st + ".json");
+  std::string json = series_json(r);
+  std::string reasons;
+  for (std::size_t i = 0; i < v.reasons.size(); ++i)
+    reasons += (i ? ", \"" : "\"") + json_escape(v.reasons[i]) + "\"";
+  const std::size_t brace = json.find('{');
+  if (brace != std::string::npos)
+    json.insert(brace + 1, "\n  \"circdiag\": {\"series_stem\": \"" + so.stem + "\", \"test_seq\": " +
+                               std::to_string(seq) + ", \"captured_at\": \"" + iso_now() +
+                               "\", \"test_results\": " + json_list(tests) + ", \"plot\": \"" + so.stem +
+                               ".png\", \"measured_by\": \"" + cfg_.measured_by + "\"},\n  \"verdict\": {\"ok\": " +
+                               (v.ok ? "true" : "false") + ", \"fault_code\": " + std::to_string(code(verdict)) +
+                               ", \"fault\": \"" + fault_name(verdict) + "\", \"reasons\": [" + reasons + "]},");
+  std::vector<const AnalysisResult*> own;
+  std::vector<std::string> labels;
+  for (const SeriesTest& t : r.tests) {
+    own.push_back(&t.own);
+    labels.push_back(t.label);
+  }
+  const std::string title = "circdiag series of " + std::to_string(r.tests.size()) + " tests  " +
+                            (v.ok ? "OK" : "NOT OK");
+  if (!write_series_plot(own, labels, title, store_.path(so.stem, ".png"), err) ||
+      !store_.write_series_result(so.stem, json, err)) {
+    so.fault = Fault::write_failed;
+    so.message = "cannot write the series' results: " + err;
+    return so;
+  }
+  so.have_result = true;
+  so.fault = verdict;
+  for (std::size_t i = 0; i < v.reasons.size(); ++i) so.message += (i ? "; " : "") + v.reasons[i];
+  if (so.message.empty()) so.message = "series of " + std::to_string(r.tests.size()) + " tests within tolerance";
+  so.tests = static_cast<int>(r.tests.size());
+  so.inconsistencies = static_cast<int>(r.inconsistencies.size());
+  so.residual_rms_um = r.residual_rms_um;
+  so.values.assign(2 * series_slots_.size(), 0.0);
+  for (std::size_t i = 0; i < series_slots_.size(); ++i)
+    for (const JointEffect& e : r.effects) {
+      if (e.fitted.name != series_slots_[i].joined) continue;
+      auto value = e.fitted.params.find(series_slots_[i].param);
+      auto u = e.fitted.params_u.find(series_slots_[i].param);
+      if (value != e.fitted.params.end() && std::isfinite(value->second)) so.values[2 * i] = value->second;
+      if (u != e.fitted.params_u.end() && std::isfinite(u->second)) so.values[2 * i + 1] = u->second;
+    }
+  return so;
 }
 
 Outcome& TestPipeline::write_failed(Outcome& o, const std::string& err) {

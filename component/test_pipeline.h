@@ -20,6 +20,15 @@ struct EffectSlot {
   std::string effect, param, pin;
 };
 std::vector<EffectSlot> effect_slots();
+// The series' joint values: circle-diag.series.<pin> and its standard
+// uncertainty circle-diag.series.<pin>-u, one pair per joined name of each
+// effect parameter (algo/series.h series_pin_names: squareness-xy-urad, ...).
+struct SeriesSlot {
+  std::string joined, param, pin;
+};
+std::vector<SeriesSlot> series_slots();
+// Their pin names, value and u interleaved (PinValues::series's order).
+std::vector<std::string> series_pin_list(const std::vector<SeriesSlot>& slots);
 // The recognition classes, in the order of RecognitionResult::rbf.
 const std::vector<std::string>& recognition_classes();
 // The pin names of the recognition classes: recognition-backlash, ...
@@ -34,6 +43,22 @@ struct CaptureFlags {
   // make, not the machine. "" otherwise.
   std::string step_generator_pin;
   std::string step_generator_key;  // X_MEAS_SIGNAL or Y_MEAS_SIGNAL
+  // This test completes a series (SERIES_TESTS): the stems of the series'
+  // earlier tests, whose captures are analysed with this one's jointly.
+  // Empty: a test alone.
+  std::vector<std::string> series_stems;
+};
+
+// What the series completed by a test gave (Outcome::series).
+struct SeriesOutcome {
+  bool ran = false;          // the test completed a series
+  Fault fault = Fault::no_result;
+  std::string message;
+  bool have_result = false;  // series-<stamp>.json written
+  std::string stem;          // series-<stamp>
+  int tests = 0, inconsistencies = 0;
+  double residual_rms_um = 0;
+  std::vector<double> values;  // PinValues::series
 };
 
 struct Outcome {
@@ -42,6 +67,7 @@ struct Outcome {
   bool have_result = false;
   PinValues pins;  // result part (circularity, effects, ...)
   std::string stem;
+  SeriesOutcome series;
 };
 
 class TestPipeline {
@@ -52,15 +78,20 @@ class TestPipeline {
   Outcome run(const Trajectory& traj, unsigned seq, const CaptureFlags& flags);
 
   const std::vector<EffectSlot>& slots() const { return slots_; }
+  const std::vector<SeriesSlot>& series() const { return series_slots_; }
 
  private:
   Outcome& write_failed(Outcome& o, const std::string& err);
   Outcome checked(const Trajectory& traj, const CaptureFlags& flags);
   void fill_pins(const AnalysisResult& r, PinValues& p) const;
+  // The series this test completes: its captures analysed jointly
+  // (algo/series, as `circdiag series`), series-<stamp>.json and .png.
+  SeriesOutcome run_series(const std::vector<std::string>& stems, unsigned seq);
 
   const Config& cfg_;
   ResultsStore& store_;
   std::vector<EffectSlot> slots_;
+  std::vector<SeriesSlot> series_slots_;
 };
 
 }  // namespace circdiag

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "../effect.h"
+#include "../series.h"
 
 namespace circdiag {
 namespace {
@@ -107,7 +108,8 @@ std::string catalogue_json() {
     for (std::size_t i = 0; i < ps.size(); ++i)
       o << (i ? ", " : "") << "{\"name\": " << quote(ps[i].name)
         << ", \"unit\": " << quote(ps[i].unit) << ", \"default\": " << number(ps[i].default_value)
-        << ", \"diag_pin\": " << quote(param_pin_name(e->name(), ps[i])) << "}";
+        << ", \"diag_pin\": " << quote(param_pin_name(e->name(), ps[i]))
+        << ", \"series_pins\": " << json_list(series_pin_names(e->name(), ps[i])) << "}";
     o << "],\n   \"axis\": ";
     if (e->axis() < 0)
       o << "null";

@@ -29,6 +29,7 @@
 #include "diag_config.h"
 #include "json_read.h"
 #include "results_store.h"
+#include "series.h"
 #include "sim_machine.h"
 #include "test_pipeline.h"
 
@@ -45,6 +46,7 @@ class TestPort : public CollectorPort {
     ++published;
   }
   unsigned machine_lost() override { return lost_count; }
+  bool program_armed() override { return armed; }
   int signal_writers(const std::string& pin, std::string& signal,
                      std::vector<std::string>& writer_pins) override {
     if (pin == unlinked_pin) return -1;  // e.g. a lathe's circle-capture.y-meas
@@ -55,6 +57,7 @@ class TestPort : public CollectorPort {
   PinValues last;
   int published = 0;
   unsigned lost_count = 0;
+  bool armed = false;  // circle-capture.armed: a program that captured runs on
   int writers = 1;
   std::string writer_pin = "aes-x.load-pos";
   std::string unlinked_pin;
@@ -275,7 +278,8 @@ BOOST_AUTO_TEST_CASE(vocabulary_codes_and_names_are_those_of_the_docs) {
       {14, "write-failed"},  {15, "lost-test"}, {16, "busy"},
       {17, "bad-tolerance"}, {18, "bad-model"}, {19, "wrong-wiring"},
       {20, "test-mismatch"}, {21, "no-writer"}, {22, "cannot-judge"},
-      {23, "machine-lost"},  {24, "no-stream"}};
+      {23, "machine-lost"},  {24, "no-stream"},  {25, "series-incomplete"},
+      {26, "series-test-fault"}};
   BOOST_TEST(all_faults().size() == documented.size());
   for (const auto& d : documented) {
     Fault by_code, by_name;
@@ -847,4 +851,228 @@ BOOST_AUTO_TEST_CASE(a_lathe_checks_the_writers_of_x_and_z_only) {
   m.start_and_attach();
   m.feed(stream_in_plane(machine("backlash_x=8"), "ZX", 0.0));
   BOOST_TEST(m.port.last.fault_code == code(Fault::no_writer));
+}
+
+// ------------------------------------------------------------ series (SERIES_TESTS)
+namespace {
+
+// A test of the series in its plane on circdiag's simulator (R 30, F 1500;
+// ZX and YZ 220 deg arcs from -20 deg, as nc/circle_series.ngc runs them),
+// fixed seeds.
+Trajectory plane_machine(const std::string& plane, const std::string& inject, std::uint32_t seed) {
+  SimOptions o;
+  o.radius_mm = 30;  // at R 20 F 2000 the arcs' ramps leave under 200 deg
+  o.feed_mm_min = 1500;
+  o.seed = seed;
+  o.plane = plane;
+  if (plane != "XY") {
+    o.arc_start_deg = -20;
+    o.arc_length_deg = 220;
+  }
+  return simulated_machine(inject, o);
+}
+
+// circle_capture's stream of a test in its plane: the plane's (first,
+// second) columns on their machine axes, the third axis standing still.
+std::vector<StreamSample> plane_stream(const Trajectory& t, const std::string& plane, unsigned seq,
+                                       std::size_t to = static_cast<std::size_t>(-1)) {
+  std::vector<StreamSample> v = stream_of(t, seq, 0, to);
+  for (StreamSample& s : v) {
+    const double a_cmd = s.x_cmd, b_cmd = s.y_cmd, a_fb = s.x_meas, b_fb = s.y_meas;
+    if (plane == "ZX") {  // first Z, second X
+      s.z_cmd = a_cmd, s.z_meas = a_fb, s.x_cmd = b_cmd, s.x_meas = b_fb, s.y_cmd = s.y_meas = 0;
+    } else if (plane == "YZ") {  // first Y, second Z
+      s.y_cmd = a_cmd, s.y_meas = a_fb, s.z_cmd = b_cmd, s.z_meas = b_fb, s.x_cmd = s.x_meas = 0;
+    }
+  }
+  return v;
+}
+
+const char* const kPlanes[3] = {"XY", "ZX", "YZ"};
+// One machine seen in its three planes: squareness per plane, each axis's backlash.
+const std::string kInject[3] = {"backlash_x=8,backlash_y=5,squareness=20",
+                                "backlash_z=10,backlash_x=8,squareness=-30",
+                                "backlash_y=5,backlash_z=10,squareness=40"};
+
+const std::vector<std::vector<StreamSample>>& series_streams() {
+  static std::vector<std::vector<StreamSample>> v;
+  if (v.empty())
+    for (int k = 0; k < 3; ++k)
+      v.push_back(plane_stream(plane_machine(kPlanes[k], kInject[k], 61 + k), kPlanes[k], 11 + k));
+  return v;
+}
+
+Config series_config(int tests = 3) {
+  Config c = Rig::base_config();
+  c.series_tests = tests;
+  return c;
+}
+
+// The value of circle-diag.series.<pin> (and its u).
+double series_pin(const Rig& r, const std::string& pin, bool u = false) {
+  const auto& slots = r.pipeline->series();
+  for (std::size_t i = 0; i < slots.size(); ++i)
+    if (slots[i].pin == pin) return r.port.last.series.at(2 * i + (u ? 1 : 0));
+  BOOST_FAIL("no series pin " + pin);
+  return 0;
+}
+
+// The program run: armed with its first capture, idle after the last.
+void run_program(Rig& r, const std::vector<std::vector<StreamSample>>& tests, bool ends = true) {
+  r.port.armed = true;
+  for (const auto& t : tests) {
+    r.feed(t);
+    r.step(1.0);  // the next test's approach
+  }
+  if (!ends) return;
+  r.port.armed = false;
+  r.step();
+}
+
+}  // namespace
+
+BOOST_AUTO_TEST_CASE(a_series_of_one_program_run_is_analysed_jointly) {
+  Rig r(series_config());
+  r.start_and_attach();
+  const auto& streams = series_streams();
+  // Between the tests of the series: testing, never one test's result.
+  run_program(r, {streams[0]}, false);
+  expect_fault(r, Fault::testing);
+  BOOST_TEST(r.port.last.testing);
+  BOOST_TEST(!r.port.last.series_active);
+  BOOST_TEST(r.exists("latest.json"));  // the test's own result, as without a series
+  run_program(r, {streams[1], streams[2]});
+
+  // The series is the result: ok from its verdict, the joint values on the pins.
+  expect_fault(r, Fault::none);
+  BOOST_TEST(r.port.last.series_active);
+  BOOST_TEST(r.port.last.series_ok);
+  BOOST_TEST(r.port.last.series_tests == 3);
+  BOOST_TEST(r.port.last.tests == 3);
+  BOOST_TEST(r.port.last.series_inconsistencies == 0);
+  struct Want {
+    const char* pin;
+    double value;
+  };
+  for (const Want& w : {Want{"series.squareness-xy-urad", 20}, Want{"series.squareness-zx-urad", -30},
+                        Want{"series.squareness-yz-urad", 40}, Want{"series.backlash-x-um", 8},
+                        Want{"series.backlash-y-um", 5}, Want{"series.backlash-z-um", 10}}) {
+    const double v = series_pin(r, w.pin), u = series_pin(r, w.pin, true);
+    BOOST_TEST(std::fabs(v - w.value) < 0.15 * std::fabs(w.value), w.pin << " " << v << " (injected " << w.value << ")");
+    BOOST_TEST((u > 0 && u < 0.1 * std::fabs(w.value)), w.pin << " u " << u);
+  }
+  // The single-test pins are the last test's own (YZ), as before.
+  BOOST_TEST(std::fabs(r.port.last.effects[r.slot("squareness-urad")] - 40) < 6);
+
+  // The files: series-<stamp>.json in `circdiag series --json`'s shape, its plot, linked;
+  // status.json names it; each test kept its own result.
+  const JsonValue st = r.status();
+  const JsonValue sj = Rig::json_file(r.cfg.results + "/latest-series.json");
+  BOOST_TEST(st.string_or("result", "").rfind("series-", 0) == 0);
+  BOOST_TEST(r.exists(st.string_or("result", "?")));
+  BOOST_TEST(r.exists("latest-series.png"));
+  BOOST_TEST(sj.find("verdict")->string_or("fault", "") == "none");
+  BOOST_TEST_REQUIRE(sj.find("tests"));
+  BOOST_TEST(sj.find("tests")->items.size() == 3u);
+  BOOST_TEST(sj.find("series")->number_or("tests", 0) == 3);
+  BOOST_TEST(r.complete_written == 3);
+
+  // The same code as `circdiag series`: its joint values from the three captures.
+  std::vector<std::string> csvs;
+  for (const JsonValue& f : sj.find("circdiag")->find("test_results")->items)
+    csvs.push_back(r.cfg.results + "/" + f.text.substr(0, f.text.size() - 5) + ".csv");
+  SeriesOptions so;
+  so.analysis = r.cfg.analysis;
+  so.analysis.suggestions = false;
+  SeriesResult direct;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(analyze_series(csvs, so, direct, err), err);
+  for (const char* name : {"squareness_zx", "backlash_z"}) {
+    const JointEffect* e = find_joint(direct, name);
+    BOOST_TEST_REQUIRE(e);
+    const std::string pin = std::string("series.") + (name[0] == 's' ? "squareness-zx-urad" : "backlash-z-um");
+    BOOST_TEST(series_pin(r, pin) == e->fitted.params.begin()->second, boost::test_tools::tolerance(1e-9));
+  }
+
+  // A test alone in the next program: its own result, the series no longer the latest.
+  run_program(r, {stream_of(machine("backlash_x=8"), 20)});
+  expect_fault(r, Fault::none);
+  BOOST_TEST(!r.port.last.series_active);
+  BOOST_TEST(!r.port.last.series_ok);
+  BOOST_TEST(r.status().string_or("result", "").rfind("circdiag-", 0) == 0);
+}
+
+BOOST_AUTO_TEST_CASE(a_faulty_series_gives_a_named_fault_never_half_a_result) {
+  const auto& streams = series_streams();
+  {  // the program ends after two of three tests
+    Rig r(series_config());
+    r.start_and_attach();
+    run_program(r, {streams[0], streams[1]});
+    expect_fault(r, Fault::series_incomplete);  // 25
+    BOOST_TEST(!r.port.last.series_active);
+    BOOST_TEST(!r.port.last.result_ready);
+    BOOST_TEST(!r.exists("latest-series.json"));
+    BOOST_TEST(r.status().string_or("message", "").find("2 of 3") != std::string::npos);
+  }
+  {  // a test of the series cut short (an abort): its own fault named, no series
+    Rig r(series_config());
+    r.start_and_attach();
+    const Trajectory zx = plane_machine("ZX", kInject[1], 62);
+    run_program(r, {streams[0], plane_stream(zx, "ZX", 12, zx.size() / 3), streams[2]});
+    expect_fault(r, Fault::series_test_fault);  // 26
+    const std::string m = r.status().string_or("message", "");
+    BOOST_TEST(m.find("test 2 of the series") != std::string::npos, m);
+    BOOST_TEST(m.find("partial-test") != std::string::npos, m);
+    BOOST_TEST(!r.exists("latest-series.json"));
+    BOOST_TEST(!r.port.last.ok);
+  }
+  {  // a series out of tolerance (EFFECT_MAX squareness=35: YZ's 40): the gate's ok is the series'
+    Config c = series_config();
+    c.analysis.tolerances.effect_max["squareness"] = 35;
+    Rig r(c);
+    r.start_and_attach();
+    run_program(r, streams);
+    expect_fault(r, Fault::out_of_tolerance);
+    BOOST_TEST(r.port.last.series_active);
+    BOOST_TEST(!r.port.last.series_ok);
+    const JsonValue sj = Rig::json_file(r.cfg.results + "/latest-series.json");
+    BOOST_TEST(sj.find("verdict")->string_or("fault", "") == "out-of-tolerance");
+    BOOST_TEST(r.status().string_or("message", "").find("series squareness_yz") != std::string::npos);
+  }
+  {  // without SERIES_TESTS (a configuration from before): each test alone, as today
+    Rig r;
+    r.start_and_attach();
+    run_program(r, {streams[0], streams[1]}, false);
+    expect_fault(r, Fault::none);
+    BOOST_TEST(r.port.last.result_ready);
+    BOOST_TEST(!r.port.last.series_active);
+    BOOST_TEST(!r.exists("latest-series.json"));
+    BOOST_TEST(r.status().string_or("result", "").rfind("circdiag-", 0) == 0);
+  }
+  {  // SERIES_TESTS set, one test in its program (run_circle_test.ngc): that test alone
+    Rig r(series_config());
+    r.start_and_attach();
+    run_program(r, {streams[0]});
+    expect_fault(r, Fault::none);
+    BOOST_TEST(!r.port.last.series_active);
+  }
+  {  // SERIES_TESTS with circdiag.hal's program-armed net missing: no-writer, named
+    Rig r(series_config());
+    r.port.unlinked_pin = "circle-diag.program-armed";
+    r.start_and_attach();
+    r.step(4);
+    expect_fault(r, Fault::no_writer);
+    BOOST_TEST(r.status().string_or("message", "").find("program-armed") != std::string::npos);
+  }
+  {  // SERIES_TESTS read from the INI; a bad value is a configuration fault
+    std::string dir;
+    Config c = configured("CIRCULARITY_UM = 20\nSERIES_TESTS = 6", dir);
+    BOOST_TEST(c.series_tests == 6);
+    std::system(("rm -rf '" + dir + "'").c_str());
+    c = configured("CIRCULARITY_UM = 20\nSERIES_TESTS = 1", dir);
+    BOOST_TEST(code(c.config_fault) == code(Fault::bad_tolerance));
+    BOOST_TEST(c.config_message.find("SERIES_TESTS") != std::string::npos);
+    BOOST_TEST(c.series_tests == 0);
+    std::system(("rm -rf '" + dir + "'").c_str());
+  }
 }
