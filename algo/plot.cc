@@ -255,8 +255,9 @@ bool write_series_plot(const std::vector<const AnalysisResult*>& tests, const st
       without_centre(r, shown, model);
       const double span = std::max(1e-3, shown.cwiseAbs().maxCoeff());
       cv::Mat view = img(cv::Rect(static_cast<int>(k) * panel, 40, panel, panel));
-      polar_panel(view, cv::Rect(0, 0, panel, panel), r, shown, &model, 0.25 * 0.36 * panel / span, labels[k],
-                  false);
+      std::string label = labels[k];  // OpenCV's Hershey fonts draw ASCII only
+      for (std::size_t at; (at = label.find("°")) != std::string::npos;) label.replace(at, std::string("°").size(), " deg");
+      polar_panel(view, cv::Rect(0, 0, panel, panel), r, shown, &model, 0.25 * 0.36 * panel / span, label, false);
     }
   } catch (const cv::Exception& e) {
     error = "cannot draw the plot: " + e.err;

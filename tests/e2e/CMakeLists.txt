@@ -26,9 +26,9 @@ foreach(case ${E2E_CASES})
     LABELS "e2e;linuxcnc")
 endforeach()
 # machine kinds (issue 21): inch, TWOPASS, stepper, a joint with BACKLASH, the
-# gate's lifetime; the planes (issue 15: ZX arc on the mill and the lathe); label "machines" so they can be left out of a pass
+# gate's lifetime; the planes (issue 15: ZX arc on the mill and the lathe); a series (issue 16); label "machines" so they can be left out of a pass
 foreach(case machine_inch machine_twopass machine_stepper machine_gantry joint_backlash_ini gate_lifetime stream_wait
-             machine_planes)
+             machine_planes machine_series)
   add_test(NAME e2e_${case} COMMAND /usr/bin/python3 ${E2E} ${case} --build ${CMAKE_BINARY_DIR})
   set_tests_properties(e2e_${case} PROPERTIES RESOURCE_LOCK hal RUN_SERIAL TRUE TIMEOUT 600
     LABELS "e2e;linuxcnc;machines")

@@ -1100,6 +1100,63 @@ def case_motion_safe_path(args):
     check(max(rad) <= radius + tol, "no commanded point outside the circle: max radius %.4f mm <= R + %g" % (max(rad), tol))
 
 
+def case_machine_series(args):
+    """Issue 16 on the LinuxCNC sim: nc/circle_series.ngc runs XY (full circle), ZX and YZ (220 deg arcs from
+    -20 deg) in one program with [CIRCDIAG]SERIES_TESTS = 3; circle_diag analyses the three as one series:
+    the injected squareness in XY and ZX and the backlash of X and Z recovered jointly within 15 % on the
+    circle-diag.series.* pins (with their u), latest-series.json in `circdiag series --json`'s shape, ok the
+    series' verdict and the gate passing; then a program that runs only two tests: fault 25
+    (series-incomplete), no series result, the gate blocking."""
+    work = os.path.join(args.work, "two_tests.ngc")
+    with open(work, "w") as f:  # two short XY arcs and the program ends: a series with a test missing
+        f.write("G21 G90 G17\n" + "o<circle_test> call [0] [0] [20] [2000] [0] [17] [0] [220] [0] [0]\n" * 2 +
+                "(MSG, circdiag: program end)\nM2\n")
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--series", "0,0,20", "--radius", "30", "--feed", "2000", "--source", "instrument",
+                            "--inject", "backlash_x=8,backlash_z=10,squareness=20,squareness_zx=-30",
+                            "--program", work, "--steps", "run=circdiag_run.ngc;run=production_gate.ngc;"
+                            "run=two_tests.ngc;run=production_gate.ngc"])
+    runs = r.runs()
+    if not check(len(runs) == 4, "four programs ran (%d)" % len(runs)):
+        return
+    series, gate_good, two, gate_bad = runs
+    check(series["completed"] and series["test_seq"] == 3, "the series program ran its three tests to its end "
+          "(test-seq %s)" % series["test_seq"])
+    check(pin(series, "series.active") is True and pin(series, "series.ok") is True and pin(series, "ok") is True
+          and pin(series, "fault-code") == 0, "the series is the result: series.active, series.ok, ok, fault-code 0 "
+          "(%s)" % pin(series, "fault-code"))
+    check(pin(series, "series.tests") == 3 and pin(series, "tests") == 3, "series.tests 3, tests 3")
+    for name, want in (("squareness-xy-urad", 20), ("squareness-zx-urad", -30), ("backlash-x-um", 8),
+                       ("backlash-z-um", 10)):
+        v, u = pin(series, "series." + name), pin(series, "series.%s-u" % name)
+        near(v, want, "series.%s (u %s)" % (name, u), rel=0.15)
+        check(u is not None and 0 < u < 0.1 * abs(want), "series.%s-u %s: a standard uncertainty" % (name, u))
+    doc = None
+    try:
+        with open(os.path.join(results, "latest-series.json")) as f:
+            doc = json.load(f)
+    except (OSError, ValueError) as ex:
+        check(False, "latest-series.json: %s" % ex)
+    if doc:
+        names = [e["name"] for e in doc["model"]["effects"]]
+        check(["XY", "ZX", "YZ"] == [t["plane"] for t in doc["joint_tests"]] and len(doc["tests"]) == 3,
+              "latest-series.json: joint_tests XY, ZX, YZ and each test's own result (%s)" % names)
+        check({"squareness_xy", "squareness_zx", "backlash_x", "backlash_z"} <= set(names),
+              "latest-series.json: model.effects by joined name")
+        js, ps = effect_from_json(doc, "squareness_zx"), pin(series, "series.squareness-zx-urad")
+        check(js is not None and ps is not None and abs(js - ps) < 1e-6,
+              "the JSON's squareness_zx %s is the pin's %s" % (js, ps))
+        check(doc["verdict"]["ok"] is True and doc["inconsistencies"] == [], "the series' verdict ok, no inconsistency")
+    check(os.path.exists(os.path.join(results, "latest-series.png")), "latest-series.png")
+    check(not gate_blocked(gate_good) and gate_good["completed"], "the gate passes the good series")
+    check(two["test_seq"] == 5 and pin(two, "fault-code") == 25 and pin(two, "ok") is False
+          and pin(two, "series.active") is False and two["diag_status"]["fault"] == "series-incomplete",
+          "a program with two tests of three: fault 25 series-incomplete, ok false, no series result (%s: %s)" %
+          (pin(two, "fault-code"), (two["diag_status"] or {}).get("message")))
+    check(gate_blocked(gate_bad), "the gate blocks after the incomplete series")
+    nothing_half_written(results)
+
+
 def case_machine_planes(args):
     """Issue 15 on the LinuxCNC sim: the ballbar's vertical test, a ZX 220 deg arc from -20 deg (G18), on the
     sim mill (measured by the instrument: squareness visible) and on the sim lathe (X and Z only) in G8 and in
