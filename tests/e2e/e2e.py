@@ -1335,6 +1335,7 @@ def case_gcode_interp(args):
           "ballbar: the second call starts at S without any approach, all at Z-30 (%d moves after the first)" %
           (len(kinds) - 5))
     gcode_planes(args)  # G18, G19 and partial arcs
+    gcode_series(args)  # nc/circle_series.ngc
 
 
 def canon_path(canon):
@@ -1359,6 +1360,52 @@ def canon_path(canon):
             xyz = {"XY": (a, b, third), "ZX": (b, third, a), "YZ": (third, a, b)}[plane]
             out.append((kind, xyz, (v[2], v[3]), int(v[4]), plane))
     return out
+
+
+def gcode_series(args):
+    """nc/circle_series.ngc through LinuxCNC's interpreter: with [CIRCDIAG]SERIES_TESTS = 3 three tests, one
+    capture each, XY (full circle) then ZX and YZ (220 deg arcs from -20 deg) about the series' centre, the
+    vertical tests with the plane's third axis placed at the centre; with a second feed six tests at the two
+    feeds; a SERIES_TESTS that is not the number of tests, or none, refused before anything moves."""
+    lim = ("[TRAJ]\nLINEAR_UNITS = mm\n[AXIS_X]\nMIN_LIMIT = -254\nMAX_LIMIT = 254\n[AXIS_Y]\nMIN_LIMIT = -254\n"
+           "MAX_LIMIT = 254\n[AXIS_Z]\nMIN_LIMIT = -50.8\nMAX_LIMIT = 101.6\n[CIRCDIAG]\n")
+    x, y, z, r = 5.0, -7.0, 20.0, 30.0
+    call = "o<circle_series> call [%g] [%g] [%g] [%g] [2000] [%g] [0]"
+    canon, text = rs274(args, lim + "SERIES_TESTS = 3\n", ["G21 G90 G17", "G0 X0 Y0 Z60", call % (x, y, z, r, 0)])
+    path = canon_path(canon)
+    arcs = [m for m in path if m[0] == "ARC_FEED"]
+    planes = []
+    for m in arcs:
+        if not planes or planes[-1] != m[4]:
+            planes.append(m[4])
+    check("circle_series:" not in text and "circle_test:" not in text and planes == ["XY", "ZX", "YZ"],
+          "a series: arcs in XY, then ZX, then YZ (%s; %s)" % (planes, text.strip().splitlines()[-1:]))
+    check(sum(c.startswith("SET_MOTION_OUTPUT_BIT") for c in canon) == 3 and
+          sum(c.startswith("CLEAR_MOTION_OUTPUT_BIT") for c in canon) == 3, "one capture per test, three")
+    centre = {"XY": (x, y), "ZX": (z, x), "YZ": (y, z)}
+    third = {"ZX": (1, y), "YZ": (0, x)}  # (index in x, y, z; where): Y in ZX, X in YZ at the series' centre
+    ok = bool(arcs)
+    for m in arcs:
+        ok = ok and abs(m[2][0] - centre[m[4]][0]) < 1e-3 and abs(m[2][1] - centre[m[4]][1]) < 1e-3
+        ok = ok and (m[4] == "XY" or abs(m[1][third[m[4]][0]] - third[m[4]][1]) < 1e-3)
+        a, b, _ = plane_coords(m[1], m[4])
+        ok = ok and abs(math.hypot(a - centre[m[4]][0], b - centre[m[4]][1]) - r) < 1e-3
+    check(ok, "every arc about its plane's centre of the series (%g, %g, %g) at R %g, ZX at Y %g, YZ at X %g" %
+          (x, y, z, r, y, x))
+    vert = [plane_coords(m[1], m[4]) for m in arcs if m[4] != "XY"]
+    angles = sorted({round(math.degrees(math.atan2(b - centre[pl][1], a - centre[pl][0])), 1)
+                     for (a, b, _), pl in zip(vert, [m[4] for m in arcs if m[4] != "XY"])})
+    check(-160.0 in angles and -20.0 in angles and -19.5 in angles,
+          "the vertical arcs: out to -20 + 220 = 200 deg (-160), back to -19.5, lead-out to -20 (%s)" % angles)
+    canon, text = rs274(args, lim + "SERIES_TESTS = 6\n", ["G21 G90 G17", "G0 X0 Y0 Z60", call % (x, y, z, r, 1000)])
+    feeds = sorted({c for c in canon if c.startswith("SET_FEED_RATE(")})
+    check("circle_series:" not in text and sum(c.startswith("SET_MOTION_OUTPUT_BIT") for c in canon) == 6
+          and len(feeds) >= 2, "a second feed: six tests (%d captures, feeds %s)" %
+          (sum(c.startswith("SET_MOTION_OUTPUT_BIT") for c in canon), feeds[:4]))
+    for ini, what in ((lim + "SERIES_TESTS = 6\n", "SERIES_TESTS 6 for a series of 3"), (lim, "no SERIES_TESTS")):
+        canon, text = rs274(args, ini, ["G21 G90 G17", "G0 X0 Y0 Z60", call % (x, y, z, r, 0)])
+        check("circle_series:" in text and "SERIES_TESTS" in text and len(canon_path(canon)) == 1,
+              "%s: refused, nothing moved (%s)" % (what, text.strip().splitlines()[-1:]))
 
 
 def plane_coords(xyz, plane):
