@@ -1056,6 +1056,19 @@ BOOST_AUTO_TEST_CASE(a_faulty_series_gives_a_named_fault_never_half_a_result) {
     expect_fault(r, Fault::none);
     BOOST_TEST(!r.port.last.series_active);
   }
+  {  // SERIES_TESTS = 2 and a program of three tests: a series of the first two, then the third alone
+    Rig r(series_config(2));
+    r.start_and_attach();
+    run_program(r, {streams[0], streams[1]}, false);
+    expect_fault(r, Fault::none);
+    BOOST_TEST(r.port.last.series_active);
+    BOOST_TEST(r.port.last.series_tests == 2);
+    BOOST_TEST(std::fabs(series_pin(r, "series.backlash-x-um") - 8) < 1.2);
+    run_program(r, {streams[2]});
+    expect_fault(r, Fault::none);
+    BOOST_TEST(!r.port.last.series_active);
+    BOOST_TEST(r.port.last.tests == 3);
+  }
   {  // SERIES_TESTS with circdiag.hal's program-armed net missing: no-writer, named
     Rig r(series_config());
     r.port.unlinked_pin = "circle-diag.program-armed";
