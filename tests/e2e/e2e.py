@@ -1109,7 +1109,7 @@ def case_machine_series(args):
     (series-incomplete), no series result, the gate blocking."""
     work = os.path.join(args.work, "two_tests.ngc")
     with open(work, "w") as f:  # two short XY arcs and the program ends: a series with a test missing
-        f.write("G21 G90 G17\n" + "o<circle_test> call [0] [0] [20] [2000] [0] [17] [0] [220] [0] [0]\n" * 2 +
+        f.write("G21 G90 G17\n" + "o<circle_test> call [0] [0] [15] [2000] [0] [17] [0] [220] [0] [0]\n" * 2 +
                 "(MSG, circdiag: program end)\nM2\n")
     results = os.path.join(args.work, "results")
     r = Run(args, results, ["--series", "0,0,20", "--radius", "30", "--feed", "2000", "--source", "instrument",
@@ -1144,8 +1144,8 @@ def case_machine_series(args):
         check({"squareness_xy", "squareness_zx", "backlash_x", "backlash_z"} <= set(names),
               "latest-series.json: model.effects by joined name")
         js, ps = effect_from_json(doc, "squareness_zx"), pin(series, "series.squareness-zx-urad")
-        check(js is not None and ps is not None and abs(js - ps) < 1e-6,
-              "the JSON's squareness_zx %s is the pin's %s" % (js, ps))
+        check(js is not None and ps is not None and abs(js - ps) <= 1e-5 * abs(ps),
+              "the JSON's squareness_zx %s is the pin's %s (the JSON's 6 digits)" % (js, ps))
         check(doc["verdict"]["ok"] is True and doc["inconsistencies"] == [], "the series' verdict ok, no inconsistency")
     check(os.path.exists(os.path.join(results, "latest-series.png")), "latest-series.png")
     check(not gate_blocked(gate_good) and gate_good["completed"], "the gate passes the good series")
