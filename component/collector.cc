@@ -74,6 +74,7 @@ void Collector::write_status(unsigned seq) const {
   r.test_seq = seq;
   r.tests = pins_.tests;
   r.result_stem = have_result_ ? stem_ : std::string();
+  r.series_stem = have_result_ && series_latest_ ? series_stem_ : std::string();
   r.result_latency_ms = result_latency_ms_;
   store_.write_status(r);
 }
@@ -249,7 +250,7 @@ void Collector::series_outcome(const Outcome& o) {
   have_result_ = so.have_result;
   series_latest_ = so.have_result;
   if (so.have_result) {
-    stem_ = so.stem;
+    series_stem_ = so.stem;
     pins_.series = so.values;
     pins_.series_tests = so.tests;
     pins_.series_inconsistencies = so.inconsistencies;

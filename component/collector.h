@@ -166,6 +166,7 @@ class Collector {
     bool submitted = false;  // the last test carries the series to the pipeline
   } group_;
   bool series_latest_ = false;  // the latest result is a series'
+  std::string series_stem_;     // its files (status.json series_result)
 };
 
 }  // namespace circdiag

@@ -178,6 +178,8 @@ std::string ResultsStore::status_json(const StatusReport& s) const {
     << fault_kind_name(fault_kind(s.fault)) << "\", \"message\": \"" << json_escape(s.message)
     << "\", \"test_seq\": " << s.test_seq << ", \"tests\": " << s.tests << ", \"result\": "
     << (!s.result_stem.empty() ? "\"" + s.result_stem + ".json\"" : std::string("null"))
+    << ", \"series_result\": "
+    << (!s.series_stem.empty() ? "\"" + s.series_stem + ".json\"" : std::string("null"))
     << ", \"measured_by\": \"" << measured_by_
     << "\", \"result_latency_ms\": " << s.result_latency_ms << ", \"updated_at\": \"" << iso_now()
     << "\"}\n";

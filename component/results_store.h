@@ -21,6 +21,7 @@ struct StatusReport {
   unsigned test_seq = 0;
   int tests = 0;
   std::string result_stem;  // "" when there is no result (null)
+  std::string series_stem;  // the series that is the result (SERIES_TESTS), else "" (null)
   double result_latency_ms = -1;
 };
 

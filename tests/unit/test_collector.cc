@@ -968,8 +968,9 @@ BOOST_AUTO_TEST_CASE(a_series_of_one_program_run_is_analysed_jointly) {
   // status.json names it; each test kept its own result.
   const JsonValue st = r.status();
   const JsonValue sj = Rig::json_file(r.cfg.results + "/latest-series.json");
-  BOOST_TEST(st.string_or("result", "").rfind("series-", 0) == 0);
-  BOOST_TEST(r.exists(st.string_or("result", "?")));
+  BOOST_TEST(st.string_or("series_result", "").rfind("series-", 0) == 0);
+  BOOST_TEST(r.exists(st.string_or("series_result", "?")));
+  BOOST_TEST(st.string_or("result", "").rfind("circdiag-", 0) == 0);  // the last test's own, as before
   BOOST_TEST(r.exists("latest-series.png"));
   BOOST_TEST(sj.find("verdict")->string_or("fault", "") == "none");
   BOOST_TEST_REQUIRE(sj.find("tests"));
@@ -999,7 +1000,7 @@ BOOST_AUTO_TEST_CASE(a_series_of_one_program_run_is_analysed_jointly) {
   expect_fault(r, Fault::none);
   BOOST_TEST(!r.port.last.series_active);
   BOOST_TEST(!r.port.last.series_ok);
-  BOOST_TEST(r.status().string_or("result", "").rfind("circdiag-", 0) == 0);
+  BOOST_TEST((r.status().find("series_result")->kind == JsonValue::Kind::null));
 }
 
 BOOST_AUTO_TEST_CASE(a_faulty_series_gives_a_named_fault_never_half_a_result) {
@@ -1048,6 +1049,7 @@ BOOST_AUTO_TEST_CASE(a_faulty_series_gives_a_named_fault_never_half_a_result) {
     BOOST_TEST(!r.port.last.series_active);
     BOOST_TEST(!r.exists("latest-series.json"));
     BOOST_TEST(r.status().string_or("result", "").rfind("circdiag-", 0) == 0);
+    BOOST_TEST((r.status().find("series_result")->kind == JsonValue::Kind::null));
   }
   {  // SERIES_TESTS set, one test in its program (run_circle_test.ngc): that test alone
     Rig r(series_config());
