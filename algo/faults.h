@@ -37,7 +37,8 @@ enum class Fault : int {
 //  verdict - a complete result exists and this is its verdict (none, out-of-tolerance);
 //  state   - the analyser's state, no statement on a test (no-result, testing, stale,
 //            machine-lost, no-stream);
-//  test    - the last test (or series) gave no result (overrun, partial-test, ... series-test-fault);
+//  test    - the last test (or series) gave no result (overrun, partial-test, ...,
+//            series-test-fault);
 //  config  - the configuration or wiring is wrong; stays until it is fixed.
 enum class FaultKind { verdict, state, test, config };
 

@@ -158,8 +158,8 @@ void sector_panel(cv::Mat& img, cv::Rect area, const AnalysisResult& r) {
 // The measured deviation and the model without the set-up's centre offset:
 // the plot shows the shape, as a ballbar plot does.
 void without_centre(const AnalysisResult& r, Eigen::VectorXd& shown, Eigen::VectorXd& model) {
-  Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(r.test.radial_dev_um.data(),
-                                                                static_cast<Eigen::Index>(r.test.samples()));
+  Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(
+      r.test.radial_dev_um.data(), static_cast<Eigen::Index>(r.test.samples()));
   Eigen::VectorXd centre = Eigen::VectorXd::Zero(measured.size());
   for (const auto& e : r.fit.effects)
     if (e.name == "center") {
@@ -172,7 +172,8 @@ void without_centre(const AnalysisResult& r, Eigen::VectorXd& shown, Eigen::Vect
 }
 
 bool plottable(const AnalysisResult& r) {
-  return r.test.samples() != 0 && r.fit.residual_um.size() == static_cast<Eigen::Index>(r.test.samples());
+  return r.test.samples() != 0 &&
+         r.fit.residual_um.size() == static_cast<Eigen::Index>(r.test.samples());
 }
 
 bool write_png(const cv::Mat& img, const std::string& path, std::string& error) {
@@ -235,8 +236,9 @@ bool write_plots(const AnalysisResult& r, const std::string& path, std::string& 
   return write_png(img, path, error);
 }
 
-bool write_series_plot(const std::vector<const AnalysisResult*>& tests, const std::vector<std::string>& labels,
-                       const std::string& title, const std::string& path, std::string& error) {
+bool write_series_plot(const std::vector<const AnalysisResult*>& tests,
+                       const std::vector<std::string>& labels, const std::string& title,
+                       const std::string& path, std::string& error) {
   for (const AnalysisResult* r : tests)
     if (!r || !plottable(*r)) {
       error = "nothing to plot";
@@ -256,8 +258,10 @@ bool write_series_plot(const std::vector<const AnalysisResult*>& tests, const st
       const double span = std::max(1e-3, shown.cwiseAbs().maxCoeff());
       cv::Mat view = img(cv::Rect(static_cast<int>(k) * panel, 40, panel, panel));
       std::string label = labels[k];  // OpenCV's Hershey fonts draw ASCII only
-      for (std::size_t at; (at = label.find("°")) != std::string::npos;) label.replace(at, std::string("°").size(), " deg");
-      polar_panel(view, cv::Rect(0, 0, panel, panel), r, shown, &model, 0.25 * 0.36 * panel / span, label, false);
+      for (std::size_t at; (at = label.find("°")) != std::string::npos;)
+        label.replace(at, std::string("°").size(), " deg");
+      polar_panel(view, cv::Rect(0, 0, panel, panel), r, shown, &model, 0.25 * 0.36 * panel / span,
+                  label, false);
     }
   } catch (const cv::Exception& e) {
     error = "cannot draw the plot: " + e.err;

@@ -15,8 +15,9 @@ bool write_plots(const AnalysisResult& result, const std::string& png_path, std:
 
 // A series (algo/series.h): each test's polar plot of measured and model
 // side by side, titled with its label, under one title. PNG, atomic.
-bool write_series_plot(const std::vector<const AnalysisResult*>& tests, const std::vector<std::string>& labels,
-                       const std::string& title, const std::string& path, std::string& error);
+bool write_series_plot(const std::vector<const AnalysisResult*>& tests,
+                       const std::vector<std::string>& labels, const std::string& title,
+                       const std::string& path, std::string& error);
 
 // Two tests of the same circle (before and after compensation) in one polar
 // plot at the same magnification, each CCW and CW, with their G. PNG, atomic.

@@ -764,14 +764,16 @@ std::vector<std::string> series_joined_names(const std::string& effect) {
 
 std::vector<std::string> series_pin_names(const std::string& effect, const ParamSpec& param) {
   std::vector<std::string> pins;
-  for (const std::string& joined : series_joined_names(effect)) pins.push_back("series." + param_pin_name(joined, param));
+  for (const std::string& joined : series_joined_names(effect))
+    pins.push_back("series." + param_pin_name(joined, param));
   return pins;
 }
 
 Verdict series_verdict(const SeriesResult& r, const Tolerances& tolerances) {
   Verdict v;
   for (const SeriesTest& t : r.tests)
-    for (const std::string& reason : t.own.verdict.reasons) v.reasons.push_back(t.label + ": " + reason);
+    for (const std::string& reason : t.own.verdict.reasons)
+      v.reasons.push_back(t.label + ": " + reason);
   for (const JointEffect& e : r.effects) {
     auto limit = tolerances.effect_max.find(e.effect);
     const Effect* lib = find_effect(e.effect);

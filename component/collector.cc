@@ -223,9 +223,9 @@ void Collector::series_test_failed(unsigned s, Fault f, const std::string& messa
     ++group_.done;
     if (group_.fault == Fault::none) {
       group_.fault = Fault::series_test_fault;
-      group_.fault_message = "test " + std::to_string(k) + " of the series (test " + std::to_string(s) +
-                             ") gave no result (" + fault_name(f) + ": " + message +
-                             "): no series result; run the series again";
+      group_.fault_message = "test " + std::to_string(k) + " of the series (test " +
+                             std::to_string(s) + ") gave no result (" + fault_name(f) + ": " +
+                             message + "): no series result; run the series again";
     }
     return;
   }
@@ -279,8 +279,8 @@ bool Collector::resolve_series() {
                " tests ([CIRCDIAG]SERIES_TESTS): no series result; run the whole series again";
   }
   std::string err;
-  if (!store_.write_series_fault(store_.new_series_stem(group_.seqs.back()), result_fault_, message_,
-                                 group_.stems, err))
+  if (!store_.write_series_fault(store_.new_series_stem(group_.seqs.back()), result_fault_,
+                                 message_, group_.stems, err))
     std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
   return true;
 }
@@ -490,8 +490,8 @@ void Collector::step(double now_s) {
   if (finished) result_latency_ms_ = (now_s - test_end_time_s_) * 1000.0;
   if (busy && series_running && !collecting_ && !analysing_ &&
       (finished || pins_.fault_code != previous))
-    message_ = "series: " + std::to_string(group_.done) + " of " + std::to_string(cfg_.series_tests) +
-               " tests done, the program goes on";
+    message_ = "series: " + std::to_string(group_.done) + " of " +
+               std::to_string(cfg_.series_tests) + " tests done, the program goes on";
   if (finished || series_resolved || pins_.fault_code != previous) {
     if (fault == Fault::stale)
       message_ = "the last result is older than MAX_AGE_S: run the circle test again";

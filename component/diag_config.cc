@@ -1,11 +1,10 @@
 #include "diag_config.h"
 
-#include <cmath>
-
 #include <sys/stat.h>
 
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <cstdlib>
 #include <vector>
 

@@ -92,8 +92,10 @@ bool HalAdapter::init(const std::string& name, const std::vector<std::string>& e
   r |= hal_pin_bit_newf(HAL_OUT, &P->series_active, comp, "%s.series.active", pfx);
   r |= hal_pin_bit_newf(HAL_OUT, &P->series_ok, comp, "%s.series.ok", pfx);
   r |= hal_pin_s32_newf(HAL_OUT, &P->series_tests, comp, "%s.series.tests", pfx);
-  r |= hal_pin_s32_newf(HAL_OUT, &P->series_inconsistencies, comp, "%s.series.inconsistencies", pfx);
-  r |= hal_pin_float_newf(HAL_OUT, &P->series_residual_rms_um, comp, "%s.series.residual-rms-um", pfx);
+  r |=
+      hal_pin_s32_newf(HAL_OUT, &P->series_inconsistencies, comp, "%s.series.inconsistencies", pfx);
+  r |= hal_pin_float_newf(HAL_OUT, &P->series_residual_rms_um, comp, "%s.series.residual-rms-um",
+                          pfx);
   if (r != 0) {
     error = "cannot create the " + name + ".* pins";
     return false;

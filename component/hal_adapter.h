@@ -36,7 +36,7 @@ struct PinValues {
   bool series_active = false, series_ok = false;
   int series_tests = 0, series_inconsistencies = 0;
   double series_residual_rms_um = 0;
-  std::vector<double> series;      // joint values and their u, in the order of the series pins
+  std::vector<double> series;  // joint values and their u, in the order of the series pins
 };
 
 class HalAdapter {

@@ -163,11 +163,11 @@ bool ResultsStore::write_series_fault(const std::string& stem, Fault fault,
                                       std::string& error) {
   std::vector<std::string> tests;
   for (const std::string& t : test_stems) tests.push_back(t + ".csv");
-  const std::string fj = "{\"series_stem\": \"" + stem + "\", \"fault_code\": " +
-                         std::to_string(code(fault)) + ", \"fault\": \"" + fault_name(fault) +
-                         "\", \"fault_kind\": \"" + fault_kind_name(fault_kind(fault)) +
-                         "\", \"message\": \"" + json_escape(message) +
-                         "\", \"captures\": " + json_list(tests) + "}\n";
+  const std::string fj = "{\"series_stem\": \"" + stem +
+                         "\", \"fault_code\": " + std::to_string(code(fault)) + ", \"fault\": \"" +
+                         fault_name(fault) + "\", \"fault_kind\": \"" +
+                         fault_kind_name(fault_kind(fault)) + "\", \"message\": \"" +
+                         json_escape(message) + "\", \"captures\": " + json_list(tests) + "}\n";
   return write_file_atomic(path(stem, ".fault.json"), fj, error);
 }
 

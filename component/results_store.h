@@ -2,8 +2,9 @@
 // per test `circdiag-<stamp>-<seq>.csv` always, `.png` + `.json` for a
 // complete analysis or `.fault.json`; `latest.*` links to the newest
 // complete analysis; per series `series-<stamp>.json` + `.png` (or
-// `.fault.json`), `latest-series.*` links to the newest complete series; `status.json`, the analyser's state; `.in-progress`
-// while a test runs. Every file is written to a temporary name and renamed.
+// `.fault.json`), `latest-series.*` links to the newest complete series; `status.json`, the
+// analyser's state; `.in-progress` while a test runs. Every file is written to a temporary name and
+// renamed.
 #pragma once
 #include <functional>
 #include <string>

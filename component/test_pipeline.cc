@@ -1,7 +1,5 @@
 #include "test_pipeline.h"
 
-#include "mqtt.h"
-
 #include <cctype>
 #include <cmath>
 #include <thread>
@@ -9,6 +7,7 @@
 #include "capture_checks.h"
 #include "effect.h"
 #include "measurement_source.h"
+#include "mqtt.h"
 #include "plot.h"
 #include "series.h"
 
@@ -72,7 +71,8 @@ std::vector<SeriesSlot> series_slots() {
     for (const ParamSpec& p : e->params()) {
       const std::vector<std::string> joined = series_joined_names(e->name());
       const std::vector<std::string> pins = series_pin_names(e->name(), p);
-      for (std::size_t i = 0; i < joined.size() && i < pins.size(); ++i) v.push_back({joined[i], p.name, pins[i]});
+      for (std::size_t i = 0; i < joined.size() && i < pins.size(); ++i)
+        v.push_back({joined[i], p.name, pins[i]});
     }
   return v;
 }
@@ -220,12 +220,14 @@ SeriesOutcome TestPipeline::run_series(const std::vector<std::string>& stems, un
     reasons += (i ? ", \"" : "\"") + json_escape(v.reasons[i]) + "\"";
   const std::size_t brace = json.find('{');
   if (brace != std::string::npos)
-    json.insert(brace + 1, "\n  \"circdiag\": {\"series_stem\": \"" + so.stem + "\", \"test_seq\": " +
-                               std::to_string(seq) + ", \"captured_at\": \"" + iso_now() +
-                               "\", \"test_results\": " + json_list(tests) + ", \"plot\": \"" + so.stem +
-                               ".png\", \"measured_by\": \"" + cfg_.measured_by + "\"},\n  \"verdict\": {\"ok\": " +
-                               (v.ok ? "true" : "false") + ", \"fault_code\": " + std::to_string(code(verdict)) +
-                               ", \"fault\": \"" + fault_name(verdict) + "\", \"reasons\": [" + reasons + "]},");
+    json.insert(brace + 1,
+                "\n  \"circdiag\": {\"series_stem\": \"" + so.stem +
+                    "\", \"test_seq\": " + std::to_string(seq) + ", \"captured_at\": \"" +
+                    iso_now() + "\", \"test_results\": " + json_list(tests) + ", \"plot\": \"" +
+                    so.stem + ".png\", \"measured_by\": \"" + cfg_.measured_by +
+                    "\"},\n  \"verdict\": {\"ok\": " + (v.ok ? "true" : "false") +
+                    ", \"fault_code\": " + std::to_string(code(verdict)) + ", \"fault\": \"" +
+                    fault_name(verdict) + "\", \"reasons\": [" + reasons + "]},");
   std::vector<const AnalysisResult*> own;
   std::vector<std::string> labels;
   for (const SeriesTest& t : r.tests) {
@@ -243,7 +245,8 @@ SeriesOutcome TestPipeline::run_series(const std::vector<std::string>& stems, un
   so.have_result = true;
   so.fault = verdict;
   for (std::size_t i = 0; i < v.reasons.size(); ++i) so.message += (i ? "; " : "") + v.reasons[i];
-  if (so.message.empty()) so.message = "series of " + std::to_string(r.tests.size()) + " tests within tolerance";
+  if (so.message.empty())
+    so.message = "series of " + std::to_string(r.tests.size()) + " tests within tolerance";
   so.tests = static_cast<int>(r.tests.size());
   so.inconsistencies = static_cast<int>(r.inconsistencies.size());
   so.residual_rms_um = r.residual_rms_um;
@@ -253,8 +256,10 @@ SeriesOutcome TestPipeline::run_series(const std::vector<std::string>& stems, un
       if (e.fitted.name != series_slots_[i].joined) continue;
       auto value = e.fitted.params.find(series_slots_[i].param);
       auto u = e.fitted.params_u.find(series_slots_[i].param);
-      if (value != e.fitted.params.end() && std::isfinite(value->second)) so.values[2 * i] = value->second;
-      if (u != e.fitted.params_u.end() && std::isfinite(u->second)) so.values[2 * i + 1] = u->second;
+      if (value != e.fitted.params.end() && std::isfinite(value->second))
+        so.values[2 * i] = value->second;
+      if (u != e.fitted.params_u.end() && std::isfinite(u->second))
+        so.values[2 * i + 1] = u->second;
     }
   return so;
 }

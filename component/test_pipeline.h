@@ -51,7 +51,7 @@ struct CaptureFlags {
 
 // What the series completed by a test gave (Outcome::series).
 struct SeriesOutcome {
-  bool ran = false;          // the test completed a series
+  bool ran = false;  // the test completed a series
   Fault fault = Fault::no_result;
   std::string message;
   bool have_result = false;  // series-<stamp>.json written

@@ -9,6 +9,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <boost/test/unit_test.hpp>
 #include <chrono>
 #include <cmath>
@@ -21,7 +22,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-#include <algorithm>
 
 #include "analysis.h"
 #include "capture_checks.h"
@@ -271,15 +271,28 @@ void expect_refused(const Config& c, const std::vector<StreamSample>& test, Faul
 
 BOOST_AUTO_TEST_CASE(vocabulary_codes_and_names_are_those_of_the_docs) {
   // docs/hal-reference.md, "Fault codes": the codes stay, each name once.
-  const std::vector<std::pair<int, std::string>> documented = {
-      {0, "none"},           {1, "no-result"},  {2, "out-of-tolerance"},
-      {3, "stale"},          {4, "testing"},    {10, "overrun"},
-      {11, "partial-test"},  {12, "too-long"},  {13, "analysis-failed"},
-      {14, "write-failed"},  {15, "lost-test"}, {16, "busy"},
-      {17, "bad-tolerance"}, {18, "bad-model"}, {19, "wrong-wiring"},
-      {20, "test-mismatch"}, {21, "no-writer"}, {22, "cannot-judge"},
-      {23, "machine-lost"},  {24, "no-stream"},  {25, "series-incomplete"},
-      {26, "series-test-fault"}};
+  const std::vector<std::pair<int, std::string>> documented = {{0, "none"},
+                                                               {1, "no-result"},
+                                                               {2, "out-of-tolerance"},
+                                                               {3, "stale"},
+                                                               {4, "testing"},
+                                                               {10, "overrun"},
+                                                               {11, "partial-test"},
+                                                               {12, "too-long"},
+                                                               {13, "analysis-failed"},
+                                                               {14, "write-failed"},
+                                                               {15, "lost-test"},
+                                                               {16, "busy"},
+                                                               {17, "bad-tolerance"},
+                                                               {18, "bad-model"},
+                                                               {19, "wrong-wiring"},
+                                                               {20, "test-mismatch"},
+                                                               {21, "no-writer"},
+                                                               {22, "cannot-judge"},
+                                                               {23, "machine-lost"},
+                                                               {24, "no-stream"},
+                                                               {25, "series-incomplete"},
+                                                               {26, "series-test-fault"}};
   BOOST_TEST(all_faults().size() == documented.size());
   for (const auto& d : documented) {
     Fault by_code, by_name;
@@ -954,11 +967,13 @@ BOOST_AUTO_TEST_CASE(a_series_of_one_program_run_is_analysed_jointly) {
     const char* pin;
     double value;
   };
-  for (const Want& w : {Want{"series.squareness-xy-urad", 20}, Want{"series.squareness-zx-urad", -30},
-                        Want{"series.squareness-yz-urad", 40}, Want{"series.backlash-x-um", 8},
-                        Want{"series.backlash-y-um", 5}, Want{"series.backlash-z-um", 10}}) {
+  for (const Want& w :
+       {Want{"series.squareness-xy-urad", 20}, Want{"series.squareness-zx-urad", -30},
+        Want{"series.squareness-yz-urad", 40}, Want{"series.backlash-x-um", 8},
+        Want{"series.backlash-y-um", 5}, Want{"series.backlash-z-um", 10}}) {
     const double v = series_pin(r, w.pin), u = series_pin(r, w.pin, true);
-    BOOST_TEST(std::fabs(v - w.value) < 0.15 * std::fabs(w.value), w.pin << " " << v << " (injected " << w.value << ")");
+    BOOST_TEST(std::fabs(v - w.value) < 0.15 * std::fabs(w.value),
+               w.pin << " " << v << " (injected " << w.value << ")");
     BOOST_TEST((u > 0 && u < 0.1 * std::fabs(w.value)), w.pin << " u " << u);
   }
   // The single-test pins are the last test's own (YZ), as before.
@@ -970,7 +985,8 @@ BOOST_AUTO_TEST_CASE(a_series_of_one_program_run_is_analysed_jointly) {
   const JsonValue sj = Rig::json_file(r.cfg.results + "/latest-series.json");
   BOOST_TEST(st.string_or("series_result", "").rfind("series-", 0) == 0);
   BOOST_TEST(r.exists(st.string_or("series_result", "?")));
-  BOOST_TEST(st.string_or("result", "").rfind("circdiag-", 0) == 0);  // the last test's own, as before
+  BOOST_TEST(st.string_or("result", "").rfind("circdiag-", 0) ==
+             0);  // the last test's own, as before
   BOOST_TEST(r.exists("latest-series.png"));
   BOOST_TEST(sj.find("verdict")->string_or("fault", "") == "none");
   BOOST_TEST_REQUIRE(sj.find("tests"));
@@ -991,8 +1007,10 @@ BOOST_AUTO_TEST_CASE(a_series_of_one_program_run_is_analysed_jointly) {
   for (const char* name : {"squareness_zx", "backlash_z"}) {
     const JointEffect* e = find_joint(direct, name);
     BOOST_TEST_REQUIRE(e);
-    const std::string pin = std::string("series.") + (name[0] == 's' ? "squareness-zx-urad" : "backlash-z-um");
-    BOOST_TEST(series_pin(r, pin) == e->fitted.params.begin()->second, boost::test_tools::tolerance(1e-9));
+    const std::string pin =
+        std::string("series.") + (name[0] == 's' ? "squareness-zx-urad" : "backlash-z-um");
+    BOOST_TEST(series_pin(r, pin) == e->fitted.params.begin()->second,
+               boost::test_tools::tolerance(1e-9));
   }
 
   // A test alone in the next program: its own result, the series no longer the latest.
@@ -1038,7 +1056,8 @@ BOOST_AUTO_TEST_CASE(a_faulty_series_gives_a_named_fault_never_half_a_result) {
     BOOST_TEST(!r.port.last.series_ok);
     const JsonValue sj = Rig::json_file(r.cfg.results + "/latest-series.json");
     BOOST_TEST(sj.find("verdict")->string_or("fault", "") == "out-of-tolerance");
-    BOOST_TEST(r.status().string_or("message", "").find("series squareness_yz") != std::string::npos);
+    BOOST_TEST(r.status().string_or("message", "").find("series squareness_yz") !=
+               std::string::npos);
   }
   {  // without SERIES_TESTS (a configuration from before): each test alone, as today
     Rig r;
@@ -1058,7 +1077,8 @@ BOOST_AUTO_TEST_CASE(a_faulty_series_gives_a_named_fault_never_half_a_result) {
     expect_fault(r, Fault::none);
     BOOST_TEST(!r.port.last.series_active);
   }
-  {  // SERIES_TESTS = 2 and a program of three tests: a series of the first two, then the third alone
+  {  // SERIES_TESTS = 2 and a program of three tests: a series of the first two, then the third
+     // alone
     Rig r(series_config(2));
     r.start_and_attach();
     run_program(r, {streams[0], streams[1]}, false);
