@@ -1,8 +1,10 @@
 // circle_diag's results folder (docs/hal-reference.md, "Results folder"):
 // per test `circdiag-<stamp>-<seq>.csv` always, `.png` + `.json` for a
 // complete analysis or `.fault.json`; `latest.*` links to the newest
-// complete analysis; `status.json`, the analyser's state; `.in-progress`
-// while a test runs. Every file is written to a temporary name and renamed.
+// complete analysis; per series `series-<stamp>.json` + `.png` (or
+// `.fault.json`), `latest-series.*` links to the newest complete series; `status.json`, the
+// analyser's state; `.in-progress` while a test runs. Every file is written to a temporary name and
+// renamed.
 #pragma once
 #include <functional>
 #include <string>
@@ -20,6 +22,7 @@ struct StatusReport {
   unsigned test_seq = 0;
   int tests = 0;
   std::string result_stem;  // "" when there is no result (null)
+  std::string series_stem;  // the series that is the result (SERIES_TESTS), else "" (null)
   double result_latency_ms = -1;
 };
 
@@ -51,6 +54,15 @@ class ResultsStore {
   // A test that gave no result: its .fault.json. Then on_written.
   bool write_fault(const std::string& stem, unsigned seq, Fault fault, const std::string& message,
                    std::size_t samples, std::string& error);
+
+  // A series (SERIES_TESTS): series-YYYYmmdd-HHMMSS-<seq of its last test>.
+  std::string new_series_stem(unsigned seq) const;
+  // A series' analysis whose .png is written: its .json, then
+  // latest-series.png and latest-series.json.
+  bool write_series_result(const std::string& stem, const std::string& json, std::string& error);
+  // A series that gave no result: its .fault.json (the tests' stems in it).
+  bool write_series_fault(const std::string& stem, Fault fault, const std::string& message,
+                          const std::vector<std::string>& test_stems, std::string& error);
 
   std::string status_json(const StatusReport& s) const;
   void write_status(const StatusReport& s) const;  // a failure is printed, never fatal

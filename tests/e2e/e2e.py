@@ -1102,6 +1102,63 @@ def case_motion_safe_path(args):
     check(max(rad) <= radius + tol, "no commanded point outside the circle: max radius %.4f mm <= R + %g" % (max(rad), tol))
 
 
+def case_machine_series(args):
+    """Issue 16 on the LinuxCNC sim: nc/circle_series.ngc runs XY (full circle), ZX and YZ (220 deg arcs from
+    -20 deg) in one program with [CIRCDIAG]SERIES_TESTS = 3; circle_diag analyses the three as one series:
+    the injected squareness in XY and ZX and the backlash of X and Z recovered jointly within 15 % on the
+    circle-diag.series.* pins (with their u), latest-series.json in `circdiag series --json`'s shape, ok the
+    series' verdict and the gate passing; then a program that runs only two tests: fault 25
+    (series-incomplete), no series result, the gate blocking."""
+    work = os.path.join(args.work, "two_tests.ngc")
+    with open(work, "w") as f:  # two short XY arcs and the program ends: a series with a test missing
+        f.write("G21 G90 G17\n" + "o<circle_test> call [0] [0] [15] [2000] [0] [17] [0] [220] [0] [0]\n" * 2 +
+                "(MSG, circdiag: program end)\nM2\n")
+    results = os.path.join(args.work, "results")
+    r = Run(args, results, ["--series", "0,0,20", "--radius", "30", "--feed", "2000", "--source", "instrument",
+                            "--inject", "backlash_x=8,backlash_z=10,squareness=20,squareness_zx=-30",
+                            "--program", work, "--steps", "run=circdiag_run.ngc;run=production_gate.ngc;"
+                            "run=two_tests.ngc;run=production_gate.ngc"])
+    runs = r.runs()
+    if not check(len(runs) == 4, "four programs ran (%d)" % len(runs)):
+        return
+    series, gate_good, two, gate_bad = runs
+    check(series["completed"] and series["test_seq"] == 3, "the series program ran its three tests to its end "
+          "(test-seq %s)" % series["test_seq"])
+    check(pin(series, "series.active") is True and pin(series, "series.ok") is True and pin(series, "ok") is True
+          and pin(series, "fault-code") == 0, "the series is the result: series.active, series.ok, ok, fault-code 0 "
+          "(%s)" % pin(series, "fault-code"))
+    check(pin(series, "series.tests") == 3 and pin(series, "tests") == 3, "series.tests 3, tests 3")
+    for name, want in (("squareness-xy-urad", 20), ("squareness-zx-urad", -30), ("backlash-x-um", 8),
+                       ("backlash-z-um", 10)):
+        v, u = pin(series, "series." + name), pin(series, "series.%s-u" % name)
+        near(v, want, "series.%s (u %s)" % (name, u), rel=0.15)
+        check(u is not None and 0 < u < 0.1 * abs(want), "series.%s-u %s: a standard uncertainty" % (name, u))
+    doc = None
+    try:
+        with open(os.path.join(results, "latest-series.json")) as f:
+            doc = json.load(f)
+    except (OSError, ValueError) as ex:
+        check(False, "latest-series.json: %s" % ex)
+    if doc:
+        names = [e["name"] for e in doc["model"]["effects"]]
+        check(["XY", "ZX", "YZ"] == [t["plane"] for t in doc["joint_tests"]] and len(doc["tests"]) == 3,
+              "latest-series.json: joint_tests XY, ZX, YZ and each test's own result (%s)" % names)
+        check({"squareness_xy", "squareness_zx", "backlash_x", "backlash_z"} <= set(names),
+              "latest-series.json: model.effects by joined name")
+        js, ps = effect_from_json(doc, "squareness_zx"), pin(series, "series.squareness-zx-urad")
+        check(js is not None and ps is not None and abs(js - ps) <= 1e-5 * abs(ps),
+              "the JSON's squareness_zx %s is the pin's %s (the JSON's 6 digits)" % (js, ps))
+        check(doc["verdict"]["ok"] is True and doc["inconsistencies"] == [], "the series' verdict ok, no inconsistency")
+    check(os.path.exists(os.path.join(results, "latest-series.png")), "latest-series.png")
+    check(not gate_blocked(gate_good) and gate_good["completed"], "the gate passes the good series")
+    check(two["test_seq"] == 5 and pin(two, "fault-code") == 25 and pin(two, "ok") is False
+          and pin(two, "series.active") is False and two["diag_status"]["fault"] == "series-incomplete",
+          "a program with two tests of three: fault 25 series-incomplete, ok false, no series result (%s: %s)" %
+          (pin(two, "fault-code"), (two["diag_status"] or {}).get("message")))
+    check(gate_blocked(gate_bad), "the gate blocks after the incomplete series")
+    nothing_half_written(results)
+
+
 def case_machine_planes(args):
     """Issue 15 on the LinuxCNC sim, every plane's effects on that plane's axes: the ballbar's vertical test,
     a ZX 220 deg arc from -20 deg (G18), on the sim mill (measured by the instrument: squareness visible) and
@@ -1297,6 +1354,7 @@ def case_gcode_interp(args):
           "ballbar: the second call starts at S without any approach, all at Z-30 (%d moves after the first)" %
           (len(kinds) - 5))
     gcode_planes(args)  # G18, G19 and partial arcs
+    gcode_series(args)  # nc/circle_series.ngc
 
 
 def canon_path(canon):
@@ -1321,6 +1379,52 @@ def canon_path(canon):
             xyz = {"XY": (a, b, third), "ZX": (b, third, a), "YZ": (third, a, b)}[plane]
             out.append((kind, xyz, (v[2], v[3]), int(v[4]), plane))
     return out
+
+
+def gcode_series(args):
+    """nc/circle_series.ngc through LinuxCNC's interpreter: with [CIRCDIAG]SERIES_TESTS = 3 three tests, one
+    capture each, XY (full circle) then ZX and YZ (220 deg arcs from -20 deg) about the series' centre, the
+    vertical tests with the plane's third axis placed at the centre; with a second feed six tests at the two
+    feeds; a SERIES_TESTS that is not the number of tests, or none, refused before anything moves."""
+    lim = ("[TRAJ]\nLINEAR_UNITS = mm\n[AXIS_X]\nMIN_LIMIT = -254\nMAX_LIMIT = 254\n[AXIS_Y]\nMIN_LIMIT = -254\n"
+           "MAX_LIMIT = 254\n[AXIS_Z]\nMIN_LIMIT = -50.8\nMAX_LIMIT = 101.6\n[CIRCDIAG]\n")
+    x, y, z, r = 5.0, -7.0, 20.0, 30.0
+    call = "o<circle_series> call [%g] [%g] [%g] [%g] [2000] [%g] [0]"
+    canon, text = rs274(args, lim + "SERIES_TESTS = 3\n", ["G21 G90 G17", "G0 X0 Y0 Z60", call % (x, y, z, r, 0)])
+    path = canon_path(canon)
+    arcs = [m for m in path if m[0] == "ARC_FEED"]
+    planes = []
+    for m in arcs:
+        if not planes or planes[-1] != m[4]:
+            planes.append(m[4])
+    check("circle_series:" not in text and "circle_test:" not in text and planes == ["XY", "ZX", "YZ"],
+          "a series: arcs in XY, then ZX, then YZ (%s; %s)" % (planes, text.strip().splitlines()[-1:]))
+    check(sum(c.startswith("SET_MOTION_OUTPUT_BIT") for c in canon) == 3 and
+          sum(c.startswith("CLEAR_MOTION_OUTPUT_BIT") for c in canon) == 3, "one capture per test, three")
+    centre = {"XY": (x, y), "ZX": (z, x), "YZ": (y, z)}
+    third = {"ZX": (1, y), "YZ": (0, x)}  # (index in x, y, z; where): Y in ZX, X in YZ at the series' centre
+    ok = bool(arcs)
+    for m in arcs:
+        ok = ok and abs(m[2][0] - centre[m[4]][0]) < 1e-3 and abs(m[2][1] - centre[m[4]][1]) < 1e-3
+        ok = ok and (m[4] == "XY" or abs(m[1][third[m[4]][0]] - third[m[4]][1]) < 1e-3)
+        a, b, _ = plane_coords(m[1], m[4])
+        ok = ok and abs(math.hypot(a - centre[m[4]][0], b - centre[m[4]][1]) - r) < 1e-3
+    check(ok, "every arc about its plane's centre of the series (%g, %g, %g) at R %g, ZX at Y %g, YZ at X %g" %
+          (x, y, z, r, y, x))
+    vert = [plane_coords(m[1], m[4]) for m in arcs if m[4] != "XY"]
+    angles = sorted({round(math.degrees(math.atan2(b - centre[pl][1], a - centre[pl][0])), 1)
+                     for (a, b, _), pl in zip(vert, [m[4] for m in arcs if m[4] != "XY"])})
+    check(-160.0 in angles and -20.0 in angles and -19.5 in angles,
+          "the vertical arcs: out to -20 + 220 = 200 deg (-160), back to -19.5, lead-out to -20 (%s)" % angles)
+    canon, text = rs274(args, lim + "SERIES_TESTS = 6\n", ["G21 G90 G17", "G0 X0 Y0 Z60", call % (x, y, z, r, 1000)])
+    feeds = sorted({c for c in canon if c.startswith("SET_FEED_RATE(")})
+    check("circle_series:" not in text and sum(c.startswith("SET_MOTION_OUTPUT_BIT") for c in canon) == 6
+          and len(feeds) >= 2, "a second feed: six tests (%d captures, feeds %s)" %
+          (sum(c.startswith("SET_MOTION_OUTPUT_BIT") for c in canon), feeds[:4]))
+    for ini, what in ((lim + "SERIES_TESTS = 6\n", "SERIES_TESTS 6 for a series of 3"), (lim, "no SERIES_TESTS")):
+        canon, text = rs274(args, ini, ["G21 G90 G17", "G0 X0 Y0 Z60", call % (x, y, z, r, 0)])
+        check("circle_series:" in text and "SERIES_TESTS" in text and len(canon_path(canon)) == 1,
+              "%s: refused, nothing moved (%s)" % (what, text.strip().splitlines()[-1:]))
 
 
 def plane_coords(xyz, plane):
