@@ -133,6 +133,21 @@ class Effect {
   // "scale_mismatch"; "" for none. The classes' training machines get the
   // effects of their class (algo/recognition/machines.cc).
   virtual std::string recognition_class() const { return ""; }
+  // As a background of the recognition's training machines (a real "clean"
+  // machine is not clean, algo/recognition/machines.cc): the parameter that
+  // carries it, "" (the default) when it is never drawn as one. An axis
+  // effect is drawn once for its kind, on one axis of the plane XY.
+  virtual std::string background_param() const { return ""; }
+  // The value of background_param() that shows as a radial amplitude of
+  // `amplitude_um` on a test of radius `radius_mm` at `feed_mm_min`
+  // (squareness 2000 A/R µrad, servo_mismatch 2 A/v ms, ...), positive.
+  virtual double background_value(double amplitude_um, double radius_mm, double feed_mm_min) const {
+    (void)radius_mm;
+    (void)feed_mm_min;
+    return amplitude_um;
+  }
+  // Whether the training machine draws its sign (else it is positive: a gap).
+  virtual bool background_signed() const { return true; }
   // One line for the docs: how it shapes the polar plot.
   virtual std::string signature() const = 0;
   // The simulated machine's pins for it; empty: the simulator cannot inject

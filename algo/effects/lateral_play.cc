@@ -15,6 +15,10 @@ class LateralPlay : public Effect {
   int columns() const override { return 1; }
   int axis() const override { return axis_; }
   unsigned seen_by() const override { return kGeometrySources; }
+  // A radial amplitude um/2, drawn without a sign.
+  std::string background_param() const override { return "um"; }
+  double background_value(double amplitude_um, double, double) const override { return 2.0 * amplitude_um; }
+  bool background_signed() const override { return false; }
   std::string signature() const override {
     return "a kink where the other axis reverses, opposite in CCW and CW";
   }

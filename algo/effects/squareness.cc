@@ -13,6 +13,11 @@ class Squareness : public Effect {
   int columns() const override { return 1; }
   unsigned seen_by() const override { return kGeometrySources; }
   bool in_default_model() const override { return true; }
+  // A radial amplitude R·α/2.
+  std::string background_param() const override { return "urad"; }
+  double background_value(double amplitude_um, double radius_mm, double) const override {
+    return 2000.0 * amplitude_um / radius_mm;
+  }
   std::string signature() const override { return "two lobes on the diagonals: an ellipse at 45° (sin 2θ)"; }
   std::vector<SimPin> sim_pins() const override { return {{"aes-x.squareness-urad", "urad"}}; }
   void remedy(RemedyContext& ctx) const override {

@@ -27,6 +27,29 @@ std::vector<std::string> pick_effects(std::mt19937& rng, const std::vector<std::
   if (u >= 0.25) v.push_back(effects[1]);
   return v;
 }
+// The name of an effect's kind: an axis effect without its `_<axis>`.
+std::string kind_name(const Effect& e) {
+  const std::string n = e.name();
+  return e.axis() >= 0 && n.size() > 2 ? n.substr(0, n.size() - 2) : n;
+}
+
+// The catalogue's background effects (background_param()) of the plane
+// XY, by kind (an axis effect's axes together), in report order.
+const std::vector<std::vector<const Effect*>>& background_kinds() {
+  static const std::vector<std::vector<const Effect*>> kinds = [] {
+    std::vector<std::vector<const Effect*>> v;
+    for (const auto& e : effect_library()) {
+      if (e->background_param().empty() || !effect_in_plane(*e, kPlaneXY)) continue;
+      auto same = std::find_if(v.begin(), v.end(), [&](const auto& k) { return kind_name(*k[0]) == kind_name(*e); });
+      if (same == v.end())
+        v.push_back({e.get()});
+      else
+        same->push_back(e.get());
+    }
+    return v;
+  }();
+  return kinds;
+}
 }  // namespace
 
 const std::array<std::string, kClassCount>& class_names() {
@@ -122,9 +145,13 @@ std::string MachineRanges::describe() const {
     o << "; scale mismatch " << scale_amp_min_um << "-" << scale_amp_max_um << " um radial";
   if (min_signal_to_noise > 0) o << "; noise <= smallest error / " << min_signal_to_noise;
   if (min_bins_per_pitch > 0) o << "; pitch >= " << min_bins_per_pitch << " trace bins";
-  if (background_probability > 0)
-    o << "; background squareness, servo_mismatch, lateral_play (each p=" << background_probability
+  if (background_probability > 0) {
+    o << "; background ";
+    const std::vector<std::vector<const Effect*>>& kinds = background_kinds();
+    for (std::size_t i = 0; i < kinds.size(); ++i) o << (i ? ", " : "") << kind_name(*kinds[i][0]);
+    o << " (each p=" << background_probability
       << ", up to " << background_fraction << " x the smallest error)";
+  }
   return o.str();
 }
 
@@ -186,16 +213,19 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
   if (g.min_signal_to_noise > 0 && smallest_um < 1e9)
     o.noise_um = std::min(o.noise_um, smallest_um / g.min_signal_to_noise);
   if (g.background_probability > 0 && smallest_um < 1e9) {
-    // Radial amplitudes: squareness R·α/2, servo mismatch v·Δτ/2, lateral play um/2.
-    auto amplitude = [&] { return uniform(rng, 0, g.background_fraction * smallest_um); };
-    const double v_mm_s = o.feed_mm_min / 60.0;
-    if (coin(rng, g.background_probability))
-      m.effects["squareness"]["urad"] =
-          (coin(rng, 0.5) ? 1 : -1) * 2000.0 * amplitude() / o.radius_mm;
-    if (coin(rng, g.background_probability))
-      m.effects["servo_mismatch"]["ms"] = (coin(rng, 0.5) ? 1 : -1) * 2.0 * amplitude() / v_mm_s;
-    if (coin(rng, g.background_probability))
-      m.effects[coin(rng, 0.5) ? "lateral_play_x" : "lateral_play_y"]["um"] = 2.0 * amplitude();
+    // Each kind of background effect of the catalogue: present or not, its
+    // sign (when it has one), its radial amplitude, then its axis (of an
+    // axis effect), in this order.
+    for (const std::vector<const Effect*>& kind : background_kinds()) {
+      if (!coin(rng, g.background_probability)) continue;
+      const double sign = kind[0]->background_signed() ? (coin(rng, 0.5) ? 1 : -1) : 1;
+      const double amplitude_um = uniform(rng, 0, g.background_fraction * smallest_um);
+      const std::size_t which =
+          kind.size() < 2 ? 0 : std::min(kind.size() - 1, static_cast<std::size_t>(uniform(rng, 0, 1) * kind.size()));
+      const Effect& e = *kind[which];
+      m.effects[e.name()][e.background_param()] =
+          sign * e.background_value(amplitude_um, o.radius_mm, o.feed_mm_min);
+    }
   }
   return m;
 }

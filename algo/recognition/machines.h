@@ -53,7 +53,8 @@ struct MachineRanges {
   double min_bins_per_pitch = 0;
   // Background effects of the physical library, each present with
   // probability background_probability, its radial size uniform up to
-  // background_fraction × the machine's smallest error (squareness, servo
+  // background_fraction × the machine's smallest error: the catalogue's
+  // effects with a background_param() (algo/effect.h: squareness, servo
   // mismatch, lateral play of X or Y): a real "clean" machine is not clean.
   double background_probability = 0, background_fraction = 0;
 
