@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "faults.h"
+#include "recognition/machines.h"
 #include "recognition/recognize.h"
 #include "uncertainty.h"
 
@@ -255,7 +256,7 @@ std::vector<Suggestion> rank_suggestions(const FitContext& ctx, const std::vecto
   for (const auto& e : effect_library()) {
     if (std::any_of(model_terms.begin(), model_terms.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
       continue;
-    if (e->name() != "center" && !hidden_effect(hidden, e->name()) &&
+    if (!e->always_in_model() && !hidden_effect(hidden, e->name()) &&
         effect_in_plane(*e, {{ctx.test.axes[0], ctx.test.axes[1]}}))
       candidates.push_back(e.get());
   }
@@ -390,7 +391,10 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
     independent();
   out.noise_floor_um = estimate_noise_floor_um(out.test);
   {
-    FitResult circle = fit_model(ctx, {{"center", false, 0}, {"radius", false, 0}});
+    std::vector<ModelTerm> circle_terms;  // the catalogue's circle_term()s: centre and radius
+    for (const auto& e : effect_library())
+      if (e->circle_term()) circle_terms.push_back({e->name(), false, 0});
+    FitResult circle = fit_model(ctx, circle_terms);
     out.measured_rms_um = circle.residual_rms_um;
   }
   if (all) {
@@ -539,8 +543,6 @@ std::string value_with_u(double v, double u, const std::string& unit) {
   return b;
 }
 
-const char* kClasses[5] = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch"};
-
 }  // namespace
 
 std::string json_number(double v) { return num(v); }
@@ -620,7 +622,7 @@ std::string to_json(const AnalysisResult& r) {
       << ", \"distance\": " << num(rec.svm_distance)
       << "}, \"rbf_confidence\": " << num(rec.rbf_confidence)
       << ", \"reject_below\": " << num(rec.reject_alpha) << ", \"rbf\": {";
-    for (int k = 0; k < 5; ++k) o << (k ? ", " : "") << quote(kClasses[k]) << ": " << num(rec.rbf[k]);
+    for (int k = 0; k < recognition::kClassCount; ++k) o << (k ? ", " : "") << quote(recognition::class_names()[k]) << ": " << num(rec.rbf[k]);
     o << "}, \"detected\": [";
     for (std::size_t i = 0; i < rec.detected.size(); ++i) o << (i ? ", " : "") << quote(rec.detected[i]);
     o << "]},\n";
@@ -741,8 +743,8 @@ std::string to_text(const AnalysisResult& r) {
       std::snprintf(line, sizeof line, "%s (confidence %.3f)", rec.svm_class.c_str(),
                     rec.svm_confidence);
     o << "recognition (paper): SVM says " << line << "; RBF";
-    for (int k = 0; k < 5; ++k) {
-      std::snprintf(line, sizeof line, " %s %.2f", kClasses[k], r.recognition.rbf[k]);
+    for (int k = 0; k < recognition::kClassCount; ++k) {
+      std::snprintf(line, sizeof line, " %s %.2f", recognition::class_names()[k].c_str(), r.recognition.rbf[k]);
       o << line;
     }
     if (rec.rbf_confidence < rec.reject_alpha) {

@@ -128,6 +128,10 @@ class Effect {
   // A term of one test that a series never shares between tests (the set-up,
   // the test's own radius, drift, vibration), algo/series.cc.
   virtual bool per_test() const { return false; }
+  // The difference of the lags of the plane's first and second axis: a
+  // series shares one lag per axis between its tests, of any plane
+  // (algo/series.cc, sharing axis_lag).
+  virtual bool axis_lag_difference() const { return false; }
   // The error class of the paper's recognition (algo/recognition/) it is
   // one of: "backlash", "reversal_spike", "cyclic_x", "cyclic_y",
   // "scale_mismatch"; "" for none. The classes' training machines get the

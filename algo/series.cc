@@ -177,7 +177,7 @@ ColumnSet column_set(const Block& b) {
   for (const auto& to : b.to)
     for (const auto& [col, w] : to)
       if (std::find(set.cols.begin(), set.cols.end(), col) == set.cols.end()) set.cols.push_back(col);
-  if (b.effect->name() == "servo_mismatch") {
+  if (b.effect->axis_lag_difference()) {
     set.weights = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(set.cols.size()));
     for (const auto& [col, w] : b.to[0])
       set.weights(std::find(set.cols.begin(), set.cols.end(), col) - set.cols.begin()) = w;
@@ -442,7 +442,7 @@ void split_radius(SeriesResult& r) {
 Sharing effect_sharing(const std::string& effect) {
   const Effect* e = find_effect(effect);
   if (e && e->per_test()) return Sharing::per_test;
-  if (effect == "servo_mismatch") return Sharing::axis_lag;
+  if (e && e->axis_lag_difference()) return Sharing::axis_lag;
   return e && e->axis() >= 0 ? Sharing::axis : Sharing::plane;
 }
 
@@ -531,7 +531,7 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
   std::set<char> lag_axes;
   for (const SeriesTest& t : out.tests)
     for (const FittedEffect& f : t.own.fit.effects)
-      if (f.name == "servo_mismatch") {
+      if (effect_sharing(f.name) == Sharing::axis_lag) {
         lag_axes.insert(t.own.test.axes[0]);
         lag_axes.insert(t.own.test.axes[1]);
       }
@@ -618,7 +618,7 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
   // read as scale mismatch (R/2 cos 2θ: no v).
   std::map<std::string, std::vector<std::size_t>> servo_tests;
   for (const Block& b : p.blocks)
-    if (b.effect->name() == "servo_mismatch")
+    if (b.effect->axis_lag_difference())
       servo_tests[out.tests[static_cast<std::size_t>(b.test)].own.test.plane].push_back(
           static_cast<std::size_t>(b.test));
   for (const auto& [plane, tests] : servo_tests) {

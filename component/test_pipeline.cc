@@ -9,6 +9,7 @@
 #include "effect.h"
 #include "measurement_source.h"
 #include "plot.h"
+#include "recognition/machines.h"
 
 namespace circdiag {
 namespace {
@@ -65,8 +66,7 @@ std::vector<EffectSlot> effect_slots() {
 }
 
 const std::vector<std::string>& recognition_classes() {
-  static const std::vector<std::string> v = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y",
-                                             "scale_mismatch"};
+  static const std::vector<std::string> v(recognition::class_names().begin(), recognition::class_names().end());
   return v;
 }
 

@@ -17,6 +17,7 @@ class ServoMismatch : public Effect {
   int columns() const override { return 1; }
   unsigned seen_by() const override { return kServoSources; }
   bool in_default_model() const override { return true; }
+  bool axis_lag_difference() const override { return true; }
   // A radial amplitude v·Δτ/2.
   std::string background_param() const override { return "ms"; }
   double background_value(double amplitude_um, double, double feed_mm_min) const override {
