@@ -19,6 +19,7 @@
 #include "circle_test.h"
 #include "effect.h"
 #include "file_safety.h"
+#include "linuxcnc_ini.h"
 #include "remedy.h"
 #include "simulator.h"
 #include "trajectory.h"
@@ -127,6 +128,7 @@ bool IniText::load(const std::string& path, std::string& error) {
 }
 
 void IniText::set_text(const std::string& text) {
+  reader_.reset();
   lines_.clear();
   std::stringstream in(text);
   for (std::string l; std::getline(in, l);) lines_.push_back(l);
@@ -142,7 +144,23 @@ int IniText::section_count(const std::string& section) const {
 }
 
 std::optional<std::string> IniText::get(const std::string& section, const std::string& key) const {
-  // As LinuxCNC's IniFile: the first block of that section, its first `key`.
+  const std::optional<std::string> written = written_value(section, key);
+  if (!have_linuxcnc_ini_parser()) return written;
+  if (!reader_) {
+    auto reader = std::make_shared<LinuxcncIni>();
+    std::string error;
+    if (!reader->open_text(text(), error)) return std::nullopt;
+    reader_ = reader;
+  }
+  const std::optional<std::string> read = reader_->find(section.c_str(), key.c_str());
+  // LinuxCNC reads `KEY =` as absent (its default); a key written without a
+  // value is "" here, so that compensate refuses it rather than guess.
+  if (!read && written && written->empty()) return std::string();
+  return read;
+}
+
+std::optional<std::string> IniText::written_value(const std::string& section, const std::string& key) const {
+  // The first block of that section, its first `key` line, as written.
   std::string cur, k, v;
   bool seen = false;
   for (const auto& l : lines_) {
@@ -168,6 +186,7 @@ std::optional<double> IniText::get_number(const std::string& section,
 
 void IniText::set(const std::string& section, const std::string& key, const std::string& value,
                   const std::string& comment) {
+  reader_.reset();
   std::string cur, k, v;
   std::ptrdiff_t last_key = -1, header = -1;
   for (std::size_t i = 0; i < lines_.size(); ++i) {
@@ -201,6 +220,7 @@ void IniText::set(const std::string& section, const std::string& key, const std:
 }
 
 void IniText::prepend_comment(const std::string& comment) {
+  reader_.reset();
   std::vector<std::string> add;
   std::stringstream in(comment);
   for (std::string l; std::getline(in, l);) add.push_back("# " + l);

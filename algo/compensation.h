@@ -29,6 +29,7 @@
 #pragma once
 #include <algorithm>
 #include <array>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -38,14 +39,22 @@
 
 namespace circdiag {
 
-// A LinuxCNC INI file as lines: reading keys and changing them keeps every
-// other line (comments, repeated keys, order) as it was.
+class LinuxcncIni;  // linuxcnc_ini.h
+
+// A LinuxCNC INI file as lines: changing keys keeps every other line
+// (comments, repeated keys, order) as it was. Keys are read by LinuxCNC's
+// own parser (IniFile, linuxcnc_ini.h) over the text as it is, so that
+// what compensate reads is what the machine reads (circdiag's own scan of
+// the lines only when built without liblinuxcncini).
 class IniText {
  public:
   bool load(const std::string& path, std::string& error);
   void set_text(const std::string& text);
   bool has_section(const std::string& section) const;
   int section_count(const std::string& section) const;  // LinuxCNC reads only the first
+  // The first value of `key` in the first block of the section, as
+  // LinuxCNC reads it; nothing when absent; "" for `KEY =` written without
+  // a value (which LinuxCNC reads as absent: its default).
   std::optional<std::string> get(const std::string& section, const std::string& key) const;
   std::optional<double> get_number(const std::string& section, const std::string& key) const;
   // Replaces the first `key = ...` of the section, or adds it after the
@@ -56,7 +65,11 @@ class IniText {
   std::string text() const;
 
  private:
+  // The section's first `key = value` line as written (the value trimmed):
+  // the reading without liblinuxcncini, and what tells `KEY =` from no key.
+  std::optional<std::string> written_value(const std::string& section, const std::string& key) const;
   std::vector<std::string> lines_;
+  mutable std::shared_ptr<LinuxcncIni> reader_;  // of the text as it is; reset by every change
 };
 
 // One row of a compensation table as type-1 trims (mm, added to the command).

@@ -4,6 +4,7 @@
 // continuation lines). Built without liblinuxcncini, open() refuses.
 #pragma once
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "circdiag_policy.h"
@@ -19,6 +20,12 @@ class LinuxcncIni {
 
   // False with one line ("cannot read INI file '...'").
   bool open(const std::string& path, std::string& error);
+  // The text of an INI (held in memory, not a file), read by the same
+  // parser. False with one line when it cannot be.
+  bool open_text(const std::string& text, std::string& error);
+  // [section]key as LinuxCNC reads it (the first value), blanks around it
+  // removed; nothing when absent (LinuxCNC reads `KEY =` as absent too).
+  std::optional<std::string> find(const char* section, const char* key) const;
   // [section]key, blanks around it removed; "" when absent.
   std::string value(const char* section, const char* key) const;
   // The keys of one section, for circdiag_policy.h (valid while this lives).
