@@ -12,6 +12,7 @@ add_compile_options(-Wall -Wextra)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs ml ximgproc)
 find_package(Boost REQUIRED COMPONENTS unit_test_framework)
+find_package(CLI11 CONFIG REQUIRED)  # the verbs' arguments (cli/args.cc)
 
 enable_testing()
 add_subdirectory(algo)

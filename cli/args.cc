@@ -6,6 +6,8 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include <CLI/CLI.hpp>
+
 namespace circdiag::cli {
 
 bool Args::get(const std::string& name, std::string& v) const {
@@ -21,36 +23,79 @@ bool Args::flag(const std::string& name) const {
   return std::find(flags.begin(), flags.end(), name) != flags.end();
 }
 
+namespace {
+// A word the hand-written parser took for an option (a '-' and no number):
+// CLI11 takes "---x" or "-.5" otherwise; refused by name, as before.
+bool looks_like_option(const std::string& a) {
+  return a.size() > 1 && a[0] == '-' && !std::isdigit(static_cast<unsigned char>(a[1])) &&
+         a[1] != '.';
+}
+std::string quoted_option(const std::string& a) { return "'" + printable_message(a, 60) + "'"; }
+}  // namespace
+
 bool parse_args(const std::vector<std::string>& args, const std::vector<std::string>& with_value,
                 const std::vector<std::string>& flags, Args& out, std::string& error) {
   out = Args{};
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    const bool is_option = a.size() > 1 && a[0] == '-' &&
-                           !std::isdigit(static_cast<unsigned char>(a[1])) && a[1] != '.';
-    if (!is_option) {
-      out.positional.push_back(a);
-      continue;
-    }
-    const bool is_flag = std::find(flags.begin(), flags.end(), a) != flags.end();
-    if (!is_flag && std::find(with_value.begin(), with_value.end(), a) == with_value.end()) {
-      error = "unknown option '" + printable_message(a, 60) + "'";
+  // CLI11 (libcli11-dev) reads the words; its own messages and exit codes
+  // are mapped to circdiag's one line (the verb exits 2). A verb has no
+  // --help of its own: `circdiag --help` prints the usage.
+  CLI::App app;
+  app.set_help_flag();
+  app.allow_extras();  // an unknown option is refused below, by its name
+  std::vector<std::string> values(with_value.size());
+  std::vector<CLI::Option*> value_options, flag_options;
+  for (std::size_t i = 0; i < with_value.size(); ++i) {
+    CLI::Option* o = app.add_option(with_value[i], values[i]);
+    value_options.push_back(o->multi_option_policy(CLI::MultiOptionPolicy::TakeLast));
+  }
+  for (const std::string& f : flags) flag_options.push_back(app.add_flag(f));
+  app.add_option("positional", out.positional);
+  for (const std::string& a : args)  // CLI11 would read `--flag=VALUE` as a flag
+    for (const std::string& f : flags)
+      if (a.rfind(f + "=", 0) == 0) {
+        error = "option " + quoted_option(f) + " takes no value";
+        return false;
+      }
+  std::vector<std::string> reversed(args.rbegin(), args.rend());  // CLI11 reads from the back
+  try {
+    app.parse(reversed);
+  } catch (const CLI::ArgumentMismatch& e) {
+    // A value can be missing only after the last word: it is the option.
+    const std::string what = e.what();
+    std::string name = args.empty() ? "" : args.back();
+    for (const std::string& o : with_value)
+      if (what.rfind(o + ":", 0) == 0) name = o;
+    error = "option " + quoted_option(name) + " needs a value";
+    return false;
+  } catch (const CLI::ParseError& e) {
+    error = "cannot read the arguments: " + printable_message(e.what(), 200);
+    return false;
+  }
+  for (const std::string& extra : app.remaining()) {
+    if (looks_like_option(extra)) {
+      error = "unknown option " + quoted_option(extra);
       return false;
     }
-    std::string seen;
-    if (out.flag(a) || out.get(a, seen)) {
-      error = "option '" + printable_message(a, 60) + "' is given twice";
+    out.positional.push_back(extra);  // "-.5": a number
+  }
+  for (const std::string& p : out.positional)
+    if (looks_like_option(p)) {
+      error = "unknown option " + quoted_option(p);
       return false;
     }
-    if (is_flag) {
-      out.flags.push_back(a);
-      continue;
-    }
-    if (i + 1 >= args.size()) {
-      error = "option '" + printable_message(a, 60) + "' needs a value";
+  for (std::size_t i = 0; i < with_value.size(); ++i) {
+    if (value_options[i]->count() > 1) {
+      error = "option " + quoted_option(with_value[i]) + " is given twice";
       return false;
     }
-    out.values.emplace_back(a, args[++i]);
+    if (value_options[i]->count() > 0) out.values.emplace_back(with_value[i], values[i]);
+  }
+  for (std::size_t i = 0; i < flags.size(); ++i) {
+    if (flag_options[i]->count() > 1) {
+      error = "option " + quoted_option(flags[i]) + " is given twice";
+      return false;
+    }
+    if (flag_options[i]->count() > 0) out.flags.push_back(flags[i]);
   }
   return true;
 }

@@ -16,10 +16,11 @@
 
 namespace circdiag::cli {
 
-// `--name value` pairs from `with_value`, bare flags from `flags`, the rest
-// positional. A word starting with '-' and a digit or '.' is a number, not
-// an option. Refuses an unknown option, an option without its value and an
-// option given twice.
+// `--name value` (or `--name=value`) pairs from `with_value`, bare flags
+// from `flags`, the rest positional, read by CLI11. A word starting with
+// '-' and a digit or '.' is a number, not an option; a value is the word
+// after its option, whatever it is. Refuses an unknown option, an option
+// without its value and an option given twice, with one line.
 struct Args {
   std::vector<std::string> positional;
   std::vector<std::pair<std::string, std::string>> values;

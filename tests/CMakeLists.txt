@@ -24,6 +24,9 @@ foreach(src ${UNIT_TESTS})
   if(name STREQUAL "test_collector")
     target_link_libraries(${name} PRIVATE circle_diag_core)
   endif()
+  if(name STREQUAL "test_cli_args")  # compiles cli/args.cc
+    target_link_libraries(${name} PRIVATE CLI11::CLI11)
+  endif()
   target_compile_definitions(${name} PRIVATE BOOST_TEST_DYN_LINK
     CIRCDIAG_BINARY="$<TARGET_FILE:circdiag>" CIRCDIAG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(${name} circdiag)

@@ -121,3 +121,33 @@ BOOST_AUTO_TEST_CASE(train_and_evaluate_counts_are_bounded) {
   BOOST_TEST(!parse_verb("frob\nnicate", {}, err));
   BOOST_TEST(one_line(err));
 }
+
+// parse_args reads the words with CLI11: its forms and its errors, each
+// refusal one line naming the option.
+BOOST_AUTO_TEST_CASE(cli11_reads_the_words_and_each_refusal_is_one_line) {
+  Args a;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(parse_args({"--radius=50", "-5", "run.csv", "-o", "-2", "--json"},
+                                   {"--radius", "-o"}, {"--json"}, a, err),
+                        err);
+  std::string v;
+  BOOST_TEST((a.get("--radius", v) && v == "50"));
+  BOOST_TEST((a.get("-o", v) && v == "-2"));  // a value is the next word, whatever it is
+  BOOST_TEST(a.flag("--json"));
+  BOOST_TEST((a.positional == std::vector<std::string>{"-5", "run.csv"}));
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
+      {{"--radius"}, "--radius"},                 // no value
+      {{"--radius", "1", "--radius", "2"}, "--radius"},
+      {{"--json", "--json"}, "--json"},
+      {{"--json=yes"}, "--json"},                 // a flag takes no value
+      {{"--frob\nnicate", "1"}, "--frob"},
+      {{"--"}, "--"},
+      {{"---x"}, "---x"},
+      {{"--help"}, "--help"},                     // a verb has no --help
+  };
+  for (const auto& [args, names] : bad) {
+    BOOST_TEST(!parse_args(args, {"--radius", "-o"}, {"--json"}, a, err), args.front());
+    BOOST_TEST(one_line(err), err);
+    BOOST_TEST(err.find(names) != std::string::npos, err);
+  }
+}
