@@ -105,3 +105,53 @@ BOOST_AUTO_TEST_CASE(models_folder_in_the_analysis_options) {
   BOOST_TEST(with.recognition.rbf[class_index("backlash")] >= kRbfThreshold);
   ::rmdir(folder);
 }
+
+// The training machines' background effects come from the catalogue
+// (background_param()): those of the plane XY, each at the parameter
+// background_value() gives for its radial amplitude, which is the largest
+// deviation its own signature draws on that circle.
+BOOST_AUTO_TEST_CASE(background_effects_come_from_the_catalogue_at_their_radial_amplitude) {
+  SimOptions o;
+  o.radius_mm = 50;
+  o.feed_mm_min = 1000;
+  o.noise_um = 0;
+  Trajectory traj;
+  CircleTest test;
+  std::string error;
+  BOOST_REQUIRE_MESSAGE(simulate(o, {}, traj, error) && find_circle_test(traj, test, error), error);
+  const FitContext ctx{traj, test};
+  std::set<std::string> background;
+  for (const auto& e : effect_library()) {
+    if (e->background_param().empty() || !effect_in_plane(*e, kPlaneXY)) continue;
+    background.insert(e->name());
+    const double amplitude_um = 2.0;
+    const double value = e->background_value(amplitude_um, test.radius_mm, test.feed_mm_min);
+    Eigen::MatrixXd cols(test.samples(), e->columns());
+    e->design(ctx, 0, cols);
+    BOOST_TEST(cols.col(0).cwiseAbs().maxCoeff() * value == amplitude_um, boost::test_tools::tolerance(0.1));
+  }
+  BOOST_TEST((background == std::set<std::string>{"squareness", "servo_mismatch", "lateral_play_x", "lateral_play_y"}));
+
+  // Drawn: only those (besides the class's own effects and the centre), X
+  // and Y both over the draws, a gap positive, the others of both signs.
+  MachineRanges ranges = MachineRanges::widened();
+  ranges.background_probability = 1;
+  std::mt19937 rng(20261216);
+  ClassSet backlash{};
+  backlash[class_index("backlash")] = true;
+  std::set<std::string> drawn;
+  std::map<std::string, std::set<int>> signs;
+  for (int i = 0; i < 40; ++i) {
+    const Machine m = random_machine(rng, backlash, false, ranges);
+    for (const auto& [name, params] : m.effects) {
+      if (name == "center" || class_of_effect(name) == class_index("backlash")) continue;
+      drawn.insert(name);
+      const double v = params.at(find_effect(name)->background_param());
+      signs[name].insert(v > 0 ? 1 : -1);
+    }
+  }
+  BOOST_TEST((drawn == background));
+  BOOST_TEST((signs["squareness"] == std::set<int>{-1, 1}));
+  BOOST_TEST((signs["servo_mismatch"] == std::set<int>{-1, 1}));
+  BOOST_TEST((signs["lateral_play_x"] == std::set<int>{1}));
+}
