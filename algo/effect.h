@@ -134,11 +134,30 @@ class Effect {
   // A term of one test that a series never shares between tests (the set-up,
   // the test's own radius, drift, vibration), algo/series.cc.
   virtual bool per_test() const { return false; }
+  // The difference of the lags of the plane's first and second axis: a
+  // series shares one lag per axis between its tests, of any plane
+  // (algo/series.cc, sharing axis_lag).
+  virtual bool axis_lag_difference() const { return false; }
   // The error class of the paper's recognition (algo/recognition/) it is
   // one of: "backlash", "reversal_spike", "cyclic_x", "cyclic_y",
   // "scale_mismatch"; "" for none. The classes' training machines get the
   // effects of their class (algo/recognition/machines.cc).
   virtual std::string recognition_class() const { return ""; }
+  // As a background of the recognition's training machines (a real "clean"
+  // machine is not clean, algo/recognition/machines.cc): the parameter that
+  // carries it, "" (the default) when it is never drawn as one. An axis
+  // effect is drawn once for its kind, on one axis of the plane XY.
+  virtual std::string background_param() const { return ""; }
+  // The value of background_param() that shows as a radial amplitude of
+  // `amplitude_um` on a test of radius `radius_mm` at `feed_mm_min`
+  // (squareness 2000 A/R µrad, servo_mismatch 2 A/v ms, ...), positive.
+  virtual double background_value(double amplitude_um, double radius_mm, double feed_mm_min) const {
+    (void)radius_mm;
+    (void)feed_mm_min;
+    return amplitude_um;
+  }
+  // Whether the training machine draws its sign (else it is positive: a gap).
+  virtual bool background_signed() const { return true; }
   // One line for the docs: how it shapes the polar plot.
   virtual std::string signature() const = 0;
   // The simulated machine's pins for it in a test in the plane with these

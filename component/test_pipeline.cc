@@ -9,6 +9,7 @@
 #include "measurement_source.h"
 #include "mqtt.h"
 #include "plot.h"
+#include "recognition/machines.h"
 #include "series.h"
 
 namespace circdiag {
@@ -87,8 +88,7 @@ std::vector<std::string> series_pin_list(const std::vector<SeriesSlot>& slots) {
 }
 
 const std::vector<std::string>& recognition_classes() {
-  static const std::vector<std::string> v = {"backlash", "reversal_spike", "cyclic_x", "cyclic_y",
-                                             "scale_mismatch"};
+  static const std::vector<std::string> v(recognition::class_names().begin(), recognition::class_names().end());
   return v;
 }
 
