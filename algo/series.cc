@@ -32,6 +32,24 @@ std::string base_name(const std::string& path) {
   return slash == std::string::npos ? path : path.substr(slash + 1);
 }
 
+// The series' --effects for one test: a series names effects of several
+// planes (backlash_z beside backlash_y); each test takes those its plane
+// has (default, all and the names of its own axes). An unknown name is kept,
+// so that the test's own analysis refuses it with its message.
+std::string effects_in_plane(const std::string& list, const PlaneAxes& axes) {
+  std::stringstream in(list);
+  std::string item, out;
+  while (std::getline(in, item, ',')) {
+    const std::size_t b = item.find_first_not_of(" \t"), e = item.find_last_not_of(" \t");
+    if (b == std::string::npos) continue;
+    const std::string trimmed = item.substr(b, e - b + 1);
+    const Effect* effect = find_effect(trimmed.substr(0, trimmed.find('.')));
+    if (effect && !effect_in_plane(*effect, axes)) continue;
+    out += (out.empty() ? "" : ",") + trimmed;
+  }
+  return out;
+}
+
 std::string fixed(double v, int decimals) {
   char b[48];
   std::snprintf(b, sizeof b, "%.*f", decimals, v);
@@ -185,33 +203,66 @@ ColumnSet column_set(const Block& b) {
   return set;
 }
 
+// `nonlinear_col`: the column of the effect's nonlinear parameter in the
+// joint problem (the derivative of its part of the model, searched
+// jointly), or -1 when it is held at one test's value (its u then null).
 FittedEffect report_effect(const Effect& e, const ColumnSet& set, double nonlinear, const Eigen::VectorXd& coef,
-                           const Eigen::MatrixXd& white, const Eigen::MatrixXd& sandwich) {
-  const Eigen::Index k = static_cast<Eigen::Index>(set.cols.size());
-  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(k, set.weights.size() ? 1 : k);
+                           const Eigen::MatrixXd& white, const Eigen::MatrixXd& sandwich,
+                           Eigen::Index nonlinear_col = -1) {
+  std::vector<Eigen::Index> cols = set.cols;
+  const Eigen::Index k = static_cast<Eigen::Index>(set.cols.size()), m = k + (nonlinear_col >= 0 ? 1 : 0);
+  if (nonlinear_col >= 0) cols.push_back(nonlinear_col);
+  const Eigen::Index reported = (set.weights.size() ? 1 : k) + (nonlinear_col >= 0 ? 1 : 0);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(m, reported);
   if (set.weights.size())
-    g.col(0) = set.weights;
+    g.block(0, 0, k, 1) = set.weights;
   else
-    g.setIdentity();
-  Eigen::VectorXd sub(k);
-  Eigen::MatrixXd w(k, k), s(k, k);
-  for (Eigen::Index a = 0; a < k; ++a) {
-    sub(a) = coef(set.cols[static_cast<std::size_t>(a)]);
-    for (Eigen::Index b = 0; b < k; ++b) {
-      w(a, b) = white(set.cols[static_cast<std::size_t>(a)], set.cols[static_cast<std::size_t>(b)]);
-      s(a, b) = sandwich(set.cols[static_cast<std::size_t>(a)], set.cols[static_cast<std::size_t>(b)]);
+    g.topLeftCorner(k, k).setIdentity();
+  if (nonlinear_col >= 0) g(m - 1, reported - 1) = 1;
+  Eigen::VectorXd sub(m);
+  Eigen::MatrixXd w(m, m), s(m, m);
+  for (Eigen::Index a = 0; a < m; ++a) {
+    sub(a) = coef(cols[static_cast<std::size_t>(a)]);
+    for (Eigen::Index b = 0; b < m; ++b) {
+      w(a, b) = white(cols[static_cast<std::size_t>(a)], cols[static_cast<std::size_t>(b)]);
+      s(a, b) = sandwich(cols[static_cast<std::size_t>(a)], cols[static_cast<std::size_t>(b)]);
     }
   }
-  const Eigen::VectorXd x = g.transpose() * sub;
+  if (nonlinear_col >= 0) sub(m - 1) = 0;  // the coordinate is the step from `nonlinear`
+  Eigen::VectorXd x = g.transpose() * sub;
+  if (nonlinear_col >= 0) x(reported - 1) += nonlinear;
   FittedEffect f;
   f.name = e.name();
   f.nonlinear = nonlinear;
-  f.params = e.report(x, nonlinear);
+  f.params = e.report(x.head(reported - (nonlinear_col >= 0 ? 1 : 0)), nonlinear);
   const Eigen::MatrixXd wx = g.transpose() * w * g, sx = g.transpose() * s * g;
-  f.params_u = reported_uncertainty(e, x, false, nonlinear, wx, sx);
-  // The nonlinear parameter is held at a test's own value: its u is that test's.
-  if (const std::string nl = e.nonlinear_param(); !nl.empty()) f.params_u[nl] = kNaN;
+  f.params_u = reported_uncertainty(e, x, nonlinear_col >= 0, nonlinear, wx, sx);
+  // Held at a test's own value: its u is that test's.
+  if (const std::string nl = e.nonlinear_param(); !nl.empty() && nonlinear_col < 0) f.params_u[nl] = kNaN;
   return f;
+}
+
+// The derivative of joint effect j's part of the model along its nonlinear
+// parameter (central differences, as algo/uncertainty does for one test),
+// each test's rows weighted, into column `col` of the stacked design.
+void nonlinear_derivative(Problem& p, const std::vector<SeriesTest>& tests, int j, Eigen::Index col,
+                          const Eigen::VectorXd& coef) {
+  p.design.col(col).setZero();
+  for (const Block& b : p.blocks) {
+    if (b.joint != j) continue;
+    const std::size_t t = static_cast<std::size_t>(b.test);
+    const Eigen::Index n = p.rows[t];
+    const double theta = b.nonlinear, h = std::max(1e-6 * std::fabs(theta), 1e-9);
+    const double lo = std::max(theta - h, 0.5 * theta);
+    Eigen::MatrixXd plus(n, b.effect->columns()), minus(n, b.effect->columns());
+    const FitContext ctx{tests[t].traj, tests[t].own.test};
+    b.effect->design(ctx, theta + h, plus);
+    b.effect->design(ctx, lo, minus);
+    Eigen::VectorXd c = Eigen::VectorXd::Zero(b.effect->columns());
+    for (std::size_t jj = 0; jj < b.to.size(); ++jj)
+      for (const auto& [joint_col, k] : b.to[jj]) c(static_cast<Eigen::Index>(jj)) += k * coef(joint_col);
+    p.design.block(p.row0[t], col, n, 1) += p.weight[t] * (plus - minus) * c / (theta + h - lo);
+  }
 }
 
 const FittedEffect* own_effect(const SeriesTest& t, const std::string& name) {
@@ -322,15 +373,20 @@ constexpr double kMinDifferenceUm = 0.1;
 // above `sigma`.
 // Leaves in `base` / `base_q` the column map with every flagged effect
 // free per test, and their indices in `flagged`.
+// Also leaves in `scatter` each shared effect's Birge ratio from the
+// first pass (everything else shared): sqrt(chi² / (k - 1)) of its k
+// tests' own values about their weighted mean, at least 1 (1 with fewer
+// than two values).
 void find_inconsistencies(const Problem& p, const std::vector<RowBlock>& blocks, SeriesResult& r, double sigma,
                           std::vector<std::vector<Eigen::Index>>& base, Eigen::Index& base_q,
-                          std::set<std::size_t>& flagged) {
+                          std::set<std::size_t>& flagged, std::vector<double>& scatter) {
   std::vector<std::vector<Eigen::Index>> split, best_split;
   base = identity_map(p);
   base_q = p.design.cols();
   Eigen::Index q = 0, best_q = 0;
   flagged.clear();
-  for (;;) {
+  scatter.assign(r.effects.size(), 1.0);
+  for (bool first_pass = true;; first_pass = false) {
     double worst_z = 0;
     std::size_t worst_j = 0;
     std::vector<InconsistentValue> worst_values;
@@ -350,6 +406,16 @@ void find_inconsistencies(const Problem& p, const std::vector<RowBlock>& blocks,
         values.push_back({t, f.params.at(param), u});
         tests.push_back(&r.tests[static_cast<std::size_t>(t)]);
         unit_um.push_back(f.contribution_um);
+      }
+      if (first_pass && values.size() >= 2) {
+        double sw = 0, swx = 0;
+        for (const InconsistentValue& v : values) {
+          sw += 1 / (v.u * v.u);
+          swx += v.value / (v.u * v.u);
+        }
+        double chi2 = 0;
+        for (const InconsistentValue& v : values) chi2 += std::pow((v.value - swx / sw) / v.u, 2);
+        scatter[j] = std::max(1.0, std::sqrt(chi2 / static_cast<double>(values.size() - 1)));
       }
       double worst = 0;
       for (std::size_t a = 0; a < values.size(); ++a)
@@ -480,7 +546,9 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
       SeriesTest& t = out.tests[i];
       t.file = labels[i];
       t.traj = std::move(trajs[i]);
-      ok[i] = analyze(t.traj, options.analysis, t.own, errors[i]);
+      AnalysisOptions own = options.analysis;
+      own.effects = effects_in_plane(own.effects, t.traj.axes);
+      ok[i] = analyze(t.traj, own, t.own, errors[i]);
     }
   };
   const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
@@ -672,6 +740,59 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
     if (!changed || !solve()) break;
   }
   if (!coef.allFinite()) return false;
+  // A shared nonlinear parameter (a cyclic pitch, a spike's time constant)
+  // started at the value of the test that sees it best is searched jointly
+  // (Gauss-Newton on the stacked rows, steps bounded to 20 %), and its
+  // derivative column stays in the design, so that the covariance of every
+  // joint value has it (as algo/uncertainty has it for one test). A
+  // parameter the tests cannot resolve (the problem singular with it) stays
+  // held, its u null.
+  std::map<int, Eigen::Index> nonlinear_col;
+  {
+    const Eigen::Index linear_q = p.design.cols();
+    for (std::size_t j = 0; j < out.effects.size(); ++j) {
+      const Effect* e = find_effect(out.effects[j].effect);
+      if (e->nonlinear_param().empty() || e->shape_depends_on_size()) continue;
+      const Eigen::Index col = static_cast<Eigen::Index>(p.column_of.size());
+      p.column_of["nonlinear_" + out.effects[j].fitted.name] = col;
+      nonlinear_col[static_cast<int>(j)] = col;
+    }
+    if (!nonlinear_col.empty()) {
+      p.design.conservativeResize(Eigen::NoChange, static_cast<Eigen::Index>(p.column_of.size()));
+      Eigen::VectorXd linear_coef = coef, step;
+      bool resolved = true;
+      for (int it = 0; it < 6 && resolved; ++it) {
+        for (const auto& [j, col] : nonlinear_col) nonlinear_derivative(p, out.tests, j, col, linear_coef);
+        Eigen::MatrixXd unused;
+        resolved = solve_least_squares(p.design, p.measured, step, &unused) && step.allFinite();
+        if (!resolved) break;
+        bool moved = false;
+        for (const auto& [j, col] : nonlinear_col)
+          for (Block& b : p.blocks)
+            if (b.joint == j) {
+              const double theta = b.nonlinear, d = std::clamp(step(col), -0.2 * theta, 0.2 * theta);
+              if (std::fabs(d) <= 1e-5 * theta) continue;
+              p.add(out.tests[static_cast<std::size_t>(b.test)], b, -1);
+              b.nonlinear = theta + d;
+              p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+              moved = true;
+            }
+        linear_coef = step.head(linear_q);
+        if (!moved) break;
+      }
+      if (resolved) {
+        for (const auto& [j, col] : nonlinear_col) nonlinear_derivative(p, out.tests, j, col, linear_coef);
+        resolved = solve_least_squares(p.design, p.measured, coef, &inverse) && coef.allFinite();
+      }
+      if (!resolved) {  // held, as before the search: the linear problem alone
+        p.design.conservativeResize(Eigen::NoChange, linear_q);
+        for (const auto& [j, col] : nonlinear_col) p.column_of.erase("nonlinear_" + out.effects[static_cast<std::size_t>(j)].fitted.name);
+        nonlinear_col.clear();
+        if (!solve()) return false;
+      }
+      out.columns = static_cast<std::size_t>(p.design.cols());
+    }
+  }
   const std::vector<RowBlock> row_stats = row_blocks(p);
   std::vector<std::vector<Eigen::Index>> map = identity_map(p);
   Eigen::Index mapped_q = p.design.cols();
@@ -699,7 +820,9 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
       for (std::size_t k = 0; k < stacked.cols.size(); ++k)
         part += p.design.block(p.row0[t], stacked.cols[k], p.rows[t], 1) * coef(set.cols[k]);
       part /= p.weight[t];
-      FittedEffect f = report_effect(*b.effect, set, b.nonlinear, coef, white, sandwich);
+      const auto nl = b.joint >= 0 ? nonlinear_col.find(b.joint) : nonlinear_col.end();
+      FittedEffect f = report_effect(*b.effect, set, b.nonlinear, coef, white, sandwich,
+                                     nl == nonlinear_col.end() ? -1 : map[t][static_cast<std::size_t>(nl->second)]);
       if (b.joint >= 0) {
         JointEffect& je = out.effects[static_cast<std::size_t>(b.joint)];
         part_ss[static_cast<std::size_t>(b.joint)] += part.squaredNorm();
@@ -738,8 +861,16 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
   };
   report_all({});
   std::set<std::size_t> flagged;
-  find_inconsistencies(p, row_stats, out, options.inconsistency_sigma, map, mapped_q, flagged);
+  std::vector<double> scatter;
+  find_inconsistencies(p, row_stats, out, options.inconsistency_sigma, map, mapped_q, flagged, scatter);
   if (!flagged.empty() && solve_mapped(p, row_stats, map, mapped_q, coef, white, sandwich)) report_all(flagged);
+  // Tests whose own values of a shared parameter scatter more than their
+  // uncertainties allow (below the inconsistency's 4 u, or with it) show
+  // that the model is only close to the machine, differently in each test:
+  // the joint value's u grows by the Birge ratio (docs/series.md).
+  for (std::size_t j = 0; j < out.effects.size(); ++j)
+    for (auto& [param, u] : out.effects[j].fitted.params_u)
+      if (std::isfinite(u)) u *= scatter[j];
   split_radius(out);
   return true;
 }

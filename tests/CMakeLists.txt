@@ -28,6 +28,11 @@ foreach(src ${UNIT_TESTS})
     CIRCDIAG_BINARY="$<TARGET_FILE:circdiag>" CIRCDIAG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(${name} circdiag)
   add_test(NAME ${name} COMMAND ${name} --log_level=message)
+  # 200 simulated machines' series (docs/series.md, "Calibration"): label long, left out of
+  # `make test-asan`; the series' code runs there in test_series
+  if(name STREQUAL "test_series_calibration")
+    set_tests_properties(${name} PROPERTIES LABELS long)
+  endif()
 endforeach()
 
 # Tests of other parts (LinuxCNC end to end, panels) add themselves here.
