@@ -761,7 +761,7 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
       p.design.conservativeResize(Eigen::NoChange, static_cast<Eigen::Index>(p.column_of.size()));
       Eigen::VectorXd linear_coef = coef, step;
       bool resolved = true;
-      for (int it = 0; it < 6 && resolved; ++it) {
+      for (int it = 0; it < 30 && resolved; ++it) {
         for (const auto& [j, col] : nonlinear_col) nonlinear_derivative(p, out.tests, j, col, linear_coef);
         Eigen::MatrixXd unused;
         resolved = solve_least_squares(p.design, p.measured, step, &unused) && step.allFinite();
@@ -778,6 +778,16 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
               moved = true;
             }
         linear_coef = step.head(linear_q);
+        // The deadband's shape follows its size, which moves with the spike (both right after a reversal).
+        for (Block& b : p.blocks) {
+          if (!b.effect->shape_depends_on_size() || b.joint < 0) continue;
+          const double size = std::fabs(linear_coef(b.to[0][0].first));
+          if (std::fabs(size - b.nonlinear) <= 0.002 * size + 1e-3) continue;
+          p.add(out.tests[static_cast<std::size_t>(b.test)], b, -1);
+          b.nonlinear = size;
+          p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+          moved = true;
+        }
         if (!moved) break;
       }
       if (resolved) {
