@@ -875,12 +875,13 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
   find_inconsistencies(p, row_stats, out, options.inconsistency_sigma, map, mapped_q, flagged, scatter);
   if (!flagged.empty() && solve_mapped(p, row_stats, map, mapped_q, coef, white, sandwich)) report_all(flagged);
   // Tests whose own values of a shared parameter scatter more than their
-  // uncertainties allow (below the inconsistency's 4 u, or with it) show
-  // that the model is only close to the machine, differently in each test:
-  // the joint value's u grows by the Birge ratio (docs/series.md).
+  // uncertainties allow (yet within the inconsistency's 4 u) show that the
+  // model is only close to the machine, differently in each test: the joint
+  // value's u grows by the Birge ratio (docs/series.md). An inconsistent
+  // effect's joint value is a compromise: its tests' own values are the reading.
   for (std::size_t j = 0; j < out.effects.size(); ++j)
     for (auto& [param, u] : out.effects[j].fitted.params_u)
-      if (std::isfinite(u)) u *= scatter[j];
+      if (!flagged.count(j) && std::isfinite(u)) u *= scatter[j];
   split_radius(out);
   return true;
 }

@@ -59,7 +59,7 @@ Trajectory run(const TestSpec& s) {
   return t;
 }
 
-SeriesResult series(const std::vector<TestSpec>& specs) {
+SeriesResult series(const std::vector<TestSpec>& specs, const std::string& effects = "default") {
   std::vector<Trajectory> trajs;
   std::vector<std::string> labels;
   for (const TestSpec& s : specs) {
@@ -67,6 +67,7 @@ SeriesResult series(const std::vector<TestSpec>& specs) {
     labels.push_back("seed" + std::to_string(s.seed) + ".csv");
   }
   SeriesOptions options;
+  options.analysis.effects = effects;
   options.analysis.suggestions = false;
   SeriesResult r;
   std::string error;
@@ -269,4 +270,49 @@ BOOST_AUTO_TEST_CASE(command_line) {
     BOOST_TEST(std::count(o.err.begin(), o.err.end(), '\n') == 1, bad << ": " << o.err);
   }
   BOOST_TEST(slurp("series_cli/a.csv") == a_before);  // no output replaced an input
+}
+
+// A 3-plane series of a machine with a 2.5 µm cyclic error of X's screw
+// (pitch 6 mm), fitted with and without cyclic_x in the series' model: the
+// residual's structure left by the missing effect must widen the u of
+// every joint value the tests that move X see (XY, ZX: more than twice),
+// less where a YZ test shares the value (backlash_y, backlash_z: by more than
+// 20 %), and leave the YZ test's own values alone (within 20 %: it has
+// no such residual) (docs/series.md, "Calibration").
+BOOST_AUTO_TEST_CASE(missing_effect_widens) {
+  auto inject = [](const char* a, double ba, const char* b, double bb, double sq) {
+    return EffectValues{{a, {{"um", ba}}}, {b, {{"um", bb}}}, {"squareness", {{"urad", sq}}},
+                        {"cyclic_x", {{"um", 2.5}, {"pitch_mm", 6}}}};
+  };
+  TestSpec xy{40, 1500, inject("backlash_x", 6, "backlash_y", 4, 25), 71};
+  TestSpec zx{40, 1500, inject("backlash_z", 9, "backlash_x", 6, -30), 72};
+  TestSpec yz{40, 1500, inject("backlash_y", 4, "backlash_z", 9, 40), 73};
+  xy.inject.erase("cyclic_x");
+  yz.inject.erase("cyclic_x");
+  xy.inject["cyclic_x"] = {{"um", 2.5}, {"pitch_mm", 6}};
+  zx.plane = "ZX";
+  yz.plane = "YZ";
+  for (TestSpec* s : {&zx, &yz}) {
+    s->arc_start_deg = -20;
+    s->arc_length_deg = 220;
+  }
+  const SeriesResult full = series({xy, zx, yz}, "default,cyclic_x"), missing = series({xy, zx, yz});
+  for (const JointEffect& e : missing.effects) {
+    const JointEffect* with = find_joint(full, e.fitted.name);
+    BOOST_REQUIRE(with);
+    for (const auto& [param, u] : e.fitted.params_u) {
+      const double u_full = with->fitted.params_u.at(param);
+      BOOST_TEST_MESSAGE(e.fitted.name << "." << param << ": u " << u_full << " with cyclic_x in the model, " << u
+                                       << " without (x" << u / u_full << ")");
+      int moving_x = 0;
+      for (int t : e.tests) moving_x += t < 2 ? 1 : 0;  // tests 0 (XY) and 1 (ZX) move X
+      if (e.sharing == Sharing::axis_lag) moving_x = 1;  // the lags are shared by all three planes
+      if (moving_x == static_cast<int>(e.tests.size()) && e.sharing != Sharing::axis_lag)
+        BOOST_TEST(u > 2 * u_full, e.fitted.name << "." << param);
+      else if (moving_x > 0)
+        BOOST_TEST(u > 1.2 * u_full, e.fitted.name << "." << param);
+      else
+        BOOST_TEST(std::fabs(u / u_full - 1) < 0.2, e.fitted.name << "." << param);
+    }
+  }
 }

@@ -279,9 +279,9 @@ int machines_to_calibrate() {
 }
 
 // Every joint value of every machine against its truth, per joined name
-// (backlash_z, squareness_yz, ...). The nonlinear parameters a series holds
-// (a cyclic pitch, a spike's time constant: params_u null, docs/series.md)
-// are not counted.
+// (backlash_z, squareness_yz, ...), the shared nonlinear parameters (a
+// cyclic pitch, a spike's time constant) too; one the tests could not
+// resolve (held, params_u null, docs/series.md) is not counted.
 std::map<std::string, Tally> series_calibration(int machines, std::uint32_t seed, bool signatures) {
   std::mt19937 rng(seed), noise(seed + 1);
   std::map<std::string, Tally> tally;
@@ -298,7 +298,7 @@ std::map<std::string, Tally> series_calibration(int machines, std::uint32_t seed
       BOOST_REQUIRE_MESSAGE(truth != m.truth.end(), e.fitted.name << " is not on machine " << i);
       for (const auto& [param, value] : e.fitted.params) {
         const double u = e.fitted.params_u.at(param);
-        if (!truth->second.count(param) || std::isnan(u)) continue;  // held: the best test's value
+        if (!truth->second.count(param) || std::isnan(u)) continue;  // held at the best test's value
         if (std::getenv("CIRCDIAG_CALIBRATION_VERBOSE"))
           BOOST_TEST_MESSAGE("machine " << i << (m.three_planes ? " planes " : " feeds ") << e.fitted.name << "."
                                         << param << " error " << value - truth->second.at(param) << " u " << u
