@@ -671,6 +671,14 @@ bool plan_compensation(const JsonValue& result, const std::string& result_path, 
     }
     plan.pid_model = v;
   }
+  // [CIRCDIAG] SHIM_SPAN_<plane>: where a squareness is shimmed (docs/compensation.md).
+  for (const char* p : {"XY", "ZX", "YZ"}) {
+    std::optional<double> span;
+    if (!ir.number("CIRCDIAG", std::string("SHIM_SPAN_") + p, lim::kMinShimSpanMm * upm, lim::kMaxShimSpanMm * upm,
+                   span, "the distance between the supports the guide is shimmed across"))
+      return false;
+    if (span) plan.shim_span_mm[p] = *span / upm;
+  }
   std::string letters;
   if (!joint_letters(ini, ini_path, letters, error)) return false;
   // [CIRCDIAG] X_JOINT, Y_JOINT, Z_JOINT of the plane's two axes. Absent:

@@ -29,6 +29,7 @@
 #pragma once
 #include <algorithm>
 #include <array>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -115,6 +116,9 @@ struct Proposal {
   std::string reason;        // when not compensated: why
   double model_gain_um = 0;  // fall of the model's circularity G if only this were removed
   int backlash_axis = -1;    // a lost motion compensated on this axis (remedy::backlash)
+  // Squareness (mechanical advice): the shim under one support of the guide,
+  // µm, across the plane's [CIRCDIAG] SHIM_SPAN_<plane> (absent: not given).
+  std::optional<double> shim_um;
 };
 
 // [TRAJ] LINEAR_UNITS: the INI's length unit.
@@ -138,6 +142,8 @@ struct CompensationPlan {
   std::vector<std::pair<std::string, double>> suggested;
   LinearUnits units;
   std::string pid_model;  // [CIRCDIAG] PID_MODEL ("" not stated: gains are advice)
+  // [CIRCDIAG] SHIM_SPAN_XY, SHIM_SPAN_ZX, SHIM_SPAN_YZ (mm; by plane) when given.
+  std::map<std::string, double> shim_span_mm;
   std::string ini_path;
   // The test's plane (JSON test.plane, XY when absent) and its axes, first
   // and second: joints[0] and joints[1] are theirs.

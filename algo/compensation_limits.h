@@ -45,6 +45,12 @@ constexpr double kMaxTravelMm = 100000;           // |MIN_LIMIT|, |MAX_LIMIT| (1
 constexpr double kMaxGain = 1e7;                  // P
 constexpr double kMaxFF1 = 10;                    // FF1 (the lag model needs 0 <= FF1 < 1)
 constexpr int kMaxJoints = 16;                    // EMCMOT_MAX_JOINTS
+// [CIRCDIAG] SHIM_SPAN_XY/_ZX/_YZ: the distance between the two supports of
+// the guide (or the column's feet) a squareness is shimmed across.
+constexpr double kMinShimSpanMm = 10, kMaxShimSpanMm = 20000;
+// ---- written as advice
+// A shim thicker than this is no shim: the machine needs realigning.
+constexpr double kMaxShimUm = 1000;
 constexpr std::size_t kMaxFileBytes = 16u << 20;  // INI, COMP_FILE, result JSON
 
 }  // namespace circdiag::comp_limits

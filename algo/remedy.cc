@@ -23,6 +23,35 @@ std::string fmt(const char* f, double v) {
   return b;
 }
 
+void squareness_advice(const CompensationPlan& plan, const std::string& plane, double urad, Proposal& p) {
+  const std::string a(1, plane[0]), b(1, plane[1]);
+  const bool vertical = plane != "XY";
+  p.reason = "mechanical: " + a + " and " + b + " are " + fmt("%.1f", std::fabs(urad)) +
+             " urad out of square (moving " + b + " +100 mm moves " + a + " " + fmt("%+.2f", urad * 0.1) + " um); ";
+  const auto span = plan.shim_span_mm.find(plane);
+  if (span == plan.shim_span_mm.end()) {
+    p.reason += std::string("realign (shim) the ") + (vertical ? "column or the head (a vertical plane)" : "ways") +
+                " ([CIRCDIAG] SHIM_SPAN_" + plane + " gives the shim); LinuxCNC's trivkins cannot correct it";
+    return;
+  }
+  const double shim_um = std::fabs(urad) * span->second * 1e-3;  // µrad x mm
+  if (shim_um > comp_limits::kMaxShimUm) {
+    p.reason += "a shim of " + fmt("%.0f", shim_um) + " um across " + fmt("%.0f", span->second) +
+                " mm is no shim: realign the " + (vertical ? "column" : "ways") + " (or check the test's set-up)";
+    return;
+  }
+  p.shim_um = shim_um;
+  // A vertical plane is squared at the column (Z), a horizontal one at the second axis's guide.
+  const std::string horizontal = plane == "ZX" ? "X" : "Y";
+  p.reason += vertical ? "shim " + fmt("%.1f", shim_um) + " um under one foot of the column (its feet " +
+                             fmt("%.0f", span->second) + " mm apart along " + horizontal + ", [CIRCDIAG] SHIM_SPAN_" +
+                             plane + ") to bring Z square to " + horizontal
+                       : "shim " + fmt("%.1f", shim_um) + " um under one support of the " + b + " guide (its supports " +
+                             fmt("%.0f", span->second) + " mm apart, [CIRCDIAG] SHIM_SPAN_" + plane + ") to bring " + b +
+                             " square to " + a;
+  p.reason += "; LinuxCNC's trivkins cannot correct it";
+}
+
 std::string joint_key(const JointCompensation& j, const std::string& key) {
   return "[" + j.section + "] " + key;
 }

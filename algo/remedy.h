@@ -35,6 +35,11 @@ struct RemedyContext {
 namespace remedy {
 
 std::string fmt(const char* format, double v);
+// A squareness of `urad` between the plane's first and second axis ("XY",
+// "ZX", "YZ") as mechanical advice: p.reason, and p.shim_um when the plan
+// has the plane's [CIRCDIAG] SHIM_SPAN_<plane> (the angle times the span);
+// a shim above comp_limits::kMaxShimUm is no shim: p.reason says realign.
+void squareness_advice(const CompensationPlan& plan, const std::string& plane, double urad, Proposal& p);
 std::string joint_key(const JointCompensation& j, const std::string& key);
 char axis_name(int axis_index);  // 'X', 'Y', 'Z' (a machine axis: Effect::axis())
 // The name of the test's other axis than the effect's own (lateral play, straightness).

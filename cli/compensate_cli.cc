@@ -13,6 +13,7 @@
 #include "effect.h"
 #include "json_read.h"
 #include "plot.h"
+#include "series_compensation.h"
 #include "trajectory.h"
 
 namespace circdiag::cli {
@@ -53,52 +54,6 @@ bool read_json_file(const std::string& path, JsonValue& out, std::string& error)
   return true;
 }
 
-// A series (`circdiag series --json`, docs/series.md) is read as one of its
-// tests with the series' joint values: the first XY test (else the first),
-// its own result, each effect it has that the joint model shares replaced
-// by the joint value (its joined name: backlash_x, squareness_xy, ...).
-bool series_as_result(JsonValue& result, std::string& error) {
-  const JsonValue* tests = result.find("tests");
-  const JsonValue* model = result.find("model");
-  const JsonValue* joint = model ? model->find("effects") : nullptr;
-  if (!tests || !tests->is_array() || tests->items.empty() || !joint || !joint->is_array()) {
-    error = "a series without tests or model.effects";
-    return false;
-  }
-  // A shared value the tests disagree on is no value to compensate with.
-  if (const JsonValue* inc = result.find("inconsistencies"); inc && inc->is_array() && !inc->items.empty()) {
-    error = "the series is inconsistent (" + inc->items[0].string_or("note", "") +
-            "): compensate from one test's own result";
-    return false;
-  }
-  std::size_t pick = 0;
-  for (std::size_t i = tests->items.size(); i-- > 0;) {
-    const JsonValue* t = tests->items[i].find("test");
-    if (t && t->string_or("plane", "XY") == "XY") pick = i;
-  }
-  JsonValue one = tests->items[pick];
-  const JsonValue* t = one.find("test");
-  std::string plane = t ? t->string_or("plane", "XY") : "XY";
-  for (char& c : plane) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  for (auto& [key, m] : one.members) {
-    if (key != "model") continue;
-    for (auto& [mkey, effects] : m.members) {
-      if (mkey != "effects" || !effects.is_array()) continue;
-      for (JsonValue& e : effects.items) {
-        const std::string name = e.string_or("name", "");
-        for (const JsonValue& j : joint->items) {
-          const std::string jn = j.string_or("name", "");
-          if (jn != name && jn != name + "_" + plane) continue;
-          for (auto& [ekey, value] : e.members)
-            if ((ekey == "params" || ekey == "params_u") && j.find(ekey)) value = *j.find(ekey);
-        }
-      }
-    }
-  }
-  result = std::move(one);
-  return true;
-}
-
 }  // namespace
 
 int cmd_compensate(const std::vector<std::string>& args) {
@@ -127,12 +82,16 @@ int cmd_compensate(const std::vector<std::string>& args) {
   std::string err;
   JsonValue result;
   if (!read_json_file(result_path, result, err)) return bad("compensate: " + err);
-  if (result.find("series") && !series_as_result(result, err)) return bad("compensate: '" + result_path + "': " + err);
+  // A series is recognised by its content (docs/series.md).
+  const bool series = is_series_json(result);
+  JsonValue series_json = series ? result : JsonValue{};
+  if (series && !series_as_result(result, err)) return bad("compensate: '" + result_path + "': " + err);
   IniText ini;
   if (!ini.load(ini_path, err)) return bad("compensate: " + err);
   CompensationPlan plan;
   if (!plan_compensation(result, result_path, ini, ini_path, plan, err))
     return bad("compensate: " + err);
+  if (series && !add_series_squareness(series_json, plan, err)) return bad("compensate: '" + result_path + "': " + err);
   if (out_path.empty()) out_path = default_compensated_ini_path(ini_path, plan.test_name);
   // Everything --write would write, checked against the limits before
   // anything is shown as a plan: a refused value is exit 2 with the reason.

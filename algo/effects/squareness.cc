@@ -17,13 +17,7 @@ class Squareness : public Effect {
   std::vector<SimPin> sim_pins() const override { return {{"aes-x.squareness-urad", "urad"}}; }
   void remedy(RemedyContext& ctx) const override {
     // Between the plane's first and second axis (X-Y, Z-X, Y-Z).
-    const double v = ctx.proposal.value;
-    const std::string a(1, ctx.plan.axis_name(0)), b(1, ctx.plan.axis_name(1));
-    ctx.proposal.reason = "mechanical: " + a + " and " + b + " are " + remedy::fmt("%.1f", std::fabs(v)) +
-                          " urad out of square (moving " + b + " +100 mm moves " + a + " " +
-                          remedy::fmt("%+.2f", v * 0.1) + " um); realign (shim) the " +
-                          (ctx.plan.plane == "XY" ? "ways" : "column or the head (a vertical plane)") +
-                          "; LinuxCNC's trivkins cannot correct it";
+    remedy::squareness_advice(ctx.plan, ctx.plan.plane, ctx.proposal.value, ctx.proposal);
   }
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const double half_radius_m = 0.5 * ctx.test.radius_mm * 1e-3;  // µm per µrad
