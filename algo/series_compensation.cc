@@ -1,10 +1,12 @@
 #include "series_compensation.h"
 
+#include <array>
 #include <cctype>
 #include <cmath>
 
 #include "effect.h"
 #include "remedy.h"
+#include "trace_format.h"
 
 namespace circdiag {
 
@@ -15,10 +17,10 @@ bool is_series_json(const JsonValue& result) {
 }
 
 // A series (`circdiag series --json`, docs/series.md) is read as one of its
-// tests with the series' joint values: the first XY test (else the first),
+// tests with the series' joint values: the first test of `want_plane` (else the first),
 // its own result, each effect it has that the joint model shares replaced
 // by the joint value (its joined name: backlash_x, squareness_xy, ...).
-bool series_as_result(JsonValue& result, std::string& error) {
+bool series_as_result(JsonValue& result, std::string& error, const std::string& want_plane) {
   const JsonValue* tests = result.find("tests");
   const JsonValue* model = result.find("model");
   const JsonValue* joint = model ? model->find("effects") : nullptr;
@@ -35,7 +37,7 @@ bool series_as_result(JsonValue& result, std::string& error) {
   std::size_t pick = 0;
   for (std::size_t i = tests->items.size(); i-- > 0;) {
     const JsonValue* t = tests->items[i].find("test");
-    if (t && t->string_or("plane", "XY") == "XY") pick = i;
+    if (t && t->string_or("plane", "XY") == want_plane) pick = i;
   }
   JsonValue one = tests->items[pick];
   const JsonValue* t = one.find("test");
@@ -88,6 +90,36 @@ bool add_series_squareness(const JsonValue& series, CompensationPlan& plan, std:
       p.unit = unit;
       remedy::squareness_advice(plan, plane, p.value, p);
       plan.proposals.push_back(p);
+    }
+  }
+  return true;
+}
+
+bool add_series_axes(const JsonValue& series, const std::string& result_path, const IniText& ini,
+                     const std::string& ini_path, CompensationPlan& plan, std::string& error) {
+  const JsonValue* tests = series.find("tests");
+  for (char axis : {'x', 'y', 'z'}) {
+    if (axis == plan.axes[0] || axis == plan.axes[1]) continue;
+    // The first plane of the series' tests that moves this axis.
+    std::string plane;
+    for (const JsonValue& t : tests->items) {
+      const JsonValue* test = t.find("test");
+      const std::string p = test ? test->string_or("plane", "XY") : "XY";
+      std::array<char, 2> axes{};
+      if (plane.empty() && plane_axes(p, axes) && (axes[0] == axis || axes[1] == axis)) plane = p;
+    }
+    if (plane.empty()) continue;
+    JsonValue one = series;
+    CompensationPlan other;
+    if (!series_as_result(one, error, plane) || !plan_compensation(one, result_path, ini, ini_path, other, error)) {
+      error = "the " + plane + " test (for " + std::string(1, static_cast<char>(std::toupper(axis))) + "): " + error;
+      return false;
+    }
+    for (const JointCompensation& j : other.joints)
+      if (j.axis == axis) plan.joints.push_back(j);
+    for (const Proposal& p : other.proposals) {
+      const Effect* e = find_effect(p.effect);
+      if (e && e->axis() == axis - 'x') plan.proposals.push_back(p);
     }
   }
   return true;

@@ -12,12 +12,21 @@ namespace circdiag {
 // True when `result` is a series' JSON (it has "series" and "tests").
 bool is_series_json(const JsonValue& result);
 
-// Replaces `series` by its first XY test's own result (else its first
-// test's), each effect of it that the joint model shares replaced by the
+// Replaces `series` by its first test of `want_plane`'s own result (else its
+// first test's), each effect of it that the joint model shares replaced by the
 // joint value and its u (backlash_x, squareness_xy for its squareness, ...).
 // False with one line: no tests or model, an inconsistency (a shared value
 // the tests disagree on is no value to compensate with).
-bool series_as_result(JsonValue& series, std::string& error);
+bool series_as_result(JsonValue& series, std::string& error, const std::string& want_plane = "XY");
+
+// The axes the planned test does not move (Z of an XY test): each planned
+// from the series' first test of a plane that moves it (ZX, else YZ), with
+// the joint values, as a single test of that plane is ([CIRCDIAG] Z_JOINT,
+// BACKLASH, COMP_FILE); that axis's joints and its effects' proposals
+// (backlash_z, cyclic_z, ...) join `plan`. False with one line when that
+// test cannot be planned (its message, with the plane).
+bool add_series_axes(const JsonValue& series, const std::string& result_path, const IniText& ini,
+                     const std::string& ini_path, CompensationPlan& plan, std::string& error);
 
 // Adds to `plan` (planned from the test series_as_result picked) one
 // proposal per other plane's joint squareness (squareness_zx, ...): not

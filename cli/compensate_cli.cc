@@ -91,7 +91,9 @@ int cmd_compensate(const std::vector<std::string>& args) {
   CompensationPlan plan;
   if (!plan_compensation(result, result_path, ini, ini_path, plan, err))
     return bad("compensate: " + err);
-  if (series && !add_series_squareness(series_json, plan, err)) return bad("compensate: '" + result_path + "': " + err);
+  if (series && (!add_series_axes(series_json, result_path, ini, ini_path, plan, err) ||
+                 !add_series_squareness(series_json, plan, err)))
+    return bad("compensate: '" + result_path + "': " + err);
   if (out_path.empty()) out_path = default_compensated_ini_path(ini_path, plan.test_name);
   // Everything --write would write, checked against the limits before
   // anything is shown as a plan: a refused value is exit 2 with the reason.

@@ -26,8 +26,9 @@ namespace {
 const double kSquareness[3] = {20, -30, 40};  // XY, ZX, YZ (µrad)
 const double kSpanMm[3] = {600, 400, 500};    // [CIRCDIAG] SHIM_SPAN_XY, _ZX, _YZ
 
-// XY a full circle, ZX and YZ 220° arcs; backlash X 8, Y 5, Z 10 µm.
-std::string three_plane_series_json() {
+// XY a full circle, ZX and YZ 220° arcs; backlash X 8, Y 5, Z 10 µm (and
+// a cyclic error of Z's screw when cyclic_z_um > 0, in the model then).
+std::string three_plane_series_json(double cyclic_z_um = 0) {
   const char* planes[3] = {"XY", "ZX", "YZ"};
   const std::map<char, double> backlash = {{'x', 8}, {'y', 5}, {'z', 10}};
   std::vector<Trajectory> trajs(3);
@@ -45,12 +46,14 @@ std::string three_plane_series_json() {
       const char axis = static_cast<char>(std::tolower(planes[i][a]));
       inject[std::string("backlash_") + axis] = {{"um", backlash.at(axis)}};
     }
+    if (cyclic_z_um > 0 && i > 0) inject["cyclic_z"] = {{"um", cyclic_z_um}, {"pitch_mm", 8}};
     std::string error;
     BOOST_REQUIRE_MESSAGE(simulate(o, inject, trajs[static_cast<std::size_t>(i)], error), error);
     labels.push_back(std::string(planes[i]) + ".csv");
   }
   SeriesOptions options;
   options.analysis.suggestions = false;
+  if (cyclic_z_um > 0) options.analysis.effects = "default,cyclic_z";
   SeriesResult r;
   std::string error;
   BOOST_REQUIRE_MESSAGE(analyze_series(std::move(trajs), labels, options, r, error), error);
@@ -95,13 +98,24 @@ BOOST_AUTO_TEST_CASE(three_planes_backlash_and_shims) {
   BOOST_REQUIRE_MESSAGE(ini.load(ini_path, error), error);
   CompensationPlan plan;
   BOOST_REQUIRE_MESSAGE(plan_compensation(result, json_path, ini, ini_path, plan, error), error);
+  BOOST_REQUIRE_MESSAGE(add_series_axes(series, json_path, ini, ini_path, plan, error), error);
   BOOST_REQUIRE_MESSAGE(add_series_squareness(series, plan, error), error);
   BOOST_TEST(plan.shim_span_mm.at("ZX") == 400.0);
 
-  // X and Y's BACKLASH from the joint values (the XY test's own, shared with ZX and YZ).
-  BOOST_REQUIRE_EQUAL(plan.joints.size(), 2u);
-  BOOST_TEST(plan.joints[0].new_backlash_mm() * 1000 == 8.0, boost::test_tools::tolerance(0.10));
-  BOOST_TEST(plan.joints[1].new_backlash_mm() * 1000 == 5.0, boost::test_tools::tolerance(0.10));
+  // X, Y and Z's BACKLASH from the joint values (X and Y planned from the
+  // XY test, Z from the ZX test, as a single ZX test is: [JOINT_2] by the
+  // INI's COORDINATES = X Y Z).
+  BOOST_REQUIRE_EQUAL(plan.joints.size(), 3u);
+  const double backlash_um[3] = {8, 5, 10};
+  for (int a = 0; a < 3; ++a) {
+    BOOST_TEST(plan.joints[static_cast<std::size_t>(a)].axis == static_cast<char>('x' + a));
+    BOOST_TEST(plan.joints[static_cast<std::size_t>(a)].joint == a);
+    BOOST_TEST(plan.joints[static_cast<std::size_t>(a)].new_backlash_mm() * 1000 == backlash_um[a],
+               boost::test_tools::tolerance(0.10));
+  }
+  const Proposal* z = proposal(plan, "backlash_z");
+  BOOST_REQUIRE(z);
+  BOOST_TEST(z->compensated);
   // Every plane's squareness: advice, not compensated, the shim = angle x span.
   const std::string names[3] = {"squareness", "squareness_zx", "squareness_yz"};
   for (int i = 0; i < 3; ++i) {
@@ -122,9 +136,43 @@ BOOST_AUTO_TEST_CASE(three_planes_backlash_and_shims) {
              err);
   IniText written;
   BOOST_REQUIRE_MESSAGE(written.load(out_ini, error), error);
-  const auto x_backlash = written.get_number("JOINT_0", "BACKLASH");
-  BOOST_REQUIRE(x_backlash.has_value());
-  BOOST_TEST(*x_backlash * 1000 == 8.0, boost::test_tools::tolerance(0.10));
+  for (int a = 0; a < 3; ++a) {
+    const auto backlash = written.get_number("JOINT_" + std::to_string(a), "BACKLASH");
+    BOOST_REQUIRE(backlash.has_value());
+    BOOST_TEST(*backlash * 1000 == backlash_um[a], boost::test_tools::tolerance(0.10));
+  }
+}
+
+// Z's screw error from the series' joint cyclic_z: a COMP_FILE for Z's
+// joint, written beside the new INI, whose trims undo the error (3 µm).
+BOOST_AUTO_TEST_CASE(z_comp_file_from_the_series) {
+  const std::string dir = "series_compensation_z";
+  std::filesystem::create_directories(dir);
+  const std::string json_path = dir + "/series.json";
+  write(json_path, three_plane_series_json(3));
+  const std::string ini_path = machine_ini(dir);
+  const std::string out_ini = dir + "/new.ini";
+  std::filesystem::remove(out_ini);
+  std::string err;
+  BOOST_TEST_REQUIRE(run_cli("compensate " + json_path + " --ini " + ini_path + " --write --out " + out_ini, dir, err) == 0,
+                     err);
+  IniText written;
+  std::string error;
+  BOOST_REQUIRE_MESSAGE(written.load(out_ini, error), error);
+  const auto comp_file = written.get("JOINT_2", "COMP_FILE");
+  BOOST_REQUIRE_MESSAGE(comp_file.has_value(), "no COMP_FILE for Z's joint");
+  const auto type = written.get_number("JOINT_2", "COMP_FILE_TYPE");
+  const std::filesystem::path table_path = std::filesystem::path(out_ini).parent_path() / *comp_file;
+  std::vector<CompPoint> table;
+  BOOST_REQUIRE_MESSAGE(read_comp_file(table_path.string(), type ? static_cast<int>(*type) : 0, table, error), error);
+  BOOST_REQUIRE(table.size() >= 10u);
+  double lo = 1e9, hi = -1e9;
+  for (const CompPoint& p : table) {
+    lo = std::min(lo, p.forward_mm);
+    hi = std::max(hi, p.forward_mm);
+  }
+  BOOST_TEST(0.5 * (hi - lo) * 1000 == 3.0, boost::test_tools::tolerance(0.15));  // the amplitude undone
+  BOOST_TEST(!written.get("JOINT_0", "COMP_FILE").has_value());  // X and Y have no screw error
 }
 
 BOOST_AUTO_TEST_CASE(bad_input_exit_2_nothing_written) {
