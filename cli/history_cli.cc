@@ -374,13 +374,17 @@ int history_collect(const std::vector<std::string>& args) {
 int history_publish(const std::vector<std::string>& args) {
   Args a;
   std::string err, url, queue, credentials, text;
-  if (!parse_args(args, {"--mqtt", "--queue", "--credentials", "--wait"}, {}, a, err)) return bad("publish", err);
+  if (!parse_args(args, {"--mqtt", "--queue", "--credentials", "--wait", "--confirm-wait"}, {}, a, err))
+    return bad("publish", err);
   if (!a.get("--mqtt", url) || !a.get("--queue", queue) || a.positional.empty())
     return bad("publish", "give RESULT.json... --mqtt tcp://broker:1883 --queue DIR");
   a.get("--credentials", credentials);
-  double wait_s = 10;
+  double wait_s = 10, confirm_wait_s = 10;
   if (a.get("--wait", text) && (!parse_number_arg(text, wait_s) || wait_s < 0 || wait_s > 86400))
     return bad("publish", "--wait must be seconds between 0 and 86400");
+  if (a.get("--confirm-wait", text) &&
+      (!parse_number_arg(text, confirm_wait_s) || confirm_wait_s < 0 || confirm_wait_s > 86400))
+    return bad("publish", "--confirm-wait must be seconds between 0 and 86400");
   MqttSettings settings;
   if (!mqtt_settings(url, credentials, settings, err)) return bad("publish", err);
   std::vector<std::string> texts;
@@ -395,12 +399,23 @@ int history_publish(const std::vector<std::string>& args) {
   Publisher publisher(queue, settings);
   for (const std::string& json : texts)
     if (!publisher.enqueue(json, err)) return bad("publish", err);
-  // Queued on disk: sent now if the broker answers within --wait, else by the next publisher.
+  // Queued on disk: sent if the broker answers within --wait, removed once the
+  // collector confirms them stored (within --confirm-wait of the broker's last
+  // acknowledgement); what is left goes again with the next publisher.
   const ResultQueue view(queue);
-  for (double t = 0; t < wait_s && !view.pending().empty(); t += 0.05) ::usleep(50000);
-  const std::size_t left = view.pending().size();
-  std::cout << publisher.sent() << " results sent to " << settings.url << ", " << left << " queued in " << queue
-            << "\n";
+  double acknowledged_s = -1;
+  for (double t = 0; t < wait_s && !view.pending().empty(); t += 0.05) {
+    if (publisher.unacknowledged() > 0) acknowledged_s = -1;
+    else if (acknowledged_s < 0) acknowledged_s = t;
+    if (acknowledged_s >= 0 && t - acknowledged_s >= confirm_wait_s) break;
+    ::usleep(50000);
+  }
+  publisher.set_drain_s(0);  // waited here already
+  const std::size_t left = publisher.unacknowledged(), queued = view.pending().size();
+  const std::size_t unconfirmed = queued > left ? queued - left : 0;
+  std::cout << publisher.sent() << " results sent to " << settings.url << ", " << publisher.confirmed()
+            << " confirmed stored by the collector, " << unconfirmed << " awaiting its confirmation and " << left
+            << " unsent, kept in " << queue << "\n";
   if (left) return bad("publish", std::to_string(left) + " results still queued: " + publisher.last_error());
   return 0;
 }

@@ -13,6 +13,7 @@
 #include <cstring>
 #include <ctime>
 #include <memory>
+#include <set>
 #include <ostream>
 #include <sstream>
 
@@ -124,6 +125,7 @@ bool mqtt_settings(const std::string& url, const std::string& credentials_file, 
 
 std::string result_topic(const std::string& machine) { return "circdiag/" + topic_part(machine) + "/result"; }
 std::string verdict_topic(const std::string& machine) { return "circdiag/" + topic_part(machine) + "/verdict"; }
+std::string stored_topic(const std::string& machine) { return "circdiag/" + topic_part(machine) + "/stored"; }
 
 // ------------------------------------------------------------------- queue
 bool ResultQueue::push(const std::string& json, std::string& error) {
@@ -187,10 +189,51 @@ std::string Publisher::last_error() const {
   return last_error_;
 }
 
+std::size_t Publisher::unacknowledged() const {
+  const std::vector<std::string> files = queue_.pending();
+  std::lock_guard<std::mutex> lock(mutex_);
+  return static_cast<std::size_t>(std::count_if(files.begin(), files.end(), [&](const std::string& name) {
+    const auto f = in_flight_.find(name);
+    return f == in_flight_.end() || !f->second.acknowledged;
+  }));
+}
+
+// Paho's thread: a confirmation (an id on a `stored` topic) or a collector online.
+int Publisher::on_message(void* self, char* topic, int topic_len, void* message) {
+  auto* p = static_cast<Publisher*>(self);
+  auto* m = static_cast<MQTTClient_message*>(message);
+  const std::string t(topic, topic_len > 0 ? static_cast<std::size_t>(topic_len) : std::strlen(topic));
+  {
+    std::lock_guard<std::mutex> lock(p->mutex_);
+    if (t == kCollectorOnlineTopic)
+      p->resend_all_ = true;
+    else
+      p->confirmations_.emplace_back(static_cast<const char*>(m->payload), static_cast<std::size_t>(m->payloadlen));
+    p->woken_ = true;
+  }
+  p->cv_.notify_all();
+  MQTTClient_freeMessage(&m);
+  MQTTClient_free(topic);
+  return 1;
+}
+
+// A confirmation may have been missed while the connection was down.
+void Publisher::on_connection_lost(void* self, char*) {
+  auto* p = static_cast<Publisher*>(self);
+  {
+    std::lock_guard<std::mutex> lock(p->mutex_);
+    p->resend_all_ = true;
+    p->woken_ = true;
+  }
+  p->cv_.notify_all();
+}
+
 void Publisher::run() {
-  std::chrono::steady_clock::time_point drain_end{};
+  using clock = std::chrono::steady_clock;
+  clock::time_point drain_end{};
   MQTTClient client = nullptr;
   bool connected = false;
+  std::set<std::string> subscribed;  // the `stored` topics of this connection
   double backoff_s = 0.2;
   auto pause = [&](double seconds) {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -206,35 +249,75 @@ void Publisher::run() {
     connected = false;
     if (draining_) stop_ = true;  // leaving, the broker away: the queue waits on disk
     // A new result wakes the wait, but the broker is retried on the backoff.
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(backoff_s);
-    while (!stop_ && std::chrono::steady_clock::now() < until)
-      pause(std::chrono::duration<double>(until - std::chrono::steady_clock::now()).count());
+    const auto until = clock::now() + std::chrono::duration<double>(backoff_s);
+    while (!stop_ && clock::now() < until) pause(std::chrono::duration<double>(until - clock::now()).count());
     backoff_s = std::min(backoff_s * 2, 5.0);
   };
+  // The confirmed files removed; the rest (not yet sent, or due again), oldest first.
+  auto to_send = [&](const std::vector<std::string>& files, clock::time_point& next_due) {
+    std::vector<std::string> out;
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::set<std::string> confirmed(confirmations_.begin(), confirmations_.end());
+    confirmations_.clear();  // ids of files not in flight: another publisher's, or ours sent before this run
+    const bool all_due = resend_all_ || !connected;
+    resend_all_ = false;
+    next_due = clock::time_point::max();
+    for (const std::string& name : files) {
+      auto f = in_flight_.find(name);
+      if (f != in_flight_.end() && confirmed.count(f->second.id)) {
+        in_flight_.erase(f);
+        ::unlink((queue_.dir() + "/" + name).c_str());
+        ++confirmed_;
+        continue;
+      }
+      if (f != in_flight_.end() && all_due) f->second.due = clock::now();
+      if (f == in_flight_.end() || f->second.due <= clock::now())
+        out.push_back(name);
+      else
+        next_due = std::min(next_due, f->second.due);
+    }
+    return out;
+  };
   while (!stop_) {
-    if (draining_ && drain_end == std::chrono::steady_clock::time_point{})
-      drain_end = std::chrono::steady_clock::now() + std::chrono::seconds(3);
-    if (draining_ && std::chrono::steady_clock::now() > drain_end) break;
-    const std::vector<std::string> files = queue_.pending();
+    if (draining_ && drain_end == clock::time_point{})
+      drain_end = clock::now() + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(drain_s_.load()));
+    if (draining_ && clock::now() >= drain_end) break;
+    clock::time_point next_due;
+    const std::vector<std::string> files = to_send(queue_.pending(), next_due);
     if (files.empty()) {
-      if (draining_) break;
-      pause(1.0);
+      if (draining_ && queue_.pending().empty()) break;
+      // Confirmations awaited: a message, a new result or the next resend wakes this.
+      double wait_s = next_due == clock::time_point::max()
+                          ? 1.0
+                          : std::chrono::duration<double>(next_due - clock::now()).count();
+      if (draining_) wait_s = std::min(wait_s, std::chrono::duration<double>(drain_end - clock::now()).count());
+      pause(std::max(0.0, std::min(wait_s, 1.0)));
       continue;
     }
-    if (!client && MQTTClient_create(&client, settings_.url.c_str(), settings_.client_id.c_str(),
-                                     MQTTCLIENT_PERSISTENCE_NONE, nullptr) != MQTTCLIENT_SUCCESS) {
-      client = nullptr;
-      failed("MQTT: cannot create a client for " + settings_.url);
-      continue;
+    if (!client) {
+      if (MQTTClient_create(&client, settings_.url.c_str(), settings_.client_id.c_str(), MQTTCLIENT_PERSISTENCE_NONE,
+                            nullptr) != MQTTCLIENT_SUCCESS ||
+          MQTTClient_setCallbacks(client, this, &Publisher::on_connection_lost,
+                                  [](void* self, char* topic, int len, MQTTClient_message* m) {
+                                    return on_message(self, topic, len, m);
+                                  },
+                                  nullptr) != MQTTCLIENT_SUCCESS) {
+        if (client) MQTTClient_destroy(&client);
+        client = nullptr;
+        failed("MQTT: cannot create a client for " + settings_.url);
+        continue;
+      }
     }
     if (!connected) {
       ConnectOptions options(settings_, true);
-      const int rc = MQTTClient_connect(client, &options.conn);
+      int rc = MQTTClient_connect(client, &options.conn);
+      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_subscribe(client, kCollectorOnlineTopic, 1);
       if (rc != MQTTCLIENT_SUCCESS) {
         failed(paho_error(("MQTT connect " + settings_.url).c_str(), rc));
         continue;
       }
       connected = true;
+      subscribed.clear();
     }
     for (const std::string& name : files) {
       if (stop_) break;
@@ -246,11 +329,31 @@ void Publisher::run() {
         std::rename(path.c_str(), (path + ".rejected").c_str());  // kept for a person, never sent
         continue;
       }
+      // Subscribed (and acknowledged by the broker) before the result goes: no confirmation missed.
+      int rc = MQTTCLIENT_SUCCESS;
+      const std::string confirm = stored_topic(rec.machine);
+      if (!subscribed.count(confirm)) {
+        rc = MQTTClient_subscribe(client, confirm.c_str(), 1);
+        if (rc != MQTTCLIENT_SUCCESS) {
+          failed(paho_error("MQTT subscribe", rc));
+          break;
+        }
+        subscribed.insert(confirm);
+      }
+      int sends = 0;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        InFlight& f = in_flight_[name];  // before the publication: its confirmation finds it
+        f.id = rec.id;
+        sends = ++f.sends;
+        f.due = clock::now() + std::chrono::duration_cast<clock::duration>(
+                                   std::chrono::duration<double>(kResendAfter_s * (1 << std::min(sends - 1, 4))));
+      }
       // Both messages out, then both acknowledgements awaited: Paho's synchronous
       // wait polls in 100 ms rounds, one round for the two instead of two.
       MQTTClient_deliveryToken result_token = 0, verdict_token = 0;
-      int rc = MQTTClient_publish(client, result_topic(rec.machine).c_str(), static_cast<int>(json.size()),
-                                  json.data(), 1, 0, &result_token);
+      rc = MQTTClient_publish(client, result_topic(rec.machine).c_str(), static_cast<int>(json.size()), json.data(), 1,
+                              0, &result_token);
       if (rc != MQTTCLIENT_SUCCESS) {
         failed(paho_error("MQTT publish", rc));
         break;
@@ -265,8 +368,12 @@ void Publisher::run() {
         failed(paho_error("MQTT publish", rc));
         break;  // the result goes again: the collector stores it once (its hash)
       }
-      ::unlink(path.c_str());
-      ++sent_;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        const auto f = in_flight_.find(name);  // absent: confirmed (and removed) meanwhile
+        if (f != in_flight_.end()) f->second.acknowledged = true;
+      }
+      if (sends == 1) ++sent_;
       backoff_s = 0.2;
     }
   }
@@ -324,7 +431,7 @@ int collect(const CollectOptions& o, std::ostream& log) {
   auto nap = [](double s) {
     for (double t = 0; t < s && !g_collect_stop; t += 0.05) ::usleep(50000);
   };
-  bool connected = false;
+  bool connected = false, announced = false;
   double backoff_s = 0.2, idle_s = 0;
   std::size_t stored = 0;
   bool unfitted = false;
@@ -346,6 +453,7 @@ int collect(const CollectOptions& o, std::ostream& log) {
         continue;
       }
       connected = true;
+      announced = false;
       backoff_s = 0.2;
       note("subscribed to circdiag/+/result on " + mqtt.url);
     }
@@ -360,7 +468,14 @@ int collect(const CollectOptions& o, std::ostream& log) {
       continue;
     }
     if (!msg) {
-      // Idle: the fleet's summaries refitted for what came in (the fleet query would otherwise).
+      // Idle: what the session held is read; the publishers send again what
+      // no collector confirmed (a result lost in a collector killed before its commit).
+      if (!announced) {
+        MQTTClient_deliveryToken token = 0;
+        announced = MQTTClient_publish(client, kCollectorOnlineTopic, static_cast<int>(mqtt.client_id.size()),
+                                       mqtt.client_id.data(), 1, 0, &token) == MQTTCLIENT_SUCCESS;
+      }
+      // The fleet's summaries refitted for what came in (the fleet query would otherwise).
       std::size_t refitted = 0;
       if (unfitted && store && store->refresh_summaries(refitted, error)) unfitted = false;
       idle_s += 0.5;
@@ -391,6 +506,13 @@ int collect(const CollectOptions& o, std::ostream& log) {
       if (g_collect_stop) break;
     }
     if (g_collect_stop) break;
+    // Committed: the machine's publisher may remove its copy (circdiag/<machine>/stored, the id).
+    // Not awaited: a lost confirmation only makes the publisher send the result again.
+    if (t.size() > 7 && t.compare(t.size() - 7, 7, "/result") == 0) {
+      const std::string confirm = t.substr(0, t.size() - 7) + "/stored";
+      MQTTClient_deliveryToken token = 0;
+      MQTTClient_publish(client, confirm.c_str(), static_cast<int>(rec.id.size()), rec.id.data(), 1, 0, &token);
+    }
     ++stored;
     unfitted = true;
     // A steady stream has no idle time: refit every 5 s as well.

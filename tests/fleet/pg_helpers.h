@@ -49,4 +49,10 @@ inline long long pg_count(const std::string& url, const std::string& table) {
   return n;
 }
 
+// Backends of the database at `url` waiting for a lock (-1: unreachable);
+// a new connection each time (a transaction keeps its view of the activity).
+inline long long pg_waiting_on_lock(const std::string& url) {
+  return pg_count(url, "pg_stat_activity WHERE wait_event_type = 'Lock' AND datname = current_database()");
+}
+
 }  // namespace fleet_test

@@ -65,7 +65,7 @@ BOOST_AUTO_TEST_CASE(publisher_and_collector_reach_a_tls_broker_with_a_password_
   BOOST_REQUIRE_MESSAGE(session.exit_code == 0, session.err);
   // The publisher's from a file (mode 600).
   Outcome sent = run_circdiag("history publish" + files + " --mqtt " + url + " --credentials " + credentials +
-                                  " --queue " + dir + "/queue --wait 10",
+                                  " --queue " + dir + "/queue --wait 10 --confirm-wait 0",  // no collector yet
                               dir);
   BOOST_REQUIRE_MESSAGE(sent.exit_code == 0, sent.err);
   Outcome got = run_circdiag(collect + " --max-messages 3 --idle-exit 10", dir);

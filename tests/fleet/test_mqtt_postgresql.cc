@@ -169,15 +169,76 @@ BOOST_AUTO_TEST_CASE(collector_killed_and_restarted_no_duplicate_no_gap) {
   BOOST_REQUIRE(eventually([&] { return pg_count(db, "results") == 10; }));
   end_process(collector, SIGKILL);  // no goodbye: its session stays on the broker
   guard.pid = 0;
-  Outcome second = run_circdiag("history publish" + batch2 + publish, dir);  // while it is dead
+  // While it is dead: with the broker (exit 0), kept in the queue until a collector confirms them.
+  Outcome second = run_circdiag("history publish" + batch2 + publish + " --confirm-wait 0", dir);
   BOOST_REQUIRE_MESSAGE(second.exit_code == 0, second.err);
+  BOOST_TEST(queued(dir + "/queue") == 10u);
   // And the first ten once more (a publisher that retried): stored once.
-  BOOST_REQUIRE(run_circdiag("history publish" + batch1 + publish, dir).exit_code == 0);
+  BOOST_REQUIRE(run_circdiag("history publish" + batch1 + publish + " --confirm-wait 0", dir).exit_code == 0);
   collector = guard.pid = start_collector(db, dir, "collector.log");
   BOOST_TEST(eventually([&] { return pg_count(db, "results") >= 20; }), slurp(dir + "/collector.log"));
   const std::vector<std::string> times = times_in(db, dir);
   BOOST_REQUIRE(times.size() == 20u);  // no duplicate
   for (int i = 0; i < 20; ++i) BOOST_TEST(times[static_cast<std::size_t>(i)] == day_iso(i));  // no gap
+  end_process(collector, SIGTERM);
+  guard.pid = 0;
+}
+
+// QoS 1's window: Paho acknowledges a message before the collector has
+// stored it. A lock on `results` held by the test stops the collector after
+// it has the message and before its commit (deterministic: the test waits
+// for its backend to wait on the lock); killed there, the broker has
+// nothing left for it, but the publisher keeps each result until the
+// collector's confirmation (circdiag/<machine>/stored) and sends it again
+// when a collector comes online.
+BOOST_AUTO_TEST_CASE(collector_killed_between_the_brokers_delivery_and_its_commit_loses_nothing) {
+  const std::string dir = fresh_dir("mqtt_commit_window");
+  const std::string db = fresh_database("commit_window");
+  auto m = mqtt_state();
+  std::vector<std::string> files;
+  for (int i = 0; i < 5; ++i) {
+    files.push_back(dir + "/r" + std::to_string(i) + ".json");
+    write_text(files.back(), simulated_result(3 + 0.1 * i, 500 + static_cast<std::uint32_t>(i), "mill-9", day_iso(i)));
+  }
+  const std::string publish = " --mqtt " + m["URL"] + " --credentials " + m["CREDENTIALS"] + " --queue " + dir + "/queue";
+  Collector guard;
+  pid_t collector = guard.pid = start_collector(db, dir, "collector.log");
+  // The first result confirmed: the file leaves the queue only then (and the collector's database is open).
+  Outcome first = run_circdiag("history publish " + files[0] + publish, dir);
+  BOOST_REQUIRE_MESSAGE(first.exit_code == 0, first.err);
+  BOOST_TEST(pg_count(db, "results") == 1);
+  BOOST_TEST(queued(dir + "/queue") == 0u);
+
+  PGconn* lock = PQconnectdb(db.c_str());
+  BOOST_REQUIRE_MESSAGE(PQstatus(lock) == CONNECTION_OK, PQerrorMessage(lock));
+  PGresult* r = PQexec(lock, "BEGIN; LOCK TABLE results IN ACCESS EXCLUSIVE MODE");
+  BOOST_REQUIRE_MESSAGE(PQresultStatus(r) == PGRES_COMMAND_OK, PQresultErrorMessage(r));
+  PQclear(r);
+  // The other four by one publisher that stays (up to 60 s) for their confirmations.
+  const std::string cmd = "(" + std::string(CIRCDIAG_BINARY) + " history publish " + files[1] + " " + files[2] + " " +
+                          files[3] + " " + files[4] + publish + " --wait 60 --confirm-wait 60 > " + dir +
+                          "/publish.out 2> " + dir + "/publish.err; echo $? > " + dir + "/publish.rc) &";
+  BOOST_REQUIRE(std::system(cmd.c_str()) == 0);
+  // The collector has the second result from the broker (acknowledged) and waits on the lock.
+  BOOST_REQUIRE(eventually([&] { return pg_waiting_on_lock(db) == 1; }, 30));
+  end_process(collector, SIGKILL);
+  guard.pid = 0;
+  r = PQexec(lock, "ROLLBACK");
+  PQclear(r);
+  PQfinish(lock);
+  BOOST_TEST(pg_count(db, "results") == 1);          // its transaction never committed
+  BOOST_TEST(queued(dir + "/queue") == 4u);          // nothing confirmed: all four kept
+  BOOST_TEST(slurp(dir + "/publish.rc").empty());    // the publisher still waits
+
+  collector = guard.pid = start_collector(db, dir, "collector.log");
+  BOOST_REQUIRE(eventually([&] { return !slurp(dir + "/publish.rc").empty(); }, 60));
+  BOOST_TEST(std::atoi(slurp(dir + "/publish.rc").c_str()) == 0, slurp(dir + "/publish.err"));
+  BOOST_TEST(queued(dir + "/queue") == 0u);  // every one confirmed
+  const std::vector<std::string> times = times_in(db, dir);
+  BOOST_REQUIRE(times.size() == 5u);  // each once
+  for (int i = 0; i < 5; ++i) BOOST_TEST(times[static_cast<std::size_t>(i)] == day_iso(i));  // in order, no gap
+  // The fleet's summary counted each result once too (a result sent again adds nothing).
+  BOOST_TEST(pg_count(db, "series WHERE machine = 'mill-9' AND effect = 'backlash_x' AND points = 5") == 1);
   end_process(collector, SIGTERM);
   guard.pid = 0;
 }
@@ -236,9 +297,10 @@ BOOST_AUTO_TEST_CASE(credentials_from_a_file_or_the_environment_never_the_comman
   const std::string pass = creds.substr(creds.find("password=") + 9, creds.find('\n', creds.find("password=")) - creds.find("password=") - 9);
   ::setenv("CIRCDIAG_MQTT_USERNAME", user.c_str(), 1);
   ::setenv("CIRCDIAG_MQTT_PASSWORD", pass.c_str(), 1);
-  Outcome sent = run_circdiag("history publish " + dir + "/r.json --queue " + dir + "/q --mqtt " + url, dir);
+  // No collector here: exit 0 once the broker has both, kept until a collector confirms them.
+  Outcome sent = run_circdiag("history publish " + dir + "/r.json --queue " + dir + "/q --confirm-wait 0 --mqtt " + url, dir);
   ::unsetenv("CIRCDIAG_MQTT_USERNAME");
   ::unsetenv("CIRCDIAG_MQTT_PASSWORD");
   BOOST_TEST(sent.exit_code == 0, sent.err);
-  BOOST_TEST(queued(dir + "/q") == 0u);
+  BOOST_TEST(queued(dir + "/q") == 2u);
 }
