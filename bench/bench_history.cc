@@ -2,9 +2,10 @@
 // 500 results stored (results/s), then `history fleet` and `history
 // trend` over those 100 000 results (ms; target < 100 ms each), on SQLite
 // and, given a URL, PostgreSQL.
-//   circdiag_bench_history OUT_DIR [postgresql://...]
+//   circdiag_bench_history OUT_DIR [postgresql://... [RESULTS_PER_MACHINE]]
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "bench_results.h"
@@ -17,7 +18,7 @@ using namespace bench;
 
 namespace {
 
-int run(const std::string& label, const std::string& url) {
+int run(const std::string& label, const std::string& url, int per_machine) {
   std::string err;
   auto store = open_store(url, false, err);
   if (!store) {
@@ -28,7 +29,7 @@ int run(const std::string& label, const std::string& url) {
   std::size_t added_total = 0;
   double insert_ms = 0;
   std::vector<ResultRecord> batch;
-  for (int k = 0; k < kResults; ++k) {
+  for (int k = 0; k < per_machine; ++k) {
     batch.clear();
     for (int m = 0; m < kMachines; ++m) {
       ResultRecord r;
@@ -83,7 +84,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: circdiag_bench_history OUT_DIR [postgresql://...]\n");
     return 2;
   }
-  int rc = run("history SQLite", std::string("sqlite://") + argv[1] + "/bench-history.db");
-  if (argc > 2 && rc == 0) rc = run("history PostgreSQL", argv[2]);
+  const int per_machine = argc > 3 ? std::atoi(argv[3]) : kResults;
+  if (per_machine < 1 || per_machine > kResults) return 2;
+  int rc = run("history SQLite", std::string("sqlite://") + argv[1] + "/bench-history.db", per_machine);
+  if (argc > 2 && rc == 0) rc = run("history PostgreSQL", argv[2], per_machine);
   return rc;
 }

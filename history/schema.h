@@ -2,6 +2,7 @@
 // PostgreSQL (docs/fleet.md). `?` marks a bound parameter; the PostgreSQL
 // backend numbers them ($1, $2, ...). No value is ever written into the SQL.
 #pragma once
+#include <cstddef>
 
 namespace circdiag::history::sql {
 
@@ -85,30 +86,42 @@ constexpr const char* kClaimMigrationTo2 = "UPDATE schema_version SET version = 
 constexpr const char* kSchemaVersionGet = "SELECT version FROM schema_version";
 constexpr const char* kSchemaVersionSet = "INSERT INTO schema_version (version) VALUES (?)";
 
-constexpr const char* kInsertResult =
-    "INSERT INTO results (id, machine, time_utc, time_s, plane, source, verdict_ok, reasons, json)"
-    " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (id) DO NOTHING";
-constexpr const char* kInsertValue =
-    "INSERT INTO effect_values (result_id, machine, time_s, effect, param, param_rank, value)"
-    " VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT (result_id, effect, param) DO NOTHING";
-
-// The latest result of a machine: a later one (ties: the smaller id) replaces it.
-constexpr const char* kUpsertMachine =
-    "INSERT INTO machines (machine, result_id, time_utc, time_s, plane, source, verdict_ok, reasons)"
-    " VALUES (?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT (machine) DO UPDATE SET"
+// Ingest: each statement takes many rows (`head` + `row`, `row`, ... +
+// `tail`, up to kRowsPerStatement rows), a batch of results in a few
+// statements instead of a dozen per result (docs/fleet.md, "Scale").
+constexpr std::size_t kRowsPerStatement = 100;
+struct RowsStatement {
+  const char* head;
+  const char* row;
+  const char* tail;
+};
+// The new results' ids come back (a result stored before: no row).
+constexpr RowsStatement kInsertResults = {
+    "INSERT INTO results (id, machine, time_utc, time_s, plane, source, verdict_ok, reasons, json) VALUES ",
+    "(?, ?, ?, ?, ?, ?, ?, ?, ?)", " ON CONFLICT (id) DO NOTHING RETURNING id"};
+constexpr RowsStatement kInsertValues = {
+    "INSERT INTO effect_values (result_id, machine, time_s, effect, param, param_rank, value) VALUES ",
+    "(?, ?, ?, ?, ?, ?, ?)", " ON CONFLICT (result_id, effect, param) DO NOTHING"};
+// The latest result of each machine of a batch: a later one than the
+// stored (ties: the smaller id) replaces it. One row per machine.
+constexpr RowsStatement kUpsertMachines = {
+    "INSERT INTO machines (machine, result_id, time_utc, time_s, plane, source, verdict_ok, reasons) VALUES ",
+    "(?, ?, ?, ?, ?, ?, ?, ?)",
+    " ON CONFLICT (machine) DO UPDATE SET"
     " result_id = excluded.result_id, time_utc = excluded.time_utc, time_s = excluded.time_s,"
     " plane = excluded.plane, source = excluded.source, verdict_ok = excluded.verdict_ok, reasons = excluded.reasons"
     " WHERE excluded.time_s > machines.time_s"
-    " OR (excluded.time_s = machines.time_s AND excluded.result_id < machines.result_id)";
-// One more point of a series (machine, effect, time_s, value); the latest
-// value kept (ties in time: the larger value, as the series' order has it).
-constexpr const char* kUpsertSeries =
-    "INSERT INTO series (machine, effect, points, last_time_s, last_value) VALUES (?, ?, 1, ?, ?)"
-    " ON CONFLICT (machine, effect) DO UPDATE SET points = series.points + 1,"
+    " OR (excluded.time_s = machines.time_s AND excluded.result_id < machines.result_id)"};
+// A batch's points of each series (machine, effect, count, latest time_s and
+// its value); the latest value kept (ties in time: the larger value, as the
+// series' order has it). One row per series.
+constexpr RowsStatement kUpsertSeries = {
+    "INSERT INTO series (machine, effect, points, last_time_s, last_value) VALUES ", "(?, ?, ?, ?, ?)",
+    " ON CONFLICT (machine, effect) DO UPDATE SET points = series.points + excluded.points,"
     " last_value = CASE WHEN excluded.last_time_s > series.last_time_s OR (excluded.last_time_s = series.last_time_s"
     " AND excluded.last_value > series.last_value) THEN excluded.last_value ELSE series.last_value END,"
     " last_time_s = CASE WHEN excluded.last_time_s > series.last_time_s THEN excluded.last_time_s"
-    " ELSE series.last_time_s END";
+    " ELSE series.last_time_s END"};
 constexpr const char* kStaleSeries = "SELECT machine, effect FROM series WHERE fit_points <> points";
 // The first parameter of one effect of one machine, in the series' order.
 constexpr const char* kFirstParamSeries =

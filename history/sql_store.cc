@@ -1,8 +1,10 @@
 #include "sql_store.h"
 
+#include <algorithm>
 #include <cstdint>
+#include <map>
+#include <set>
 
-#include "schema.h"
 
 namespace circdiag::history {
 
@@ -53,8 +55,39 @@ bool SqlStore::create_schema(std::string& error) {
   return true;
 }
 
+const char* SqlStore::rows_text(const sql::RowsStatement& statement, std::size_t rows) {
+  std::string& text = rows_texts_[{statement.head, rows}];
+  if (text.empty()) {
+    text = statement.head;
+    for (std::size_t i = 0; i < rows; ++i) text += (i ? ", " : "") + std::string(statement.row);
+    text += statement.tail;
+  }
+  return text.c_str();
+}
+
+bool SqlStore::exec_rows(const sql::RowsStatement& statement, std::size_t columns,
+                         const std::vector<SqlValue>& values, const RowHandler& row, std::string& error) {
+  const std::size_t rows = values.size() / columns;
+  for (std::size_t first = 0; first < rows; first += sql::kRowsPerStatement) {
+    const std::size_t n = std::min(sql::kRowsPerStatement, rows - first);
+    const std::vector<SqlValue> piece(values.begin() + static_cast<std::ptrdiff_t>(first * columns),
+                                      values.begin() + static_cast<std::ptrdiff_t>((first + n) * columns));
+    if (!exec(rows_text(statement, n), piece, row, nullptr, error)) return false;
+  }
+  return true;
+}
+
 bool SqlStore::insert(const std::vector<ResultRecord>& records, std::size_t& added, std::string& error) {
   added = 0;
+  // The batch's rows, each result once (a result twice in a batch: the first).
+  std::vector<SqlValue> result_rows;
+  std::set<std::string> ids;
+  for (const ResultRecord& r : records)
+    if (ids.insert(r.id).second)
+      result_rows.insert(result_rows.end(),
+                         {SqlValue::of(r.id), SqlValue::of(r.machine), SqlValue::of(r.time_utc), SqlValue::of(r.time_s),
+                          SqlValue::of(r.plane), SqlValue::of(r.source), SqlValue::of_int(r.verdict_ok ? 1 : 0),
+                          SqlValue::of(r.reasons), SqlValue::of(r.json)});
   if (!exec("BEGIN", error)) return false;
   auto fail = [&](const std::string& e) {
     std::string ignored;
@@ -63,37 +96,51 @@ bool SqlStore::insert(const std::vector<ResultRecord>& records, std::size_t& add
     added = 0;
     return false;
   };
+  std::set<std::string> fresh;  // the results not stored before
+  std::string e;
+  if (!exec_rows(sql::kInsertResults, 9, result_rows, [&](const SqlRow& row) { fresh.insert(row.text(0)); }, e))
+    return fail(e);
+  // Their values, each machine's latest result and each series' new points.
+  std::vector<SqlValue> value_rows;
+  std::map<std::string, const ResultRecord*> latest;  // by machine
+  struct Points {
+    long long count = 0;
+    double last_time_s = 0, last_value = 0;
+  };
+  std::map<std::pair<std::string, std::string>, Points> series;  // by (machine, effect)
   for (const ResultRecord& r : records) {
-    long long changed = 0;
-    std::string e;
-    if (!exec(sql::kInsertResult,
-              {SqlValue::of(r.id), SqlValue::of(r.machine), SqlValue::of(r.time_utc), SqlValue::of(r.time_s),
-               SqlValue::of(r.plane), SqlValue::of(r.source), SqlValue::of_int(r.verdict_ok ? 1 : 0),
-               SqlValue::of(r.reasons), SqlValue::of(r.json)},
-              nullptr, &changed, e))
-      return fail(e);
-    if (changed == 0) continue;  // stored before
+    if (!fresh.erase(r.id)) continue;  // stored before, or a second copy in this batch
     ++added;
-    if (!exec(sql::kUpsertMachine,
-              {SqlValue::of(r.machine), SqlValue::of(r.id), SqlValue::of(r.time_utc), SqlValue::of(r.time_s),
-               SqlValue::of(r.plane), SqlValue::of(r.source), SqlValue::of_int(r.verdict_ok ? 1 : 0),
-               SqlValue::of(r.reasons)},
-              nullptr, nullptr, e))
-      return fail(e);
+    const ResultRecord*& l = latest[r.machine];
+    if (!l || r.time_s > l->time_s || (r.time_s == l->time_s && r.id < l->id)) l = &r;
+    std::set<std::pair<std::string, std::string>> params;  // a parameter twice in a result: the first
     for (const EffectValue& v : r.values) {
-      long long value_added = 0;
-      if (!exec(sql::kInsertValue,
-                {SqlValue::of(r.id), SqlValue::of(r.machine), SqlValue::of(r.time_s), SqlValue::of(v.effect),
-                 SqlValue::of(v.param), SqlValue::of_int(v.rank), SqlValue::of(v.value)},
-                nullptr, &value_added, e))
-        return fail(e);
-      if (v.rank == 0 && value_added > 0 &&
-          !exec(sql::kUpsertSeries,
-                {SqlValue::of(r.machine), SqlValue::of(v.effect), SqlValue::of(r.time_s), SqlValue::of(v.value)},
-                nullptr, nullptr, e))
-        return fail(e);
+      if (!params.insert({v.effect, v.param}).second) continue;
+      value_rows.insert(value_rows.end(),
+                        {SqlValue::of(r.id), SqlValue::of(r.machine), SqlValue::of(r.time_s), SqlValue::of(v.effect),
+                         SqlValue::of(v.param), SqlValue::of_int(v.rank), SqlValue::of(v.value)});
+      if (v.rank != 0) continue;
+      Points& p = series[{r.machine, v.effect}];
+      if (p.count == 0 || r.time_s > p.last_time_s || (r.time_s == p.last_time_s && v.value > p.last_value)) {
+        p.last_time_s = r.time_s;
+        p.last_value = v.value;
+      }
+      ++p.count;
     }
   }
+  std::vector<SqlValue> machine_rows, series_rows;
+  for (const auto& [machine, r] : latest)
+    machine_rows.insert(machine_rows.end(),
+                        {SqlValue::of(machine), SqlValue::of(r->id), SqlValue::of(r->time_utc),
+                         SqlValue::of(r->time_s), SqlValue::of(r->plane), SqlValue::of(r->source),
+                         SqlValue::of_int(r->verdict_ok ? 1 : 0), SqlValue::of(r->reasons)});
+  for (const auto& [key, p] : series)
+    series_rows.insert(series_rows.end(), {SqlValue::of(key.first), SqlValue::of(key.second), SqlValue::of_int(p.count),
+                                           SqlValue::of(p.last_time_s), SqlValue::of(p.last_value)});
+  if (!exec_rows(sql::kInsertValues, 7, value_rows, nullptr, e) ||
+      !exec_rows(sql::kUpsertMachines, 8, machine_rows, nullptr, e) ||
+      !exec_rows(sql::kUpsertSeries, 5, series_rows, nullptr, e))
+    return fail(e);
   if (!exec("COMMIT", error)) return fail(error);
   return true;
 }

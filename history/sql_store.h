@@ -2,9 +2,11 @@
 // backend only runs one statement with bound parameters and hands back rows.
 #pragma once
 #include <functional>
+#include <map>
 #include <string>
 #include <vector>
 
+#include "schema.h"
 #include "store.h"
 
 namespace circdiag::history {
@@ -49,6 +51,15 @@ class SqlStore : public Store {
   virtual bool exec(const char* sql, const std::vector<SqlValue>& params, const RowHandler& row,
                     long long* changed, std::string& error) = 0;
   bool exec(const char* sql, std::string& error) { return exec(sql, {}, nullptr, nullptr, error); }
+
+ private:
+  // `rows` rows of `statement` (the backends cache a statement by its text's
+  // address: each text made once).
+  const char* rows_text(const sql::RowsStatement& statement, std::size_t rows);
+  // Runs `statement` over `values` (whole rows) in pieces of kRowsPerStatement rows.
+  bool exec_rows(const sql::RowsStatement& statement, std::size_t columns, const std::vector<SqlValue>& values,
+                 const RowHandler& row, std::string& error);
+  std::map<std::pair<const char*, std::size_t>, std::string> rows_texts_;
 };
 
 }  // namespace circdiag::history
