@@ -1,9 +1,11 @@
-// make bench: 200 machines x 500 results through a real mosquitto into
-// PostgreSQL (issue 17). Each machine is its own process, as on the shop
-// floor: `circdiag history publish` of its results folder (circle_diag's
-// Publisher: the disk queue, QoS 1, the retained verdict, one connection);
-// one `circdiag history collect` stores them all. results/s from the
-// publishers' start to the collector's exit after the last one stored.
+// make bench: 200 machines x N results (scripts/bench: 25, 5 000 in all)
+// through a real mosquitto into PostgreSQL (issue 17). Each machine is its
+// own process, as on the shop floor: `circdiag history publish` of its
+// results folder (circle_diag's Publisher: the disk queue, QoS 1, the
+// retained verdict, one connection, each file kept until the collector
+// confirms it stored); one `circdiag history collect` stores them all.
+// results/s from the publishers' start to the collector's exit after the
+// last one stored.
 //   circdiag_bench_broker OUT_DIR MQTT_URL CREDENTIALS_FILE postgresql://... [RESULTS_PER_MACHINE]
 #include <fcntl.h>
 #include <signal.h>
@@ -112,7 +114,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_broker: %s\n", err.c_str());
     return 1;
   }
-  std::printf("%-44s %10.0f results/s  (%zu of %zu in PostgreSQL in %.0f s; %d publisher processes, all sent "
+  std::printf("%-44s %10.0f results/s  (%zu of %zu in PostgreSQL in %.0f s; %d publisher processes, all confirmed "
               "after %.0f s%s)\n",
               "MQTT broker -> collector -> PostgreSQL", rows.size() / (stored_ms / 1000), rows.size(), total,
               stored_ms / 1000, kMachines, published_ms / 1000,

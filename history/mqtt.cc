@@ -410,6 +410,8 @@ bool publish_result(const std::string& results_dir, const std::string& url, cons
 }
 
 // --------------------------------------------------------------- collector
+constexpr std::size_t kBatch = 200;  // messages stored in one transaction at most
+
 int collect(const CollectOptions& o, std::ostream& log) {
   g_collect_stop = false;
   std::signal(SIGTERM, on_stop_signal);
@@ -457,17 +459,41 @@ int collect(const CollectOptions& o, std::ostream& log) {
       backoff_s = 0.2;
       note("subscribed to circdiag/+/result on " + mqtt.url);
     }
-    char* topic = nullptr;
-    int topic_len = 0;
-    MQTTClient_message* msg = nullptr;
-    const int rc = MQTTClient_receive(client, &topic, &topic_len, &msg, 500);
+    // The first message waited for, then what is there already (up to kBatch):
+    // stored in one transaction. Safe with QoS 1's window: a publisher sends
+    // again what no `stored` confirmed.
+    std::vector<std::pair<std::string, ResultRecord>> batch;  // topic, record
+    int rc = MQTTCLIENT_SUCCESS;
+    for (;;) {
+      char* topic = nullptr;
+      int topic_len = 0;
+      MQTTClient_message* msg = nullptr;
+      rc = MQTTClient_receive(client, &topic, &topic_len, &msg, batch.empty() ? 500 : 1);
+      if (!msg || (rc != MQTTCLIENT_SUCCESS && rc != MQTTCLIENT_TOPICNAME_TRUNCATED)) {
+        if (topic) MQTTClient_free(topic);
+        break;
+      }
+      const std::string json(static_cast<const char*>(msg->payload), static_cast<std::size_t>(msg->payloadlen));
+      const std::string t = topic ? std::string(topic, topic_len > 0 ? static_cast<std::size_t>(topic_len) : std::strlen(topic)) : "";
+      MQTTClient_freeMessage(&msg);
+      MQTTClient_free(topic);
+      // circdiag/<machine>/result: the machine for a result that names none.
+      const std::string machine = t.size() > 16 ? t.substr(9, t.size() - 16) : "";
+      ResultRecord rec;
+      bool not_a_result = false;
+      if (parse_result(json, machine, static_cast<double>(std::time(nullptr)), rec, not_a_result, error))
+        batch.emplace_back(t, std::move(rec));
+      else
+        note("message on " + t + " skipped: " + error);
+      if (batch.size() >= kBatch || (o.max_messages && stored + batch.size() >= o.max_messages)) break;
+    }
     if (rc != MQTTCLIENT_SUCCESS && rc != MQTTCLIENT_TOPICNAME_TRUNCATED) {
       note(paho_error("MQTT connection lost", rc));
       MQTTClient_disconnect(client, 100);
       connected = false;
-      continue;
+      if (batch.empty()) continue;  // else stored first: the publishers' confirmations wait for the reconnection
     }
-    if (!msg) {
+    if (batch.empty()) {
       // Idle: what the session held is read; the publishers send again what
       // no collector confirmed (a result lost in a collector killed before its commit).
       if (!announced) {
@@ -483,37 +509,28 @@ int collect(const CollectOptions& o, std::ostream& log) {
       continue;
     }
     idle_s = 0;
-    const std::string json(static_cast<const char*>(msg->payload), static_cast<std::size_t>(msg->payloadlen));
-    const std::string t = topic ? std::string(topic, topic_len > 0 ? static_cast<std::size_t>(topic_len) : std::strlen(topic)) : "";
-    MQTTClient_freeMessage(&msg);
-    MQTTClient_free(topic);
-    // circdiag/<machine>/result: the machine for a result that names none.
-    const std::string machine = t.size() > 16 ? t.substr(9, t.size() - 16) : "";
-    ResultRecord rec;
-    bool not_a_result = false;
-    if (!parse_result(json, machine, static_cast<double>(std::time(nullptr)), rec, not_a_result, error)) {
-      note("message on " + t + " skipped: " + error);
-      continue;
-    }
-    // Held until the database has it: a fault is retried, never dropped.
+    std::vector<ResultRecord> records;
+    for (const auto& m : batch) records.push_back(m.second);
+    // Held until the database has them: a fault is retried, never dropped.
     for (;;) {
       std::size_t added = 0;
       if (!store) store = open_store(o.db_url, false, error);
-      if (store && store->insert({rec}, added, error)) break;
+      if (store && store->insert(records, added, error)) break;
       store.reset();
       note("database: " + error + " (retrying)");
       nap(0.5);
       if (g_collect_stop) break;
     }
     if (g_collect_stop) break;
-    // Committed: the machine's publisher may remove its copy (circdiag/<machine>/stored, the id).
+    // Committed: the machines' publishers may remove their copies (circdiag/<machine>/stored, the id).
     // Not awaited: a lost confirmation only makes the publisher send the result again.
-    if (t.size() > 7 && t.compare(t.size() - 7, 7, "/result") == 0) {
+    for (const auto& [t, rec] : batch) {
+      if (!connected || t.size() <= 7 || t.compare(t.size() - 7, 7, "/result") != 0) continue;
       const std::string confirm = t.substr(0, t.size() - 7) + "/stored";
       MQTTClient_deliveryToken token = 0;
       MQTTClient_publish(client, confirm.c_str(), static_cast<int>(rec.id.size()), rec.id.data(), 1, 0, &token);
     }
-    ++stored;
+    stored += batch.size();
     unfitted = true;
     // A steady stream has no idle time: refit every 5 s as well.
     if (std::chrono::steady_clock::now() - last_refit > std::chrono::seconds(5)) {
