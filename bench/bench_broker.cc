@@ -84,7 +84,7 @@ int main(int argc, char** argv) {
     commands[m] = {CIRCDIAG_BINARY, "history", "publish"};
     for (int k = 0; k < per_machine; ++k) commands[m].push_back(dir + "/r" + std::to_string(1000 + k) + ".json");
     commands[m].insert(commands[m].end(), {"--mqtt", mqtt, "--credentials", credentials, "--queue",
-                                           dir + "/mqtt-queue", "--wait", "3600"});
+                                           dir + "/mqtt-queue", "--wait", "3600", "--confirm-wait", "3600"});
   }
   for (int k = 0; k < per_machine; ++k)
     for (int m = 0; m < kMachines; ++m) std::ofstream(commands[m][3 + k]) << result_json(m, k, rng);

@@ -52,6 +52,10 @@ struct ConnectOptions {
   MQTTClient_SSLOptions ssl = MQTTClient_SSLOptions_initializer;
   explicit ConnectOptions(const MqttSettings& s, bool clean_session) {
     conn.keepAliveInterval = 20;
+    // Several QoS 1 messages in flight: with `reliable` (Paho's default) each
+    // publication waits for the previous one's PUBACK, polled in 100 ms rounds.
+    conn.reliable = 0;
+    conn.maxInflightMessages = 1000;
     conn.cleansession = clean_session ? 1 : 0;
     conn.connectTimeout = 3;
     if (!s.username.empty()) conn.username = s.username.c_str();
@@ -512,8 +516,8 @@ int collect(const CollectOptions& o, std::ostream& log) {
     std::vector<ResultRecord> records;
     for (const auto& m : batch) records.push_back(m.second);
     // Held until the database has them: a fault is retried, never dropped.
+    std::size_t added = 0;  // new results (a result sent again is no new one)
     for (;;) {
-      std::size_t added = 0;
       if (!store) store = open_store(o.db_url, false, error);
       if (store && store->insert(records, added, error)) break;
       store.reset();
@@ -530,7 +534,7 @@ int collect(const CollectOptions& o, std::ostream& log) {
       MQTTClient_deliveryToken token = 0;
       MQTTClient_publish(client, confirm.c_str(), static_cast<int>(rec.id.size()), rec.id.data(), 1, 0, &token);
     }
-    stored += batch.size();
+    stored += added;
     unfitted = true;
     // A steady stream has no idle time: refit every 5 s as well.
     if (std::chrono::steady_clock::now() - last_refit > std::chrono::seconds(5)) {

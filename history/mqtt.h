@@ -115,7 +115,7 @@ bool publish_result(const std::string& results_dir, const std::string& url, cons
 struct CollectOptions {
   MqttSettings mqtt;
   std::string db_url;
-  std::size_t max_messages = 0;  // stop after this many stored (0: run until SIGTERM/SIGINT)
+  std::size_t max_messages = 0;  // stop after this many new results stored (0: run until SIGTERM/SIGINT)
   double idle_exit_s = 0;        // stop after this long without a message (0: never)
 };
 // The collector: a persistent session (clean session off, fixed client id)
