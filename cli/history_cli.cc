@@ -405,8 +405,10 @@ int history_publish(const std::vector<std::string>& args) {
   const ResultQueue view(queue);
   double acknowledged_s = -1;
   for (double t = 0; t < wait_s && !view.pending().empty(); t += 0.05) {
-    if (publisher.unacknowledged() > 0) acknowledged_s = -1;
-    else if (acknowledged_s < 0) acknowledged_s = t;
+    if (publisher.unacknowledged() > 0)
+      acknowledged_s = -1;
+    else if (acknowledged_s < 0)
+      acknowledged_s = t;
     if (acknowledged_s >= 0 && t - acknowledged_s >= confirm_wait_s) break;
     ::usleep(50000);
   }

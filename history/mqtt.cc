@@ -13,8 +13,8 @@
 #include <cstring>
 #include <ctime>
 #include <memory>
-#include <set>
 #include <ostream>
+#include <set>
 #include <sstream>
 
 #include "effect.h"
@@ -194,8 +194,8 @@ std::string Publisher::last_error() const {
 }
 
 std::size_t Publisher::unacknowledged() const {
+  std::lock_guard<std::mutex> lock(mutex_);  // the files removed under it too: no file counted twice
   const std::vector<std::string> files = queue_.pending();
-  std::lock_guard<std::mutex> lock(mutex_);
   return static_cast<std::size_t>(std::count_if(files.begin(), files.end(), [&](const std::string& name) {
     const auto f = in_flight_.find(name);
     return f == in_flight_.end() || !f->second.acknowledged;
