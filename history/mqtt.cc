@@ -14,6 +14,7 @@
 #include <ctime>
 #include <memory>
 #include <ostream>
+#include <set>
 #include <sstream>
 
 #include "effect.h"
@@ -51,6 +52,10 @@ struct ConnectOptions {
   MQTTClient_SSLOptions ssl = MQTTClient_SSLOptions_initializer;
   explicit ConnectOptions(const MqttSettings& s, bool clean_session) {
     conn.keepAliveInterval = 20;
+    // Several QoS 1 messages in flight: with `reliable` (Paho's default) each
+    // publication waits for the previous one's PUBACK, polled in 100 ms rounds.
+    conn.reliable = 0;
+    conn.maxInflightMessages = 1000;
     conn.cleansession = clean_session ? 1 : 0;
     conn.connectTimeout = 3;
     if (!s.username.empty()) conn.username = s.username.c_str();
@@ -124,6 +129,7 @@ bool mqtt_settings(const std::string& url, const std::string& credentials_file, 
 
 std::string result_topic(const std::string& machine) { return "circdiag/" + topic_part(machine) + "/result"; }
 std::string verdict_topic(const std::string& machine) { return "circdiag/" + topic_part(machine) + "/verdict"; }
+std::string stored_topic(const std::string& machine) { return "circdiag/" + topic_part(machine) + "/stored"; }
 
 // ------------------------------------------------------------------- queue
 bool ResultQueue::push(const std::string& json, std::string& error) {
@@ -187,10 +193,51 @@ std::string Publisher::last_error() const {
   return last_error_;
 }
 
+std::size_t Publisher::unacknowledged() const {
+  std::lock_guard<std::mutex> lock(mutex_);  // the files removed under it too: no file counted twice
+  const std::vector<std::string> files = queue_.pending();
+  return static_cast<std::size_t>(std::count_if(files.begin(), files.end(), [&](const std::string& name) {
+    const auto f = in_flight_.find(name);
+    return f == in_flight_.end() || !f->second.acknowledged;
+  }));
+}
+
+// Paho's thread: a confirmation (an id on a `stored` topic) or a collector online.
+int Publisher::on_message(void* self, char* topic, int topic_len, void* message) {
+  auto* p = static_cast<Publisher*>(self);
+  auto* m = static_cast<MQTTClient_message*>(message);
+  const std::string t(topic, topic_len > 0 ? static_cast<std::size_t>(topic_len) : std::strlen(topic));
+  {
+    std::lock_guard<std::mutex> lock(p->mutex_);
+    if (t == kCollectorOnlineTopic)
+      p->resend_all_ = true;
+    else
+      p->confirmations_.emplace_back(static_cast<const char*>(m->payload), static_cast<std::size_t>(m->payloadlen));
+    p->woken_ = true;
+  }
+  p->cv_.notify_all();
+  MQTTClient_freeMessage(&m);
+  MQTTClient_free(topic);
+  return 1;
+}
+
+// A confirmation may have been missed while the connection was down.
+void Publisher::on_connection_lost(void* self, char*) {
+  auto* p = static_cast<Publisher*>(self);
+  {
+    std::lock_guard<std::mutex> lock(p->mutex_);
+    p->resend_all_ = true;
+    p->woken_ = true;
+  }
+  p->cv_.notify_all();
+}
+
 void Publisher::run() {
-  std::chrono::steady_clock::time_point drain_end{};
+  using clock = std::chrono::steady_clock;
+  clock::time_point drain_end{};
   MQTTClient client = nullptr;
   bool connected = false;
+  std::set<std::string> subscribed;  // the `stored` topics of this connection
   double backoff_s = 0.2;
   auto pause = [&](double seconds) {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -206,35 +253,75 @@ void Publisher::run() {
     connected = false;
     if (draining_) stop_ = true;  // leaving, the broker away: the queue waits on disk
     // A new result wakes the wait, but the broker is retried on the backoff.
-    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(backoff_s);
-    while (!stop_ && std::chrono::steady_clock::now() < until)
-      pause(std::chrono::duration<double>(until - std::chrono::steady_clock::now()).count());
+    const auto until = clock::now() + std::chrono::duration<double>(backoff_s);
+    while (!stop_ && clock::now() < until) pause(std::chrono::duration<double>(until - clock::now()).count());
     backoff_s = std::min(backoff_s * 2, 5.0);
   };
+  // The confirmed files removed; the rest (not yet sent, or due again), oldest first.
+  auto to_send = [&](const std::vector<std::string>& files, clock::time_point& next_due) {
+    std::vector<std::string> out;
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::set<std::string> confirmed(confirmations_.begin(), confirmations_.end());
+    confirmations_.clear();  // ids of files not in flight: another publisher's, or ours sent before this run
+    const bool all_due = resend_all_ || !connected;
+    resend_all_ = false;
+    next_due = clock::time_point::max();
+    for (const std::string& name : files) {
+      auto f = in_flight_.find(name);
+      if (f != in_flight_.end() && confirmed.count(f->second.id)) {
+        in_flight_.erase(f);
+        ::unlink((queue_.dir() + "/" + name).c_str());
+        ++confirmed_;
+        continue;
+      }
+      if (f != in_flight_.end() && all_due) f->second.due = clock::now();
+      if (f == in_flight_.end() || f->second.due <= clock::now())
+        out.push_back(name);
+      else
+        next_due = std::min(next_due, f->second.due);
+    }
+    return out;
+  };
   while (!stop_) {
-    if (draining_ && drain_end == std::chrono::steady_clock::time_point{})
-      drain_end = std::chrono::steady_clock::now() + std::chrono::seconds(3);
-    if (draining_ && std::chrono::steady_clock::now() > drain_end) break;
-    const std::vector<std::string> files = queue_.pending();
+    if (draining_ && drain_end == clock::time_point{})
+      drain_end = clock::now() + std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(drain_s_.load()));
+    if (draining_ && clock::now() >= drain_end) break;
+    clock::time_point next_due;
+    const std::vector<std::string> files = to_send(queue_.pending(), next_due);
     if (files.empty()) {
-      if (draining_) break;
-      pause(1.0);
+      if (draining_ && queue_.pending().empty()) break;
+      // Confirmations awaited: a message, a new result or the next resend wakes this.
+      double wait_s = next_due == clock::time_point::max()
+                          ? 1.0
+                          : std::chrono::duration<double>(next_due - clock::now()).count();
+      if (draining_) wait_s = std::min(wait_s, std::chrono::duration<double>(drain_end - clock::now()).count());
+      pause(std::max(0.0, std::min(wait_s, 1.0)));
       continue;
     }
-    if (!client && MQTTClient_create(&client, settings_.url.c_str(), settings_.client_id.c_str(),
-                                     MQTTCLIENT_PERSISTENCE_NONE, nullptr) != MQTTCLIENT_SUCCESS) {
-      client = nullptr;
-      failed("MQTT: cannot create a client for " + settings_.url);
-      continue;
+    if (!client) {
+      if (MQTTClient_create(&client, settings_.url.c_str(), settings_.client_id.c_str(), MQTTCLIENT_PERSISTENCE_NONE,
+                            nullptr) != MQTTCLIENT_SUCCESS ||
+          MQTTClient_setCallbacks(client, this, &Publisher::on_connection_lost,
+                                  [](void* self, char* topic, int len, MQTTClient_message* m) {
+                                    return on_message(self, topic, len, m);
+                                  },
+                                  nullptr) != MQTTCLIENT_SUCCESS) {
+        if (client) MQTTClient_destroy(&client);
+        client = nullptr;
+        failed("MQTT: cannot create a client for " + settings_.url);
+        continue;
+      }
     }
     if (!connected) {
       ConnectOptions options(settings_, true);
-      const int rc = MQTTClient_connect(client, &options.conn);
+      int rc = MQTTClient_connect(client, &options.conn);
+      if (rc == MQTTCLIENT_SUCCESS) rc = MQTTClient_subscribe(client, kCollectorOnlineTopic, 1);
       if (rc != MQTTCLIENT_SUCCESS) {
         failed(paho_error(("MQTT connect " + settings_.url).c_str(), rc));
         continue;
       }
       connected = true;
+      subscribed.clear();
     }
     for (const std::string& name : files) {
       if (stop_) break;
@@ -246,11 +333,31 @@ void Publisher::run() {
         std::rename(path.c_str(), (path + ".rejected").c_str());  // kept for a person, never sent
         continue;
       }
+      // Subscribed (and acknowledged by the broker) before the result goes: no confirmation missed.
+      int rc = MQTTCLIENT_SUCCESS;
+      const std::string confirm = stored_topic(rec.machine);
+      if (!subscribed.count(confirm)) {
+        rc = MQTTClient_subscribe(client, confirm.c_str(), 1);
+        if (rc != MQTTCLIENT_SUCCESS) {
+          failed(paho_error("MQTT subscribe", rc));
+          break;
+        }
+        subscribed.insert(confirm);
+      }
+      int sends = 0;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        InFlight& f = in_flight_[name];  // before the publication: its confirmation finds it
+        f.id = rec.id;
+        sends = ++f.sends;
+        f.due = clock::now() + std::chrono::duration_cast<clock::duration>(
+                                   std::chrono::duration<double>(kResendAfter_s * (1 << std::min(sends - 1, 4))));
+      }
       // Both messages out, then both acknowledgements awaited: Paho's synchronous
       // wait polls in 100 ms rounds, one round for the two instead of two.
       MQTTClient_deliveryToken result_token = 0, verdict_token = 0;
-      int rc = MQTTClient_publish(client, result_topic(rec.machine).c_str(), static_cast<int>(json.size()),
-                                  json.data(), 1, 0, &result_token);
+      rc = MQTTClient_publish(client, result_topic(rec.machine).c_str(), static_cast<int>(json.size()), json.data(), 1,
+                              0, &result_token);
       if (rc != MQTTCLIENT_SUCCESS) {
         failed(paho_error("MQTT publish", rc));
         break;
@@ -265,8 +372,12 @@ void Publisher::run() {
         failed(paho_error("MQTT publish", rc));
         break;  // the result goes again: the collector stores it once (its hash)
       }
-      ::unlink(path.c_str());
-      ++sent_;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        const auto f = in_flight_.find(name);  // absent: confirmed (and removed) meanwhile
+        if (f != in_flight_.end()) f->second.acknowledged = true;
+      }
+      if (sends == 1) ++sent_;
       backoff_s = 0.2;
     }
   }
@@ -303,6 +414,8 @@ bool publish_result(const std::string& results_dir, const std::string& url, cons
 }
 
 // --------------------------------------------------------------- collector
+constexpr std::size_t kBatch = 200;  // messages stored in one transaction at most
+
 int collect(const CollectOptions& o, std::ostream& log) {
   g_collect_stop = false;
   std::signal(SIGTERM, on_stop_signal);
@@ -324,7 +437,7 @@ int collect(const CollectOptions& o, std::ostream& log) {
   auto nap = [](double s) {
     for (double t = 0; t < s && !g_collect_stop; t += 0.05) ::usleep(50000);
   };
-  bool connected = false;
+  bool connected = false, announced = false;
   double backoff_s = 0.2, idle_s = 0;
   std::size_t stored = 0;
   bool unfitted = false;
@@ -346,21 +459,53 @@ int collect(const CollectOptions& o, std::ostream& log) {
         continue;
       }
       connected = true;
+      announced = false;
       backoff_s = 0.2;
       note("subscribed to circdiag/+/result on " + mqtt.url);
     }
-    char* topic = nullptr;
-    int topic_len = 0;
-    MQTTClient_message* msg = nullptr;
-    const int rc = MQTTClient_receive(client, &topic, &topic_len, &msg, 500);
+    // The first message waited for, then what is there already (up to kBatch):
+    // stored in one transaction. Safe with QoS 1's window: a publisher sends
+    // again what no `stored` confirmed.
+    std::vector<std::pair<std::string, ResultRecord>> batch;  // topic, record
+    int rc = MQTTCLIENT_SUCCESS;
+    for (;;) {
+      char* topic = nullptr;
+      int topic_len = 0;
+      MQTTClient_message* msg = nullptr;
+      rc = MQTTClient_receive(client, &topic, &topic_len, &msg, batch.empty() ? 500 : 1);
+      if (!msg || (rc != MQTTCLIENT_SUCCESS && rc != MQTTCLIENT_TOPICNAME_TRUNCATED)) {
+        if (topic) MQTTClient_free(topic);
+        break;
+      }
+      const std::string json(static_cast<const char*>(msg->payload), static_cast<std::size_t>(msg->payloadlen));
+      const std::string t = topic ? std::string(topic, topic_len > 0 ? static_cast<std::size_t>(topic_len) : std::strlen(topic)) : "";
+      MQTTClient_freeMessage(&msg);
+      MQTTClient_free(topic);
+      // circdiag/<machine>/result: the machine for a result that names none.
+      const std::string machine = t.size() > 16 ? t.substr(9, t.size() - 16) : "";
+      ResultRecord rec;
+      bool not_a_result = false;
+      if (parse_result(json, machine, static_cast<double>(std::time(nullptr)), rec, not_a_result, error))
+        batch.emplace_back(t, std::move(rec));
+      else
+        note("message on " + t + " skipped: " + error);
+      if (batch.size() >= kBatch || (o.max_messages && stored + batch.size() >= o.max_messages)) break;
+    }
     if (rc != MQTTCLIENT_SUCCESS && rc != MQTTCLIENT_TOPICNAME_TRUNCATED) {
       note(paho_error("MQTT connection lost", rc));
       MQTTClient_disconnect(client, 100);
       connected = false;
-      continue;
+      if (batch.empty()) continue;  // else stored first: the publishers' confirmations wait for the reconnection
     }
-    if (!msg) {
-      // Idle: the fleet's summaries refitted for what came in (the fleet query would otherwise).
+    if (batch.empty()) {
+      // Idle: what the session held is read; the publishers send again what
+      // no collector confirmed (a result lost in a collector killed before its commit).
+      if (!announced) {
+        MQTTClient_deliveryToken token = 0;
+        announced = MQTTClient_publish(client, kCollectorOnlineTopic, static_cast<int>(mqtt.client_id.size()),
+                                       mqtt.client_id.data(), 1, 0, &token) == MQTTCLIENT_SUCCESS;
+      }
+      // The fleet's summaries refitted for what came in (the fleet query would otherwise).
       std::size_t refitted = 0;
       if (unfitted && store && store->refresh_summaries(refitted, error)) unfitted = false;
       idle_s += 0.5;
@@ -368,30 +513,28 @@ int collect(const CollectOptions& o, std::ostream& log) {
       continue;
     }
     idle_s = 0;
-    const std::string json(static_cast<const char*>(msg->payload), static_cast<std::size_t>(msg->payloadlen));
-    const std::string t = topic ? std::string(topic, topic_len > 0 ? static_cast<std::size_t>(topic_len) : std::strlen(topic)) : "";
-    MQTTClient_freeMessage(&msg);
-    MQTTClient_free(topic);
-    // circdiag/<machine>/result: the machine for a result that names none.
-    const std::string machine = t.size() > 16 ? t.substr(9, t.size() - 16) : "";
-    ResultRecord rec;
-    bool not_a_result = false;
-    if (!parse_result(json, machine, static_cast<double>(std::time(nullptr)), rec, not_a_result, error)) {
-      note("message on " + t + " skipped: " + error);
-      continue;
-    }
-    // Held until the database has it: a fault is retried, never dropped.
+    std::vector<ResultRecord> records;
+    for (const auto& m : batch) records.push_back(m.second);
+    // Held until the database has them: a fault is retried, never dropped.
+    std::size_t added = 0;  // new results (a result sent again is no new one)
     for (;;) {
-      std::size_t added = 0;
       if (!store) store = open_store(o.db_url, false, error);
-      if (store && store->insert({rec}, added, error)) break;
+      if (store && store->insert(records, added, error)) break;
       store.reset();
       note("database: " + error + " (retrying)");
       nap(0.5);
       if (g_collect_stop) break;
     }
     if (g_collect_stop) break;
-    ++stored;
+    // Committed: the machines' publishers may remove their copies (circdiag/<machine>/stored, the id).
+    // Not awaited: a lost confirmation only makes the publisher send the result again.
+    for (const auto& [t, rec] : batch) {
+      if (!connected || t.size() <= 7 || t.compare(t.size() - 7, 7, "/result") != 0) continue;
+      const std::string confirm = t.substr(0, t.size() - 7) + "/stored";
+      MQTTClient_deliveryToken token = 0;
+      MQTTClient_publish(client, confirm.c_str(), static_cast<int>(rec.id.size()), rec.id.data(), 1, 0, &token);
+    }
+    stored += added;
     unfitted = true;
     // A steady stream has no idle time: refit every 5 s as well.
     if (std::chrono::steady_clock::now() - last_refit > std::chrono::seconds(5)) {
