@@ -160,6 +160,17 @@ class Effect {
   virtual bool background_signed() const { return true; }
   // One line for the docs: how it shapes the polar plot.
   virtual std::string signature() const = 0;
+  // What it suggests when a series' tests disagree on its shared value
+  // beyond their uncertainties (algo/series.cc's inconsistencies): the tests
+  // ran at different feeds (`feeds`) and/or over different places (`places`:
+  // plane, height, stretch of travel; `where` says so in words, "" without).
+  // "" (the default): the series says the general reason.
+  virtual std::string disagreement_hint(bool feeds, bool places, const std::string& where) const {
+    (void)feeds;
+    (void)places;
+    (void)where;
+    return "";
+  }
   // The simulated machine's pins for it in a test in the plane with these
   // axes: an effect of the plane on the instances of the plane's first and
   // second axis (squareness in ZX on aes-z), an axis effect on its axis's

@@ -289,32 +289,12 @@ std::string suggestion(const JointEffect& je, const std::vector<const SeriesTest
              std::fabs(a.center_y_mm - b.center_y_mm) > 1e-3 || std::fabs(a.radius_mm - b.radius_mm) > 1e-3;
   }
   const Effect* e = find_effect(je.effect);
-  const std::string axis = e && e->axis() >= 0 ? std::string(1, static_cast<char>('X' + e->axis())) : "";
   const std::string where = places ? " where the tests run (plane, height, stretch of travel)" : "";
-  const std::string& n = je.effect;
   if (!feeds && !places)
     return "the tests ran at the same feed over the same circle: the machine changed between them (temperature, "
            "a clamp or a gib that moved, a crash)";
-  if (n.rfind("backlash_", 0) == 0)
-    return places ? "the " + axis + " axis behaves differently" + where +
-                        ": a worn stretch of screw or a gib set unevenly"
-                  : "the " + axis + " axis's lost motion changes with the feed: friction at the reversal "
-                                    "(a reversal spike, a tight gib) rather than a gap, which does not";
-  if (n.rfind("reversal_spike_", 0) == 0)
-    return "the friction at the " + axis + " axis's reversal changes" + (feeds ? std::string(" with the feed") : where) +
-           ": lubrication, a tight gib or seal";
-  if (n.rfind("cyclic_", 0) == 0) return "the " + axis + " screw's cyclic error differs along the travel: a bent screw, a worn nut";
-  if (n.rfind("lateral_play_", 0) == 0) return "the " + axis + " axis's play depends on where: a gib set unevenly";
-  if (n.rfind("straightness_", 0) == 0) return "the " + axis + " guide is not straight the same way over the stretches the tests cover";
-  if (n == "scale_mismatch")
-    return "the axes' scale difference changed: thermal growth between the tests, or a pitch error that varies "
-           "along the travel (the tests cover different stretches)";
-  if (n == "squareness")
-    return "the angle between the axes changed: the machine moved between the tests (temperature, levelling), "
-           "or the guides are not straight (the angle depends on where)";
-  if (n == "servo_mismatch")
-    return "the lag difference depends on the feed or radius: a drive near its limit, friction, or a loop that "
-           "is not first order (tune at the feed you use)";
+  const std::string hint = e ? e->disagreement_hint(feeds, places, where) : "";
+  if (!hint.empty()) return hint;
   return "the tests disagree beyond their uncertainties: the machine changed between them, or the model lacks an "
          "effect";
 }

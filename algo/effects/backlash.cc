@@ -21,6 +21,13 @@ class Backlash : public Effect {
   std::string recognition_class() const override { return axis_ < 2 ? "backlash" : ""; }
   unsigned seen_by() const override { return kAxisSources; }
   bool in_default_model() const override { return true; }
+  std::string disagreement_hint(bool, bool places, const std::string& where) const override {
+    const std::string axis(1, static_cast<char>('X' + axis_));
+    return places ? "the " + axis + " axis behaves differently" + where +
+                        ": a worn stretch of screw or a gib set unevenly"
+                  : "the " + axis + " axis's lost motion changes with the feed: friction at the reversal "
+                                    "(a reversal spike, a tight gib) rather than a gap, which does not";
+  }
   std::string signature() const override {
     return "a step where the axis reverses, outward on the new side, opposite in CCW and CW";
   }

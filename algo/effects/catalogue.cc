@@ -171,6 +171,7 @@ std::string catalogue_json() {
     o << ", \"seen_by\": " << json_list(seen)
       << ", \"default_model\": " << (e->in_default_model() ? "true" : "false")
       << ", \"always_in_model\": " << (e->always_in_model() ? "true" : "false")
+      << ", \"circle_term\": " << (e->circle_term() ? "true" : "false")
       << ", \"recognition_class\": "
       << (e->recognition_class().empty() ? "null" : quote(e->recognition_class()))
       << ",\n   \"sim\": {\"pins\": " << pins_json(e->sim_pins(kPlaneXY)) << ",\n    \"planes\": {";

@@ -23,6 +23,10 @@ class Cyclic : public Effect {
     return axis_ < 2 ? std::string("cyclic_") + effects::axis_letter(axis_) : "";
   }
   unsigned seen_by() const override { return kAxisSources; }
+  std::string disagreement_hint(bool, bool, const std::string&) const override {
+    return std::string("the ") + static_cast<char>('X' + axis_) +
+           " screw's cyclic error differs along the travel: a bent screw, a worn nut";
+  }
   std::string signature() const override {
     return "ripples along the axis, one per pitch of travel, the same in CCW and CW";
   }

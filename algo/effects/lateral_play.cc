@@ -19,6 +19,9 @@ class LateralPlay : public Effect {
   std::string background_param() const override { return "um"; }
   double background_value(double amplitude_um, double, double) const override { return 2.0 * amplitude_um; }
   bool background_signed() const override { return false; }
+  std::string disagreement_hint(bool, bool, const std::string&) const override {
+    return std::string("the ") + static_cast<char>('X' + axis_) + " axis's play depends on where: a gib set unevenly";
+  }
   std::string signature() const override {
     return "a kink where the other axis reverses, opposite in CCW and CW";
   }

@@ -19,6 +19,10 @@ class ReversalSpike : public Effect {
   int axis() const override { return axis_; }
   std::string recognition_class() const override { return axis_ < 2 ? "reversal_spike" : ""; }
   unsigned seen_by() const override { return kServoSources; }
+  std::string disagreement_hint(bool feeds, bool, const std::string& where) const override {
+    return std::string("the friction at the ") + static_cast<char>('X' + axis_) + " axis's reversal changes" +
+           (feeds ? std::string(" with the feed") : where) + ": lubrication, a tight gib or seal";
+  }
   std::string signature() const override {
     return "a spike just after the axis reverses, decaying in time, opposite in CCW and CW";
   }

@@ -15,6 +15,10 @@ class ScaleMismatch : public Effect {
   int columns() const override { return 1; }
   unsigned seen_by() const override { return kAxisSources; }
   bool in_default_model() const override { return true; }
+  std::string disagreement_hint(bool, bool, const std::string&) const override {
+    return "the axes' scale difference changed: thermal growth between the tests, or a pitch error that varies "
+           "along the travel (the tests cover different stretches)";
+  }
   std::string signature() const override { return "two lobes on the axes: an ellipse along X and Y (cos 2θ)"; }
   // Half on each axis, opposite signs.
   std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {

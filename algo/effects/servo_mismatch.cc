@@ -23,6 +23,10 @@ class ServoMismatch : public Effect {
   double background_value(double amplitude_um, double, double feed_mm_min) const override {
     return 2.0 * amplitude_um / (feed_mm_min / 60.0);
   }
+  std::string disagreement_hint(bool, bool, const std::string&) const override {
+    return "the lag difference depends on the feed or radius: a drive near its limit, friction, or a loop that "
+           "is not first order (tune at the feed you use)";
+  }
   std::string signature() const override {
     return "two lobes on the diagonals, tilted one way in CCW and the other in CW";
   }

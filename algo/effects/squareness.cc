@@ -18,6 +18,10 @@ class Squareness : public Effect {
   double background_value(double amplitude_um, double radius_mm, double) const override {
     return 2000.0 * amplitude_um / radius_mm;
   }
+  std::string disagreement_hint(bool, bool, const std::string&) const override {
+    return "the angle between the axes changed: the machine moved between the tests (temperature, levelling), "
+           "or the guides are not straight (the angle depends on where)";
+  }
   std::string signature() const override { return "two lobes on the diagonals: an ellipse at 45° (sin 2θ)"; }
   // The first axis moves by the angle times the second's position.
   std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {

@@ -16,6 +16,10 @@ class Straightness : public Effect {
   int columns() const override { return 1; }
   int axis() const override { return axis_; }
   unsigned seen_by() const override { return kGeometrySources; }
+  std::string disagreement_hint(bool, bool, const std::string&) const override {
+    return std::string("the ") + static_cast<char>('X' + axis_) +
+           " guide is not straight the same way over the stretches the tests cover";
+  }
   std::string signature() const override { return "mostly three lobes (3θ) once the centre is fitted"; }
   // The bow is seen across the axis: on the instance of the plane's other
   // axis (its mid and span are the run's centre and radius): X's on Y in

@@ -10,13 +10,15 @@ EFFECTS = {}
 AXIS_OF = {}
 ALWAYS_IN_MODEL = ()
 DEFAULT_MODEL = ()
+# the circle's own terms (centre, radius: the set-up, not the machine; catalogue's "circle_term")
+CIRCLE_TERMS = ()
 _loaded_from = None
 
 
 def load(circdiag_bin):
-    """Fill EFFECTS, ALWAYS_IN_MODEL and DEFAULT_MODEL from `circdiag_bin effects --json`.
+    """Fill EFFECTS, ALWAYS_IN_MODEL, DEFAULT_MODEL and CIRCLE_TERMS from `circdiag_bin effects --json`.
     Returns "" or a one-line reason the catalogue could not be read (the lists then stay as they were)."""
-    global ALWAYS_IN_MODEL, DEFAULT_MODEL, _loaded_from
+    global ALWAYS_IN_MODEL, DEFAULT_MODEL, CIRCLE_TERMS, _loaded_from
     if not circdiag_bin:
         return "the circdiag program was not found"
     if _loaded_from == circdiag_bin:
@@ -29,13 +31,14 @@ def load(circdiag_bin):
         axis_of = {e["name"]: (e.get("axis") or None) for e in cat["effects"]}
         always = tuple(e["name"] for e in cat["effects"] if e.get("always_in_model"))
         default = tuple(cat["default_model"])
+        circle = tuple(e["name"] for e in cat["effects"] if e.get("circle_term"))
     except (OSError, subprocess.SubprocessError, ValueError, KeyError, TypeError) as ex:
         return "%s effects --json: %s" % (circdiag_bin, str(ex).splitlines()[0] if str(ex) else type(ex).__name__)
     EFFECTS.clear()
     EFFECTS.update(effects)
     AXIS_OF.clear()
     AXIS_OF.update(axis_of)
-    ALWAYS_IN_MODEL, DEFAULT_MODEL, _loaded_from = always, default, circdiag_bin
+    ALWAYS_IN_MODEL, DEFAULT_MODEL, CIRCLE_TERMS, _loaded_from = always, default, circle, circdiag_bin
     return ""
 
 
@@ -51,7 +54,6 @@ def effects_in_plane(axes):
     return [n for n in EFFECTS if in_plane(n, axes)]
 
 
-RECOGNITION_CLASSES = ("backlash", "reversal_spike", "cyclic_x", "cyclic_y", "scale_mismatch")
 RBF_THRESHOLD = 0.7
 
 

@@ -28,9 +28,9 @@ TIMEOUT_S = 20
 
 
 def effect_names():
-    """circularity (ISO 230-4's G), then the library's effects that a limit can bound."""
-    return ["circularity"] + [e for e in (E.EFFECTS or ("backlash_x", "backlash_y", "squareness"))
-                              if e not in ("center", "radius")]
+    """circularity (ISO 230-4's G), then the library's effects that a limit can bound (not the
+    circle's own terms); only circularity while the catalogue could not be read."""
+    return ["circularity"] + [e for e in E.EFFECTS if e not in E.CIRCLE_TERMS]
 
 
 def iso_to_unix(text):

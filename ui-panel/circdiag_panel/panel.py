@@ -780,7 +780,7 @@ class CircDiagPanel(QWidget):
         self.recognition_label.setText("SVM class: %s%s" % (
             cls, ("   RBF detects: %s" % ", ".join(map(str, detected))) if detected else ""))
         rbf = rec.get("rbf") if isinstance(rec.get("rbf"), dict) else {}
-        for cls in list(E.RECOGNITION_CLASSES) + [k for k in rbf if k not in E.RECOGNITION_CLASSES]:
+        for cls in rbf:  # the result's classes, in its order
             if cls not in rbf:
                 continue
             v = R.number(rbf[cls])
@@ -803,14 +803,14 @@ class CircDiagPanel(QWidget):
                 cells = [e.captured_at.strftime("%Y-%m-%d %H:%M"), str(e.test_seq), "no result", DASH, e.fault]
             else:
                 top = sorted(e.effect_contribution_um, key=lambda k: -abs(e.effect_contribution_um[k]))
-                top = [k for k in top if k != "center"][:3]
+                top = [k for k in top if k not in E.CIRCLE_TERMS][:3]
                 cells = [e.captured_at.strftime("%Y-%m-%d %H:%M"), str(e.test_seq), "OK" if e.ok else "NOT OK",
                          fmt_um(e.circularity_um), ", ".join("%s %.2f µm" % (k, e.effect_contribution_um[k])
                                                              for k in top)]
             for c, text in enumerate(cells):
                 self.history_table.setItem(r, c, QTableWidgetItem(text))
         good = [e for e in entries if e.problem is None and e.fault is None]
-        mains = R.main_effects(good)
+        mains = R.main_effects(good, exclude=E.CIRCLE_TERMS)  # not the circle's own terms
         series = [("circularity µm", [e.circularity_um for e in good])]
         for m in mains:
             series.append(("%s µm" % m, [e.effect_contribution_um.get(m) for e in good]))

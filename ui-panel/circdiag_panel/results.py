@@ -342,8 +342,8 @@ def _mtime(p):
         return 0.0
 
 
-def main_effects(entries, count=3, exclude=("center",)):
-    """The effects with the largest mean contribution over the history."""
+def main_effects(entries, count=3, exclude=()):
+    """The effects with the largest mean contribution over the history, but those in `exclude`."""
     total, n = {}, {}
     for e in entries:
         for name, c in e.effect_contribution_um.items():
