@@ -143,7 +143,19 @@ BOOST_AUTO_TEST_CASE(broker_stopped_while_20_results_are_made_all_arrive_once_in
                              "/results --ini " + dir + "/machine.ini > /dev/null 2>> " + dir + "/circle_diag.log")
                                 .c_str()) == 0);
   BOOST_TEST(eventually([&] { return pg_count(db, "results") == 21; }), slurp(dir + "/collector.log"));
+  // A --replay circle_diag awaits the collector's confirmations for its
+  // drain (3 s) only: a confirmation that comes later leaves its result
+  // queued for the next publisher of that queue, which sends it again (and
+  // the collector stores it once). Be that next publisher when some are left.
+  if (queued(dir + "/results/mqtt-queue") != 0u) {
+    const Outcome again = run_circdiag("history publish " + dir + "/results/latest.json --queue " + dir +
+                                           "/results/mqtt-queue --mqtt " + m["URL"] + " --credentials " +
+                                           m["CREDENTIALS"] + " --wait 60 --confirm-wait 60",
+                                       dir);
+    BOOST_TEST(again.exit_code == 0, again.err);
+  }
   BOOST_TEST(queued(dir + "/results/mqtt-queue") == 0u);
+  BOOST_TEST(pg_count(db, "results") == 21);  // the resent ones stored once
   const std::vector<std::string> times = times_in(db, dir);
   BOOST_REQUIRE(times.size() == 21u);
   for (int i = 0; i < 21; ++i) BOOST_TEST(times[static_cast<std::size_t>(i)] == day_iso(i));

@@ -17,8 +17,9 @@ def is_trace_colour(rgb):
     return max(r, g, b) - min(r, g, b) > 80
 
 
-def angular_coverage(image, centre, r0_px, half_width_px, step_deg=2.0):
-    """{angle_deg: True if a trace pixel is on that ray's stretch}; image is a QImage."""
+def angular_coverage(image, centre, r0_px, half_width_px, step_deg=2.0, below_dy=None):
+    """{angle_deg: True if a trace pixel is on that ray's stretch}; image is a QImage. Pixels more than
+    below_dy under the centre (the plot's legend row) are not looked at."""
     cx, cy = centre
     out = {}
     n = int(round(360.0 / step_deg))
@@ -28,7 +29,7 @@ def angular_coverage(image, centre, r0_px, half_width_px, step_deg=2.0):
         r = r0_px - half_width_px
         while r <= r0_px + half_width_px and not hit:
             x, y = int(round(cx + r * math.cos(a))), int(round(cy - r * math.sin(a)))
-            if 0 <= x < image.width() and 0 <= y < image.height():
+            if 0 <= x < image.width() and 0 <= y < image.height() and (below_dy is None or y - cy < below_dy):
                 c = image.pixelColor(x, y)
                 hit = is_trace_colour((c.red(), c.green(), c.blue()))
             r += 0.5
@@ -40,7 +41,9 @@ def arc_coverage(image, geometry, centre, arc, margin_deg=4.0):
     """(share of the rays on the arc with a trace, rays off the arc with a trace) for a plot whose
     geometry (the panel's polar_geometry) and screen/widget centre are given; arc (start, length) or None."""
     half = 1.3 * geometry["ring_um"] * geometry["px_per_um"] if geometry.get("ring_um") else 0.3 * geometry["r0_px"]
-    cov = angular_coverage(image, centre, geometry["r0_px"], half)
+    legend = geometry.get("legend_top_px")
+    cov = angular_coverage(image, centre, geometry["r0_px"], half,
+                           below_dy=None if legend is None else legend - geometry["centre_px"][1])
     start, length = arc if arc else (0.0, 360.0)
     on = [hit for a, hit in cov.items() if margin_deg <= (a - start) % 360.0 <= length - margin_deg]
     off = [a for a, hit in cov.items() if length + margin_deg <= (a - start) % 360.0 <= 360.0 - margin_deg and hit]

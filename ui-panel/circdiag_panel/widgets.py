@@ -170,7 +170,9 @@ class PolarPlot(QWidget):
         p.drawText(QPointF(c.x() + 4, c.y() - half + 10), "+" + second)
         self.geometry = {"centre_px": [c.x(), c.y()], "r0_px": r0_px, "r_inner_px": r_inner_px,
                          "px_per_um": k_px_per_um, "ring_um": self.ring_um, "arc": list(self.arc) if self.arc else None,
-                         "axes": list(self.axes)}
+                         "axes": list(self.axes),
+                         # the legend's row at the bottom (its coloured lines are not traces)
+                         "legend_top_px": None if compact else h - 36}
         deg = self.traces.deg
         for key in keys:
             vals = self.traces.series[key]
