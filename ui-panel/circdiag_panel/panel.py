@@ -17,9 +17,9 @@ import tempfile
 
 from PyQt5.QtCore import QFileSystemWatcher, QPoint, QProcess, Qt, QTimer, pyqtSignal
 from PyQt5.QtGui import QFont, QPixmap
-from PyQt5.QtWidgets import (QAbstractItemView, QApplication, QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
-                             QHBoxLayout, QHeaderView, QLabel, QMessageBox, QPlainTextEdit, QPushButton, QScrollArea, QSizePolicy, QSplitter,
-                             QStyle, QStyleOptionGroupBox, QTableWidget, QTableWidgetItem, QTabWidget, QVBoxLayout,
+from PyQt5.QtWidgets import (QApplication, QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QGridLayout, QGroupBox,
+                             QHBoxLayout, QLabel, QMessageBox, QPlainTextEdit, QPushButton, QScrollArea, QSizePolicy, QSplitter,
+                             QStyle, QStyleOptionGroupBox, QTableWidgetItem, QTabWidget, QVBoxLayout,
                              QWidget)
 
 from . import effects as E
@@ -30,7 +30,7 @@ from .history_trend import HistoryTrend
 from . import machine as M
 from .machine import CircleTestRunner
 from .series_view import SeriesView, fmt_effect_u, read_series, series_identity
-from .widgets import PathPreview, PolarPlot, TrendPlot, VerdictIndicator
+from .widgets import PathPreview, PolarPlot, TrendPlot, VerdictIndicator, read_only_table
 
 FAULT_NAMES = {0: "none", 1: "no-result", 2: "out-of-tolerance", 3: "stale", 4: "testing", 10: "overrun",
                11: "partial-test", 12: "too-long", 13: "analysis-failed", 14: "write-failed", 15: "lost-test",
@@ -249,14 +249,7 @@ class CircDiagPanel(QWidget):
         self.side_tabs.addTab(scroll, title)
 
     def _table(self, name, headers):
-        t = QTableWidget(0, len(headers))
-        t.setObjectName(name)
-        t.setHorizontalHeaderLabels(headers)
-        t.setEditTriggers(QAbstractItemView.NoEditTriggers)
-        t.verticalHeader().setVisible(False)
-        t.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
-        t.horizontalHeader().setStretchLastSection(True)
-        return t
+        return read_only_table(name, headers)
 
     def _build_result_tab(self):
         page = QWidget()

@@ -5,13 +5,13 @@ import math
 import os
 
 from PyQt5.QtCore import Qt
-from PyQt5.QtWidgets import (QAbstractItemView, QHBoxLayout, QHeaderView, QLabel, QScrollArea, QSplitter,
-                             QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget)
+from PyQt5.QtWidgets import (QHBoxLayout, QLabel, QScrollArea, QSplitter,
+                             QTableWidgetItem, QVBoxLayout, QWidget)
 
 from . import effects as E
 from . import results as R
 from . import trace as T
-from .widgets import PolarPlot
+from .widgets import PolarPlot, read_only_table
 
 SERIES_FILE = "latest-series.json"
 DASH = "—"
@@ -103,7 +103,7 @@ class SeriesView(QWidget):
         below = QWidget()
         bl = QHBoxLayout(below)
         bl.setContentsMargins(0, 0, 0, 0)
-        self.joint_table = self._table("series_joint_table", ["effect", "value ± u", "seen by tests", "contribution"])
+        self.joint_table = read_only_table("series_joint_table", ["effect", "value ± u", "seen by tests", "contribution"])
         bl.addWidget(self.joint_table, 3)
         self.incons_label = QLabel("")
         self.incons_label.setObjectName("series_inconsistencies_label")
@@ -117,17 +117,6 @@ class SeriesView(QWidget):
         split.addWidget(below)
         split.setStretchFactor(0, 1)
         split.setStretchFactor(1, 1)
-
-    @staticmethod
-    def _table(name, headers):
-        t = QTableWidget(0, len(headers))
-        t.setObjectName(name)
-        t.setHorizontalHeaderLabels(headers)
-        t.setEditTriggers(QAbstractItemView.NoEditTriggers)
-        t.verticalHeader().setVisible(False)
-        t.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
-        t.horizontalHeader().setStretchLastSection(True)
-        return t
 
     def _labels(self, data):
         joint = data.get("joint_tests") if isinstance(data.get("joint_tests"), list) else []

@@ -4,7 +4,8 @@ import math
 import numpy as np
 from PyQt5.QtCore import QPointF, QRectF, Qt
 from PyQt5.QtGui import QColor, QFont, QPainter, QPainterPath, QPen
-from PyQt5.QtWidgets import QFrame, QLabel, QSizePolicy, QVBoxLayout, QWidget
+from PyQt5.QtWidgets import (QAbstractItemView, QFrame, QHeaderView, QLabel, QSizePolicy, QTableWidget, QVBoxLayout,
+                             QWidget)
 
 COLOURS = {
     "ccw_measured_um": QColor(30, 90, 220), "cw_measured_um": QColor(210, 40, 40),
@@ -368,3 +369,16 @@ class PathPreview(QWidget):
         p.drawText(6, h - 6, ("inside the soft limits (margin %.1f mm)" % plan.margin_mm
                               if ok and plan.margin_mm is not None else
                               "inside the soft limits" if ok else plan.problem))
+
+
+def read_only_table(name, headers):
+    """A table of results the user reads (not edits): columns sized to their contents, the last one
+    stretched, no row numbers."""
+    t = QTableWidget(0, len(headers))
+    t.setObjectName(name)
+    t.setHorizontalHeaderLabels(headers)
+    t.setEditTriggers(QAbstractItemView.NoEditTriggers)
+    t.verticalHeader().setVisible(False)
+    t.horizontalHeader().setSectionResizeMode(QHeaderView.ResizeToContents)
+    t.horizontalHeader().setStretchLastSection(True)
+    return t
