@@ -75,3 +75,54 @@ def joint_table_mismatches(rows, series):
     if len(shown) != len(series["model"]["effects"]):
         bad.append(("rows", len(shown), len(series["model"]["effects"])))
     return bad
+
+
+def clipped_widgets(top, slack_px=2):
+    """The widgets on screen in `top` that are cut: [(objectName or text, needed_px, shown_px)].
+
+    A label is cut when the part of it that its parents leave visible is narrower than its text
+    (one line) or, for a word-wrapped label, lower than its text needs at the visible width. A scroll
+    area (a table, a scrolled page) is cut when its parents hide part of it: scrolling cannot show
+    that part. Labels inside a scroll area's viewport are left out: scrolling shows them."""
+    from PyQt5.QtCore import QPoint, QRect
+    from PyQt5.QtWidgets import QAbstractScrollArea, QLabel
+
+    def shown_rect(w):
+        """The part of w that its parents' rectangles leave on screen, in w's own coordinates."""
+        at = w.mapTo(top, QPoint(0, 0))
+        r = QRect(at, w.size()) & top.rect()
+        p = w.parentWidget()
+        while p is not None and p is not top:
+            r &= QRect(p.mapTo(top, QPoint(0, 0)), p.size())
+            p = p.parentWidget()
+        return r.translated(-at.x(), -at.y())
+
+    def inside_scroll_area(w):
+        p = w.parentWidget()
+        while p is not None and p is not top:
+            if isinstance(p, QAbstractScrollArea):
+                return True
+            p = p.parentWidget()
+        return False
+
+    out = []
+    for w in top.findChildren(QAbstractScrollArea):
+        if w.isVisible() and not inside_scroll_area(w):
+            shown = shown_rect(w)
+            if shown.width() < w.width() - slack_px or shown.height() < w.height() - slack_px:
+                out.append((w.objectName() or type(w).__name__, "%dx%d" % (w.width(), w.height()),
+                            "%dx%d" % (shown.width(), shown.height())))
+    for lab in top.findChildren(QLabel):
+        if not lab.isVisible() or not lab.text() or inside_scroll_area(lab):
+            continue
+        shown = shown_rect(lab)
+        name = lab.objectName() or lab.text()[:40]
+        if lab.wordWrap():
+            need_h = lab.heightForWidth(max(shown.width(), 1))
+            if shown.width() < lab.width() - slack_px or need_h > shown.height() + slack_px:
+                out.append((name, need_h, shown.height()))
+        else:
+            need_w = lab.sizeHint().width()
+            if need_w > shown.width() + slack_px:
+                out.append((name, need_w, shown.width()))
+    return out

@@ -25,7 +25,13 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(HERE)), "ui-panel"))
 sys.path.insert(0, HERE)
-from panel_checks import NUM, arc_coverage, joint_table_mismatches, value_u  # noqa: E402
+from panel_checks import NUM, arc_coverage, clipped_widgets, joint_table_mismatches, value_u  # noqa: E402
+
+# The room AXIS gives its tab on a 1280 x 900 screen (measured in panel_axis_tab's screenshot): the
+# panel is an embedded window there, forced to this size whatever its layout's minimum.
+AXIS_TAB_PX = (944, 618)
+# QtDragon's USER tab at its 1280 x 768 window (docs/images/panel-qtdragon.png)
+QTDRAGON_TAB_PX = (690, 370)
 
 FAILS = []
 
@@ -147,6 +153,38 @@ def main():
             check(len(got) == len(want_v) and all(abs(g_ - w_) < 0.05 + 0.01 * abs(w_) for g_, w_ in zip(got, want_v)),
                   "inconsistency %s: the per-test values shown %s = the JSON's %s" % (x["effect"], got,
                                                                                       [round(v_, 3) for v_ in want_v]))
+        # --- nothing cut at the size AXIS gives the tab (an embedded window: a child forced to the size),
+        # no scrolling needed there; at QtDragon's smaller USER tab it scrolls and still cuts nothing
+        from PyQt5.QtWidgets import QWidget
+        frame = QWidget()
+        for host, size in (("AXIS", AXIS_TAB_PX), ("QtDragon", QTDRAGON_TAB_PX)):
+            frame.resize(*size)
+            w.setParent(frame)
+            w.setGeometry(0, 0, *size)
+            frame.show()
+            w.show()
+            for page in ("Polar plot", "Series"):
+                w.plot_tabs.setCurrentIndex([w.plot_tabs.tabText(i) for i in range(w.plot_tabs.count())].index(page))
+                for _ in range(20):
+                    app.processEvents()
+                need, got = w.content.minimumSizeHint(), w.content.size()
+                cut = clipped_widgets(w.content)
+                scrolls = [b.isVisible() for b in (w.content_scroll.horizontalScrollBar(),
+                                                   w.content_scroll.verticalScrollBar())]
+                fits = need.width() <= size[0] and need.height() <= size[1]
+                check(got.width() >= need.width() and got.height() >= need.height() and not cut
+                      and (any(scrolls) != fits),
+                      "at %s's %d x %d px, %s page: the panel needs %d x %d px, is given %d x %d, scrolls %s, "
+                      "nothing cut %s" % ((host,) + size + (page, need.width(), need.height(), got.width(),
+                                                           got.height(), scrolls, cut)))
+            if host == "AXIS":
+                check(fits, "the panel fits AXIS's tab without scrolling (%d x %d in %d x %d)"
+                      % ((need.width(), need.height()) + size))
+        w.setParent(None)
+        frame.close()
+        w.resize(1600, 900)
+        w.show()
+        app.processEvents()
         if a.screenshots:
             os.makedirs(a.screenshots, exist_ok=True)
             w.grab().save(os.path.join(a.screenshots, "panel-series.png"))

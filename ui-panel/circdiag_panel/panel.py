@@ -49,6 +49,15 @@ def arc_text(test):
     return ", arc %s° from %s° (partial)" % ("?" if a is None else "%.0f" % a, "?" if s is None else "%.0f" % s)
 
 
+class _SizedByMinimum(QVBoxLayout):
+    """The panel's top layout, without height-for-width: the scroll area around it then gives the
+    panel the tab's room, or the panel's minimum where the tab is smaller, not the height its wrapped
+    labels would like at full length."""
+
+    def hasHeightForWidth(self):
+        return False
+
+
 def arc_notes(result):
     """What a partial arc cannot say: 'partial ...' and one line per model.not_identifiable entry."""
     if not isinstance(result, dict):
@@ -140,13 +149,33 @@ class CircDiagPanel(QWidget):
         return lab
 
     def _build(self):
-        top = QVBoxLayout(self)
+        # Everything sits in one scroll area: where a GUI gives the tab less room than the panel needs
+        # (QtDragon's USER tab), it scrolls instead of cutting; from AXIS's tab up it needs no scrolling.
+        outer = QVBoxLayout(self)
+        outer.setContentsMargins(0, 0, 0, 0)
+        self.content_scroll = QScrollArea()
+        self.content_scroll.setObjectName("content_scroll")
+        self.content_scroll.setWidgetResizable(True)
+        self.content_scroll.setFrameShape(QScrollArea.NoFrame)
+        self.content = QWidget()
+        self.content.setObjectName("panel_content")
+        self.content_scroll.setWidget(self.content)
+        outer.addWidget(self.content_scroll)
+        top = _SizedByMinimum(self.content)
         top.setContentsMargins(4, 4, 4, 4)
-        # header: verdict | freshness + figures
+        # header: verdict and the pins | freshness + figures. Laid out to fit the room AXIS gives its tab
+        # on a 1280 x 900 screen (944 x 618 px, tests/panel): long texts wrap, names keep one line.
         header = QHBoxLayout()
+        left = QVBoxLayout()
         self.verdict = VerdictIndicator()
-        header.addWidget(self.verdict)
+        left.addWidget(self.verdict, 1)
+        self.pins_label = self._label("pins_label", "")
+        self.pins_label.setWordWrap(True)
+        self.pins_label.setMaximumWidth(self.verdict.minimumWidth())
+        left.addWidget(self.pins_label)
+        header.addLayout(left)
         figs = QGridLayout()
+        figs.setVerticalSpacing(2)
         self.freshness_label = self._label("freshness_label", "NO RESULT", bold=True)
         f = QFont()
         f.setPointSize(12)
@@ -163,6 +192,7 @@ class CircDiagPanel(QWidget):
         self.f_ccw_label = self._label("f_ccw_label")
         self.f_cw_label = self._label("f_cw_label")
         self.test_label = self._label("test_label")
+        self.test_label.setWordWrap(True)   # "ZX R 30 mm, F 3000 mm/min, arc 197° from -6° (partial), #2"
         self.measured_by_label = self._label("measured_by_label")
         self.blind_to_label = self._label("blind_to_label", "")
         self.blind_to_label.setWordWrap(True)
@@ -173,20 +203,24 @@ class CircDiagPanel(QWidget):
         rows = [("circularity G (bidirectional)", self.circularity_label, "hysteresis H", self.hysteresis_label),
                 ("G CCW", self.g_ccw_label, "G CW", self.g_cw_label),
                 ("F CCW (max/min)", self.f_ccw_label, "F CW (max/min)", self.f_cw_label),
-                ("test", self.test_label, "measured by", self.measured_by_label)]
+                ("measured by", self.measured_by_label, None, self.blind_to_label)]
         for i, (a, wa, b, wb) in enumerate(rows):
             figs.addWidget(QLabel(a), 2 + i, 0)
             figs.addWidget(wa, 2 + i, 1)
-            figs.addWidget(QLabel(b), 2 + i, 2)
-            figs.addWidget(wb, 2 + i, 3)
-        figs.addWidget(self.blind_to_label, 6, 0, 1, 4)
+            if b is None:   # what the source cannot see, beside the source
+                figs.addWidget(wb, 2 + i, 2, 1, 2)
+            else:
+                figs.addWidget(QLabel(b), 2 + i, 2)
+                figs.addWidget(wb, 2 + i, 3)
+        figs.addWidget(QLabel("test"), 6, 0)
+        figs.addWidget(self.test_label, 6, 1, 1, 3)
+        figs.setColumnStretch(1, 1)   # the values take the room; the names keep their one line
+        figs.setColumnStretch(3, 1)
         self.arc_label = self._label("arc_label", "")
         self.arc_label.setWordWrap(True)
         self.arc_label.setFont(f_small)
         self.arc_label.setStyleSheet("color: #8a4b00")
         figs.addWidget(self.arc_label, 7, 0, 1, 4)
-        self.pins_label = self._label("pins_label", "")
-        figs.addWidget(self.pins_label, 8, 0, 1, 4)
         header.addLayout(figs, 1)
         top.addLayout(header)
 
@@ -200,7 +234,7 @@ class CircDiagPanel(QWidget):
         pl = QVBoxLayout(polar_page)
         pl.setContentsMargins(0, 0, 0, 0)
         self.polar = PolarPlot()
-        self.polar.setMinimumSize(380, 380)
+        self.polar.setMinimumSize(280, 280)   # fits AXIS's tab on a 1280 x 900 screen
         pl.addWidget(self.polar, 1)
         toggles = QHBoxLayout()
         self.series_checks = {}

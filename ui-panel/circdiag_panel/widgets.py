@@ -52,7 +52,7 @@ class VerdictIndicator(QFrame):
         self.reason_label.setAlignment(Qt.AlignCenter)
         lay.addWidget(self.word_label)
         lay.addWidget(self.reason_label)
-        self.setMinimumWidth(220)
+        self.setMinimumWidth(180)
         self.set_state("unknown", "NO RESULT", "")
 
     def set_state(self, state, word, reason):
