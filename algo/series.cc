@@ -882,6 +882,15 @@ std::vector<std::string> series_joined_names(const std::string& effect) {
   return names;
 }
 
+const Effect* library_effect_of(const std::string& name) {
+  if (const Effect* e = find_effect(name)) return e;
+  for (const auto& e : effect_library()) {
+    const std::vector<std::string> joined = series_joined_names(e->name());
+    if (std::find(joined.begin(), joined.end(), name) != joined.end()) return e.get();
+  }
+  return nullptr;
+}
+
 std::vector<std::string> series_pin_names(const std::string& effect, const ParamSpec& param) {
   std::vector<std::string> pins;
   for (const std::string& joined : series_joined_names(effect))
@@ -943,7 +952,10 @@ std::string effect_text(const std::string& library_name, const FittedEffect& f) 
 std::string series_json(const SeriesResult& r) {
   std::ostringstream o;
   o << "{\n  \"series\": {\"tests\": " << r.tests.size() << ", \"rows\": " << r.rows
-    << ", \"columns\": " << r.columns << ", \"residual_rms_um\": " << json_number(r.residual_rms_um) << "},\n";
+    << ", \"columns\": " << r.columns << ", \"residual_rms_um\": " << json_number(r.residual_rms_um);
+  if (!r.machine.empty()) o << ", \"machine\": " << json_string(r.machine);
+  if (!r.time_utc.empty()) o << ", \"time\": " << json_string(r.time_utc);
+  o << "},\n";
   o << "  \"model\": {\"effects\": [";
   for (std::size_t i = 0; i < r.effects.size(); ++i) {
     const JointEffect& e = r.effects[i];

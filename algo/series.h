@@ -88,6 +88,9 @@ struct SeriesResult {
   std::vector<LearnedEllipse> learned;  // where the tests' angular rates differ
   double residual_rms_um = 0;
   std::size_t rows = 0, columns = 0;
+  // The machine and time of the series when known (circle_diag's MACHINE_NAME
+  // and clock): `series.machine`, `series.time` in the JSON (docs/fleet.md).
+  std::string machine, time_utc;
 };
 
 // The joined name of an effect of the test `t` in a report over several
@@ -117,6 +120,11 @@ std::string series_text(const SeriesResult& r);
 // squareness_zx, squareness_yz), a per-test effect none. The names of
 // circle_diag's series pins (docs/hal-reference.md).
 std::vector<std::string> series_joined_names(const std::string& effect);
+// The library effect behind a name of a result: the name itself for a
+// library effect (backlash_z), the effect a joined name was made from
+// (squareness_zx -> squareness, servo_mismatch_xy -> servo_mismatch);
+// null for neither. The fleet history's trends take both (docs/fleet.md).
+const Effect* library_effect_of(const std::string& name);
 // circle_diag's series pins of one parameter, after the instance's prefix:
 // series.<joined>-<param> as param_pin_name() (series.squareness-xy-urad);
 // each has a standard uncertainty beside it, the same name + "-u".

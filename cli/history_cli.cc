@@ -15,6 +15,7 @@
 #include "file_safety.h"
 #include "mqtt.h"
 #include "queries.h"
+#include "series.h"
 #include "trajectory.h"
 #include "trend_plot.h"
 
@@ -67,7 +68,7 @@ std::string db_url(const Args& a, const std::string& fallback) {
 std::string unit_of(const std::string& effect, const std::string& param) {
   if (effect == "circularity") return "um";
   std::string unit = param;
-  if (const Effect* e = find_effect(effect))
+  if (const Effect* e = library_effect_of(effect))  // squareness_zx: squareness's units
     for (const ParamSpec& p : e->params())
       if (p.name == param) unit = p.unit;
   // The plots' font is ASCII: µ as u.
@@ -192,7 +193,9 @@ int history_list(const std::vector<std::string>& args) {
       std::cout << (i ? ",\n  " : "\n  ") << "{\"id\": " << quote(r.id) << ", \"machine\": " << quote(r.machine)
                 << ", \"time\": " << quote(r.time_utc) << ", \"plane\": " << quote(r.plane)
                 << ", \"source\": " << quote(r.source) << ", \"ok\": " << (r.verdict_ok ? "true" : "false")
-                << ", \"reasons\": " << quote(r.reasons) << "}";
+                << ", \"reasons\": " << quote(r.reasons) << ", \"kind\": " << quote(r.kind);
+      if (r.kind == "series") std::cout << ", \"tests\": " << r.series_tests;
+      std::cout << ", \"series\": " << (r.member_of.empty() ? "null" : quote(r.member_of)) << "}";
     }
     std::cout << "]}\n";
     return 0;
@@ -200,6 +203,8 @@ int history_list(const std::vector<std::string>& args) {
   for (const ResultRecord& r : rows)
     std::cout << r.time_utc << "  " << printable_message(r.machine, 40) << "  " << r.plane << "  " << r.source << "  "
               << (r.verdict_ok ? "ok" : "NOT OK") << "  " << r.id.substr(0, 12)
+              << (r.kind == "series" ? "  series of " + std::to_string(r.series_tests) + " tests" : "")
+              << (r.member_of.empty() ? "" : "  in series " + r.member_of.substr(0, 12))
               << (r.reasons.empty() ? "" : "  " + printable_message(r.reasons, 200)) << "\n";
   std::cout << rows.size() << " results\n";
   return 0;
@@ -228,7 +233,8 @@ int history_trend(const std::vector<std::string>& args) {
   Limits limits;
   if (!read_limits(a, limits, err)) return bad("trend", err);
   const std::string name = effect.substr(0, effect.find('.'));
-  if (name != "circularity" && !find_effect(name)) return bad("trend", "unknown effect '" + name + "'");
+  // A library effect, or a series' joined name (squareness_zx, servo_mismatch_xy).
+  if (name != "circularity" && !library_effect_of(name)) return bad("trend", "unknown effect '" + name + "'");
   a.get("--plot", plot);
   if (!plot.empty() && !check_outputs({plot}, {}, err)) return bad("trend", err);
   auto store = open_store(db_url(a, "history.db"), true, err);

@@ -4,7 +4,23 @@
 #include <cmath>
 #include <map>
 
+#include "series.h"
+
 namespace circdiag::history {
+
+namespace {
+
+// The limit of an effect's first parameter: its own, else its library
+// effect's (squareness=30 limits a series' squareness_xy, _zx and _yz, as
+// series_verdict does). 0: none.
+double limit_of(const Limits& limits, const std::string& effect) {
+  auto it = limits.find(effect);
+  if (it == limits.end())
+    if (const Effect* e = library_effect_of(effect)) it = limits.find(e->name());
+  return it == limits.end() ? 0 : it->second;
+}
+
+}  // namespace
 
 bool effect_trend(Store& store, const std::string& machine, const std::string& effect_spec, double limit,
                   const Limits& limits, EffectTrend& out, std::string& error) {
@@ -17,10 +33,7 @@ bool effect_trend(Store& store, const std::string& machine, const std::string& e
   std::vector<SeriesValue> series;
   if (!store.series(machine, out.effect, out.param, series, error)) return false;
   out.limit = limit;
-  if (!(limit > 0) && first_param) {
-    const auto it = limits.find(out.effect);
-    if (it != limits.end()) out.limit = it->second;
-  }
+  if (!(limit > 0) && first_param) out.limit = limit_of(limits, out.effect);
   for (const SeriesValue& v : series) out.points.push_back({v.time_s, v.value});
   out.trend = fit_trend(out.points, out.limit);
   return true;
@@ -34,8 +47,11 @@ bool fleet_status(Store& store, const Limits& limits, std::vector<MachineStatus>
   std::vector<ResultRecord> latest;
   std::vector<SeriesSummary> series;
   if (!store.summaries(latest, series, error)) return false;
-  std::map<std::pair<std::string, std::string>, const SeriesSummary*> by_key;
-  for (const SeriesSummary& s : series) by_key[{s.machine, s.effect}] = &s;
+  // Each machine's series with a limit, in the effects' order.
+  std::map<std::string, std::map<std::string, std::pair<const SeriesSummary*, double>>> limited;
+  for (const SeriesSummary& s : series)
+    if (const double limit = limit_of(limits, s.effect); limit > 0 && s.points > 0)
+      limited[s.machine][s.effect] = {&s, limit};
   for (const ResultRecord& r : latest) {
     MachineStatus m;
     m.machine = r.machine;
@@ -43,10 +59,9 @@ bool fleet_status(Store& store, const Limits& limits, std::vector<MachineStatus>
     m.time_s = r.time_s;
     m.verdict_ok = r.verdict_ok;
     m.reasons = r.reasons;
-    for (const auto& [effect, limit] : limits) {
-      const auto it = by_key.find({r.machine, effect});
-      if (it == by_key.end() || it->second->points == 0) continue;
-      const SeriesSummary& s = *it->second;
+    for (const auto& [effect, entry] : limited[r.machine]) {
+      const SeriesSummary& s = *entry.first;
+      const double limit = entry.second;
       const double ratio = std::fabs(s.last_value) / limit;
       if (ratio > m.worst_ratio) {
         m.worst_ratio = ratio;

@@ -6,7 +6,7 @@
 
 namespace circdiag::history::sql {
 
-constexpr int kSchemaVersion = 2;  // 2: the machines and series summaries
+constexpr int kSchemaVersion = 3;  // 2: the machines and series summaries; 3: series results
 
 // One statement per entry (PostgreSQL's prepared statements take one).
 constexpr const char* kSchema[] = {
@@ -19,7 +19,8 @@ constexpr const char* kSchema[] = {
     " source TEXT NOT NULL,"
     " verdict_ok INTEGER NOT NULL,"
     " reasons TEXT NOT NULL,"
-    " json TEXT NOT NULL)",
+    " json TEXT NOT NULL,"
+    " kind TEXT NOT NULL DEFAULT 'test')",  // 'test' or 'series' (version 3)
     "CREATE INDEX IF NOT EXISTS results_by_machine_time ON results (machine, time_s)",
     "CREATE TABLE IF NOT EXISTS effect_values ("
     " result_id TEXT NOT NULL REFERENCES results (id),"
@@ -29,6 +30,9 @@ constexpr const char* kSchema[] = {
     " param TEXT NOT NULL,"
     " param_rank INTEGER NOT NULL,"         // 0: the effect's first parameter
     " value DOUBLE PRECISION NOT NULL,"
+    // A test's own value that a series' joint value supersedes: the series'
+    // id ('' for a point of the trends; version 3, docs/fleet.md "Series").
+    " superseded_by TEXT NOT NULL DEFAULT '',"
     " PRIMARY KEY (result_id, effect, param))",
     // Covering (value included): the fleet query reads the index alone.
     "CREATE INDEX IF NOT EXISTS effect_values_series ON effect_values (effect, param_rank, machine, time_s, value)",
@@ -65,6 +69,28 @@ constexpr const char* kSchema[] = {
     " cov_level_slope DOUBLE PRECISION NOT NULL DEFAULT 0,"
     " fit_last_s DOUBLE PRECISION NOT NULL DEFAULT 0,"
     " PRIMARY KEY (machine, effect))",
+    // A series result's tests (version 3): how each is found among the
+    // single results (by the id the series names, else by machine, time and
+    // plane), and the library effects fitted jointly with it (space-separated).
+    "CREATE TABLE IF NOT EXISTS series_members ("
+    " series_id TEXT NOT NULL REFERENCES results (id),"
+    " test_index INTEGER NOT NULL,"
+    " label TEXT NOT NULL,"
+    " plane TEXT NOT NULL,"
+    " machine TEXT NOT NULL,"
+    " has_time INTEGER NOT NULL,"
+    " time_s DOUBLE PRECISION NOT NULL,"
+    " result_id TEXT NOT NULL,"
+    " joint_effects TEXT NOT NULL,"
+    " PRIMARY KEY (series_id, test_index))",
+    "CREATE INDEX IF NOT EXISTS series_members_by_machine ON series_members (machine, time_s)",
+    // The single results found for a series' tests.
+    "CREATE TABLE IF NOT EXISTS series_member_results ("
+    " series_id TEXT NOT NULL REFERENCES results (id),"
+    " test_index INTEGER NOT NULL,"
+    " result_id TEXT NOT NULL REFERENCES results (id),"
+    " PRIMARY KEY (series_id, test_index, result_id))",
+    "CREATE INDEX IF NOT EXISTS series_member_results_by_result ON series_member_results (result_id)",
     "CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)",
 };
 
@@ -80,8 +106,15 @@ constexpr const char* kMigrateTo2[] = {
     "UPDATE series SET last_value = (SELECT v.value FROM effect_values v WHERE v.machine = series.machine"
     " AND v.effect = series.effect AND v.param_rank = 0 ORDER BY v.time_s DESC, v.value DESC LIMIT 1)",
 };
-// First in the migration's transaction: no row changed, another process migrated.
+// Version 2 had single results only: the series' columns, with their defaults
+// (every stored result a test, every value a point of the trends).
+constexpr const char* kMigrateTo3[] = {
+    "ALTER TABLE results ADD COLUMN kind TEXT NOT NULL DEFAULT 'test'",
+    "ALTER TABLE effect_values ADD COLUMN superseded_by TEXT NOT NULL DEFAULT ''",
+};
+// Each first in its migration's transaction: no row changed, another process migrated.
 constexpr const char* kClaimMigrationTo2 = "UPDATE schema_version SET version = 2 WHERE version = 1";
+constexpr const char* kClaimMigrationTo3 = "UPDATE schema_version SET version = 3 WHERE version = 2";
 
 constexpr const char* kSchemaVersionGet = "SELECT version FROM schema_version";
 constexpr const char* kSchemaVersionSet = "INSERT INTO schema_version (version) VALUES (?)";
@@ -97,8 +130,8 @@ struct RowsStatement {
 };
 // The new results' ids come back (a result stored before: no row).
 constexpr RowsStatement kInsertResults = {
-    "INSERT INTO results (id, machine, time_utc, time_s, plane, source, verdict_ok, reasons, json) VALUES ",
-    "(?, ?, ?, ?, ?, ?, ?, ?, ?)", " ON CONFLICT (id) DO NOTHING RETURNING id"};
+    "INSERT INTO results (id, machine, time_utc, time_s, plane, source, verdict_ok, reasons, json, kind) VALUES ",
+    "(?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", " ON CONFLICT (id) DO NOTHING RETURNING id"};
 constexpr RowsStatement kInsertValues = {
     "INSERT INTO effect_values (result_id, machine, time_s, effect, param, param_rank, value) VALUES ",
     "(?, ?, ?, ?, ?, ?, ?)", " ON CONFLICT (result_id, effect, param) DO NOTHING"};
@@ -122,11 +155,44 @@ constexpr RowsStatement kUpsertSeries = {
     " AND excluded.last_value > series.last_value) THEN excluded.last_value ELSE series.last_value END,"
     " last_time_s = CASE WHEN excluded.last_time_s > series.last_time_s THEN excluded.last_time_s"
     " ELSE series.last_time_s END"};
+// Series results (docs/fleet.md, "Series"): their tests, the single
+// results that are those tests, and the test's values their joint values supersede.
+constexpr RowsStatement kInsertSeriesMembers = {
+    "INSERT INTO series_members (series_id, test_index, label, plane, machine, has_time, time_s, result_id,"
+    " joint_effects) VALUES ",
+    "(?, ?, ?, ?, ?, ?, ?, ?, ?)", " ON CONFLICT (series_id, test_index) DO NOTHING"};
+// The tests of the series of some machines (a batch's new single results may be some).
+constexpr RowsStatement kSeriesMembersOf = {
+    "SELECT series_id, test_index, machine, has_time, time_s, plane, result_id, joint_effects FROM series_members"
+    " WHERE machine IN (",
+    "?", ")"};
+constexpr const char* kTestResultById = "SELECT id, machine FROM results WHERE id = ? AND kind = 'test'";
+constexpr const char* kTestResultsOf =
+    "SELECT id, machine FROM results WHERE machine = ? AND time_s = ? AND plane = ? AND kind = 'test'";
+constexpr RowsStatement kInsertMemberResults = {
+    "INSERT INTO series_member_results (series_id, test_index, result_id) VALUES ", "(?, ?, ?)",
+    " ON CONFLICT (series_id, test_index, result_id) DO NOTHING"};
+// series id, the test's result id, then its jointly fitted effects (one `?` each).
+constexpr RowsStatement kSupersede = {
+    "UPDATE effect_values SET superseded_by = ? WHERE result_id = ? AND superseded_by = '' AND effect IN (", "?",
+    ")"};
+// A series whose points changed otherwise than by new ones: counted again,
+// its latest value read again, and refitted (fit_points -1).
+constexpr const char* kRecountSeries =
+    "UPDATE series SET"
+    " points = (SELECT COUNT(*) FROM effect_values v WHERE v.machine = series.machine AND v.effect = series.effect"
+    " AND v.param_rank = 0 AND v.superseded_by = ''),"
+    " last_time_s = COALESCE((SELECT MAX(v.time_s) FROM effect_values v WHERE v.machine = series.machine"
+    " AND v.effect = series.effect AND v.param_rank = 0 AND v.superseded_by = ''), 0),"
+    " last_value = COALESCE((SELECT v.value FROM effect_values v WHERE v.machine = series.machine"
+    " AND v.effect = series.effect AND v.param_rank = 0 AND v.superseded_by = ''"
+    " ORDER BY v.time_s DESC, v.value DESC LIMIT 1), 0),"
+    " fit_points = -1 WHERE machine = ? AND effect = ?";
 constexpr const char* kStaleSeries = "SELECT machine, effect FROM series WHERE fit_points <> points";
 // The first parameter of one effect of one machine, in the series' order.
 constexpr const char* kFirstParamSeries =
     "SELECT time_s, value FROM effect_values WHERE machine = ? AND effect = ? AND param_rank = 0"
-    " ORDER BY time_s, value";
+    " AND superseded_by = '' ORDER BY time_s, value";
 constexpr const char* kStoreFit =
     "UPDATE series SET fit_points = ?, fitted = ?, significant = ?, t0_s = ?, level = ?, level_u = ?,"
     " slope_per_day = ?, slope_u = ?, cov_level_slope = ?, fit_last_s = ? WHERE machine = ? AND effect = ?";
@@ -136,16 +202,21 @@ constexpr const char* kSeriesSummaries =
     "SELECT machine, effect, points, last_time_s, last_value, fit_points, fitted, significant, t0_s, level, level_u,"
     " slope_per_day, slope_u, cov_level_slope, fit_last_s FROM series ORDER BY machine, effect";
 
-// list: machine ("" = all), since, limit (-1 = all)
+// list: machine ("" = all), since, limit (-1 = all); a series' test count,
+// the series a test belongs to ('': none; two: the smaller id).
 constexpr const char* kList =
-    "SELECT id, machine, time_utc, time_s, plane, source, verdict_ok, reasons FROM results"
-    " WHERE (? = '' OR machine = ?) AND time_s >= ? ORDER BY time_s, id LIMIT ?";
+    "SELECT id, machine, time_utc, time_s, plane, source, verdict_ok, reasons, kind,"
+    " (SELECT COUNT(*) FROM series_members m WHERE m.series_id = results.id),"
+    " COALESCE((SELECT MIN(l.series_id) FROM series_member_results l WHERE l.result_id = results.id), '')"
+    " FROM results WHERE (? = '' OR machine = ?) AND time_s >= ? ORDER BY time_s, id LIMIT ?";
 
 // The first parameter's name of an effect of a machine.
 constexpr const char* kFirstParam =
-    "SELECT param FROM effect_values WHERE machine = ? AND effect = ? AND param_rank = 0 LIMIT 1";
+    "SELECT param FROM effect_values WHERE machine = ? AND effect = ? AND param_rank = 0 AND superseded_by = ''"
+    " LIMIT 1";
 constexpr const char* kSeries =
-    "SELECT time_s, value FROM effect_values WHERE machine = ? AND effect = ? AND param = ? ORDER BY time_s, value";
+    "SELECT time_s, value FROM effect_values WHERE machine = ? AND effect = ? AND param = ? AND superseded_by = ''"
+    " ORDER BY time_s, value";
 
 constexpr const char* kJsonOf = "SELECT json FROM results WHERE id = ?";
 

@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <iterator>
 #include <map>
 #include <set>
-
+#include <tuple>
+#include <sstream>
 
 namespace circdiag::history {
 
@@ -33,7 +35,19 @@ bool SqlStore::create_schema(std::string& error) {
     return false;
   if (version < 0)
     return exec(sql::kSchemaVersionSet, {SqlValue::of_int(sql::kSchemaVersion)}, nullptr, nullptr, error);
-  if (version == 1) {  // the summaries from the results, in one transaction
+  // Each older version up one step, each step in one transaction.
+  struct Migration {
+    long long from;
+    const char* claim;
+    const char* const* statements;
+    std::size_t count;
+  };
+  const Migration migrations[] = {
+      {1, sql::kClaimMigrationTo2, sql::kMigrateTo2, std::size(sql::kMigrateTo2)},  // the summaries from the results
+      {2, sql::kClaimMigrationTo3, sql::kMigrateTo3, std::size(sql::kMigrateTo3)},  // the series' columns
+  };
+  for (const Migration& m : migrations) {
+    if (version != m.from) continue;
     auto rollback = [&] {
       std::string ignored;
       exec("ROLLBACK", ignored);
@@ -41,11 +55,11 @@ bool SqlStore::create_schema(std::string& error) {
     };
     long long claimed = 0;
     if (!exec("BEGIN", error)) return false;
-    if (!exec(sql::kClaimMigrationTo2, {}, nullptr, &claimed, error)) return rollback();
-    for (const char* statement : sql::kMigrateTo2)
-      if (claimed && !exec(statement, error)) return rollback();
+    if (!exec(m.claim, {}, nullptr, &claimed, error)) return rollback();
+    for (std::size_t i = 0; i < m.count; ++i)
+      if (claimed && !exec(m.statements[i], error)) return rollback();
     if (!exec("COMMIT", error)) return false;
-    version = 2;
+    version = m.from + 1;
   }
   if (version > sql::kSchemaVersion) {
     error = "the history database has schema version " + std::to_string(version) + ", newer than this circdiag's " +
@@ -87,7 +101,7 @@ bool SqlStore::insert(const std::vector<ResultRecord>& records, std::size_t& add
       result_rows.insert(result_rows.end(),
                          {SqlValue::of(r.id), SqlValue::of(r.machine), SqlValue::of(r.time_utc), SqlValue::of(r.time_s),
                           SqlValue::of(r.plane), SqlValue::of(r.source), SqlValue::of_int(r.verdict_ok ? 1 : 0),
-                          SqlValue::of(r.reasons), SqlValue::of(r.json)});
+                          SqlValue::of(r.reasons), SqlValue::of(r.json), SqlValue::of(r.kind)});
   if (!exec("BEGIN", error)) return false;
   auto fail = [&](const std::string& e) {
     std::string ignored;
@@ -98,7 +112,7 @@ bool SqlStore::insert(const std::vector<ResultRecord>& records, std::size_t& add
   };
   std::set<std::string> fresh;  // the results not stored before
   std::string e;
-  if (!exec_rows(sql::kInsertResults, 9, result_rows, [&](const SqlRow& row) { fresh.insert(row.text(0)); }, e))
+  if (!exec_rows(sql::kInsertResults, 10, result_rows, [&](const SqlRow& row) { fresh.insert(row.text(0)); }, e))
     return fail(e);
   // Their values, each machine's latest result and each series' new points.
   std::vector<SqlValue> value_rows;
@@ -108,9 +122,11 @@ bool SqlStore::insert(const std::vector<ResultRecord>& records, std::size_t& add
     double last_time_s = 0, last_value = 0;
   };
   std::map<std::pair<std::string, std::string>, Points> series;  // by (machine, effect)
+  std::vector<const ResultRecord*> stored;  // the new ones
   for (const ResultRecord& r : records) {
     if (!fresh.erase(r.id)) continue;  // stored before, or a second copy in this batch
     ++added;
+    stored.push_back(&r);
     const ResultRecord*& l = latest[r.machine];
     if (!l || r.time_s > l->time_s || (r.time_s == l->time_s && r.id < l->id)) l = &r;
     std::set<std::pair<std::string, std::string>> params;  // a parameter twice in a result: the first
@@ -139,9 +155,109 @@ bool SqlStore::insert(const std::vector<ResultRecord>& records, std::size_t& add
                                            SqlValue::of(p.last_time_s), SqlValue::of(p.last_value)});
   if (!exec_rows(sql::kInsertValues, 7, value_rows, nullptr, e) ||
       !exec_rows(sql::kUpsertMachines, 8, machine_rows, nullptr, e) ||
-      !exec_rows(sql::kUpsertSeries, 5, series_rows, nullptr, e))
+      !exec_rows(sql::kUpsertSeries, 5, series_rows, nullptr, e) || !link_series(stored, e))
     return fail(e);
   if (!exec("COMMIT", error)) return fail(error);
+  return true;
+}
+
+namespace {
+
+std::string joined_words(const std::vector<std::string>& words) {
+  std::string out;
+  for (const std::string& w : words) out += (out.empty() ? "" : " ") + w;
+  return out;
+}
+
+std::vector<std::string> split_words(const std::string& text) {
+  std::istringstream in(text);
+  std::vector<std::string> out;
+  for (std::string w; in >> w;) out.push_back(w);
+  return out;
+}
+
+}  // namespace
+
+bool SqlStore::link_series(const std::vector<const ResultRecord*>& fresh, std::string& error) {
+  // A series' test as stored in series_members.
+  struct Member {
+    std::string series_id, machine, plane, result_id;
+    long long index = 0;
+    bool has_time = false;
+    double time_s = 0;
+    std::vector<std::string> joint_effects;
+  };
+  std::vector<SqlValue> member_rows;
+  std::vector<Member> new_members;
+  std::set<std::string> machines;  // of the new single results
+  for (const ResultRecord* r : fresh) {
+    if (r->kind != "series") {
+      machines.insert(r->machine);
+      continue;
+    }
+    for (const SeriesMember& m : r->members) {
+      member_rows.insert(member_rows.end(),
+                         {SqlValue::of(r->id), SqlValue::of_int(m.index), SqlValue::of(m.label), SqlValue::of(m.plane),
+                          SqlValue::of(m.machine), SqlValue::of_int(m.has_time ? 1 : 0), SqlValue::of(m.time_s),
+                          SqlValue::of(m.result_id), SqlValue::of(joined_words(m.joint_effects))});
+      new_members.push_back({r->id, m.machine, m.plane, m.result_id, m.index, m.has_time, m.time_s, m.joint_effects});
+    }
+  }
+  if (new_members.empty() && machines.empty()) return true;
+  if (!exec_rows(sql::kInsertSeriesMembers, 9, member_rows, nullptr, error)) return false;
+  // The links: (series, test index, result) -> the result's machine and the effects superseded.
+  struct Link {
+    std::string machine;
+    const std::vector<std::string>* effects;
+  };
+  std::map<std::tuple<std::string, long long, std::string>, Link> links;
+  // A new series' tests among every stored single result (this batch's too).
+  for (const Member& m : new_members) {
+    auto found = [&](const SqlRow& row) { links.insert({{m.series_id, m.index, row.text(0)}, {row.text(1), &m.joint_effects}}); };
+    if (!m.result_id.empty()) {
+      if (!exec(sql::kTestResultById, {SqlValue::of(m.result_id)}, found, nullptr, error)) return false;
+    } else if (m.has_time &&
+               !exec(sql::kTestResultsOf, {SqlValue::of(m.machine), SqlValue::of(m.time_s), SqlValue::of(m.plane)},
+                     found, nullptr, error)) {
+      return false;
+    }
+  }
+  // The new single results among the tests of every stored series (the new ones' too: the links dedupe).
+  std::vector<Member> old_members;
+  std::vector<SqlValue> machine_values;
+  for (const std::string& machine : machines) machine_values.push_back(SqlValue::of(machine));
+  if (!exec_rows(sql::kSeriesMembersOf, 1, machine_values, [&](const SqlRow& row) {
+        old_members.push_back({row.text(0), row.text(2), row.text(5), row.text(6), row.integer(1),
+                               row.integer(3) != 0, row.real(4), split_words(row.text(7))});
+      }, error))
+    return false;
+  for (const Member& m : old_members)
+    for (const ResultRecord* r : fresh) {
+      if (r->kind == "series") continue;
+      const bool same = m.result_id.empty()
+                            ? m.has_time && r->machine == m.machine && r->time_s == m.time_s && r->plane == m.plane
+                            : r->id == m.result_id;
+      if (same) links.insert({{m.series_id, m.index, r->id}, {r->machine, &m.joint_effects}});
+    }
+  if (links.empty()) return true;
+  std::vector<SqlValue> link_rows;
+  std::set<std::pair<std::string, std::string>> recount;  // (machine, effect)
+  for (const auto& [key, link] : links) {
+    const auto& [series_id, index, result_id] = key;
+    link_rows.insert(link_rows.end(), {SqlValue::of(series_id), SqlValue::of_int(index), SqlValue::of(result_id)});
+    if (link.effects->empty()) continue;
+    std::vector<SqlValue> params = {SqlValue::of(series_id), SqlValue::of(result_id)};
+    for (const std::string& effect : *link.effects) {
+      params.push_back(SqlValue::of(effect));
+      recount.insert({link.machine, effect});
+    }
+    long long changed = 0;
+    if (!exec(rows_text(sql::kSupersede, link.effects->size()), params, nullptr, &changed, error)) return false;
+  }
+  if (!exec_rows(sql::kInsertMemberResults, 3, link_rows, nullptr, error)) return false;
+  for (const auto& [machine, effect] : recount)
+    if (!exec(sql::kRecountSeries, {SqlValue::of(machine), SqlValue::of(effect)}, nullptr, nullptr, error))
+      return false;
   return true;
 }
 
@@ -150,7 +266,12 @@ bool SqlStore::list(const ListFilter& f, std::vector<ResultRecord>& out, std::st
   const long long limit = f.limit ? static_cast<long long>(f.limit) : INT64_MAX;
   return exec(sql::kList,
               {SqlValue::of(f.machine), SqlValue::of(f.machine), SqlValue::of(f.since_s), SqlValue::of_int(limit)},
-              [&](const SqlRow& r) { out.push_back(summary_of(r)); }, nullptr, error);
+              [&](const SqlRow& r) {
+                out.push_back(summary_of(r));
+                out.back().kind = r.text(8);
+                out.back().series_tests = r.integer(9);
+                out.back().member_of = r.text(10);
+              }, nullptr, error);
 }
 
 bool SqlStore::series(const std::string& machine, const std::string& effect, std::string& param,

@@ -59,6 +59,11 @@ class SqlStore : public Store {
   // Runs `statement` over `values` (whole rows) in pieces of kRowsPerStatement rows.
   bool exec_rows(const sql::RowsStatement& statement, std::size_t columns, const std::vector<SqlValue>& values,
                  const RowHandler& row, std::string& error);
+  // In insert's transaction, after the new results' rows: links the series'
+  // tests to their single results, both ways (a series after its tests, or
+  // before them), marks the tests' values the joint ones supersede, and
+  // recounts the trends' summaries those changed.
+  bool link_series(const std::vector<const ResultRecord*>& fresh, std::string& error);
   std::map<std::pair<const char*, std::size_t>, std::string> rows_texts_;
 };
 

@@ -31,6 +31,9 @@ foreach(src ${FLEET_TESTS})
   if(name STREQUAL "test_trend_truth")
     set_tests_properties(${name} PROPERTIES LABELS "fleet;long")
   endif()
+  if(name STREQUAL "test_history_series")  # a version-2 database file made by the circdiag before series
+    target_compile_definitions(${name} PRIVATE HISTORY_V2_SQL="${CMAKE_CURRENT_SOURCE_DIR}/data/history-v2.sql")
+  endif()
   if(name MATCHES "tls")  # its own broker (TLS and a password required), no fixture
     target_compile_definitions(${name} PRIVATE MQTT_FIXTURE="${CMAKE_CURRENT_SOURCE_DIR}/mqtt_fixture.py")
   endif()
