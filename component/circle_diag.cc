@@ -21,6 +21,7 @@
 //   loadusr -Wn circle-diag circle_diag --results DIR [--ini FILE] [--key N]
 // Without HAL, for checking a capture and the result writing:
 //   circle_diag --replay capture.csv --results DIR [--ini FILE]
+//   circle_diag --replay xy.csv --replay zx.csv --replay yz.csv ...   (one series)
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -75,23 +76,41 @@ int replay(const Config& c, ResultsStore& store) {
                  code(c.config_fault), fault_name(c.config_fault));
     return 2;
   }
-  Trajectory traj;
-  std::string err;
-  if (!load_trajectory(c.replay, traj, err)) {
-    std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
-    return 2;
-  }
+  // One capture: one test. Several: the tests of one series, as one program
+  // run makes them (the last test's run analyses the series).
   TestPipeline pipeline(c, store);
-  Outcome o = pipeline.run(traj, 0, CaptureFlags{});
+  std::vector<std::string> stems;
+  Outcome o;
   StatusReport s;
+  for (std::size_t i = 0; i < c.replays.size(); ++i) {
+    Trajectory traj;
+    std::string err;
+    if (!load_trajectory(c.replays[i], traj, err)) {
+      std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
+      return 2;
+    }
+    CaptureFlags flags;
+    if (i + 1 == c.replays.size() && i > 0) flags.series_stems = stems;
+    o = pipeline.run(traj, static_cast<unsigned>(i), flags);
+    ++s.tests;
+    if (!o.have_result) break;  // a series without this test: none
+    stems.push_back(o.stem);
+  }
   s.fault = o.fault;
-  s.ok = o.fault == Fault::none;
-  s.tests = 1;
   s.result_stem = o.have_result ? o.stem : std::string();
   s.message = o.message;
+  if (c.replays.size() > 1 && o.have_result) {
+    s.fault = o.series.fault;
+    s.message = o.series.message;
+    s.series_stem = o.series.have_result ? o.series.stem : std::string();
+  } else if (c.replays.size() > 1) {
+    s.fault = Fault::series_test_fault;
+    s.message = "test " + std::to_string(s.tests) + " of the series: " + o.message;
+  }
+  s.ok = s.fault == Fault::none;
   store.write_status(s);
   std::printf("%s", store.status_json(s).c_str());
-  return o.fault == Fault::none || o.fault == Fault::out_of_tolerance ? 0 : 1;
+  return s.fault == Fault::none || s.fault == Fault::out_of_tolerance ? 0 : 1;
 }
 
 // ------------------------------------------------------------ the HAL loop

@@ -18,7 +18,8 @@ namespace circdiag {
 
 const char* const kUsage =
     "usage: circle_diag --results DIR [--ini FILE] [--config FILE] [--key N] [--name NAME]\n"
-    "                   [--max-age-s S] [--replay CAPTURE.csv]\n";
+    "                   [--max-age-s S] [--replay CAPTURE.csv]...\n"
+    "(--replay more than once: the captures are the tests of one series)\n";
 
 namespace {
 
@@ -208,7 +209,9 @@ bool configure(int argc, char** argv, Config& c, bool& help, std::string& error)
     } else if (a == "--config") {
       if (!value(config_file)) return false;
     } else if (a == "--replay") {
-      if (!value(c.replay)) return false;
+      if (!value(v)) return false;
+      if (c.replay.empty()) c.replay = v;
+      c.replays.push_back(v);
     } else if (a == "--name") {
       if (!value(c.name)) return false;
     } else if (a == "--key") {

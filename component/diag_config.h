@@ -5,6 +5,7 @@
 #pragma once
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include "analysis.h"
 #include "capture_checks.h"
@@ -17,6 +18,9 @@ struct Config {
   std::string results;
   std::string ini;
   std::string replay;
+  // Every --replay in order: more than one are the tests of one series,
+  // as one program run of SERIES_TESTS tests (docs/hal-reference.md).
+  std::vector<std::string> replays;
   int key = 0x63646731;
   bool key_given = false;
   double max_age_s = 86400;

@@ -8,6 +8,7 @@
 #include "effect.h"
 #include "measurement_source.h"
 #include "mqtt.h"
+#include "record.h"
 #include "plot.h"
 #include "recognition/machines.h"
 #include "series.h"
@@ -210,6 +211,16 @@ SeriesOutcome TestPipeline::run_series(const std::vector<std::string>& stems, un
     }
     return so;
   }
+  // The fleet history's keys (docs/fleet.md, "Series"): the machine and time as
+  // a single result has them, and each test's own result by its id (the
+  // SHA-256 of its file, as the history keys it).
+  if (!cfg_.machine_name.empty()) r.machine = cfg_.machine_name;
+  r.time_utc = utc_now();
+  std::vector<std::string> test_ids;
+  for (const std::string& st : stems) {
+    std::string text, ignored;
+    test_ids.push_back(read_file_text(store_.path(st, ".json"), text, ignored) ? history::content_hash(text) : "");
+  }
   const Verdict v = series_verdict(r, cfg_.analysis.tolerances);
   const Fault verdict = verdict_fault(v.ok);
   std::vector<std::string> tests;
@@ -223,7 +234,8 @@ SeriesOutcome TestPipeline::run_series(const std::vector<std::string>& stems, un
     json.insert(brace + 1,
                 "\n  \"circdiag\": {\"series_stem\": \"" + so.stem +
                     "\", \"test_seq\": " + std::to_string(seq) + ", \"captured_at\": \"" +
-                    iso_now() + "\", \"test_results\": " + json_list(tests) + ", \"plot\": \"" +
+                    iso_now() + "\", \"test_results\": " + json_list(tests) +
+                    ", \"test_result_ids\": " + json_list(test_ids) + ", \"plot\": \"" +
                     so.stem + ".png\", \"measured_by\": \"" + cfg_.measured_by +
                     "\"},\n  \"verdict\": {\"ok\": " + (v.ok ? "true" : "false") +
                     ", \"fault_code\": " + std::to_string(code(verdict)) + ", \"fault\": \"" +
@@ -242,6 +254,9 @@ SeriesOutcome TestPipeline::run_series(const std::vector<std::string>& stems, un
     so.message = "cannot write the series' results: " + err;
     return so;
   }
+  // The fleet (docs/fleet.md): queued on disk like a single result, sent by its own thread.
+  if (!history::publish_result(cfg_.results, cfg_.mqtt_url, cfg_.mqtt_credentials, json, err))
+    std::fprintf(stderr, "circle_diag: MQTT: %s\n", err.c_str());
   so.have_result = true;
   so.fault = verdict;
   for (std::size_t i = 0; i < v.reasons.size(); ++i) so.message += (i ? "; " : "") + v.reasons[i];

@@ -316,3 +316,63 @@ BOOST_AUTO_TEST_CASE(credentials_from_a_file_or_the_environment_never_the_comman
   BOOST_TEST(sent.exit_code == 0, sent.err);
   BOOST_TEST(queued(dir + "/q") == 2u);
 }
+
+BOOST_AUTO_TEST_CASE(a_series_from_circle_diag_goes_through_the_broker_into_postgresql_linked_to_its_tests) {
+  const std::string dir = fresh_dir("mqtt_series");
+  const std::string db = fresh_database("series_broker");
+  auto m = mqtt_state();
+  write_text(dir + "/machine.ini", "[CIRCDIAG]\nMACHINE_NAME = mill-9\nCIRCULARITY_UM = 100\nMQTT_URL = " + m["URL"] +
+                                       "\nMQTT_CREDENTIALS = " + m["CREDENTIALS"] + "\n");
+  // The three tests of a series (R 30, F 1500; ZX and YZ 220° arcs, fixed seeds), made by `circdiag simulate`.
+  const char* const planes[3] = {"XY", "ZX", "YZ"};
+  const std::string inject[3] = {"backlash_x=8,backlash_y=5,squareness=20", "backlash_z=10,backlash_x=8,squareness=-30",
+                                 "backlash_y=5,backlash_z=10,squareness=40"};
+  std::string replays;
+  for (int k = 0; k < 3; ++k) {
+    const std::string csv = dir + "/" + planes[k] + ".csv";
+    const Outcome sim = run_circdiag("simulate --radius 30 --feed 1500 --inject '" + inject[k] + "' --seed " +
+                                         std::to_string(61 + k) + " --plane " + planes[k] +
+                                         (k ? " --arc=-20:220" : "") + " -o " + csv,
+                                     dir);
+    BOOST_REQUIRE_MESSAGE(sim.exit_code == 0, sim.err);
+    replays += " --replay " + csv;
+  }
+  Collector guard;
+  const pid_t collector = guard.pid = start_collector(db, dir, "collector.log");
+  // circle_diag analyses the three as one series (as a program run of SERIES_TESTS = 3) and
+  // publishes each test's result and the series' through its disk queue.
+  const std::string cmd = std::string(CIRCLE_DIAG_BINARY) + replays + " --results " + dir + "/results --ini " + dir +
+                          "/machine.ini > " + dir + "/status.out 2>> " + dir + "/circle_diag.log";
+  BOOST_REQUIRE_MESSAGE(std::system(cmd.c_str()) == 0, slurp(dir + "/circle_diag.log") + slurp(dir + "/status.out"));
+  BOOST_TEST(eventually([&] { return pg_count(db, "results") == 4; }), slurp(dir + "/collector.log"));
+  // Confirmations after circle_diag's 3 s drain: be the queue's next publisher (as above).
+  if (queued(dir + "/results/mqtt-queue") != 0u) {
+    const Outcome again = run_circdiag("history publish " + dir + "/results/latest-series.json --queue " + dir +
+                                           "/results/mqtt-queue --mqtt " + m["URL"] + " --credentials " +
+                                           m["CREDENTIALS"] + " --wait 60 --confirm-wait 60",
+                                       dir);
+    BOOST_TEST(again.exit_code == 0, again.err);
+  }
+  BOOST_TEST(queued(dir + "/results/mqtt-queue") == 0u);
+  BOOST_TEST(pg_count(db, "results") == 4);  // three tests and the series, each once
+  BOOST_TEST(pg_count(db, "results WHERE kind = 'series' AND machine = 'mill-9' AND plane = 'XY+ZX+YZ'") == 1);
+  // The series is the file circle_diag wrote, keyed by its hash; its tests linked by the ids it names.
+  const std::string series_id = history::content_hash(slurp(dir + "/results/latest-series.json"));
+  BOOST_TEST(pg_count(db, "results WHERE id = '" + series_id + "'") == 1);
+  BOOST_TEST(pg_count(db, "series_member_results WHERE series_id = '" + series_id + "'") == 3);
+  // Its joint values are the trends' points; the tests' own values of them are not.
+  struct Want {
+    const char* effect;
+    double value;
+  };
+  for (const Want& w : {Want{"squareness_zx", -30}, Want{"squareness_yz", 40}, Want{"backlash_z", 10}}) {
+    const Outcome t = run_circdiag("history trend --db " + db + " --machine mill-9 --effect " + w.effect + " --json", dir);
+    BOOST_REQUIRE_MESSAGE(t.exit_code == 0, t.err);
+    const JsonValue j = json_of(t.out);
+    BOOST_TEST(j.number_or("points", 0) == 1, w.effect);
+    const double v = j.find("values")->items.at(0).number_or("value", NAN);
+    BOOST_TEST(std::fabs(v - w.value) < 0.15 * std::fabs(w.value), w.effect << " " << v << " (injected " << w.value << ")");
+  }
+  end_process(collector, SIGTERM);
+  guard.pid = 0;
+}

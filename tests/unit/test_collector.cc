@@ -29,7 +29,9 @@
 #include "diag_config.h"
 #include "json_read.h"
 #include "results_store.h"
+#include "record.h"
 #include "series.h"
+#include "store.h"
 #include "sim_machine.h"
 #include "test_pipeline.h"
 
@@ -202,13 +204,16 @@ struct Rig {
   }
   int fault() const { return port.last.fault_code; }
   JsonValue status() const { return json_file(cfg.results + "/status.json"); }
-  static JsonValue json_file(const std::string& path) {
-    std::ifstream f(path);
+  static std::string read_text(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
     std::stringstream ss;
     ss << f.rdbuf();
+    return ss.str();
+  }
+  static JsonValue json_file(const std::string& path) {
     JsonValue v;
     std::string err;
-    BOOST_REQUIRE_MESSAGE(parse_json(ss.str(), v, err), path + ": " + err);
+    BOOST_REQUIRE_MESSAGE(parse_json(read_text(path), v, err), path + ": " + err);
     return v;
   }
   bool exists(const std::string& name) const {
@@ -1079,6 +1084,67 @@ BOOST_AUTO_TEST_CASE(a_series_of_one_program_run_is_analysed_jointly) {
   BOOST_TEST(!r.port.last.series_active);
   BOOST_TEST(!r.port.last.series_ok);
   BOOST_TEST((r.status().find("series_result")->kind == JsonValue::Kind::null));
+}
+
+// The fleet (docs/fleet.md, "Series"): the series result names its machine,
+// time and its tests' results by their ids (the SHA-256 of each file), is
+// queued for MQTT after them like a single result, and the history links it
+// to its tests by those ids (no `# time:` in circle_diag's captures).
+BOOST_AUTO_TEST_CASE(a_series_names_its_tests_results_and_is_queued_for_the_fleet) {
+  Config c = series_config();
+  c.machine_name = "mill-4";
+  c.mqtt_url = "tcp://127.0.0.1:9";  // no broker: everything stays queued on disk
+  Rig r(c);
+  r.start_and_attach();
+  run_program(r, series_streams());
+  expect_fault(r, Fault::none);
+  const std::string series_text = Rig::read_text(r.cfg.results + "/latest-series.json");
+  const JsonValue sj = Rig::json_file(r.cfg.results + "/latest-series.json");
+  BOOST_TEST(sj.find("series")->string_or("machine", "") == "mill-4");
+  double t = 0;
+  BOOST_TEST(history::parse_iso_time(sj.find("series")->string_or("time", ""), t));
+  const JsonValue* files = sj.find("circdiag")->find("test_results");
+  const JsonValue* ids = sj.find("circdiag")->find("test_result_ids");
+  BOOST_TEST_REQUIRE(ids);
+  BOOST_TEST_REQUIRE(ids->items.size() == 3u);
+  std::vector<std::string> test_texts;
+  for (std::size_t i = 0; i < 3; ++i) {
+    test_texts.push_back(Rig::read_text(r.cfg.results + "/" + files->items[i].text));
+    BOOST_TEST(ids->items[i].text == history::content_hash(test_texts.back()));
+  }
+  // The queue: the three tests' results, then the series', each as written.
+  std::vector<std::string> queued;
+  for (int k = 1; k <= 4; ++k) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/mqtt-queue/%012d.json", k);
+    queued.push_back(Rig::read_text(r.cfg.results + name));
+  }
+  for (std::size_t i = 0; i < 3; ++i) BOOST_TEST((queued[i] == test_texts[i]), "queued test " << i);
+  BOOST_TEST((queued[3] == series_text));
+  // The history stores the series linked to its three tests.
+  const std::string db = r.cfg.results + "/history.db";
+  std::string err;
+  auto store = history::open_store(db, false, err);
+  BOOST_TEST_REQUIRE(static_cast<bool>(store), err);
+  std::vector<history::ResultRecord> records(4);
+  for (std::size_t i = 0; i < 4; ++i) {
+    bool not_a_result = false;
+    BOOST_TEST_REQUIRE(history::parse_result(queued[i], "", 0, records[i], not_a_result, err), err);
+  }
+  BOOST_TEST(records[3].kind == "series");
+  BOOST_TEST(records[3].machine == "mill-4");
+  BOOST_TEST(records[3].plane == "XY+ZX+YZ");
+  std::size_t added = 0;
+  BOOST_TEST_REQUIRE(store->insert(records, added, err), err);
+  BOOST_TEST(added == 4u);
+  std::vector<history::ResultRecord> rows;
+  BOOST_TEST_REQUIRE(store->list({}, rows, err), err);
+  for (const history::ResultRecord& row : rows)
+    BOOST_TEST(row.member_of == (row.kind == "series" ? std::string() : records[3].id), row.plane);
+  std::string param;
+  std::vector<history::SeriesValue> points;
+  BOOST_TEST_REQUIRE(store->series("mill-4", "backlash_z", param, points, err), err);
+  BOOST_TEST(points.size() == 1u);  // the joint value; ZX's and YZ's own superseded
 }
 
 BOOST_AUTO_TEST_CASE(a_faulty_series_gives_a_named_fault_never_half_a_result) {
