@@ -168,6 +168,9 @@ std::string catalogue_json() {
     std::vector<std::string> seen;
     for (std::size_t i = 0; i < source_names().size(); ++i)
       if (e->seen_by() & (1u << i)) seen.push_back(source_names()[i]);
+    // Its names in a series result (squareness_xy, _zx, _yz; backlash_z: its own;
+    // none for a per-test effect): the fleet history's trends take them (docs/fleet.md).
+    o << ", \"series_names\": " << json_list(series_joined_names(e->name()));
     o << ", \"seen_by\": " << json_list(seen)
       << ", \"default_model\": " << (e->in_default_model() ? "true" : "false")
       << ", \"always_in_model\": " << (e->always_in_model() ? "true" : "false")

@@ -251,11 +251,15 @@ BOOST_AUTO_TEST_CASE(the_fleet_table_from_the_summaries_is_the_series_table_on_b
   BOOST_TEST(!lite_fleet[0].verdict_ok);
   for (const auto& m : lite_fleet)
     if (m.machine == "mill-0" || m.machine == "mill-3" || m.machine == "mill-6") BOOST_TEST(m.has_crossing, m.machine);
-  // A version-1 file: no summaries; opening it builds them from the results.
+  // A version-1 file: no summaries (nor version 3's series columns and tables);
+  // opening it builds them from the results.
   lite.reset();
   sqlite3* db = nullptr;
   BOOST_REQUIRE(sqlite3_open(lite_path.c_str(), &db) == SQLITE_OK);
-  BOOST_REQUIRE(sqlite3_exec(db, "DROP TABLE machines; DROP TABLE series; UPDATE schema_version SET version = 1",
+  BOOST_REQUIRE(sqlite3_exec(db,
+                             "DROP TABLE machines; DROP TABLE series; DROP TABLE series_member_results;"
+                             " DROP TABLE series_members; ALTER TABLE results DROP COLUMN kind;"
+                             " ALTER TABLE effect_values DROP COLUMN superseded_by; UPDATE schema_version SET version = 1",
                              nullptr, nullptr, nullptr) == SQLITE_OK);
   sqlite3_close(db);
   lite = history::open_store("sqlite://" + lite_path, true, err);
@@ -263,4 +267,40 @@ BOOST_AUTO_TEST_CASE(the_fleet_table_from_the_summaries_is_the_series_table_on_b
   std::vector<history::MachineStatus> migrated;
   BOOST_REQUIRE_MESSAGE(history::fleet_status(*lite, limits, migrated, err), err);
   same_fleet(migrated, lite_fleet, "SQLite version 1, migrated");
+}
+
+// A version-2 database (before series results: no results.kind, no
+// effect_values.superseded_by, no series_* tables) on PostgreSQL: upgraded
+// once when opened, every old result and value as it was (the same ALTER
+// TABLE text as on SQLite; test_history_series upgrades a real version-2 file).
+BOOST_AUTO_TEST_CASE(a_version_2_database_is_upgraded_on_postgresql) {
+  const std::string dir = fresh_dir("pg_upgrade_v2");
+  const std::string url = fresh_database("upgrade_v2");
+  for (int i = 0; i < 3; ++i)
+    write_text(dir + "/r" + std::to_string(i) + ".json", simulated_result(4 + i, 700 + i, "mill-3", day_iso(10 * i)));
+  BOOST_REQUIRE(run_circdiag("history ingest " + dir + " --db " + url, dir).exit_code == 0);
+  PGconn* c = PQconnectdb(url.c_str());
+  BOOST_REQUIRE_MESSAGE(PQstatus(c) == CONNECTION_OK, PQerrorMessage(c));
+  PGresult* r = PQexec(c,
+                       "DROP TABLE series_member_results; DROP TABLE series_members;"
+                       " ALTER TABLE results DROP COLUMN kind; ALTER TABLE effect_values DROP COLUMN superseded_by;"
+                       " UPDATE schema_version SET version = 2");
+  BOOST_REQUIRE_MESSAGE(PQresultStatus(r) == PGRES_COMMAND_OK, PQresultErrorMessage(r));
+  PQclear(r);
+  PQfinish(c);
+  const long long values = pg_count(url, "effect_values");
+  const Outcome list = run_circdiag("history list --db " + url + " --json", dir);
+  BOOST_REQUIRE_MESSAGE(list.exit_code == 0, list.err);
+  BOOST_TEST(json_of(list.out).find("results")->items.size() == 3u);
+  BOOST_TEST(pg_count(url, "schema_version WHERE version = 3") == 1);
+  BOOST_TEST(pg_count(url, "schema_version") == 1);
+  BOOST_TEST(pg_count(url, "results WHERE kind = 'test'") == 3);
+  BOOST_TEST(pg_count(url, "effect_values WHERE superseded_by = ''") == values);
+  const Outcome trend = run_circdiag("history trend --db " + url + " --machine mill-3 --effect backlash_x --json", dir);
+  BOOST_REQUIRE_MESSAGE(trend.exit_code == 0, trend.err);
+  const JsonValue t = json_of(trend.out);
+  BOOST_TEST(t.number_or("points", 0) == 3);
+  for (std::size_t i = 0; i < 3; ++i)
+    BOOST_TEST(t.find("values")->items.at(i).number_or("value", 0) == 4.0 + static_cast<double>(i),
+               boost::test_tools::tolerance(0.05));
 }

@@ -26,8 +26,10 @@ double sql_number(const std::string& db_path, const std::string& sql) {
   BOOST_REQUIRE(sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK);
   sqlite3_stmt* s = nullptr;
   double v = -1e300;
-  BOOST_REQUIRE_MESSAGE(sqlite3_prepare_v2(db, sql.c_str(), -1, &s, nullptr) == SQLITE_OK, sqlite3_errmsg(db));
-  if (sqlite3_step(s) == SQLITE_ROW && sqlite3_column_type(s, 0) != SQLITE_NULL) v = sqlite3_column_double(s, 0);
+  BOOST_REQUIRE_MESSAGE(sqlite3_prepare_v2(db, sql.c_str(), -1, &s, nullptr) == SQLITE_OK,
+                        sqlite3_errmsg(db));
+  if (sqlite3_step(s) == SQLITE_ROW && sqlite3_column_type(s, 0) != SQLITE_NULL)
+    v = sqlite3_column_double(s, 0);
   sqlite3_finalize(s);
   sqlite3_close(db);
   return v;
@@ -48,21 +50,23 @@ struct SeriesFiles {
 
 // Simulates, analyses and fits one series of machine `machine` at `time_s`
 // (the tests a minute apart, the capture's `# machine:`/`# time:` lines).
-SeriesFiles make_series(const std::string& dir, const std::string& name, const std::string& machine, double day,
-                        double squareness_zx_urad, unsigned seed) {
-  const std::string inject[3] = {"backlash_x=8,backlash_y=5,squareness=20",
-                                 "backlash_z=10,backlash_x=8,squareness=" + std::to_string(squareness_zx_urad),
-                                 "backlash_y=5,backlash_z=10,squareness=40"};
+SeriesFiles make_series(const std::string& dir, const std::string& name, const std::string& machine,
+                        double day, double squareness_zx_urad, unsigned seed) {
+  const std::string inject[3] = {
+      "backlash_x=8,backlash_y=5,squareness=20",
+      "backlash_z=10,backlash_x=8,squareness=" + std::to_string(squareness_zx_urad),
+      "backlash_y=5,backlash_z=10,squareness=40"};
   SeriesFiles f;
   std::string csvs;
   for (int k = 0; k < 3; ++k) {
     const std::string csv = dir + "/" + name + "-" + kTests[k].plane + ".csv";
-    const Outcome sim = run_circdiag("simulate --radius 30 --feed 1500 --inject '" + inject[k] + "' --seed " +
-                                         std::to_string(seed + k) + " --plane " + kTests[k].plane + kTests[k].arc +
-                                         " -o " + csv,
+    const Outcome sim = run_circdiag("simulate --radius 30 --feed 1500 --inject '" + inject[k] +
+                                         "' --seed " + std::to_string(seed + k) + " --plane " +
+                                         kTests[k].plane + kTests[k].arc + " -o " + csv,
                                      dir);
     BOOST_REQUIRE_MESSAGE(sim.exit_code == 0, sim.err);
-    write_text(csv, "# machine: " + machine + "\n# time: " + day_iso(day + k / 1440.0) + "\n" + slurp(csv));
+    write_text(csv, "# machine: " + machine + "\n# time: " + day_iso(day + k / 1440.0) + "\n" +
+                        slurp(csv));
     const std::string json = dir + "/" + name + "-" + kTests[k].plane + ".json";
     const Outcome a = run_circdiag("analyze " + csv + " --json " + json, dir);
     BOOST_REQUIRE_MESSAGE(a.exit_code == 0, a.err);
@@ -78,10 +82,11 @@ SeriesFiles make_series(const std::string& dir, const std::string& name, const s
 // `history trend --json` of the machine's effect; points 0 when it has none (exit 2).
 JsonValue trend(const std::string& db, const std::string& machine, const std::string& effect,
                 const std::string& dir, const std::string& extra = "") {
-  const Outcome o = run_circdiag("history trend --db " + db + " --machine " + machine + " --effect " + effect +
-                                     " --json" + extra,
+  const Outcome o = run_circdiag("history trend --db " + db + " --machine " + machine +
+                                     " --effect " + effect + " --json" + extra,
                                  dir);
-  if (o.exit_code == 2 && o.err.find("no values") != std::string::npos) return json_of("{\"points\": 0}");
+  if (o.exit_code == 2 && o.err.find("no values") != std::string::npos)
+    return json_of("{\"points\": 0}");
   BOOST_REQUIRE_MESSAGE(o.exit_code == 0, effect + ": " + o.err);
   return json_of(o.out);
 }
@@ -105,25 +110,33 @@ void check_one_series(const std::string& db, const std::string& dir) {
     const char* effect;
     double value;
   };
-  for (const Want& w : {Want{"squareness_xy", 20}, Want{"squareness_zx", -30}, Want{"squareness_yz", 40},
-                        Want{"backlash_x", 8}, Want{"backlash_y", 5}, Want{"backlash_z", 10}}) {
+  for (const Want& w :
+       {Want{"squareness_xy", 20}, Want{"squareness_zx", -30}, Want{"squareness_yz", 40},
+        Want{"backlash_x", 8}, Want{"backlash_y", 5}, Want{"backlash_z", 10}}) {
     const JsonValue t = trend(db, "mill-7", w.effect, dir);
-    BOOST_TEST(t.number_or("points", -1) == 1, w.effect);  // the joint value; the tests' own superseded
+    BOOST_TEST(t.number_or("points", -1) == 1,
+               w.effect);  // the joint value; the tests' own superseded
     if (t.number_or("points", 0) >= 1)
       BOOST_TEST(std::fabs(first_value(t) - w.value) < 0.15 * std::fabs(w.value),
                  w.effect << " " << first_value(t) << " (injected " << w.value << ")");
   }
-  BOOST_TEST(trend(db, "mill-7", "circularity", dir).number_or("points", -1) == 3);  // each test's own G
+  BOOST_TEST(trend(db, "mill-7", "circularity", dir).number_or("points", -1) ==
+             3);  // each test's own G
   // The tests' own name of the plane's squareness: every one superseded by its plane's joint value.
   BOOST_TEST(trend(db, "mill-7", "squareness", dir).number_or("points", -1) == 0);
   // The fleet's summary counts the same points.
-  BOOST_TEST(sql_number(db, "SELECT points FROM series WHERE machine = 'mill-7' AND effect = 'backlash_z'") == 1);
-  BOOST_TEST(sql_number(db, "SELECT points FROM series WHERE machine = 'mill-7' AND effect = 'squareness'") == 0);
+  BOOST_TEST(
+      sql_number(
+          db, "SELECT points FROM series WHERE machine = 'mill-7' AND effect = 'backlash_z'") == 1);
+  BOOST_TEST(
+      sql_number(
+          db, "SELECT points FROM series WHERE machine = 'mill-7' AND effect = 'squareness'") == 0);
 }
 
 }  // namespace
 
-BOOST_AUTO_TEST_CASE(a_series_is_one_result_its_joint_values_are_trend_points_and_its_tests_link_to_it) {
+BOOST_AUTO_TEST_CASE(
+    a_series_is_one_result_its_joint_values_are_trend_points_and_its_tests_link_to_it) {
   const std::string dir = fresh_dir("history_series");
   const SeriesFiles f = make_series(dir, "a", "mill-7", 10, -30, 61);
   const std::string db = dir + "/history.db";
@@ -177,7 +190,8 @@ BOOST_AUTO_TEST_CASE(the_link_holds_whichever_is_stored_first) {
   // The tests first, the series in a later ingest: the same.
   const std::string db2 = dir + "/tests-first.db";
   for (const std::string& t : f.tests) ingest(db2, t, dir);
-  BOOST_TEST(trend(db2, "mill-7", "backlash_z", dir).number_or("points", -1) == 2);  // ZX's and YZ's own, for now
+  BOOST_TEST(trend(db2, "mill-7", "backlash_z", dir).number_or("points", -1) ==
+             2);  // ZX's and YZ's own, for now
   ingest(db2, f.series, dir);
   check_one_series(db2, dir);
   BOOST_TEST(first_value(trend(db, "mill-7", "squareness_zx", dir)) ==
@@ -185,7 +199,8 @@ BOOST_AUTO_TEST_CASE(the_link_holds_whichever_is_stored_first) {
 
   // The fleet holds the joined names against their effect's limit: squareness=35 limits
   // squareness_yz's 40 (as circle_diag's series verdict does).
-  const Outcome fleet = run_circdiag("history fleet --db " + db + " --effect-max squareness=35,backlash_z=20 --json", dir);
+  const Outcome fleet = run_circdiag(
+      "history fleet --db " + db + " --effect-max squareness=35,backlash_z=20 --json", dir);
   BOOST_REQUIRE_MESSAGE(fleet.exit_code == 0, fleet.err);
   const JsonValue m = *json_of(fleet.out).find("machines");
   BOOST_REQUIRE(m.items.size() == 1u);
@@ -198,7 +213,8 @@ BOOST_AUTO_TEST_CASE(the_link_holds_whichever_is_stored_first) {
 BOOST_AUTO_TEST_CASE(squareness_zx_over_time_trend_and_predicted_crossing) {
   const std::string dir = fresh_dir("history_series_trend");
   // Four series 30 days apart, the ZX squareness growing 0.1 µrad/day: -30 .. -39.
-  for (int i = 0; i < 4; ++i) make_series(dir, "s" + std::to_string(i), "mill-8", 30.0 * i, -30 - 3.0 * i, 100 + 10 * i);
+  for (int i = 0; i < 4; ++i)
+    make_series(dir, "s" + std::to_string(i), "mill-8", 30.0 * i, -30 - 3.0 * i, 100 + 10 * i);
   const std::string db = dir + "/history.db";
   ingest(db, dir, dir);
   BOOST_TEST(sql_number(db, "SELECT COUNT(*) FROM results WHERE kind = 'series'") == 4);
@@ -215,7 +231,8 @@ BOOST_AUTO_TEST_CASE(squareness_zx_over_time_trend_and_predicted_crossing) {
   // The XY squareness stays: no significant trend.
   BOOST_TEST(!trend(db, "mill-8", "squareness_xy", dir).find("significant")->boolean);
   // The fleet: squareness=45 limits squareness_zx; its crossing is the machine's.
-  const Outcome fleet = run_circdiag("history fleet --db " + db + " --effect-max squareness=45 --json", dir);
+  const Outcome fleet =
+      run_circdiag("history fleet --db " + db + " --effect-max squareness=45 --json", dir);
   BOOST_REQUIRE_MESSAGE(fleet.exit_code == 0, fleet.err);
   const JsonValue root = json_of(fleet.out);
   const JsonValue& m = root.find("machines")->items.at(0);
@@ -238,17 +255,19 @@ BOOST_AUTO_TEST_CASE(an_old_database_file_is_upgraded_and_stays_readable) {
   const double results = sql_number(db, "SELECT COUNT(*) FROM results");
   const double values = sql_number(db, "SELECT COUNT(*) FROM effect_values");
   BOOST_REQUIRE(results >= 3);
-  const double backlash_points =
-      sql_number(db, "SELECT COUNT(*) FROM effect_values WHERE machine = 'mill-1' AND effect = 'backlash_x'");
-  const double backlash_sum =
-      sql_number(db, "SELECT SUM(value) FROM effect_values WHERE machine = 'mill-1' AND effect = 'backlash_x'");
+  const double backlash_points = sql_number(
+      db, "SELECT COUNT(*) FROM effect_values WHERE machine = 'mill-1' AND effect = 'backlash_x'");
+  const double backlash_sum = sql_number(
+      db,
+      "SELECT SUM(value) FROM effect_values WHERE machine = 'mill-1' AND effect = 'backlash_x'");
   // Read by this circdiag: migrated once, every old result and value as it was.
   const Outcome list = run_circdiag("history list --db " + db + " --json", dir);
   BOOST_REQUIRE_MESSAGE(list.exit_code == 0, list.err);
   BOOST_TEST(json_of(list.out).find("results")->items.size() == static_cast<std::size_t>(results));
   BOOST_TEST(sql_number(db, "SELECT version FROM schema_version") == 3);
   BOOST_TEST(sql_number(db, "SELECT COUNT(*) FROM results WHERE kind = 'test'") == results);
-  BOOST_TEST(sql_number(db, "SELECT COUNT(*) FROM effect_values WHERE superseded_by = ''") == values);
+  BOOST_TEST(sql_number(db, "SELECT COUNT(*) FROM effect_values WHERE superseded_by = ''") ==
+             values);
   const JsonValue t = trend(db, "mill-1", "backlash_x", dir);
   BOOST_TEST(t.number_or("points", 0) == backlash_points);
   double sum = 0;

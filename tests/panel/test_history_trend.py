@@ -14,6 +14,7 @@ import json
 import os
 import random
 import shutil
+import subprocess
 import sys
 import tempfile
 
@@ -103,6 +104,34 @@ def main():
         snap = w.snapshot()
         check(snap["points"] == 60 and snap["limit"] is None and snap["crossing_s"] is None,
               "circularity: 60 points, no limit, no crossing (%s)" % snap)
+        # A series result in the folder (3 planes by `circdiag simulate`, fixed seeds, then
+        # `circdiag series --json`): its joint values are choices and points, nothing breaks.
+        names = H.effect_names()
+        check(all(n in names for n in ("squareness_xy", "squareness_zx", "squareness_yz")),
+              "the series' joined names are choices")
+        csvs = []
+        for k, (plane, inject) in enumerate([("XY", "backlash_x=8,backlash_y=5,squareness=20"),
+                                             ("ZX", "backlash_z=10,backlash_x=8,squareness=-30"),
+                                             ("YZ", "backlash_y=5,backlash_z=10,squareness=40")]):
+            csv = os.path.join(work, "%s.csv" % plane)
+            args = [a.circdiag, "simulate", "--radius", "30", "--feed", "1500", "--inject", inject,
+                    "--seed", str(61 + k), "--plane", plane, "-o", csv] + (["--arc=-20:220"] if k else [])
+            subprocess.run(args, check=True, stdout=subprocess.DEVNULL)
+            with open(csv) as f:
+                text = f.read()
+            with open(csv, "w") as f:
+                f.write("# machine: mill-7\n# time: 2026-05-11T08:0%d:00Z\n" % k + text)
+            csvs.append(csv)
+        subprocess.run([a.circdiag, "series"] + csvs + ["--json", os.path.join(res, "series-20260511-0800-3.json")],
+                       check=True, stdout=subprocess.DEVNULL)
+        w.effect_box.setCurrentText("squareness_zx")
+        snap = w.snapshot()
+        check(snap["points"] == 1 and w.view is not None and abs(w.view.points[0][1] + 30) < 4.5,
+              "squareness_zx: the series' joint value (%s)" % snap)
+        g = H.plot_geometry(w.view, 600, 300) if w.view else {"points": []}
+        check(len(g["points"]) == 1, "one point drawn")
+        w.effect_box.setCurrentText("backlash_x")
+        check(w.snapshot()["points"] == 61, "backlash_x: the 60 tests and the series' joint value (%s)" % w.snapshot())
         # Bad set-ups: one line, no view, no exception.
         other = PanelConfig(ini_path=ini, circdiag_bin=a.circdiag)
         other.ini["CIRCDIAG"]["MACHINE_NAME"] = "no-such-machine"

@@ -8,6 +8,8 @@ import subprocess
 EFFECTS = {}
 # name -> the axis letter of an axis effect ("x", "y", "z"), None for a plane effect (catalogue's "axis")
 AXIS_OF = {}
+# name -> its names in a series result ("squareness" -> squareness_xy, _zx, _yz; catalogue's "series_names")
+SERIES_NAMES = {}
 ALWAYS_IN_MODEL = ()
 DEFAULT_MODEL = ()
 # the circle's own terms (centre, radius: the set-up, not the machine; catalogue's "circle_term")
@@ -29,6 +31,7 @@ def load(circdiag_bin):
         cat = json.loads(out.decode("utf-8"))
         effects = {e["name"]: (tuple((p["name"], p["unit"]) for p in e["params"]), e["meaning"]) for e in cat["effects"]}
         axis_of = {e["name"]: (e.get("axis") or None) for e in cat["effects"]}
+        series_names = {e["name"]: tuple(e.get("series_names") or ()) for e in cat["effects"]}
         always = tuple(e["name"] for e in cat["effects"] if e.get("always_in_model"))
         default = tuple(cat["default_model"])
         circle = tuple(e["name"] for e in cat["effects"] if e.get("circle_term"))
@@ -38,6 +41,8 @@ def load(circdiag_bin):
     EFFECTS.update(effects)
     AXIS_OF.clear()
     AXIS_OF.update(axis_of)
+    SERIES_NAMES.clear()
+    SERIES_NAMES.update(series_names)
     ALWAYS_IN_MODEL, DEFAULT_MODEL, CIRCLE_TERMS, _loaded_from = always, default, circle, circdiag_bin
     return ""
 

@@ -29,8 +29,16 @@ TIMEOUT_S = 20
 
 def effect_names():
     """circularity (ISO 230-4's G), then the library's effects that a limit can bound (not the
-    circle's own terms); only circularity while the catalogue could not be read."""
-    return ["circularity"] + [e for e in E.EFFECTS if e not in E.CIRCLE_TERMS]
+    circle's own terms), each followed by its other names in a series result (squareness_xy,
+    _zx, _yz: a series' joint values, docs/fleet.md "Series"); only circularity while the
+    catalogue could not be read."""
+    names = ["circularity"]
+    for e in E.EFFECTS:
+        if e in E.CIRCLE_TERMS:
+            continue
+        names.append(e)
+        names += [j for j in E.SERIES_NAMES.get(e, ()) if j not in names and j not in E.EFFECTS]
+    return names
 
 
 def iso_to_unix(text):
