@@ -82,16 +82,20 @@ int replay(const Config& c, ResultsStore& store) {
   std::vector<std::string> stems;
   Outcome o;
   StatusReport s;
+  // Every capture read before any is analysed: a bad one is refused with nothing written.
+  std::vector<Trajectory> trajs(c.replays.size());
   for (std::size_t i = 0; i < c.replays.size(); ++i) {
-    Trajectory traj;
     std::string err;
-    if (!load_trajectory(c.replays[i], traj, err)) {
+    if (!load_trajectory(c.replays[i], trajs[i], err)) {
       std::fprintf(stderr, "circle_diag: %s\n", err.c_str());
       return 2;
     }
+  }
+  for (std::size_t i = 0; i < trajs.size(); ++i) {
     CaptureFlags flags;
-    if (i + 1 == c.replays.size() && i > 0) flags.series_stems = stems;
-    o = pipeline.run(traj, static_cast<unsigned>(i), flags);
+    if (i + 1 == trajs.size() && i > 0) flags.series_stems = stems;
+    o = pipeline.run(trajs[i], static_cast<unsigned>(i), flags);
+    s.test_seq = static_cast<unsigned>(i);
     ++s.tests;
     if (!o.have_result) break;  // a series without this test: none
     stems.push_back(o.stem);
