@@ -117,6 +117,24 @@ class Effect {
   // Reported parameters from the fitted coefficients (sizes in DESIGN units).
   virtual std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& coef,
                                                double nonlinear) const = 0;
+  // The reported parameters of a fit of `test`, whose deviation is taken
+  // about the centre the test measured, as parameters of the test as run:
+  // the centre's offset adds the measured centre's offset back (algo/fit.cc,
+  // algo/series.cc). By default unchanged.
+  virtual void about_commanded_centre(const CircleTest& test, std::map<std::string, double>& params) const {
+    (void)test;
+    (void)params;
+  }
+  // The part of the radial deviation at a row's measured angle (cos, sin of
+  // the feedback's angle) that the polar plot takes away, from the reported
+  // parameters: the set-up's centre offset (the plot shows the shape, as a
+  // ballbar plot does, algo/plot.cc). 0, the default: the plot shows it.
+  virtual double plot_offset_um(const std::map<std::string, double>& params, double cos_fb, double sin_fb) const {
+    (void)params;
+    (void)cos_fb;
+    (void)sin_fb;
+    return 0;
+  }
 
   // ---- The catalogue (`circdiag effects`): what the rest of the system reads.
   // The axis of an axis effect (0 X, 1 Y, 2 Z), -1 for an effect of the plane.
@@ -126,7 +144,8 @@ class Effect {
   virtual unsigned seen_by() const = 0;
   // In the model `default` (algo/fit.cc, the panel's check boxes).
   virtual bool in_default_model() const { return false; }
-  // In every model (the fit adds it; the set-up, not a machine error).
+  // In every model (the fit adds it, and never drops it as insignificant;
+  // the set-up, not a machine error).
   virtual bool always_in_model() const { return false; }
   // The circle's own terms (centre, radius): how the test circle lies, fitted
   // with every model; not an error a recognition class or report names.
@@ -143,6 +162,12 @@ class Effect {
   // "scale_mismatch"; "" for none. The classes' training machines get the
   // effects of their class (algo/recognition/machines.cc).
   virtual std::string recognition_class() const { return ""; }
+  // Its part in the recognition's "unknown" machines, an error outside the
+  // five classes that the recognition must call "unknown" (the sample
+  // machines of algo/recognition/evaluation.cc): the name the samples give
+  // it ("straightness_x", the paper's sample 5's bow of X; "lateral_play",
+  // the play of X and Y together; "vibration"); "" (the default) for none.
+  virtual std::string unknown_role() const { return ""; }
   // As a background of the recognition's training machines (a real "clean"
   // machine is not clean, algo/recognition/machines.cc): the parameter that
   // carries it, "" (the default) when it is never drawn as one. An axis
@@ -158,6 +183,11 @@ class Effect {
   }
   // Whether the training machine draws its sign (else it is positive: a gap).
   virtual bool background_signed() const { return true; }
+  // Why a trace without the command (the measured positions only, or the
+  // radial deviation only: an instrument's) cannot show it, as the end of
+  // a sentence ("the servo lag behind the command cannot be timed"); ""
+  // (the default): such a trace shows it (algo/arc_coverage.cc).
+  virtual std::string needs_command() const { return ""; }
   // One line for the docs: how it shapes the polar plot.
   virtual std::string signature() const = 0;
   // What it suggests when a series' tests disagree on its shared value

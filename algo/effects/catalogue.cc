@@ -174,6 +174,7 @@ std::string catalogue_json() {
       << ", \"circle_term\": " << (e->circle_term() ? "true" : "false")
       << ", \"recognition_class\": "
       << (e->recognition_class().empty() ? "null" : quote(e->recognition_class()))
+      << ", \"unknown_role\": " << (e->unknown_role().empty() ? "null" : quote(e->unknown_role()))
       << ",\n   \"sim\": {\"pins\": " << pins_json(e->sim_pins(kPlaneXY)) << ",\n    \"planes\": {";
     for (const char* plane : kPlaneNames)
       o << (plane == kPlaneNames[0] ? "" : ", ") << quote(plane) << ": " << pins_json(e->sim_pins(axes_of(plane)));
@@ -195,6 +196,7 @@ std::string catalogue_text() {
       o << " " << p.name << " [" << p.unit << ", default " << number(p.default_value) << "]";
     o << "\n  signature: " << e->signature() << "\n  seen by: " << sources_of(e->seen_by(), ", ");
     if (!e->recognition_class().empty()) o << "\n  recognition class: " << e->recognition_class();
+    if (!e->unknown_role().empty()) o << "\n  recognition: outside the classes, unknown role " << e->unknown_role();
     o << "\n  simulated: ";
     if (!simulated(*e)) o << "no" << (e->sim_note().empty() ? "" : " (" + e->sim_note() + ")");
     else o << pins_text(*e, ", ", "");

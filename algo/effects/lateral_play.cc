@@ -15,6 +15,8 @@ class LateralPlay : public Effect {
   int columns() const override { return 1; }
   int axis() const override { return axis_; }
   unsigned seen_by() const override { return kGeometrySources; }
+  // X's and Y's together (an unknown machine has both gibs loose).
+  std::string unknown_role() const override { return axis_ < 2 ? "lateral_play" : ""; }
   // A radial amplitude um/2, drawn without a sign.
   std::string background_param() const override { return "um"; }
   double background_value(double amplitude_um, double, double) const override { return 2.0 * amplitude_um; }

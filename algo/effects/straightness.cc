@@ -16,6 +16,10 @@ class Straightness : public Effect {
   int columns() const override { return 1; }
   int axis() const override { return axis_; }
   unsigned seen_by() const override { return kGeometrySources; }
+  // One per axis of the plane XY, as the paper's sample 5 has X's alone.
+  std::string unknown_role() const override {
+    return axis_ < 2 ? std::string("straightness_") + effects::axis_letter(axis_) : "";
+  }
   std::string disagreement_hint(bool, bool, const std::string&) const override {
     return std::string("the ") + static_cast<char>('X' + axis_) +
            " guide is not straight the same way over the stretches the tests cover";

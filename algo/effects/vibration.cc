@@ -18,6 +18,7 @@ class Vibration : public Effect {
   std::string nonlinear_param() const override { return "hz"; }
   unsigned seen_by() const override { return kServoSources; }
   bool per_test() const override { return true; }
+  std::string unknown_role() const override { return "vibration"; }
   std::string signature() const override { return "waves in time along the whole circle, unrelated to position"; }
   // Both axes, at different phases.
   std::vector<SimPin> sim_pins(const PlaneAxes& axes) const override {

@@ -50,15 +50,14 @@ MultiLabelScore score_rbf(const RbfNetwork& rbf, const MachineSet& machines) {
   return s;
 }
 
-Machine fixed_machine(double radius_mm, double feed, const std::string& inject,
+Machine fixed_machine(double radius_mm, double feed, const EffectValues& effects,
                       std::uint32_t seed) {
   Machine m;
   m.sim.radius_mm = radius_mm;
   m.sim.feed_mm_min = feed;
   m.sim.noise_um = 0.2;
   m.sim.seed = seed;
-  std::string error;
-  parse_effect_values(inject, m.effects, error);
+  m.effects = effects;
   for (const auto& e : m.effects) {
     int k = class_of_effect(e.first);
     if (k >= 0)
@@ -70,25 +69,46 @@ Machine fixed_machine(double radius_mm, double feed, const std::string& inject,
 }
 
 const std::vector<SampleMachine>& sample_machines() {
+  // Sizes in µm, pitches in mm (10 mm, the screw lead of the paper's machine).
   static const std::vector<SampleMachine> samples = {
-      {"table1", "backlash_x=8,backlash_y=8", 11},
-      {"table2", "reversal_spike_x=10,reversal_spike_y=10", 12},
-      {"s1", "reversal_spike_x=8,reversal_spike_y=8,cyclic_x=4,cyclic_x.pitch_mm=10,backlash_x=6,backlash_y=6", 41},
-      {"s2", "backlash_x=10,backlash_y=10,cyclic_x=3,cyclic_x.pitch_mm=10", 42},
-      {"s3", "cyclic_x=4,cyclic_x.pitch_mm=10", 43},
-      {"s4", "cyclic_y=4,cyclic_y.pitch_mm=10", 44},
-      {"s5", "cyclic_x=4,cyclic_x.pitch_mm=10,straightness_x=8", 45},
-      {"s6", "reversal_spike_x=10,reversal_spike_y=10,cyclic_y=4,cyclic_y.pitch_mm=10", 46},
-      {"vibration", "vibration=3,vibration.hz=5", 62},
-      {"lateral_play", "lateral_play_x=8,lateral_play_y=8", 63},
+      {"table1", {{"backlash", 8}}, 11},
+      {"table2", {{"reversal_spike", 10}}, 12},
+      {"s1", {{"reversal_spike", 8}, {"cyclic_x", 4, 10}, {"backlash", 6}}, 41},
+      {"s2", {{"backlash", 10}, {"cyclic_x", 3, 10}}, 42},
+      {"s3", {{"cyclic_x", 4, 10}}, 43},
+      {"s4", {{"cyclic_y", 4, 10}}, 44},
+      {"s5", {{"cyclic_x", 4, 10}, {"straightness_x", 8}}, 45},
+      {"s6", {{"reversal_spike", 10}, {"cyclic_y", 4, 10}}, 46},
+      {"vibration", {{"vibration", 3, 5}}, 62},  // 3 µm at 5 Hz
+      {"lateral_play", {{"lateral_play", 8}}, 63},
   };
   return samples;
 }
 
+bool sample_effects(const SampleMachine& sample, EffectValues& out, std::string& error) {
+  out.clear();
+  for (const SampleError& s : sample.errors) {
+    const int k = class_index(s.kind);
+    const std::vector<std::string> names = k >= 0 ? class_effects(k) : unknown_role_effects(s.kind);
+    if (names.empty()) {
+      error = sample.name + ": '" + s.kind + "' is neither a recognition class nor an unknown role of the catalogue";
+      return false;
+    }
+    for (const std::string& name : names) {
+      const Effect& e = *find_effect(name);
+      out[name][e.params().front().name] = s.size;
+      if (s.nonlinear > 0 && !e.nonlinear_param().empty()) out[name][e.nonlinear_param()] = s.nonlinear;
+    }
+  }
+  return true;
+}
+
 Machine sample_machine(const std::string& name) {
+  EffectValues effects;
+  std::string error;
   for (const SampleMachine& s : sample_machines())
-    if (s.name == name) return fixed_machine(150, 3000, s.inject, s.seed);
-  return fixed_machine(150, 3000, "", 0);
+    if (s.name == name && sample_effects(s, effects, error)) return fixed_machine(150, 3000, effects, s.seed);
+  return fixed_machine(150, 3000, {}, 0);
 }
 
 std::vector<NamedMachine> unknown_machines() {
@@ -97,7 +117,7 @@ std::vector<NamedMachine> unknown_machines() {
   {
     // A dent in the X guideway at X = +60 mm, 8 mm wide: the table moves
     // 6 µm sideways (-Y) while the carriage passes it.
-    Machine m = fixed_machine(150, 3000, "", 61);
+    Machine m = fixed_machine(150, 3000, {}, 61);
     m.sim.extra = [](double, double x_mm, double, double&, double& dy_um) {
       const double u = (x_mm - 60.0) / 4.0;
       dy_um -= 6.0 * std::exp(-u * u);

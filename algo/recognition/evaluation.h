@@ -35,21 +35,36 @@ MultiLabelScore score_rbf(const RbfNetwork& rbf, const MachineSet& machines);
 ClassSet rbf_detected(const std::array<double, kClassCount>& outputs);
 
 // A machine at the paper's set-up (R, F, noise 0.2 µm, no centre offset)
-// with the effects of `inject` ("backlash_x=8,cyclic_x.pitch_mm=10"); its
-// truth are the five classes among them, the rest are extra_effects.
-Machine fixed_machine(double radius_mm, double feed_mm_min, const std::string& inject,
+// with these effects; its truth are the five classes among them, the rest
+// are extra_effects.
+Machine fixed_machine(double radius_mm, double feed_mm_min, const EffectValues& effects,
                       std::uint32_t seed);
 
+// One error of a sample machine, by what it is rather than by effect
+// names: a recognition class (class_names(): its class_effects()) or an
+// error outside the classes (an Effect::unknown_role(): its
+// unknown_role_effects()). Each of its effects gets `size` as its first
+// parameter (µm) and, when `nonlinear` > 0, that as its nonlinear_param()
+// (a cyclic error's pitch_mm, a vibration's hz); else the effect's default.
+struct SampleError {
+  std::string kind;
+  double size;
+  double nonlinear = 0;
+};
 // The paper's sample machines, as data: each at the paper's set-up
-// (fixed_machine(150, 3000, inject, seed)). "table1" and "table2" (Tables 1
+// (fixed_machine(150, 3000, ..., seed)). "table1" and "table2" (Tables 1
 // and 2: backlash, reversal spike), "s1".."s6" (Table 4's mixed machines;
 // s5 the paper's sample 5), and "vibration", "lateral_play" (outside the
 // five classes).
 struct SampleMachine {
-  std::string name, inject;
+  std::string name;
+  std::vector<SampleError> errors;
   std::uint32_t seed;
 };
 const std::vector<SampleMachine>& sample_machines();
+// The library effects of a sample's errors with their values; false with
+// one line for a kind that is neither a class nor an unknown role.
+bool sample_effects(const SampleMachine& sample, EffectValues& out, std::string& error);
 // The sample of that name as a machine (an empty machine for another name).
 Machine sample_machine(const std::string& name);
 

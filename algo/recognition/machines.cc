@@ -70,6 +70,14 @@ const std::vector<std::string>& class_effects(int k) {
   return effects[k];
 }
 
+std::vector<std::string> unknown_role_effects(const std::string& role) {
+  std::vector<std::string> v;
+  if (role.empty()) return v;
+  for (const auto& e : effect_library())
+    if (e->unknown_role() == role) v.push_back(e->name());
+  return v;
+}
+
 int class_index(const std::string& name) {
   for (int k = 0; k < kClassCount; ++k)
     if (class_names()[k] == name) return k;
@@ -94,7 +102,8 @@ std::string Machine::describe() const {
   o.precision(3);
   o << "R=" << sim.radius_mm << "mm F=" << sim.feed_mm_min << "mm/min noise=" << sim.noise_um << "um";
   for (const auto& e : effects) {
-    if (e.first == "center") continue;
+    const Effect* effect = find_effect(e.first);
+    if (effect && effect->always_in_model()) continue;  // the set-up (the centre offset)
     for (const auto& p : e.second) o << " " << e.first << "." << p.first << "=" << p.second;
   }
   return o.str();
@@ -166,8 +175,11 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
   o.noise_um = uniform(rng, g.noise_min_um, g.noise_max_um);
   o.base_lag_ms = uniform(rng, g.lag_min_ms, g.lag_max_ms);
   o.seed = static_cast<std::uint32_t>(rng());
-  m.effects["center"]["x"] = uniform(rng, -g.center_offset_max_um, g.center_offset_max_um);
-  m.effects["center"]["y"] = uniform(rng, -g.center_offset_max_um, g.center_offset_max_um);
+  // The set-up: the catalogue's always_in_model() terms (the centre offset), each parameter in ±center_offset_max_um.
+  for (const auto& e : effect_library())
+    if (e->always_in_model() && effect_in_plane(*e, kPlaneXY))
+      for (const ParamSpec& p : e->params())
+        m.effects[e->name()][p.name] = uniform(rng, -g.center_offset_max_um, g.center_offset_max_um);
 
   double severity = uniform(rng, 0, 1);
   double smallest_um = 1e9;  // the smallest error drawn (radial µm)

@@ -21,6 +21,11 @@ int class_index(const std::string& name);  // -1 when unknown
 // The library effects of class k (Effect::recognition_class), in report
 // order: backlash_x, backlash_y for "backlash"; cyclic_x for "cyclic_x".
 const std::vector<std::string>& class_effects(int k);
+// The library effects of an error outside the five classes
+// (Effect::unknown_role), in report order: straightness_x for
+// "straightness_x", lateral_play_x, lateral_play_y for "lateral_play";
+// empty for another name.
+std::vector<std::string> unknown_role_effects(const std::string& role);
 using ClassSet = std::array<bool, kClassCount>;
 std::string class_code(const ClassSet& set);  // "10100"
 std::string class_list(const ClassSet& set);  // "backlash+cyclic_x"

@@ -61,13 +61,44 @@ BOOST_AUTO_TEST_CASE(training_machines_get_their_class_effects) {
   }
 }
 
+// The errors outside the five classes come from the catalogue too
+// (Effect::unknown_role): effects of no class, of the plane XY.
+BOOST_AUTO_TEST_CASE(unknown_roles_are_outside_the_classes) {
+  BOOST_TEST(unknown_role_effects("straightness_x") == std::vector<std::string>{"straightness_x"});
+  BOOST_TEST(unknown_role_effects("lateral_play") == (std::vector<std::string>{"lateral_play_x", "lateral_play_y"}));
+  BOOST_TEST(unknown_role_effects("vibration") == std::vector<std::string>{"vibration"});
+  BOOST_TEST(unknown_role_effects("backlash").empty());  // a class, not an unknown role
+  BOOST_TEST(unknown_role_effects("").empty());
+  for (const auto& e : effect_library()) {
+    if (e->unknown_role().empty()) continue;
+    BOOST_TEST(e->recognition_class().empty(), e->name() << " is both in a class and unknown");
+    BOOST_TEST(class_index(e->unknown_role()) == -1, e->name() << "'s unknown role is a class's name");
+    BOOST_TEST(effect_in_plane(*e, kPlaneXY), e->name());
+  }
+}
+
 BOOST_AUTO_TEST_CASE(sample_machines_name_their_classes) {
   BOOST_TEST(sample_machines().size() == 10u);
   for (const SampleMachine& s : sample_machines()) {
     EffectValues values;
     std::string error;
-    BOOST_TEST(parse_effect_values(s.inject, values, error), s.name << ": " << error);
+    BOOST_TEST(sample_effects(s, values, error), s.name << ": " << error);
+    BOOST_TEST(!values.empty(), s.name);
   }
+  EffectValues values;
+  std::string error;
+  BOOST_TEST(!sample_effects({"bad", {{"no_such_error", 1}}, 1}, values, error));
+  BOOST_TEST(error.find("no_such_error") != std::string::npos, error);
+  // A class's amplitude reaches each of its effects: backlash on X and Y.
+  const Machine t1 = sample_machine("table1");
+  BOOST_TEST(t1.effects.size() == 2u);
+  BOOST_TEST(t1.effects.at("backlash_x").at("um") == 8.0);
+  BOOST_TEST(t1.effects.at("backlash_y").at("um") == 8.0);
+  const Machine vib = sample_machine("vibration");  // outside the classes: 3 µm at 5 Hz
+  BOOST_TEST(vib.truth == ClassSet{});
+  BOOST_TEST(vib.effects.at("vibration").at("um") == 3.0);
+  BOOST_TEST(vib.effects.at("vibration").at("hz") == 5.0);
+  BOOST_TEST(sample_machine("lateral_play").extra_effects == "lateral_play_x+lateral_play_y");
   const Machine s5 = sample_machine("s5");  // the paper's sample 5: cyclic_x + straightness_x
   ClassSet cyclic_x{};
   cyclic_x[class_index("cyclic_x")] = true;
