@@ -390,6 +390,57 @@ bool parse_image(const std::vector<std::string>& args, ImageCommand& cmd, std::s
   return true;
 }
 
+namespace {
+// The results compensate and compare read are files, never numbers: a word
+// starting with '-' is an option (a refusal by its name), as "-5" is.
+bool refuse_dash_words(const std::vector<std::string>& positional, std::string& error) {
+  for (const std::string& p : positional)
+    if (!p.empty() && p[0] == '-') {
+      error = "unknown option " + quoted_option(p);
+      return false;
+    }
+  return true;
+}
+}  // namespace
+
+bool parse_compensate(const std::vector<std::string>& args, CompensateCommand& cmd, std::string& error) {
+  cmd = CompensateCommand{};
+  Args a;
+  if (!parse_args(args, {"--ini", "--out"}, {"--write"}, a, error) || !refuse_dash_words(a.positional, error))
+    return false;
+  if (a.positional.size() > 1) {
+    error = "unexpected argument " + quoted_option(a.positional[1]);
+    return false;
+  }
+  if (!a.positional.empty()) cmd.result_path = a.positional[0];
+  a.get("--ini", cmd.ini_path);
+  a.get("--out", cmd.out_path);
+  cmd.write = a.flag("--write");
+  if (cmd.result_path.empty() || cmd.ini_path.empty()) {
+    error = "usage: circdiag compensate RESULT.json --ini machine.ini [--write] [--out NEW.ini]";
+    return false;
+  }
+  if (!cmd.out_path.empty() && !cmd.write) {
+    error = "--out needs --write";
+    return false;
+  }
+  return true;
+}
+
+bool parse_compare(const std::vector<std::string>& args, CompareCommand& cmd, std::string& error) {
+  cmd = CompareCommand{};
+  Args a;
+  if (!parse_args(args, {"--plot"}, {}, a, error) || !refuse_dash_words(a.positional, error)) return false;
+  if (a.positional.size() != 2 || a.positional[0].empty() || a.positional[1].empty()) {
+    error = "usage: circdiag compare BEFORE.json AFTER.json [--plot overlay.png]";
+    return false;
+  }
+  cmd.before_path = a.positional[0];
+  cmd.after_path = a.positional[1];
+  a.get("--plot", cmd.plot_path);
+  return true;
+}
+
 bool parse_verb(const std::string& verb, const std::vector<std::string>& args, std::string& error) {
   if (verb == "simulate") {
     SimulateCommand c;
@@ -410,6 +461,14 @@ bool parse_verb(const std::string& verb, const std::vector<std::string>& args, s
   if (verb == "image") {
     ImageCommand c;
     return parse_image(args, c, error);
+  }
+  if (verb == "compensate") {
+    CompensateCommand c;
+    return parse_compensate(args, c, error);
+  }
+  if (verb == "compare") {
+    CompareCommand c;
+    return parse_compare(args, c, error);
   }
   error = "unknown verb '" + printable_message(verb, 60) + "'";
   return false;

@@ -1,5 +1,5 @@
 // The argument parsing of the circdiag verbs simulate, analyze, fit,
-// train, evaluate and image, apart from their work: pure functions (no
+// train, evaluate, image, compensate and compare, apart from their work: pure functions (no
 // file is opened), so that tests and the fuzz target cli_args
 // (tests/fuzz/fuzz_cli_args.cc) reach exactly what the command line runs.
 // Each returns false with one line in `error` (without the "circdiag verb:"
@@ -75,6 +75,19 @@ struct ImageCommand {
   double radius_mm = 0, um_per_px = 0;  // a picture needs both
 };
 bool parse_image(const std::vector<std::string>& args, ImageCommand& cmd, std::string& error);
+
+// circdiag compensate RESULT.json --ini machine.ini [--write] [--out NEW.ini]
+struct CompensateCommand {
+  std::string result_path, ini_path, out_path;  // out_path empty: beside the INI
+  bool write = false;
+};
+bool parse_compensate(const std::vector<std::string>& args, CompensateCommand& cmd, std::string& error);
+
+// circdiag compare BEFORE.json AFTER.json [--plot overlay.png]
+struct CompareCommand {
+  std::string before_path, after_path, plot_path;  // plot_path empty: no plot
+};
+bool parse_compare(const std::vector<std::string>& args, CompareCommand& cmd, std::string& error);
 
 // True when the name ends in a picture extension (.png, .jpg, ...).
 bool is_picture_path(const std::string& path);

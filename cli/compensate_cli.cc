@@ -8,6 +8,7 @@
 #include <iostream>
 
 #include "analysis.h"
+#include "args.h"
 #include "commands.h"
 #include "compensation.h"
 #include "effect.h"
@@ -20,8 +21,9 @@ namespace circdiag::cli {
 
 namespace {
 
+// One line, whatever a name from the command line or a file holds.
 int bad(const std::string& msg) {
-  std::cerr << "circdiag: " << msg << "\n";
+  std::cerr << "circdiag: " << printable_message(msg, 400) << "\n";
   return 2;
 }
 
@@ -57,29 +59,12 @@ bool read_json_file(const std::string& path, JsonValue& out, std::string& error)
 }  // namespace
 
 int cmd_compensate(const std::vector<std::string>& args) {
-  std::string result_path, ini_path, out_path;
-  bool write = false;
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    if (a == "--write") {
-      write = true;
-    } else if (a == "--ini" || a == "--out") {
-      if (i + 1 >= args.size()) return bad("compensate: option '" + a + "' needs a value");
-      (a == "--ini" ? ini_path : out_path) = args[++i];
-    } else if (!a.empty() && a[0] == '-') {
-      return bad("compensate: unknown option '" + a + "'");
-    } else if (result_path.empty()) {
-      result_path = a;
-    } else {
-      return bad("compensate: unexpected argument '" + a + "'");
-    }
-  }
-  if (result_path.empty() || ini_path.empty())
-    return bad(
-        "compensate: usage: circdiag compensate RESULT.json --ini machine.ini [--write] [--out "
-        "NEW.ini]");
-  if (!out_path.empty() && !write) return bad("compensate: --out needs --write");
+  CompensateCommand c;
   std::string err;
+  if (!parse_compensate(args, c, err)) return bad("compensate: " + err);
+  const std::string &result_path = c.result_path, &ini_path = c.ini_path;
+  std::string out_path = c.out_path;
+  const bool write = c.write;
   JsonValue result;
   if (!read_json_file(result_path, result, err)) return bad("compensate: " + err);
   // A series is recognised by its content (docs/series.md).
@@ -116,21 +101,11 @@ int cmd_compensate(const std::vector<std::string>& args) {
 }
 
 int cmd_compare(const std::vector<std::string>& args) {
-  std::vector<std::string> jsons;
-  std::string plot_path;
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--plot") {
-      if (i + 1 >= args.size()) return bad("compare: option '--plot' needs a value");
-      plot_path = args[++i];
-    } else if (!args[i].empty() && args[i][0] == '-') {
-      return bad("compare: unknown option '" + args[i] + "'");
-    } else {
-      jsons.push_back(args[i]);
-    }
-  }
-  if (jsons.size() != 2)
-    return bad("compare: usage: circdiag compare BEFORE.json AFTER.json [--plot overlay.png]");
+  CompareCommand c;
   std::string err;
+  if (!parse_compare(args, c, err)) return bad("compare: " + err);
+  const std::string jsons[2] = {c.before_path, c.after_path};
+  const std::string& plot_path = c.plot_path;
   JsonValue doc[2];
   for (int k = 0; k < 2; ++k)
     if (!read_json_file(jsons[k], doc[k], err)) return bad("compare: " + err);

@@ -72,6 +72,18 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     fuzz::check(parse_evaluate(args, c, error), "parse_evaluate agrees with parse_verb");
     fuzz::check(c.cases >= 5 && c.threads >= 1 && c.threads <= 8 && c.physical >= 0,
                 "evaluate counts in range");
+  } else if (verb == "compensate") {
+    CompensateCommand c;
+    fuzz::check(parse_compensate(args, c, error), "parse_compensate agrees with parse_verb");
+    fuzz::check(!c.result_path.empty() && c.result_path[0] != '-' && !c.ini_path.empty(),
+                "an accepted compensate names its result and its INI");
+    fuzz::check(c.write || c.out_path.empty(), "--out only with --write");
+  } else if (verb == "compare") {
+    CompareCommand c;
+    fuzz::check(parse_compare(args, c, error), "parse_compare agrees with parse_verb");
+    fuzz::check(!c.before_path.empty() && !c.after_path.empty() && c.before_path[0] != '-' &&
+                    c.after_path[0] != '-',
+                "an accepted compare names its two results");
   }
   return 0;
 }

@@ -151,3 +151,62 @@ BOOST_AUTO_TEST_CASE(cli11_reads_the_words_and_each_refusal_is_one_line) {
     BOOST_TEST(err.find(names) != std::string::npos, err);
   }
 }
+
+// compensate and compare read their words as the other verbs do (CLI11):
+// what an accepted command holds, and each refusal one line naming what is
+// wrong. A result is a file, never a number: a word starting with '-' is
+// an option.
+BOOST_AUTO_TEST_CASE(compensate_and_compare_take_their_files) {
+  CompensateCommand c;
+  std::string err;
+  BOOST_REQUIRE_MESSAGE(parse_compensate({"r.json", "--ini", "m.ini", "--write", "--out=new.ini"}, c, err), err);
+  BOOST_TEST(c.result_path == "r.json");
+  BOOST_TEST(c.ini_path == "m.ini");
+  BOOST_TEST(c.out_path == "new.ini");
+  BOOST_TEST(c.write);
+  BOOST_REQUIRE_MESSAGE(parse_compensate({"--ini", "m.ini", "r.json"}, c, err), err);
+  BOOST_TEST(!c.write);
+  BOOST_TEST(c.out_path.empty());
+  CompareCommand p;
+  BOOST_REQUIRE_MESSAGE(parse_compare({"a.json", "--plot", "o.png", "b.json"}, p, err), err);
+  BOOST_TEST(p.before_path == "a.json");
+  BOOST_TEST(p.after_path == "b.json");
+  BOOST_TEST(p.plot_path == "o.png");
+  BOOST_REQUIRE_MESSAGE(parse_compare({"a.json", "b.json"}, p, err), err);
+  BOOST_TEST(p.plot_path.empty());
+
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad_compensate = {
+      {{"r.json", "--ini"}, "'--ini' needs a value"},
+      {{"r.json", "--ini", "m.ini", "--out"}, "'--out' needs a value"},
+      {{"r.json", "--ini", "m.ini", "--bogus"}, "unknown option '--bogus'"},
+      {{"-5", "--ini", "m.ini"}, "unknown option '-5'"},
+      {{"r.json", "s.json", "--ini", "m.ini"}, "unexpected argument 's.json'"},
+      {{"r.json"}, "usage: circdiag compensate"},
+      {{"--ini", "m.ini"}, "usage: circdiag compensate"},
+      {{}, "usage: circdiag compensate"},
+      {{"r.json", "--ini", "m.ini", "--out", "n.ini"}, "--out needs --write"},
+      {{"r.json", "--ini", "m.ini", "--write=yes"}, "'--write' takes no value"},
+      {{"r.json", "--ini", "a.ini", "--ini", "b.ini"}, "'--ini' is given twice"},
+      {{"r.json", "--ini", "m.ini", "--fr\nob"}, "--fr"},
+  };
+  for (const auto& [args, says] : bad_compensate) {
+    BOOST_TEST(!parse_compensate(args, c, err), says);
+    BOOST_TEST(one_line(err), err);
+    BOOST_TEST(err.find(says) != std::string::npos, err);
+    BOOST_TEST(!parse_verb("compensate", args, err), says);
+  }
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad_compare = {
+      {{"a.json", "b.json", "--plot"}, "'--plot' needs a value"},
+      {{"a.json", "-", "b.json"}, "unknown option '-'"},
+      {{"a.json", "b.json", "--bogus"}, "unknown option '--bogus'"},
+      {{"a.json"}, "usage: circdiag compare"},
+      {{"a.json", "b.json", "c.json"}, "usage: circdiag compare"},
+      {{"a.json", ""}, "usage: circdiag compare"},
+  };
+  for (const auto& [args, says] : bad_compare) {
+    BOOST_TEST(!parse_compare(args, p, err), says);
+    BOOST_TEST(one_line(err), err);
+    BOOST_TEST(err.find(says) != std::string::npos, err);
+    BOOST_TEST(!parse_verb("compare", args, err), says);
+  }
+}
