@@ -25,15 +25,17 @@ bool reverses_inside(int axis, double lo_deg, double hi_deg) {
 
 std::vector<NotIdentifiable> not_identifiable(const CircleTest& test) {
   std::vector<NotIdentifiable> out;
-  // The servo lag is the measured path's delay behind the command: a trace
-  // without the command (positions measured by an instrument, or only the
-  // radial deviation) cannot time it.
-  if (test.kind != TraceKind::commanded && find_effect("servo_mismatch"))
-    out.push_back({"servo_mismatch",
-                   test.kind == TraceKind::measured_only
-                       ? "the trace has the measured positions only: the servo lag behind the command cannot be timed"
-                       : "the trace has the radial deviation only: the servo lag behind the command cannot be timed",
-                   0});
+  // A trace without the command (positions measured by an instrument, or
+  // only the radial deviation) cannot show what is timed against it: the
+  // catalogue's needs_command().
+  if (test.kind != TraceKind::commanded)
+    for (const auto& e : effect_library())
+      if (!e->needs_command().empty() && effect_in_plane(*e, {{test.axes[0], test.axes[1]}}))
+        out.push_back({e->name(),
+                       std::string(test.kind == TraceKind::measured_only ? "the trace has the measured positions only: "
+                                                                         : "the trace has the radial deviation only: ") +
+                           e->needs_command(),
+                       0});
   if (!test.arc.partial) return out;
   const double lo = test.arc.start_deg, hi = lo + test.arc.arc_deg;
   char reason[240];

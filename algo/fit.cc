@@ -430,9 +430,13 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
   FitResult result;
   const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
   if (n < 10) return result;
-  std::vector<ModelTerm> wanted = requested;
-  if (std::none_of(wanted.begin(), wanted.end(), [](const ModelTerm& t) { return t.name == "center"; }))
-    wanted.insert(wanted.begin(), {"center", false, 0});
+  // The catalogue's always_in_model() terms first (the set-up), unless requested.
+  std::vector<ModelTerm> wanted;
+  for (const auto& e : effect_library())
+    if (e->always_in_model() && effect_in_plane(*e, {{ctx.test.axes[0], ctx.test.axes[1]}}) &&
+        std::none_of(requested.begin(), requested.end(), [&](const ModelTerm& t) { return t.name == e->name(); }))
+      wanted.push_back({e->name(), false, 0});
+  wanted.insert(wanted.end(), requested.begin(), requested.end());
   std::vector<Term> all;
   for (const ModelTerm& m : wanted) {
     const Effect* e = find_effect(m.name);
@@ -507,10 +511,7 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
     f.nonlinear_searched = t.searched;
     Eigen::VectorXd c = coef.segment(t.col0, t.ncols);
     f.params = t.effect->report(c, t.nonlinear);
-    if (f.name == "center") {  // the deviation is taken about the measured centre: add its offset back
-      f.params["x"] += ctx.test.measured_center_offset_x_um;
-      f.params["y"] += ctx.test.measured_center_offset_y_um;
-    }
+    t.effect->about_commanded_centre(ctx.test, f.params);  // the deviation is taken about the measured centre
     f.contribution_um = std::sqrt(std::max(0.0, problem.block_norm2(t, c)) / static_cast<double>(n));
     result.effects.push_back(f);
   }
@@ -619,7 +620,7 @@ std::vector<std::string> eliminate_insignificant(const FitContext& ctx, const Fi
     for (std::size_t i = 0; i < active.size(); ++i) {
       if (!active[i]) continue;
       const Eigen::Index k = ncols[i];
-      if (fit.effects[i].name != "center") {
+      if (!find_effect(fit.effects[i].name)->always_in_model()) {
         const Eigen::VectorXd b = coef.segment(at, k);
         double delta_rss = b.dot(inverse.block(at, at, k, k).ldlt().solve(b));
         if (!std::isfinite(delta_rss) || delta_rss < 0) delta_rss = 0;

@@ -161,12 +161,10 @@ void without_centre(const AnalysisResult& r, Eigen::VectorXd& shown, Eigen::Vect
   Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(
       r.test.radial_dev_um.data(), static_cast<Eigen::Index>(r.test.samples()));
   Eigen::VectorXd centre = Eigen::VectorXd::Zero(measured.size());
-  for (const auto& e : r.fit.effects)
-    if (e.name == "center") {
-      const double x_um = e.params.at("x"), y_um = e.params.at("y");
+  for (const auto& e : r.fit.effects)  // the catalogue's plot_offset_um(): the set-up's centre offset
+    if (const Effect* effect = find_effect(e.name))
       for (Eigen::Index i = 0; i < measured.size(); ++i)
-        centre(i) = x_um * r.test.cos_theta_fb[i] + y_um * r.test.sin_theta_fb[i];
-    }
+        centre(i) += effect->plot_offset_um(e.params, r.test.cos_theta_fb[i], r.test.sin_theta_fb[i]);
   shown = measured - centre;
   model = r.fit.model_um - centre;
 }

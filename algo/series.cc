@@ -819,10 +819,7 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
         je.fitted.params_u = f.params_u;
         je.fitted.nonlinear = f.nonlinear;
       } else {
-        if (f.name == "center") {  // the deviation is taken about the measured centre: add its offset back
-          f.params["x"] += out.tests[t].own.test.measured_center_offset_x_um;
-          f.params["y"] += out.tests[t].own.test.measured_center_offset_y_um;
-        }
+        b.effect->about_commanded_centre(out.tests[t].own.test, f.params);  // taken about the measured centre
         f.contribution_um = std::sqrt(part.squaredNorm() / static_cast<double>(p.rows[t]));
         out.tests[t].per_test[static_cast<std::size_t>(b.per_test)] = f;
       }

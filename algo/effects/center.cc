@@ -33,6 +33,15 @@ class Center : public Effect {
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
     return {{"x", c(0)}, {"y", c(1)}};
   }
+  // Fitted about the measured centre: the offset of the circle as run adds that centre's.
+  void about_commanded_centre(const CircleTest& test, std::map<std::string, double>& params) const override {
+    params["x"] += test.measured_center_offset_x_um;
+    params["y"] += test.measured_center_offset_y_um;
+  }
+  // The set-up, not the machine: the polar plot shows the shape without it.
+  double plot_offset_um(const std::map<std::string, double>& params, double cos_fb, double sin_fb) const override {
+    return params.at("x") * cos_fb + params.at("y") * sin_fb;
+  }
 };
 }  // namespace
 std::unique_ptr<Effect> make_center() { return std::make_unique<Center>(); }

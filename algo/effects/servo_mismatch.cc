@@ -18,6 +18,8 @@ class ServoMismatch : public Effect {
   unsigned seen_by() const override { return kServoSources; }
   bool in_default_model() const override { return true; }
   bool axis_lag_difference() const override { return true; }
+  // The lag is the measured path's delay behind the command.
+  std::string needs_command() const override { return "the servo lag behind the command cannot be timed"; }
   // A radial amplitude v·Δτ/2.
   std::string background_param() const override { return "ms"; }
   double background_value(double amplitude_um, double, double feed_mm_min) const override {

@@ -2,6 +2,8 @@
 """hal/sim/run-circle-test --machine-ini without LinuxCNC running: the joints' BACKLASH and COMP_FILE of a
 compensated INI (circdiag compensate --write) reach the run's INI for every joint of the machine, Z's too
 (the mill's joint 2, the lathe's joint 1), read by LinuxCNC's own INI reader; a missing COMP_FILE is refused.
+An injected lag difference that would make an axis lag less than nothing is refused, named from the catalogue's
+lag-ms pins (servo_mismatch: ±ms/2 on the plane's two axes).
 
   runner_machine_ini.py --build BUILD_DIR
 """
@@ -70,6 +72,20 @@ def main():
     except mod.BadInput as ex:
         check("[JOINT_2] COMP_FILE" in str(ex) and "\n" not in str(ex), "a missing COMP_FILE is refused: %s" % ex)
     shutil.rmtree(d, ignore_errors=True)
+    for plane in ("XY", "ZX"):
+        run = types.SimpleNamespace(build=a.build, machine="mill", plane=plane, lag_ms=10.0, cx=0.0, cy=0.0,
+                                    radius=50.0, noise=0.0)
+        x, y, z = mod.axis_pins(mod.parse_inject("servo_mismatch=8", a.build), run)
+        lags = {"XY": (x, y), "ZX": (z, x)}[plane]
+        check(abs(lags[0]["lag-ms"] - 14.0) < 1e-9 and abs(lags[1]["lag-ms"] - 6.0) < 1e-9,
+              "%s: servo_mismatch 8 ms: the first axis lags 14 ms, the second 6 ms: %s, %s" %
+              (plane, lags[0]["lag-ms"], lags[1]["lag-ms"]))
+        try:
+            mod.axis_pins(mod.parse_inject("servo_mismatch=-30", a.build), run)
+            check(False, "%s: servo_mismatch -30 ms with a base lag of 10 ms is refused" % plane)
+        except mod.BadInput as ex:
+            check(str(ex) == "--inject: servo_mismatch -30 ms is larger than twice the base lag 10 ms",
+                  "%s: a lag difference beyond twice the base lag is refused: %s" % (plane, ex))
     print("all checks passed" if not FAILED else "%d checks failed" % len(FAILED))
     return 1 if FAILED else 0
 
