@@ -25,6 +25,7 @@
 #include <random>
 
 #include "circle_test.h"
+#include "coverage_tally.h"
 #include "series.h"
 #include "simulator.h"
 
@@ -248,29 +249,8 @@ bool run_series(SeriesMachine& m, const std::string& effects, std::mt19937* sign
   return analyze_series(std::move(trajs), labels, options, r, error);
 }
 
-struct Tally {
-  int cases = 0, within = 0;
-  double sum_z2 = 0;  // mean (error/u)^2: 1 when u is right
-};
-
-void count(Tally& t, const std::string& param, double value, double truth, double u) {
-  double error = value - truth;
-  if (param == "phase_rad") error = std::remainder(error, 2 * kPi);
-  ++t.cases;
-  t.within += std::isfinite(u) && std::fabs(error) <= 2 * u ? 1 : 0;
-  t.sum_z2 += std::isfinite(u) && u > 0 ? std::min(100.0, error * error / (u * u)) : 100.0;
-}
-
-void print_table(const std::map<std::string, Tally>& tally) {
-  BOOST_TEST_MESSAGE("| joint value | cases | truth within ±2u | mean (error/u)² |");
-  BOOST_TEST_MESSAGE("|---|---:|---:|---:|");
-  for (const auto& [name, t] : tally) {
-    char line[160];
-    std::snprintf(line, sizeof line, "| %s | %d | %.1f %% | %.2f |", name.c_str(), t.cases,
-                  100.0 * t.within / t.cases, t.sum_z2 / t.cases);
-    BOOST_TEST_MESSAGE(line);
-  }
-}
+using coverage::count;
+using coverage::Tally;
 
 int machines_to_calibrate() {
   const char* env = std::getenv("CIRCDIAG_CALIBRATION_MACHINES");
@@ -311,7 +291,7 @@ std::map<std::string, Tally> series_calibration(int machines, std::uint32_t seed
   BOOST_TEST_MESSAGE(machines << " machines (" << three << " 3-plane series, " << two_feed
                               << " two-feed XY series), half with correlated noise, "
                               << (signatures ? "the model's own signatures:" : "the time-domain simulator:"));
-  print_table(tally);
+  coverage::print_table(tally, "joint value");
   return tally;
 }
 

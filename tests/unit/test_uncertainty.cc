@@ -19,6 +19,7 @@
 #include <random>
 
 #include "analysis.h"
+#include "coverage_tally.h"
 #include "sim_machine.h"
 #include "simulator.h"
 #include "uncertainty.h"
@@ -143,29 +144,8 @@ std::map<std::string, std::map<std::string, double>> truth(const Machine& m,
   return t;
 }
 
-struct Tally {
-  int cases = 0, within = 0;
-  double sum_z2 = 0;  // mean (error/u)^2: 1 when u is right
-};
-
-void count(Tally& t, const std::string& param, double value, double truth, double u) {
-  double error = value - truth;
-  if (param == "phase_rad") error = std::remainder(error, 2 * kPi);
-  ++t.cases;
-  t.within += std::isfinite(u) && std::fabs(error) <= 2 * u ? 1 : 0;
-  t.sum_z2 += std::isfinite(u) && u > 0 ? std::min(100.0, error * error / (u * u)) : 100.0;
-}
-
-void print_table(const std::map<std::string, Tally>& tally) {
-  BOOST_TEST_MESSAGE("| parameter | cases | truth within ±2u | mean (error/u)² |");
-  BOOST_TEST_MESSAGE("|---|---:|---:|---:|");
-  for (const auto& [name, t] : tally) {
-    char line[160];
-    std::snprintf(line, sizeof line, "| %s | %d | %.1f %% | %.2f |", name.c_str(), t.cases,
-                  100.0 * t.within / t.cases, t.sum_z2 / t.cases);
-    BOOST_TEST_MESSAGE(line);
-  }
-}
+using coverage::count;
+using coverage::Tally;
 
 // Fits every machine with its true model and counts, for every reported
 // parameter, how often the truth lies within ±2u.
@@ -318,7 +298,7 @@ BOOST_AUTO_TEST_CASE(calibration, *boost::unit_test::expected_failures(7)) {
   const auto tally = signature_calibration(machines, 20261215);
   BOOST_TEST_MESSAGE(
       machines << " machines, the model's own signatures, half with correlated noise:");
-  print_table(tally);
+  coverage::print_table(tally, "parameter");
   BOOST_TEST(tally.size() >= 25u, "every effect's every parameter is counted");
   for (const auto& [name, t] : tally) {
     BOOST_TEST(t.cases >= 40, name << ": " << t.cases << " cases");
@@ -392,5 +372,5 @@ BOOST_AUTO_TEST_CASE(missing_effect_widens) {
 BOOST_AUTO_TEST_CASE(simulator_report, *boost::unit_test::disabled()) {
   const int machines = machines_to_calibrate();
   BOOST_TEST_MESSAGE(machines << " simulated machines, half with correlated noise:");
-  print_table(simulator_calibration(machines, 20261215));
+  coverage::print_table(simulator_calibration(machines, 20261215), "parameter");
 }
