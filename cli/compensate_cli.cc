@@ -12,6 +12,7 @@
 #include "commands.h"
 #include "compensation.h"
 #include "effect.h"
+#include "file_safety.h"
 #include "json_read.h"
 #include "plot.h"
 #include "series_compensation.h"
@@ -104,6 +105,9 @@ int cmd_compare(const std::vector<std::string>& args) {
   CompareCommand c;
   std::string err;
   if (!parse_compare(args, c, err)) return bad("compare: " + err);
+  // Before any work: the overlay may not be one of the results it compares.
+  if (!c.plot_path.empty() && !check_outputs({c.plot_path}, {c.before_path, c.after_path}, err))
+    return bad("compare: " + err);
   const std::string jsons[2] = {c.before_path, c.after_path};
   const std::string& plot_path = c.plot_path;
   JsonValue doc[2];

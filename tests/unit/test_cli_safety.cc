@@ -169,6 +169,26 @@ BOOST_AUTO_TEST_CASE(an_output_that_is_the_input_is_refused_and_the_input_kept) 
   BOOST_TEST(!exists("r1.json"));
 }
 
+// compare's overlay is refused when it is one of the results it compares
+// (results that name their capture, as circle_diag's do, so that the plot
+// would be drawn), before anything is read; a new name is written.
+BOOST_AUTO_TEST_CASE(compare_never_draws_its_overlay_over_a_result) {
+  const std::string result = "{\"circdiag\": {\"capture_csv\": \"run.csv\"}, \"model\": {\"effects\": []}}\n";
+  write("before.json", result);
+  write("after.json", result);
+  link(path("after.json").c_str(), path("after-hard.json").c_str());
+  for (const std::string args : {"compare before.json after.json --plot before.json",
+                                 "compare before.json after.json --plot after-hard.json"}) {
+    Outcome o = run(args);
+    BOOST_TEST(o.exit_code == 2, args << ": exit " << o.exit_code << " " << o.err);
+    BOOST_TEST(o.lines() == 1u, args << ": " << o.err);
+    BOOST_TEST((slurp("before.json") == result && slurp("after.json") == result), args << ": a result changed");
+  }
+  Outcome o = run("compare before.json after.json --plot overlay.png");
+  BOOST_TEST(o.exit_code == 0, o.err);
+  BOOST_TEST(exists("overlay.png"));
+}
+
 BOOST_AUTO_TEST_CASE(only_regular_files_are_written) {
   mkdir(path("folder.json").c_str(), 0755);
   mkfifo(path("fifo.json").c_str(), 0644);
