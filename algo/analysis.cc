@@ -378,10 +378,10 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   auto independent = [&] {
     iso = iso230_4(out.test);
     std::string rec_error;  // the recognition is optional: no models, no result
-    // The paper's features need every one of its 16 sectors of 22.5°, and
-    // its classes (cyclic_x, cyclic_y, ...) are those of an XY test: its
-    // models were trained on XY machines and no Z effect is in a class.
-    if (out.test.arc.arc_deg >= 360.0 - 360.0 / kSectors && out.test.plane == "XY")
+    // The paper's features need every one of its 16 sectors of 22.5°. They
+    // are taken in the plane's (first, second) coordinates, so the models
+    // trained on XY machines answer for any plane by axis role.
+    if (covers_every_sector(out.test.arc))
       recognition.present = recognize(traj, out.test, options.models_dir, recognition, rec_error);
   };
   std::future<void> independent_done;
@@ -451,12 +451,11 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   if (independent_done.valid()) independent_done.get();
   out.iso = iso;
   out.recognition = std::move(recognition);
-  if (out.test.plane != "XY" && out.test.arc.arc_deg >= 360.0 - 360.0 / kSectors)
-    out.recognition_skipped = "the paper's recognition classes (backlash, reversal_spike, cyclic_x, cyclic_y, "
-                              "scale_mismatch) are those of an XY test and its models were trained on XY "
-                              "machines: not applied to a test in " +
-                              out.test.plane + "; the model's effects (" + std::string(1, out.test.axes[0]) +
-                              " and " + std::string(1, out.test.axes[1]) + " axes) say what is there";
+  if (!covers_every_sector(out.test.arc))
+    out.recognition_skipped = "the paper's features need all 16 sectors of 22.5 deg of the circle; this arc of " +
+                              fmt("%.1f", out.test.arc.arc_deg) + " deg covers " +
+                              std::to_string(sectors_covered(out.test.arc)) +
+                              " of them whole; the model's effects say what is there";
 
   // Verdict against the tolerances.
   Verdict& v = out.verdict;
@@ -622,7 +621,7 @@ std::string to_json(const AnalysisResult& r) {
       << ", \"distance\": " << num(rec.svm_distance)
       << "}, \"rbf_confidence\": " << num(rec.rbf_confidence)
       << ", \"reject_below\": " << num(rec.reject_alpha) << ", \"rbf\": {";
-    for (int k = 0; k < recognition::kClassCount; ++k) o << (k ? ", " : "") << quote(recognition::class_names()[k]) << ": " << num(rec.rbf[k]);
+    for (int k = 0; k < recognition::kClassCount; ++k) o << (k ? ", " : "") << quote(rec.classes[k]) << ": " << num(rec.rbf[k]);
     o << "}, \"detected\": [";
     for (std::size_t i = 0; i < rec.detected.size(); ++i) o << (i ? ", " : "") << quote(rec.detected[i]);
     o << "]},\n";
@@ -744,7 +743,7 @@ std::string to_text(const AnalysisResult& r) {
                     rec.svm_confidence);
     o << "recognition (paper): SVM says " << line << "; RBF";
     for (int k = 0; k < recognition::kClassCount; ++k) {
-      std::snprintf(line, sizeof line, " %s %.2f", recognition::class_names()[k].c_str(), r.recognition.rbf[k]);
+      std::snprintf(line, sizeof line, " %s %.2f", rec.classes[k].c_str(), r.recognition.rbf[k]);
       o << line;
     }
     if (rec.rbf_confidence < rec.reject_alpha) {

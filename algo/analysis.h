@@ -90,8 +90,8 @@ struct AnalysisResult {
   std::vector<Suggestion> suggestions;
   Unexplained unexplained;
   RecognitionResult recognition;  // filled by algo/recognition when present
-  // Why there is no recognition block although the arc is a full circle
-  // (JSON recognition_skipped): the paper's classes are of an XY test.
+  // Why there is no recognition block (JSON recognition_skipped): the
+  // arc does not cover the paper's 16 sectors. "" for a full circle.
   std::string recognition_skipped;
   Verdict verdict;
   std::vector<std::string> dropped;  // with `all`: effects left out as not significant

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "effect.h"
+#include "recognition/features.h"
 
 namespace circdiag {
 
@@ -91,6 +92,21 @@ bool pitch_hidden(const std::vector<NotIdentifiable>& hidden, const std::string&
   return std::any_of(hidden.begin(), hidden.end(), [&](const NotIdentifiable& n) {
     return n.effect == effect && n.pitch_limit_mm > 0 && pitch_mm > n.pitch_limit_mm;
   });
+}
+
+bool covers_every_sector(const TestArc& arc) {
+  return arc.arc_deg >= 360.0 - 360.0 / recognition::kSectorCount;
+}
+
+int sectors_covered(const TestArc& arc) {
+  if (arc.arc_deg >= 360.0) return recognition::kSectorCount;
+  const double width_deg = 360.0 / recognition::kSectorCount;
+  int whole = 0;
+  for (int k = 0; k < recognition::kSectorCount; ++k) {
+    const double from_start_deg = std::fmod(std::fmod(k * width_deg - arc.start_deg, 360.0) + 360.0, 360.0);
+    whole += from_start_deg + width_deg <= arc.arc_deg + 1e-9;
+  }
+  return whole;
 }
 
 }  // namespace circdiag

@@ -35,4 +35,12 @@ bool hidden_effect(const std::vector<NotIdentifiable>& hidden, const std::string
 // True when a cyclic error with this pitch is beyond what the arc shows.
 bool pitch_hidden(const std::vector<NotIdentifiable>& hidden, const std::string& effect, double pitch_mm);
 
+// The paper's recognition (algo/recognition) needs each of its 16 sectors
+// of 22.5°, starting at the first axis: true for a full circle and for a
+// circle whose ramps take less than one sector of it (the few missing
+// degrees are interpolated), false for a partial arc.
+bool covers_every_sector(const TestArc& arc);
+// The sectors that lie whole inside the arc (16 for a full circle).
+int sectors_covered(const TestArc& arc);
+
 }  // namespace circdiag

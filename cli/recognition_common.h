@@ -59,25 +59,27 @@ inline void print_feature_matrix(const char* title, const FeatureVector& f,
 }
 
 // `both`: the features of both runs (a trajectory): the full reject option;
-// null (a picture, one run): the SVM's margin only.
+// null (a picture, one run): the SVM's margin only. `names`: the classes
+// named for the test's plane (class_names_in_plane; a picture: XY's).
 inline void print_recognition(const Models& models, const FeatureVector& cw,
-                              const RunFeatures* both = nullptr) {
+                              const RunFeatures* both = nullptr,
+                              const std::array<std::string, kClassCount>& names = class_names()) {
   const SvmAnswer a = both ? models.svm.answer(*both) : models.svm.answer_one_run(cw);
   if (a.answer < 0)
     out("SVM (one-vs-one, RBF kernel): unknown (none of the five errors it knows; nearest %s, "
         "confidence %.3f < %.3f%s)\n",
-        class_names()[a.best].c_str(), a.confidence, models.svm.calibration.alpha,
+        names[a.best].c_str(), a.confidence, models.svm.calibration.alpha,
         both ? "" : "; one run: margin only");
   else
-    out("SVM (one-vs-one, RBF kernel): %s (confidence %.3f%s)\n", class_names()[a.answer].c_str(),
+    out("SVM (one-vs-one, RBF kernel): %s (confidence %.3f%s)\n", names[a.answer].c_str(),
         a.confidence, both ? "" : "; one run: margin only");
   auto y = models.rbf.predict(cw);
   out("RBF network outputs (read against %.1f):\n", kRbfThreshold);
   std::string detected;
   for (int k = 0; k < kClassCount; ++k) {
-    out("  %-15s %7.4f%s\n", class_names()[k].c_str(), y[k],
+    out("  %-15s %7.4f%s\n", names[k].c_str(), y[k],
         y[k] >= kRbfThreshold ? "  <- detected" : "");
-    if (y[k] >= kRbfThreshold) detected += (detected.empty() ? "" : ", ") + class_names()[k];
+    if (y[k] >= kRbfThreshold) detected += (detected.empty() ? "" : ", ") + names[k];
   }
   const bool known = a.answer >= 0 && models.rbf.confidence(cw) >= models.rbf.calibration.alpha;
   out("detected: %s\n", !known ? "none (unknown)" : detected.empty() ? "none" : detected.c_str());

@@ -20,7 +20,10 @@ namespace circdiag::recognition {
 constexpr int kSectorCount = 16;
 constexpr int kFeatureCount = 2 * kSectorCount;
 // Layout: [R_1 .. R_16, cnt(1) .. cnt(16)], sector 1 starting at +X and
-// the sectors following clockwise (as the display shows it, +Y up).
+// the sectors following clockwise (as the display shows it, +Y up). In
+// every plane "X" and "Y" here are the test's first and second axis (the
+// circle test's angle runs from the first towards the second: DESIGN.md
+// "Planes, arcs and traces"): in ZX sector 1 starts at +Z, and +X is up.
 using FeatureVector = std::array<double, kFeatureCount>;
 
 // The canonical display: the nominal circle of radius `nominal_radius_px`

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "../trace_format.h"
+
 namespace circdiag::recognition {
 
 namespace {
@@ -55,6 +57,18 @@ const std::vector<std::vector<const Effect*>>& background_kinds() {
 const std::array<std::string, kClassCount>& class_names() {
   static const std::array<std::string, kClassCount> names{"backlash", "reversal_spike", "cyclic_x",
                                                           "cyclic_y", "scale_mismatch"};
+  return names;
+}
+
+std::array<std::string, kClassCount> class_names_in_plane(const PlaneAxes& axes) {
+  std::array<std::string, kClassCount> names = class_names();
+  for (int k = 0; k < kClassCount; ++k) {
+    // A class of one axis effect of X or Y is that axis's class.
+    const std::vector<std::string>& effects = class_effects(k);
+    const Effect* e = effects.size() == 1 ? find_effect(effects[0]) : nullptr;
+    if (e && (e->axis() == 0 || e->axis() == 1) && names[k].size() > 2 && names[k][names[k].size() - 2] == '_')
+      names[k].back() = axes[static_cast<std::size_t>(e->axis())];
+  }
   return names;
 }
 
@@ -239,6 +253,22 @@ ClassSet random_composite(std::mt19937& rng) {
   ClassSet s{};
   for (int i = 0; i < k; ++i) s[order[i]] = true;
   return s;
+}
+
+Machine machine_in_plane(const Machine& xy_machine, const std::string& plane) {
+  Machine m = xy_machine;
+  m.sim.plane = plane;
+  PlaneAxes axes;
+  if (!plane_axes(plane, axes)) return m;
+  m.effects.clear();
+  for (const auto& kv : xy_machine.effects) {
+    const Effect* e = find_effect(kv.first);
+    const int axis = e ? e->axis() : -1;
+    const std::string name =
+        axis == 0 || axis == 1 ? kind_name(*e) + "_" + axes[static_cast<std::size_t>(axis)] : kv.first;
+    m.effects[name] = kv.second;
+  }
+  return m;
 }
 
 bool simulate_machine(const Machine& m, Trajectory& traj, CircleTest& test, std::string& error) {

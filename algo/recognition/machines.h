@@ -18,6 +18,14 @@ constexpr int kClassCount = 5;
 // The paper's five errors, in Table 3's code order.
 const std::array<std::string, kClassCount>& class_names();
 int class_index(const std::string& name);  // -1 when unknown
+// The five classes named for a test in the plane with these axes (DESIGN.md
+// "Planes, arcs and traces"): the features are taken in the plane's (first,
+// second) coordinates, so the XY models apply to every plane by axis role.
+// A class of one axis effect (cyclic_x: the first axis's, cyclic_y: the
+// second's) takes the letter of the axis in that role (ZX: cyclic_z,
+// cyclic_x; YZ: cyclic_y, cyclic_z); the others keep their names
+// (scale_mismatch: first axis minus second). XY: class_names().
+std::array<std::string, kClassCount> class_names_in_plane(const PlaneAxes& axes);
 // The library effects of class k (Effect::recognition_class), in report
 // order: backlash_x, backlash_y for "backlash"; cyclic_x for "cyclic_x".
 const std::vector<std::string>& class_effects(int k);
@@ -82,6 +90,12 @@ Machine random_machine(std::mt19937& rng, const ClassSet& present, bool correlat
 
 // A random non-empty set of errors for a composite machine: 1 to 4 errors.
 ClassSet random_composite(std::mt19937& rng);
+
+// The same machine tested in `plane` (XY, ZX, YZ): the effects of X on the
+// plane's first axis, those of Y on its second (backlash_x -> backlash_z in
+// ZX), the plane's effects and the set-up as they are. (Another plane name:
+// the machine as it is, with that plane, which simulate() refuses.)
+Machine machine_in_plane(const Machine& xy_machine, const std::string& plane);
 
 // Simulates the machine and computes both runs' features (sample path).
 bool machine_features(const Machine& m, RunFeatures& out, std::string& error);

@@ -10,6 +10,7 @@
 
 #include "classifiers.h"
 #include "features.h"
+#include "machines.h"
 
 namespace circdiag {
 
@@ -87,9 +88,10 @@ bool recognize(const Trajectory& traj, const CircleTest& test, const std::string
     out.features_ccw[i] = features.ccw[i];
     out.features_cw[i] = features.cw[i];
   }
+  out.classes = recognition::class_names_in_plane({{test.axes[0], test.axes[1]}});
   const recognition::SvmAnswer a = models->svm.answer(features);
-  out.svm_nearest = recognition::class_names()[a.best];
-  out.svm_class = a.answer >= 0 ? recognition::class_names()[a.answer] : "unknown";
+  out.svm_nearest = out.classes[a.best];
+  out.svm_class = a.answer >= 0 ? out.classes[a.answer] : "unknown";
   out.svm_confidence = a.confidence;
   out.svm_margin = a.margin;
   out.svm_distance = a.distance;
@@ -101,7 +103,7 @@ bool recognize(const Trajectory& traj, const CircleTest& test, const std::string
   for (int k = 0; k < recognition::kClassCount; ++k) {
     out.rbf[k] = y[k];
     if (known && y[k] >= recognition::kRbfThreshold)
-      out.detected.push_back(recognition::class_names()[k]);
+      out.detected.push_back(out.classes[k]);
   }
   out.present = true;
   return true;

@@ -11,7 +11,10 @@
 namespace circdiag {
 
 // Fills `out` from the trajectory and its runs, with the models in
-// `model_dir` ("" = the default place). Returns false with a one-line
+// `model_dir` ("" = the default place). The features are taken in the
+// test's (first, second) coordinates, the sectors starting at the first
+// axis, so the XY models answer for any plane by axis role: the classes
+// are named for the test's plane (class_names_in_plane). Returns false with a one-line
 // message when the models are missing, corrupt or trained on other features.
 bool recognize(const Trajectory& traj, const CircleTest& test, const std::string& model_dir,
                RecognitionResult& out, std::string& error);

@@ -75,14 +75,19 @@ BOOST_AUTO_TEST_CASE(zx_recovers_the_effects_of_its_axes) {
   // Y is not in a ZX test: none of its effects is fitted or suggested.
   for (const FittedEffect& e : r.fit.effects) BOOST_TEST(e.name.back() != 'y', e.name);
   for (const Suggestion& s : r.suggestions) BOOST_TEST(s.effect.name.back() != 'y', s.effect.name);
-  // The paper's classes are XY classes: no recognition, and why.
-  BOOST_TEST(!r.recognition.present);
-  BOOST_TEST(!r.recognition_skipped.empty());
+  // The paper's recognition by axis role: its classes named for ZX
+  // (tests/unit/test_recognition_planes.cc checks what they answer).
+  BOOST_TEST(r.recognition.present);
+  BOOST_TEST(r.recognition_skipped.empty());
   JsonValue j;
   std::string err;
   BOOST_REQUIRE_MESSAGE(parse_json(to_json(r), j, err), err);
-  BOOST_TEST(!j.string_or("recognition_skipped", "").empty());
-  BOOST_TEST(j.find("recognition") == nullptr);
+  BOOST_TEST(j.find("recognition_skipped") == nullptr);
+  const JsonValue* rec = j.find("recognition");
+  BOOST_REQUIRE(rec);
+  for (const char* k : {"backlash", "reversal_spike", "cyclic_z", "cyclic_x", "scale_mismatch"})
+    BOOST_TEST(rec->find("rbf")->find(k) != nullptr, k);
+  BOOST_TEST(rec->find("rbf")->find("cyclic_y") == nullptr);
 }
 
 // Z's reversal spike (a friction spike as Z reverses, at 0° and 180° in
