@@ -1,5 +1,7 @@
 #include "test_pipeline.h"
 
+#include <algorithm>
+#include <array>
 #include <cctype>
 #include <cmath>
 #include <thread>
@@ -11,6 +13,7 @@
 #include "plot.h"
 #include "recognition/machines.h"
 #include "series.h"
+#include "trace_format.h"
 
 namespace circdiag {
 namespace {
@@ -88,7 +91,16 @@ std::vector<std::string> series_pin_list(const std::vector<SeriesSlot>& slots) {
 }
 
 const std::vector<std::string>& recognition_classes() {
-  static const std::vector<std::string> v(recognition::class_names().begin(), recognition::class_names().end());
+  static const std::vector<std::string> v = [] {
+    std::vector<std::string> names;
+    for (const char* plane : {"XY", "ZX", "YZ"}) {
+      std::array<char, 2> axes{};
+      plane_axes(plane, axes);
+      for (const std::string& k : recognition::class_names_in_plane(axes))
+        if (std::find(names.begin(), names.end(), k) == names.end()) names.push_back(k);
+    }
+    return names;
+  }();
   return v;
 }
 
@@ -288,8 +300,10 @@ void TestPipeline::fill_pins(const AnalysisResult& r, PinValues& p) const {
   const auto& classes = recognition_classes();
   p.classes.assign(classes.size(), 0.0);
   if (r.recognition.present)
-    for (std::size_t i = 0; i < classes.size() && i < r.recognition.rbf.size(); ++i)
-      p.classes[i] = r.recognition.rbf[i];
+    for (std::size_t k = 0; k < r.recognition.rbf.size(); ++k) {
+      const auto pin = std::find(classes.begin(), classes.end(), r.recognition.classes[k]);
+      if (pin != classes.end()) p.classes[static_cast<std::size_t>(pin - classes.begin())] = r.recognition.rbf[k];
+    }
 }
 
 }  // namespace circdiag

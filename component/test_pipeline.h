@@ -29,7 +29,11 @@ struct SeriesSlot {
 std::vector<SeriesSlot> series_slots();
 // Their pin names, value and u interleaved (PinValues::series's order).
 std::vector<std::string> series_pin_list(const std::vector<SeriesSlot>& slots);
-// The recognition classes, in the order of RecognitionResult::rbf.
+// The recognition classes of every plane, one pin each: XY's five
+// (backlash, reversal_spike, cyclic_x, cyclic_y, scale_mismatch), then
+// those another plane adds (cyclic_z). A test sets the five of its plane
+// (recognition::class_names_in_plane: ZX cyclic_z and cyclic_x); a class its
+// plane does not have is 0.
 const std::vector<std::string>& recognition_classes();
 // The pin names of the recognition classes: recognition-backlash, ...
 std::vector<std::string> recognition_pins();

@@ -1219,6 +1219,25 @@ def case_machine_planes(args):
         got[name]["radius_mm"] = test.get("radius_mm")
         for effect, value in sorted(want.items()):
             near(effect_from_json(doc, effect), value, "%s %s: %s" % (name, plane, effect), rel=0.15, abs_tol=0.05)
+        # The paper's recognition by axis role (its 16 sectors from the first axis): a partial arc has none and
+        # says why; a full circle's classes are named for its plane, and circle_diag's pins carry them by name
+        # (recognition-cyclic-z and -x in ZX), the class of the axis the plane lacks 0.
+        rec = doc.get("recognition")
+        if partial:
+            check(rec is None and bool(doc.get("recognition_skipped")),
+                  "%s: no recognition on a partial arc, and why (%s)" % (name, doc.get("recognition_skipped")))
+        elif check(isinstance(rec, dict) and isinstance(rec.get("rbf"), dict),
+                   "%s: the recognition of a full %s circle is in the result" % (name, plane)):
+            rbf = rec["rbf"]
+            names = {"ZX": ["cyclic_z", "cyclic_x"], "YZ": ["cyclic_y", "cyclic_z"]}[plane]
+            lacking = ({"x", "y", "z"} - set(axes)).pop()
+            check(sorted(rbf) == sorted(["backlash", "reversal_spike", "scale_mismatch"] + names),
+                  "%s: the RBF classes are named for %s (%s)" % (name, plane, sorted(rbf)))
+            for k in names:
+                near(pin(t, "recognition-" + k.replace("_", "-")), rbf.get(k, float("nan")), "%s: pin recognition-%s" % (name, k),
+                     rel=1e-3, abs_tol=1e-4)
+            check(pin(t, "recognition-cyclic-" + lacking) == 0,
+                  "%s: pin recognition-cyclic-%s is 0 (no %s in %s)" % (name, lacking, lacking.upper(), plane))
     for name in ("lathe-G8", "lathe-G7"):
         if name in got:
             near(got[name]["radius_mm"], 30, "%s: radius (radius coordinates)" % name, rel=1e-3)

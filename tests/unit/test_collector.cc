@@ -859,6 +859,47 @@ BOOST_AUTO_TEST_CASE(a_yz_test_is_captured_as_yz) {
   expect_capture_in_plane("YZ", {"t", "y_cmd", "z_cmd", "y_fb", "z_fb"});
 }
 
+// The recognition pins of a test in each plane: the five classes of its
+// plane (recognition-cyclic-z and recognition-cyclic-x in ZX), the one its
+// plane lacks 0. The same screw error of the plane's first axis lights
+// recognition-cyclic-x in XY and recognition-cyclic-z in ZX.
+BOOST_AUTO_TEST_CASE(recognition_pins_follow_the_tests_plane) {
+  const std::vector<std::string> pins = recognition_pins();
+  const std::vector<std::string> want{"recognition-backlash",      "recognition-reversal-spike", "recognition-cyclic-x",
+                                      "recognition-cyclic-y",      "recognition-scale-mismatch", "recognition-cyclic-z"};
+  BOOST_TEST(pins == want, boost::test_tools::per_element());
+  auto value = [&](const PinValues& p, const std::string& pin) {
+    const auto it = std::find(pins.begin(), pins.end(), pin);
+    BOOST_REQUIRE(it != pins.end());
+    BOOST_REQUIRE(p.classes.size() == pins.size());
+    return p.classes[static_cast<std::size_t>(it - pins.begin())];
+  };
+  // first: the pin of the first axis's screw class; second: of the other axis of the plane; absent: the third axis's.
+  struct Case {
+    const char *plane, *first, *second, *absent;
+  };
+  for (const Case& c : {Case{"XY", "recognition-cyclic-x", "recognition-cyclic-y", "recognition-cyclic-z"},
+                        Case{"ZX", "recognition-cyclic-z", "recognition-cyclic-x", "recognition-cyclic-y"},
+                        Case{"YZ", "recognition-cyclic-y", "recognition-cyclic-z", "recognition-cyclic-x"}}) {
+    Rig r;
+    r.start_and_attach();
+    r.feed(stream_in_plane(machine("cyclic_x=4,cyclic_x.pitch_mm=6"), c.plane, 12.5));
+    BOOST_TEST(r.port.last.tests == 1);
+    const PinValues& p = r.port.last;
+    BOOST_TEST(value(p, c.first) >= 0.7, c.plane);
+    BOOST_TEST(value(p, c.second) < 0.7, c.plane);
+    BOOST_TEST(value(p, c.absent) == 0.0, c.plane);
+    // The pins are the result's RBF outputs, by class name.
+    const JsonValue rbf = *Rig::json_file(r.cfg.results + "/latest.json").find("recognition")->find("rbf");
+    BOOST_TEST(rbf.members.size() == 5u);
+    for (const auto& m : rbf.members) {
+      std::string pin = "recognition-" + m.first;
+      std::replace(pin.begin(), pin.end(), '_', '-');
+      BOOST_TEST(value(p, pin) == m.second.number, boost::test_tools::tolerance(1e-4));
+    }
+  }
+}
+
 // A lathe's test in G7 (circle-diag.diameter-mode on): the capture says what
 // the program used, `# diameter_mode: true`, and its columns and values are
 // the joints' as in G8 (radius); a G8 test's capture has no such line.
