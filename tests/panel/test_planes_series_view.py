@@ -9,7 +9,8 @@
   - the series view (latest-series.json from `circdiag simulate` x3 + `circdiag series --json`, the
     X axis's backlash 8 um in XY and 12 um in ZX): one plot per test in its plane, the joint
     values and uncertainties shown = the JSON's within the shown digits, the inconsistency named with
-    the per-test values.
+    the per-test values;
+  - the recognition table of a full ZX circle: the result's classes (cyclic_z, cyclic_x) and outputs.
 
   test_planes_series_view.py --circdiag BIN
 """
@@ -147,6 +148,26 @@ def main():
             check(len(got) == len(want_v) and all(abs(g_ - w_) < 0.05 + 0.01 * abs(w_) for g_, w_ in zip(got, want_v)),
                   "inconsistency %s: the per-test values shown %s = the JSON's %s" % (x["effect"], got,
                                                                                       [round(v_, 3) for v_ in want_v]))
+        # --- the recognition table of a full ZX circle: the result's classes, named for ZX
+        check(not snap["rbf"], "the ZX arc: no recognition table (a partial arc has none: %s)"
+              % result.get("recognition_skipped"))
+        full = os.path.join(res, "circdiag-20261215-130000-2")
+        subprocess.run([a.circdiag, "simulate", "--plane", "ZX", "--radius", "50", "--feed", "1000", "--inject",
+                        "cyclic_z=4,cyclic_z.pitch_mm=8", "--seed", "3", "-o", full + ".csv"], check=True,
+                       stdout=subprocess.DEVNULL)
+        subprocess.run([a.circdiag, "analyze", full + ".csv", "--json", full + ".json"], check=True,
+                       stdout=subprocess.DEVNULL)
+        with open(full + ".json") as f:
+            rbf = json.load(f)["recognition"]["rbf"]
+        os.remove(os.path.join(res, "latest.json"))
+        os.symlink(os.path.basename(full) + ".json", os.path.join(res, "latest.json"))
+        w.refresh(force=True)
+        for _ in range(20):
+            app.processEvents()
+        rows = w.snapshot()["rbf"]
+        check([r[0] for r in rows] == list(rbf) and "cyclic_z" in rbf and "cyclic_y" not in rbf
+              and all(abs(float(r[1]) - rbf[r[0]]) <= 0.0005 + 1e-9 for r in rows),
+              "a full ZX circle: the recognition table's classes and outputs are the JSON's (%s)" % rows)
         if a.screenshots:
             os.makedirs(a.screenshots, exist_ok=True)
             w.grab().save(os.path.join(a.screenshots, "panel-series.png"))
