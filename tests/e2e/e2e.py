@@ -1166,7 +1166,9 @@ def case_machine_planes(args):
     backlash and the Y-Z squareness; a full ZX circle with Z's reversal spike and screw (cyclic_z) and the
     servo mismatch Z vs X. Each: the capture in its plane's columns, JSON test.plane, partial (the arcs) or
     not (the circle); the injected effects within 15 %; the lathe's radius and scale the programmed ones (a
-    factor of two slipped into X would be a huge scale_mismatch); G7 equal to G8."""
+    factor of two slipped into X would be a huge scale_mismatch); G7 equal to G8; the recognition: none on the
+    arcs (recognition_skipped), on the full ZX circle its classes named for ZX and the pins
+    recognition-cyclic-z/-x the JSON's outputs, recognition-cyclic-y 0."""
     arc = ["--arc=-20:220", "--feed", "2000", "--effects", "all", "--circularity-um", "200"]
     mill = ["--machine", "mill", "--source", "instrument", "--radius", "40", "--centre", "0,0"]
     lathe = ["--machine", "lathe", "--radius", "30", "--centre", "0,40", "--inject", "backlash_z=10,backlash_x=6"]
