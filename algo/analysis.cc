@@ -452,10 +452,11 @@ bool analyze(const Trajectory& traj, const AnalysisOptions& options, AnalysisRes
   out.iso = iso;
   out.recognition = std::move(recognition);
   if (!covers_every_sector(out.test.arc))
-    out.recognition_skipped = "the paper's features need all 16 sectors of 22.5 deg of the circle; this arc of " +
-                              fmt("%.1f", out.test.arc.arc_deg) + " deg covers " +
-                              std::to_string(sectors_covered(out.test.arc)) +
-                              " of them whole; the model's effects say what is there";
+    out.recognition_skipped =
+        "the paper's features need all 16 sectors of 22.5 deg of the circle; this arc of " +
+        fmt("%.1f", out.test.arc.arc_deg) + " deg covers " +
+        std::to_string(sectors_covered(out.test.arc)) +
+        " of them whole; the model's effects say what is there";
 
   // Verdict against the tolerances.
   Verdict& v = out.verdict;
@@ -621,7 +622,8 @@ std::string to_json(const AnalysisResult& r) {
       << ", \"distance\": " << num(rec.svm_distance)
       << "}, \"rbf_confidence\": " << num(rec.rbf_confidence)
       << ", \"reject_below\": " << num(rec.reject_alpha) << ", \"rbf\": {";
-    for (int k = 0; k < recognition::kClassCount; ++k) o << (k ? ", " : "") << quote(rec.classes[k]) << ": " << num(rec.rbf[k]);
+    for (int k = 0; k < recognition::kClassCount; ++k)
+      o << (k ? ", " : "") << quote(rec.classes[k]) << ": " << num(rec.rbf[k]);
     o << "}, \"detected\": [";
     for (std::size_t i = 0; i < rec.detected.size(); ++i) o << (i ? ", " : "") << quote(rec.detected[i]);
     o << "]},\n";

@@ -103,7 +103,8 @@ int sectors_covered(const TestArc& arc) {
   const double width_deg = 360.0 / recognition::kSectorCount;
   int whole = 0;
   for (int k = 0; k < recognition::kSectorCount; ++k) {
-    const double from_start_deg = std::fmod(std::fmod(k * width_deg - arc.start_deg, 360.0) + 360.0, 360.0);
+    const double from_start_deg =
+        std::fmod(std::fmod(k * width_deg - arc.start_deg, 360.0) + 360.0, 360.0);
     whole += from_start_deg + width_deg <= arc.arc_deg + 1e-9;
   }
   return whole;

@@ -104,7 +104,8 @@ int cmd_image_in_plugin(const std::vector<std::string>& raw) {
     print_feature_matrix("cw run, sample path:", samples.cw, nullptr);
     Models models;
     if (!load_models(model_dir, models, error)) return bad(verb, error);
-    print_recognition(models, samples.cw, &samples, class_names_in_plane({{test.axes[0], test.axes[1]}}));
+    print_recognition(models, samples.cw, &samples,
+                      class_names_in_plane({{test.axes[0], test.axes[1]}}));
     return 0;
   }
 

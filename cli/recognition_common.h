@@ -77,8 +77,7 @@ inline void print_recognition(const Models& models, const FeatureVector& cw,
   out("RBF network outputs (read against %.1f):\n", kRbfThreshold);
   std::string detected;
   for (int k = 0; k < kClassCount; ++k) {
-    out("  %-15s %7.4f%s\n", names[k].c_str(), y[k],
-        y[k] >= kRbfThreshold ? "  <- detected" : "");
+    out("  %-15s %7.4f%s\n", names[k].c_str(), y[k], y[k] >= kRbfThreshold ? "  <- detected" : "");
     if (y[k] >= kRbfThreshold) detected += (detected.empty() ? "" : ", ") + names[k];
   }
   const bool known = a.answer >= 0 && models.rbf.confidence(cw) >= models.rbf.calibration.alpha;

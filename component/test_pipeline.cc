@@ -302,7 +302,8 @@ void TestPipeline::fill_pins(const AnalysisResult& r, PinValues& p) const {
   if (r.recognition.present)
     for (std::size_t k = 0; k < r.recognition.rbf.size(); ++k) {
       const auto pin = std::find(classes.begin(), classes.end(), r.recognition.classes[k]);
-      if (pin != classes.end()) p.classes[static_cast<std::size_t>(pin - classes.begin())] = r.recognition.rbf[k];
+      if (pin != classes.end())
+        p.classes[static_cast<std::size_t>(pin - classes.begin())] = r.recognition.rbf[k];
     }
 }
 

@@ -66,7 +66,8 @@ std::array<std::string, kClassCount> class_names_in_plane(const PlaneAxes& axes)
     // A class of one axis effect of X or Y is that axis's class.
     const std::vector<std::string>& effects = class_effects(k);
     const Effect* e = effects.size() == 1 ? find_effect(effects[0]) : nullptr;
-    if (e && (e->axis() == 0 || e->axis() == 1) && names[k].size() > 2 && names[k][names[k].size() - 2] == '_')
+    if (e && (e->axis() == 0 || e->axis() == 1) && names[k].size() > 2 &&
+        names[k][names[k].size() - 2] == '_')
       names[k].back() = axes[static_cast<std::size_t>(e->axis())];
   }
   return names;
@@ -264,8 +265,9 @@ Machine machine_in_plane(const Machine& xy_machine, const std::string& plane) {
   for (const auto& kv : xy_machine.effects) {
     const Effect* e = find_effect(kv.first);
     const int axis = e ? e->axis() : -1;
-    const std::string name =
-        axis == 0 || axis == 1 ? kind_name(*e) + "_" + axes[static_cast<std::size_t>(axis)] : kv.first;
+    const std::string name = axis == 0 || axis == 1
+                                 ? kind_name(*e) + "_" + axes[static_cast<std::size_t>(axis)]
+                                 : kv.first;
     m.effects[name] = kv.second;
   }
   return m;

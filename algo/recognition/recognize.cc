@@ -102,8 +102,7 @@ bool recognize(const Trajectory& traj, const CircleTest& test, const std::string
   std::array<double, recognition::kClassCount> y = models->rbf.predict(features.cw);
   for (int k = 0; k < recognition::kClassCount; ++k) {
     out.rbf[k] = y[k];
-    if (known && y[k] >= recognition::kRbfThreshold)
-      out.detected.push_back(out.classes[k]);
+    if (known && y[k] >= recognition::kRbfThreshold) out.detected.push_back(out.classes[k]);
   }
   out.present = true;
   return true;

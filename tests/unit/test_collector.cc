@@ -865,8 +865,9 @@ BOOST_AUTO_TEST_CASE(a_yz_test_is_captured_as_yz) {
 // recognition-cyclic-x in XY and recognition-cyclic-z in ZX.
 BOOST_AUTO_TEST_CASE(recognition_pins_follow_the_tests_plane) {
   const std::vector<std::string> pins = recognition_pins();
-  const std::vector<std::string> want{"recognition-backlash",      "recognition-reversal-spike", "recognition-cyclic-x",
-                                      "recognition-cyclic-y",      "recognition-scale-mismatch", "recognition-cyclic-z"};
+  const std::vector<std::string> want{"recognition-backlash",       "recognition-reversal-spike",
+                                      "recognition-cyclic-x",       "recognition-cyclic-y",
+                                      "recognition-scale-mismatch", "recognition-cyclic-z"};
   BOOST_TEST(pins == want, boost::test_tools::per_element());
   auto value = [&](const PinValues& p, const std::string& pin) {
     const auto it = std::find(pins.begin(), pins.end(), pin);
@@ -874,13 +875,15 @@ BOOST_AUTO_TEST_CASE(recognition_pins_follow_the_tests_plane) {
     BOOST_REQUIRE(p.classes.size() == pins.size());
     return p.classes[static_cast<std::size_t>(it - pins.begin())];
   };
-  // first: the pin of the first axis's screw class; second: of the other axis of the plane; absent: the third axis's.
+  // first: the pin of the first axis's screw class; second: of the other axis of the plane; absent:
+  // the third axis's.
   struct Case {
     const char *plane, *first, *second, *absent;
   };
-  for (const Case& c : {Case{"XY", "recognition-cyclic-x", "recognition-cyclic-y", "recognition-cyclic-z"},
-                        Case{"ZX", "recognition-cyclic-z", "recognition-cyclic-x", "recognition-cyclic-y"},
-                        Case{"YZ", "recognition-cyclic-y", "recognition-cyclic-z", "recognition-cyclic-x"}}) {
+  for (const Case& c :
+       {Case{"XY", "recognition-cyclic-x", "recognition-cyclic-y", "recognition-cyclic-z"},
+        Case{"ZX", "recognition-cyclic-z", "recognition-cyclic-x", "recognition-cyclic-y"},
+        Case{"YZ", "recognition-cyclic-y", "recognition-cyclic-z", "recognition-cyclic-x"}}) {
     Rig r;
     r.start_and_attach();
     r.feed(stream_in_plane(machine("cyclic_x=4,cyclic_x.pitch_mm=6"), c.plane, 12.5));
@@ -890,7 +893,8 @@ BOOST_AUTO_TEST_CASE(recognition_pins_follow_the_tests_plane) {
     BOOST_TEST(value(p, c.second) < 0.7, c.plane);
     BOOST_TEST(value(p, c.absent) == 0.0, c.plane);
     // The pins are the result's RBF outputs, by class name.
-    const JsonValue rbf = *Rig::json_file(r.cfg.results + "/latest.json").find("recognition")->find("rbf");
+    const JsonValue rbf =
+        *Rig::json_file(r.cfg.results + "/latest.json").find("recognition")->find("rbf");
     BOOST_TEST(rbf.members.size() == 5u);
     for (const auto& m : rbf.members) {
       std::string pin = "recognition-" + m.first;

@@ -51,7 +51,8 @@ RecognitionResult recognised(const Machine& xy_machine, const std::string& plane
   Trajectory traj;
   CircleTest test;
   std::string error;
-  BOOST_REQUIRE_MESSAGE(simulate_machine(machine_in_plane(xy_machine, plane), traj, test, error), error);
+  BOOST_REQUIRE_MESSAGE(simulate_machine(machine_in_plane(xy_machine, plane), traj, test, error),
+                        error);
   BOOST_REQUIRE(test.plane == plane);
   RecognitionResult r;
   BOOST_REQUIRE_MESSAGE(recognize(traj, test, models_dir(), r, error), error);
@@ -64,7 +65,9 @@ int class_of(const RecognitionResult& r, const std::string& name) {
   return -1;
 }
 
-bool is_screw_class(int k) { return class_names()[static_cast<std::size_t>(k)].rfind("cyclic_", 0) == 0; }
+bool is_screw_class(int k) {
+  return class_names()[static_cast<std::size_t>(k)].rfind("cyclic_", 0) == 0;
+}
 
 std::string text_of(const std::string& path) {
   std::ifstream in(path);
@@ -85,9 +88,12 @@ JsonValue json_of(const std::string& path) {
 BOOST_AUTO_TEST_CASE(classes_are_named_by_the_axis_in_each_role) {
   const auto xy = class_names_in_plane(axes_of("XY"));
   for (int k = 0; k < kClassCount; ++k) BOOST_TEST(xy[k] == class_names()[k]);
-  const std::array<std::string, kClassCount> zx{"backlash", "reversal_spike", "cyclic_z", "cyclic_x", "scale_mismatch"};
-  const std::array<std::string, kClassCount> yz{"backlash", "reversal_spike", "cyclic_y", "cyclic_z", "scale_mismatch"};
-  const auto zx_got = class_names_in_plane(axes_of("ZX")), yz_got = class_names_in_plane(axes_of("YZ"));
+  const std::array<std::string, kClassCount> zx{"backlash", "reversal_spike", "cyclic_z",
+                                                "cyclic_x", "scale_mismatch"};
+  const std::array<std::string, kClassCount> yz{"backlash", "reversal_spike", "cyclic_y",
+                                                "cyclic_z", "scale_mismatch"};
+  const auto zx_got = class_names_in_plane(axes_of("ZX")),
+             yz_got = class_names_in_plane(axes_of("YZ"));
   for (int k = 0; k < kClassCount; ++k) {
     BOOST_TEST(zx_got[k] == zx[k]);
     BOOST_TEST(yz_got[k] == yz[k]);
@@ -110,7 +116,8 @@ BOOST_AUTO_TEST_CASE(classes_are_named_by_the_axis_in_each_role) {
 // models' ranges), the same machines in the three planes.
 BOOST_AUTO_TEST_CASE(single_errors_are_recognised_in_every_plane_as_in_xy) {
   constexpr int kPerClass = 40;
-  const std::vector<Machine> machines = single_error_machines(kSingleSeed, kPerClass, MachineRanges::widened());
+  const std::vector<Machine> machines =
+      single_error_machines(kSingleSeed, kPerClass, MachineRanges::widened());
   BOOST_REQUIRE(machines.size() == static_cast<std::size_t>(kClassCount * kPerClass));
   std::vector<RecognitionResult> xy;
   for (const Machine& m : machines) xy.push_back(recognised(m, "XY"));
@@ -120,7 +127,8 @@ BOOST_AUTO_TEST_CASE(single_errors_are_recognised_in_every_plane_as_in_xy) {
     return -1;
   };
   int xy_right = 0;
-  for (std::size_t i = 0; i < machines.size(); ++i) xy_right += xy[i].svm_nearest == class_names()[truth_of(machines[i])];
+  for (std::size_t i = 0; i < machines.size(); ++i)
+    xy_right += xy[i].svm_nearest == class_names()[truth_of(machines[i])];
   for (const char* plane : kPlanes) {
     int right = 0, answered_right = 0, same_answer = 0, unscrewed = 0;
     std::array<int, kClassCount> right_by_class{};
@@ -128,7 +136,8 @@ BOOST_AUTO_TEST_CASE(single_errors_are_recognised_in_every_plane_as_in_xy) {
     for (std::size_t i = 0; i < machines.size(); ++i) {
       const int truth = truth_of(machines[i]);
       const RecognitionResult r = recognised(machines[i], plane);
-      const std::string want = class_names_in_plane(axes_of(plane))[static_cast<std::size_t>(truth)];
+      const std::string want =
+          class_names_in_plane(axes_of(plane))[static_cast<std::size_t>(truth)];
       right += r.svm_nearest == want;  // forced: the class the SVM votes for
       answered_right += r.svm_class == want;
       right_by_class[static_cast<std::size_t>(truth)] += r.svm_nearest == want;
@@ -142,14 +151,18 @@ BOOST_AUTO_TEST_CASE(single_errors_are_recognised_in_every_plane_as_in_xy) {
     }
     const int cases = static_cast<int>(machines.size());
     std::string row;
-    for (int k = 0; k < kClassCount; ++k) row += " " + class_names_in_plane(axes_of(plane))[k] + " " + std::to_string(right_by_class[k]);
-    BOOST_TEST_MESSAGE(plane << ": SVM right " << right << " / " << cases << " (XY " << xy_right << "), answered right "
-                             << answered_right << "; by class" << row << "; RBF off XY by at most "
-                             << max_rbf_difference << " outside the screws");
+    for (int k = 0; k < kClassCount; ++k)
+      row +=
+          " " + class_names_in_plane(axes_of(plane))[k] + " " + std::to_string(right_by_class[k]);
+    BOOST_TEST_MESSAGE(plane << ": SVM right " << right << " / " << cases << " (XY " << xy_right
+                             << "), answered right " << answered_right << "; by class" << row
+                             << "; RBF off XY by at most " << max_rbf_difference
+                             << " outside the screws");
     BOOST_TEST(right >= 0.95 * cases);
     BOOST_TEST(std::abs(right - xy_right) <= 0.03 * cases);
     BOOST_TEST(answered_right >= 0.90 * cases);
-    for (int k = 0; k < kClassCount; ++k) BOOST_TEST(right_by_class[k] >= 0.85 * kPerClass, plane << " class " << k);
+    for (int k = 0; k < kClassCount; ++k)
+      BOOST_TEST(right_by_class[k] >= 0.85 * kPerClass, plane << " class " << k);
     BOOST_TEST(same_answer == unscrewed);
     BOOST_TEST(max_rbf_difference <= 1e-6);
   }
@@ -158,7 +171,8 @@ BOOST_AUTO_TEST_CASE(single_errors_are_recognised_in_every_plane_as_in_xy) {
 // Composite machines (1 to 4 errors of one severity): the RBF network's
 // set of detected classes, exactly right as often as in XY.
 BOOST_AUTO_TEST_CASE(composite_errors_are_detected_in_every_plane_as_in_xy) {
-  const std::vector<Machine> machines = composite_machines(kCompositeSeed, 120, MachineRanges::widened());
+  const std::vector<Machine> machines =
+      composite_machines(kCompositeSeed, 120, MachineRanges::widened());
   std::array<int, 3> exact{};
   for (std::size_t p = 0; p < 3; ++p) {
     for (const Machine& m : machines) {
@@ -173,7 +187,8 @@ BOOST_AUTO_TEST_CASE(composite_errors_are_detected_in_every_plane_as_in_xy) {
   }
   const double cases = static_cast<double>(machines.size());
   BOOST_TEST(exact[0] >= 0.30 * cases);
-  for (std::size_t p = 1; p < 3; ++p) BOOST_TEST(std::abs(exact[p] - exact[0]) <= 0.06 * cases, kPlanes[p]);
+  for (std::size_t p = 1; p < 3; ++p)
+    BOOST_TEST(std::abs(exact[p] - exact[0]) <= 0.06 * cases, kPlanes[p]);
 }
 
 // G18 seen from +Y turns from +Z towards +X: a ZX capture in machine
@@ -187,7 +202,8 @@ BOOST_AUTO_TEST_CASE(g18_handedness_cannot_swap_the_screw_classes) {
     const char* inject;
     const char* want;
   };
-  for (const Case& c : {Case{"cyclic_z=4,cyclic_z.pitch_mm=8", "cyclic_z"}, Case{"cyclic_x=4,cyclic_x.pitch_mm=8", "cyclic_x"}}) {
+  for (const Case& c : {Case{"cyclic_z=4,cyclic_z.pitch_mm=8", "cyclic_z"},
+                        Case{"cyclic_x=4,cyclic_x.pitch_mm=8", "cyclic_x"}}) {
     SimOptions o;
     o.plane = "ZX";
     o.seed = 21;
@@ -200,9 +216,10 @@ BOOST_AUTO_TEST_CASE(g18_handedness_cannot_swap_the_screw_classes) {
     csv << "# plane: ZX\nt,x_cmd,y_cmd,z_cmd,x_fb,y_fb,z_fb\n";
     csv.precision(10);
     for (std::size_t k = 0; k < zx.size(); ++k)
-      csv << zx.t_s[k] << "," << zx.y_cmd_mm[k] << ",12.5," << zx.x_cmd_mm[k] << "," << zx.y_fb_mm[k] << ",12.5,"
-          << zx.x_fb_mm[k] << "\n";
-    const std::string path = kDir + "/g18-" + c.want + ".csv", json = kDir + "/g18-" + c.want + ".json";
+      csv << zx.t_s[k] << "," << zx.y_cmd_mm[k] << ",12.5," << zx.x_cmd_mm[k] << ","
+          << zx.y_fb_mm[k] << ",12.5," << zx.x_fb_mm[k] << "\n";
+    const std::string path = kDir + "/g18-" + c.want + ".csv",
+                      json = kDir + "/g18-" + c.want + ".json";
     {
       std::ofstream out(path);
       out << csv.str();
@@ -233,7 +250,8 @@ BOOST_AUTO_TEST_CASE(yz_names_the_screw_classes_y_and_z) {
   for (const char* axis : {"y", "z"}) {
     const std::string name = std::string("cyclic_") + axis;
     const std::string csv = kDir + "/yz-" + name + ".csv", json = kDir + "/yz-" + name + ".json";
-    const Outcome s = run_cli(kDir, "simulate --plane YZ --inject " + name + "=4," + name + ".pitch_mm=8 --seed 22 -o " + csv);
+    const Outcome s = run_cli(kDir, "simulate --plane YZ --inject " + name + "=4," + name +
+                                        ".pitch_mm=8 --seed 22 -o " + csv);
     BOOST_REQUIRE_MESSAGE(s.exit_code == 0, s.err);
     const Outcome a = run_cli(kDir, "analyze " + csv + " --json " + json);
     BOOST_REQUIRE_MESSAGE(a.exit_code == 0, a.err);
@@ -250,8 +268,10 @@ BOOST_AUTO_TEST_CASE(yz_names_the_screw_classes_y_and_z) {
 BOOST_AUTO_TEST_CASE(a_partial_arc_says_why_it_has_no_recognition) {
   std::filesystem::create_directories(kDir);
   for (const char* plane : kPlanes) {
-    const std::string csv = kDir + "/arc-" + plane + ".csv", json = kDir + "/arc-" + plane + ".json";
-    const Outcome s = run_cli(kDir, std::string("simulate --plane ") + plane + " --arc -20:220 --seed 23 -o " + csv);
+    const std::string csv = kDir + "/arc-" + plane + ".csv",
+                      json = kDir + "/arc-" + plane + ".json";
+    const Outcome s = run_cli(
+        kDir, std::string("simulate --plane ") + plane + " --arc -20:220 --seed 23 -o " + csv);
     BOOST_REQUIRE_MESSAGE(s.exit_code == 0, s.err);
     const Outcome a = run_cli(kDir, "analyze " + csv + " --json " + json);
     BOOST_REQUIRE_MESSAGE(a.exit_code == 0, a.err);
