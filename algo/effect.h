@@ -75,6 +75,10 @@ using EffectValues = std::map<std::string, std::map<std::string, double>>;
 struct FitContext {
   const Trajectory& traj;
   const CircleTest& test;
+  // The model's values as the fit has them so far (report()'s parameters by
+  // effect name), for an effect whose shape reads another's (shape_reads():
+  // a deadband behind a friction spike). Null: every effect alone.
+  const EffectValues* fitted = nullptr;
 };
 
 class Effect {
@@ -109,6 +113,10 @@ class Effect {
   // True when the shape depends on the effect's own size (a deadband): the
   // fit then iterates with `nonlinear` set to the last fitted size.
   virtual bool shape_depends_on_size() const { return false; }
+  // The effects (names of the test's plane) whose fitted values its shape
+  // reads from FitContext::fitted: the fit designs it again when they move.
+  // Empty (the default): its shape is its own.
+  virtual std::vector<std::string> shape_reads() const { return {}; }
 
   // Fills cols (test.samples() rows x columns()) with the signature for the
   // given nonlinear value. Allocates nothing.

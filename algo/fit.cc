@@ -424,12 +424,47 @@ double search_over(const FitContext& ctx, const Term& term, const std::vector<do
   return x1;
 }
 
+
 }  // namespace
 
-FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& requested) {
+// The values of the named effects in `values` (the ones it has).
+EffectValues read_values(const EffectValues& values, const std::vector<std::string>& names) {
+  EffectValues out;
+  for (const std::string& name : names) {
+    const auto it = values.find(name);
+    if (it != values.end()) out.insert(*it);
+  }
+  return out;
+}
+
+// Whether values read for a shape moved beyond 0.2 % (and 1e-3 in their unit).
+bool values_moved(const EffectValues& before, const EffectValues& now) {
+  auto differ = [](const EffectValues& a, const EffectValues& b) {
+    for (const auto& [name, params] : a) {
+      const auto other = b.find(name);
+      for (const auto& [param, value] : params) {
+        const double then = other == b.end() || !other->second.count(param) ? 0.0 : other->second.at(param);
+        if (std::fabs(value - then) > 0.002 * std::fabs(value) + 1e-3) return true;
+      }
+    }
+    return false;
+  };
+  return differ(before, now) || differ(now, before);
+}
+
+EffectValues fitted_values(const FitResult& fit) {
+  EffectValues out;
+  for (const FittedEffect& f : fit.effects) out[f.name] = f.params;
+  return out;
+}
+
+FitResult fit_model(const FitContext& given, const std::vector<ModelTerm>& requested) {
   FitResult result;
-  const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
+  const Eigen::Index n = static_cast<Eigen::Index>(given.test.samples());
   if (n < 10) return result;
+  // The model's values so far, for the shapes that read another effect's (shape_reads).
+  EffectValues current;
+  const FitContext ctx{given.traj, given.test, &current};
   std::vector<ModelTerm> wanted = requested;
   if (std::none_of(wanted.begin(), wanted.end(), [](const ModelTerm& t) { return t.name == "center"; }))
     wanted.insert(wanted.begin(), {"center", false, 0});
@@ -450,50 +485,93 @@ FitResult fit_model(const FitContext& ctx, const std::vector<ModelTerm>& request
   const Eigen::Map<const Eigen::VectorXd> measured(ctx.test.radial_dev_um.data(), n);
   JointProblem problem(ctx, all, measured);
   Eigen::VectorXd coef, residual;
+  // What each term's shape read of `current` when it was last designed.
+  std::vector<EffectValues> read_at(all.size());
+  auto update_current = [&]() {
+    for (std::size_t i = 0; i < all.size(); ++i)
+      if (problem.active(i))
+        current[all[i].effect->name()] = all[i].effect->report(coef.segment(all[i].col0, all[i].ncols), all[i].nonlinear);
+  };
+  auto designed = [&](const std::vector<std::pair<std::size_t, double>>& changes) {
+    for (const auto& change : changes) read_at[change.first] = read_values(current, all[change.first].effect->shape_reads());
+  };
 
   // Phase 1: the terms without a search.
   std::vector<std::pair<std::size_t, double>> unsearched;
   for (std::size_t i = 0; i < all.size(); ++i)
     if (!all[i].searched) unsearched.push_back({i, all[i].nonlinear});
   problem.set_many(unsearched);
+  designed(unsearched);
   // The residual is needed here only by the searches of phase 2.
   const bool any_searched = std::any_of(all.begin(), all.end(), [](const Term& t) { return t.searched; });
   if (!(any_searched ? problem.solve(coef, residual) : problem.solve(coef))) {
     result.status = FitStatus::singular;
     return result;
   }
+  // Search term i's nonlinear parameter again against the rest.
+  auto search = [&](std::size_t i) {
+    const Term& t = all[i];
+    update_current();
+    Eigen::VectorXd others = residual;
+    if (problem.active(i)) others += problem.design().middleCols(t.col0, t.ncols) * coef.segment(t.col0, t.ncols);
+    const double value = search_nonlinear(ctx, t, others);
+    problem.set(i, value);
+    designed({{i, value}});
+    return problem.solve(coef, residual);
+  };
   // Phase 2 and 3: add each searched term, then search each again against the rest.
   const int searched_terms = static_cast<int>(std::count_if(all.begin(), all.end(), [](const Term& t) { return t.searched; }));
   for (int pass = 0; pass < (searched_terms > 1 ? 2 : 1); ++pass) {
     for (std::size_t i = 0; i < all.size(); ++i) {
-      const Term& t = all[i];
-      if (!t.searched) continue;
-      Eigen::VectorXd others = residual;
-      if (problem.active(i))
-        others += problem.design().middleCols(t.col0, t.ncols) * coef.segment(t.col0, t.ncols);
-      problem.set(i, search_nonlinear(ctx, t, others));
-      if (!problem.solve(coef, residual)) {
+      if (!all[i].searched) continue;
+      if (!search(i)) {
         result.status = FitStatus::singular;
         return result;
       }
     }
   }
-  // Deadband shapes depend on their own size: iterate (the coefficients
-  // only; the residual once at the end).
-  for (int it = 0; it < 4; ++it) {
-    std::vector<std::pair<std::size_t, double>> changed;
-    for (std::size_t i = 0; i < all.size(); ++i) {
-      const Term& t = all[i];
-      if (!t.effect->shape_depends_on_size()) continue;
-      double size = std::fabs(coef(t.col0));
-      if (std::fabs(size - t.nonlinear) > 0.002 * size + 1e-3) changed.push_back({i, size});
+  // Deadband shapes depend on their own size, and shapes that read other
+  // effects' values on those: iterate (the coefficients only; the residual
+  // once at the end).
+  auto iterate_shapes = [&]() {
+    for (int it = 0; it < 8; ++it) {
+      update_current();
+      std::vector<std::pair<std::size_t, double>> changed;
+      for (std::size_t i = 0; i < all.size(); ++i) {
+        const Term& t = all[i];
+        double value = t.nonlinear;
+        if (t.effect->shape_depends_on_size()) {
+          const double size = std::fabs(coef(t.col0));
+          if (std::fabs(size - t.nonlinear) > 0.002 * size + 1e-3) value = size;
+        }
+        if (value != t.nonlinear || values_moved(read_at[i], read_values(current, t.effect->shape_reads())))
+          changed.push_back({i, value});
+      }
+      if (changed.empty()) return true;
+      problem.set_sparse(changed);
+      designed(changed);
+      if (!problem.solve(coef)) return false;
     }
-    if (changed.empty()) break;
-    problem.set_sparse(changed);
-    if (!problem.solve(coef)) {
+    return true;
+  };
+  if (!iterate_shapes()) {
+    result.status = FitStatus::singular;
+    return result;
+  }
+  // A searched term whose shape reads others was searched with their first
+  // values: once more with the settled ones.
+  bool again = false;
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    if (!all[i].searched || all[i].effect->shape_reads().empty()) continue;
+    if (!problem.solve(coef, residual) || !search(i)) {
       result.status = FitStatus::singular;
       return result;
     }
+    again = true;
+  }
+  if (again && !iterate_shapes()) {
+    result.status = FitStatus::singular;
+    return result;
   }
   if (!problem.solve(coef, residual)) {
     result.status = FitStatus::singular;

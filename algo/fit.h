@@ -54,6 +54,14 @@ struct FitResult {
   Eigen::MatrixXd inverse_normal;
 };
 
+// The fitted values by effect name (each effect's params), as a shape
+// that reads another effect's (Effect::shape_reads) sees them: FitContext::fitted.
+EffectValues fitted_values(const FitResult& fit);
+// The values of the named effects in `values` (the ones it has).
+EffectValues read_values(const EffectValues& values, const std::vector<std::string>& names);
+// Whether values read for a shape moved beyond 0.2 % (and 1e-3 in their unit).
+bool values_moved(const EffectValues& before, const EffectValues& now);
+
 // Least squares on a design matrix: the normal equations of the
 // column-equilibrated matrix, solved by Eigen's LDLT after a conditioning
 // check (cond(A) < 1e6, from the eigenvalues of the p x p matrix). Returns

@@ -65,6 +65,7 @@ struct Block {
   int joint = -1;     // index into the joint effects, or -1: per test
   int per_test = -1;  // index into the test's per-test effects
   std::vector<std::vector<std::pair<Eigen::Index, double>>> to;  // per effect column
+  EffectValues designed_with;  // what its shape read (Effect::shape_reads) when it was designed
 };
 
 // The columns of a joint effect (or of one test's per-test effect) in the
@@ -81,6 +82,7 @@ struct Problem {
   Eigen::VectorXd measured;              // weighted
   std::vector<Block> blocks;
   std::map<std::string, Eigen::Index> column_of;
+  std::vector<EffectValues> fitted;  // per test: the joint values so far, as its effects see them
 
   Eigen::Index column(const std::string& key) {
     auto it = column_of.find(key);
@@ -94,12 +96,44 @@ struct Problem {
   void add(const SeriesTest& t, const Block& b, double sign) {
     const Eigen::Index n = rows[static_cast<std::size_t>(b.test)];
     Eigen::MatrixXd cols(n, b.effect->columns());
-    const FitContext ctx{t.traj, t.own.test};
+    const FitContext ctx{t.traj, t.own.test, &b.designed_with};
     b.effect->design(ctx, b.nonlinear, cols);
     const double w = sign * weight[static_cast<std::size_t>(b.test)];
     for (std::size_t j = 0; j < b.to.size(); ++j)
       for (const auto& [col, k] : b.to[j])
         design.block(row0[static_cast<std::size_t>(b.test)], col, n, 1) += (w * k) * cols.col(static_cast<Eigen::Index>(j));
+  }
+
+  // A block's columns again at a new nonlinear value, with the values its shape reads now.
+  void redesign(const SeriesTest& t, Block& b, double nonlinear) {
+    add(t, b, -1);
+    b.nonlinear = nonlinear;
+    b.designed_with = read_values(fitted[static_cast<std::size_t>(b.test)], b.effect->shape_reads());
+    add(t, b, 1);
+  }
+
+  // Each test's values as the joint coefficients (the first `linear` of coef) give them.
+  void refresh_fitted(const Eigen::VectorXd& coef) {
+    for (const Block& b : blocks) {
+      Eigen::VectorXd c = Eigen::VectorXd::Zero(b.effect->columns());
+      for (std::size_t j = 0; j < b.to.size(); ++j)
+        for (const auto& [col, k] : b.to[j])
+          if (col < coef.size()) c(static_cast<Eigen::Index>(j)) += k * coef(col);
+      fitted[static_cast<std::size_t>(b.test)][b.effect->name()] = b.effect->report(c, b.nonlinear);
+    }
+  }
+
+  // The blocks whose shapes read values that moved, designed again; true when any was.
+  bool redesign_readers(const std::vector<SeriesTest>& tests) {
+    bool any = false;
+    for (Block& b : blocks) {
+      const std::vector<std::string> reads = b.effect->shape_reads();
+      if (reads.empty() || !values_moved(b.designed_with, read_values(fitted[static_cast<std::size_t>(b.test)], reads)))
+        continue;
+      redesign(tests[static_cast<std::size_t>(b.test)], b, b.nonlinear);
+      any = true;
+    }
+    return any;
   }
 };
 
@@ -255,7 +289,7 @@ void nonlinear_derivative(Problem& p, const std::vector<SeriesTest>& tests, int 
     const double theta = b.nonlinear, h = std::max(1e-6 * std::fabs(theta), 1e-9);
     const double lo = std::max(theta - h, 0.5 * theta);
     Eigen::MatrixXd plus(n, b.effect->columns()), minus(n, b.effect->columns());
-    const FitContext ctx{tests[t].traj, tests[t].own.test};
+    const FitContext ctx{tests[t].traj, tests[t].own.test, &b.designed_with};
     b.effect->design(ctx, theta + h, plus);
     b.effect->design(ctx, lo, minus);
     Eigen::VectorXd c = Eigen::VectorXd::Zero(b.effect->columns());
@@ -656,7 +690,11 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
   for (std::size_t t = 0; t < out.tests.size(); ++t)
     p.measured.segment(p.row0[t], p.rows[t]) =
         p.weight[t] * Eigen::Map<const Eigen::VectorXd>(out.tests[t].own.test.radial_dev_um.data(), p.rows[t]);
-  for (const Block& b : p.blocks) p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+  for (const SeriesTest& t : out.tests) p.fitted.push_back(fitted_values(t.own.fit));
+  for (Block& b : p.blocks) {
+    b.designed_with = read_values(p.fitted[static_cast<std::size_t>(b.test)], b.effect->shape_reads());
+    p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+  }
   // The high-feed term learned: a servo mismatch's ellipse along the axes
   // (-k v²/R τ̄ Δτ cos 2θ) is in its own columns with the first-order
   // model's k; where the tests' angular rates differ, one more column per
@@ -703,18 +741,20 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
     return true;
   };
   if (!solve()) return false;
-  // A deadband's shape depends on its size: iterate with the joint size.
-  for (int it = 0; it < 4; ++it) {
+  // A deadband's shape depends on its size, and a shape that reads other
+  // effects' values (a deadband behind a spike) on theirs: iterate with
+  // the joint values.
+  for (int it = 0; it < 8; ++it) {
     bool changed = false;
+    p.refresh_fitted(coef);
     for (Block& b : p.blocks) {
       if (!b.effect->shape_depends_on_size() || b.joint < 0) continue;
       const double size = std::fabs(coef(b.to[0][0].first));
       if (std::fabs(size - b.nonlinear) <= 0.002 * size + 1e-3) continue;
-      p.add(out.tests[static_cast<std::size_t>(b.test)], b, -1);
-      b.nonlinear = size;
-      p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+      p.redesign(out.tests[static_cast<std::size_t>(b.test)], b, size);
       changed = true;
     }
+    changed = p.redesign_readers(out.tests) || changed;
     if (!changed || !solve()) break;
   }
   if (!coef.allFinite()) return false;
@@ -750,22 +790,21 @@ bool analyze_series(std::vector<Trajectory> trajs, const std::vector<std::string
             if (b.joint == j) {
               const double theta = b.nonlinear, d = std::clamp(step(col), -0.2 * theta, 0.2 * theta);
               if (std::fabs(d) <= 1e-5 * theta) continue;
-              p.add(out.tests[static_cast<std::size_t>(b.test)], b, -1);
-              b.nonlinear = theta + d;
-              p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+              p.redesign(out.tests[static_cast<std::size_t>(b.test)], b, theta + d);
               moved = true;
             }
         linear_coef = step.head(linear_q);
-        // The deadband's shape follows its size, which moves with the spike (both right after a reversal).
+        // The deadband's shape follows its size, which moves with the spike (both right after a
+        // reversal), and the shapes that read values follow them.
+        p.refresh_fitted(linear_coef);
         for (Block& b : p.blocks) {
           if (!b.effect->shape_depends_on_size() || b.joint < 0) continue;
           const double size = std::fabs(linear_coef(b.to[0][0].first));
           if (std::fabs(size - b.nonlinear) <= 0.002 * size + 1e-3) continue;
-          p.add(out.tests[static_cast<std::size_t>(b.test)], b, -1);
-          b.nonlinear = size;
-          p.add(out.tests[static_cast<std::size_t>(b.test)], b, 1);
+          p.redesign(out.tests[static_cast<std::size_t>(b.test)], b, size);
           moved = true;
         }
+        moved = p.redesign_readers(out.tests) || moved;
         if (!moved) break;
       }
       if (resolved) {

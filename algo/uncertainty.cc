@@ -32,18 +32,68 @@ void nonlinear_column(const FitContext& ctx, const Effect& e, double theta,
   out = (plus - minus) * c / (theta + h - std::max(theta - h, 0.5 * theta));
 }
 
-// A deadband's column as the model sees it: c * shape(|c|) moves with c
-// through the shape too (the take-up after each reversal lasts longer).
-void add_deadband_slope(const FitContext& ctx, const Effect& e, double size,
-                        Eigen::Ref<Eigen::VectorXd> col) {
-  const double gap = std::fabs(size);
-  if (!(gap > 0.02)) return;  // no deadband to speak of: the step alone
-  const double h = 0.01 * gap;
+// How the model's shapes move with one linear coefficient (coefficient a
+// of coords[i]) beyond that coefficient's own column: a deadband's column
+// c * shape(|c|) moves with c through the shape too (the take-up after
+// each reversal lasts longer), and a shape that reads the effect's value
+// (Effect::shape_reads: the deadband behind a spike) moves with it. Central
+// differences; zero when nothing reads it.
+bool add_shape_slope(const FitContext& ctx, const std::vector<Coordinates>& coords, const FitResult& fit,
+                     std::size_t i, int a, Eigen::Ref<Eigen::VectorXd> col) {
+  const Effect& e = *coords[i].effect;
+  const double c = fit.coef(coords[i].col0 + a);
+  const bool self = e.shape_depends_on_size() && a == 0 && std::fabs(c) > 0.02;  // no deadband to speak of: the step alone
+  std::vector<std::size_t> readers;
+  for (std::size_t j = 0; j < coords.size(); ++j) {
+    if (j == i && self) {
+      readers.push_back(j);
+      continue;
+    }
+    const std::vector<std::string> reads = coords[j].effect->shape_reads();
+    if (std::find(reads.begin(), reads.end(), e.name()) != reads.end()) readers.push_back(j);
+  }
+  if (readers.empty() || !ctx.fitted) return false;
+  const double h = std::max(0.01 * std::fabs(c), 1e-3);
   const Eigen::Index n = col.size();
-  Eigen::MatrixXd plus(n, 1), minus(n, 1);
-  e.design(ctx, gap + h, plus);
-  e.design(ctx, gap - h, minus);
-  col += (plus.col(0) - minus.col(0)) * (size / (2 * h)) * (size < 0 ? -1.0 : 1.0);
+  for (double sign : {1.0, -1.0}) {
+    Eigen::VectorXd moved = fit.coef.segment(coords[i].col0, coords[i].ncols);
+    moved(a) += sign * h;
+    EffectValues values = *ctx.fitted;
+    values[e.name()] = e.report(moved, fit.effects[i].nonlinear);
+    const FitContext at{ctx.traj, ctx.test, &values};
+    for (std::size_t j : readers) {
+      const Effect& r = *coords[j].effect;
+      Eigen::MatrixXd cols(n, r.columns());
+      const double nonlinear = j == i && self ? std::fabs(moved(0)) : fit.effects[j].nonlinear;
+      r.design(at, nonlinear, cols);
+      col += (sign / (2 * h)) * (cols * fit.coef.segment(coords[j].col0, coords[j].ncols));
+    }
+  }
+  return true;
+}
+
+// The part of d/dθ of the model (θ coords[i]'s searched nonlinear
+// parameter) in the shapes of the other effects that read its value.
+void add_readers_nonlinear(const FitContext& ctx, const std::vector<Coordinates>& coords, const FitResult& fit,
+                           std::size_t i, Eigen::Ref<Eigen::VectorXd> out) {
+  const Effect& e = *coords[i].effect;
+  if (!ctx.fitted) return;
+  const double theta = fit.effects[i].nonlinear, h = std::max(1e-6 * std::fabs(theta), 1e-9);
+  const double lo = std::max(theta - h, 0.5 * theta);
+  const Eigen::VectorXd c = fit.coef.segment(coords[i].col0, coords[i].ncols);
+  for (std::size_t j = 0; j < coords.size(); ++j) {
+    const std::vector<std::string> reads = coords[j].effect->shape_reads();
+    if (j == i || std::find(reads.begin(), reads.end(), e.name()) == reads.end()) continue;
+    const Effect& r = *coords[j].effect;
+    const Eigen::Index n = out.size();
+    Eigen::MatrixXd plus(n, r.columns()), minus(n, r.columns());
+    EffectValues values = *ctx.fitted;
+    values[e.name()] = e.report(c, theta + h);
+    r.design(FitContext{ctx.traj, ctx.test, &values}, fit.effects[j].nonlinear, plus);
+    values[e.name()] = e.report(c, lo);
+    r.design(FitContext{ctx.traj, ctx.test, &values}, fit.effects[j].nonlinear, minus);
+    out += (plus - minus) * fit.coef.segment(coords[j].col0, coords[j].ncols) / (theta + h - lo);
+  }
 }
 
 }  // namespace
@@ -155,10 +205,13 @@ Eigen::MatrixXd block_score_meat(const Eigen::Ref<const Eigen::MatrixXd>& jac,
   return meat;
 }
 
-FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit,
+FitCovariance add_uncertainties(const FitContext& given, FitResult& fit,
                                 const UncertaintyOptions& options) {
   FitCovariance cov;
   if (fit.status != FitStatus::ok) return cov;
+  // The effects' shapes as the fit made them (a shape may read another's value).
+  const EffectValues values = fitted_values(fit);
+  const FitContext ctx{given.traj, given.test, &values};
   const Eigen::Index n = static_cast<Eigen::Index>(ctx.test.samples());
   std::vector<Coordinates> coords;
   Eigen::Index p = 0;
@@ -197,6 +250,7 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit,
     nonlinear_column(ctx, *coords[i].effect, fit.effects[i].nonlinear,
                      fit.coef.segment(coords[i].col0, coords[i].ncols),
                      jac.col(p + static_cast<Eigen::Index>(s)));
+    add_readers_nonlinear(ctx, coords, fit, i, jac.col(p + static_cast<Eigen::Index>(s)));
   }
   // A deadband's size is found as a fixed point (its coefficient with the
   // shape of its own size), not by least squares over the size: the
@@ -204,10 +258,9 @@ FitCovariance add_uncertainties(const FitContext& ctx, FitResult& fit,
   // them, while the model moves with J = K plus the shapes' slope.
   std::vector<std::pair<Eigen::Index, Eigen::VectorXd>> slopes;
   for (std::size_t i = 0; i < coords.size(); ++i)
-    if (coords[i].effect->shape_depends_on_size()) {
+    for (int a = 0; a < coords[i].ncols; ++a) {
       Eigen::VectorXd slope = Eigen::VectorXd::Zero(n);
-      add_deadband_slope(ctx, *coords[i].effect, fit.coef(coords[i].col0), slope);
-      slopes.push_back({coords[i].col0, std::move(slope)});
+      if (add_shape_slope(ctx, coords, fit, i, a, slope)) slopes.push_back({coords[i].col0 + a, std::move(slope)});
     }
   Eigen::MatrixXd inverse, gram;
   std::size_t kept = searched.size();

@@ -43,51 +43,26 @@ class Backlash : public Effect {
   // +1/2 while the motor drags the load along (whatever the gap, so a new
   // gap changes only the take-up rows after each reversal; the fit's
   // deadband iteration relies on that), and in between while the motor
-  // crosses the gap.
+  // crosses the gap. The gap is in front of the load, behind the motor's
+  // friction: a reversal spike of the same axis (fitted) pushes the load
+  // before the take-up and holds the motor back during it, so the take-up
+  // lasts longer (effect_util.h walk_drive_train; the spike's own part of
+  // the deviation is the spike's column).
+  std::vector<std::string> shape_reads() const override {
+    return {std::string("reversal_spike_") + effects::axis_letter(axis_)};
+  }
   void design(const FitContext& ctx, double gap_um, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
-    const double gap_mm = std::fabs(gap_um) * 1e-3, half_mm = gap_mm / 2;
-    const bool deadband = gap_mm > 1e-7;
     const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
-    const double* motor = effects::motor_of_slot(t, slot).data();
-    const double* velocity = effects::motor_velocity_of_slot(t, slot).data();
-    const double* projection = effects::radial_of_slot(t, slot).data();
-    const std::size_t n = t.x_motor_mm.size();
-    std::size_t k = 0;  // the next trajectory sample to walk over
-    if (!deadband) {    // no size yet: a step at each reversal
-      int last_sign = 0;
-      for (Eigen::Index row = 0; row < cols.rows(); ++row) {
-        for (const std::size_t sample = t.index[static_cast<std::size_t>(row)]; k <= sample && k < n; ++k) {
-          if (velocity[k] > 1e-6) last_sign = 1;
-          if (velocity[k] < -1e-6) last_sign = -1;
-        }
-        cols(row, 0) = -0.5 * last_sign * projection[row];
-      }
-      return;
-    }
-    // Walk the deadband over the whole trajectory so its state is right when a run begins.
-    double drive = n > 0 ? motor[0] : 0, last_motor = drive, edge_shape = 0;
-    bool at_edge = false;
-    for (Eigen::Index row = 0; row < cols.rows(); ++row) {
-      const std::size_t sample = t.index[static_cast<std::size_t>(row)];
-      for (; k <= sample && k < n; ++k) {
-        const double m = motor[k];
-        if (m - drive > half_mm) {
-          drive = m - half_mm;
-          at_edge = true;
-          edge_shape = -0.5;
-        } else if (m - drive < -half_mm) {
-          drive = m + half_mm;
-          at_edge = true;
-          edge_shape = 0.5;
-        } else if (m != last_motor) {
-          at_edge = false;
-        }
-        last_motor = m;
-      }
-      const double shape = at_edge ? edge_shape : (drive - motor[sample]) / gap_mm;
-      cols(row, 0) = shape * projection[row];
-    }
+    const std::string spike = std::string("reversal_spike_") + effects::axis_letter(axis_);
+    const double spike_um = effects::fitted_value(ctx, spike, "um");
+    const double tau_ms = spike_um != 0 ? effects::fitted_value(ctx, spike, "ms") : 0.0;
+    const std::vector<double>& radial = effects::radial_of_slot(t, slot);
+    const Eigen::Index rows = cols.rows();
+    effects::walk_drive_train(t, slot, ctx.traj.t_s, gap_um, tau_ms > 0 ? spike_um : 0.0, tau_ms,
+                              [&](Eigen::Index row, double, double deadband_shape) {
+                                if (row < rows) cols(row, 0) = deadband_shape * radial[static_cast<std::size_t>(row)];
+                              });
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {
     return {{"um", c(0)}};

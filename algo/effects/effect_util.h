@@ -1,6 +1,7 @@
 // Small helpers shared by the effect files: per-row access and reversal
 // state of the estimated motor position. Internal to algo/effects/.
 #pragma once
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -96,6 +97,115 @@ class PhaseSeries {
   double large_step_ = 0, sin_large_ = 0, cos_large_ = 1;  // the last step over 0.25 rad and its sin, cos
   int rows_since_exact_ = 32;
 };
+
+// A fitted value from FitContext::fitted (0 when the fit has none yet).
+inline double fitted_value(const FitContext& ctx, const std::string& effect, const std::string& param) {
+  if (!ctx.fitted) return 0;
+  const auto e = ctx.fitted->find(effect);
+  if (e == ctx.fitted->end()) return 0;
+  const auto p = e->second.find(param);
+  return p == e->second.end() || !std::isfinite(p->second) ? 0.0 : p->second;
+}
+
+// One axis's drive train as the load sees it (the physics of
+// algo/simulator.cc): after the motor reverses, friction holds it back
+// against its new direction d by spike_um·exp(-age/τ); the load sits behind
+// a deadband of gap_um on that spiked motor position m' = m - d·s. So the
+// load's deviation from the motor is D = B(m') - d·s, B the deadband's lag
+// (±gap/2 while m' drags the load, drive - m' while it crosses the gap).
+// The walk splits D exactly into a spike part, spike_um times ∂D/∂spike_um
+// (-d·exp(-age/τ) while the load follows; while it stands in the gap, the
+// push the spike gave the drive before it stood: the load holds the
+// spike's peak, it does not see it decay), and a deadband part, gap_um
+// times `deadband_shape` (±1/2 following, the rest of D per µm of gap while
+// it stands, which ends later than without the spike: the motor must also
+// make up what friction holds back). With no spike the deadband part is
+// the plain deadband on the motor; with no gap the spike part is the plain
+// decay. D is split exactly whatever the sizes; the spike's part is its
+// derivative for a spike that holds the motor back (spike_um > 0). Calls
+// row_out(row, spike_shape, deadband_shape) for every row.
+template <class RowOut>
+void walk_drive_train(const CircleTest& t, int slot, const std::vector<double>& time_s, double gap_um,
+                      double spike_um, double tau_ms, RowOut row_out) {
+  const std::vector<double>& motor = motor_of_slot(t, slot);
+  const std::vector<double>& velocity = motor_velocity_of_slot(t, slot);
+  const std::size_t n = motor.size();
+  const double gap_mm = std::fabs(gap_um) * 1e-3, half_mm = gap_mm / 2, spike_mm = spike_um * 1e-3;
+  const double tau_s = std::max(tau_ms, 1e-3) * 1e-3;
+  const bool deadband = gap_mm > 1e-7;
+  // exp(-age/τ) advanced sample by sample: the factor of one servo period
+  // once, an exact exp where the spacing differs (a dropped sample) or at a
+  // reversal (the reversal lies within the period before the first sample
+  // that moved back); below 1e-12 the spike is over.
+  const double period_factor = std::exp(-t.servo_period_s / tau_s);
+  int sign = 0;
+  double t_reversal = 0, decay = 0;
+  double drive = 0, drive_push = 0;  // load side of the gap; ∂drive/∂spike_um (mm per mm)
+  bool following = !deadband;  // the load follows the motor (a deadband: not before the first push)
+  double edge_shape = 0, last_spiked = 0;
+  std::size_t k = 0;
+  const Eigen::Index rows = static_cast<Eigen::Index>(t.index.size());
+  for (Eigen::Index row = 0; row < rows; ++row) {
+    const std::size_t sample = t.index[static_cast<std::size_t>(row)];
+    for (; k <= sample && k < n; ++k) {
+      const int s = velocity[k] > 1e-6 ? 1 : (velocity[k] < -1e-6 ? -1 : 0);
+      bool reversed = false;
+      if (s != 0) {
+        reversed = sign != 0 && s != sign;
+        sign = s;
+      }
+      const double now = time_s[k];
+      if (reversed) {
+        t_reversal = now;
+        decay = std::exp(-t.servo_period_s / tau_s);
+      } else if (decay > 0 && k > 0) {
+        const double step = now - time_s[k - 1];
+        decay = std::fabs(step - t.servo_period_s) < 1e-6 * t.servo_period_s
+                    ? decay * period_factor
+                    : std::exp(-(now - t_reversal + t.servo_period_s) / tau_s);
+        if (decay < 1e-12) decay = 0;
+      }
+      const double spike_shape = -sign * decay;  // ∂m'/∂spike (mm per mm)
+      const double spiked = motor[k] + spike_shape * spike_mm;
+      // Reversing while it drags the load, the spike pushes the load on
+      // (any spike above the motor's first step back, ~0.01 µm): its part
+      // while the load then stands is that push, whatever size it has now
+      // (so that its column does not vanish at a first guess of 0).
+      if (reversed && following) drive_push = spike_shape;
+      if (k == 0) {
+        drive = last_spiked = spiked;
+        drive_push = spike_shape;
+      }
+      if (!deadband) {
+        drive = spiked;
+        drive_push = spike_shape;
+        following = true;
+      } else if (spiked - drive > half_mm) {
+        drive = spiked - half_mm;
+        drive_push = spike_shape;
+        following = true;
+        edge_shape = -0.5;
+      } else if (spiked - drive < -half_mm) {
+        drive = spiked + half_mm;
+        drive_push = spike_shape;
+        following = true;
+        edge_shape = 0.5;
+      } else if (spiked != last_spiked) {
+        following = false;
+      }
+      last_spiked = spiked;
+    }
+    const std::size_t at = std::min(sample, n - 1);
+    const double spike_shape = -sign * decay;
+    if (following) {
+      row_out(row, spike_shape, deadband ? edge_shape : -0.5 * sign);
+    } else {
+      // D = drive - motor: the spike's part is its push on the drive.
+      const double deviation_mm = drive - motor[at];
+      row_out(row, drive_push, (deviation_mm - drive_push * spike_mm) / gap_mm);
+    }
+  }
+}
 
 // The simulated machine's instance for an axis (hal/sim: aes-x, aes-y, aes-z).
 inline std::string sim_instance(int axis) { return std::string("aes-") + axis_letter(axis) + "."; }

@@ -41,44 +41,26 @@ class ReversalSpike : public Effect {
   }
   // Four rows per time constant of the decay.
   double coarsest_row_spacing_s(const FitContext&, double tau_ms) const override { return tau_ms * 1e-3 / 4; }
+  // The spike as the load sees it behind the axis's deadband (effect_util.h
+  // walk_drive_train): its push while the gap is taken up, then the decay.
+  // Behind no gap (none fitted yet, or no backlash in the model) the plain
+  // decay: -d exp(-age/τ) after each reversal to the new direction d.
+  std::vector<std::string> shape_reads() const override {
+    const std::string a(1, effects::axis_letter(axis_));
+    return {"backlash_" + a, "reversal_spike_" + a};
+  }
   void design(const FitContext& ctx, double tau_ms, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
-    const std::vector<double>& v = effects::motor_velocity_of_slot(t, slot);
-    const double tau_s = std::max(tau_ms, 1e-3) * 1e-3;
-    int last_sign = 0;
-    double t_reversal = -1e30;
-    // exp(-age / tau) advanced sample by sample: the factor of one servo
-    // period is computed once, an exact exp only where the spacing differs
-    // (a dropped sample) or at a reversal; below 1e-12 the spike is over.
-    const double period_factor = std::exp(-t.servo_period_s / tau_s);
-    double decay = 0, t_decay = -1e30;
-    Eigen::Index row = 0;
-    for (std::size_t k = 0; k < v.size() && row < cols.rows(); ++k) {
-      int s = v[k] > 1e-6 ? 1 : (v[k] < -1e-6 ? -1 : 0);
-      if (s != 0) {
-        if (last_sign != 0 && s != last_sign) {
-          t_reversal = ctx.traj.t_s[k];
-          t_decay = -1e30;  // start again from an exact value
-        }
-        last_sign = s;
-      }
-      while (row < cols.rows() && t.index[row] == k) {
-        // The reversal lies within the period before the first sample that moved back.
-        const double now = ctx.traj.t_s[k];
-        if (decay > 1e-12 || t_decay < -1e29) {
-          const double since_last = now - t_decay;
-          if (std::fabs(since_last - t.servo_period_s) < 1e-6 * t.servo_period_s)
-            decay *= period_factor;
-          else if (since_last != 0)
-            decay = std::exp(-(now - t_reversal + t.servo_period_s) / tau_s);
-          t_decay = now;
-        }
-        const double shown = decay > 1e-12 ? decay : 0.0;
-        cols(row, 0) = -last_sign * shown * effects::radial_of_slot(t, slot, row);
-        ++row;
-      }
-    }
+    const std::string a(1, effects::axis_letter(axis_));
+    const double gap_um = effects::fitted_value(ctx, "backlash_" + a, "um");
+    const double spike_um = effects::fitted_value(ctx, name(), "um");
+    const std::vector<double>& radial = effects::radial_of_slot(t, slot);
+    const Eigen::Index rows = cols.rows();
+    effects::walk_drive_train(t, slot, ctx.traj.t_s, gap_um, spike_um, tau_ms,
+                              [&](Eigen::Index row, double spike_shape, double) {
+                                if (row < rows) cols(row, 0) = spike_shape * radial[static_cast<std::size_t>(row)];
+                              });
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c,
                                        double tau_ms) const override {

@@ -206,7 +206,11 @@ bool signature_test(SeriesMachine& m, std::size_t i, std::mt19937& rng, Trajecto
   for (int iteration = 0; iteration < 3; ++iteration) {
     CircleTest test;
     if (!find_circle_test(traj, test, error)) return false;
-    const FitContext ctx{traj, test};
+    // The true values as the shapes that read others' see them (a deadband behind a spike).
+    EffectValues values;
+    for (std::size_t j = 0; j < model.size(); ++j)
+      values[model[j]] = find_effect(model[j])->report(terms[j].first, terms[j].second);
+    const FitContext ctx{traj, test, &values};
     const Eigen::Index n = static_cast<Eigen::Index>(test.samples());
     Eigen::VectorXd y = Eigen::VectorXd::Zero(n);
     for (std::size_t j = 0; j < model.size(); ++j) {

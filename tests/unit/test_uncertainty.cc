@@ -228,12 +228,17 @@ void build_signature_machine(const Machine& m, std::mt19937& rng, double sigma_u
   BOOST_REQUIRE_MESSAGE(simulate(path, {}, out.traj, err), err);
   BOOST_REQUIRE_MESSAGE(find_circle_test(out.traj, out.test, err), err);
   out.test.measured_center_offset_x_um = out.test.measured_center_offset_y_um = 0;
-  const FitContext ctx{out.traj, out.test};
   bool all = false;
   BOOST_REQUIRE_MESSAGE(parse_model_terms(m.model, out.terms, all, err), err);
   const Eigen::Index n = static_cast<Eigen::Index>(out.test.samples());
   Eigen::VectorXd y = Eigen::VectorXd::Zero(n);
   std::uniform_real_distribution<double> phase(-kPi, kPi);
+  struct TrueTerm {
+    const Effect* effect;
+    Eigen::VectorXd coef;
+    double nonlinear;
+  };
+  std::vector<TrueTerm> terms;
   for (const ModelTerm& t : out.terms) {
     const Effect* e = find_effect(t.name);
     const auto& given = m.inject.at(t.name);
@@ -255,10 +260,16 @@ void build_signature_machine(const Machine& m, std::mt19937& rng, double sigma_u
       nonlinear = std::fabs(size);
     else if (!e->nonlinear_param().empty())
       nonlinear = given.at(e->nonlinear_param());
+    out.truth[t.name] = e->report(c, nonlinear);
+    terms.push_back({e, c, nonlinear});
+  }
+  // Designed with the true values as the shapes that read others' see them
+  // (a deadband behind a spike: Effect::shape_reads).
+  const FitContext ctx{out.traj, out.test, &out.truth};
+  for (const auto& [e, c, nonlinear] : terms) {
     Eigen::MatrixXd cols(n, e->columns());
     e->design(ctx, nonlinear, cols);
     y += cols * c;
-    out.truth[t.name] = e->report(c, nonlinear);
   }
   std::normal_distribution<double> white(0.0, 1.0);
   const double a = tau_s > 0 ? std::exp(-out.test.servo_period_s / tau_s) : 0.0;
