@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <sstream>
 
 #include "products.h"
@@ -278,6 +279,10 @@ class JointProblem {
     residual.noalias() -= design_ * coef;
     return true;
   }
+  // |measured - design coef|² from the normal equations (no pass over the rows).
+  double rss(const Eigen::VectorXd& coef) const {
+    return measured_.squaredNorm() - 2 * coef.dot(rhs_) + coef.dot(gram_ * coef);
+  }
   // The coefficients alone (no pass over the rows).
   bool solve(Eigen::VectorXd& coef) const {
     std::vector<Eigen::Index> cols;
@@ -508,28 +513,6 @@ FitResult fit_model(const FitContext& given, const std::vector<ModelTerm>& reque
     result.status = FitStatus::singular;
     return result;
   }
-  // Search term i's nonlinear parameter again against the rest.
-  auto search = [&](std::size_t i) {
-    const Term& t = all[i];
-    update_current();
-    Eigen::VectorXd others = residual;
-    if (problem.active(i)) others += problem.design().middleCols(t.col0, t.ncols) * coef.segment(t.col0, t.ncols);
-    const double value = search_nonlinear(ctx, t, others);
-    problem.set(i, value);
-    designed({{i, value}});
-    return problem.solve(coef, residual);
-  };
-  // Phase 2 and 3: add each searched term, then search each again against the rest.
-  const int searched_terms = static_cast<int>(std::count_if(all.begin(), all.end(), [](const Term& t) { return t.searched; }));
-  for (int pass = 0; pass < (searched_terms > 1 ? 2 : 1); ++pass) {
-    for (std::size_t i = 0; i < all.size(); ++i) {
-      if (!all[i].searched) continue;
-      if (!search(i)) {
-        result.status = FitStatus::singular;
-        return result;
-      }
-    }
-  }
   // Deadband shapes depend on their own size, and shapes that read other
   // effects' values on those: iterate (the coefficients only; the residual
   // once at the end).
@@ -554,6 +537,83 @@ FitResult fit_model(const FitContext& given, const std::vector<ModelTerm>& reque
     }
     return true;
   };
+  // Whether another term's shape reads term i's values (a deadband behind a spike).
+  auto read_by_others = [&](std::size_t i) {
+    for (std::size_t j = 0; j < all.size(); ++j) {
+      const std::vector<std::string> reads = all[j].effect->shape_reads();
+      if (j != i && problem.active(j) && std::find(reads.begin(), reads.end(), all[i].effect->name()) != reads.end())
+        return true;
+    }
+    return false;
+  };
+  // Term i's nonlinear parameter searched with the whole model refitted at
+  // each candidate (the shapes that read it designed again): for a value
+  // that moves other terms' shapes too, the residual of the rest alone
+  // would score it against shapes made for another value. The candidates'
+  // grid, then parabolic steps (in the log of the value) through the best three.
+  auto joint_search = [&](std::size_t i) {
+    std::vector<double> cands = search_candidates(ctx, all[i], residual);
+    if (cands.empty()) return true;
+    auto rss_at = [&](double v) {
+      problem.set(i, v);
+      designed({{i, v}});
+      if (!iterate_shapes() || !problem.solve(coef)) return std::numeric_limits<double>::infinity();
+      return problem.rss(coef);
+    };
+    std::vector<double> score(cands.size());
+    std::size_t best = 0;
+    for (std::size_t c = 0; c < cands.size(); ++c) {
+      score[c] = rss_at(cands[c]);
+      if (score[c] < score[best]) best = c;
+    }
+    double value = cands[best], best_rss = score[best];
+    if (best > 0 && best + 1 < cands.size()) {
+      double x0 = std::log(cands[best - 1]), x1 = std::log(cands[best]), x2 = std::log(cands[best + 1]);
+      double f0 = score[best - 1], f1 = score[best], f2 = score[best + 1];
+      for (int it = 0; it < 4; ++it) {
+        const double d = (x1 - x0) * (f1 - f2) - (x1 - x2) * (f1 - f0);
+        if (!(std::fabs(d) > 1e-300)) break;
+        const double x = x1 - 0.5 * ((x1 - x0) * (x1 - x0) * (f1 - f2) - (x1 - x2) * (x1 - x2) * (f1 - f0)) / d;
+        if (!(x > x0 && x < x2) || std::fabs(x - x1) < 1e-4) break;
+        const double fx = rss_at(std::exp(x));
+        if (fx >= f1) {
+          if (x < x1) { x0 = x; f0 = fx; } else { x2 = x; f2 = fx; }
+          continue;
+        }
+        if (x < x1) { x2 = x1; f2 = f1; } else { x0 = x1; f0 = f1; }
+        x1 = x;
+        f1 = fx;
+      }
+      if (f1 < best_rss) {
+        value = std::exp(x1);
+        best_rss = f1;
+      }
+    }
+    return std::isfinite(rss_at(value)) && problem.solve(coef, residual);
+  };
+  // Search term i's nonlinear parameter again against the rest.
+  auto search = [&](std::size_t i) {
+    const Term& t = all[i];
+    if (problem.active(i) && read_by_others(i)) return joint_search(i);
+    update_current();
+    Eigen::VectorXd others = residual;
+    if (problem.active(i)) others += problem.design().middleCols(t.col0, t.ncols) * coef.segment(t.col0, t.ncols);
+    const double value = search_nonlinear(ctx, t, others);
+    problem.set(i, value);
+    designed({{i, value}});
+    return problem.solve(coef, residual);
+  };
+  // Phase 2 and 3: add each searched term, then search each again against the rest.
+  const int searched_terms = static_cast<int>(std::count_if(all.begin(), all.end(), [](const Term& t) { return t.searched; }));
+  for (int pass = 0; pass < (searched_terms > 1 ? 2 : 1); ++pass) {
+    for (std::size_t i = 0; i < all.size(); ++i) {
+      if (!all[i].searched) continue;
+      if (!search(i)) {
+        result.status = FitStatus::singular;
+        return result;
+      }
+    }
+  }
   if (!iterate_shapes()) {
     result.status = FitStatus::singular;
     return result;

@@ -44,13 +44,34 @@ class ServoMismatch : public Effect {
   }
   // The position loop's P of the slow (or the fast) axis.
   void remedy(RemedyContext& ctx) const override { remedy::position_loop_gain(ctx); }
+  // The exact derivative of the first-order loops' path along Δτ (not the
+  // series in ωτ of the header, which misses ~(ωτ)² of it at high feed):
+  // each axis's motor m follows the command c by τ ṁ + m = c, so ∂m/∂τ =
+  // -L[ṁ] with L the same lag: the command's velocity lagged twice by the
+  // mean lag τ̄. X's lag is τ̄ + Δτ/2, Y's τ̄ - Δτ/2, and the measured radius
+  // moves along the measured point's direction: dr/dΔτ = -½ (L²[v_x] cos φ -
+  // L²[v_y] sin φ) (mm/s times ms is µm). To second order in ωτ̄ this is the
+  // header's -½ (v_x cos θ - v_y sin θ) - 3/2 v²/R τ̄ cos 2θ.
   void design(const FitContext& ctx, double, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
+    const std::vector<double>& time_s = ctx.traj.t_s;
+    const std::size_t n = t.vx_cmd_mm_s.size();
+    double x1 = n ? t.vx_cmd_mm_s[0] : 0, y1 = n ? t.vy_cmd_mm_s[0] : 0, x2 = x1, y2 = y1;
+    std::size_t k = 0;
     for (Eigen::Index r = 0; r < cols.rows(); ++r) {
-      std::size_t k = t.index[r];  // mm/s times ms is µm
-      double vx = t.vx_cmd_mm_s[k], vy = t.vy_cmd_mm_s[k], c = t.cos_theta[r], s = t.sin_theta[r];
-      double cos2 = c * c - s * s;
-      cols(r, 0) = -0.5 * (vx * c - vy * s) - 1.5 * (vx * vx + vy * vy) / t.radius_mm * t.lag_s * cos2;
+      const std::size_t sample = t.index[static_cast<std::size_t>(r)];
+      for (; k <= sample && k < n; ++k) {
+        if (k == 0) continue;
+        // The discrete lag of circle_test's motor estimate (a ramp lagged by exactly τ̄).
+        const double dt = time_s[k] - time_s[k - 1];
+        const double gain = dt > 0 ? 1.0 / (1.0 + t.lag_s / dt) : 1.0;
+        x1 += (t.vx_cmd_mm_s[k] - x1) * gain;
+        y1 += (t.vy_cmd_mm_s[k] - y1) * gain;
+        x2 += (x1 - x2) * gain;
+        y2 += (y1 - y2) * gain;
+      }
+      const std::size_t row = static_cast<std::size_t>(r);
+      cols(r, 0) = -0.5 * (x2 * t.cos_theta_fb[row] - y2 * t.sin_theta_fb[row]);
     }
   }
   std::map<std::string, double> report(const Eigen::Ref<const Eigen::VectorXd>& c, double) const override {

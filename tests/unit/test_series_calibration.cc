@@ -64,6 +64,16 @@ struct ColouredNoise {
   }
 };
 
+// The 1/Kv (following lag at constant speed, what servo_mismatch measures)
+// of the simulator's position loop of time constant tau_ms sampled at
+// servo_hz: m += (c - m)(1 - exp(-dt/τ)) follows a ramp by dt/(exp(dt/τ) - 1)
+// = τ - dt/2 + dt²/(12τ) - ..., so two loops' 1/Kv differ by (1 - dt²/12τ²)
+// times the difference of their τ (0.3 % at τ 5 ms: a few µs, several u).
+double following_lag_ms(double tau_ms, double servo_hz) {
+  const double dt_ms = 1000.0 / servo_hz;
+  return dt_ms / std::expm1(dt_ms / tau_ms);
+}
+
 // The phase of the simulator's screw error of each axis (algo/simulator.cc).
 double cyclic_phase(char axis) { return axis == 'x' ? 0.7 : (axis == 'y' ? 1.3 : 1.9); }
 
@@ -138,7 +148,7 @@ SeriesMachine random_machine(std::mt19937& rng, bool three_planes, bool correlat
     m.inject.push_back(inject);
     const std::string joined = "_" + std::string(1, static_cast<char>(std::tolower(plane[0]))) +
                                static_cast<char>(std::tolower(plane[1]));
-    m.truth["servo_mismatch" + joined]["ms"] = lag_ms[a] - lag_ms[b];
+    m.truth["servo_mismatch" + joined]["ms"] = following_lag_ms(lag_ms[a], o.servo_hz) - following_lag_ms(lag_ms[b], o.servo_hz);
     m.truth["scale_mismatch" + joined]["ppm"] = scale_ppm[a] - scale_ppm[b];
     m.truth["squareness" + joined]["urad"] = squareness[plane];
     for (char c : {a, b})
