@@ -11,9 +11,11 @@
 //   series shares them) plus noise: the truth must lie within ±2u of every
 //   joint value in 90–98 % of the machines, for every effect (a Gaussian:
 //   95.4 %). This checks the series' uncertainty itself.
-// - simulator_report (disabled; --run_test=simulator_report): the same
-//   machines on the time-domain simulator's physics, which the signatures
-//   only approximate; it reports, it asserts nothing.
+// - simulator_calibration: the same machines on the time-domain
+//   simulator's physics (friction on the motor, the deadband in front of
+//   the load, sampled first-order loops), which the drive train's and the
+//   servo's signatures follow: 90–98 % as well, but for the values still
+//   short there (held at floors, below).
 // docs/series.md shows both tables (this test's output).
 // A larger run: CIRCDIAG_CALIBRATION_MACHINES=1000 test_series_calibration.
 #define BOOST_TEST_MODULE series_calibration
@@ -23,6 +25,7 @@
 #include <cstdlib>
 #include <map>
 #include <random>
+#include <set>
 
 #include "circle_test.h"
 #include "series.h"
@@ -345,9 +348,32 @@ BOOST_AUTO_TEST_CASE(calibration) {
 }
 
 // The same machines on the simulator's physics (a sampled position loop, a
-// deadband behind it, friction after the motor's reversal, coloured noise),
-// which the signatures approximate. Reports the table; asserts nothing, so
-// it is disabled: run it with --run_test=simulator_report.
-BOOST_AUTO_TEST_CASE(simulator_report, *boost::unit_test::disabled()) {
-  series_calibration(machines_to_calibrate(), 20261215, false);
+// deadband behind the motor's friction spike, coloured noise), which the
+// signatures approximate: every joint value's truth within ±2u in 90–98 %
+// of the machines, but for the values the signatures still get wrong
+// there, each held at a floor a little below what it reaches today
+// (docs/series.md, "On the time-domain simulator"): the spikes (77–90 %:
+// a bias of ~1 % of the height and of the time constant where the gap
+// hides most of the decay), the servo and scale mismatches (77–88 %: a few
+// µs of lag, ~1 µm/m, beside the drive trains' reversals), and cyclic_z's
+// phase above the band (43 of 43). Each floor fails the test if that value
+// gets worse; any other value outside 90–98 % fails it.
+BOOST_AUTO_TEST_CASE(simulator_calibration) {
+  const auto tally = series_calibration(machines_to_calibrate(), 20261215, false);
+  BOOST_TEST(tally.size() >= 20u, "every axis's and every plane's effects are counted");
+  const std::map<std::string, double> floors = {
+      {"reversal_spike_x.ms", 0.72}, {"reversal_spike_x.um", 0.78}, {"reversal_spike_y.ms", 0.78},
+      {"reversal_spike_y.um", 0.85}, {"reversal_spike_z.ms", 0.78}, {"reversal_spike_z.um", 0.78},
+      {"scale_mismatch_xy.ppm", 0.74}, {"scale_mismatch_yz.ppm", 0.80}, {"scale_mismatch_zx.ppm", 0.83},
+      {"servo_mismatch_xy.ms", 0.73}, {"servo_mismatch_yz.ms", 0.75}, {"servo_mismatch_zx.ms", 0.72}};
+  const std::set<std::string> above_band = {"cyclic_z.phase_rad"};
+  for (const auto& [name, t] : tally) {
+    BOOST_TEST(t.cases >= 30, name << ": " << t.cases << " cases");
+    const double share = static_cast<double>(t.within) / t.cases;
+    const auto floor = floors.find(name);
+    BOOST_TEST(share >= (floor == floors.end() ? 0.90 : floor->second),
+               name << ": truth within ±2u in " << 100 * share << " % of " << t.cases);
+    if (!above_band.count(name))
+      BOOST_TEST(share <= 0.98, name << ": truth within ±2u in " << 100 * share << " % of " << t.cases);
+  }
 }

@@ -317,14 +317,14 @@ std::map<std::string, Tally> signature_calibration(int machines, std::uint32_t s
 
 }  // namespace
 
-// Seven parameters fall short of 90 % (81–89 %: backlash_x, backlash_y,
-// radius, scale_mismatch, servo_mismatch, reversal_spike_x.ms,
-// cyclic_x.phase_rad; mean (error/u)² 2–6): their u is too small by a
-// factor of about 1.5 when effects beyond the default model are fitted
-// with it (without them all of them are within 91–96 %). Declared here so
-// that the count is exact: any other parameter falling short, or one of
-// these recovering, fails the test. docs/uncertainty.md, "What is left".
-BOOST_AUTO_TEST_CASE(calibration, *boost::unit_test::expected_failures(7)) {
+// Five parameters fall just outside 90–98 % (a case or two of 57–200:
+// cyclic_x.um and .phase_rad 89.8 %, drift.x 89.5 %, radius 89.0 %,
+// cyclic_y.pitch_mm 98.3 %). Since the drive train's signature (a spike
+// behind the deadband) and the exact servo derivative, the seven that fell
+// to 81–89 % before (backlash, scale and servo mismatch, the spike's time
+// constant) are within. Declared here so that the count stays near: more
+// falling short fails the test. docs/uncertainty.md, "What is left".
+BOOST_AUTO_TEST_CASE(calibration, *boost::unit_test::expected_failures(5)) {
   const int machines = machines_to_calibrate();
   const auto tally = signature_calibration(machines, 20261215);
   BOOST_TEST_MESSAGE(
