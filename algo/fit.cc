@@ -560,12 +560,18 @@ FitResult fit_model(const FitContext& given, const std::vector<ModelTerm>& reque
       if (!iterate_shapes() || !problem.solve(coef)) return std::numeric_limits<double>::infinity();
       return problem.rss(coef);
     };
-    std::vector<double> score(cands.size());
+    // Every other candidate, then the skipped neighbours of the best (as search_over).
+    std::vector<double> score(cands.size(), std::numeric_limits<double>::quiet_NaN());
     std::size_t best = 0;
-    for (std::size_t c = 0; c < cands.size(); ++c) {
-      score[c] = rss_at(cands[c]);
-      if (score[c] < score[best]) best = c;
-    }
+    auto consider = [&](std::size_t c) {
+      if (std::isnan(score[c])) score[c] = rss_at(cands[c]);
+      if (!(score[best] <= score[c])) best = c;
+    };
+    for (std::size_t c = 0; c < cands.size(); c += 2) consider(c);
+    if (cands.size() % 2 == 0) consider(cands.size() - 1);
+    const std::size_t coarse_best = best;
+    if (coarse_best > 0) consider(coarse_best - 1);
+    if (coarse_best + 1 < cands.size()) consider(coarse_best + 1);
     double value = cands[best], best_rss = score[best];
     if (best > 0 && best + 1 < cands.size()) {
       double x0 = std::log(cands[best - 1]), x1 = std::log(cands[best]), x2 = std::log(cands[best + 1]);

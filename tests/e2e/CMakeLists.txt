@@ -13,7 +13,7 @@ if(NOT LINUXCNC_BIN)
 endif()
 set(E2E ${CMAKE_CURRENT_SOURCE_DIR}/e2e.py)
 set(E2E_CASES
-  bad_input replay good_machine backlash_squareness servo_scale_backlash_y spike_cyclic
+  bad_input replay good_machine backlash_squareness servo_scale_backlash_y spike_cyclic spike_backlash
   motor_feedback bad_machine_gate fault_interrupted fault_overrun fault_killed
   comp_backlash_x comp_backlash_partial comp_backlash_y comp_scale comp_cyclic comp_servo)
 # reliability (docs/reliability.md)

@@ -192,13 +192,21 @@ def case_servo_scale_backlash_y(args):
 
 
 def case_spike_cyclic(args):
-    # (spike and backlash on the same axis trade off in the fit, in the core's simulator too:
-    #  backlash_x=4 with a 6 um spike gives 3.8 and 5.6 there; so the spike is tested alone)
     check_effects(args, "reversal_spike_x=8,cyclic_y=3,cyclic_y.pitch_mm=10",
                   {("reversal_spike_x", "um"): 8, ("cyclic_y", "um"): 3, ("cyclic_y", "pitch_mm"): 10,
                    ("backlash_x", "um"): 0},
                   ["--radius", "40", "--feed", "3000"],
                   model="default,reversal_spike_x,cyclic_y")
+
+
+def case_spike_backlash(args):
+    """A spike and a gap on the same axis: friction on the motor, the gap in front of the load; the
+    drive train's signature (effect_util.h walk_drive_train) tells them apart (before session 9 they
+    traded off: backlash_x=4 with a 6 um spike gave 3.8 and 5.6 on the core's simulator; now 4.02, 5.97)."""
+    check_effects(args, "backlash_x=4,reversal_spike_x=6",
+                  {("backlash_x", "um"): 4, ("reversal_spike_x", "um"): 6, ("backlash_y", "um"): 0},
+                  ["--radius", "40", "--feed", "3000"],
+                  model="default,reversal_spike_x")
 
 
 def case_motor_feedback(args):
