@@ -10,7 +10,8 @@ namespace circdiag {
 namespace {
 class Backlash : public Effect {
  public:
-  explicit Backlash(int axis) : axis_(axis) {}
+  explicit Backlash(int axis)
+      : axis_(axis), spike_name_(std::string("reversal_spike_") + effects::axis_letter(axis)) {}
   std::string name() const override { return std::string("backlash_") + effects::axis_letter(axis_); }
   std::vector<ParamSpec> params() const override { return {{"um", "µm", 0}}; }
   std::string meaning() const override { return "lost motion at the axis's reversal (deadband)"; }
@@ -49,14 +50,13 @@ class Backlash : public Effect {
   // lasts longer (effect_util.h walk_drive_train; the spike's own part of
   // the deviation is the spike's column).
   std::vector<std::string> shape_reads() const override {
-    return {std::string("reversal_spike_") + effects::axis_letter(axis_)};
+    return {spike_name_};
   }
   void design(const FitContext& ctx, double gap_um, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
-    const std::string spike = std::string("reversal_spike_") + effects::axis_letter(axis_);
-    const double spike_um = effects::fitted_value(ctx, spike, "um");
-    const double tau_ms = spike_um != 0 ? effects::fitted_value(ctx, spike, "ms") : 0.0;
+    const double spike_um = effects::fitted_value(ctx, spike_name_, "um");
+    const double tau_ms = spike_um != 0 ? effects::fitted_value(ctx, spike_name_, "ms") : 0.0;
     const std::vector<double>& radial = effects::radial_of_slot(t, slot);
     const Eigen::Index rows = cols.rows();
     effects::walk_drive_train(t, slot, ctx.traj.t_s, gap_um, tau_ms > 0 ? spike_um : 0.0, tau_ms,
@@ -70,6 +70,7 @@ class Backlash : public Effect {
 
  private:
   int axis_;
+  std::string spike_name_;  // its axis's reversal spike (design() allocates nothing)
 };
 }  // namespace
 std::unique_ptr<Effect> make_backlash(char axis) { return std::make_unique<Backlash>(effects::axis_index(axis)); }

@@ -99,12 +99,14 @@ class PhaseSeries {
 };
 
 // A fitted value from FitContext::fitted (0 when the fit has none yet).
-inline double fitted_value(const FitContext& ctx, const std::string& effect, const std::string& param) {
+// Allocates nothing (for a design()): give the names as strings kept by the effect.
+inline double fitted_value(const FitContext& ctx, const std::string& effect, const char* param) {
   if (!ctx.fitted) return 0;
   const auto e = ctx.fitted->find(effect);
   if (e == ctx.fitted->end()) return 0;
-  const auto p = e->second.find(param);
-  return p == e->second.end() || !std::isfinite(p->second) ? 0.0 : p->second;
+  for (const auto& [name, value] : e->second)
+    if (name == param) return std::isfinite(value) ? value : 0.0;
+  return 0;
 }
 
 // One axis's drive train as the load sees it (the physics of

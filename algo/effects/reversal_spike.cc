@@ -8,7 +8,10 @@ namespace circdiag {
 namespace {
 class ReversalSpike : public Effect {
  public:
-  explicit ReversalSpike(int axis) : axis_(axis) {}
+  explicit ReversalSpike(int axis)
+      : axis_(axis),
+        name_(std::string("reversal_spike_") + effects::axis_letter(axis)),
+        gap_name_(std::string("backlash_") + effects::axis_letter(axis)) {}
   std::string name() const override {
     return std::string("reversal_spike_") + effects::axis_letter(axis_);
   }
@@ -46,15 +49,13 @@ class ReversalSpike : public Effect {
   // Behind no gap (none fitted yet, or no backlash in the model) the plain
   // decay: -d exp(-age/τ) after each reversal to the new direction d.
   std::vector<std::string> shape_reads() const override {
-    const std::string a(1, effects::axis_letter(axis_));
-    return {"backlash_" + a, "reversal_spike_" + a};
+    return {gap_name_, name_};
   }
   void design(const FitContext& ctx, double tau_ms, Eigen::Ref<Eigen::MatrixXd> cols) const override {
     const CircleTest& t = ctx.test;
     const int slot = effects::slot_of(t, axis_);  // the axis's place in the test's plane
-    const std::string a(1, effects::axis_letter(axis_));
-    const double gap_um = effects::fitted_value(ctx, "backlash_" + a, "um");
-    const double spike_um = effects::fitted_value(ctx, name(), "um");
+    const double gap_um = effects::fitted_value(ctx, gap_name_, "um");
+    const double spike_um = effects::fitted_value(ctx, name_, "um");
     const std::vector<double>& radial = effects::radial_of_slot(t, slot);
     const Eigen::Index rows = cols.rows();
     effects::walk_drive_train(t, slot, ctx.traj.t_s, gap_um, spike_um, tau_ms,
@@ -69,6 +70,7 @@ class ReversalSpike : public Effect {
 
  private:
   int axis_;
+  std::string name_, gap_name_;  // its own name and its axis's deadband's (design() allocates nothing)
 };
 }  // namespace
 std::unique_ptr<Effect> make_reversal_spike(char axis) {
