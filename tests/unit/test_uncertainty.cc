@@ -208,12 +208,17 @@ void build_signature_machine(const Machine& m, std::mt19937& rng, double sigma_u
   BOOST_REQUIRE_MESSAGE(simulate(path, {}, out.traj, err), err);
   BOOST_REQUIRE_MESSAGE(find_circle_test(out.traj, out.test, err), err);
   out.test.measured_center_offset_x_um = out.test.measured_center_offset_y_um = 0;
-  const FitContext ctx{out.traj, out.test};
   bool all = false;
   BOOST_REQUIRE_MESSAGE(parse_model_terms(m.model, out.terms, all, err), err);
   const Eigen::Index n = static_cast<Eigen::Index>(out.test.samples());
   Eigen::VectorXd y = Eigen::VectorXd::Zero(n);
   std::uniform_real_distribution<double> phase(-kPi, kPi);
+  struct TrueTerm {
+    const Effect* effect;
+    Eigen::VectorXd coef;
+    double nonlinear;
+  };
+  std::vector<TrueTerm> terms;
   for (const ModelTerm& t : out.terms) {
     const Effect* e = find_effect(t.name);
     const auto& given = m.inject.at(t.name);
@@ -235,10 +240,16 @@ void build_signature_machine(const Machine& m, std::mt19937& rng, double sigma_u
       nonlinear = std::fabs(size);
     else if (!e->nonlinear_param().empty())
       nonlinear = given.at(e->nonlinear_param());
+    out.truth[t.name] = e->report(c, nonlinear);
+    terms.push_back({e, c, nonlinear});
+  }
+  // Designed with the true values as the shapes that read others' see them
+  // (a deadband behind a spike: Effect::shape_reads).
+  const FitContext ctx{out.traj, out.test, &out.truth};
+  for (const auto& [e, c, nonlinear] : terms) {
     Eigen::MatrixXd cols(n, e->columns());
     e->design(ctx, nonlinear, cols);
     y += cols * c;
-    out.truth[t.name] = e->report(c, nonlinear);
   }
   std::normal_distribution<double> white(0.0, 1.0);
   const double a = tau_s > 0 ? std::exp(-out.test.servo_period_s / tau_s) : 0.0;
@@ -286,14 +297,14 @@ std::map<std::string, Tally> signature_calibration(int machines, std::uint32_t s
 
 }  // namespace
 
-// Seven parameters fall short of 90 % (81–89 %: backlash_x, backlash_y,
-// radius, scale_mismatch, servo_mismatch, reversal_spike_x.ms,
-// cyclic_x.phase_rad; mean (error/u)² 2–6): their u is too small by a
-// factor of about 1.5 when effects beyond the default model are fitted
-// with it (without them all of them are within 91–96 %). Declared here so
-// that the count is exact: any other parameter falling short, or one of
-// these recovering, fails the test. docs/uncertainty.md, "What is left".
-BOOST_AUTO_TEST_CASE(calibration, *boost::unit_test::expected_failures(7)) {
+// Five parameters fall just outside 90–98 % (a case or two of 57–200:
+// cyclic_x.um and .phase_rad 89.8 %, drift.x 89.5 %, radius 89.0 %,
+// cyclic_y.pitch_mm 98.3 %). Since the drive train's signature (a spike
+// behind the deadband) and the exact servo derivative, the seven that fell
+// to 81–89 % before (backlash, scale and servo mismatch, the spike's time
+// constant) are within. Declared here so that the count stays near: more
+// falling short fails the test. docs/uncertainty.md, "What is left".
+BOOST_AUTO_TEST_CASE(calibration, *boost::unit_test::expected_failures(5)) {
   const int machines = machines_to_calibrate();
   const auto tally = signature_calibration(machines, 20261215);
   BOOST_TEST_MESSAGE(
